@@ -25,3 +25,24 @@ def ssp_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     shutil.copytree(SSP, folder, ignore=shutil.ignore_patterns("*.fmu", "__pycache__", "*.part"))
     build_all(folder / "resources")
     return folder
+
+
+@pytest.fixture(scope="session")
+def drive_fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """``CanDrive.fmu`` and ``MotorPlant.fmu`` built from this checkout, by name, with their extracted folders.
+
+    Keys ``CanDrive`` and ``MotorPlant`` give the ``.fmu`` files; ``CanDrive/`` and ``MotorPlant/`` the folders.
+    """
+    pytest.importorskip("fmpy")
+    pytest.importorskip("pythonfmu")
+    from fmpy import extract
+
+    from wcfmi.fmi.builder import FMU_SCRIPTS, build_fmu
+
+    out = tmp_path_factory.mktemp("drive_fmus")
+    found: dict[str, Path] = {}
+    for script in ("can_drive.py", "motor_plant.py"):
+        fmu = build_fmu(FMU_SCRIPTS / script, out)
+        found[fmu.stem] = fmu
+        found[f"{fmu.stem}/"] = Path(extract(str(fmu), unzipdir=str(out / fmu.stem)))
+    return found

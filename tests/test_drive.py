@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 import uuid
@@ -29,6 +30,11 @@ from wcfmi.models.motor import MotorParams, MotorPlant
 H = 2e-3
 SAFETY = SafetyConfig(feedback_timeout=0.05, drive_heartbeat_timeout=0.3, master_heartbeat_timeout=0.3)
 MOVE = (2.0, -1.0, 0.0, 0.0, 0.0, 0.0)
+
+
+def relaxed(**changes: object) -> SafetyConfig:
+    """SAFETY with some fields changed: the test's limits, the relaxed deadlines of an in-process drive."""
+    return dataclasses.replace(SAFETY, **changes)  # type: ignore[arg-type]
 
 
 @pytest.fixture
@@ -106,7 +112,7 @@ def test_profile_velocity_fallback(config: BusConfig) -> None:
 
 def test_identity_checked(config: BusConfig, sim: SimulatedDrive) -> None:
     with pytest.raises(DriveConfigError, match="product code"):
-        client(config, safety=SafetyConfig(product_code=0x1234)).start()
+        client(config, safety=relaxed(product_code=0x1234)).start()
     assert sim.state(0) is State.SWITCH_ON_DISABLED
 
 
@@ -177,7 +183,7 @@ def test_bus_error_kills_the_notifier(config: BusConfig, sim: SimulatedDrive) ->
 def test_drive_refusing_operation_enabled(config: BusConfig) -> None:
     with SimulatedDrive(config.open(), refuse_enable=True) as sim:
         with pytest.raises(DriveStateError, match="refused OPERATION_ENABLED") as info:
-            client(config, safety=SafetyConfig(enable_cycles=10)).start()
+            client(config, safety=relaxed(enable_cycles=10)).start()
         assert isinstance(info.value.samples, np.ndarray) and len(info.value.samples) >= 10
         assert sim.state(0) is State.SWITCH_ON_DISABLED
 
@@ -196,7 +202,7 @@ def test_bad_commands_stop(config: BusConfig, sim: SimulatedDrive, inputs: tuple
 
 
 def test_clamping_commands(config: BusConfig, sim: SimulatedDrive) -> None:
-    with client(config, safety=SafetyConfig(max_speed=3.0, on_limit="clamp")) as drive:
+    with client(config, safety=relaxed(max_speed=3.0, on_limit="clamp")) as drive:
         for _ in range(200):
             y = drive.step((5.0, -5.0, 0.0, 0.0, 0.0, 0.0), H)
         assert drive.clamped == 400
@@ -205,7 +211,7 @@ def test_clamping_commands(config: BusConfig, sim: SimulatedDrive) -> None:
 
 def test_drive_limits_the_speed_itself(config: BusConfig, sim: SimulatedDrive) -> None:
     """0x607F is set 5 % over the client's limit; the drive clamps there and flags its internal limit."""
-    with client(config, safety=SafetyConfig(max_speed=3.0)) as drive:
+    with client(config, safety=relaxed(max_speed=3.0)) as drive:
         sim._axes[0].rx[(0x60FF, 0)] = 0  # nothing in flight
         for _ in range(5):
             drive.step((3.0, 0.0, 0.0, 0.0, 0.0, 0.0), H)
@@ -258,7 +264,7 @@ def test_command_deadline_in_the_drive(config: BusConfig, sim: SimulatedDrive) -
 
 
 def test_error_frames_stop_the_drive(config: BusConfig, sim: SimulatedDrive) -> None:
-    with client(config, safety=SafetyConfig(max_error_frames=5)) as drive:
+    with client(config, safety=relaxed(max_error_frames=5)) as drive:
         drive.step(MOVE, H)
         bus = sim.network.bus
         assert bus is not None

@@ -219,8 +219,8 @@ def reference(name: str, n: int) -> tuple[list[list[float]], np.ndarray]:
 def test_every_script_is_built(built: dict[str, Path]) -> None:
     assert {p.stem for p in fmu_scripts(FMU_SCRIPTS)} == {"biofeedback", "caster_estimator", "compensator",
                                                          "motor_plant", "pushrim_compensator", "user",
-                                                         "wheelchair"}
-    assert set(built) == {*REFERENCES, "Faulty"}
+                                                         "wheelchair", "can_drive"}
+    assert set(built) == {*REFERENCES, "Faulty", "CanDrive"}
 
 
 @pytest.mark.parametrize("name", [*MODEL_FMUS, "Faulty"])

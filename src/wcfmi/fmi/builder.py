@@ -6,8 +6,13 @@ The archive has pythonfmu's layout (``resources/<module>.py``, ``resources/slave
 - **the model code travels inside**: the runtime part of wcfmi (models, units, errors, results, the FMU base
   class) is copied into ``resources/`` under a package name unique to its version and content
   (``wcfmi_0_1_0_<hash>``), with its imports rewritten to that name. A target machine then needs only Python
-  and the third-party packages listed in ``resources/requirements.txt`` (numpy; scipy for some models), not an
+  and the third-party packages listed in ``resources/requirements.txt`` (numpy; scipy for some models;
+  python-can and canopen for the CAN drive; distribution names, see :data:`DISTRIBUTIONS`), not an
   installed wcfmi; and an FMU never picks up another wcfmi already imported by its host, nor lends it its own.
+- **only what the FMU imports beyond that**: :data:`OPTIONAL_FILES` (the CAN drive client, the simulated drive
+  and its EDS) go only into the FMUs whose script reaches them through its imports, under a name hashed over
+  exactly the files that FMU embeds; the other FMUs keep the package, and the name, they had without them.
+  Whatever else of wcfmi a script reaches (the master, the CLI, the builder) is a build error.
 - **unique module names**: the script becomes ``resources/wcfmi_fmu_<script>_<tag>.py``. pythonfmu imports the
   script by module name, so two FMUs whose scripts share a module name would silently run the first one loaded.
 
@@ -54,6 +59,18 @@ RUNTIME_FILES = ("__init__.py", "errors.py", "units.py", "results.py", "fmi/__in
                  "fmi/slave.py")
 """Files of wcfmi copied into every FMU besides ``models/`` (the builder itself, the CLI, the master stay out)."""
 
+OPTIONAL_FILES = ("fmi/drive_slave.py", "drive/__init__.py", "drive/cia402.py", "drive/client.py", "drive/config.py",
+                  "drive/feedback.py", "drive/pacing.py", "drive/sim.py")
+"""Files of wcfmi copied only into the FMUs that import them (not ``drive/plant.py`` nor ``drive/component.py``:
+those need the ergometer and the master)."""
+
+DATA_FILES = {"drive/sim.py": ("drive/wcfmi_drive.eds",)}
+"""Data files that travel with a module (``EDS_PATH`` beside ``sim.py`` resolves inside the FMU)."""
+
+DISTRIBUTIONS = {"can": "python-can"}
+"""pip distribution name by top-level import name, where they differ (an explicit table rather than
+``importlib.metadata.packages_distributions()``, so that the build does not depend on what is installed)."""
+
 _EPOCH = (1980, 1, 1, 0, 0, 0)
 _IMPORT = re.compile(r"^(?P<indent>[ \t]*)(?P<kw>from|import)[ \t]+wcfmi(?=[\s.]|$)", re.MULTILINE)
 _STDLIB = frozenset(sys.stdlib_module_names)
@@ -76,21 +93,77 @@ def rewrite_imports(source: str, package: str) -> str:
     return _IMPORT.sub(lambda m: f"{m['indent']}{m['kw']} {package}", source)
 
 
-def runtime_sources(root: Path = PACKAGE_ROOT) -> list[tuple[str, str]]:
-    """(relative path, source) of the runtime part of wcfmi, sorted by path."""
-    paths = [root / name for name in RUNTIME_FILES if (root / name).is_file()]
+def runtime_sources(root: Path = PACKAGE_ROOT, extras: Sequence[str] = ()) -> list[tuple[str, str]]:
+    """(relative path, source) of the runtime part of wcfmi and of the ``extras`` paths, sorted by path."""
+    paths = [root / name for name in (*RUNTIME_FILES, *extras) if (root / name).is_file()]
     paths += sorted(p for p in (root / "models").rglob("*.py") if "__pycache__" not in p.parts)
-    return sorted((p.relative_to(root).as_posix(), p.read_text(encoding="utf-8")) for p in paths)
+    return sorted({(p.relative_to(root).as_posix(), p.read_text(encoding="utf-8")) for p in paths})
 
 
-def vendored_package(root: Path = PACKAGE_ROOT, version: str = __version__) -> Vendored:
-    """The runtime part of wcfmi renamed ``wcfmi_<version>_<hash of its sources>``."""
-    sources = runtime_sources(root)
+def vendored_package(root: Path = PACKAGE_ROOT, version: str = __version__, extras: Sequence[str] = ()) -> Vendored:
+    """The runtime part of wcfmi (with ``extras``) renamed ``wcfmi_<version>_<hash of its files>``.
+
+    Without ``extras`` the name and files are those of every FMU that needs nothing of :data:`OPTIONAL_FILES`.
+    """
+    sources = runtime_sources(root, extras)
     digest = hashlib.sha256()
     for path, text in sources:
         digest.update(path.encode() + b"\0" + text.encode() + b"\0")
     name = f"wcfmi_{re.sub(r'[^0-9A-Za-z]', '_', version)}_{digest.hexdigest()[:10]}"
-    return Vendored(name, tuple((path, rewrite_imports(text, name)) for path, text in sources))
+    return Vendored(name, tuple((path, rewrite_imports(text, name) if path.endswith(".py") else text)
+                                for path, text in sources))
+
+
+def _imports(path: Path) -> list[tuple[list[str], list[str]]]:
+    """(dotted module name split, imported members) of every absolute import of a file, lazy ones too."""
+    found: list[tuple[list[str], list[str]]] = []
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Import):
+            found += [(alias.name.split("."), []) for alias in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            found.append((node.module.split("."), [alias.name for alias in node.names]))
+    return found
+
+
+def _candidates(root: Path, parts: list[str], members: list[str]) -> list[Path]:
+    """Files that ``from <root's package>.<parts[1:]> import <members>`` may load: packages on the way included."""
+    paths = []
+    for i in range(1, len(parts) + 1):
+        prefix = root.joinpath(*parts[1:i])
+        paths += [prefix / "__init__.py", prefix.with_suffix(".py")] if i > 1 else [prefix / "__init__.py"]
+    return paths + [root.joinpath(*parts[1:], f"{member}.py") for member in members]
+
+
+def required_extras(script: str | Path, root: Path = PACKAGE_ROOT) -> tuple[str, ...]:
+    """The :data:`OPTIONAL_FILES` (and their :data:`DATA_FILES`) that ``script`` reaches through its imports.
+
+    Static, over the sources in ``root``; the files every FMU embeds are not followed. A reached wcfmi module
+    that is neither embedded in every FMU nor optional (the master, the CLI, the builder) is a BuildError.
+    """
+    always = {path for path, _ in runtime_sources(root)}
+    reached: set[str] = set()
+    todo = [Path(script)]
+    while todo:
+        path = todo.pop()
+        for parts, members in _imports(path):
+            if parts[0] != "wcfmi":
+                continue
+            for candidate in _candidates(root, parts, members):
+                rel = candidate.relative_to(root).as_posix()
+                if rel in reached or rel in always or not candidate.is_file():
+                    continue
+                if rel not in OPTIONAL_FILES:
+                    raise BuildError(f"{script}: imports wcfmi/{rel} (through {path.name}), which does not travel "
+                                     "inside an FMU")
+                reached.add(rel)
+                todo.append(candidate)
+    data = [name for rel in reached for name in DATA_FILES.get(rel, ())]
+    return tuple(sorted({*reached, *data}))
+
+
+def vendored_for(script: str | Path, root: Path = PACKAGE_ROOT, version: str = __version__) -> Vendored:
+    """The package to embed in the FMU of ``script``: the runtime part plus what it imports of the rest."""
+    return vendored_package(root, version, required_extras(script, root))
 
 
 def fmu_scripts(folder: Path = FMU_SCRIPTS) -> list[Path]:
@@ -109,7 +182,7 @@ def _slave_class(module: object, module_name: str) -> type[Fmi2Slave]:
 
 
 def _third_party(resources: Path, script: str, vendored: str) -> list[str]:
-    """Top-level third-party packages that ``script`` imports, directly or through the vendored package.
+    """Third-party distributions that ``script`` imports, directly or through the vendored package.
 
     Static: the imports (anywhere, lazy ones too) of the script and of every vendored module it reaches, read
     from the files in ``resources``; so the answer does not depend on what this process imported before.
@@ -138,8 +211,8 @@ def _third_party(resources: Path, script: str, vendored: str) -> list[str]:
                     prefix = resources.joinpath(*parts[:i])
                     todo += [prefix / "__init__.py", prefix.with_suffix(".py")]
                 todo += [resources.joinpath(*parts, f"{member}.py") for member in members]
-    return sorted(t for t in tops if t not in _STDLIB and t not in {vendored, "pythonfmu", "wcfmi"}
-                  and not t.startswith("_"))
+    return sorted(DISTRIBUTIONS.get(t, t) for t in tops if t not in _STDLIB
+                  and t not in {vendored, "pythonfmu", "wcfmi"} and not t.startswith("_"))
 
 
 def _describe(resources: Path, module_name: str, vendored: str) -> tuple[str, bytes, list[str]]:
@@ -187,7 +260,7 @@ def build_fmu(script: str | Path, out_dir: str | Path = DEFAULT_OUT, *, vendored
     out_dir
         Folder of the ``.fmu`` (created if needed; default ``build/fmus``).
     vendored
-        The runtime package to embed (default: :func:`vendored_package` of the installed wcfmi).
+        The runtime package to embed (default: :func:`vendored_for` the script, from the installed wcfmi).
 
     Examples
     --------
@@ -197,7 +270,7 @@ def build_fmu(script: str | Path, out_dir: str | Path = DEFAULT_OUT, *, vendored
     script = Path(script)
     if not script.is_file():
         raise BuildError(f"no FMU script {script}")
-    vendored = vendored or vendored_package()
+    vendored = vendored or vendored_for(script)
     module_name = f"wcfmi_fmu_{re.sub(r'[^0-9A-Za-z_]', '_', script.stem)}_{vendored.name[len('wcfmi_'):]}"
     files: dict[str, bytes] = {}
     with tempfile.TemporaryDirectory(prefix="wcfmi_build_") as tmp:
@@ -244,5 +317,11 @@ def build_all(out_dir: str | Path = DEFAULT_OUT, scripts: Sequence[str | Path] |
     chosen = [Path(s) for s in scripts] if scripts is not None else fmu_scripts()
     if not chosen:
         raise BuildError(f"no FMU scripts found in {FMU_SCRIPTS}")
-    vendored = vendored_package()
-    return [build_fmu(script, out_dir, vendored=vendored) for script in chosen]
+    packages: dict[tuple[str, ...], Vendored] = {}
+    built = []
+    for script in chosen:
+        extras = required_extras(script)
+        if extras not in packages:
+            packages[extras] = vendored_package(extras=extras)
+        built.append(build_fmu(script, out_dir, vendored=packages[extras]))
+    return built

@@ -86,7 +86,7 @@ def _out_of_date(fmu: Path) -> bool:
     import re
     import zipfile
 
-    from wcfmi.fmi.builder import fmu_scripts, rewrite_imports, vendored_package
+    from wcfmi.fmi.builder import fmu_scripts, rewrite_imports
 
     try:
         with zipfile.ZipFile(fmu) as archive:
@@ -96,10 +96,12 @@ def _out_of_date(fmu: Path) -> bool:
             embedded = archive.read(f"resources/{module}.py").decode("utf-8")
     except (KeyError, OSError, zipfile.BadZipFile, UnicodeDecodeError):
         return False
-    vendored = _current_vendored(vendored_package)
     for script in fmu_scripts():
         name = f"wcfmi_fmu_{re.sub(r'[^0-9A-Za-z_]', '_', script.stem)}_"
-        if module.startswith(name) and module[len(name):].count("_") == vendored.count("_"):
+        if not module.startswith(name):
+            continue
+        vendored = _current_vendored(script)
+        if module[len(name):].count("_") == vendored.count("_"):
             current = f"{name}{vendored}"
             stale = module != current or embedded != rewrite_imports(script.read_text(encoding="utf-8"),
                                                                      f"wcfmi_{vendored}")
@@ -109,14 +111,19 @@ def _out_of_date(fmu: Path) -> bool:
     return False
 
 
-_VENDORED: list[str] = []
+_VENDORED: dict[Path, str] = {}
 
 
-def _current_vendored(vendored_package: Any) -> str:
-    """The version-and-hash suffix of the package the builder would embed now (computed once per process)."""
-    if not _VENDORED:
-        _VENDORED.append(str(vendored_package().name)[len("wcfmi_"):])
-    return _VENDORED[0]
+def _current_vendored(script: Path) -> str:
+    """The version-and-hash suffix of the package the builder would embed now in the FMU of ``script``.
+
+    Computed once per script and process (FMUs that embed the same files share it).
+    """
+    if script not in _VENDORED:
+        from wcfmi.fmi.builder import vendored_for
+
+        _VENDORED[script] = vendored_for(script).name[len("wcfmi_"):]
+    return _VENDORED[script]
 
 
 def component_parameters(system: System, overrides: Overrides | None = None) -> dict[str, dict[str, Value]]:
