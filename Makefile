@@ -5,7 +5,8 @@ BIN := $(VENV)/bin
 
 .PHONY: demo test bench lint clean
 
-$(BIN)/.installed: pyproject.toml
+# The editable install compiles the stepping models in place (setup.py): a model edit rebuilds them.
+$(BIN)/.installed: pyproject.toml setup.py $(wildcard src/wcfmi/models/*.py src/wcfmi/models/*/*.py)
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet -e '.[test]'
@@ -28,4 +29,5 @@ bench: $(BIN)/.installed
 	$(BIN)/python bench/bench_drive.py
 
 clean:
-	rm -rf out build dist .pytest_cache .mypy_cache .ruff_cache src/*.egg-info
+	rm -rf out build dist .pytest_cache .mypy_cache .ruff_cache src/*.egg-info $(BIN)/.installed
+	find src -name '*.so' -delete

@@ -6,14 +6,23 @@ by side in this one run, and the accuracy of both against a tight reference inte
 
 from __future__ import annotations
 
+import importlib
 import math
 import statistics
+import sys
+import tempfile
 import time
 import timeit
+from importlib.machinery import EXTENSION_SUFFIXES
+from pathlib import Path
+from types import ModuleType
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
+import wcfmi.models.caster
+import wcfmi.models.wheelchair
+from wcfmi.fmi.builder import vendored_package
 from wcfmi.models.caster import CasterEstimator, CasterParams, caster_rate
 from wcfmi.models.wheelchair import ChairInputs, ChairParams, Wheelchair, derivatives
 
@@ -29,9 +38,24 @@ def hand_moments(t: float) -> tuple[float, float]:
     return pulse * (1 - steer), pulse * (1 + steer)
 
 
-def stepped() -> tuple[float, np.ndarray]:
-    chair = Wheelchair(P)
-    est = CasterEstimator(CasterParams.matching(P))
+def pure_models(folder: Path) -> tuple[ModuleType, ModuleType]:
+    """The wheelchair and caster modules from their sources as plain Python, as an FMU carries them."""
+    vendored = vendored_package()
+    for path, text in vendored.files:
+        (folder / vendored.name / path).parent.mkdir(parents=True, exist_ok=True)
+        (folder / vendored.name / path).write_text(text, encoding="utf-8")
+    sys.path.insert(0, str(folder))
+    return tuple(importlib.import_module(f"{vendored.name}.models.{m}") for m in ("wheelchair", "caster"))  # type: ignore[return-value]
+
+
+def build(kind: ModuleType) -> str:
+    return "compiled (mypyc)" if str(kind.__file__).endswith(tuple(EXTENSION_SUFFIXES)) else "pure Python"
+
+
+def stepped(chair_module: ModuleType = wcfmi.models.wheelchair,
+            caster_module: ModuleType = wcfmi.models.caster) -> tuple[float, np.ndarray]:
+    chair = chair_module.Wheelchair(chair_module.ChairParams())
+    est = caster_module.CasterEstimator(caster_module.CasterParams.matching(chair.params))
     n = round(T_END / H)
     moments = [hand_moments(k * H) for k in range(n)]
     cs, es = chair.initial_state(v=1.0), est.initial_state()
@@ -103,13 +127,20 @@ def per_step_costs() -> list[tuple[str, float]]:
 
 
 def main() -> None:
-    print("cost of one 1 ms step through the step contract (median of 15 x 2000 calls)")
+    print(f"cost of one 1 ms step through the step contract, {build(wcfmi.models.wheelchair)} "
+          "(median of 15 x 2000 calls)")
     for name, cost in per_step_costs():
         print(f"  {name:32s} {cost:6.2f} us")
     print(f"60 s of WSC + caster estimator, h = {H * 1e3:g} ms, medians of {REPEATS} runs")
-    ours = [stepped() for _ in range(REPEATS)]
-    wall = statistics.median(w for w, _ in ours)
+    with tempfile.TemporaryDirectory() as tmp:
+        pure = pure_models(Path(tmp))
+        ours, slow = [], []
+        for _ in range(REPEATS):  # interleaved, so that a load on the machine weighs on both alike
+            ours.append(stepped())
+            slow.append(stepped(*pure))
+    wall, wall_pure = statistics.median(w for w, _ in ours), statistics.median(w for w, _ in slow)
     z_ours = ours[0][1]
+    assert np.array_equal(z_ours, slow[0][1]), "compiled and pure models disagree"
     plain = [integrate(1e-3, 1e-6, "RK45") for _ in range(REPEATS)]
     wall_plain = statistics.median(w for w, _, _ in plain)
     held = [integrate(1e-3, 1e-6, "RK45", held=True) for _ in range(max(1, REPEATS // 2))]
@@ -118,8 +149,11 @@ def main() -> None:
     print(f"  reference: solve_ivp DOP853 rtol 1e-10 ({nfev} evaluations); final v = {ref[0]:.4f} m/s, "
           f"path end ({ref[4]:.2f}, {ref[5]:.2f}) m")
     per_step = wall / (T_END / H) * 1e6
-    print(f"  wcfmi step contract, 1 ms co-simulation steps: {wall:7.3f} s = {T_END / wall:6.1f}x real time,"
-          f" {per_step:5.2f} us/step; {error(z_ours, ref)}")
+    print(f"  wcfmi step contract, 1 ms co-simulation steps, {build(wcfmi.models.wheelchair)}: {wall:7.3f} s ="
+          f" {T_END / wall:6.1f}x real time, {per_step:5.2f} us/step; {error(z_ours, ref)}")
+    print(f"  the same sources as pure Python (as inside the FMUs): {wall_pure:7.3f} s = {T_END / wall_pure:6.1f}x"
+          f" real time, {wall_pure / (T_END / H) * 1e6:5.2f} us/step; the same numbers, bit for bit;"
+          f" compiled / pure speed-up {wall_pure / wall:.2f}")
     print(f"  solve_ivp RK45, the same 1 kHz samples held (max_step = h): {wall_held:7.3f} s ="
           f" {T_END / wall_held:6.1f}x real time; {error(held[0][1], ref)}")
     print(f"  solve_ivp RK45, adaptive on the continuous pushes (not a co-simulation): {wall_plain:7.3f} s ="

@@ -115,14 +115,28 @@ def vendored_package(root: Path = PACKAGE_ROOT, version: str = __version__, extr
 
 
 def _imports(path: Path) -> list[tuple[list[str], list[str]]]:
-    """(dotted module name split, imported members) of every absolute import of a file, lazy ones too."""
+    """(dotted module name split, imported members) of every absolute import a file needs, lazy ones too.
+
+    An import in the body of a ``try`` that catches ImportError is optional (the module copes without it) and
+    is left out.
+    """
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    optional = {id(node) for block in ast.walk(tree) if isinstance(block, ast.Try) and _catches_import_error(block)
+                for statement in block.body for node in ast.walk(statement)}
     found: list[tuple[list[str], list[str]]] = []
-    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+    for node in ast.walk(tree):
+        if id(node) in optional:
+            continue
         if isinstance(node, ast.Import):
             found += [(alias.name.split("."), []) for alias in node.names]
         elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
             found.append((node.module.split("."), [alias.name for alias in node.names]))
     return found
+
+
+def _catches_import_error(block: ast.Try) -> bool:
+    return any(isinstance(name, ast.Name) and name.id in ("ImportError", "ModuleNotFoundError")
+               for handler in block.handlers if handler.type is not None for name in ast.walk(handler.type))
 
 
 def _candidates(root: Path, parts: list[str], members: list[str]) -> list[Path]:
@@ -184,8 +198,9 @@ def _slave_class(module: object, module_name: str) -> type[Fmi2Slave]:
 def _third_party(resources: Path, script: str, vendored: str) -> list[str]:
     """Third-party distributions that ``script`` imports, directly or through the vendored package.
 
-    Static: the imports (anywhere, lazy ones too) of the script and of every vendored module it reaches, read
-    from the files in ``resources``; so the answer does not depend on what this process imported before.
+    Static: the imports (anywhere, lazy ones too, optional ones not: :func:`_imports`) of the script and of
+    every vendored module it reaches, read from the files in ``resources``; so the answer does not depend on
+    what this process imported before.
     """
     tops: set[str] = set()
     seen: set[Path] = set()
@@ -195,22 +210,14 @@ def _third_party(resources: Path, script: str, vendored: str) -> list[str]:
         if path in seen or not path.is_file():
             continue
         seen.add(path)
-        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
-            if isinstance(node, ast.Import):
-                names, members = [alias.name for alias in node.names], []
-            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-                names, members = [node.module], [alias.name for alias in node.names]
-            else:
+        for parts, members in _imports(path):
+            if parts[0] != vendored:
+                tops.add(parts[0])
                 continue
-            for name in names:
-                parts = name.split(".")
-                if parts[0] != vendored:
-                    tops.add(parts[0])
-                    continue
-                for i in range(1, len(parts) + 1):  # the packages on the way and the module itself
-                    prefix = resources.joinpath(*parts[:i])
-                    todo += [prefix / "__init__.py", prefix.with_suffix(".py")]
-                todo += [resources.joinpath(*parts, f"{member}.py") for member in members]
+            for i in range(1, len(parts) + 1):  # the packages on the way and the module itself
+                prefix = resources.joinpath(*parts[:i])
+                todo += [prefix / "__init__.py", prefix.with_suffix(".py")]
+            todo += [resources.joinpath(*parts, f"{member}.py") for member in members]
     return sorted(DISTRIBUTIONS.get(t, t) for t in tops if t not in _STDLIB
                   and t not in {vendored, "pythonfmu", "wcfmi"} and not t.startswith("_"))
 

@@ -21,6 +21,13 @@ from typing import Any, ClassVar, Generic, NamedTuple, TypeVar
 import numpy as np
 from numpy.typing import ArrayLike
 
+try:
+    from mypy_extensions import mypyc_attr
+except ImportError:  # a pure-Python copy (as inside an FMU) needs no compiler hints
+    def mypyc_attr(*_args: object, **_kwargs: object) -> Any:  # type: ignore[misc]
+        """Stand-in of mypy_extensions.mypyc_attr: leaves the class as it is."""
+        return lambda cls: cls
+
 from wcfmi.errors import InputError, ParameterError
 from wcfmi.results import Result
 from wcfmi.units import check_unit
@@ -59,8 +66,19 @@ def _range_text(meta: Mapping[str, Any]) -> str:
     return " and ".join(parts)
 
 
+@mypyc_attr(native_class=False)
+class Validated(type):
+    """Metaclass of the classes that validate their fields in ``__post_init__`` (parameters, tables).
+
+    It changes nothing at run time. It keeps them ordinary Python classes where mypyc compiles their module
+    (mypyc makes native classes only of plain metaclasses), so that a value of the wrong type reaches the
+    validation, a :class:`ParameterError` naming the field, value and unit, instead of failing the compiled
+    constructor's type check with a bare ``TypeError``. They are built once per model, off the hot path.
+    """
+
+
 @dataclasses.dataclass(frozen=True)
-class Parameters:
+class Parameters(metaclass=Validated):
     """Base of every parameter dataclass: checks each field against its declared range on construction."""
 
     def __post_init__(self) -> None:
@@ -75,6 +93,10 @@ class Parameters:
             unit = meta.get("unit", "1")
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
                 raise ParameterError(f"{where} = {value!r} {unit}: must be a finite number ({meta['description']})")
+            if f.type in ("int", int) and not isinstance(value, int):
+                if not float(value).is_integer():
+                    raise ParameterError(f"{where} = {value!r} {unit}: must be an integer ({meta['description']})")
+                object.__setattr__(self, f.name, int(value))  # 1.0 from a parameter file means 1
             ok = ((meta["gt"] is None or value > meta["gt"]) and (meta["ge"] is None or value >= meta["ge"])
                   and (meta["lt"] is None or value < meta["lt"]) and (meta["le"] is None or value <= meta["le"]))
             if not ok:
@@ -96,6 +118,7 @@ U = TypeVar("U", bound=tuple[Any, ...])
 Y = TypeVar("Y", bound=tuple[Any, ...])
 
 
+@mypyc_attr(allow_interpreted_subclasses=True)
 class Model(ABC, Generic[P, S, U, Y]):
     """A model bound to its parameters: ``step(state, inputs, h) -> (state, outputs)``.
 

@@ -41,7 +41,7 @@ from dataclasses import dataclass, fields
 from typing import NamedTuple
 
 from wcfmi.errors import ParameterError
-from wcfmi.models.base import Model, Parameters, Signal, param
+from wcfmi.models.base import Model, Parameters, Signal, Validated, param
 from wcfmi.units import check_unit
 
 # --- effectiveness and rim geometry (models.md §4) ----------------------------------------------------
@@ -143,8 +143,13 @@ class BiofeedbackParams(Parameters):
                              "(3 mm/s at the rim of a 0.30 m wheel, models.md §2)", gt=0.0)
 
 
+_TABLE_SPEC = (("theta_T", "MEF_T", "%", "target moment effectiveness", 0.0, 100.0),
+              ("theta_eps", "eps", "N.m/%", "biofeedback intensity", 0.0, math.inf))
+"""(breakpoints, values, unit, meaning, low, high) of each table of :class:`BiofeedbackTables`."""
+
+
 @dataclass(frozen=True)
-class BiofeedbackTables:
+class BiofeedbackTables(metaclass=Validated):
     """The two tables of the law (models.md §4), functions of the push angle θ_p [rad], interpolated linearly.
 
     Each is a tuple of breakpoints (strictly increasing) and a tuple of values of the same length; outside the
@@ -161,14 +166,11 @@ class BiofeedbackTables:
     theta_eps: tuple[float, ...] = (0.0,)
     eps: tuple[float, ...] = (0.1,)
 
-    _SPEC = (("theta_T", "MEF_T", "%", "target moment effectiveness", 0.0, 100.0),
-             ("theta_eps", "eps", "N.m/%", "biofeedback intensity", 0.0, math.inf))
-
     def __post_init__(self) -> None:
         for f in fields(self):
             object.__setattr__(self, f.name, tuple(float(v) for v in getattr(self, f.name)))
         where = type(self).__name__
-        for x_name, y_name, unit, what, low, high in self._SPEC:
+        for x_name, y_name, unit, what, low, high in _TABLE_SPEC:
             xs, ys = getattr(self, x_name), getattr(self, y_name)
             if not xs or len(xs) != len(ys):
                 raise ParameterError(f"{where}.{x_name} = {xs} rad and {y_name} = {ys} {check_unit(unit)}: "

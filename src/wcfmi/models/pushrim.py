@@ -32,10 +32,10 @@ from numpy.typing import ArrayLike, NDArray
 from wcfmi.errors import InputError
 from wcfmi.models.base import Model, Parameters, Signal, param
 
-KINETICS = ("Fx", "Fy", "Fz", "Mx", "My", "Mz")
+KINETICS: tuple[str, ...] = ("Fx", "Fy", "Fz", "Mx", "My", "Mz")
 """Names of the six pushrim channels, in the column order of every pushrim array (hub frame, §4)."""
 
-KINETICS_UNITS = ("N", "N", "N", "N.m", "N.m", "N.m")
+KINETICS_UNITS: tuple[str, ...] = ("N", "N", "N", "N.m", "N.m", "N.m")
 """Units of :data:`KINETICS`."""
 
 RATE_CONVERSIONS = ("hold", "linear")

@@ -26,12 +26,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 from wcfmi.errors import ParameterError
 from wcfmi.models.base import Model, Parameters, Signal, param
 
 MODELS = ("WSC", "WSL", "IRE")
+
+FloatOrArray = Any
+"""A float or a numpy array: the kinematics serve single steps and whole recordings alike."""
 
 
 @dataclass(frozen=True)
@@ -106,12 +109,16 @@ class ChairOutputs(NamedTuple):
 
 # --- rear-wheel kinematics (models.md §1, no slip) ------------------------------------------------------------
 
-def body_velocity(omega_L: float, omega_R: float, r: float, b: float) -> tuple[float, float]:
+def body_velocity(
+    omega_L: FloatOrArray, omega_R: FloatOrArray, r: float, b: float,
+) -> tuple[FloatOrArray, FloatOrArray]:
     """Chair speed v [m/s] and yaw rate ω [rad/s] from the wheel speeds [rad/s] (models.md §1; check K1)."""
     return r * (omega_R + omega_L) / 2.0, r * (omega_R - omega_L) / (2.0 * b)
 
 
-def wheel_speeds(v: float, omega: float, r: float, b: float) -> tuple[float, float]:
+def wheel_speeds(
+    v: FloatOrArray, omega: FloatOrArray, r: float, b: float,
+) -> tuple[FloatOrArray, FloatOrArray]:
     """Wheel speeds ω_L, ω_R [rad/s] from v [m/s] and ω [rad/s]: ω_R,L = (v ± b ω)/r (models.md §2)."""
     return (v - b * omega) / r, (v + b * omega) / r
 
