@@ -6,6 +6,7 @@ import json
 import logging
 import math
 import sys
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -457,3 +458,36 @@ def test_an_fmu_built_from_other_sources_is_rebuilt(ssp_dir: Path, tmp_path: Pat
             archive.writestr(name, data)
     assert ensure_fmus(folder, "Estimator") == [fmu]
     assert ensure_fmus(folder, "Estimator") == []
+
+
+def test_in_process_slaves_run_on_the_installed_wcfmi_when_their_sources_are_its_own(ssp_dir: Path,
+                                                                                      tmp_path: Path) -> None:
+    """This checkout's FMUs embed exactly the installed sources: in-process, they run the installed (compiled)
+    build; an FMU whose embedded copy differs in one byte runs its own files, with the same results."""
+    from wcfmi.fmi.slave import ModelSlave
+    from wcfmi.master.pyslave import PythonSlaveComponent
+
+    execution, _ = open_system(ssp_dir, in_process=True)
+    with execution:
+        assert all(isinstance(c._slave, ModelSlave) for c in execution.components.values())
+    edited = tmp_path / "chair"
+    with zipfile.ZipFile(ssp_dir / "resources" / "Wheelchair.fmu") as archive:
+        archive.extractall(edited)
+    units = next((edited / "resources").glob("wcfmi_*")) / "units.py"
+    units.write_text(units.read_text(encoding="utf-8") + "# edited\n", encoding="utf-8")
+    script = edited / "resources" / ((edited / "resources" / "slavemodule.txt").read_text().strip() + ".py")
+    script.rename(script.with_name("edited_wheelchair.py"))  # a module name of its own, as a foreign FMU has
+    (edited / "resources" / "slavemodule.txt").write_text("edited_wheelchair")
+    own = PythonSlaveComponent("chair", edited)
+    installed = PythonSlaveComponent("chair", ssp_dir / "resources" / "Wheelchair.fmu")
+    assert not isinstance(own._slave, ModelSlave) and isinstance(installed._slave, ModelSlave)
+    for component in (own, installed):
+        component.enter_initialization(0.0)
+        component.exit_initialization()
+        component.inputs[:2] = (10.0, 12.0)
+        for k in range(200):
+            component.do_step(k * H, H)
+    np.testing.assert_array_equal(own.outputs, installed.outputs)
+    assert installed.outputs[0] > 0.0
+    own.close()
+    installed.close()

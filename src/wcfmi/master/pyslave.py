@@ -5,7 +5,9 @@ A pythonfmu FMU is a C++ binary that embeds the host's Python and calls the slav
 Python method it calls: with three calls per component and step, it, not the model, bounds an ergometer step
 (``bench/bench_master.py``). :class:`PythonSlaveComponent` imports the same module from the same extracted
 ``resources`` and calls the same methods the binary would (``setup_experiment``, ``set_real``, ``do_step``,
-``get_real`` …), so the results are the FMU's, bit for bit, at a fraction of the cost.
+``get_real`` …), so the results are the FMU's, bit for bit, at a fraction of the cost. A wcfmi FMU whose
+embedded sources are exactly the installed wcfmi's runs its script on the installed build instead, whose
+models are compiled (:func:`_on_installed_wcfmi`; the same numbers, ``tests/test_compiled.py``).
 
 Use it only for FMUs built with pythonfmu (:func:`is_python_fmu`), in a Python host; the FMU's binary, its
 FMI status mapping and its log callback are bypassed (messages are read from the slave's log queue and
@@ -17,11 +19,13 @@ from __future__ import annotations
 import importlib
 import inspect
 import logging
+import re
 import shutil
 import sys
 import zipfile
 from collections.abc import Mapping
 from pathlib import Path
+from types import ModuleType
 from typing import Any
 
 import numpy as np
@@ -166,25 +170,63 @@ class PythonSlaveComponent:
             raise StepError(self.name, variable, time, status_name, f"{where}: {self.last_message}")
 
     def _named_variable(self) -> str | None:
-        import re
-
         for name in (*self.input_names, *self.output_names, *self.variables):
             if re.search(rf"(?<![\w.]){re.escape(name)}(?![\w])", self.last_message):
                 return str(name)
         return None
 
 
+def _on_installed_wcfmi(resources: Path, module_name: str) -> ModuleType | None:
+    """The FMU's script run on the installed wcfmi, if the FMU embeds exactly the installed wcfmi's sources.
+
+    A wcfmi FMU carries the runtime part of wcfmi under a renamed package (:mod:`wcfmi.fmi.builder`). Where
+    every file of it equals the installed file (imports renamed back), the script's code is the installed code:
+    it then runs on the installed build, whose models are compiled (bit for bit the same numbers,
+    ``tests/test_compiled.py``), instead of the pure copy. Anything else (another version, an edited checkout,
+    a foreign FMU) returns None and runs the FMU's own files.
+    """
+    from wcfmi.fmi.builder import PACKAGE_ROOT, rewrite_imports
+
+    packages = [p for p in resources.glob("wcfmi_*") if p.is_dir()]
+    script = resources / f"{module_name}.py"
+    if len(packages) != 1 or not script.is_file():
+        return None
+    package = packages[0].name
+    for embedded in packages[0].rglob("*"):
+        if embedded.is_dir() or "__pycache__" in embedded.parts:
+            continue
+        installed = PACKAGE_ROOT / embedded.relative_to(packages[0])
+        if not installed.is_file():
+            return None
+        text = installed.read_text(encoding="utf-8")
+        if embedded.read_text(encoding="utf-8") != (rewrite_imports(text, package) if embedded.suffix == ".py"
+                                                     else text):
+            return None
+    name = f"{module_name}_on_wcfmi"  # not the FMU's module name: an FMU's binary may have loaded that one
+    if name in sys.modules:
+        return sys.modules[name]
+    source = re.sub(rf"^([ \t]*(?:from|import)[ \t]+){re.escape(package)}(?=[\s.]|$)", r"\1wcfmi",
+                    script.read_text(encoding="utf-8"), flags=re.MULTILINE)
+    module = ModuleType(name)
+    module.__file__ = str(script)
+    sys.modules[name] = module
+    exec(compile(source, str(script), "exec"), module.__dict__)  # the FMU's own script, on wcfmi
+    return module
+
+
 def _instantiate(folder: Path, name: str) -> Any:
     """Import the slave module from the FMU's resources and instantiate its class, as pythonfmu's binary does."""
     resources = folder / "resources"
     module_name = (resources / "slavemodule.txt").read_text(encoding="utf-8").strip()
-    if str(resources) not in sys.path:
-        sys.path.insert(0, str(resources))
-    module = importlib.import_module(module_name)
+    module = _on_installed_wcfmi(resources, module_name)
+    if module is None:
+        if str(resources) not in sys.path:
+            sys.path.insert(0, str(resources))
+        module = importlib.import_module(module_name)
     from pythonfmu import Fmi2Slave
 
     classes: list[Any] = [c for _, c in inspect.getmembers(module, inspect.isclass)
-               if issubclass(c, Fmi2Slave) and c.__module__ == module_name]
+                          if issubclass(c, Fmi2Slave) and c.__module__ == module.__name__]
     if len(classes) != 1:
         raise MasterError(f"component {name!r}: expected one slave class in {module_name}, found {classes}")
     return classes[0](instance_name=name, resources=str(resources), visible=False)
