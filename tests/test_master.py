@@ -473,7 +473,7 @@ def test_in_process_slaves_run_on_the_installed_wcfmi_when_their_sources_are_its
     edited = tmp_path / "chair"
     with zipfile.ZipFile(ssp_dir / "resources" / "Wheelchair.fmu") as archive:
         archive.extractall(edited)
-    units = next((edited / "resources").glob("wcfmi_*")) / "units.py"
+    units = next(p for p in (edited / "resources").glob("wcfmi_*") if p.is_dir()) / "units.py"
     units.write_text(units.read_text(encoding="utf-8") + "# edited\n", encoding="utf-8")
     script = edited / "resources" / ((edited / "resources" / "slavemodule.txt").read_text().strip() + ".py")
     script.rename(script.with_name("edited_wheelchair.py"))  # a module name of its own, as a foreign FMU has

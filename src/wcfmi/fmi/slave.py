@@ -337,6 +337,28 @@ class ModelSlave(Fmi2Slave):  # type: ignore[misc]
         self._write_outputs(outputs)
         return True
 
+    # --- a shortcut for an in-process master --------------------------------------------------------------
+
+    @property
+    def input_references(self) -> range:
+        """Value references of the model's inputs (all Real), in the model's order."""
+        return self._inputs
+
+    @property
+    def output_references(self) -> range:
+        """Value references of the model's outputs, in the model's order."""
+        return self._outputs
+
+    def exchange(self, inputs: list[float], current_time: float, step_size: float) -> tuple[bool, list[Value]]:
+        """``set_real`` of every input, ``do_step``, then every output: the three FMI calls in one.
+
+        For a master that calls this slave in-process (:mod:`wcfmi.master.pyslave`): ``inputs`` are floats in
+        the order of :attr:`input_references`; the outputs come in the order of :attr:`output_references`,
+        Boolean ones as the model gives them (0.0 or 1.0). Only the per-call reference checks are skipped.
+        """
+        self._values[self._inputs.start:self._inputs.stop] = inputs
+        return self.do_step(current_time, step_size), self._values[self._outputs.start:self._outputs.stop]
+
     def terminate(self) -> None:
         """Nothing to release: models hold no resources."""
 

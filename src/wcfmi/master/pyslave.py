@@ -94,6 +94,10 @@ class PythonSlaveComponent:
         self.parameters = dict(parameters or {})
         self._slave = _instantiate(folder, name)
         self._queue: list[Any] = self._slave.log_queue
+        # A wcfmi slave whose inputs and outputs are exactly the model's takes all three calls of a step in one.
+        fused = (getattr(self._slave, "exchange", None) and list(self._slave.input_references) == self._in_vrs
+                 and list(self._slave.output_references) == [v.valueReference for v in outputs])
+        self._exchange = self._slave.exchange if fused else None
 
     def enter_initialization(self, start_time: float) -> None:
         """``setup_experiment``, the parameters, ``enter_initialization_mode``, the initial guesses."""
@@ -113,14 +117,21 @@ class PythonSlaveComponent:
 
     def do_step(self, time: float, step: float) -> None:
         """``set_real``, ``do_step``, ``get_real``: a refused step is a StepError (Discard, or Error if logged)."""
-        slave = self._slave
-        slave.set_real(self._in_vrs, self.inputs.tolist())
-        ok = slave.do_step(time, step)
+        if self._exchange is not None:
+            ok, values = self._exchange(self.inputs.tolist(), time, step)
+        else:
+            self._slave.set_real(self._in_vrs, self.inputs.tolist())
+            ok = self._slave.do_step(time, step)
         if self._queue:
             self._check(time, "do_step", discard=not ok)
         elif not ok:
             raise StepError(self.name, nonfinite(self.input_names, self.inputs.tolist()), time, "Discard")
-        self._read()
+        if self._exchange is None:
+            self._read()
+            return
+        for i in self._bool:  # as get_boolean reads them
+            values[i] = values[i] != 0.0
+        self.outputs[:] = values
 
     def close(self) -> None:
         """``terminate``; remove the temporary folder (idempotent)."""
