@@ -118,3 +118,11 @@ def test_bus_load() -> None:
     payloads = [8, 8, 0, 8, 8, 4, 4]
     assert 0.6 < bus_load(payloads, 1e-3, 1_000_000) < 0.8
     assert bus_load(payloads, 1e-3, 500_000) > 1.0
+
+
+def test_wcfmi_drive_sim_takes_the_drives_own_options(capsys) -> None:
+    """``wcfmi drive-sim --interface ...`` as README gives it (the verb hands every option to the drive)."""
+    from wcfmi.cli import main
+
+    assert main(["drive-sim", "--interface", "virtual", "--channel", "cli-drive-sim", "--duration", "0.1"]) == 0
+    assert capsys.readouterr().out.strip() == "ready"

@@ -32,14 +32,18 @@ def build_parser() -> argparse.ArgumentParser:
     add_run_verbs(verbs)
     drive = verbs.add_parser("drive-sim", add_help=False,
                              help="run the simulated CiA 402 drive on a CAN bus (wcfmi drive-sim --help)")
-    drive.add_argument("drive_args", nargs=argparse.REMAINDER)
-    drive.set_defaults(func=_drive_sim)
+    drive.set_defaults(func=_drive_sim, drive_args=[])
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``wcfmi`` console script."""
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args, rest = parser.parse_known_args(argv)
+    if args.verb == "drive-sim":  # its options are the drive's own (argparse.REMAINDER drops leading --flags)
+        args.drive_args = rest
+    elif rest:
+        parser.error(f"unrecognized arguments: {' '.join(rest)}")
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
     try:
