@@ -32,7 +32,14 @@ from wcfmi.errors import InputError, ParameterError
 from wcfmi.results import Result
 from wcfmi.units import check_unit
 
-_INF, _isfinite = math.inf, math.isfinite
+
+def _nonfinite(values: tuple[float, ...]) -> bool:
+    """Whether any of ``values`` is NaN or infinite: their sum then is.
+
+    isnan and isinf compile to plain C under mypyc, where isfinite would be a Python call.
+    """
+    total: float = sum(values)
+    return math.isnan(total) or math.isinf(total)
 
 
 class Signal(NamedTuple):
@@ -166,13 +173,13 @@ class Model(ABC, Generic[P, S, U, Y]):
         ``inputs`` is an ``Inputs`` or any tuple in the order of ``INPUTS`` (a plain tuple is cheaper in a
         hot loop).
         """
-        if not 0.0 < h < _INF:
+        if not h > 0.0 or math.isinf(h):
             raise InputError(f"{type(self).__name__}: step h = {h!r} s must be finite and > 0 "
                              "(time cannot go backwards or stand still)")
-        if not _isfinite(sum(inputs)):
+        if _nonfinite(inputs):
             self._raise_bad_input(inputs)
         new = self.advance(state, inputs, h)  # type: ignore[arg-type]  # any tuple in INPUTS order
-        if not _isfinite(sum(new)):
+        if _nonfinite(new):
             raise InputError(f"{type(self).__name__}: state became non-finite ({new}) after a step of {h} s "
                              f"with inputs {inputs}; inputs or step are far outside the model's range")
         return new, self.outputs(new)
