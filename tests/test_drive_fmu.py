@@ -42,7 +42,7 @@ from fmpy.fmi2 import (  # noqa: E402
 )
 from fmpy.validation import validate_fmu  # noqa: E402
 
-from wcfmi.drive.cia402 import State  # noqa: E402
+from wcfmi.drive.cia402 import State, state_of  # noqa: E402
 from wcfmi.drive.client import BusConfig  # noqa: E402
 from wcfmi.drive.sim import SimulatedDrive  # noqa: E402
 
@@ -356,3 +356,65 @@ def test_the_master_runs_the_ergometer_on_the_can_drive_fmu(ssp_dir: Path, drive
     reference, result = results
     assert "plant.statusword_L" in result.names and np.max(result["plant.deadline_misses"]) == 0
     assert_same_speeds(reference, result)
+
+
+# --- another FMI host: libcosim (a C++ master, its own worker threads) -----------------------------------------
+
+_SSD = """<?xml version="1.0" encoding="UTF-8"?>
+<ssd:SystemStructureDescription xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"
+    xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" version="1.0" name="plant-alone">
+  <ssd:System name="plant-alone">
+    <ssd:Elements>
+      <ssd:Component name="plant" type="application/x-fmu-sharedlibrary" source="resources/{fmu}">
+        <ssd:ParameterBindings><ssd:ParameterBinding source="resources/{ssv}"/></ssd:ParameterBindings>
+      </ssd:Component>
+    </ssd:Elements>
+  </ssd:System>
+  <ssd:DefaultExperiment startTime="0" stopTime="1"/>
+</ssd:SystemStructureDescription>
+"""
+
+_SSV = """<?xml version="1.0" encoding="UTF-8"?>
+<ssv:ParameterSet xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues" version="1.0"
+    name="commands"><ssv:Parameters>{}</ssv:Parameters></ssv:ParameterSet>
+"""
+
+
+def test_libcosim_makes_the_same_swap(drive_fmus: dict[str, Path], tmp_path: Path) -> None:
+    """libcosimpy runs CanDrive (on its own simulated drive) where it runs MotorPlant: same wheel speeds.
+
+    Each system holds the plant alone, its speed commands set by a parameter set (values of inputs, as SSP
+    allows); 1 s at 1 ms from rest. The drive enables, follows, and misses no deadline under a foreign host.
+    """
+    pytest.importorskip("libcosimpy")
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+
+    log_output_level(CosimLogLevel.ERROR)
+    commands = {"omega_cmd_L": ("Real", "2.0"), "omega_cmd_R": ("Real", "-1.0")}
+    speeds = {}
+    for name, extra in (("MotorPlant", {}), ("CanDrive", {"simulated_drive": ("Boolean", "true"),
+                                                          **{k: ("Real", str(v)) for k, v in PATIENT.items()}})):
+        folder = tmp_path / name
+        (folder / "resources").mkdir(parents=True)
+        shutil.copyfile(drive_fmus[name], folder / "resources" / f"{name}.fmu")
+        values = "".join(f'<ssv:Parameter name="{k}"><ssv:{kind} value="{v}"/></ssv:Parameter>'
+                         for k, (kind, v) in {**commands, **extra}.items())
+        (folder / "resources" / "commands.ssv").write_text(_SSV.format(values), encoding="utf-8")
+        (folder / "SystemStructure.ssd").write_text(_SSD.format(fmu=f"{name}.fmu", ssv="commands.ssv"),
+                                                    encoding="utf-8")
+        cosim = CosimExecution.from_ssp_file(str(folder), step_size=round(H * 1e9))
+        observer = CosimObserver.create_last_value()
+        cosim.add_observer(observer)
+        plant = cosim.slave_index_from_instance_name("plant")
+        refs = {v.name.decode(): v.reference for v in cosim.slave_variables(plant)}
+        assert cosim.simulate_until(round(1.0 * 1e9))
+        speeds[name] = observer.last_real_values(plant, [refs["omega_L"], refs["omega_R"]])
+        if name == "CanDrive":
+            status, misses = observer.last_integer_values(plant, [refs["statusword_L"], refs["deadline_misses"]])
+            assert state_of(status) == State.OPERATION_ENABLED
+            assert misses == 0
+        del cosim  # frees the instances: CanDrive stops its drive
+    assert speeds["MotorPlant"] == pytest.approx([2.0, -1.0], abs=0.02)
+    assert speeds["CanDrive"] == pytest.approx(speeds["MotorPlant"], abs=3e-3)
