@@ -14,7 +14,6 @@ the exchange is deterministic as long as no deadline is missed).
 
 from __future__ import annotations
 
-import ctypes
 import gc
 import math
 import shutil
@@ -33,15 +32,11 @@ pytest.importorskip("pythonfmu")
 from fmpy import read_model_description  # noqa: E402
 from fmpy.fmi1 import FMICallException  # noqa: E402
 from fmpy.fmi2 import (  # noqa: E402
-    FMU2Slave,
-    fmi2CallbackAllocateMemoryTYPE,
-    fmi2CallbackFreeMemoryTYPE,
-    fmi2CallbackFunctions,
-    fmi2CallbackLoggerTYPE,
     fmi2Discard,
 )
 from fmpy.validation import validate_fmu  # noqa: E402
 
+from test_fmi_fmus import Host as FmuHost  # noqa: E402
 from wcfmi.drive.cia402 import State, state_of  # noqa: E402
 from wcfmi.drive.client import BusConfig  # noqa: E402
 from wcfmi.drive.sim import SimulatedDrive  # noqa: E402
@@ -54,47 +49,18 @@ PATIENT = {"feedback_timeout": 0.5, "heartbeat_timeout": 1.0}
 MAX_ABS, MAX_RMS = 3e-3, 1e-3
 
 
-class Host:
-    """One FMU instance through fmpy's low-level API, its log kept as (status, text)."""
+class Host(FmuHost):
+    """The fmpy host of test_fmi_fmus on a plant FMU: steps its six inputs, returns its wheel speeds."""
 
     def __init__(self, folder: Path, name: str = "inst", start: dict[str, Any] | None = None) -> None:
-        self.md = read_model_description(str(folder / "modelDescription.xml"))
-        self.vars = {v.name: v for v in self.md.modelVariables}
-        self.messages: list[tuple[int, str]] = []
-
-        def logger(env: object, instance: bytes, status: int, category: bytes, message: bytes) -> None:
-            self.messages.append((status, message.decode("utf-8", "replace")))
-
-        callbacks = fmi2CallbackFunctions()
-        callbacks.logger = fmi2CallbackLoggerTYPE(logger)
-        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
-        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
-        from fmpy.logging import addLoggerProxy
-
-        addLoggerProxy(ctypes.byref(callbacks))
-        self._callbacks = callbacks
-        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=str(folder),
-                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
-        self.fmu.instantiate(callbacks=callbacks, loggingOn=True)
-        self.fmu.setupExperiment(startTime=0.0)
-        self.fmu.enterInitializationMode()
-        for key, value in (start or {}).items():
-            self.set(key, value)
-        self.fmu.exitInitializationMode()
-        self.inputs = [self.vars[n].valueReference for n in ("omega_cmd_L", "omega_cmd_R", "tau_ff_L", "tau_ff_R",
-                                                             "M_L", "M_R")]
+        super().__init__(folder, name, start=start)
+        self.inputs = [self.vars[n] for n in ("omega_cmd_L", "omega_cmd_R", "tau_ff_L", "tau_ff_R", "M_L", "M_R")]
         self.speeds = [self.vars["omega_L"].valueReference, self.vars["omega_R"].valueReference]
         self.freed = False
 
-    def set(self, name: str, value: Any) -> None:
-        v = self.vars[name]
-        setter = {"Real": self.fmu.setReal, "Integer": self.fmu.setInteger, "Boolean": self.fmu.setBoolean,
-                  "String": self.fmu.setString}[v.type]
-        setter([v.valueReference], [value])
-
     def step(self, k: int, inputs: list[float]) -> list[float]:
         """Set the inputs, step from k h, return (omega_L, omega_R)."""
-        self.fmu.setReal(self.inputs, inputs)
+        self.fmu.setReal([v.valueReference for v in self.inputs], inputs)
         self.fmu.doStep(currentCommunicationPoint=k * H, communicationStepSize=H)
         return list(self.fmu.getReal(self.speeds))
 
@@ -104,8 +70,7 @@ class Host:
     def close(self) -> None:
         if not self.freed:
             self.freed = True
-            self.fmu.terminate()
-            self.fmu.freeInstance()
+            super().close()
 
 
 def profile(k: int) -> list[float]:
