@@ -41,9 +41,7 @@ def hand_moments(t: float) -> tuple[float, float]:
 def pure_models(folder: Path) -> tuple[ModuleType, ModuleType]:
     """The wheelchair and caster modules from their sources as plain Python, as an FMU carries them."""
     vendored = vendored_package()
-    for path, text in vendored.files:
-        (folder / vendored.name / path).parent.mkdir(parents=True, exist_ok=True)
-        (folder / vendored.name / path).write_text(text, encoding="utf-8")
+    vendored.write(folder)
     sys.path.insert(0, str(folder))
     return tuple(importlib.import_module(f"{vendored.name}.models.{m}") for m in ("wheelchair", "caster"))  # type: ignore[return-value]
 

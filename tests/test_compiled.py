@@ -30,9 +30,7 @@ MODELS = [("wheelchair", "Wheelchair"), ("caster", "CasterEstimator"), ("motor",
 def pure(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
     """The package name of a pure-Python copy of wcfmi's models, importable for this module's tests."""
     folder, vendored = tmp_path_factory.mktemp("pure"), vendored_package()
-    for path, text in vendored.files:
-        (folder / vendored.name / path).parent.mkdir(parents=True, exist_ok=True)
-        (folder / vendored.name / path).write_text(text, encoding="utf-8")
+    vendored.write(folder)
     sys.path.insert(0, str(folder))
     yield vendored.name
     sys.path.remove(str(folder))

@@ -72,7 +72,6 @@ DISTRIBUTIONS = {"can": "python-can"}
 ``importlib.metadata.packages_distributions()``, so that the build does not depend on what is installed)."""
 
 _EPOCH = (1980, 1, 1, 0, 0, 0)
-_IMPORT = re.compile(r"^(?P<indent>[ \t]*)(?P<kw>from|import)[ \t]+wcfmi(?=[\s.]|$)", re.MULTILINE)
 _STDLIB = frozenset(sys.stdlib_module_names)
 
 
@@ -87,10 +86,19 @@ class Vendored:
     name: str
     files: tuple[tuple[str, str], ...]
 
+    def write(self, folder: Path) -> Path:
+        """Write the package into ``folder`` (importable from there by :attr:`name`); return its directory."""
+        for path, text in self.files:
+            target = folder / self.name / path
+            target.parent.mkdir(parents=True, exist_ok=True)
+            target.write_text(text, encoding="utf-8")
+        return folder / self.name
 
-def rewrite_imports(source: str, package: str) -> str:
-    """``from wcfmi.x import y`` / ``import wcfmi.x`` statements of ``source`` retargeted to ``package``."""
-    return _IMPORT.sub(lambda m: f"{m['indent']}{m['kw']} {package}", source)
+
+def rewrite_imports(source: str, package: str, origin: str = "wcfmi") -> str:
+    """``from <origin>.x import y`` / ``import <origin>.x`` statements of ``source`` retargeted to ``package``."""
+    pattern = rf"^(?P<indent>[ \t]*)(?P<kw>from|import)[ \t]+{re.escape(origin)}(?=[\s.]|$)"
+    return re.sub(pattern, lambda m: f"{m['indent']}{m['kw']} {package}", source, flags=re.MULTILINE)
 
 
 def runtime_sources(root: Path = PACKAGE_ROOT, extras: Sequence[str] = ()) -> list[tuple[str, str]]:
@@ -284,10 +292,7 @@ def build_fmu(script: str | Path, out_dir: str | Path = DEFAULT_OUT, *, vendored
         resources = Path(tmp)
         script_text = rewrite_imports(script.read_text(encoding="utf-8"), vendored.name)
         (resources / f"{module_name}.py").write_text(script_text, encoding="utf-8")
-        for path, text in vendored.files:
-            target = resources / vendored.name / path
-            target.parent.mkdir(parents=True, exist_ok=True)
-            target.write_text(text, encoding="utf-8")
+        vendored.write(resources)
         try:
             model_name, xml, requirements = _describe(resources, module_name, vendored.name)
         except BuildError:

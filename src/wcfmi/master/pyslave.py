@@ -216,8 +216,7 @@ def _on_installed_wcfmi(resources: Path, module_name: str) -> ModuleType | None:
     name = f"{module_name}_on_wcfmi"  # not the FMU's module name: an FMU's binary may have loaded that one
     if name in sys.modules:
         return sys.modules[name]
-    source = re.sub(rf"^([ \t]*(?:from|import)[ \t]+){re.escape(package)}(?=[\s.]|$)", r"\1wcfmi",
-                    script.read_text(encoding="utf-8"), flags=re.MULTILINE)
+    source = rewrite_imports(script.read_text(encoding="utf-8"), "wcfmi", origin=package)
     module = ModuleType(name)
     module.__file__ = str(script)
     sys.modules[name] = module
