@@ -73,7 +73,7 @@ from wcfmi.drive.cia402 import (
 from wcfmi.drive.config import BusConfig, SafetyConfig, bus_load
 from wcfmi.drive.feedback import FEEDBACK_DTYPE, DriveOutputs, FeedbackDecoder, sidecar
 from wcfmi.drive.pacing import Pacer
-from wcfmi.drive.sim import EDS_PATH
+from wcfmi.drive.sim import eds_path
 from wcfmi.errors import (
     DriveBusError,
     DriveCommandError,
@@ -164,7 +164,7 @@ class DriveClient:
         self.params = params or MotorParams()
         self.h = step
         self.safety = safety or SafetyConfig()
-        self.eds = str(eds or EDS_PATH)
+        self.eds = str(eds or eds_path())
         self.physics_input = physics_input
         self.log_path = Path(log_path) if log_path is not None else None
         self.pacer = pacer

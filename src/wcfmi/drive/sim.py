@@ -69,7 +69,22 @@ from wcfmi.models.motor import MotorParams, MotorPlant, MotorState
 
 logger = logging.getLogger(__name__)
 
-EDS_PATH = Path(__file__).with_name("wcfmi_drive.eds")
+EDS_NAME = "wcfmi_drive.eds"
+"""The drive's object dictionary, beside this module."""
+
+
+def eds_path() -> Path:
+    """The EDS file, looked up when needed in the package's folders, not once at import.
+
+    Inside an FMU the folder this module was imported from can be gone (a host deleted an earlier FMU of the
+    same build); the package's search path then holds the copies that exist
+    (:func:`wcfmi.fmi.slave.refresh_package_paths`).
+    """
+    package = sys.modules[__name__.rpartition(".")[0]]
+    for folder in getattr(package, "__path__", ()):
+        if (Path(folder) / EDS_NAME).is_file():
+            return Path(folder) / EDS_NAME
+    return Path(__file__).with_name(EDS_NAME)
 """The object dictionary of the simulated drive (one axis)."""
 
 PRE_OPERATIONAL, OPERATIONAL, STOPPED, INITIALISING = 127, 5, 4, 0
@@ -163,7 +178,7 @@ class SimulatedDrive:
         self._thread.start()
 
     def _make_axis(self, node_id: int, side: int) -> _Axis:
-        node: Any = canopen.LocalNode(node_id, str(EDS_PATH))
+        node: Any = canopen.LocalNode(node_id, str(eds_path()))
         self.network.add_node(node)
         # The drive runs its own NMT and heartbeat (canopen's NmtSlave sends no boot-up on reset).
         self.network.unsubscribe(NMT_COB_ID, node.nmt.on_command)

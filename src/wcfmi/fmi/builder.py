@@ -13,6 +13,9 @@ The archive has pythonfmu's layout (``resources/<module>.py``, ``resources/slave
   and its EDS) go only into the FMUs whose script reaches them through its imports, under a name hashed over
   exactly the files that FMU embeds; the other FMUs keep the package, and the name, they had without them.
   Whatever else of wcfmi a script reaches (the master, the CLI, the builder) is a build error.
+- **copies that exist**: before its first import of the package, the script calls
+  :func:`wcfmi.fmi.slave.refresh_package_paths` (:func:`with_package_finder`), so that an FMU loaded after another
+  of the same build, whose folder a host has deleted, imports the package's submodules from a copy that exists.
 - **unique module names**: the script becomes ``resources/wcfmi_fmu_<script>_<tag>.py``. pythonfmu imports the
   script by module name, so two FMUs whose scripts share a module name would silently run the first one loaded.
 
@@ -65,7 +68,7 @@ OPTIONAL_FILES = ("fmi/drive_slave.py", "drive/__init__.py", "drive/cia402.py", 
 those need the ergometer and the master)."""
 
 DATA_FILES = {"drive/sim.py": ("drive/wcfmi_drive.eds",)}
-"""Data files that travel with a module (``EDS_PATH`` beside ``sim.py`` resolves inside the FMU)."""
+"""Data files that travel with a module (the EDS beside ``sim.py``, :func:`wcfmi.drive.sim.eds_path`)."""
 
 DISTRIBUTIONS = {"can": "python-can"}
 """pip distribution name by top-level import name, where they differ (an explicit table rather than
@@ -99,6 +102,36 @@ def rewrite_imports(source: str, package: str, origin: str = "wcfmi") -> str:
     """``from <origin>.x import y`` / ``import <origin>.x`` statements of ``source`` retargeted to ``package``."""
     pattern = rf"^(?P<indent>[ \t]*)(?P<kw>from|import)[ \t]+{re.escape(origin)}(?=[\s.]|$)"
     return re.sub(pattern, lambda m: f"{m['indent']}{m['kw']} {package}", source, flags=re.MULTILINE)
+
+
+PACKAGE_FINDER = "from wcfmi.fmi.slave import refresh_package_paths; refresh_package_paths()  # by wcfmi build\n"
+"""The line :func:`with_package_finder` puts before a script's first import of wcfmi."""
+
+
+def with_package_finder(source: str) -> str:
+    """``source`` of an FMU script with :data:`PACKAGE_FINDER` before its first import of wcfmi.
+
+    pythonfmu imports the script, and executes it again at every instantiation, before any slave exists: a
+    process that loaded the package from another FMU's folder must learn of this one before the script's
+    imports run (the ``[ctor] findClass`` / ``No module named`` failure of a second FMU in one process).
+    """
+    first = min((node.lineno for node in ast.parse(source).body if isinstance(node, (ast.Import, ast.ImportFrom))
+                 and any(name.split(".")[0] == "wcfmi" for name in _imported_modules(node))), default=None)
+    if first is None:
+        raise BuildError("an FMU script must import its slave class from wcfmi")
+    lines = source.splitlines(keepends=True)
+    return "".join([*lines[: first - 1], PACKAGE_FINDER, *lines[first - 1:]])
+
+
+def script_text(script: Path, package: str) -> str:
+    """The text of ``script`` as an FMU embeds it: with :data:`PACKAGE_FINDER`, importing ``package``."""
+    return rewrite_imports(with_package_finder(script.read_text(encoding="utf-8")), package)
+
+
+def _imported_modules(node: ast.Import | ast.ImportFrom) -> list[str]:
+    if isinstance(node, ast.Import):
+        return [alias.name for alias in node.names]
+    return [node.module] if node.module and node.level == 0 else []
 
 
 def runtime_sources(root: Path = PACKAGE_ROOT, extras: Sequence[str] = ()) -> list[tuple[str, str]]:
@@ -290,8 +323,8 @@ def build_fmu(script: str | Path, out_dir: str | Path = DEFAULT_OUT, *, vendored
     files: dict[str, bytes] = {}
     with tempfile.TemporaryDirectory(prefix="wcfmi_build_") as tmp:
         resources = Path(tmp)
-        script_text = rewrite_imports(script.read_text(encoding="utf-8"), vendored.name)
-        (resources / f"{module_name}.py").write_text(script_text, encoding="utf-8")
+        embedded = script_text(script, vendored.name)
+        (resources / f"{module_name}.py").write_text(embedded, encoding="utf-8")
         vendored.write(resources)
         try:
             model_name, xml, requirements = _describe(resources, module_name, vendored.name)
@@ -301,7 +334,7 @@ def build_fmu(script: str | Path, out_dir: str | Path = DEFAULT_OUT, *, vendored
             raise BuildError(f"{script}: the FMU class could not be instantiated to describe it: "
                              f"{type(err).__name__}: {err}") from err
     files["modelDescription.xml"] = xml
-    files[f"resources/{module_name}.py"] = script_text.encode("utf-8")
+    files[f"resources/{module_name}.py"] = embedded.encode("utf-8")
     files["resources/slavemodule.txt"] = module_name.encode("utf-8")
     files["resources/requirements.txt"] = "".join(f"{r}\n" for r in requirements).encode("utf-8")
     for path, text in vendored.files:

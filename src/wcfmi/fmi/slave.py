@@ -20,8 +20,9 @@ How pythonfmu 0.7.0 behaves and what this class does about it (``docs``: DESIGN.
   namespace and the second ``fmi2Instantiate`` segfaults. Defining an FMU class gives that reference back
   (:func:`_give_back_namespace_reference`).
 - Hosts extract FMUs to temporary folders; the embedded wcfmi package keeps its name for the process, so
-  a later load of an FMU of the same build finds it imported from a folder that may be gone.
-  :func:`_refresh_package_paths` adds the new folder to the package's search path.
+  a later load of an FMU of the same build finds it imported from a folder that may be gone. Every script
+  calls :func:`refresh_package_paths` before its own imports (the builder adds the call), which points the
+  package's search path at the copies that exist.
 - State save/restore covers the model state, the time and every variable, not only the registered variables.
 """
 
@@ -167,7 +168,6 @@ class ModelSlave(Fmi2Slave):  # type: ignore[misc]
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
-        _refresh_package_paths(self.resources)
         cls = type(self)
         # Fmi2Slave.__init__ shadows these class attributes with None; the class's values are meant.
         self.author, self.license, self.copyright = cls.author, cls.license, cls.copyright
@@ -518,25 +518,26 @@ class ModelSlave(Fmi2Slave):  # type: ignore[misc]
         return log_queue
 
 
-def _refresh_package_paths(resources: str | None) -> None:
-    """Let the embedded wcfmi package import its submodules from this FMU's resources too.
+def refresh_package_paths() -> None:
+    """Let the embedded wcfmi package import its submodules from every live copy of it on ``sys.path``.
 
     The package is imported once per process under its version-and-content name; if the folder it was first
     imported from is gone (hosts extract FMUs to temporary folders and delete them on unloading), a submodule
-    that is imported later (a lazy import) would not be found. Adding this instance's copy to the ``__path__``
-    of every loaded package of it fixes that; the code is the same, as the name says.
+    that a later FMU imports and no FMU before it did would not be found. pythonfmu puts each FMU's
+    ``resources`` on ``sys.path`` before it runs the FMU's script, so the search path of every loaded package
+    of it becomes the copies found there and those it had, as far as they still exist; the code is the same in
+    each, as the name says.
     """
     top = __name__.split(".")[0]
-    if not resources or not (Path(resources) / top).is_dir():
-        return
-    root = Path(resources) / top
+    roots = [Path(entry) / top for entry in sys.path if entry and (Path(entry) / top).is_dir()]
     for name, module in list(sys.modules.items()):
         if name != top and not name.startswith(top + "."):
             continue
         path = getattr(module, "__path__", None)
-        folder = str(root.joinpath(*name.split(".")[1:]))
-        if isinstance(path, list) and folder not in path and Path(folder).is_dir():
-            path.append(folder)
+        if not isinstance(path, list):
+            continue
+        copies = [str(root.joinpath(*name.split(".")[1:])) for root in roots]
+        path[:] = [folder for folder in dict.fromkeys([*copies, *path]) if Path(folder).is_dir()]
 
 
 def _give_back_namespace_reference(cls: type) -> None:

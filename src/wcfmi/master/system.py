@@ -86,7 +86,7 @@ def _out_of_date(fmu: Path) -> bool:
     import re
     import zipfile
 
-    from wcfmi.fmi.builder import fmu_scripts, rewrite_imports
+    from wcfmi.fmi.builder import fmu_scripts, script_text
 
     try:
         with zipfile.ZipFile(fmu) as archive:
@@ -103,8 +103,7 @@ def _out_of_date(fmu: Path) -> bool:
         vendored = _current_vendored(script)
         if module[len(name):].count("_") == vendored.count("_"):
             current = f"{name}{vendored}"
-            stale = module != current or embedded != rewrite_imports(script.read_text(encoding="utf-8"),
-                                                                     f"wcfmi_{vendored}")
+            stale = module != current or embedded != script_text(script, f"wcfmi_{vendored}")
             if stale:
                 logger.info("%s is out of date (built as %s, the checkout gives %s)", fmu, module, current)
             return stale
