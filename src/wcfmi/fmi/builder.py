@@ -74,6 +74,9 @@ DISTRIBUTIONS = {"can": "python-can"}
 """pip distribution name by top-level import name, where they differ (an explicit table rather than
 ``importlib.metadata.packages_distributions()``, so that the build does not depend on what is installed)."""
 
+EXTRAS = {"python-can": "can", "canopen": "can"}
+"""The wcfmi extra that installs a distribution an FMU script needs."""
+
 _EPOCH = (1980, 1, 1, 0, 0, 0)
 _STDLIB = frozenset(sys.stdlib_module_names)
 
@@ -236,31 +239,42 @@ def _slave_class(module: object, module_name: str) -> type[Fmi2Slave]:
     return found[0]
 
 
-def _third_party(resources: Path, script: str, vendored: str) -> list[str]:
-    """Third-party distributions that ``script`` imports, directly or through the vendored package.
+def _third_party_modules(start: Path, root: Path, package: str) -> set[str]:
+    """Top-level names of the third-party modules that ``start`` imports, directly or through ``package``.
 
-    Static: the imports (anywhere, lazy ones too, optional ones not: :func:`_imports`) of the script and of
-    every vendored module it reaches, read from the files in ``resources``; so the answer does not depend on
-    what this process imported before.
+    Static: the imports (anywhere, lazy ones too, optional ones not: :func:`_imports`) of ``start`` and of
+    every module of ``package`` (a folder of ``root``) that it reaches, read from the files; so the answer does
+    not depend on what this process imported before.
     """
     tops: set[str] = set()
     seen: set[Path] = set()
-    todo = [resources / f"{script}.py"]
+    todo = [start]
     while todo:
         path = todo.pop()
         if path in seen or not path.is_file():
             continue
         seen.add(path)
         for parts, members in _imports(path):
-            if parts[0] != vendored:
+            if parts[0] != package:
                 tops.add(parts[0])
                 continue
             for i in range(1, len(parts) + 1):  # the packages on the way and the module itself
-                prefix = resources.joinpath(*parts[:i])
+                prefix = root.joinpath(*parts[:i])
                 todo += [prefix / "__init__.py", prefix.with_suffix(".py")]
-            todo += [resources.joinpath(*parts, f"{member}.py") for member in members]
-    return sorted(DISTRIBUTIONS.get(t, t) for t in tops if t not in _STDLIB
-                  and t not in {vendored, "pythonfmu", "wcfmi"} and not t.startswith("_"))
+            todo += [root.joinpath(*parts, f"{member}.py") for member in members]
+    return {t for t in tops if t not in _STDLIB and t not in {package, "pythonfmu", "wcfmi"} and not t.startswith("_")}
+
+
+def _third_party(resources: Path, script: str, vendored: str) -> list[str]:
+    """Third-party distributions that the FMU script ``script`` in ``resources`` imports (its requirements)."""
+    return sorted(DISTRIBUTIONS.get(t, t) for t in _third_party_modules(resources / f"{script}.py", resources,
+                                                                        vendored))
+
+
+def missing_requirements(script: str | Path, root: Path = PACKAGE_ROOT) -> list[str]:
+    """The distributions that ``script``'s code imports and this Python lacks (none: it can be built here)."""
+    needed = _third_party_modules(Path(script), root.parent, root.name)
+    return sorted(DISTRIBUTIONS.get(t, t) for t in needed if importlib.util.find_spec(t) is None)
 
 
 def _describe(resources: Path, module_name: str, vendored: str) -> tuple[str, bytes, list[str]]:
@@ -358,13 +372,26 @@ def build_fmu(script: str | Path, out_dir: str | Path = DEFAULT_OUT, *, vendored
 
 
 def build_all(out_dir: str | Path = DEFAULT_OUT, scripts: Sequence[str | Path] | None = None) -> list[Path]:
-    """Build every FMU script (default: all of ``fmus/``) into ``out_dir``; return the ``.fmu`` paths."""
+    """Build every FMU script (default: all of ``fmus/``) into ``out_dir``; return the ``.fmu`` paths.
+
+    Of all of ``fmus/``, a script whose code needs a package this Python lacks (python-can for the CAN drive,
+    when only the ``fmi`` extra is installed) is left out with a warning that says what to install; a script
+    named in ``scripts`` is built or fails.
+    """
     chosen = [Path(s) for s in scripts] if scripts is not None else fmu_scripts()
     if not chosen:
         raise BuildError(f"no FMU scripts found in {FMU_SCRIPTS}")
     packages: dict[tuple[str, ...], Vendored] = {}
     built = []
     for script in chosen:
+        missing = missing_requirements(script)
+        if missing:
+            extra = ",".join(sorted({EXTRAS.get(name, name) for name in missing}))
+            what = f"{script.name}: it needs {', '.join(missing)}, not installed here (pip install 'wcfmi[{extra}]')"
+            if scripts is not None:
+                raise BuildError(f"cannot build {what}")
+            logger.warning("not building %s", what)
+            continue
         extras = required_extras(script)
         if extras not in packages:
             packages[extras] = vendored_package(extras=extras)
