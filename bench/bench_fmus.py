@@ -2,9 +2,11 @@
 
 Run: ``.venv/bin/python bench/bench_fmus.py`` (builds the FMUs into a temporary folder first). For each FMU, one
 step through fmpy is ``setReal`` (all inputs) + ``doStep`` + ``getReal``/``getBoolean`` (all outputs), the way a
-master exchanges every step; directly, it is ``model.step(state, inputs, h)``. A third column calls the same
-FMI functions on buffers prepared once (raw ctypes), the floor for a master. All run the same varied inputs,
-side by side in this one run; the figures are medians over repeats, in µs per step.
+master exchanges every step; directly, it is ``model.step(state, inputs, h)``, once on the installed build
+(compiled with mypyc unless installed with WCFMI_PURE=1) and once on the pure sources that the FMU itself runs,
+so that the FMU's overhead is measured against the same code. Another column calls the same FMI functions on
+buffers prepared once (raw ctypes), the floor for a master. All run the same varied inputs, side by side in this
+one run; the figures are medians over repeats, in µs per step.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from typing import Any
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
+from builds import installed_build, pure_module, pure_package
 from wcfmi.fmi.builder import build_all
 from wcfmi.models.biofeedback import Biofeedback
 from wcfmi.models.caster import CasterEstimator
@@ -37,6 +40,10 @@ MODELS: dict[str, Callable[[], Any]] = {
     "Wheelchair": Wheelchair, "CasterEstimator": CasterEstimator, "PushrimCompensator": PushrimCompensator,
     "MotorPlant": MotorPlant, "Compensator": Compensator, "Biofeedback": Biofeedback, "User": SyntheticUser,
 }
+SOURCES = {"Wheelchair": "wheelchair", "CasterEstimator": "caster", "PushrimCompensator": "pushrim",
+           "MotorPlant": "motor", "Compensator": "compensator", "Biofeedback": "biofeedback",
+           "User": "propulsion.synthetic"}
+"""The module of each model, for its pure copy."""
 
 
 def inputs_of(model: Any) -> list[tuple[float, ...]]:
@@ -119,19 +126,25 @@ def _raw_loop(fmu: Any, u: list[int], y_real: list[int], y_bool: list[int], rows
 def main() -> int:
     with tempfile.TemporaryDirectory(prefix="wcfmi_bench_") as tmp:
         built = {p.stem: p for p in build_all(Path(tmp) / "fmus")}
+        package = pure_package(Path(tmp) / "pure")
         print(f"per-step cost, median of {REPEATS} runs of {STEPS} steps (h = {H} s), Python {sys.version.split()[0]}")
-        print(f"{'FMU':<20}{'direct [µs]':>12}{'fmpy [µs]':>12}{'ratio':>8}{'overhead [µs]':>15}"
-              f"{'raw ctypes [µs]':>17}{'ratio':>8}")
+        print(f"direct: the installed models, {installed_build()}; pure: the same sources as plain Python, which the"
+              " FMUs run (through pythonfmu's binary); ratios to pure")
+        print(f"{'FMU':<20}{'direct [µs]':>12}{'pure [µs]':>11}{'fmpy [µs]':>11}{'ratio':>7}{'overhead [µs]':>15}"
+              f"{'raw ctypes [µs]':>17}{'ratio':>7}")
         for name, make in MODELS.items():
             folder = Path(extract(str(built[name]), unzipdir=str(Path(tmp) / name)))
+            make_pure = getattr(pure_module(package, SOURCES[name]), make.__name__)
             rows = [make().Inputs._make(row) for row in inputs_of(make())]
-            d, f, raw = [], [], []
+            d, p, f, raw = [], [], [], []
             for r in range(REPEATS):  # interleaved, so that all see the same machine load
                 d.append(direct(make(), rows))
+                p.append(direct(make_pure(), [tuple(row) for row in rows]))
                 f.append(through_fmpy(folder, rows, 2 * r))
                 raw.append(through_fmpy(folder, rows, 2 * r + 1, raw=True))
-            md, mf, mr = (statistics.median(x) * 1e6 for x in (d, f, raw))
-            print(f"{name:<20}{md:>12.2f}{mf:>12.2f}{mf / md:>8.2f}{mf - md:>15.2f}{mr:>17.2f}{mr / md:>8.2f}")
+            md, mp, mf, mr = (statistics.median(x) * 1e6 for x in (d, p, f, raw))
+            print(f"{name:<20}{md:>12.2f}{mp:>11.2f}{mf:>11.2f}{mf / mp:>7.2f}{mf - mp:>15.2f}{mr:>17.2f}"
+                  f"{mr / mp:>7.2f}")
     return 0
 
 

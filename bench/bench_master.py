@@ -1,7 +1,9 @@
 """The ergometer (ssp/SystemStructure.ssd) at h = 1 ms through three masters, side by side; memory of a long run.
 
 - ours: :mod:`wcfmi.master` (raw fmi2 calls on prepared arrays), Gauss-Seidel, with and without recording,
-  and with ``in_process=True`` (the FMUs' Python slaves called without pythonfmu's binary);
+  and with ``in_process=True`` (the FMUs' Python slaves called without pythonfmu's binary): on the installed
+  wcfmi (compiled with mypyc, unless installed with WCFMI_PURE=1) where the FMUs embed its sources, as
+  ``wcfmi run --in-process`` does, and on the FMUs' own pure sources, to separate the two gains;
 - libcosimpy: the same SSP through ``CosimExecution.from_ssp_file`` (C++ master, Jacobi), ``simulate_until``;
 - plain fmpy: a straightforward loop of ``FMU2Slave.setReal / doStep / getReal`` with Python lists and dicts;
 - the models wired directly in Python (:func:`wcfmi.ergometer.run`), the floor below every FMU master.
@@ -15,7 +17,9 @@ Usage: ``python bench/bench_master.py [--seconds 10] [--memory-minutes 1 | --ful
 from __future__ import annotations
 
 import argparse
+import contextlib
 import resource
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -23,14 +27,23 @@ import time
 from pathlib import Path
 from typing import Any
 
+from builds import installed_build
+
 H = 1e-3
 SSP = Path(__file__).resolve().parents[1] / "ssp"
 
 
-def ours(seconds: float, record: bool, in_process: bool = False) -> float:
-    from wcfmi.master import Recorder, open_system
+def ours(seconds: float, record: bool, in_process: bool = False, *, own_sources: bool = False) -> float:
+    """Wall time of our master; ``own_sources``: in-process slaves on the FMUs' own pure sources."""
+    from unittest import mock
 
-    execution, _ = open_system(SSP, in_process=in_process)
+    from wcfmi.master import Recorder, open_system, pyslave
+
+    # The FMUs embed the installed wcfmi's sources, so in-process slaves would run the installed build:
+    # without that shortcut they run the FMU's copy, as a foreign host would.
+    shortcut = mock.patch.object(pyslave, "_on_installed_wcfmi", lambda *_: None) if own_sources else None
+    with shortcut or contextlib.nullcontext():
+        execution, _ = open_system(SSP, in_process=in_process)
     with execution:
         execution.initialize()
         observers = [Recorder()] if record else []
@@ -161,33 +174,37 @@ def main() -> None:
     parser.add_argument("--full", action="store_true", help="memory run of the full 10 simulated minutes")
     parser.add_argument("--memory-format", choices=("csv", "mat"), default="csv", help="file of the memory run")
     parser.add_argument("--skip-memory", action="store_true")
-    parser.add_argument("--repeat", type=int, default=3, help="runs of each master, the best kept (default 3)")
+    parser.add_argument("--repeat", type=int, default=5, help="runs of each master, their median kept (default 5)")
     args = parser.parse_args()
     from wcfmi.master import ensure_fmus
 
     ensure_fmus(SSP)
     n = round(args.seconds / H)
+    build = installed_build()
     runs: dict[str, list[float]] = {}
     cases: list[tuple[str, Any]] = [
         ("wcfmi.master, no recording", lambda: ours(args.seconds, False)),
         ("wcfmi.master, every output recorded", lambda: ours(args.seconds, True)),
-        ("wcfmi.master --in-process, recorded", lambda: ours(args.seconds, True, True)),
+        (f"wcfmi.master --in-process, recorded, {build}", lambda: ours(args.seconds, True, True)),
+        ("wcfmi.master --in-process, recorded, FMUs' pure sources",
+         lambda: ours(args.seconds, True, True, own_sources=True)),
         ("libcosimpy (same SSP)", lambda: libcosim(args.seconds)),
         ("plain fmpy loop", lambda: plain_fmpy(args.seconds)),
         ("FMU calls alone, no coupling (floor)", lambda: floor(args.seconds)),
-        ("models wired in Python (no FMI)", lambda: direct(args.seconds)),
+        (f"models wired in Python (no FMI), {build}", lambda: direct(args.seconds)),
     ]
-    for _ in range(args.repeat):  # interleaved, best of each: the machine is shared
+    for _ in range(args.repeat):  # interleaved, so that a load on the shared machine weighs on all alike
         for name, case in cases:
             try:
                 runs.setdefault(name, []).append(case())
             except ImportError as err:
                 print(f"{name}: skipped ({err})")
-    rows = [(name, min(walls)) for name, walls in runs.items()]
-    print(f"ergometer, 6 FMUs, h = 1 ms, {args.seconds:g} s simulated ({n} macro steps), best of {args.repeat}:")
+    rows = [(name, statistics.median(walls)) for name, walls in runs.items()]
+    print(f"ergometer, 6 FMUs, h = 1 ms, {args.seconds:g} s simulated ({n} macro steps), median of {args.repeat} "
+          "runs; FMUs through their binaries run their embedded pure-Python sources:")
     best = rows[0][1]
     for name, wall in rows:
-        print(f"  {name:<38} {wall / n * 1e6:8.1f} us/step  {args.seconds / wall:6.1f}x real time  "
+        print(f"  {name:<58} {wall / n * 1e6:8.1f} us/step  {args.seconds / wall:6.1f}x real time  "
               f"{wall / best:5.2f}x ours")
     if not args.skip_memory:
         memory(10.0 if args.full else args.memory_minutes, f".{args.memory_format}")

@@ -6,14 +6,11 @@ by side in this one run, and the accuracy of both against a tight reference inte
 
 from __future__ import annotations
 
-import importlib
 import math
 import statistics
-import sys
 import tempfile
 import time
 import timeit
-from importlib.machinery import EXTENSION_SUFFIXES
 from pathlib import Path
 from types import ModuleType
 
@@ -22,7 +19,7 @@ from scipy.integrate import solve_ivp
 
 import wcfmi.models.caster
 import wcfmi.models.wheelchair
-from wcfmi.fmi.builder import vendored_package
+from builds import build_of, pure_module, pure_package
 from wcfmi.models.caster import CasterEstimator, CasterParams, caster_rate
 from wcfmi.models.wheelchair import ChairInputs, ChairParams, Wheelchair, derivatives
 
@@ -40,14 +37,8 @@ def hand_moments(t: float) -> tuple[float, float]:
 
 def pure_models(folder: Path) -> tuple[ModuleType, ModuleType]:
     """The wheelchair and caster modules from their sources as plain Python, as an FMU carries them."""
-    vendored = vendored_package()
-    vendored.write(folder)
-    sys.path.insert(0, str(folder))
-    return tuple(importlib.import_module(f"{vendored.name}.models.{m}") for m in ("wheelchair", "caster"))  # type: ignore[return-value]
-
-
-def build(kind: ModuleType) -> str:
-    return "compiled (mypyc)" if str(kind.__file__).endswith(tuple(EXTENSION_SUFFIXES)) else "pure Python"
+    package = pure_package(folder)
+    return pure_module(package, "wheelchair"), pure_module(package, "caster")
 
 
 def stepped(chair_module: ModuleType = wcfmi.models.wheelchair,
@@ -125,7 +116,7 @@ def per_step_costs() -> list[tuple[str, float]]:
 
 
 def main() -> None:
-    print(f"cost of one 1 ms step through the step contract, {build(wcfmi.models.wheelchair)} "
+    print(f"cost of one 1 ms step through the step contract, {build_of(wcfmi.models.wheelchair)} "
           "(median of 15 x 2000 calls)")
     for name, cost in per_step_costs():
         print(f"  {name:32s} {cost:6.2f} us")
@@ -147,7 +138,7 @@ def main() -> None:
     print(f"  reference: solve_ivp DOP853 rtol 1e-10 ({nfev} evaluations); final v = {ref[0]:.4f} m/s, "
           f"path end ({ref[4]:.2f}, {ref[5]:.2f}) m")
     per_step = wall / (T_END / H) * 1e6
-    print(f"  wcfmi step contract, 1 ms co-simulation steps, {build(wcfmi.models.wheelchair)}: {wall:7.3f} s ="
+    print(f"  wcfmi step contract, 1 ms co-simulation steps, {build_of(wcfmi.models.wheelchair)}: {wall:7.3f} s ="
           f" {T_END / wall:6.1f}x real time, {per_step:5.2f} us/step; {error(z_ours, ref)}")
     print(f"  the same sources as pure Python (as inside the FMUs): {wall_pure:7.3f} s = {T_END / wall_pure:6.1f}x"
           f" real time, {wall_pure / (T_END / H) * 1e6:5.2f} us/step; the same numbers, bit for bit;"
