@@ -565,7 +565,10 @@ def bus_from_args(args: argparse.Namespace) -> can.BusABC:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the simulated drive until SIGINT/SIGTERM (or ``--duration``); prints ``ready`` once it listens."""
-    parser = argparse.ArgumentParser(prog="wcfmi drive-sim", description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(prog="wcfmi drive-sim", description=(
+        "A simulated CiA 402 drive pair (the MotorPlant physics behind CANopen) on a CAN bus: one node per wheel, "
+        "CSV or PV mode, synchronous PDOs, heartbeats and EMCY. Prints 'ready' once it listens; runs until "
+        "SIGINT/SIGTERM or --duration."))
     parser.add_argument("--interface", default="udp_multicast", help="python-can interface (default udp_multicast)")
     parser.add_argument("--channel", default="239.74.163.2", help="channel (multicast group for udp_multicast)")
     parser.add_argument("--port", type=int, default=43113, help="UDP port (udp_multicast)")
@@ -574,7 +577,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--node-ids", default="1,2", help="node ids of the left and right axes")
     parser.add_argument("--pv-only", action="store_true", help="advertise PV only in 0x6502 (no CSV)")
     parser.add_argument("--duration", type=float, default=None, help="exit after this many seconds")
-    parser.add_argument("--log-level", default="WARNING")
+    parser.add_argument("--log-level", default="WARNING", help="logging level (default WARNING)")
     args = parser.parse_args(argv)
     logging.basicConfig(level=args.log_level.upper(), format="%(asctime)s %(name)s %(levelname)s %(message)s")
     stop = threading.Event()
