@@ -7,9 +7,15 @@ BIN := $(VENV)/bin
 
 # The editable install compiles the stepping models in place (setup.py): a model edit rebuilds them.
 $(BIN)/.installed: pyproject.toml setup.py $(wildcard src/wcfmi/models/*.py src/wcfmi/models/*/*.py)
+	@echo "wcfmi: installing wcfmi and its dependencies into $(VENV), and compiling the models with mypyc:"
+	@echo "wcfmi: about 3-5 minutes the first time (later, only after a model changes)"
+	@echo "wcfmi: [1/2] creating $(VENV) and upgrading pip"
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[test]'
+	@echo "wcfmi: [2/2] pip: the dependencies (numpy, scipy, fmpy, pythonfmu, python-can, matplotlib, ...), then"
+	@echo "wcfmi:       the models compiled by mypyc (pip's 'Building editable for wcfmi' step, about a minute)"
+	$(BIN)/pip install -e '.[test]'
+	@echo "wcfmi: installed; the first run also builds the 8 FMUs into ssp/resources (about 5 s, a line each)"
 	touch $@
 
 demo: $(BIN)/.installed

@@ -7,9 +7,21 @@ sub-parsers object; each verb sets ``func`` to a function of the parsed argument
 from __future__ import annotations
 
 import argparse
+import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from wcfmi.fmi.builder import BuildStep
+
+
+def print_build_progress(step: BuildStep) -> None:
+    """Show :func:`~wcfmi.fmi.builder.build_all` going, on stderr: ``building user.py (7/8)… User.fmu, 0.6 s``."""
+    if step.fmu is None:
+        print(f"building {step.script.name} ({step.index}/{step.total})…", end="", file=sys.stderr, flush=True)
+    else:
+        print(f" {step.fmu.name}, {step.seconds:.1f} s", file=sys.stderr, flush=True)
 
 
 def build(args: argparse.Namespace) -> int:
@@ -18,7 +30,7 @@ def build(args: argparse.Namespace) -> int:
 
     out = Path(args.out) if args.out else DEFAULT_OUT
     scripts = args.scripts or None
-    for path in build_all(out, scripts):
+    for path in build_all(out, scripts, progress=print_build_progress):
         print(path)
     return 0
 

@@ -30,8 +30,9 @@ import logging
 import re
 import sys
 import tempfile
+import time
 import zipfile
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from xml.dom.minidom import parseString
@@ -77,6 +78,24 @@ _STDLIB = frozenset(sys.stdlib_module_names)
 
 class BuildError(WcfmiError, RuntimeError):
     """An FMU could not be built (names the script and the reason)."""
+
+
+@dataclass(frozen=True)
+class BuildStep:
+    """Where :func:`build_all` is: about to build FMU ``index`` of ``total`` (``fmu`` None), or done with it.
+
+    The library reports through a callback and logs; the command line prints (``wcfmi run``, ``wcfmi build``).
+    """
+
+    index: int
+    total: int
+    script: Path
+    fmu: Path | None = None
+    seconds: float = 0.0
+    """Wall time of this FMU's build [s] (when ``fmu`` is set)."""
+
+
+BuildProgress = Callable[[BuildStep], None]
 
 
 @dataclass(frozen=True)
@@ -324,16 +343,27 @@ def build_fmu(script: str | Path, out_dir: str | Path = DEFAULT_OUT, *, vendored
     return target
 
 
-def build_all(out_dir: str | Path = DEFAULT_OUT, scripts: Sequence[str | Path] | None = None) -> list[Path]:
-    """Build every FMU script (default: all of ``fmus/``) into ``out_dir``; return the ``.fmu`` paths."""
+def build_all(out_dir: str | Path = DEFAULT_OUT, scripts: Sequence[str | Path] | None = None, *,
+              progress: BuildProgress | None = None) -> list[Path]:
+    """Build every FMU script (default: all of ``fmus/``) into ``out_dir``; return the ``.fmu`` paths.
+
+    ``progress`` is called before and after each FMU (:class:`BuildStep`), so that a caller can show it.
+    """
     chosen = [Path(s) for s in scripts] if scripts is not None else fmu_scripts()
     if not chosen:
         raise BuildError(f"no FMU scripts found in {FMU_SCRIPTS}")
     packages: dict[tuple[str, ...], Vendored] = {}
     built = []
-    for script in chosen:
+    for index, script in enumerate(chosen, 1):
+        if progress is not None:
+            progress(BuildStep(index, len(chosen), script))
+        start = time.perf_counter()
         extras = required_extras(script)
         if extras not in packages:
             packages[extras] = vendored_package(extras=extras)
         built.append(build_fmu(script, out_dir, vendored=packages[extras]))
+        seconds = time.perf_counter() - start
+        logger.info("FMU %d/%d: %s in %.2f s", index, len(chosen), built[-1].name, seconds)
+        if progress is not None:
+            progress(BuildStep(index, len(chosen), script, built[-1], seconds))
     return built

@@ -282,10 +282,17 @@ def plant_params(system: System, overrides: Overrides, name: str) -> MotorParams
 
 def _load(path: Path, variant: str | None) -> System:
     """The variant as :func:`~wcfmi.master.system.open_system` will read it (its FMUs built first)."""
+    import time
+
+    from wcfmi.cli_fmi import print_build_progress
     from wcfmi.master.system import ensure_fmus
     from wcfmi.ssp import load
 
-    ensure_fmus(path, variant)
+    start = time.perf_counter()
+    built = ensure_fmus(path, variant, progress=print_build_progress)
+    if built:  # the first run (or one after a model edit) builds the FMUs: say so, with the time it took
+        print(f"FMUs built into {built[0].parent} in {time.perf_counter() - start:.1f} s (later runs reuse them)",
+              file=sys.stderr)
     return _load_archive(path, variant) if path.suffix == ".ssp" else load(path, variant)
 
 

@@ -19,13 +19,16 @@ import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from wcfmi.master.component import Component, FmuComponent, Value
 from wcfmi.master.errors import MasterError
 from wcfmi.master.execution import Execution, Link
 from wcfmi.ssp import ParameterSet, System
 from wcfmi.ssp.package import member_name
+
+if TYPE_CHECKING:
+    from wcfmi.fmi.builder import BuildProgress
 
 logger = logging.getLogger(__name__)
 
@@ -41,13 +44,14 @@ class Overrides:
     values: dict[str, Value | str] = field(default_factory=dict)
 
 
-def ensure_fmus(path: str | Path, variant: str | None = None) -> list[Path]:
+def ensure_fmus(path: str | Path, variant: str | None = None, *, progress: BuildProgress | None = None) -> list[Path]:
     """Build the FMUs that an SSP *folder*'s variant references but lacks, or holds built from other sources.
 
     An FMU counts as out of date when it was built by :mod:`wcfmi.fmi.builder` from a script of ``fmus/``
     and its embedded script or wcfmi package differs from this checkout's (the builder names the package by
     a hash of its sources); FMUs of other origins are left alone. Returns the FMUs built (none if all are
-    there and current, or if ``path`` is an archive).
+    there and current, or if ``path`` is an archive). ``progress`` sees each FMU built
+    (:func:`wcfmi.fmi.builder.build_all`).
     """
     from wcfmi.ssp.package import open_package
     from wcfmi.ssp.read import read_system
@@ -71,13 +75,12 @@ def ensure_fmus(path: str | Path, variant: str | None = None) -> list[Path]:
                     missing.add(folder / member)
     if not missing:
         return []
-    from wcfmi.fmi.builder import build_all, build_fmu, fmu_scripts
+    from wcfmi.fmi.builder import build_all
 
-    out_dirs = {p.parent for p in missing}
     built = []
-    for out in sorted(out_dirs):
+    for out in sorted({p.parent for p in missing}):
         logger.info("building the FMUs into %s", out)
-        built += build_all(out) if len(out_dirs) == 1 else [build_fmu(s, out) for s in fmu_scripts()]
+        built += build_all(out, progress=progress)
     return [p for p in built if p in missing]
 
 
