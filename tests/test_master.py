@@ -307,7 +307,7 @@ def test_demo_plot_has_labelled_axes_with_units(ssp_dir: Path, tmp_path: Path) -
     path = plot_ergometer(result, tmp_path / "demo.png")
     assert path.read_bytes()[:4] == b"\x89PNG" and path.stat().st_size > 10_000
     axes = ergometer_figure(result).axes
-    assert len(axes) == 6
+    assert len(axes) == 11  # four rows of left and right wheel panels; the chair: path, speed, yaw rate
     for ax in axes:
         assert ax.get_title() and ax.lines
         for label in (ax.get_xlabel(), ax.get_ylabel()):

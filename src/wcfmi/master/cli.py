@@ -191,11 +191,11 @@ def _run(args: argparse.Namespace, path: Path, overrides: Overrides, substitutes
         print(f"real time x{args.real_time:g}: {pacer.overruns} overrun(s) of {info.steps} steps, "
               f"worst {pacer.worst_lateness * 1e3:.2f} ms late")
     if args.plot:
-        from wcfmi.plot import plot_ergometer, plot_result
+        from wcfmi.plot import RunMetadata, plot_run
 
-        needed = ("chair.omega_L", "plant.omega_L", "caster.phi_L", "biofeedback.M_BF_L")
-        drawn = (plot_ergometer if all(n in result.names for n in needed) else plot_result)(result, args.plot)
-        print(f"plot: {drawn}")
+        metadata = RunMetadata.of(system, path, algorithm=execution.algorithm, step=execution.step, stop_time=stop,
+                                  extra_sets=args.parameter_set, values=args.param)
+        print(f"plot: {plot_run(result, args.plot, metadata)}")
     return 0
 
 
