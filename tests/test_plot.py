@@ -142,3 +142,10 @@ def test_an_overground_run_is_drawn_with_its_chairs_speed_and_path(ssp_dir: Path
     fig = result_figure(result, metadata=metadata)
     assert [ax for ax in fig.axes if ax.get_title() == "chair: speed"]
     assert_start_and_end_marked(path_axes(fig), result["chair.x"], result["chair.y"])
+
+
+def test_a_result_without_variables_still_draws(tmp_path: Path) -> None:
+    from wcfmi.plot import plot_result
+
+    empty = Result.from_rows([0.0, 0.1], [], np.zeros((2, 0)), [])
+    assert plot_result(empty, tmp_path / "empty.png").read_bytes()[:4] == b"\x89PNG"

@@ -96,8 +96,8 @@ def _figure(size: tuple[float, float], metadata: RunMetadata | None) -> Any:
 def _path_panel(ax: Any, x: np.ndarray, y: np.ndarray, t: np.ndarray, title: str) -> None:
     """The chair's path with its start and end marked, axes equal (so a turn looks like one)."""
     ax.plot(x, y, color=CHAIR, label="path")
-    marks = np.arange(5.0, t[-1], 5.0) if t[-1] > 5.0 else np.array([])  # where the chair was every 5 s
-    at = np.searchsorted(t, marks).clip(0, len(t) - 1)
+    marks = np.arange(5.0 * (np.floor(t[0] / 5.0) + 1), t[-1], 5.0)  # where the chair was every 5 s
+    at = np.searchsorted(t, marks)
     if at.size:
         ax.plot(x[at], y[at], "|", color="dimgray", markersize=10, markeredgewidth=2, label="every 5 s")
         for k, time in zip(at, marks, strict=True):
@@ -232,9 +232,9 @@ def result_figure(result: Result, variables: Sequence[str] | None = None,
     rest = rest if variables else rest[:16]
     columns = 4 if len(chair_panels) + len(rest) > 4 else max(len(chair_panels) + len(rest), 1)
     chair_rows = -(-len(chair_panels) // columns)
-    rows = chair_rows + -(-len(rest) // columns)
+    rows = max(chair_rows + -(-len(rest) // columns), 1)
     fig = _figure((4.2 * columns, 3.2 * rows + (1.0 if metadata else 0.0)), metadata)
-    grid = fig.add_gridspec(max(rows, 1), columns)
+    grid = fig.add_gridspec(rows, columns)
     for i, (kind, c) in enumerate(chair_panels):
         ax = fig.add_subplot(grid[i // columns, i % columns])
         if kind == "path":

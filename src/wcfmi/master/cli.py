@@ -74,7 +74,8 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
                         "held between rows); the demo's default is its left turn")
     parser.add_argument("--output", metavar="FILE.csv|.mat", help="stream the results to a file as the run goes")
     parser.add_argument("--decimation", type=int, default=1, metavar="N", help="record every N-th step (default 1)")
-    parser.add_argument("--plot", metavar="FILE.png", help="draw the ergometer figure")
+    parser.add_argument("--plot", metavar="FILE.png", help="draw the run: the ergometer's figure, else the "
+                        "chair's path and speed, then every variable")
     parser.add_argument("--real-time", nargs="?", type=float, const=1.0, metavar="FACTOR",
                         help="pace the run to the wall clock (FACTOR times real time, default 1)")
     parser.add_argument("--progress", action="store_true", help="show a progress bar on stderr")
