@@ -34,8 +34,9 @@ def test_build_leaves_out_the_can_drive_and_says_what_to_install(tmp_path: Path)
     built = sorted(p.stem for p in tmp_path.glob("*.fmu"))
     assert built == ["Biofeedback", "CasterEstimator", "Compensator", "MotorPlant", "PushrimCompensator", "User",
                      "Wheelchair"]
-    lines = [line for line in done.stderr.splitlines() if line.strip()]
-    assert len(lines) == 1 and "can_drive.py" in lines[0] and "python-can" in lines[0] and HINT in lines[0], lines
+    about = [line for line in done.stderr.splitlines() if "can_drive" in line or "python-can" in line]
+    assert len(about) == 1 and "can_drive.py" in about[0] and "python-can" in about[0] and HINT in about[0], about
+    assert "(7/7)" in done.stderr and "/8)" not in done.stderr  # the progress counts what is built
     assert "Traceback" not in done.stderr
 
 

@@ -33,8 +33,9 @@ import logging
 import re
 import sys
 import tempfile
+import time
 import zipfile
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from xml.dom.minidom import parseString
@@ -83,6 +84,24 @@ _STDLIB = frozenset(sys.stdlib_module_names)
 
 class BuildError(WcfmiError, RuntimeError):
     """An FMU could not be built (names the script and the reason)."""
+
+
+@dataclass(frozen=True)
+class BuildStep:
+    """Where :func:`build_all` is: about to build FMU ``index`` of ``total`` (``fmu`` None), or done with it.
+
+    The library reports through a callback and logs; the command line prints (``wcfmi run``, ``wcfmi build``).
+    """
+
+    index: int
+    total: int
+    script: Path
+    fmu: Path | None = None
+    seconds: float = 0.0
+    """Wall time of this FMU's build [s] (when ``fmu`` is set)."""
+
+
+BuildProgress = Callable[[BuildStep], None]
 
 
 @dataclass(frozen=True)
@@ -371,29 +390,41 @@ def build_fmu(script: str | Path, out_dir: str | Path = DEFAULT_OUT, *, vendored
     return target
 
 
-def build_all(out_dir: str | Path = DEFAULT_OUT, scripts: Sequence[str | Path] | None = None) -> list[Path]:
+def build_all(out_dir: str | Path = DEFAULT_OUT, scripts: Sequence[str | Path] | None = None, *,
+              progress: BuildProgress | None = None) -> list[Path]:
     """Build every FMU script (default: all of ``fmus/``) into ``out_dir``; return the ``.fmu`` paths.
 
     Of all of ``fmus/``, a script whose code needs a package this Python lacks (python-can for the CAN drive,
     when only the ``fmi`` extra is installed) is left out with a warning that says what to install; a script
-    named in ``scripts`` is built or fails.
+    named in ``scripts`` is built or fails. ``progress`` is called before and after each FMU
+    (:class:`BuildStep`), so that a caller can show it.
     """
     chosen = [Path(s) for s in scripts] if scripts is not None else fmu_scripts()
     if not chosen:
         raise BuildError(f"no FMU scripts found in {FMU_SCRIPTS}")
-    packages: dict[tuple[str, ...], Vendored] = {}
-    built = []
+    buildable = []
     for script in chosen:
         missing = missing_requirements(script)
-        if missing:
-            extra = ",".join(sorted({EXTRAS.get(name, name) for name in missing}))
-            what = f"{script.name}: it needs {', '.join(missing)}, not installed here (pip install 'wcfmi[{extra}]')"
-            if scripts is not None:
-                raise BuildError(f"cannot build {what}")
-            logger.warning("not building %s", what)
+        if not missing:
+            buildable.append(script)
             continue
+        extra = ",".join(sorted({EXTRAS.get(name, name) for name in missing}))
+        what = f"{script.name}: it needs {', '.join(missing)}, not installed here (pip install 'wcfmi[{extra}]')"
+        if scripts is not None:
+            raise BuildError(f"cannot build {what}")
+        logger.warning("not building %s", what)
+    packages: dict[tuple[str, ...], Vendored] = {}
+    built = []
+    for index, script in enumerate(buildable, 1):
+        if progress is not None:
+            progress(BuildStep(index, len(buildable), script))
+        start = time.perf_counter()
         extras = required_extras(script)
         if extras not in packages:
             packages[extras] = vendored_package(extras=extras)
         built.append(build_fmu(script, out_dir, vendored=packages[extras]))
+        seconds = time.perf_counter() - start
+        logger.info("FMU %d/%d: %s in %.2f s", index, len(buildable), built[-1].name, seconds)
+        if progress is not None:
+            progress(BuildStep(index, len(buildable), script, built[-1], seconds))
     return built

@@ -74,7 +74,8 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
                         "held between rows); the demo's default is its left turn")
     parser.add_argument("--output", metavar="FILE.csv|.mat", help="stream the results to a file as the run goes")
     parser.add_argument("--decimation", type=int, default=1, metavar="N", help="record every N-th step (default 1)")
-    parser.add_argument("--plot", metavar="FILE.png", help="draw the ergometer figure")
+    parser.add_argument("--plot", metavar="FILE.png", help="draw the run: the ergometer's figure, else the "
+                        "chair's path and speed, then every variable")
     parser.add_argument("--real-time", nargs="?", type=float, const=1.0, metavar="FACTOR",
                         help="pace the run to the wall clock (FACTOR times real time, default 1)")
     parser.add_argument("--progress", action="store_true", help="show a progress bar on stderr")
@@ -191,11 +192,11 @@ def _run(args: argparse.Namespace, path: Path, overrides: Overrides, substitutes
         print(f"real time x{args.real_time:g}: {pacer.overruns} overrun(s) of {info.steps} steps, "
               f"worst {pacer.worst_lateness * 1e3:.2f} ms late")
     if args.plot:
-        from wcfmi.plot import plot_ergometer, plot_result
+        from wcfmi.plot import RunMetadata, plot_run
 
-        needed = ("chair.omega_L", "plant.omega_L", "caster.phi_L", "biofeedback.M_BF_L")
-        drawn = (plot_ergometer if all(n in result.names for n in needed) else plot_result)(result, args.plot)
-        print(f"plot: {drawn}")
+        metadata = RunMetadata.of(system, path, algorithm=execution.algorithm, step=execution.step, stop_time=stop,
+                                  extra_sets=args.parameter_set, values=args.param)
+        print(f"plot: {plot_run(result, args.plot, metadata)}")
     return 0
 
 
@@ -282,10 +283,17 @@ def plant_params(system: System, overrides: Overrides, name: str) -> MotorParams
 
 def _load(path: Path, variant: str | None) -> System:
     """The variant as :func:`~wcfmi.master.system.open_system` will read it (its FMUs built first)."""
+    import time
+
+    from wcfmi.cli_fmi import print_build_progress
     from wcfmi.master.system import ensure_fmus
     from wcfmi.ssp import load
 
-    ensure_fmus(path, variant)
+    start = time.perf_counter()
+    built = ensure_fmus(path, variant, progress=print_build_progress)
+    if built:  # the first run (or one after a model edit) builds the FMUs: say so, with the time it took
+        print(f"FMUs built into {built[0].parent} in {time.perf_counter() - start:.1f} s (later runs reuse them)",
+              file=sys.stderr)
     return _load_archive(path, variant) if path.suffix == ".ssp" else load(path, variant)
 
 
