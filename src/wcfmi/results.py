@@ -11,6 +11,8 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from wcfmi.errors import RecordingError
+
 
 @dataclass(frozen=True)
 class Result:
@@ -69,13 +71,12 @@ class Result:
         return len(self.array)
 
     def write_csv(self, path: str | Path) -> Path:
-        """Write a CSV file: a header of ``name [unit]`` then one row per time (parent folders are created)."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        header = ",".join(f"{name} [{self.units.get(name, '')}]" for name in self.names)
-        columns = np.column_stack([self[name] for name in self.names])
-        np.savetxt(path, columns, delimiter=",", header=header, comments="", fmt="%.17g")
-        return path
+        """Write a CSV file that ``fmpy.util.read_csv`` reads by name, its units beside it (:class:`CsvWriter`)."""
+        writer = CsvWriter(path, self.names, [self.units.get(name, "") for name in self.names], block=len(self) or 1)
+        with writer:
+            for row in np.column_stack([self[name] for name in self.names]):
+                writer.append(row)
+        return writer.path
 
     def write_mat(self, path: str | Path) -> Path:
         """Write a MATLAB file (:func:`write_mat`)."""
@@ -84,9 +85,10 @@ class Result:
 
     @classmethod
     def from_csv(cls, path: str | Path) -> Result:
-        """Read a CSV file of :meth:`write_csv` or :class:`CsvWriter` (header ``name [unit]``), even a partial one.
+        """Read a CSV file of :meth:`write_csv` or :class:`CsvWriter`, even a partial one, with its units file.
 
-        A last line cut short (a run killed while writing) is dropped.
+        A last line cut short (a run killed while writing) is dropped. Files of wcfmi 0.1, whose header carried
+        the units (``name [unit]``), are read too.
         """
         path = Path(path)
         with path.open(encoding="utf-8") as stream:
@@ -94,14 +96,18 @@ class Result:
             lines = [line for line in stream if line.endswith("\n")]
         names, units = [], []
         for item in header:
-            name, _, unit = item.partition(" [")
+            name, _, unit = item.strip('"').partition(" [")
             names.append(name.strip())
             units.append(unit.rstrip("]"))
+        sidecar = units_path(path)
+        if sidecar.is_file():
+            known = dict(line.rstrip("\n").split(",", 1) for line in sidecar.open(encoding="utf-8").readlines()[1:])
+            units = [known.get(name, unit) for name, unit in zip(names, units, strict=True)]
         rows = [line.split(",") for line in lines]
         values = np.array([[float(x) for x in row] for row in rows if len(row) == len(names)], dtype=np.float64)
         values = values.reshape(-1, len(names))
         if not names or names[0] != "time":
-            raise ValueError(f"{path}: the first column must be 'time', got {names[:1]}")
+            raise RecordingError(f"{path}: the first column must be 'time', got {names[:1]}")
         return cls.from_rows(values[:, 0], names[1:], values[:, 1:], units[1:])
 
     @classmethod
@@ -176,8 +182,18 @@ class _BlockWriter:
         raise NotImplementedError
 
 
+def units_path(csv: str | Path) -> Path:
+    """The units file beside a results CSV: ``run.csv`` → ``run.units.csv`` (columns ``name,unit``)."""
+    csv = Path(csv)
+    return csv.with_name(f"{csv.stem}.units.csv")
+
+
 class CsvWriter(_BlockWriter):
-    """A CSV file written as the run goes: header ``name [unit]``, then rows appended in blocks and flushed.
+    """A CSV file written as the run goes, as fmpy writes and reads them, and its units in a second file.
+
+    The header is the column names (``time`` first), so that ``fmpy.util.read_csv`` reads the file by name;
+    every value is written as the shortest decimal that reads back to the same double (``0.003``, not
+    ``0.0030000000000000001``). The units go to :func:`units_path` (``name,unit`` per column), written first.
 
     Parameters
     ----------
@@ -193,11 +209,13 @@ class CsvWriter(_BlockWriter):
     def __init__(self, path: str | Path, names: Sequence[str], units: Sequence[str], *, block: int = 1000) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
+        units_path(self.path).write_text("name,unit\n" + "".join(
+            f"{n},{u}\n" for n, u in zip(names, units, strict=True)), encoding="utf-8")
         self._file = self.path.open("w", encoding="utf-8")
-        self._file.write(",".join(f"{n} [{u}]" for n, u in zip(names, units, strict=True)) + "\n")
+        self._file.write(",".join(names) + "\n")
         self._file.flush()
         super().__init__(len(names), block)
-        self._format = ",".join(["%.17g"] * len(names)) + "\n"
+        self._format = ",".join(["%r"] * len(names)) + "\n"  # repr: the shortest exact decimal
 
     def _write(self, block: NDArray[np.float64]) -> None:
         self._file.write((self._format * len(block)) % tuple(block.ravel().tolist()))
@@ -208,6 +226,12 @@ class CsvWriter(_BlockWriter):
         if not self._file.closed:
             self.flush()
             self._file.close()
+
+    def __enter__(self) -> CsvWriter:
+        return self
+
+    def __exit__(self, *_: object) -> None:
+        self.close()
 
 
 class MatWriter(_BlockWriter):
