@@ -1,0 +1,43 @@
+/* The contract between a native model kernel and the FMI 2.0 wrapper shared by every native wcfmi FMU.
+ *
+ * A kernel is the C99 twin of one Python model (wcfmi.models.*): the same equations, the same integrator, the
+ * same operations in the same order, so that it equals the Python model, which stays the reference and the test
+ * oracle. Its variables are laid out by the header that wcfmi.native.layout generates from the Python FMU's
+ * variable table (<Name>_layout.h: parameters, state, inputs and outputs as structs of doubles, in the order of
+ * the Python tables), so that both FMUs have one interface.
+ *
+ * The wrapper does what Model.step does in Python: it checks every parameter against its declared range and
+ * choices, refuses a non-finite input or a step h <= 0 (fmi2Discard, state kept), advances a copy of the state,
+ * refuses a non-finite new state (fmi2Error, state kept), then commits the copy and computes the outputs. A kernel
+ * therefore only does the physics. Kernels hold no global state and allocate nothing: all they keep is in the
+ * state struct (saved and restored with the FMU state) and in the derived struct (recomputed from the parameters
+ * by setup).
+ */
+#ifndef WCFMI_KERNEL_H
+#define WCFMI_KERNEL_H
+
+#include <stddef.h>
+
+/* Status of setup and advance: OK, or an error whose message (naming variable, value and unit) is in msg. */
+#define WC_OK 0
+#define WC_ERROR 1
+
+typedef struct wc_kernel {
+    const char *name;        /* the FMU's model name, e.g. "Wheelchair" */
+    size_t n_params;         /* doubles in the params struct */
+    size_t n_state;          /* doubles in the state struct */
+    size_t n_inputs;         /* doubles in the inputs struct */
+    size_t n_outputs;        /* doubles in the outputs struct */
+    size_t derived_size;     /* bytes of the kernel's derived data (coefficients computed once from the params) */
+    /* Cross-field checks of the parameters and the derived data; WC_ERROR with a message if they are refused. */
+    int (*setup)(const double *params, void *derived, char *msg, size_t len);
+    /* The state at the start of the run (the Python model's initial state for these params and inputs). */
+    void (*init)(const double *params, const void *derived, const double *inputs, double *state);
+    /* One step of h [s] with the inputs held: the Python model's advance(state, inputs, h). */
+    int (*advance)(const double *params, const void *derived, double *state, const double *inputs, double h,
+                   char *msg, size_t len);
+    /* The outputs of a state (the Python model's outputs(state)). */
+    void (*outputs)(const double *params, const void *derived, const double *state, double *outputs);
+} wc_kernel;
+
+#endif
