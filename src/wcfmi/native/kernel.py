@@ -1,0 +1,123 @@
+"""A native kernel compiled on its own and called through ctypes: the twin of a Python model, step by step.
+
+This is how a kernel is held against its Python model (the tests' randomized comparison) and timed (``bench/``),
+without the FMI wrapper in between. The kernel of the FMU ``Name`` is ``c/<name>.c`` (snake case), whose
+descriptor ``wc_<name>_kernel`` follows ``c/wcfmi_kernel.h``; its layout header is generated into the build
+folder from the Python FMU's variable table (:mod:`wcfmi.native.layout`).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import shutil
+import subprocess
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+
+from wcfmi.native import C_SOURCES
+from wcfmi.native.layout import Layout, NativeBuildError, header
+
+CFLAGS = ("-std=c99", "-O2", "-fPIC", "-Wall", "-Wextra", "-Werror", "-fno-fast-math", "-ffp-contract=off")
+"""Strict C99, warnings as errors, and IEEE arithmetic as Python's: no fused multiply-add, no fast math, so that a
+kernel that does the Python model's operations in its order gives its numbers."""
+
+_D = ctypes.POINTER(ctypes.c_double)
+
+
+class _Kernel(ctypes.Structure):
+    _fields_ = [("name", ctypes.c_char_p), ("n_params", ctypes.c_size_t), ("n_state", ctypes.c_size_t),
+                ("n_inputs", ctypes.c_size_t), ("n_outputs", ctypes.c_size_t), ("derived_size", ctypes.c_size_t),
+                ("setup", ctypes.CFUNCTYPE(ctypes.c_int, _D, ctypes.c_void_p, ctypes.c_char_p, ctypes.c_size_t)),
+                ("init", ctypes.CFUNCTYPE(None, _D, ctypes.c_void_p, _D, _D)),
+                ("advance", ctypes.CFUNCTYPE(ctypes.c_int, _D, ctypes.c_void_p, _D, _D, ctypes.c_double,
+                                             ctypes.c_char_p, ctypes.c_size_t)),
+                ("outputs", ctypes.CFUNCTYPE(None, _D, ctypes.c_void_p, _D, _D))]
+
+
+def kernel_sources(layout: Layout) -> list[Path]:
+    """The C files of a kernel: ``c/<name>.c`` and any ``c/<name>_*.c`` beside it."""
+    stem = layout.prefix[len("wc_"):]
+    main = C_SOURCES / f"{stem}.c"
+    if not main.is_file():
+        raise NativeBuildError(f"{layout.name}: no native kernel {main}")
+    return [main, *sorted(C_SOURCES.glob(f"{stem}_*.c"))]
+
+
+def compile_kernel(layout: Layout, folder: Path, *, cc: str = "cc", flags: Sequence[str] = CFLAGS) -> Path:
+    """Write the layout header into ``folder`` and compile the kernel into a shared library there."""
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / f"{layout.name}_layout.h").write_text(header(layout), encoding="utf-8")
+    library = folder / f"lib{layout.prefix}.so"
+    command = [cc, *flags, "-shared", f"-I{folder}", f"-I{C_SOURCES}",
+               *map(str, kernel_sources(layout)), "-o", str(library), "-lm"]
+    done = subprocess.run(command, capture_output=True, text=True, check=False)
+    if done.returncode:
+        raise NativeBuildError(f"{layout.name}: the kernel does not compile ({' '.join(command)}):\n{done.stderr}")
+    return library
+
+
+class KernelLibrary:
+    """One kernel, compiled, with its parameters set: ``state, outputs = lib.step(state, inputs, h)``.
+
+    Parameters
+    ----------
+    layout
+        The kernel's layout (:func:`wcfmi.native.layout.layout_of_fmu`).
+    params
+        A value for every field of the params struct, in its order (choices as their index).
+    folder
+        Where to compile (default: a temporary folder, removed by :meth:`close`).
+    """
+
+    def __init__(self, layout: Layout, params: Sequence[float], folder: Path | None = None) -> None:
+        self.layout = layout
+        self._tmp = None if folder is not None else Path(tempfile.mkdtemp(prefix="wcfmi_kernel_"))
+        build = folder if folder is not None else Path(self._tmp or ".")
+        self._dll = ctypes.CDLL(str(compile_kernel(layout, build)))
+        self._k = _Kernel.in_dll(self._dll, f"{layout.prefix}_kernel")
+        expected = (len(layout.params), len(layout.state), len(layout.inputs), len(layout.outputs))
+        got = (self._k.n_params, self._k.n_state, self._k.n_inputs, self._k.n_outputs)
+        if got != expected:
+            raise NativeBuildError(f"{layout.name}: the kernel's sizes {got} are not the layout's {expected}")
+        if len(params) != len(layout.params):
+            raise NativeBuildError(f"{layout.name}: {len(params)} parameter values for {len(layout.params)} fields")
+        self._p = (ctypes.c_double * len(params))(*params)
+        self._derived = ctypes.create_string_buffer(max(1, self._k.derived_size))
+        self._msg = ctypes.create_string_buffer(512)
+        if self._k.setup(self._p, self._derived, self._msg, len(self._msg)):
+            raise NativeBuildError(f"{layout.name}: parameters refused: {self._msg.value.decode()}")
+        self._x = (ctypes.c_double * max(1, len(layout.state)))()
+        self._u = (ctypes.c_double * max(1, len(layout.inputs)))()
+        self._y = (ctypes.c_double * max(1, len(layout.outputs)))()
+
+    def initial_state(self, inputs: Sequence[float]) -> tuple[float, ...]:
+        """The kernel's initial state for these inputs."""
+        self._u[:len(inputs)] = list(inputs)
+        self._k.init(self._p, self._derived, self._u, self._x)
+        return tuple(self._x[:len(self.layout.state)])
+
+    def step(self, state: Sequence[float], inputs: Sequence[float], h: float) -> tuple[tuple[float, ...],
+                                                                                     tuple[float, ...]]:
+        """Advance ``state`` by ``h`` with ``inputs`` held: the new state and its outputs (``advance``, as is).
+
+        A refusal of the kernel raises :class:`NativeBuildError` with its message; the wrapper's checks (finite
+        inputs, h > 0, finite state) are not made here.
+        """
+        n = len(self.layout.state)
+        self._x[:n] = list(state)
+        self._u[:len(inputs)] = list(inputs)
+        if self._k.advance(self._p, self._derived, self._x, self._u, h, self._msg, len(self._msg)):
+            raise NativeBuildError(f"{self.layout.name}: step refused: {self._msg.value.decode()}")
+        self._k.outputs(self._p, self._derived, self._x, self._y)
+        new = tuple(self._x[:n])
+        if not all(math.isfinite(v) for v in new):
+            raise NativeBuildError(f"{self.layout.name}: the state became non-finite: {new}")
+        return new, tuple(self._y[:len(self.layout.outputs)])
+
+    def close(self) -> None:
+        """Remove the temporary build folder (the library stays loaded in this process)."""
+        if self._tmp is not None:
+            shutil.rmtree(self._tmp, ignore_errors=True)
+            self._tmp = None
