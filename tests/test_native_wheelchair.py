@@ -71,9 +71,10 @@ def kernel_params(layout: Layout, values: dict[str, Any]) -> list[float]:
 # --- strategies: parameters across their declared ranges --------------------------------------------------------
 
 # The declared ranges are open above (m > 0 kg, ...): each field is drawn over a span of real chairs and users and
-# beyond, inside its declared range (checked by test_spans_lie_in_the_declared_ranges), with the closed lower
-# bounds themselves (x_G = 0, I_w = 0, mu_r = 0, CdA = 0, c_s = 0, ...) drawn often. "log" spans are drawn
-# log-uniform. x_G is drawn as a fraction of x_s (ChairParams.check: x_G <= x_s), h_max from the step (below).
+# beyond, inside its declared range (checked by test_spans_lie_in_the_declared_ranges), the closed lower bounds
+# themselves included (x_G = 0, I_w = 0, mu_r = 0, CdA = 0, c_s = 0, ...: hypothesis draws the ends often).
+# "log" spans are drawn log-uniform. x_G is drawn as a fraction of x_s (ChairParams.check: x_G <= x_s), h_max
+# from the step (below).
 SPANS: dict[str, tuple[float, float, bool]] = {
     "m": (20.0, 300.0, False), "J_G": (0.5, 30.0, False), "I_w": (0.0, 0.5, False), "r": (0.1, 0.45, False),
     "r_h": (0.08, 0.45, False), "b": (0.12, 0.45, False), "x_s": (0.15, 0.9, False), "y_s": (0.0, 0.45, False),
@@ -91,14 +92,13 @@ def _in_declared_range(name: str, lo: float, hi: float) -> bool:
             and (meta["lt"] is None or hi < meta["lt"]) and (meta["le"] is None or hi <= meta["le"]))
 
 
-def _span(name: str) -> st.SearchStrategy[float]:
-    lo, hi, log = SPANS[name]
-    drawn = (st.floats(math.log(lo), math.log(hi)).map(math.exp) if log else st.floats(lo, hi))
-    return st.one_of(st.just(lo), drawn) if FIELDS[name].metadata["ge"] == lo else drawn
-
-
 def _log_uniform(lo: float, hi: float) -> st.SearchStrategy[float]:
     return st.floats(math.log(lo), math.log(hi)).map(lambda z: min(max(math.exp(z), lo), hi))
+
+
+def _span(name: str) -> st.SearchStrategy[float]:
+    lo, hi, log = SPANS[name]
+    return _log_uniform(lo, hi) if log else st.floats(lo, hi)
 
 
 @st.composite
@@ -109,7 +109,9 @@ def chair_values(draw: st.DrawFn, h: float) -> dict[str, Any]:
     values["x_G"] = values["x_s"] * draw(st.one_of(st.just(0.0), st.just(1.0), st.floats(0.0, 1.0)))
     values["slope"] = draw(st.one_of(st.just(0.0), st.floats(-0.3, 0.3),
                                      st.floats(-math.pi / 2, math.pi / 2, exclude_min=True, exclude_max=True)))
-    values["h_max"] = draw(st.one_of(st.just(h), _log_uniform(max(H_MAX_SPAN[0], h / 4), H_MAX_SPAN[1])))
+    shortest = max(H_MAX_SPAN[0], h / 4)
+    values["h_max"] = draw(st.one_of(st.just(h), _log_uniform(shortest, max(shortest, h)),
+                                     _log_uniform(h, H_MAX_SPAN[1])))
     return values
 
 
@@ -265,6 +267,17 @@ class Branches:
         return {**c, "fast path": c["substep"] - c["newton"], "halving": c["trial"] - c["direction"]}
 
 
+def configurations(values: dict[str, Any], h: float) -> Iterator[str]:
+    """The branches of coefficients, driving_forces, caster_resistances and advance that a run's parameters take."""
+    model = values["model"]
+    yield f"model {model}"
+    yield "air drag" if values["CdA"] * values["rho"] else "no air drag"
+    if model == "WSC":
+        yield "casters" if values["mu_c"] * values["x_G"] else "no caster drag"
+        yield "yaw scrub" if values["c_s"] else "no yaw scrub"
+    yield "sub-steps" if h > values["h_max"] else "one step"
+
+
 def regimes(values: dict[str, Any], inputs: Series, states: list[Any]) -> Iterator[str]:
     """The physical regimes a run went through, step by step (from the Python states)."""
     v_eps, b = values["v_eps"], values["b"]
@@ -308,7 +321,7 @@ def test_kernel_equals_the_python_model_on_randomized_runs(layout: Layout, kerne
     def check(run: tuple[dict[str, Any], float, str, Series]) -> None:
         values, h, scenario, inputs = run
         seen[f"scenario {scenario}"] += 1
-        seen[f"model {values['model']}"] += 1
+        seen.update(configurations(values, h))
         model = PURE.Wheelchair(PURE.ChairParams(**values))  # as the FMU builds it (ModelSlave._start_model)
         kernel.set_params(kernel_params(layout, values))
         state = model.initial_state()
@@ -339,7 +352,8 @@ def test_kernel_equals_the_python_model_on_randomized_runs(layout: Layout, kerne
     # the chair decelerates by more than 19 v_eps in one step.
     for name in ("fast path", "newton", "halving", "u > 19", "u < -19", "smooth", "held below breakaway",
                  "at rest, no moment", "coasted to a stop", "reverse", "turning", "large moment", "caster leading",
-                 "model WSC", "model WSL", "model IRE"):
+                 "model WSC", "model WSL", "model IRE", "air drag", "no air drag", "casters", "no caster drag",
+                 "yaw scrub", "no yaw scrub", "sub-steps", "one step"):
         assert reached.get(name, 0) > 0, f"the randomized runs never reached {name!r}: {sorted(reached.items())}"
 
 
