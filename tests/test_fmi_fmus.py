@@ -60,7 +60,7 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 from wcfmi.fmi import ModelSlave
-from wcfmi.models.base import Model, Parameters, Signal, param
+from wcfmi.models.base import Model, Parameters, param, signal
 
 
 @dataclass(frozen=True)
@@ -73,18 +73,16 @@ class FaultyState(NamedTuple):
 
 
 class FaultyInputs(NamedTuple):
-    u: float = 0.0
-    fail: float = 0.0
+    u: float = signal(0.0, "1", "input")
+    fail: float = signal(0.0, "1", "1: the step raises")
 
 
 class FaultyOutputs(NamedTuple):
-    x: float
+    x: float = signal(0.0, "1", "integral of u")
 
 
 class FaultyModel(Model[FaultyParams, FaultyState, FaultyInputs, FaultyOutputs]):
     State, Inputs, Outputs = FaultyState, FaultyInputs, FaultyOutputs
-    INPUTS = (Signal("u", "1", "input"), Signal("fail", "1", "1: the step raises"))
-    OUTPUTS = (Signal("x", "1", "integral of u"),)
 
     def advance(self, state, inputs, h):
         if inputs.fail > 0.5:

@@ -23,21 +23,22 @@ from numpy.typing import NDArray
 
 from wcfmi.drive.cia402 import STATUS_INTERNAL_LIMIT, SYNC_COB_ID, DriveScaling, PdoLayout, wrap_int32
 from wcfmi.errors import RecordingError
+from wcfmi.models.base import signal
 
 
 class DriveOutputs(NamedTuple):
     """What the drive component reports: the ``MotorPlant`` outputs plus each axis' statusword."""
 
-    omega_L: float = 0.0
-    omega_R: float = 0.0
-    theta_L: float = 0.0
-    theta_R: float = 0.0
-    tau_m_L: float = 0.0
-    tau_m_R: float = 0.0
-    sat_L: float = 0.0
-    sat_R: float = 0.0
-    statusword_L: float = 0.0
-    statusword_R: float = 0.0
+    omega_L: float = signal(0.0, "rad/s", "measured left wheel speed (encoder count difference), > 0 forward")
+    omega_R: float = signal(0.0, "rad/s", "measured right wheel speed (encoder count difference), > 0 forward")
+    theta_L: float = signal(0.0, "rad", "measured left wheel angle (encoder counts)")
+    theta_R: float = signal(0.0, "rad", "measured right wheel angle (encoder counts)")
+    tau_m_L: float = signal(0.0, "N.m", "left motor torque referred to the wheel axle (n × shaft torque)")
+    tau_m_R: float = signal(0.0, "N.m", "right motor torque referred to the wheel axle (n × shaft torque)")
+    sat_L: float = signal(0.0, "1", "1 if the left torque command clipped during the last step, else 0")
+    sat_R: float = signal(0.0, "1", "1 if the right torque command clipped during the last step, else 0")
+    statusword_L: float = signal(0.0, "1", "left drive's CiA 402 statusword 0x6041 at the last SYNC")
+    statusword_R: float = signal(0.0, "1", "right drive's CiA 402 statusword 0x6041 at the last SYNC")
 
 
 FEEDBACK_DTYPE = np.dtype([("sync", "i8"), *((name, "f8") for name in DriveOutputs._fields)])

@@ -20,8 +20,8 @@ from typing import Any
 from wcfmi.drive.client import DriveClient
 from wcfmi.drive.feedback import DriveOutputs
 from wcfmi.ergometer import ErgometerSetup
-from wcfmi.models.base import Model, Signal
-from wcfmi.models.motor import MotorInputs, MotorParams, MotorPlant
+from wcfmi.models.base import Model
+from wcfmi.models.motor import MotorInputs, MotorParams
 
 
 class DrivePlant(Model[MotorParams, DriveOutputs, MotorInputs, DriveOutputs]):
@@ -34,10 +34,6 @@ class DrivePlant(Model[MotorParams, DriveOutputs, MotorInputs, DriveOutputs]):
     State = DriveOutputs
     Inputs = MotorInputs
     Outputs = DriveOutputs
-    INPUTS = MotorPlant.INPUTS
-    OUTPUTS = (*MotorPlant.OUTPUTS,
-               Signal("statusword_L", "1", "left drive's CiA 402 statusword 0x6041 at the last SYNC"),
-               Signal("statusword_R", "1", "right drive's CiA 402 statusword 0x6041 at the last SYNC"))
 
     def __init__(self, client: DriveClient) -> None:
         super().__init__(client.params)

@@ -7,7 +7,8 @@ A model is bound to a frozen dataclass of parameters (validated on construction)
 with ``state``, ``inputs`` and ``outputs`` small ``NamedTuple`` s, inputs held constant over ``[t, t + h)``
 (zero-order hold, as a co-simulation master gives them). FMUs are thin wrappers of that call;
 :meth:`Model.simulate` runs it over time series. Every signal and parameter is declared once, with its unit
-(from :mod:`wcfmi.units`) and a description, so that FMU variables can be generated from the same table.
+(from :mod:`wcfmi.units`) and a description (:func:`signal`, :func:`param`), so that FMU variables can be
+generated from the same table.
 """
 
 from __future__ import annotations
@@ -48,6 +49,52 @@ class Signal(NamedTuple):
     name: str
     unit: str
     description: str
+
+
+@mypyc_attr(native_class=False)
+class _Declared(float):
+    """A field default that carries its unit and description until :func:`signals` reads them."""
+
+    unit: str
+    description: str
+
+
+def signal(default: float, unit: str, description: str) -> Any:
+    """Declare a field of a model's ``Inputs`` or ``Outputs`` NamedTuple with its default, unit and description.
+
+    Write ``M_L: float = signal(0.0, "N.m", "hand moment ...")``: the one declaration of that signal.
+    :func:`signals` reads the table back once, when the model class is defined, and leaves plain float
+    defaults. (The unit rides on the default because mypyc drops ``Annotated`` metadata from NamedTuple
+    fields; typed ``Any`` so that mypyc keeps the object instead of unboxing it to a C double.)
+    """
+    value = _Declared(default)
+    value.unit, value.description = check_unit(unit), description
+    return value
+
+
+_TABLES: dict[type[Any], tuple[Signal, ...]] = {}
+
+
+def signals(tuple_type: type[Any]) -> tuple[Signal, ...]:
+    """The signal table of a NamedTuple whose fields are declared with :func:`signal` (read once, cached).
+
+    Raises ``TypeError`` naming the field that lacks a declaration.
+    """
+    if tuple_type in _TABLES:
+        return _TABLES[tuple_type]
+    defaults: dict[str, Any] = tuple_type._field_defaults
+    table = []
+    for name in tuple_type._fields:
+        declared = defaults.get(name)
+        if not isinstance(declared, _Declared):
+            raise TypeError(f"{tuple_type.__name__}.{name}: declare it as "
+                            f"{name}: float = signal(default, unit, description)")
+        table.append(Signal(name, declared.unit, declared.description))
+    plain = {name: float(value) for name, value in defaults.items()}
+    tuple_type._field_defaults = plain
+    tuple_type.__new__.__defaults__ = tuple(plain.values())
+    _TABLES[tuple_type] = result = tuple(table)
+    return result
 
 
 def param(
@@ -129,9 +176,10 @@ Y = TypeVar("Y", bound=tuple[Any, ...])
 class Model(ABC, Generic[P, S, U, Y]):
     """A model bound to its parameters: ``step(state, inputs, h) -> (state, outputs)``.
 
-    Subclasses set ``State``, ``Inputs`` and ``Outputs`` (NamedTuple classes with defaults), the signal tables
-    ``INPUTS`` and ``OUTPUTS`` (same names, in the same order, with units), and implement :meth:`advance`
-    (the physics of one step, inputs already checked) and :meth:`outputs`.
+    Subclasses set ``State``, ``Inputs`` and ``Outputs`` (NamedTuple classes with defaults; the fields of
+    ``Inputs`` and ``Outputs`` declared with :func:`signal`) and implement :meth:`advance` (the physics of one
+    step, inputs already checked) and :meth:`outputs`. The signal tables ``INPUTS`` and ``OUTPUTS`` (tuples
+    of :class:`Signal`, in field order) are derived from them when the class is defined.
     """
 
     State: ClassVar[type[Any]]
@@ -144,12 +192,7 @@ class Model(ABC, Generic[P, S, U, Y]):
         super().__init_subclass__(**kwargs)
         if getattr(cls, "__abstractmethods__", None):
             return
-        for table, tuple_type in ((cls.INPUTS, cls.Inputs), (cls.OUTPUTS, cls.Outputs)):
-            names = tuple(s.name for s in table)
-            if names != tuple_type._fields:
-                raise TypeError(f"{cls.__name__}: signal table {names} does not match {tuple_type._fields}")
-            for s in table:
-                check_unit(s.unit)
+        cls.INPUTS, cls.OUTPUTS = signals(cls.Inputs), signals(cls.Outputs)
 
     def __init__(self, params: P) -> None:
         self.params = params

@@ -41,7 +41,7 @@ from dataclasses import dataclass, fields
 from typing import NamedTuple
 
 from wcfmi.errors import ParameterError
-from wcfmi.models.base import Model, Parameters, Signal, Validated, param
+from wcfmi.models.base import Model, Parameters, Validated, param, signal
 from wcfmi.units import check_unit
 
 # --- effectiveness and rim geometry (models.md §4) ----------------------------------------------------
@@ -192,35 +192,37 @@ class BiofeedbackTables(metaclass=Validated):
 class BiofeedbackInputs(NamedTuple):
     """Instrumented-wheel signals of both sides (defaults: no contact, at rest)."""
 
-    Mz_L: float = 0.0
-    Mz_R: float = 0.0
-    Fx_L: float = 0.0
-    Fx_R: float = 0.0
-    Fy_L: float = 0.0
-    Fy_R: float = 0.0
-    Fz_L: float = 0.0
-    Fz_R: float = 0.0
-    theta_L: float = 0.0
-    theta_R: float = 0.0
-    omega_L: float = 0.0
-    omega_R: float = 0.0
-    contact_L: float = 0.0
-    contact_R: float = 0.0
+    Mz_L: float = signal(0.0, "N.m", "hand moment about the wheel axle (instrumented wheel Mz), > 0 pushing forward")
+    Mz_R: float = signal(0.0, "N.m", "hand moment about the wheel axle (instrumented wheel Mz), > 0 pushing forward")
+    Fx_L: float = signal(0.0, "N", "hand force on the pushrim, forward (wheel plane, frame not turning with the wheel)")
+    Fx_R: float = signal(0.0, "N", "hand force on the pushrim, forward (wheel plane, frame not turning with the wheel)")
+    Fy_L: float = signal(0.0, "N", "hand force on the pushrim, up (wheel plane, frame not turning with the wheel)")
+    Fy_R: float = signal(0.0, "N", "hand force on the pushrim, up (wheel plane, frame not turning with the wheel)")
+    Fz_L: float = signal(0.0, "N", "hand force on the pushrim along the axle, > 0 outward")
+    Fz_R: float = signal(0.0, "N", "hand force on the pushrim along the axle, > 0 outward")
+    theta_L: float = signal(0.0, "rad", "wheel angle, > 0 rolling forward (continuous)")
+    theta_R: float = signal(0.0, "rad", "wheel angle, > 0 rolling forward (continuous)")
+    omega_L: float = signal(0.0, "rad/s", "wheel angular velocity, > 0 rolling forward")
+    omega_R: float = signal(0.0, "rad/s", "wheel angular velocity, > 0 rolling forward")
+    contact_L: float = signal(0.0, "1", "hand on the pushrim: 1 (>= 0.5) in contact, 0 not")
+    contact_R: float = signal(0.0, "1", "hand on the pushrim: 1 (>= 0.5) in contact, 0 not")
 
 
 class BiofeedbackOutputs(NamedTuple):
     """Effective moments, biofeedback moments, effectiveness and push angle of both sides."""
 
-    M_eff_L: float
-    M_eff_R: float
-    M_BF_L: float
-    M_BF_R: float
-    MEF_L: float
-    MEF_R: float
-    FEF_L: float
-    FEF_R: float
-    theta_p_L: float
-    theta_p_R: float
+    M_eff_L: float = signal(0.0, "N.m", "effective moment Mz − M_BF, for the wheelchair model")
+    M_eff_R: float = signal(0.0, "N.m", "effective moment Mz − M_BF, for the wheelchair model")
+    M_BF_L: float = signal(0.0, "N.m", "biofeedback moment (a resistance: M_BF ω >= 0), 0 outside contact")
+    M_BF_R: float = signal(0.0, "N.m", "biofeedback moment (a resistance: M_BF ω >= 0), 0 outside contact")
+    MEF_L: float = signal(0.0, "%", "moment effectiveness (Mz/r_h)/F_tot; 0 when F_tot <= F_min")
+    MEF_R: float = signal(0.0, "%", "moment effectiveness (Mz/r_h)/F_tot; 0 when F_tot <= F_min")
+    FEF_L: float = signal(0.0, "%",
+                          "geometric force effectiveness F_t/F_tot at the hand; 0 outside contact or F_tot <= F_min")
+    FEF_R: float = signal(0.0, "%",
+                          "geometric force effectiveness F_t/F_tot at the hand; 0 outside contact or F_tot <= F_min")
+    theta_p_L: float = signal(0.0, "rad", "push angle: wheel angle turned since push onset; 0 outside contact")
+    theta_p_R: float = signal(0.0, "rad", "push angle: wheel angle turned since push onset; 0 outside contact")
 
 
 class BiofeedbackState(NamedTuple):
@@ -240,26 +242,6 @@ class BiofeedbackState(NamedTuple):
     FEF_R: float = 0.0
     theta_p_L: float = 0.0
     theta_p_R: float = 0.0
-
-
-_SIGNALS: dict[str, tuple[str, str]] = {
-    "Mz": ("N.m", "hand moment about the wheel axle (instrumented wheel Mz), > 0 pushing forward"),
-    "Fx": ("N", "hand force on the pushrim, forward (wheel plane, frame not turning with the wheel)"),
-    "Fy": ("N", "hand force on the pushrim, up (wheel plane, frame not turning with the wheel)"),
-    "Fz": ("N", "hand force on the pushrim along the axle, > 0 outward"),
-    "theta": ("rad", "wheel angle, > 0 rolling forward (continuous)"),
-    "omega": ("rad/s", "wheel angular velocity, > 0 rolling forward"),
-    "contact": ("1", "hand on the pushrim: 1 (>= 0.5) in contact, 0 not"),
-    "M_eff": ("N.m", "effective moment Mz − M_BF, for the wheelchair model"),
-    "M_BF": ("N.m", "biofeedback moment (a resistance: M_BF ω >= 0), 0 outside contact"),
-    "MEF": ("%", "moment effectiveness (Mz/r_h)/F_tot; 0 when F_tot <= F_min"),
-    "FEF": ("%", "geometric force effectiveness F_t/F_tot at the hand; 0 outside contact or F_tot <= F_min"),
-    "theta_p": ("rad", "push angle: wheel angle turned since push onset; 0 outside contact"),
-}
-
-
-def _side_signals(side: str, name: str) -> tuple[Signal, ...]:
-    return tuple(Signal(f"{name}_{s}", *_SIGNALS[name]) for s in side)
 
 
 
@@ -290,8 +272,6 @@ class Biofeedback(Model[BiofeedbackParams, BiofeedbackState, BiofeedbackInputs, 
     State = BiofeedbackState
     Inputs = BiofeedbackInputs
     Outputs = BiofeedbackOutputs
-    INPUTS = sum((_side_signals("LR", n) for n in ("Mz", "Fx", "Fy", "Fz", "theta", "omega", "contact")), ())
-    OUTPUTS = sum((_side_signals("LR", n) for n in ("M_eff", "M_BF", "MEF", "FEF", "theta_p")), ())
 
     def __init__(self, params: BiofeedbackParams | None = None, *, tables: BiofeedbackTables | None = None
                  ) -> None:

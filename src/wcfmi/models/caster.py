@@ -32,7 +32,7 @@ from typing import Final, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike
 
-from wcfmi.models.base import Model, Parameters, Signal, param
+from wcfmi.models.base import Model, Parameters, param, signal
 from wcfmi.results import Result
 
 FEEDS = ("speed", "angle")
@@ -73,19 +73,19 @@ class CasterState(NamedTuple):
 class CasterInputs(NamedTuple):
     """Rear wheel speeds (speed feed) or angles (angle feed)."""
 
-    omega_L: float = 0.0
-    omega_R: float = 0.0
-    theta_L: float = 0.0
-    theta_R: float = 0.0
+    omega_L: float = signal(0.0, "rad/s", "left rear wheel angular velocity, > 0 rolling forward (speed feed)")
+    omega_R: float = signal(0.0, "rad/s", "right rear wheel angular velocity, > 0 rolling forward (speed feed)")
+    theta_L: float = signal(0.0, "rad", "left rear wheel angle at the end of the step, continuous (angle feed)")
+    theta_R: float = signal(0.0, "rad", "right rear wheel angle at the end of the step, continuous (angle feed)")
 
 
 class CasterOutputs(NamedTuple):
     """Caster angles, wrapped, and caster wheel spins."""
 
-    phi_L: float
-    phi_R: float
-    omega_c_L: float
-    omega_c_R: float
+    phi_L: float = signal(0.0, "rad", "left caster angle, CCW from body x, 0 trailing straight, in (-pi, pi]")
+    phi_R: float = signal(0.0, "rad", "right caster angle, CCW from body x, 0 trailing straight, in (-pi, pi]")
+    omega_c_L: float = signal(0.0, "rad/s", "left caster wheel spin, > 0 rolling along its heading")
+    omega_c_R: float = signal(0.0, "rad/s", "right caster wheel spin, > 0 rolling along its heading")
 
 
 def swivel_velocity(v: float, omega: float, x_s: float, y: float) -> tuple[float, float]:
@@ -181,18 +181,6 @@ class CasterEstimator(Model[CasterParams, CasterState, CasterInputs, CasterOutpu
     State = CasterState
     Inputs = CasterInputs
     Outputs = CasterOutputs
-    INPUTS = (
-        Signal("omega_L", "rad/s", "left rear wheel angular velocity, > 0 rolling forward (speed feed)"),
-        Signal("omega_R", "rad/s", "right rear wheel angular velocity, > 0 rolling forward (speed feed)"),
-        Signal("theta_L", "rad", "left rear wheel angle at the end of the step, continuous (angle feed)"),
-        Signal("theta_R", "rad", "right rear wheel angle at the end of the step, continuous (angle feed)"),
-    )
-    OUTPUTS = (
-        Signal("phi_L", "rad", "left caster angle, CCW from body x, 0 trailing straight, in (-pi, pi]"),
-        Signal("phi_R", "rad", "right caster angle, CCW from body x, 0 trailing straight, in (-pi, pi]"),
-        Signal("omega_c_L", "rad/s", "left caster wheel spin, > 0 rolling along its heading"),
-        Signal("omega_c_R", "rad/s", "right caster wheel spin, > 0 rolling along its heading"),
-    )
 
     def __init__(self, params: CasterParams | None = None) -> None:
         super().__init__(params or CasterParams())

@@ -34,7 +34,7 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 from wcfmi.errors import ParameterError
-from wcfmi.models.base import Model, Parameters, Signal, param
+from wcfmi.models.base import Model, Parameters, param, signal
 from wcfmi.models.motor import MotorParams, coulomb_friction
 
 _PLANT = MotorParams()
@@ -132,23 +132,23 @@ class CompensatorState(NamedTuple):
 class CompensatorInputs(NamedTuple):
     """The virtual chair's wheel speeds and the measured hand moments."""
 
-    omega_ref_L: float = 0.0
-    omega_ref_R: float = 0.0
-    M_L: float = 0.0
-    M_R: float = 0.0
+    omega_ref_L: float = signal(0.0, "rad/s", "virtual chair's left wheel speed ω*, > 0 rolling forward")
+    omega_ref_R: float = signal(0.0, "rad/s", "virtual chair's right wheel speed ω*, > 0 rolling forward")
+    M_L: float = signal(0.0, "N.m", "measured hand moment on the left wheel, > 0 pushing forward")
+    M_R: float = signal(0.0, "N.m", "measured hand moment on the right wheel, > 0 pushing forward")
 
 
 class CompensatorOutputs(NamedTuple):
     """Commands for the motor plant (or the real drive) and the limit flags."""
 
-    omega_cmd_L: float
-    omega_cmd_R: float
-    tau_ff_L: float
-    tau_ff_R: float
-    v_lim_L: float
-    v_lim_R: float
-    a_lim_L: float
-    a_lim_R: float
+    omega_cmd_L: float = signal(0.0, "rad/s", "left wheel speed command for the drive")
+    omega_cmd_R: float = signal(0.0, "rad/s", "right wheel speed command for the drive")
+    tau_ff_L: float = signal(0.0, "N.m", "left torque feed-forward, at the wheel axle")
+    tau_ff_R: float = signal(0.0, "N.m", "right torque feed-forward, at the wheel axle")
+    v_lim_L: float = signal(0.0, "1", "1 if the left command was clipped to the speed limit in the last step")
+    v_lim_R: float = signal(0.0, "1", "1 if the right command was clipped to the speed limit in the last step")
+    a_lim_L: float = signal(0.0, "1", "1 if the left command was clipped to the acceleration limit in the last step")
+    a_lim_R: float = signal(0.0, "1", "1 if the right command was clipped to the acceleration limit in the last step")
 
 
 _new = tuple.__new__
@@ -169,22 +169,6 @@ class Compensator(Model[CompensatorParams, CompensatorState, CompensatorInputs, 
     State = CompensatorState
     Inputs = CompensatorInputs
     Outputs = CompensatorOutputs
-    INPUTS = (
-        Signal("omega_ref_L", "rad/s", "virtual chair's left wheel speed ω*, > 0 rolling forward"),
-        Signal("omega_ref_R", "rad/s", "virtual chair's right wheel speed ω*, > 0 rolling forward"),
-        Signal("M_L", "N.m", "measured hand moment on the left wheel, > 0 pushing forward"),
-        Signal("M_R", "N.m", "measured hand moment on the right wheel, > 0 pushing forward"),
-    )
-    OUTPUTS = (
-        Signal("omega_cmd_L", "rad/s", "left wheel speed command for the drive"),
-        Signal("omega_cmd_R", "rad/s", "right wheel speed command for the drive"),
-        Signal("tau_ff_L", "N.m", "left torque feed-forward, at the wheel axle"),
-        Signal("tau_ff_R", "N.m", "right torque feed-forward, at the wheel axle"),
-        Signal("v_lim_L", "1", "1 if the left command was clipped to the speed limit in the last step"),
-        Signal("v_lim_R", "1", "1 if the right command was clipped to the speed limit in the last step"),
-        Signal("a_lim_L", "1", "1 if the left command was clipped to the acceleration limit in the last step"),
-        Signal("a_lim_R", "1", "1 if the right command was clipped to the acceleration limit in the last step"),
-    )
 
     def __init__(self, params: CompensatorParams | None = None) -> None:
         super().__init__(params or CompensatorParams())

@@ -50,7 +50,7 @@ import scipy.linalg
 from numpy.typing import NDArray
 
 from wcfmi.errors import ParameterError
-from wcfmi.models.base import Model, Parameters, Signal, param
+from wcfmi.models.base import Model, Parameters, param, signal
 
 # --- defaults and where they come from -----------------------------------------------------------------------
 
@@ -246,25 +246,25 @@ class MotorState(NamedTuple):
 class MotorInputs(NamedTuple):
     """Commands from the compensators and the hand moments on the real wheels."""
 
-    omega_cmd_L: float = 0.0
-    omega_cmd_R: float = 0.0
-    tau_ff_L: float = 0.0
-    tau_ff_R: float = 0.0
-    M_L: float = 0.0
-    M_R: float = 0.0
+    omega_cmd_L: float = signal(0.0, "rad/s", "left wheel speed command, > 0 rolling forward")
+    omega_cmd_R: float = signal(0.0, "rad/s", "right wheel speed command, > 0 rolling forward")
+    tau_ff_L: float = signal(0.0, "N.m", "left torque feed-forward, at the wheel axle")
+    tau_ff_R: float = signal(0.0, "N.m", "right torque feed-forward, at the wheel axle")
+    M_L: float = signal(0.0, "N.m", "user's hand moment on the real left wheel, > 0 pushing forward")
+    M_R: float = signal(0.0, "N.m", "user's hand moment on the real right wheel, > 0 pushing forward")
 
 
 class MotorOutputs(NamedTuple):
     """What the drives report."""
 
-    omega_L: float
-    omega_R: float
-    theta_L: float
-    theta_R: float
-    tau_m_L: float
-    tau_m_R: float
-    sat_L: float
-    sat_R: float
+    omega_L: float = signal(0.0, "rad/s", "measured left wheel speed (encoder count difference), > 0 forward")
+    omega_R: float = signal(0.0, "rad/s", "measured right wheel speed (encoder count difference), > 0 forward")
+    theta_L: float = signal(0.0, "rad", "measured left wheel angle (encoder counts)")
+    theta_R: float = signal(0.0, "rad", "measured right wheel angle (encoder counts)")
+    tau_m_L: float = signal(0.0, "N.m", "left motor torque referred to the wheel axle (n × shaft torque)")
+    tau_m_R: float = signal(0.0, "N.m", "right motor torque referred to the wheel axle (n × shaft torque)")
+    sat_L: float = signal(0.0, "1", "1 if the left torque command clipped during the last step, else 0")
+    sat_R: float = signal(0.0, "1", "1 if the right torque command clipped during the last step, else 0")
 
 
 _new = tuple.__new__
@@ -354,24 +354,6 @@ class MotorPlant(Model[MotorParams, MotorState, MotorInputs, MotorOutputs]):
     State = MotorState
     Inputs = MotorInputs
     Outputs = MotorOutputs
-    INPUTS = (
-        Signal("omega_cmd_L", "rad/s", "left wheel speed command, > 0 rolling forward"),
-        Signal("omega_cmd_R", "rad/s", "right wheel speed command, > 0 rolling forward"),
-        Signal("tau_ff_L", "N.m", "left torque feed-forward, at the wheel axle"),
-        Signal("tau_ff_R", "N.m", "right torque feed-forward, at the wheel axle"),
-        Signal("M_L", "N.m", "user's hand moment on the real left wheel, > 0 pushing forward"),
-        Signal("M_R", "N.m", "user's hand moment on the real right wheel, > 0 pushing forward"),
-    )
-    OUTPUTS = (
-        Signal("omega_L", "rad/s", "measured left wheel speed (encoder count difference), > 0 forward"),
-        Signal("omega_R", "rad/s", "measured right wheel speed (encoder count difference), > 0 forward"),
-        Signal("theta_L", "rad", "measured left wheel angle (encoder counts)"),
-        Signal("theta_R", "rad", "measured right wheel angle (encoder counts)"),
-        Signal("tau_m_L", "N.m", "left motor torque referred to the wheel axle (n × shaft torque)"),
-        Signal("tau_m_R", "N.m", "right motor torque referred to the wheel axle (n × shaft torque)"),
-        Signal("sat_L", "1", "1 if the left torque command clipped during the last step, else 0"),
-        Signal("sat_R", "1", "1 if the right torque command clipped during the last step, else 0"),
-    )
 
     def __init__(self, params: MotorParams | None = None) -> None:
         super().__init__(params or MotorParams())

@@ -30,7 +30,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from wcfmi.errors import InputError
-from wcfmi.models.base import Model, Parameters, Signal, param
+from wcfmi.models.base import Model, Parameters, param, signal
 
 KINETICS: tuple[str, ...] = ("Fx", "Fy", "Fz", "Mx", "My", "Mz")
 """Names of the six pushrim channels, in the column order of every pushrim array (hub frame, §4)."""
@@ -273,24 +273,24 @@ class PushrimState(NamedTuple):
 class PushrimInputs(NamedTuple):
     """Wheel angle and the six channels as the instrumented wheel gives them (offsets in)."""
 
-    theta: float = 0.0
-    Fx_raw: float = 0.0
-    Fy_raw: float = 0.0
-    Fz_raw: float = 0.0
-    Mx_raw: float = 0.0
-    My_raw: float = 0.0
-    Mz_raw: float = 0.0
+    theta: float = signal(0.0, "rad", "wheel angle (any continuous or wrapped angle of the recording's convention)")
+    Fx_raw: float = signal(0.0, "N", "pushrim force Fx as measured, hub frame (x antero-posterior)")
+    Fy_raw: float = signal(0.0, "N", "pushrim force Fy as measured, hub frame (y in the wheel plane, upward)")
+    Fz_raw: float = signal(0.0, "N", "pushrim force Fz as measured, hub frame (z normal to the wheel, outward)")
+    Mx_raw: float = signal(0.0, "N.m", "pushrim moment Mx as measured, hub frame")
+    My_raw: float = signal(0.0, "N.m", "pushrim moment My as measured, hub frame")
+    Mz_raw: float = signal(0.0, "N.m", "propulsion moment Mz as measured, > 0 pushing forward")
 
 
 class PushrimOutputs(NamedTuple):
     """The six channels without their angle-dependent offsets, at the step's rate."""
 
-    Fx: float
-    Fy: float
-    Fz: float
-    Mx: float
-    My: float
-    Mz: float
+    Fx: float = signal(0.0, "N", "pushrim force Fx without angle-dependent offsets, hub frame")
+    Fy: float = signal(0.0, "N", "pushrim force Fy without angle-dependent offsets, hub frame")
+    Fz: float = signal(0.0, "N", "pushrim force Fz without angle-dependent offsets, hub frame")
+    Mx: float = signal(0.0, "N.m", "pushrim moment Mx without angle-dependent offsets, hub frame")
+    My: float = signal(0.0, "N.m", "pushrim moment My without angle-dependent offsets, hub frame")
+    Mz: float = signal(0.0, "N.m", "propulsion moment Mz without angle-dependent offsets, > 0 pushing forward")
 
 
 _SAMPLE_SLACK = 1e-3
@@ -319,23 +319,6 @@ class PushrimCompensator(Model[PushrimParams, PushrimState, PushrimInputs, Pushr
     State = PushrimState
     Inputs = PushrimInputs
     Outputs = PushrimOutputs
-    INPUTS = (
-        Signal("theta", "rad", "wheel angle (any continuous or wrapped angle of the recording's convention)"),
-        Signal("Fx_raw", "N", "pushrim force Fx as measured, hub frame (x antero-posterior)"),
-        Signal("Fy_raw", "N", "pushrim force Fy as measured, hub frame (y in the wheel plane, upward)"),
-        Signal("Fz_raw", "N", "pushrim force Fz as measured, hub frame (z normal to the wheel, outward)"),
-        Signal("Mx_raw", "N.m", "pushrim moment Mx as measured, hub frame"),
-        Signal("My_raw", "N.m", "pushrim moment My as measured, hub frame"),
-        Signal("Mz_raw", "N.m", "propulsion moment Mz as measured, > 0 pushing forward"),
-    )
-    OUTPUTS = (
-        Signal("Fx", "N", "pushrim force Fx without angle-dependent offsets, hub frame"),
-        Signal("Fy", "N", "pushrim force Fy without angle-dependent offsets, hub frame"),
-        Signal("Fz", "N", "pushrim force Fz without angle-dependent offsets, hub frame"),
-        Signal("Mx", "N.m", "pushrim moment Mx without angle-dependent offsets, hub frame"),
-        Signal("My", "N.m", "pushrim moment My without angle-dependent offsets, hub frame"),
-        Signal("Mz", "N.m", "propulsion moment Mz without angle-dependent offsets, > 0 pushing forward"),
-    )
 
     def __init__(self, params: PushrimParams | None = None) -> None:
         super().__init__(params or PushrimParams())

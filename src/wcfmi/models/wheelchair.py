@@ -29,7 +29,7 @@ from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 from wcfmi.errors import ParameterError
-from wcfmi.models.base import Model, Parameters, Signal, param
+from wcfmi.models.base import Model, Parameters, param, signal
 
 MODELS = ("WSC", "WSL", "IRE")
 
@@ -87,24 +87,24 @@ class ChairState(NamedTuple):
 class ChairInputs(NamedTuple):
     """Hand moments and caster angles."""
 
-    M_L: float = 0.0
-    M_R: float = 0.0
-    phi_L: float = 0.0
-    phi_R: float = 0.0
+    M_L: float = signal(0.0, "N.m", "hand moment on the left wheel about its axle, > 0 pushing forward")
+    M_R: float = signal(0.0, "N.m", "hand moment on the right wheel about its axle, > 0 pushing forward")
+    phi_L: float = signal(0.0, "rad", "left caster angle, CCW from body x, 0 trailing straight (WSC only)")
+    phi_R: float = signal(0.0, "rad", "right caster angle, CCW from body x, 0 trailing straight (WSC only)")
 
 
 class ChairOutputs(NamedTuple):
     """Wheel speeds and angles, chair speeds and pose."""
 
-    omega_L: float
-    omega_R: float
-    theta_L: float
-    theta_R: float
-    v: float
-    omega: float
-    x: float
-    y: float
-    psi: float
+    omega_L: float = signal(0.0, "rad/s", "left rear wheel angular velocity, > 0 rolling forward")
+    omega_R: float = signal(0.0, "rad/s", "right rear wheel angular velocity, > 0 rolling forward")
+    theta_L: float = signal(0.0, "rad", "left rear wheel angle (continuous)")
+    theta_R: float = signal(0.0, "rad", "right rear wheel angle (continuous)")
+    v: float = signal(0.0, "m/s", "forward speed of the rear-axle midpoint O")
+    omega: float = signal(0.0, "rad/s", "yaw rate, > 0 turning left")
+    x: float = signal(0.0, "m", "position of O, floor x")
+    y: float = signal(0.0, "m", "position of O, floor y")
+    psi: float = signal(0.0, "rad", "heading of body x from floor x, CCW (continuous)")
 
 
 # --- rear-wheel kinematics (models.md §1, no slip) ------------------------------------------------------------
@@ -308,23 +308,6 @@ class Wheelchair(Model[ChairParams, ChairState, ChairInputs, ChairOutputs]):
     State = ChairState
     Inputs = ChairInputs
     Outputs = ChairOutputs
-    INPUTS = (
-        Signal("M_L", "N.m", "hand moment on the left wheel about its axle, > 0 pushing forward"),
-        Signal("M_R", "N.m", "hand moment on the right wheel about its axle, > 0 pushing forward"),
-        Signal("phi_L", "rad", "left caster angle, CCW from body x, 0 trailing straight (WSC only)"),
-        Signal("phi_R", "rad", "right caster angle, CCW from body x, 0 trailing straight (WSC only)"),
-    )
-    OUTPUTS = (
-        Signal("omega_L", "rad/s", "left rear wheel angular velocity, > 0 rolling forward"),
-        Signal("omega_R", "rad/s", "right rear wheel angular velocity, > 0 rolling forward"),
-        Signal("theta_L", "rad", "left rear wheel angle (continuous)"),
-        Signal("theta_R", "rad", "right rear wheel angle (continuous)"),
-        Signal("v", "m/s", "forward speed of the rear-axle midpoint O"),
-        Signal("omega", "rad/s", "yaw rate, > 0 turning left"),
-        Signal("x", "m", "position of O, floor x"),
-        Signal("y", "m", "position of O, floor y"),
-        Signal("psi", "rad", "heading of body x from floor x, CCW (continuous)"),
-    )
 
     def __init__(self, params: ChairParams | None = None) -> None:
         super().__init__(params or ChairParams())

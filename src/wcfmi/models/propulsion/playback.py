@@ -104,8 +104,6 @@ class RecordingPlayback(Model[PlaybackParams, PlaybackState, UserInputs, UserOut
     State = PlaybackState
     Inputs = UserInputs
     Outputs = UserOutputs
-    INPUTS = SyntheticUser.INPUTS
-    OUTPUTS = SyntheticUser.OUTPUTS
 
     def __init__(self, params: PlaybackParams | None = None, *, left: Track | None = None,
                  right: Track | None = None) -> None:

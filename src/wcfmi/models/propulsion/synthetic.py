@@ -49,7 +49,7 @@ from dataclasses import dataclass
 from math import cos, sin
 from typing import NamedTuple
 
-from wcfmi.models.base import Model, Parameters, Signal, param
+from wcfmi.models.base import Model, Parameters, param, signal
 from wcfmi.models.hand import HandImpedance
 
 # --- pure functions -------------------------------------------------------------------------------------
@@ -177,26 +177,27 @@ class SyntheticUserParams(Parameters):
 class UserInputs(NamedTuple):
     """The wheels' motion the hands feel, and the steering asymmetry."""
 
-    theta_L: float = 0.0
-    theta_R: float = 0.0
-    omega_L: float = 0.0
-    omega_R: float = 0.0
-    steer: float = 0.0
+    theta_L: float = signal(0.0, "rad", "wheel angle, > 0 rolling forward (continuous), left")
+    theta_R: float = signal(0.0, "rad", "wheel angle, > 0 rolling forward (continuous), right")
+    omega_L: float = signal(0.0, "rad/s", "wheel angular velocity, > 0 rolling forward, left")
+    omega_R: float = signal(0.0, "rad/s", "wheel angular velocity, > 0 rolling forward, right")
+    steer: float = signal(0.0, "1", "steering asymmetry in [-1, 1] (clipped): right moment × (1 + steer), "
+                          "left × (1 − steer); > 0 turns left")
 
 
 class UserOutputs(NamedTuple):
     """Hand moments, force components and contact of both hands."""
 
-    M_L: float
-    M_R: float
-    Fx_L: float
-    Fx_R: float
-    Fy_L: float
-    Fy_R: float
-    Fz_L: float
-    Fz_R: float
-    contact_L: float
-    contact_R: float
+    M_L: float = signal(0.0, "N.m", "hand moment about the wheel axle, > 0 pushing forward, left")
+    M_R: float = signal(0.0, "N.m", "hand moment about the wheel axle, > 0 pushing forward, right")
+    Fx_L: float = signal(0.0, "N", "hand force on the pushrim, forward (wheel plane, frame not turning with it), left")
+    Fx_R: float = signal(0.0, "N", "hand force on the pushrim, forward (wheel plane, frame not turning with it), right")
+    Fy_L: float = signal(0.0, "N", "hand force on the pushrim, up (wheel plane, frame not turning with it), left")
+    Fy_R: float = signal(0.0, "N", "hand force on the pushrim, up (wheel plane, frame not turning with it), right")
+    Fz_L: float = signal(0.0, "N", "hand force on the pushrim along the axle, > 0 outward, left")
+    Fz_R: float = signal(0.0, "N", "hand force on the pushrim along the axle, > 0 outward, right")
+    contact_L: float = signal(0.0, "1", "hand on the pushrim: 1 in contact, 0 in recovery, left")
+    contact_R: float = signal(0.0, "1", "hand on the pushrim: 1 in contact, 0 in recovery, right")
 
 
 class UserState(NamedTuple):
@@ -232,10 +233,6 @@ _new = tuple.__new__
 """Build a NamedTuple from a tuple of all its fields, without the keyword machinery (the hot path)."""
 
 
-def _pair(name: str, unit: str, what: str) -> tuple[Signal, Signal]:
-    return (Signal(f"{name}_L", unit, f"{what}, left"), Signal(f"{name}_R", unit, f"{what}, right"))
-
-
 class SyntheticUser(Model[SyntheticUserParams, UserState, UserInputs, UserOutputs]):
     """Periodic pushes on both rims, a pure time-driven source or, with a hand impedance, a closed loop.
 
@@ -258,19 +255,6 @@ class SyntheticUser(Model[SyntheticUserParams, UserState, UserInputs, UserOutput
     State = UserState
     Inputs = UserInputs
     Outputs = UserOutputs
-    INPUTS = (
-        *_pair("theta", "rad", "wheel angle, > 0 rolling forward (continuous)"),
-        *_pair("omega", "rad/s", "wheel angular velocity, > 0 rolling forward"),
-        Signal("steer", "1", "steering asymmetry in [-1, 1] (clipped): right moment × (1 + steer), "
-               "left × (1 − steer); > 0 turns left"),
-    )
-    OUTPUTS = (
-        *_pair("M", "N.m", "hand moment about the wheel axle, > 0 pushing forward"),
-        *_pair("Fx", "N", "hand force on the pushrim, forward (wheel plane, frame not turning with it)"),
-        *_pair("Fy", "N", "hand force on the pushrim, up (wheel plane, frame not turning with it)"),
-        *_pair("Fz", "N", "hand force on the pushrim along the axle, > 0 outward"),
-        *_pair("contact", "1", "hand on the pushrim: 1 in contact, 0 in recovery"),
-    )
 
     def __init__(self, params: SyntheticUserParams | None = None, *, hand: HandImpedance | None = None
                  ) -> None:
