@@ -198,7 +198,7 @@ class Model(ABC, Generic[P, S, U, Y]):
         self.params = params
 
     def initial_state(self, **values: float) -> S:
-        """The state at rest, with any field overridden by keyword."""
+        """The initial state (at rest, unless a model's parameters set it), with any field overridden by keyword."""
         fields: tuple[str, ...] = self.State._fields
         unknown = set(values) - set(fields)
         if unknown:

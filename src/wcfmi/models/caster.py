@@ -52,11 +52,20 @@ class CasterParams(Parameters):
     y_s: float = param(0.25, "m", "caster swivel axes left/right of O", ge=0.0)
     d: float = param(0.05, "m", "caster trail (swivel axis to contact point)", gt=0.0)
     r_c: float = param(0.0635, "m", "caster wheel radius", gt=0.0)
+    phi_L0: float = param(0.0, "rad", "left caster angle at the start, CCW from body x, 0 trailing straight",
+                          ge=-math.pi, le=math.pi)
+    phi_R0: float = param(0.0, "rad", "right caster angle at the start, CCW from body x, 0 trailing straight",
+                          ge=-math.pi, le=math.pi)
 
     @classmethod
-    def matching(cls, chair: object, feed: str = "speed") -> CasterParams:
-        """The estimator's geometry taken from a chair's parameters (any object with r, b, x_s, y_s, d, r_c)."""
-        return cls(feed=feed, **{name: getattr(chair, name) for name in ("r", "b", "x_s", "y_s", "d", "r_c")})
+    def matching(cls, chair: object, feed: str = "speed", *, phi_L0: float = 0.0, phi_R0: float = 0.0
+                 ) -> CasterParams:
+        """The estimator's geometry taken from a chair's parameters (any object with r, b, x_s, y_s, d, r_c).
+
+        ``phi_L0``, ``phi_R0`` [rad] are the casters' angles at the start.
+        """
+        return cls(feed=feed, phi_L0=phi_L0, phi_R0=phi_R0,
+                   **{name: getattr(chair, name) for name in ("r", "b", "x_s", "y_s", "d", "r_c")})
 
 
 class CasterState(NamedTuple):
@@ -171,8 +180,8 @@ class CasterEstimator(Model[CasterParams, CasterState, CasterInputs, CasterOutpu
 
     Examples
     --------
-    >>> est = CasterEstimator(CasterParams())
-    >>> state = est.initial_state(phi_L=1.0, phi_R=-1.0)
+    >>> est = CasterEstimator(CasterParams(phi_L0=1.0, phi_R0=-1.0))
+    >>> state = est.initial_state()
     >>> state, out = est.step(state, CasterInputs(omega_L=3.0, omega_R=3.0), 0.02)
     >>> abs(out.phi_L) < 1.0
     True
@@ -187,6 +196,16 @@ class CasterEstimator(Model[CasterParams, CasterState, CasterInputs, CasterOutpu
         p = self.params
         self._angle_feed = p.feed == "angle"
         self._geometry, self._r_c = (p.r, p.b, p.x_s, p.y_s, p.d), p.r_c
+
+    def initial_state(self, **values: float) -> CasterState:
+        """The state with the casters at the parameters' start angles (phi_L0, phi_R0), at rest.
+
+        Any field of :class:`CasterState` given by keyword overrides them (with the angle feed, the wheel
+        angles ``theta_L``, ``theta_R`` of the first sample).
+        """
+        start = {"phi_L": self.params.phi_L0, "phi_R": self.params.phi_R0}
+        state: CasterState = super().initial_state(**{**start, **values})
+        return state
 
     def advance(self, state: CasterState, inputs: CasterInputs, h: float) -> CasterState:
         """Both casters over h by :func:`advance_angle`, from held speeds or angle differences."""

@@ -64,12 +64,20 @@ class ChairParams(Parameters):
     v_eps: float = param(1e-4, "m/s", "speed scale of the smooth sign tanh(u/v_eps) of Coulomb resistances",
                          gt=0.0)
     h_max: float = param(1e-3, "s", "largest internal sub-step", gt=0.0)
+    v0: float = param(0.0, "m/s", "initial forward speed of O (the chair already rolling at the start)")
+    omega0: float = param(0.0, "rad/s", "initial yaw rate, > 0 turning left (0 for WSL)")
+    x0: float = param(0.0, "m", "initial position of O, floor x")
+    y0: float = param(0.0, "m", "initial position of O, floor y")
+    psi0: float = param(0.0, "rad", "initial heading of body x from floor x, CCW")
 
     def check(self) -> None:
-        """Cross-field checks: the centre of mass lies between the rear axle and the casters."""
+        """Cross-field checks: the centre of mass between the rear axle and the casters; WSL does not turn."""
         if self.x_G > self.x_s:
             raise ParameterError(f"ChairParams.x_G = {self.x_G!r} m: must be <= x_s = {self.x_s!r} m "
                                  "(centre of mass behind the casters, else the caster load exceeds the weight)")
+        if self.model == "WSL" and self.omega0 != 0.0:
+            raise ParameterError(f"ChairParams.omega0 = {self.omega0!r} rad/s: must be 0 with model = WSL "
+                                 "(the straight-line model has no yaw)")
 
 
 class ChairState(NamedTuple):
@@ -315,6 +323,16 @@ class Wheelchair(Model[ChairParams, ChairState, ChairInputs, ChairOutputs]):
         self._h_max, self._r, self._b = self.params.h_max, c.r, c.b
         # Largest |a_ω| of any resistance: bounds how much a step (Δv, Δω) changes a contact speed.
         self._reach = max([abs(a_w) for _, _, a_w in c.fixed] + [math.hypot(c.x_s, c.y_s)])
+
+    def initial_state(self, **values: float) -> ChairState:
+        """The state at the parameters' initial speeds and pose (v0, omega0, x0, y0, psi0), wheel angles 0.
+
+        Any field of :class:`ChairState` given by keyword overrides them.
+        """
+        p = self.params
+        start = {"v": p.v0, "omega": p.omega0, "x": p.x0, "y": p.y0, "psi": p.psi0}
+        state: ChairState = super().initial_state(**{**start, **values})
+        return state
 
     def advance(self, state: ChairState, inputs: ChairInputs, h: float) -> ChairState:
         """Sub-steps of backward Euler in (v, ω), resistances implicit; trapezoidal pose and wheel angles.
