@@ -47,8 +47,10 @@ def test_jacobi_adds_a_delay_per_link():
 def test_jacobi_delays_destabilise_the_stiff_hand_loop(demo_run):
     # With the hand coupled to the rim, the loop user -> compensator -> plant -> user has three steps of delay
     # under Jacobi instead of one: the hand-rim loop oscillates (models.md §3: delay injects energy).
+    # Measured as the step-to-step change of the hand moment (≈ 60 N.m against ≈ 1 N.m RMS): the peak moment
+    # no longer isolates it, the cruising user's start-up pushes reaching 3 M_peak in either run.
     jacobi = ergometer.run(stop_time=8.0, scenario=ergometer.turning_scenario(8.0), algorithm="jacobi")
-    assert jacobi.result["user.M_L"].max() > 3 * demo_run.result["user.M_L"].max()
+    assert np.std(np.diff(jacobi.result["user.M_L"])) > 10 * np.std(np.diff(demo_run.result["user.M_L"]))
 
 
 def test_the_user_feels_the_virtual_chair_not_the_rollers(demo_run):

@@ -9,10 +9,17 @@ from wcfmi.errors import InputError, ParameterError
 from wcfmi.models.biofeedback import mef, total_force
 from wcfmi.models.hand import HandImpedance
 from wcfmi.models.propulsion.pushes import push_metrics
-from wcfmi.models.propulsion.synthetic import SyntheticUser, SyntheticUserParams, UserInputs, time_in_push
+from wcfmi.models.propulsion.synthetic import (
+    SyntheticUser,
+    SyntheticUserParams,
+    UserInputs,
+    push_scale,
+    time_in_push,
+)
 
 H = 1e-3
-P = SyntheticUserParams()
+P = SyntheticUserParams(v_target=0.0)
+"""Pushes at M_peak, unregulated: the push mechanics these tests check (the cruising regulator: test_cruising)."""
 T_P = P.duty / P.cadence
 
 
@@ -51,7 +58,7 @@ def couple(user: SyntheticUser, inertia: float, seconds: float, *, M_ext: float 
 
 def test_pure_source_follows_the_half_sine_schedule():
     t = np.arange(0.0, 4.0, H)
-    res = SyntheticUser().simulate(t)
+    res = SyntheticUser(P).simulate(t)
     tau = time_since_onset(t)
     pushing = ~np.isnan(tau)
     assert np.array_equal(res["contact_L"], pushing.astype(float))
@@ -82,7 +89,7 @@ def test_onsets_do_not_drift_over_a_long_run(cadence, t_start):
 def test_force_split_gives_a_realistic_mef():
     # MEF = F_t / √(F_t² + F_n²), F_n = F_grip + κ_n |F_t| (models.md §4): 0 at the ends, 60–80 % mid-push.
     t = np.arange(0.0, 2.0, H)
-    res = SyntheticUser().simulate(t, theta_L=1.7 * t, omega_L=1.7)
+    res = SyntheticUser(P).simulate(t, theta_L=1.7 * t, omega_L=1.7)
     tau = time_since_onset(t)
     F_tot = np.array([total_force(*f) for f in zip(res["Fx_L"], res["Fy_L"], res["Fz_L"], strict=True)])
     MEF = np.array([mef(m, f, P.r_h) for m, f in zip(res["M_L"], F_tot, strict=True)])
@@ -93,17 +100,17 @@ def test_force_split_gives_a_realistic_mef():
     assert np.all(MEF[tau == 0.0] == 0.0)
     assert F_tot[~np.isnan(tau)].min() == pytest.approx(P.F_grip)  # the grip alone at contact
     # The force direction turns with the hand on the rim, its magnitude does not depend on the angle.
-    still = SyntheticUser().simulate(t)
+    still = SyntheticUser(P).simulate(t)
     assert np.allclose(np.hypot(np.hypot(still["Fx_L"], still["Fy_L"]), still["Fz_L"]), F_tot)
     assert not np.allclose(still["Fx_L"], res["Fx_L"])
 
 
 def test_steering_scales_the_sides():
     t = np.arange(0.0, 1.0, H)
-    res = SyntheticUser().simulate(t, steer=0.25)
+    res = SyntheticUser(P).simulate(t, steer=0.25)
     assert res["M_L"].max() == pytest.approx(0.75 * P.M_peak_L, rel=1e-4)
     assert res["M_R"].max() == pytest.approx(1.25 * P.M_peak_R, rel=1e-4)
-    clipped = SyntheticUser().simulate(t, steer=3.0)
+    clipped = SyntheticUser(P).simulate(t, steer=3.0)
     assert clipped["M_L"].max() == 0.0
     assert clipped["M_R"].max() == pytest.approx(2.0 * P.M_peak_R, rel=1e-4)
 
@@ -111,8 +118,8 @@ def test_steering_scales_the_sides():
 def test_pure_source_ignores_the_wheel_motion():
     t = np.arange(0.0, 2.0, H)
     rng = np.random.default_rng(1)
-    still = SyntheticUser().simulate(t)
-    shaken = SyntheticUser().simulate(t, theta_L=rng.normal(size=t.size), omega_L=rng.normal(size=t.size) * 5)
+    still = SyntheticUser(P).simulate(t)
+    shaken = SyntheticUser(P).simulate(t, theta_L=rng.normal(size=t.size), omega_L=rng.normal(size=t.size) * 5)
     assert np.array_equal(still["M_L"], shaken["M_L"])
 
 
@@ -123,7 +130,7 @@ def test_hand_moment_follows_the_wheel_against_the_plan():
     one_push = P.t_start + T_P
 
     def mean_moment(hand, inertia, M_ext=0.0):
-        t, M, *_ = couple(SyntheticUser(hand=hand), inertia, one_push, M_ext=M_ext)
+        t, M, *_ = couple(SyntheticUser(P, hand=hand), inertia, one_push, M_ext=M_ext)
         return M[t >= P.t_start].mean()
 
     source = mean_moment(None, P.I_plan)
@@ -139,7 +146,7 @@ def test_closed_loop_energy_matches_the_work_of_the_pushes():
     # The wheel's kinetic energy after four pushes equals the work the user's moment did on it, ∫ M ω dt,
     # summed push by push by push_metrics (rectangle rule, which the exact integrator beats by O(h)).
     inertia = 4.0
-    t, M, Fx, Fy, Fz, theta, omega = couple(SyntheticUser(hand=HandImpedance()), inertia,
+    t, M, Fx, Fy, Fz, theta, omega = couple(SyntheticUser(P, hand=HandImpedance()), inertia,
                                             P.t_start + 3.9 / P.cadence)
     pushes = push_metrics(t, M, Fx=Fx, Fy=Fy, Fz=Fz, theta=theta, omega=omega)
     assert len(pushes) == 4
@@ -153,7 +160,7 @@ def test_hand_mass_sets_a_stability_boundary(ratio, stable):
     # hand's mass at the rim, I_h = m_h r_h²: the step-to-step jitter of ω grows instead of dying out.
     hand = HandImpedance()
     inertia = ratio * hand.m_h * P.r_h**2
-    *_, omega = couple(SyntheticUser(hand=hand), inertia, P.t_start + 0.08)
+    *_, omega = couple(SyntheticUser(P, hand=hand), inertia, P.t_start + 0.08)
     jitter = np.abs(np.diff(omega, 2))[round(P.t_start / H):]
     growth = jitter[-10:].max() / jitter[:10].max()
     assert (growth < 1.0) if stable else (growth > 1e3)
@@ -173,12 +180,12 @@ def test_bad_parameters(kwargs, message):
 
 def test_bad_hand_impedance():
     with pytest.raises(ParameterError, match=r"k_h = -300\.0 N/m: must be >= 0"):
-        SyntheticUser(hand=HandImpedance(k_h=-300.0))
+        SyntheticUser(P, hand=HandImpedance(k_h=-300.0))
 
 
 @pytest.mark.parametrize(("name", "unit"), [("steer", "1"), ("omega_R", "rad/s"), ("theta_L", "rad")])
 def test_non_finite_input_is_refused(name, unit):
-    user = SyntheticUser()
+    user = SyntheticUser(P)
     with pytest.raises(InputError, match=rf"input {name} = nan {unit} must be finite"):
         user.step(user.initial_state(), UserInputs()._replace(**{name: math.nan}), H)
 
@@ -204,7 +211,7 @@ def test_user_with_hand_impedance_drives_the_virtual_wheelchair():
     # work of both hands, ∫ (M_L ω_L + M_R ω_R) dt, summed over the pushes.
     wheelchair = pytest.importorskip("wcfmi.models.wheelchair")
     chair = wheelchair.ChairParams(model="WSL", mu_r=0.0, mu_c=0.0, CdA=0.0)
-    t, rows = drive_chair(SyntheticUser(hand=HandImpedance()), chair, P.t_start + 2.9 / P.cadence)
+    t, rows = drive_chair(SyntheticUser(P, hand=HandImpedance()), chair, P.t_start + 2.9 / P.cadence)
     M_L, M_R, Fx_L, Fx_R, Fy_L, Fy_R, Fz_L, Fz_R, _, _, w_L, w_R, v, _ = rows.T
     work = sum(push_metrics(t, M, Fx=Fx, Fy=Fy, Fz=Fz, omega=w)["work"].sum()
                for M, Fx, Fy, Fz, w in ((M_L, Fx_L, Fy_L, Fz_L, w_L), (M_R, Fx_R, Fy_R, Fz_R, w_R)))
@@ -216,8 +223,67 @@ def test_user_with_hand_impedance_drives_the_virtual_wheelchair():
 def test_steering_turns_the_virtual_wheelchair_left():
     # steer > 0 pushes harder on the right: yaw rate ω > 0, turning left (models.md §0).
     wheelchair = pytest.importorskip("wcfmi.models.wheelchair")
-    _, straight = drive_chair(SyntheticUser(), wheelchair.ChairParams(), 2.0)
-    _, turning = drive_chair(SyntheticUser(), wheelchair.ChairParams(), 2.0, steer=0.3)
+    _, straight = drive_chair(SyntheticUser(P), wheelchair.ChairParams(), 2.0)
+    _, turning = drive_chair(SyntheticUser(P), wheelchair.ChairParams(), 2.0, steer=0.3)
     assert np.abs(straight[:, -1]).max() < 1e-9
     assert turning[-1, -1] > 0.1
     assert straight[-1, -2] > 0.1
+
+
+# --- cruising: the speed regulator ------------------------------------------------------------------------
+
+
+def cycle_means(v: np.ndarray, t: np.ndarray, p: SyntheticUserParams) -> np.ndarray:
+    """Mean speed over each push cycle [m/s] (onset to onset)."""
+    onsets = np.arange(p.t_start, t[-1] - 1.0 / p.cadence, 1.0 / p.cadence)
+    return np.array([v[(t >= t0) & (t < t0 + 1.0 / p.cadence)].mean() for t0 in onsets])
+
+
+@pytest.mark.parametrize("v_target", [0.9, 1.3])
+@pytest.mark.parametrize("hand", [None, HandImpedance()], ids=["source", "hand impedance"])
+def test_cruising_user_holds_its_target_speed_overground(v_target, hand):
+    # The user pushing the default chair (WSC) and reading its wheels: after the start-up, the mean speed of
+    # every cycle of the last 10 s is within 10 % of the target (measured: < 2 %).
+    wheelchair = pytest.importorskip("wcfmi.models.wheelchair")
+    params = SyntheticUserParams(M_peak_L=12.0, M_peak_R=12.0, v_target=v_target)
+    t, rows = drive_chair(SyntheticUser(params, hand=hand), wheelchair.ChairParams(), 25.0)
+    means = cycle_means(rows[:, -2], t, params)
+    assert np.all(np.abs(means[-10:] / v_target - 1.0) < 0.10)
+    assert np.abs(means[-5:] / v_target - 1.0).max() < 0.03
+    assert means.max() < 1.15 * v_target, "settles without a large overshoot"
+
+
+def test_cruising_user_holds_its_target_speed_on_the_ergometer():
+    # The Python-wired ergometer (the demo's setup, hand impedance, M_peak 15 N.m) for two targets.
+    from wcfmi import ergometer
+
+    for v_target in (0.9, 1.25):
+        user = SyntheticUserParams(M_peak_L=15.0, M_peak_R=15.0, v_target=v_target)
+        r = ergometer.run(ergometer.ErgometerSetup(user=user), stop_time=16.0).result
+        means = cycle_means(r["chair.v"], r["time"], user)
+        assert np.all(np.abs(means[-10:] / v_target - 1.0) < 0.10), means
+
+
+def test_regulator_scales_the_pushes_not_their_shape():
+    # A chair rolling at 1.1 m/s, 0.1 below the target: the first push corrects k_p of that error, planned
+    # with the gain r M_peak T_p (2/π) / I_plan (the integral starts at 0), and it is still a half-sine.
+    params = SyntheticUserParams(v_target=1.2)
+    t = np.arange(0.0, 1.0, H)
+    omega = 1.1 / params.r
+    res = SyntheticUser(params).simulate(t, theta_L=omega * t, theta_R=omega * t, omega_L=omega, omega_R=omega)
+    gain = params.r * params.M_peak_L * T_P * (2 / np.pi) / params.I_plan
+    peak = params.M_peak_L * params.k_p * 0.1 / gain
+    assert 0.0 < peak < params.M_peak_L
+    tau = time_since_onset(t, params)
+    expected = peak * np.sin(np.pi * np.nan_to_num(tau) / T_P) * ~np.isnan(tau)
+    assert np.allclose(res["M_L"], expected, atol=1e-9) and res["M_L"].max() == pytest.approx(peak, rel=1e-4)
+    # From rest the first push is the strongest one, s_max M_peak.
+    assert SyntheticUser(params).simulate(t)["M_L"].max() == pytest.approx(params.s_max * params.M_peak_L)
+
+
+def test_push_scale_corrects_a_fraction_of_the_error_and_does_not_wind_up():
+    assert push_scale(1.2, 1.2, 1.2, 0.7, 0.16, 0.8, 0.1, 3.0) == (0.7, 0.7)
+    scale, s_int = push_scale(1.0, 1.1, 1.2, 0.7, 0.16, 0.8, 0.1, 3.0)
+    assert scale == pytest.approx(0.7 + 0.8 * 0.2 / 0.16) and s_int == pytest.approx(0.7 + 0.1 * 0.1 / 0.16)
+    assert push_scale(0.0, 0.0, 1.2, 0.0, 0.16, 0.8, 0.1, 3.0) == (3.0, 0.0)  # clipped: integral held
+    assert push_scale(2.0, 2.0, 1.2, 0.2, 0.16, 0.8, 0.1, 3.0) == (0.0, 0.2)  # too fast: the hands rest

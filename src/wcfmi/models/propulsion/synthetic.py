@@ -36,10 +36,21 @@ coupling is the loop the stability study of models.md §3 is about: stepped with
 a wheel of inertia I (one step of delay, as a co-simulation master gives it), it diverges when I < I_h.
 M may turn negative (the gripping hand brakes) if the wheel runs far ahead of the plan.
 
-The user does not regulate its speed: the mean propulsive force 2 M_peak duty (2/π) / r (14.9 N with the
-defaults and r = 0.30 m) either exceeds the chair's resistance (≈ 10.8 N for the default chair of models.md
-§0), and the chair speeds up until air drag balances, or falls short of it and the chair slows down. About
-7.3 N·m balances the default chair's rolling resistance (the speed then holds, air drag aside).
+Cruising (``v_target`` > 0, the default 1.2 m/s). A user holds a speed by the effort of each push, so every
+push is the half-sine above scaled at its onset by :func:`push_scale` (M_peak × scale, 0 ≤ scale ≤ s_max):
+a proportional-integral regulator sampled once per cycle, on the speed the user feels, v = r (ω_L + ω_R)/2
+from the wheel inputs. The proportional part corrects the fraction k_p of the error of the speed at onset
+within that push; the integral part learns, from the error of the mean speed over the cycle just ended
+(r times the mean wheel angle turned over it, times the cadence), the effort the resistance takes. Errors
+are counted in pushes: the user plans that a push at scale 1 adds r M_peak T_p (2/π) / I_plan to the speed
+(0.16 m/s with the defaults), its internal model of the chair. The integral starts at 0 and is held while
+the scale is clipped, so the start-up pushes (up to s_max M_peak) wind nothing up; with the defaults the
+chair is within 10 % of the target after 2-3 pushes and settles with < 10 % overshoot.
+
+Without regulation (``v_target`` = 0) every push is at M_peak: the mean propulsive force
+2 M_peak duty (2/π) / r (14.9 N with M_peak = 10 N·m and r = 0.30 m) either exceeds the chair's resistance
+(≈ 10.8 N for the default chair of models.md §0), and the chair speeds up until air drag balances, or falls
+short of it and the chair slows down. About 7.3 N·m balances the default chair's rolling resistance.
 """
 
 from __future__ import annotations
@@ -146,6 +157,34 @@ def hand_on_rim(
     return (M, F_t * cos_h + F_in * sin_h, F_in * cos_h - F_t * sin_h, -F_r * sin_b, theta_on, omega_on)
 
 
+def push_scale(
+    v_now: float, v_mean: float, v_target: float, s_int: float, gain: float, k_p: float, k_i: float, s_max: float,
+) -> tuple[float, float]:
+    """The cruising regulator: the scale in [0, s_max] of the next push, and the new integral part.
+
+    ``gain`` [m/s] is the speed a push at scale 1 would add, as the user plans it (module docstring). The push
+    corrects the fraction k_p of the error in the speed now, v_target − v_now [m/s]; the integral part learns
+    what the resistance takes from the error of the mean speed v̄ over the cycle just ended:
+    scale = clip(s_int + k_p (v_target − v_now) / gain, 0, s_max), s_int ← s_int + k_i (v_target − v̄) / gain,
+    the integral held while the scale is clipped (no wind-up during start-up or coasting).
+
+    Examples
+    --------
+    >>> push_scale(1.2, 1.2, 1.2, 0.7, 0.16, 0.5, 0.25, 3.0)
+    (0.7, 0.7)
+    >>> [round(x, 4) for x in push_scale(1.04, 1.1, 1.2, 0.7, 0.16, 0.5, 0.25, 3.0)]
+    [1.2, 0.8562]
+    >>> push_scale(0.0, 0.0, 1.2, 1.0, 0.16, 0.5, 0.25, 3.0)
+    (3.0, 1.0)
+    """
+    scale = s_int + k_p * (v_target - v_now) / gain
+    if scale > s_max:
+        return s_max, s_int
+    if scale < 0.0:
+        return 0.0, s_int
+    return scale, max(0.0, s_int + k_i * (v_target - v_mean) / gain)
+
+
 # --- parameters -----------------------------------------------------------------------------------------
 
 
@@ -155,8 +194,10 @@ class SyntheticUserParams(Parameters):
 
     cadence: float = param(1.0, "Hz", "push frequency (cycles per second)", gt=0.0, le=5.0)
     duty: float = param(0.35, "1", "push time / cycle time", gt=0.0, lt=1.0)
-    M_peak_L: float = param(10.0, "N.m", "peak intended moment of the left hand", ge=0.0)
-    M_peak_R: float = param(10.0, "N.m", "peak intended moment of the right hand", ge=0.0)
+    M_peak_L: float = param(10.0, "N.m", "peak intended moment of the left hand in its strongest push "
+                            "(the regulator scales each push by at most 1)", ge=0.0)
+    M_peak_R: float = param(10.0, "N.m", "peak intended moment of the right hand in its strongest push "
+                            "(the regulator scales each push by at most 1)", ge=0.0)
     t_start: float = param(0.25, "s", "onset of the first push (hands off the rims before)", gt=0.0)
     r_h: float = param(0.27, "m", "handrim radius (models.md §0)", gt=0.0)
     phi_on: float = param(-1.0, "rad", "hand angle on the rim at push onset, from top dead centre, "
@@ -169,6 +210,16 @@ class SyntheticUserParams(Parameters):
     I_plan: float = param(4.15, "kg.m2", "wheel inertia the user plans its hand motion for (with a hand "
                           "impedance); default: one wheel's share of the default chair, (m/2 + I_w/r²) r²",
                           gt=0.0)
+    v_target: float = param(1.2, "m/s", "cruising speed the user holds by scaling each push (everyday "
+                            "cruising, 1.1-1.3 m/s); 0: no regulation, every push at M_peak", ge=0.0)
+    r: float = param(0.30, "m", "rear wheel radius: the user's speed is r times the mean wheel speed",
+                     gt=0.0)
+    s_max: float = param(3.0, "1", "strongest push the regulator asks for, in units of M_peak (start-up "
+                         "pushes)", ge=1.0)
+    k_p: float = param(0.8, "1", "regulator: fraction of the last cycle's speed error a push corrects "
+                       "(proportional part)", ge=0.0, lt=2.0)
+    k_i: float = param(0.1, "1", "regulator: fraction of the last cycle's speed error added to the push "
+                       "for good (integral part: what the resistance takes)", ge=0.0, lt=1.0)
 
 
 # --- the model ------------------------------------------------------------------------------------------
@@ -205,7 +256,9 @@ class UserState(NamedTuple):
 
     Time is ``t_base + n h_last`` (n whole steps of the current step size), never a running sum.
     ``theta_on`` is the wheel angle at the push's onset time, ``omega_on`` its speed then; ``omega_prev`` the
-    previous speed input (for ω̇).
+    previous speed input (for ω̇). The regulator keeps the mean wheel angle at the last onset
+    (``theta_cycle``), how many onsets it saw (``cycles``, counted to 1), its integral part ``s_int`` and the
+    ``scale`` of the push under way (1 without regulation).
     """
 
     M_L: float = 0.0
@@ -227,6 +280,10 @@ class UserState(NamedTuple):
     omega_on_R: float = 0.0
     omega_prev_L: float = 0.0
     omega_prev_R: float = 0.0
+    theta_cycle: float = 0.0
+    cycles: float = 0.0
+    s_int: float = 0.0
+    scale: float = 1.0
 
 
 _new = tuple.__new__
@@ -268,10 +325,14 @@ class SyntheticUser(Model[SyntheticUserParams, UserState, UserInputs, UserOutput
                                        p.I_plan)
         self._clock = (p.t_start, p.cadence, p.duty)
         self._M_peak = (p.M_peak_L, p.M_peak_R)
+        # The speed a push at M_peak adds to a wheel of inertia I_plan: r ∫M dt / I_plan = r M T_p (2/π) / I_plan.
+        gain = p.r * 0.5 * (p.M_peak_L + p.M_peak_R) * (p.duty / p.cadence) * (2.0 / math.pi) / p.I_plan
+        self._regulator = (p.v_target if gain > 0.0 else 0.0, gain, p.r * p.cadence, p.r, p.k_p, p.k_i, p.s_max)
 
     def advance(self, state: UserState, inputs: UserInputs, h: float) -> UserState:
         """Count the step, then evaluate both hands at its end from the inputs held over it."""
-        _, _, _, _, _, _, _, _, on_l, on_r, t_base, n, h_last, th0_l, th0_r, w0_l, w0_r, w_prev_l, w_prev_r = state
+        (_, _, _, _, _, _, _, _, on_l, on_r, t_base, n, h_last, th0_l, th0_r, w0_l, w0_r, w_prev_l, w_prev_r,
+         th_cycle, cycles, s_int, scale) = state
         if h == h_last:
             n += 1.0
         else:
@@ -280,16 +341,23 @@ class SyntheticUser(Model[SyntheticUserParams, UserState, UserInputs, UserOutput
         tau = time_in_push(t_base + n * h, *self._clock)
         if tau < 0.0:
             return _new(UserState, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, t_base, n, h,
-                                    0.0, 0.0, 0.0, 0.0, w_l, w_r))
+                                    0.0, 0.0, 0.0, 0.0, w_l, w_r, th_cycle, cycles, s_int, scale))
+        v_target, gain, r_cadence, r, k_p, k_i, s_max = self._regulator
+        if on_l < 0.5 and v_target > 0.0:  # a push starts: its effort from the mean speed of the cycle ended
+            th_onset = 0.5 * (th_l + th_r - (w_l + w_r) * tau)
+            v_now = 0.5 * r * (w_l + w_r)
+            v_mean = r_cadence * (th_onset - th_cycle) if cycles > 0.5 else v_now
+            scale, s_int = push_scale(v_now, v_mean, v_target, s_int, gain, k_p, k_i, s_max)
+            th_cycle, cycles = th_onset, 1.0
         steer = 1.0 if steer > 1.0 else -1.0 if steer < -1.0 else steer
         M_pk_l, M_pk_r = self._M_peak
         c = self.constants
         M_l, Fx_l, Fy_l, Fz_l, th0_l, w0_l = hand_on_rim(
-            tau, M_pk_l * (1.0 - steer), th_l, w_l, (w_l - w_prev_l) / h, on_l, th0_l, w0_l, c)
+            tau, scale * M_pk_l * (1.0 - steer), th_l, w_l, (w_l - w_prev_l) / h, on_l, th0_l, w0_l, c)
         M_r, Fx_r, Fy_r, Fz_r, th0_r, w0_r = hand_on_rim(
-            tau, M_pk_r * (1.0 + steer), th_r, w_r, (w_r - w_prev_r) / h, on_r, th0_r, w0_r, c)
+            tau, scale * M_pk_r * (1.0 + steer), th_r, w_r, (w_r - w_prev_r) / h, on_r, th0_r, w0_r, c)
         return _new(UserState, (M_l, M_r, Fx_l, Fx_r, Fy_l, Fy_r, Fz_l, Fz_r, 1.0, 1.0, t_base, n, h,
-                                th0_l, th0_r, w0_l, w0_r, w_l, w_r))
+                                th0_l, th0_r, w0_l, w0_r, w_l, w_r, th_cycle, cycles, s_int, scale))
 
     def outputs(self, state: UserState) -> UserOutputs:
         """Return the outputs kept in the state."""
