@@ -2,9 +2,9 @@
 
 from typing import Any
 
-from wcfmi.fmi import ModelSlave
+from wcfmi.fmi import ModelSlave, Variable
 from wcfmi.models.biofeedback import Biofeedback as BiofeedbackModel
-from wcfmi.models.biofeedback import BiofeedbackParams
+from wcfmi.models.biofeedback import BiofeedbackParams, BiofeedbackTables
 
 
 class Biofeedback(ModelSlave):
@@ -13,6 +13,18 @@ class Biofeedback(ModelSlave):
     model = BiofeedbackModel
     parameters = BiofeedbackParams
     description = "Haptic biofeedback on the moment effectiveness (MEF) of each push, per side"
+
+    @classmethod
+    def extra_variables(cls) -> tuple[Variable, ...]:
+        """The tables MEF_T(θ_p) and ε(θ_p) as scalar nodes (theta_T_0 ... MEF_T_0 ... theta_eps_0 ... eps_0 ...)."""
+        return tuple(Variable(name, "parameter", "Real", unit, description, value, low, high)
+                     for name, value, unit, description, low, high in BiofeedbackTables().nodes())
+
+    def make_model(self, params: Any) -> Any:
+        """The biofeedback with the tables of the node parameters (validated: a bad node is an Error)."""
+        names = [node[0] for node in BiofeedbackTables().nodes()]
+        tables = BiofeedbackTables.from_nodes({name: float(self.value(name)) for name in names})
+        return BiofeedbackModel(params, tables=tables)
 
     def initial_state(self, model: Any, inputs: tuple[float, ...]) -> tuple[float, ...]:
         """The state holding the outputs of the inputs set at initialization (a push may be under way)."""

@@ -1,9 +1,11 @@
 """Haptic biofeedback (models.md §4, check K10): effectiveness, rim geometry, the M_BF law, bad input."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
+from fmpy.fmi1 import FMICallException
 from hypothesis import given
 from hypothesis import strategies as st
 
@@ -158,12 +160,13 @@ def test_bad_parameters(kwargs, message):
 
 
 @pytest.mark.parametrize(("kwargs", "message"), [
-    ({"theta_T": (0.0, 0.5, 0.4), "MEF_T": (50.0, 60.0, 70.0)}, r"theta_T\[2\] = 0.4 rad: .*increasing"),
+    ({"theta_T": (0.0, 0.5, 0.4), "MEF_T": (50.0, 60.0, 70.0)},
+     r"theta_T\[2\] \(node theta_T_2\) = 0.4 rad: .*increasing \(> theta_T_1 = 0.5 rad\)"),
     ({"theta_T": (0.0, 0.5), "MEF_T": (50.0,)}, "as many values as breakpoints"),
     ({"theta_T": (), "MEF_T": ()}, "at least one"),
-    ({"MEF_T": (50.0, 70.0, 120.0, 70.0, 50.0)}, r"MEF_T\[2\] = 120.0 %: must be >= 0 and <= 100"),
-    ({"eps": (-0.1,)}, r"eps\[0\] = -0.1 N.m/%: must be >= 0"),
-    ({"theta_eps": (math.inf,)}, r"theta_eps\[0\] = inf rad"),
+    ({"MEF_T": (50.0, 70.0, 120.0, 70.0, 50.0)}, r"MEF_T\[2\] \(node MEF_T_2\) = 120.0 %: must be >= 0 and <= 100"),
+    ({"theta_eps": (0.0,), "eps": (-0.1,)}, r"eps\[0\] \(node eps_0\) = -0.1 N.m/%: must be >= 0"),
+    ({"theta_eps": (math.inf,), "eps": (0.1,)}, r"theta_eps\[0\] \(node theta_eps_0\) = inf rad"),
 ])
 def test_bad_tables(kwargs, message):
     with pytest.raises(ParameterError, match=message):
@@ -175,3 +178,73 @@ def test_non_finite_input_is_refused(value):
     bf = Biofeedback()
     with pytest.raises(InputError, match=rf"input Fx_L = {value} N must be finite"):
         bf.step(bf.initial_state(), push_inputs(50.0)._replace(Fx_L=value), 1e-3)
+
+
+# --- the tables through the FMU: scalar nodes -------------------------------------------------------------
+
+
+def test_tables_round_trip_through_their_nodes():
+    tables = BiofeedbackTables(MEF_T=(40.0, 75.0, 90.0, 75.0, 40.0), eps=(0.05, 0.1, 0.2, 0.1, 0.05))
+    nodes = tables.nodes()
+    assert [n[0] for n in nodes[:6]] == ["theta_T_0", "theta_T_1", "theta_T_2", "theta_T_3", "theta_T_4",
+                                         "MEF_T_0"]
+    assert {n[0]: n[2] for n in nodes}["MEF_T_3"] == "%" and {n[0]: n[2] for n in nodes}["eps_1"] == "N.m/%"
+    assert BiofeedbackTables.from_nodes({n[0]: n[1] for n in nodes}) == tables
+    assert BiofeedbackTables.from_nodes({"MEF_T_2": 85.0}).MEF_T == (50.0, 70.0, 85.0, 70.0, 50.0)
+
+
+@pytest.fixture(scope="module")
+def biofeedback_fmu(tmp_path_factory):
+    from fmpy import extract
+
+    from wcfmi.fmi.builder import FMU_SCRIPTS, build_fmu
+
+    out = tmp_path_factory.mktemp("biofeedback")
+    return Path(extract(str(build_fmu(FMU_SCRIPTS / "biofeedback.py", out)), unzipdir=str(out / "unzipped")))
+
+
+def push_signals(t: np.ndarray) -> np.ndarray:
+    """One push on the left rim: contact from 0.1 s, the wheel turning at 3 rad/s, MEF ≈ 59 %."""
+    contact = (t >= 0.1).astype(float)
+    rows = [t, 8.0 * contact, 30.0 * contact, -40.0 * contact, 3.0 * t, np.full_like(t, 3.0), contact]
+    names = ["time", "Mz_L", "Fx_L", "Fy_L", "theta_L", "omega_L", "contact_L"]
+    return np.array(list(zip(*rows, strict=True)), dtype=[(n, float) for n in names])
+
+
+def test_a_table_node_set_through_the_fmu_changes_the_moment_as_the_model_computes(biofeedback_fmu):
+    from fmpy import simulate_fmu
+
+    t = np.arange(0.0, 0.6 + 1e-9, 1e-3)
+    signals = push_signals(t)
+    start = {"MEF_T_2": 95.0, "eps_2": 0.3}
+    res = simulate_fmu(str(biofeedback_fmu), stop_time=0.6, step_size=1e-3, output_interval=1e-3, input=signals,
+                       start_values=start, output=["M_BF_L", "theta_p_L"])
+    default = simulate_fmu(str(biofeedback_fmu), stop_time=0.6, step_size=1e-3, output_interval=1e-3,
+                           input=signals, output=["M_BF_L"])
+    model = Biofeedback(tables=BiofeedbackTables.from_nodes(start))
+    # The model stepped as fmpy steps the FMU: each step's inputs those at its start.
+    state = model.initial_state_for(BiofeedbackInputs(**{n: signals[n][0] for n in signals.dtype.names[1:]}))
+    expected = [model.outputs(state).M_BF_L]
+    for row in signals[:-1]:
+        state, y = model.step(state, BiofeedbackInputs(**{n: row[n] for n in signals.dtype.names[1:]}), 1e-3)
+        expected.append(y.M_BF_L)
+    assert np.allclose(res["M_BF_L"], expected[: len(res)], rtol=0, atol=1e-12)
+    assert res["M_BF_L"].max() > default["M_BF_L"].max() + 1.0, "the higher target and intensity act"
+
+
+@pytest.mark.parametrize(("start", "expected"), [
+    ({"MEF_T_1": 130.0}, "BiofeedbackTables.MEF_T[1] (node MEF_T_1) = 130.0 %: must be >= 0 and <= 100"),
+    ({"theta_T_3": 0.5}, "BiofeedbackTables.theta_T[3] (node theta_T_3) = 0.5 rad: breakpoints must be finite "
+                         "and strictly increasing (> theta_T_2 = 0.8 rad)"),
+])
+def test_a_bad_table_node_is_an_error_naming_it(biofeedback_fmu, start, expected):
+    from test_fmi_fmus import Host
+
+    host = Host(biofeedback_fmu, start=start)
+    try:
+        errors = [m for s, m in host.messages if s == 3]
+        assert errors and "initialization failed" in errors[0] and expected in errors[0]
+        with pytest.raises(FMICallException):
+            host.fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=1e-3)
+    finally:
+        host.close()

@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import math
 from bisect import bisect_right
+from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import NamedTuple
 
@@ -159,12 +160,13 @@ class BiofeedbackTables(metaclass=Validated):
     The defaults are placeholders [E] of plausible shape, not the published tables (unknown to us): a target
     that rises from 50 % at onset to 80 % mid-push and falls back, over a push of 1.6 rad (≈ 92°), and a
     constant intensity of 0.1 N·m per % (10 % short of the target: 1 N·m more resistance, ≈ 10 % of a push).
+    Each has five nodes, which is what the FMU exposes (:meth:`nodes`, :meth:`from_nodes`).
     """
 
     theta_T: tuple[float, ...] = (0.0, 0.4, 0.8, 1.2, 1.6)
     MEF_T: tuple[float, ...] = (50.0, 70.0, 80.0, 70.0, 50.0)
-    theta_eps: tuple[float, ...] = (0.0,)
-    eps: tuple[float, ...] = (0.1,)
+    theta_eps: tuple[float, ...] = (0.0, 0.4, 0.8, 1.2, 1.6)
+    eps: tuple[float, ...] = (0.1, 0.1, 0.1, 0.1, 0.1)
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -177,13 +179,44 @@ class BiofeedbackTables(metaclass=Validated):
                                      f"need as many values as breakpoints, at least one ({what})")
             for k, x in enumerate(xs):
                 if not math.isfinite(x) or (k and not x > xs[k - 1]):
-                    raise ParameterError(f"{where}.{x_name}[{k}] = {x!r} rad: breakpoints must be finite and "
-                                         f"strictly increasing ({what})")
+                    after = f" (> {x_name}_{k - 1} = {xs[k - 1]!r} rad)" if k else ""
+                    raise ParameterError(f"{where}.{x_name}[{k}] (node {x_name}_{k}) = {x!r} rad: breakpoints "
+                                         f"must be finite and strictly increasing{after} ({what})")
             for k, y in enumerate(ys):
                 if not low <= y <= high:
                     upper = f" and <= {high:g}" if math.isfinite(high) else ""
-                    raise ParameterError(f"{where}.{y_name}[{k}] = {y!r} {unit}: must be >= {low:g}{upper} "
-                                         f"({what})")
+                    raise ParameterError(f"{where}.{y_name}[{k}] (node {y_name}_{k}) = {y!r} {unit}: must be "
+                                         f">= {low:g}{upper} ({what})")
+
+    def nodes(self) -> tuple[tuple[str, float, str, str, float | None, float | None], ...]:
+        """The tables as scalar nodes (name, value, unit, description, min, max): ``theta_T_0``, ``MEF_T_0``, ...
+
+        FMI 2.0 has no arrays: this is how an FMU or an SSP parameter set carries the tables (five nodes
+        each with the defaults); :meth:`from_nodes` reads them back.
+        """
+        found: list[tuple[str, float, str, str, float | None, float | None]] = []
+        for x_name, y_name, unit, what, low, high in _TABLE_SPEC:
+            xs, ys = getattr(self, x_name), getattr(self, y_name)
+            top = high if math.isfinite(high) else None
+            for k, x in enumerate(xs):
+                found.append((f"{x_name}_{k}", x, "rad", f"{what}: push angle of node {k}, strictly increasing",
+                              None, None))
+            for k, y in enumerate(ys):
+                found.append((f"{y_name}_{k}", y, unit, f"{what} at node {k}", low, top))
+        return tuple(found)
+
+    @classmethod
+    def from_nodes(cls, values: Mapping[str, float], *, like: BiofeedbackTables | None = None
+                   ) -> BiofeedbackTables:
+        """Tables of as many nodes as ``like`` (default: the defaults), their values by node name.
+
+        A node missing from ``values`` keeps its value in ``like``; validated as on construction.
+        """
+        like = like or cls()
+        tables = {}
+        for f in fields(like):
+            tables[f.name] = tuple(float(values.get(f"{f.name}_{k}", v)) for k, v in enumerate(getattr(like, f.name)))
+        return cls(**tables)
 
 
 # --- the model ----------------------------------------------------------------------------------------
