@@ -11,8 +11,9 @@ Run ``python ssp/generate.py`` after changing an FMU's variables or a parameter 
 - ``Estimator.ssd``: recorded pushes (the ``User`` FMU in playback) → wheelchair → caster estimator on the
   wheel angles (``feed = angle``);
 - ``resources/*.ssv``: component-level parameter sets (libcosim applies those only): the default adult user,
-  an everyday, a light sports and a heavy chair (each with the matching caster geometry for the estimator),
-  and two floors (tile, carpet) for the chair.
+  an everyday, a light sports and a heavy chair (each with the matching caster geometry for the estimator;
+  the angle-fed sets also carry the casters' angles at the recording's start, ``phi_L0``, ``phi_R0``), two
+  floors (tile, carpet) for the chair, and the biofeedback's tables node by node.
 
 Connectors, their types and units come from the built FMUs (``resources/*.fmu``, built here when missing),
 so the files stay consistent with the FMUs' variable names.
@@ -27,6 +28,7 @@ from pathlib import Path
 
 from wcfmi import ergometer
 from wcfmi.master.cli import can_drive_annotation
+from wcfmi.models.biofeedback import BiofeedbackTables
 from wcfmi.ssp import (
     Component,
     Connection,
@@ -56,9 +58,10 @@ FMUS = {"user": "User", "biofeedback": "Biofeedback", "chair": "Wheelchair", "ca
 
 ADULT_USER: dict[str, float | bool | str] = {
     "source": "synthetic", "cadence": 1.0, "duty": 0.35, "M_peak_L": 15.0, "M_peak_R": 15.0, "t_start": 0.25,
-    "hand_impedance": True, "m_h": 1.5, "b_h": 20.0, "k_h": 300.0,
+    "v_target": 1.2, "hand_impedance": True, "m_h": 1.5, "b_h": 20.0, "k_h": 300.0,
 }
-"""A default adult pushing at 1 Hz with 15 N·m peaks, hands coupled to the rims (as :class:`ErgometerSetup`)."""
+"""A default adult pushing at 1 Hz with 15 N·m peaks, cruising at 1.2 m/s, hands coupled to the rims (as
+:class:`ErgometerSetup`)."""
 
 CHAIRS: dict[str, dict[str, float | str]] = {
     "everyday_chair": {"model": "WSC", "m": 90.0, "J_G": 5.0, "x_G": 0.1, "I_w": 0.1, "r": 0.3, "r_h": 0.27,
@@ -71,6 +74,9 @@ CHAIRS: dict[str, dict[str, float | str]] = {
 """Wheelchair + user: mass [kg], yaw inertia [kg.m2], geometry [m] (everyday = the models' defaults)."""
 
 CASTER_GEOMETRY = ("r", "b", "x_s", "y_s", "d", "r_c")
+RECORDING_START = {"phi_L0": 0.0, "phi_R0": 0.0}
+"""Caster angles [rad] at a recording's start, carried by the angle-fed estimator's sets: edit them to the
+casters' angles when a recording starts with them swung (a turn in place, a reverse)."""
 FLOORS: dict[str, dict[str, float]] = {
     "tile": {"mu_r": 0.010, "mu_c": 0.020},
     "carpet": {"mu_r": 0.025, "mu_c": 0.060},
@@ -129,6 +135,10 @@ def sets(fmus: dict[str, FmuInterface]) -> dict[str, ParameterSet]:
     """Every parameter set by file stem."""
     chair, caster, user = fmus["Wheelchair"], fmus["CasterEstimator"], fmus["User"]
     found = {"adult_user": parameter_set("adult_user", ADULT_USER, user, "default adult user, hands on the rims")}
+    nodes = {name: value for name, value, *_ in BiofeedbackTables().nodes()}
+    found["biofeedback_tables"] = parameter_set("biofeedback_tables", nodes, fmus["Biofeedback"],
+                                                "target MEF_T(theta_p) and intensity eps(theta_p), node by node "
+                                                "(placeholders: edit them to a study's pattern)")
     playback = {"source": "playback", "recording_L": RECORDING_MEMBER, "recording_R": RECORDING_MEMBER,
                 "F_contact": 5.0, "t_offset": 0.0}
     found["recorded_user"] = parameter_set("recorded_user", playback, user,
@@ -139,7 +149,8 @@ def sets(fmus: dict[str, FmuInterface]) -> dict[str, ParameterSet]:
         geometry = {k: values[k] for k in CASTER_GEOMETRY}
         for feed in ("speed", "angle"):
             name = f"{stem}_casters" + ("_angle" if feed == "angle" else "")
-            found[name] = parameter_set(name, {"feed": feed, **geometry}, caster,
+            start = RECORDING_START if feed == "angle" else {}
+            found[name] = parameter_set(name, {"feed": feed, **geometry, **start}, caster,
                                         f"caster estimator matching the {label} (fed by wheel {feed}s)")
     for stem, values in FLOORS.items():
         found[stem] = parameter_set(stem, values, chair, f"{stem} floor: rolling resistance of wheels and casters")
@@ -158,7 +169,7 @@ def ergometer_system(fmus: dict[str, FmuInterface], found: dict[str, ParameterSe
     """The haptic ergometer on the simulated plant (SystemStructure.ssd)."""
     elements = (
         component("user", fmus, (found["adult_user"], "adult_user")),
-        component("biofeedback", fmus),
+        component("biofeedback", fmus, (found["biofeedback_tables"], "biofeedback_tables")),
         component("chair", fmus, (found["everyday_chair"], "everyday_chair")),
         component("caster", fmus, (found["everyday_chair_casters"], "everyday_chair_casters")),
         component("compensator", fmus),
@@ -187,7 +198,7 @@ def overground_system(fmus: dict[str, FmuInterface], found: dict[str, ParameterS
     """The same user and chair on the floor, without the ergometer (Overground.ssd)."""
     elements = (
         component("user", fmus, (found["adult_user"], "adult_user")),
-        component("biofeedback", fmus),
+        component("biofeedback", fmus, (found["biofeedback_tables"], "biofeedback_tables")),
         component("chair", fmus, (found["everyday_chair"], "everyday_chair")),
         component("caster", fmus, (found["everyday_chair_casters"], "everyday_chair_casters")),
     )

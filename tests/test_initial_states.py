@@ -155,3 +155,19 @@ def test_caster_fmu_starts_from_its_initial_angles(fmus):
     assert (res["phi_L"][1], res["phi_R"][1]) == SWUNG
     np.testing.assert_allclose(res["phi_L"][1:], ref["phi_L"][: len(res) - 1], atol=1e-9)
     np.testing.assert_allclose(res["phi_R"][1:], ref["phi_R"][: len(res) - 1], atol=1e-9)
+
+
+def test_estimator_system_carries_the_initial_caster_angles():
+    # Estimator.ssd binds the angle-fed caster set, which carries phi_L0, phi_R0 [rad] (ssp/generate.py).
+    import xml.etree.ElementTree as ET
+
+    ssp = Path(__file__).resolve().parents[1] / "ssp"
+    system = ET.parse(ssp / "Estimator.ssd").getroot()
+    caster = next(c for c in system.iter("{http://ssp-standard.org/SSP1/SystemStructureDescription}Component")
+                  if c.get("name") == "caster")
+    sources = [b.get("source") for b in caster.iter() if b.tag.endswith("ParameterBinding")]
+    assert sources == ["resources/everyday_chair_casters_angle.ssv"]
+    values = ET.parse(ssp / sources[0]).getroot()
+    found = {p.get("name"): p[0].attrib for p in values.iter() if p.tag.endswith("}Parameter")}
+    assert found["phi_L0"] == {"value": "0.0", "unit": "rad"} and found["phi_R0"] == {"value": "0.0", "unit": "rad"}
+    assert found["feed"] == {"value": "angle"}
