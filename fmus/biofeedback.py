@@ -3,6 +3,7 @@
 from typing import Any
 
 from wcfmi.fmi import ModelSlave, Variable
+from wcfmi.fmi.description import default_display_unit
 from wcfmi.models.biofeedback import Biofeedback as BiofeedbackModel
 from wcfmi.models.biofeedback import BiofeedbackParams, BiofeedbackTables
 
@@ -17,7 +18,8 @@ class Biofeedback(ModelSlave):
     @classmethod
     def extra_variables(cls) -> tuple[Variable, ...]:
         """The tables MEF_T(θ_p) and ε(θ_p) as scalar nodes (theta_T_0 ... MEF_T_0 ... theta_eps_0 ... eps_0 ...)."""
-        return tuple(Variable(name, "parameter", "Real", unit, description, value, low, high)
+        return tuple(Variable(name, "parameter", "Real", unit, description, value, low, high,
+                              default_display_unit(unit))
                      for name, value, unit, description, low, high in BiofeedbackTables().nodes())
 
     def make_model(self, params: Any) -> Any:
