@@ -36,7 +36,8 @@ def test_k10_mef_and_power_of_a_steady_push():
 
 @pytest.mark.parametrize("t_start", [0.25, 0.2513])  # onsets on samples, and between them
 def test_recovers_the_synthetic_users_cadence_push_time_and_peaks(t_start):
-    p = SyntheticUserParams(cadence=0.9, duty=0.38, M_peak_L=11.0, M_peak_R=8.0, t_start=t_start)
+    p = SyntheticUserParams(cadence=0.9, duty=0.38, M_peak_L=11.0, M_peak_R=8.0, t_start=t_start,
+                            v_target=0.0)  # unregulated: the half-sine at M_peak
     steer = 0.1
     t = np.arange(0.0, 12.0, DT)
     theta = 2.0 * t
