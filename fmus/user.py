@@ -5,8 +5,9 @@ from typing import Any
 from wcfmi.fmi import ModelSlave, Variable
 from wcfmi.fmi.slave import parameter_variables
 from wcfmi.models.hand import HandImpedance
-from wcfmi.models.propulsion.playback import SOURCES, PlaybackParams, user_model
+from wcfmi.models.propulsion.playback import PlaybackParams
 from wcfmi.models.propulsion.synthetic import SyntheticUser, SyntheticUserParams
+from wcfmi.recordings.playback import SOURCES, user_model
 
 
 class User(ModelSlave):

@@ -20,9 +20,10 @@ from pythonfmu.enums import Fmi2Status
 from wcfmi.errors import ParameterError, RecordingError
 from wcfmi.fmi.builder import FMU_SCRIPTS, rewrite_imports, runtime_sources
 from wcfmi.fmi.description import Variable, complete, guid, unit_definitions
-from wcfmi.models.propulsion.playback import PlaybackParams, RecordingPlayback, Track, read_track, user_model
+from wcfmi.models.propulsion.playback import PlaybackParams, RecordingPlayback, Track
 from wcfmi.models.propulsion.synthetic import SyntheticUser, SyntheticUserParams, UserInputs
 from wcfmi.models.wheelchair import ChairParams, Wheelchair
+from wcfmi.recordings.playback import read_track, user_model
 
 RECORDING = Path(__file__).parent / "data" / "smartwheel" / "pushrimkinetics_propulsion.csv"
 

@@ -4,7 +4,8 @@ from pathlib import Path
 
 import numpy as np
 
-from wcfmi.models.propulsion import PushParams, push_metrics, read_smartwheel_csv
+from wcfmi.models.propulsion import PushParams, push_metrics
+from wcfmi.recordings import read_smartwheel_csv
 
 DATA = Path(__file__).parent / "data" / "smartwheel"
 

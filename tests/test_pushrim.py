@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 
 from wcfmi.errors import InputError, ParameterError
-from wcfmi.models.propulsion.smartwheel import PushrimRecording, read_smartwheel_csv
 from wcfmi.models.pushrim import (
     KINETICS,
     PushrimCompensator,
@@ -21,6 +20,7 @@ from wcfmi.models.pushrim import (
     remove_offsets,
     to_control_rate,
 )
+from wcfmi.recordings.smartwheel import PushrimRecording, read_smartwheel_csv
 
 DATA = Path(__file__).parent / "data" / "smartwheel"
 FS = 240.0

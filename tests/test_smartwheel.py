@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from wcfmi.errors import InputError, ParameterError, RecordingError
-from wcfmi.models.propulsion.smartwheel import (
+from wcfmi.recordings.smartwheel import (
     SMARTWHEEL_123,
     Calibration,
     PushrimRecording,

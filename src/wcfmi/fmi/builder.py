@@ -10,8 +10,9 @@ The archive has pythonfmu's layout (``resources/<module>.py``, ``resources/slave
   python-can and canopen for the CAN drive; distribution names, see :data:`DISTRIBUTIONS`), not an
   installed wcfmi; and an FMU never picks up another wcfmi already imported by its host, nor lends it its own.
 - **only what the FMU imports beyond that**: :data:`OPTIONAL_FILES` (the CAN drive client, the simulated drive
-  and its EDS) go only into the FMUs whose script reaches them through its imports, under a name hashed over
-  exactly the files that FMU embeds; the other FMUs keep the package, and the name, they had without them.
+  and its EDS, the recording readers) go only into the FMUs whose script reaches them through its imports, under
+  a name hashed over exactly the files that FMU embeds; the other FMUs keep the package, and the name, they had
+  without them.
   Whatever else of wcfmi a script reaches (the master, the CLI, the builder) is a build error.
 - **unique module names**: the script becomes ``resources/wcfmi_fmu_<script>_<tag>.py``. pythonfmu imports the
   script by module name, so two FMUs whose scripts share a module name would silently run the first one loaded.
@@ -60,7 +61,8 @@ RUNTIME_FILES = ("__init__.py", "errors.py", "units.py", "results.py", "fmi/__in
 """Files of wcfmi copied into every FMU besides ``models/`` (the builder itself, the CLI, the master stay out)."""
 
 OPTIONAL_FILES = ("fmi/drive_slave.py", "drive/__init__.py", "drive/cia402.py", "drive/client.py", "drive/config.py",
-                  "drive/feedback.py", "drive/pacing.py", "drive/sim.py")
+                  "drive/feedback.py", "drive/pacing.py", "drive/sim.py", "recordings/__init__.py",
+                  "recordings/playback.py", "recordings/smartwheel.py")
 """Files of wcfmi copied only into the FMUs that import them (not ``drive/plant.py`` nor ``drive/component.py``:
 those need the ergometer and the master)."""
 

@@ -3,23 +3,20 @@
 The ``User`` FMU is either the synthetic user (:class:`~wcfmi.models.propulsion.synthetic.SyntheticUser`) or
 this playback of instrumented-wheel recordings (one per side), so that a system connects one ``User`` whatever
 drives it. No physics here: the recorded samples are interpolated linearly in time at the end of each step;
-before the first and after the last sample the hand is off the rim (all zero).
+before the first and after the last sample the hand is off the rim (all zero). No files either: the tracks are
+arrays, which :mod:`wcfmi.recordings.playback` reads from the recordings.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
-from wcfmi.errors import ParameterError, RecordingError
 from wcfmi.models.base import Model, Parameters, param
-from wcfmi.models.hand import HandImpedance
-from wcfmi.models.propulsion.smartwheel import read_smartwheel_csv, read_smartwheel_sd
-from wcfmi.models.propulsion.synthetic import SyntheticUser, SyntheticUserParams, UserInputs, UserOutputs
+from wcfmi.models.propulsion.synthetic import SyntheticUser, UserInputs, UserOutputs
 
 _new = tuple.__new__
 
@@ -58,29 +55,6 @@ class PlaybackState(NamedTuple):
     contact_R: float = 0.0
 
 
-def read_track(path: str | Path, F_contact: float) -> Track:
-    """Read a SmartWheel recording (CSV export, or SD-card file with forces) as a :class:`Track`.
-
-    Raises
-    ------
-    RecordingError
-        The file is missing, malformed, or holds raw channels only (naming the file).
-    """
-    source = Path(path)
-    if not source.is_file():
-        raise RecordingError(f"{source}: no such recording file")
-    recording = read_smartwheel_csv(source) if source.suffix.lower() == ".csv" else read_smartwheel_sd(source)
-    if recording.forces is None or recording.moments is None:
-        raise RecordingError(f"{source}: the recording holds raw channels only (no forces and moments); export "
-                             "it as CSV or compute them with calculate_forces_and_moments(calibration)")
-    forces, mz = np.asarray(recording.forces), np.asarray(recording.moments)[:, 2]
-    contact = (np.sqrt(np.sum(forces * forces, axis=1)) > F_contact).astype(np.float64)
-    columns = np.column_stack([mz, forces, contact])
-    if not np.all(np.isfinite(columns)):
-        raise RecordingError(f"{source}: the recording holds NaN or infinite forces or moments")
-    return Track(np.asarray(recording.time, dtype=np.float64), columns)
-
-
 class RecordingPlayback(Model[PlaybackParams, PlaybackState, UserInputs, UserOutputs]):
     """Recorded hand kinetics played back on the connectors of the synthetic user (inputs are ignored).
 
@@ -89,7 +63,8 @@ class RecordingPlayback(Model[PlaybackParams, PlaybackState, UserInputs, UserOut
     params
         Contact threshold and start time.
     left, right
-        The recordings of each side (:func:`read_track`); None: that hand stays off the rim.
+        The recordings of each side (:func:`wcfmi.recordings.playback.read_track`); None: that hand stays
+        off the rim.
 
     Examples
     --------
@@ -149,32 +124,3 @@ class RecordingPlayback(Model[PlaybackParams, PlaybackState, UserInputs, UserOut
                  "Fz_L": fz_l, "Fz_R": fz_r, "contact_L": c_l, "contact_R": c_r}
         state: PlaybackState = super().initial_state(**{**start, **values})
         return state
-
-
-SOURCES = ("synthetic", "playback")
-"""What drives the ``User`` FMU."""
-
-
-def user_model(source: str, params: SyntheticUserParams, *, hand: HandImpedance | None = None,
-               playback: PlaybackParams | None = None, recording_L: str = "", recording_R: str = ""
-               ) -> SyntheticUser | RecordingPlayback:
-    """The model behind the ``User`` FMU: the synthetic user, or the playback of one recording per side.
-
-    Raises
-    ------
-    ParameterError
-        ``source`` is not one of :data:`SOURCES`, or playback without any recording.
-    RecordingError
-        A recording is missing or malformed (the reader's message, naming file, line and column).
-    """
-    if source == "synthetic":
-        return SyntheticUser(params, hand=hand)
-    if source != "playback":
-        raise ParameterError(f"source = {source!r}: must be one of {', '.join(SOURCES)} (what drives the user)")
-    if not recording_L and not recording_R:
-        raise ParameterError("source = 'playback' needs recording_L or recording_R: the path of a SmartWheel "
-                             "recording (a side without one keeps its hand off the rim)")
-    play = playback or PlaybackParams()
-    left = read_track(recording_L, play.F_contact) if recording_L else None
-    right = read_track(recording_R, play.F_contact) if recording_R else None
-    return RecordingPlayback(play, left=left, right=right)

@@ -1,0 +1,69 @@
+"""The recordings the ``User`` FMU plays back: SmartWheel files read into tracks, and the FMU's model chosen.
+
+:class:`~wcfmi.models.propulsion.playback.RecordingPlayback` plays arrays; this module reads them from files
+(:mod:`wcfmi.recordings.smartwheel`) and picks the synthetic user or the playback (:func:`user_model`).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from wcfmi.errors import ParameterError, RecordingError
+from wcfmi.models.hand import HandImpedance
+from wcfmi.models.propulsion.playback import PlaybackParams, RecordingPlayback, Track
+from wcfmi.models.propulsion.synthetic import SyntheticUser, SyntheticUserParams
+from wcfmi.recordings.smartwheel import read_smartwheel_csv, read_smartwheel_sd
+
+
+def read_track(path: str | Path, F_contact: float) -> Track:
+    """Read a SmartWheel recording (CSV export, or SD-card file with forces) as a :class:`Track`.
+
+    Raises
+    ------
+    RecordingError
+        The file is missing, malformed, or holds raw channels only (naming the file).
+    """
+    source = Path(path)
+    if not source.is_file():
+        raise RecordingError(f"{source}: no such recording file")
+    recording = read_smartwheel_csv(source) if source.suffix.lower() == ".csv" else read_smartwheel_sd(source)
+    if recording.forces is None or recording.moments is None:
+        raise RecordingError(f"{source}: the recording holds raw channels only (no forces and moments); export "
+                             "it as CSV or compute them with calculate_forces_and_moments(calibration)")
+    forces, mz = np.asarray(recording.forces), np.asarray(recording.moments)[:, 2]
+    contact = (np.sqrt(np.sum(forces * forces, axis=1)) > F_contact).astype(np.float64)
+    columns = np.column_stack([mz, forces, contact])
+    if not np.all(np.isfinite(columns)):
+        raise RecordingError(f"{source}: the recording holds NaN or infinite forces or moments")
+    return Track(np.asarray(recording.time, dtype=np.float64), columns)
+
+
+SOURCES = ("synthetic", "playback")
+"""What drives the ``User`` FMU."""
+
+
+def user_model(source: str, params: SyntheticUserParams, *, hand: HandImpedance | None = None,
+               playback: PlaybackParams | None = None, recording_L: str = "", recording_R: str = ""
+               ) -> SyntheticUser | RecordingPlayback:
+    """The model behind the ``User`` FMU: the synthetic user, or the playback of one recording per side.
+
+    Raises
+    ------
+    ParameterError
+        ``source`` is not one of :data:`SOURCES`, or playback without any recording.
+    RecordingError
+        A recording is missing or malformed (the reader's message, naming file, line and column).
+    """
+    if source == "synthetic":
+        return SyntheticUser(params, hand=hand)
+    if source != "playback":
+        raise ParameterError(f"source = {source!r}: must be one of {', '.join(SOURCES)} (what drives the user)")
+    if not recording_L and not recording_R:
+        raise ParameterError("source = 'playback' needs recording_L or recording_R: the path of a SmartWheel "
+                             "recording (a side without one keeps its hand off the rim)")
+    play = playback or PlaybackParams()
+    left = read_track(recording_L, play.F_contact) if recording_L else None
+    right = read_track(recording_R, play.F_contact) if recording_R else None
+    return RecordingPlayback(play, left=left, right=right)
