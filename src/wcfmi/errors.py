@@ -12,6 +12,10 @@ class WcfmiError(Exception):
     """Root of every error that wcfmi raises on purpose."""
 
 
+class StaleBuildError(WcfmiError, ImportError):
+    """A compiled module is older than its source (names both): the build must be redone."""
+
+
 class ParameterError(WcfmiError, ValueError):
     """A model parameter is out of its physical range (names the parameter, its value and unit)."""
 
