@@ -268,6 +268,25 @@ def test_two_builds_are_identical(built: dict[str, Path], tmp_path: Path) -> Non
         assert path.read_bytes() == built[path.stem].read_bytes()
 
 
+def test_a_build_ignores_the_same_package_loaded_from_another_fmu(tmp_path: Path) -> None:
+    """An FMU loaded before (pythonfmu imports its package by name) may have left that name in sys.modules,
+    pointing at a folder since removed; building an FMU embedding the same package must not import from it."""
+    import types
+
+    from wcfmi.fmi.builder import vendored_for
+
+    script = FMU_SCRIPTS / "pushrim_compensator.py"
+    name = vendored_for(script).name
+    gone = types.ModuleType(name)
+    gone.__path__ = [str(tmp_path / "removed" / name)]  # a package whose folder is gone
+    sys.modules[name] = gone
+    try:
+        assert build_fmu(script, tmp_path).name == "PushrimCompensator.fmu"
+        assert sys.modules[name] is gone  # the host's modules are left as they were
+    finally:
+        del sys.modules[name]
+
+
 # --- each FMU alone gives its model's trajectory ------------------------------------------------------
 
 

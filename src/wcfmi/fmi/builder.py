@@ -236,8 +236,11 @@ def _describe(resources: Path, module_name: str, vendored: str) -> tuple[str, by
     """Import the rewritten script from ``resources``, instantiate its class: (model name, XML, requirements).
 
     The modules imported for it are dropped afterwards, so that a later load of the FMU in this process
-    imports them from the FMU's own resources.
+    imports them from the FMU's own resources; a package of the same name that an FMU loaded before left in
+    ``sys.modules`` (its folder maybe removed since) is set aside meanwhile, then put back.
     """
+    ours = [name for name in sys.modules if name in (module_name, vendored) or name.startswith(vendored + ".")]
+    loaded = {name: sys.modules.pop(name) for name in ours}
     before = set(sys.modules)
     sys.path.insert(0, str(resources))
     try:
@@ -257,6 +260,7 @@ def _describe(resources: Path, module_name: str, vendored: str) -> tuple[str, by
         for name in set(sys.modules) - before:
             if name in (module_name, vendored) or name.startswith(vendored + "."):
                 del sys.modules[name]
+        sys.modules.update(loaded)
 
 
 def _write(zf: zipfile.ZipFile, arcname: str, data: bytes) -> None:
