@@ -25,8 +25,7 @@ from numpy.typing import NDArray
 from wcfmi.drive.client import BusConfig, DriveClient
 from wcfmi.drive.plant import DrivePlant
 from wcfmi.drive.sim import SimulatedDrive
-from wcfmi.errors import DriveError
-from wcfmi.master.errors import StepError
+from wcfmi.errors import DriveError, StepError
 from wcfmi.models.motor import MotorParams
 
 

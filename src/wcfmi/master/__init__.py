@@ -11,8 +11,8 @@ Examples
 ...     info = execution.run(20.0, observers=[FileRecorder("out/ergometer.csv")])
 """
 
+from wcfmi.errors import MasterError, StepError
 from wcfmi.master.component import Component, FmuComponent, ModelComponent, Stateful, is_stateful
-from wcfmi.master.errors import MasterError, StepError
 from wcfmi.master.execution import ALGORITHMS, Execution, RunInfo
 from wcfmi.master.manipulators import Fault, Manipulator, Scenario, Table
 from wcfmi.master.observers import FileRecorder, Observer, Recorder

@@ -21,7 +21,7 @@ which. It needs, and only needs:
     Take ``inputs``, finish initialization, fill ``outputs`` with the values at the start time.
 ``do_step(time, step)``
     Hold ``inputs`` over ``[time, time + step)``, advance, fill ``outputs`` with the values at
-    ``time + step``. On failure raise :class:`~wcfmi.master.errors.StepError` (component, variable, time,
+    ``time + step``. On failure raise :class:`~wcfmi.errors.StepError` (component, variable, time,
     status). The master computes ``time`` as ``t0 + k * step`` from an integer counter.
 ``close()``
     Release everything; idempotent; safe after a failure. (A hardware adapter first makes the hardware safe.)
@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import ctypes
 import logging
+import math
 import re
 import shutil
 import tempfile
@@ -52,15 +53,26 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import NDArray
 
-from wcfmi.master.errors import STATUS_NAMES, MasterError, StepError, nonfinite
+from wcfmi.errors import MasterError, StepError
 
 Value = float | int | bool | str
 """A parameter value."""
+
+STATUS_NAMES = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal", 5: "Pending"}
+"""FMI 2.0 status codes by value."""
 
 _LEVELS = {0: logging.DEBUG, 1: logging.WARNING, 2: logging.WARNING, 3: logging.ERROR, 4: logging.CRITICAL}
 _DOUBLE_P = ctypes.POINTER(ctypes.c_double)
 _UINT_P = ctypes.POINTER(ctypes.c_uint)
 _INT_P = ctypes.POINTER(ctypes.c_int)
+
+
+def nonfinite(names: tuple[str, ...], values: object) -> str | None:
+    """The first name whose value is NaN or infinite (``values`` a sequence of floats), else ``None``."""
+    for name, value in zip(names, values, strict=False):  # type: ignore[call-overload]
+        if not math.isfinite(value):
+            return str(name)
+    return None
 
 
 class Component(Protocol):

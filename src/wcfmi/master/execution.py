@@ -23,8 +23,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from wcfmi.master.component import Component
-from wcfmi.master.errors import MasterError, StepError, nonfinite
+from wcfmi.errors import MasterError, StepError
+from wcfmi.master.component import Component, nonfinite
 from wcfmi.master.manipulators import Manipulator
 from wcfmi.master.observers import Observer
 from wcfmi.master.ordering import dependency_order

@@ -20,7 +20,7 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from wcfmi.master.errors import MasterError
+from wcfmi.errors import MasterError
 
 
 class Manipulator(Protocol):

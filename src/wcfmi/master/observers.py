@@ -14,7 +14,7 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from wcfmi.master.errors import MasterError
+from wcfmi.errors import MasterError
 from wcfmi.results import CsvWriter, MatWriter, Result
 
 

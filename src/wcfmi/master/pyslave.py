@@ -31,8 +31,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from wcfmi.master.component import Value, extract_fmu
-from wcfmi.master.errors import STATUS_NAMES, MasterError, StepError, nonfinite
+from wcfmi.errors import MasterError, StepError
+from wcfmi.master.component import STATUS_NAMES, Value, extract_fmu, nonfinite
 
 _LEVELS = {0: logging.DEBUG, 1: logging.WARNING, 2: logging.WARNING, 3: logging.ERROR, 4: logging.CRITICAL}
 

@@ -21,8 +21,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from wcfmi.errors import MasterError
 from wcfmi.master.component import Component, FmuComponent, Value
-from wcfmi.master.errors import MasterError
 from wcfmi.master.execution import Execution, Link
 from wcfmi.ssp import ParameterSet, System
 from wcfmi.ssp.package import member_name
