@@ -2,7 +2,7 @@
 
 from types import MappingProxyType
 
-from wcfmi.fmi.drive_slave import DriveSlave
+from wcfmi.drive.slave import DriveSlave
 
 
 class CanDrive(DriveSlave):
