@@ -25,8 +25,8 @@ import pytest
 from wcfmi import ergometer
 from wcfmi.drive.client import BusConfig, DriveClient, SafetyConfig
 from wcfmi.drive.component import DriveComponent, simulated_rig
-from wcfmi.drive.plant import DriveErgometerSetup
 from wcfmi.drive.sim import SimulatedDrive
+from wcfmi.ergometer import DriveErgometerSetup
 from wcfmi.results import Result
 
 STOP, H = 2.0, 1e-3

@@ -15,12 +15,12 @@ import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from itertools import chain
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
 from wcfmi.errors import InputError
-from wcfmi.models.base import Model
+from wcfmi.models.base import Signal
 from wcfmi.models.biofeedback import Biofeedback, BiofeedbackParams
 from wcfmi.models.caster import CasterEstimator, CasterParams
 from wcfmi.models.compensator import Compensator, CompensatorParams
@@ -51,6 +51,31 @@ CONNECTIONS: tuple[tuple[str, str, str, str], ...] = tuple(
     ))
 
 
+class Stepper(Protocol):
+    """What :func:`run` steps: a model of :mod:`wcfmi.models`, or an adapter with its step (the CAN drive)."""
+
+    @property
+    def Inputs(self) -> type[Any]:
+        """The NamedTuple class of the inputs (its defaults are the unconnected inputs' values)."""
+
+    @property
+    def Outputs(self) -> type[Any]:
+        """The NamedTuple class of the outputs."""
+
+    @property
+    def OUTPUTS(self) -> tuple[Signal, ...]:
+        """The outputs' signal table (names and units)."""
+
+    def initial_state(self) -> Any:
+        """The state at the start."""
+
+    def outputs(self, state: Any) -> Any:
+        """The outputs of ``state`` (a tuple in the order of ``OUTPUTS``)."""
+
+    def step(self, state: Any, inputs: tuple[float, ...], h: float) -> tuple[Any, Any]:
+        """Advance by ``h`` [s] with ``inputs`` held: the new state and its outputs."""
+
+
 @dataclass(frozen=True)
 class ErgometerSetup:
     """Parameters of every component (defaults: models.md §0 chair and user, AKD-class plant)."""
@@ -62,7 +87,7 @@ class ErgometerSetup:
     compensator: CompensatorParams = field(default_factory=CompensatorParams)
     plant: MotorParams = field(default_factory=MotorParams)
 
-    def models(self) -> dict[str, Model[Any, Any, Any, Any]]:
+    def models(self) -> dict[str, Stepper]:
         """One model per component, in :data:`ORDER`."""
         return {
             "user": SyntheticUser(self.user, hand=self.hand),
@@ -72,6 +97,24 @@ class ErgometerSetup:
             "compensator": Compensator(self.compensator),
             "plant": MotorPlant(self.plant),
         }
+
+
+@dataclass(frozen=True)
+class DriveErgometerSetup(ErgometerSetup):
+    """:class:`~wcfmi.ergometer.ErgometerSetup` with the started ``drive`` in the ``plant``'s place."""
+
+    drive: Any = None
+
+    def models(self) -> dict[str, Stepper]:
+        """The same components, the plant being :class:`~wcfmi.drive.plant.DrivePlant` of :attr:`drive`."""
+        from wcfmi.drive.client import DriveClient  # python-can only for a run on the drive
+        from wcfmi.drive.plant import DrivePlant
+
+        if not isinstance(self.drive, DriveClient):
+            raise TypeError(f"DriveErgometerSetup.drive = {self.drive!r}: must be a started DriveClient")
+        models = super().models()
+        models["plant"] = DrivePlant(self.drive)
+        return models
 
 
 Scenario = Callable[[float], Mapping[str, float]]

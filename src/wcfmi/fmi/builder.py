@@ -64,7 +64,7 @@ OPTIONAL_FILES = ("drive/__init__.py", "drive/cia402.py", "drive/client.py", "dr
                   "drive/pacing.py", "drive/sim.py", "drive/slave.py", "recordings/__init__.py",
                   "recordings/playback.py", "recordings/smartwheel.py")
 """Files of wcfmi copied only into the FMUs that import them (not ``drive/plant.py`` nor ``drive/component.py``:
-those need the ergometer and the master)."""
+they adapt the drive to the Python-wired ergometer and to the master, not to an FMU)."""
 
 DATA_FILES = {"drive/sim.py": ("drive/wcfmi_drive.eds",)}
 """Data files that travel with a module (``EDS_PATH`` beside ``sim.py`` resolves inside the FMU)."""
