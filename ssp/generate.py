@@ -26,7 +26,6 @@ import sys
 from pathlib import Path
 
 from wcfmi import ergometer
-from wcfmi.master.cli import can_drive_annotation
 from wcfmi.ssp import (
     Component,
     Connection,
@@ -40,6 +39,7 @@ from wcfmi.ssp import (
     read_fmu_interface,
     write_ssp,
 )
+from wcfmi.ssp.vendor import can_drive_annotation
 
 HERE = Path(__file__).resolve().parent
 RESOURCES = HERE / "resources"

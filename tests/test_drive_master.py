@@ -20,10 +20,11 @@ from wcfmi.drive.component import DriveComponent, simulated_rig
 from wcfmi.drive.feedback import read_log
 from wcfmi.errors import WcfmiError
 from wcfmi.master import Overrides, Recorder, open_system
-from wcfmi.master.cli import is_can_drive, plant_params
+from wcfmi.master.cli import plant_params
 from wcfmi.models.motor import MotorParams
 from wcfmi.results import Result
 from wcfmi.ssp import load, validate
+from wcfmi.ssp.vendor import is_can_drive
 
 STOP, H = 2.0, 1e-3
 REPLAYED = ("omega_L", "omega_R", "theta_L", "theta_R", "tau_m_L", "tau_m_R")

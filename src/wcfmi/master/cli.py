@@ -5,8 +5,9 @@ the parsed arguments returning the exit code; errors derived from :class:`wcfmi.
 the caller (``wcfmi.cli.main`` prints them and exits 2).
 
 The real drive: ``run --plant can --can-interface I --can-channel C [--bitrate B]`` (or ``--variant RealDrive``,
-whose ``plant`` carries :func:`can_drive_annotation`) puts a :class:`~wcfmi.drive.component.DriveComponent` in
-the ``plant`` FMU's place through ``open_system(substitutes=...)``; nothing else in the system changes.
+whose ``plant`` carries :func:`wcfmi.ssp.vendor.can_drive_annotation`) puts a
+:class:`~wcfmi.drive.component.DriveComponent` in the ``plant`` FMU's place through
+``open_system(substitutes=...)``; nothing else in the system changes.
 ``--simulated-drive`` starts the simulated CiA 402 drive on an in-process ``virtual`` bus instead (the hand
 moments reach it as a test-only physics input). The run writes a BLF log of the bus beside its results.
 """
@@ -16,7 +17,7 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -27,16 +28,10 @@ if TYPE_CHECKING:
     from wcfmi.drive.client import DriveClient
     from wcfmi.master.system import Overrides
     from wcfmi.models.motor import MotorParams
-    from wcfmi.ssp import Annotation, System
+    from wcfmi.ssp import System
 
 DEMO_STOP_TIME = 20.0
 """Simulated time of ``wcfmi run`` without an SSP [s] (the demo of :mod:`wcfmi.demo`)."""
-
-CAN_DRIVE_KIND = "can-drive"
-"""``kind`` of the ``wcfmi:Substitute`` component annotation that puts the CAN drive in a component's place."""
-
-WCFMI_ANNOTATION = "org.wcfmi"
-"""The annotation type of wcfmi's own annotations (as :data:`wcfmi.ssp.vendor.WCFMI_TYPE`)."""
 
 DRIVE_LOG = "run.blf"
 """File name of the drive's BLF log, in the folder of ``--output`` (else ``out/``)."""
@@ -99,6 +94,7 @@ def run(args: argparse.Namespace) -> int:
     """
     from wcfmi.master import Overrides
     from wcfmi.master.system import REPO_SSP, read_parameter_set
+    from wcfmi.ssp.vendor import is_can_drive
 
     path = Path(args.ssp) if args.ssp else REPO_SSP
     overrides = Overrides([(comp, read_parameter_set(file)) for comp, file in args.parameter_set],
@@ -240,28 +236,6 @@ def summary_lines(result: Result, wall_time: float) -> Iterator[str]:
     yield f"run time {wall_time:.2f} s, {stop / wall_time if wall_time > 0 else float('inf'):.1f}x real time"
 
 
-def can_drive_annotation() -> Annotation:
-    """The component annotation that puts the CAN drive in that component's place (written by ssp/generate.py)."""
-    from wcfmi.ssp import Annotation
-    from wcfmi.ssp.xmlsafe import WCFMI
-
-    return Annotation(WCFMI_ANNOTATION, f'<wcfmi:Substitute xmlns:wcfmi="{WCFMI}" kind="{CAN_DRIVE_KIND}"/>')
-
-
-def is_can_drive(annotations: Sequence[Annotation]) -> bool:
-    """Whether a component's annotations ask for the CAN drive in its place (see :func:`can_drive_annotation`)."""
-    from lxml import etree  # type: ignore[import-untyped]  # no stubs in the venv
-
-    from wcfmi.ssp.xmlsafe import WCFMI, safe_parser
-
-    for annotation in annotations:
-        if annotation.type == WCFMI_ANNOTATION and annotation.content:
-            element = etree.fromstring(annotation.content.encode(), safe_parser())
-            if element.tag == f"{{{WCFMI}}}Substitute" and element.get("kind") == CAN_DRIVE_KIND:
-                return True
-    return False
-
-
 def plant_params(system: System, overrides: Overrides, name: str) -> MotorParams:
     """The :class:`~wcfmi.models.motor.MotorParams` of component ``name`` from the package's and given values."""
     from wcfmi.master.system import Overrides, _parameter_names, component_parameters, resolve_set_component
@@ -326,6 +300,7 @@ def describe_ssp(path: Path, variant: str | None = None) -> Iterator[str]:
     """Lines of ``wcfmi info SSP``: per variant, its experiment, components and bindings, connections, order."""
     from wcfmi.master.ordering import delayed, dependency_order
     from wcfmi.ssp import load, variants
+    from wcfmi.ssp.vendor import is_can_drive
 
     chosen = [variant] if variant else (variants(path) if path.suffix != ".ssd" else [path.name])
     for name in chosen:

@@ -13,23 +13,31 @@ Three tools, three places, one step size:
 
 The reader consumes exactly these forms (so that writing what was read does not duplicate them) and keeps
 any other annotation verbatim.
+
+One component annotation of wcfmi's own, ``wcfmi:Substitute kind="can-drive"`` (:func:`can_drive_annotation`,
+:func:`is_can_drive`), puts the CAN drive in that component's place when the wcfmi master runs the system
+(``ssp/RealDrive.ssd``); other tools keep the FMU.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import cast
 
 from lxml import etree  # type: ignore[import-untyped]  # no stubs in the venv
 
 from wcfmi.ssp.model import Algorithm, Annotation, DefaultExperiment
-from wcfmi.ssp.xmlsafe import q, safe_parser
+from wcfmi.ssp.xmlsafe import WCFMI, q, safe_parser
 
 OSP_TYPE = "com.opensimulationplatform"
 OMS_TYPE = "org.openmodelica"
 WCFMI_TYPE = "org.wcfmi"
-"""The annotation type of wcfmi's own annotation (reverse-domain style, as SSP asks; a placeholder name)."""
+"""The annotation type of wcfmi's own annotations (reverse-domain style, as SSP asks; a placeholder name)."""
+
+CAN_DRIVE_KIND = "can-drive"
+"""``kind`` of the ``wcfmi:Substitute`` component annotation that puts the CAN drive in a component's place."""
 
 _OMS_MASTER = "oms-ma"
 _OMS_ATTRIBUTES = {"description", "stepSize", "absoluteTolerance", "relativeTolerance"}
@@ -122,6 +130,20 @@ def step_size_problems(steps: list[StepSize]) -> list[tuple[int | None, str]]:
         listed = ", ".join(f"{s.vendor} {s.nanoseconds} ns (line {s.line})" for s in steps)
         found.append((steps[0].line, f"the vendor annotations disagree on the step size: {listed}"))
     return found
+
+
+def can_drive_annotation() -> Annotation:
+    """The component annotation that puts the CAN drive in that component's place (written by ssp/generate.py)."""
+    return Annotation(WCFMI_TYPE, f'<wcfmi:Substitute xmlns:wcfmi="{WCFMI}" kind="{CAN_DRIVE_KIND}"/>')
+
+
+def is_can_drive(annotations: Sequence[Annotation]) -> bool:
+    """Whether a component's annotations ask for the CAN drive in its place (see :func:`can_drive_annotation`)."""
+    for annotation in annotations:
+        content = _content(annotation) if annotation.type == WCFMI_TYPE else None
+        if content is not None and content.tag == q("wcfmi", "Substitute") and content.get("kind") == CAN_DRIVE_KIND:
+            return True
+    return False
 
 
 def _annotation(kind: str) -> etree._Element:
