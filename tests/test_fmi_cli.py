@@ -10,7 +10,7 @@ import pytest
 pytest.importorskip("fmpy")
 pytest.importorskip("pythonfmu")
 
-from wcfmi.cli_fmi import main
+from wcfmi.cli import main
 from wcfmi.fmi.builder import FMU_SCRIPTS
 
 

@@ -51,7 +51,3 @@ def main(argv: Sequence[str] | None = None) -> int:
     except WcfmiError as err:
         print(f"wcfmi: error: {err}", file=sys.stderr)
         return 2
-
-
-if __name__ == "__main__":
-    sys.exit(main())

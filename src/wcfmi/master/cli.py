@@ -267,9 +267,9 @@ def validate(args: argparse.Namespace) -> int:
     """``wcfmi validate SSP|FMU``: list every problem and exit 1, else exit 0."""
     path = Path(args.path)
     if path.suffix.lower() == ".fmu":
-        from wcfmi import cli_fmi
+        from wcfmi.cli import fmu
 
-        return cli_fmi.validate(argparse.Namespace(fmu=str(path)))
+        return fmu.validate(argparse.Namespace(fmu=str(path)))
     from wcfmi.ssp import validate as validate_ssp
     from wcfmi.ssp import variants
 
@@ -288,9 +288,9 @@ def info(args: argparse.Namespace) -> int:
     """``wcfmi info SSP|FMU``: the FMU's variables, or each variant's components, connections and experiment."""
     path = Path(args.path)
     if path.suffix.lower() == ".fmu":
-        from wcfmi import cli_fmi
+        from wcfmi.cli import fmu
 
-        return cli_fmi.info(argparse.Namespace(fmu=str(path)))
+        return fmu.info(argparse.Namespace(fmu=str(path)))
     for line in describe_ssp(path, args.variant):
         print(line)
     return 0
@@ -334,7 +334,7 @@ def _load_archive(path: Path, variant: str | None) -> Any:
 
 def add_run_verbs(verbs: Any) -> None:
     """Add ``run``, ``validate``, ``info`` (SSP or FMU) and ``build`` to the sub-parsers ``verbs``."""
-    from wcfmi import cli_fmi
+    from wcfmi.cli import fmu
 
     p_run = verbs.add_parser("run", help="run an SSP system (default: the ergometer demo) and print its summary")
     add_run_arguments(p_run)
@@ -351,4 +351,4 @@ def add_run_verbs(verbs: Any) -> None:
     p_build.add_argument("--out", metavar="DIR", help="output folder (default: build/fmus, git-ignored; the SSP "
                          "systems use ssp/resources)")
     p_build.add_argument("scripts", nargs="*", metavar="SCRIPT.py", help="FMU scripts (default: all of fmus/)")
-    p_build.set_defaults(func=cli_fmi.build)
+    p_build.set_defaults(func=fmu.build)

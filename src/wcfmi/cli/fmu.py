@@ -1,13 +1,12 @@
-"""The FMU verbs of the ``wcfmi`` command line: ``build [--out DIR]``, ``info FMU``, ``validate FMU``.
+"""The FMU verbs of the ``wcfmi`` command line: ``build [--out DIR]``, and ``info`` / ``validate`` of an FMU.
 
-Hook them into :func:`wcfmi.cli.build_parser` with ``add_fmi_verbs(verbs)``, where ``verbs`` is the
-sub-parsers object; each verb sets ``func`` to a function of the parsed arguments that returns the exit code.
+``info`` and ``validate`` take an SSP too and hand an ``.fmu`` path to the functions here. Each verb is a
+function of the parsed arguments that returns the exit code.
 """
 
 from __future__ import annotations
 
 import argparse
-from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -76,29 +75,3 @@ def validate(args: argparse.Namespace) -> int:
         return 1
     print(f"{args.fmu}: valid")
     return 0
-
-
-def add_fmi_verbs(verbs: Any) -> None:
-    """Add ``build``, ``info`` and ``validate`` to the sub-parsers ``verbs`` of the ``wcfmi`` parser."""
-    p_build = verbs.add_parser("build", help="build every FMU (one <Name>.fmu each)")
-    p_build.add_argument("--out", metavar="DIR", help="output folder (default: build/fmus, git-ignored)")
-    p_build.add_argument("scripts", nargs="*", metavar="SCRIPT.py", help="FMU scripts (default: all of fmus/)")
-    p_build.set_defaults(func=build)
-    p_info = verbs.add_parser("info", help="print an FMU's variables: causality, start, unit, description")
-    p_info.add_argument("fmu", metavar="FMU", help="path of the .fmu")
-    p_info.set_defaults(func=info)
-    p_validate = verbs.add_parser("validate", help="validate an FMU; exit 1 listing every problem")
-    p_validate.add_argument("fmu", metavar="FMU", help="path of the .fmu")
-    p_validate.set_defaults(func=validate)
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """Run the FMU verbs alone (``python -m wcfmi.cli_fmi``), before they are hooked into ``wcfmi``."""
-    parser = argparse.ArgumentParser(prog="wcfmi", description="build, inspect and validate the wcfmi FMUs")
-    add_fmi_verbs(parser.add_subparsers(dest="verb", required=True))
-    args = parser.parse_args(argv)
-    return int(args.func(args))
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
