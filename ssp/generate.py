@@ -6,7 +6,7 @@ Run ``python ssp/generate.py`` after changing an FMU's variables or a parameter 
   :data:`wcfmi.ergometer.CONNECTIONS` (so the master can be checked against the direct-wired reference);
 - ``Overground.ssd``: user → biofeedback → wheelchair ⇄ caster estimator, the user reading the chair's wheels;
 - ``RealDrive.ssd``: the ergometer with the real drive over CAN in the plant's place: the same system, its
-  ``plant`` component annotated ``<wcfmi:Substitute kind="can-drive"/>`` (:mod:`wcfmi.master.cli` puts the
+  ``plant`` component annotated ``<wcfmi:Substitute kind="can-drive"/>`` (:mod:`wcfmi.cli.run` puts the
   drive there; the ``MotorPlant`` FMU stays its source, as SSP wants an FMU);
 - ``Estimator.ssd``: recorded pushes (the ``User`` FMU in playback) → wheelchair → caster estimator on the
   wheel angles (``feed = angle``);

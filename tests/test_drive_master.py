@@ -15,12 +15,12 @@ import pytest
 
 from test_drive_swap import SAFETY, assert_same_speeds
 from wcfmi.cli import main
+from wcfmi.cli.run import plant_params
 from wcfmi.drive.client import DriveClient
 from wcfmi.drive.component import DriveComponent, simulated_rig
 from wcfmi.drive.feedback import read_log
 from wcfmi.errors import WcfmiError
 from wcfmi.master import Overrides, Recorder, open_system
-from wcfmi.master.cli import plant_params
 from wcfmi.models.motor import MotorParams
 from wcfmi.results import Result
 from wcfmi.ssp import load, validate

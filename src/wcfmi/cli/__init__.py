@@ -1,7 +1,7 @@
 """The ``wcfmi`` command line: ``wcfmi <verb> [PATH] --kebab-case-flags``.
 
 Verbs: ``run [SSP]`` (default: the ergometer demo), ``validate SSP|FMU``, ``info SSP|FMU``, ``build``
-(:mod:`wcfmi.master.cli`), and ``drive-sim`` (the simulated CiA 402 drive, :mod:`wcfmi.drive.sim`).
+(:mod:`wcfmi.cli.run`), and ``drive-sim`` (the simulated CiA 402 drive, :mod:`wcfmi.drive.sim`).
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ def _drive_sim(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every verb."""
-    from wcfmi.master.cli import add_run_verbs
+    from wcfmi.cli.run import add_run_verbs
 
     parser = argparse.ArgumentParser(prog="wcfmi", description="FMI co-simulation of a haptic wheelchair ergometer")
     parser.add_argument("--version", action="version", version=f"wcfmi {__version__}")
