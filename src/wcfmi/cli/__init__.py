@@ -1,7 +1,8 @@
 """The ``wcfmi`` command line: ``wcfmi <verb> [PATH] --kebab-case-flags``.
 
-Verbs: ``run [SSP]`` (default: the ergometer demo), ``validate SSP|FMU``, ``info SSP|FMU``, ``build``
-(:mod:`wcfmi.cli.run`), and ``drive-sim`` (the simulated CiA 402 drive, :mod:`wcfmi.drive.sim`).
+Verbs, one module each: ``run [SSP]`` (default: the ergometer demo; :mod:`wcfmi.cli.run`), ``validate SSP|FMU``
+and ``info SSP|FMU`` (:mod:`wcfmi.cli.ssp`), ``build`` (:mod:`wcfmi.cli.fmu`), and ``drive-sim`` (the simulated
+CiA 402 drive, :mod:`wcfmi.drive.sim`).
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ import sys
 from collections.abc import Sequence
 
 from wcfmi import __version__
+from wcfmi.cli import fmu, run, ssp
 from wcfmi.errors import WcfmiError
 
 
@@ -23,13 +25,12 @@ def _drive_sim(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every verb."""
-    from wcfmi.cli.run import add_run_verbs
-
     parser = argparse.ArgumentParser(prog="wcfmi", description="FMI co-simulation of a haptic wheelchair ergometer")
     parser.add_argument("--version", action="version", version=f"wcfmi {__version__}")
     parser.add_argument("-v", "--verbose", action="store_true", help="log at DEBUG level")
     verbs = parser.add_subparsers(dest="verb", required=True)
-    add_run_verbs(verbs)
+    for group in (run, ssp, fmu):
+        group.add_verbs(verbs)
     drive = verbs.add_parser("drive-sim", add_help=False,
                              help="run the simulated CiA 402 drive on a CAN bus (wcfmi drive-sim --help)")
     drive.set_defaults(func=_drive_sim, drive_args=[])

@@ -75,3 +75,12 @@ def validate(args: argparse.Namespace) -> int:
         return 1
     print(f"{args.fmu}: valid")
     return 0
+
+
+def add_verbs(verbs: Any) -> None:
+    """Add ``build`` to the sub-parsers ``verbs`` (``info`` and ``validate`` are :mod:`wcfmi.cli.ssp`'s)."""
+    p_build = verbs.add_parser("build", help="build every FMU (one <Name>.fmu each)")
+    p_build.add_argument("--out", metavar="DIR", help="output folder (default: build/fmus, git-ignored; the SSP "
+                         "systems use ssp/resources)")
+    p_build.add_argument("scripts", nargs="*", metavar="SCRIPT.py", help="FMU scripts (default: all of fmus/)")
+    p_build.set_defaults(func=build)

@@ -1,7 +1,7 @@
-"""The ``wcfmi`` verbs of the master: ``run [SSP]``, and ``validate`` / ``info`` for an SSP *or* an FMU, ``build``.
+"""``wcfmi run [SSP]``: run an SSP system on the master (default: the ergometer demo) and print its summary.
 
-:func:`wcfmi.cli.build_parser` adds them with :func:`add_run_verbs`. Each verb sets ``func`` to a function of
-the parsed arguments returning the exit code; errors derived from :class:`wcfmi.errors.WcfmiError` are left to
+:func:`wcfmi.cli.build_parser` adds it with :func:`add_verbs`; the verb sets ``func`` to a function of the
+parsed arguments returning the exit code; errors derived from :class:`wcfmi.errors.WcfmiError` are left to
 the caller (``wcfmi.cli.main`` prints them and exits 2).
 
 The real drive: ``run --plant can --can-interface I --can-channel C [--bitrate B]`` (or ``--variant RealDrive``,
@@ -92,6 +92,7 @@ def run(args: argparse.Namespace) -> int:
     With the CAN drive as the plant (``--plant can``, or a variant annotated so), the run is wrapped in
     :func:`~wcfmi.drive.client.stop_on_signals` and the drive's deadline misses and round trips are printed.
     """
+    from wcfmi.cli.ssp import load_system
     from wcfmi.master import Overrides
     from wcfmi.master.system import REPO_SSP, read_parameter_set
     from wcfmi.ssp.vendor import is_can_drive
@@ -99,7 +100,7 @@ def run(args: argparse.Namespace) -> int:
     path = Path(args.ssp) if args.ssp else REPO_SSP
     overrides = Overrides([(comp, read_parameter_set(file)) for comp, file in args.parameter_set],
                           dict(args.param))
-    system = _load(path, args.variant)
+    system = load_system(path, args.variant)
     plants = [c.name for c in system.elements if is_can_drive(c.annotations)]
     if args.plant == "can" or (plants and args.plant != "fmu"):
         return _run_on_drive(args, path, overrides, system, plants or ["plant"])
@@ -254,101 +255,8 @@ def plant_params(system: System, overrides: Overrides, name: str) -> MotorParams
     return params
 
 
-def _load(path: Path, variant: str | None) -> System:
-    """The variant as :func:`~wcfmi.master.system.open_system` will read it (its FMUs built first)."""
-    from wcfmi.master.system import ensure_fmus
-    from wcfmi.ssp import load
-
-    ensure_fmus(path, variant)
-    return _load_archive(path, variant) if path.suffix == ".ssp" else load(path, variant)
-
-
-def validate(args: argparse.Namespace) -> int:
-    """``wcfmi validate SSP|FMU``: list every problem and exit 1, else exit 0."""
-    path = Path(args.path)
-    if path.suffix.lower() == ".fmu":
-        from wcfmi.cli import fmu
-
-        return fmu.validate(argparse.Namespace(fmu=str(path)))
-    from wcfmi.ssp import validate as validate_ssp
-    from wcfmi.ssp import variants
-
-    problems = validate_ssp(path, args.variant)
-    if problems:
-        print(f"{path}: {len(problems)} problem(s)")
-        for problem in problems:
-            print(f"  - {problem}")
-        return 1
-    names = [args.variant] if args.variant else (variants(path) if path.suffix != ".ssd" else [path.name])
-    print(f"{path}: valid ({', '.join(names)})")
-    return 0
-
-
-def info(args: argparse.Namespace) -> int:
-    """``wcfmi info SSP|FMU``: the FMU's variables, or each variant's components, connections and experiment."""
-    path = Path(args.path)
-    if path.suffix.lower() == ".fmu":
-        from wcfmi.cli import fmu
-
-        return fmu.info(argparse.Namespace(fmu=str(path)))
-    for line in describe_ssp(path, args.variant):
-        print(line)
-    return 0
-
-
-def describe_ssp(path: Path, variant: str | None = None) -> Iterator[str]:
-    """Lines of ``wcfmi info SSP``: per variant, its experiment, components and bindings, connections, order."""
-    from wcfmi.master.ordering import delayed, dependency_order
-    from wcfmi.ssp import load, variants
-    from wcfmi.ssp.vendor import is_can_drive
-
-    chosen = [variant] if variant else (variants(path) if path.suffix != ".ssd" else [path.name])
-    for name in chosen:
-        system = load(path, name) if path.suffix != ".ssp" else _load_archive(path, name)
-        e = system.default_experiment
-        yield f"{system.variant} — {system.variant_name}: {system.description or ''}".rstrip(": ")
-        if e is not None:
-            yield (f"  experiment: {e.start_time:g} to {e.stop_time if e.stop_time is not None else '?'} s, "
-                   f"step {e.step_size} s ({e.step_size_ns} ns), {e.algorithm}")
-        for c in system.elements:
-            sets = ", ".join(b.source or f"inline {b.parameter_set.name!r}" for b in c.parameter_bindings)
-            drive = "  (run on the CAN drive: --plant can)" if is_can_drive(c.annotations) else ""
-            yield f"  {c.name:<12} {c.source}" + (f"  parameters: {sets}" if sets else "") + drive
-        edges = [(c.start_element or "", c.end_element or "") for c in system.connections]
-        order = dependency_order([c.name for c in system.elements], edges)
-        loops = ", ".join(f"{s}->{d}" for s, d in delayed(order, edges))
-        yield f"  {len(system.connections)} connections; Gauss-Seidel order {' -> '.join(order)}"
-        if loops:
-            yield f"  one-step delays: {loops}"
-        yield ""
-
-
-def _load_archive(path: Path, variant: str | None) -> Any:
-    import tempfile
-
-    from wcfmi.ssp import load
-
-    with tempfile.TemporaryDirectory(prefix="wcfmi-info-") as folder:
-        return load(path, variant, workdir=Path(folder) / "package")
-
-
-def add_run_verbs(verbs: Any) -> None:
-    """Add ``run``, ``validate``, ``info`` (SSP or FMU) and ``build`` to the sub-parsers ``verbs``."""
-    from wcfmi.cli import fmu
-
+def add_verbs(verbs: Any) -> None:
+    """Add ``run`` to the sub-parsers ``verbs`` of the ``wcfmi`` parser."""
     p_run = verbs.add_parser("run", help="run an SSP system (default: the ergometer demo) and print its summary")
     add_run_arguments(p_run)
     p_run.set_defaults(func=run)
-    p_validate = verbs.add_parser("validate", help="validate an SSP package or an FMU; exit 1 listing every problem")
-    p_validate.add_argument("path", metavar="SSP|FMU", help=".ssp, SSP folder, .ssd or .fmu")
-    p_validate.add_argument("--variant", metavar="V", help="only this SSD of the package")
-    p_validate.set_defaults(func=validate)
-    p_info = verbs.add_parser("info", help="describe an SSP package (variants, components, order) or an FMU")
-    p_info.add_argument("path", metavar="SSP|FMU", help=".ssp, SSP folder, .ssd or .fmu")
-    p_info.add_argument("--variant", metavar="V", help="only this SSD of the package")
-    p_info.set_defaults(func=info)
-    p_build = verbs.add_parser("build", help="build every FMU (one <Name>.fmu each)")
-    p_build.add_argument("--out", metavar="DIR", help="output folder (default: build/fmus, git-ignored; the SSP "
-                         "systems use ssp/resources)")
-    p_build.add_argument("scripts", nargs="*", metavar="SCRIPT.py", help="FMU scripts (default: all of fmus/)")
-    p_build.set_defaults(func=fmu.build)
