@@ -45,8 +45,8 @@ def other_process() -> Iterator[BusConfig]:
         sock.bind(("", 0))
         port = sock.getsockname()[1]
     group = "239.74.163.3"
-    proc = subprocess.Popen([sys.executable, "-m", "wcfmi.drive.sim", "--interface", "udp_multicast", "--channel",
-                             group, "--port", str(port)], stdout=subprocess.PIPE, text=True,
+    proc = subprocess.Popen([sys.executable, "-m", "wcfmi.cli", "drive-sim", "--interface", "udp_multicast",
+                             "--channel", group, "--port", str(port)], stdout=subprocess.PIPE, text=True,
                             env={**os.environ, "PYTHONUNBUFFERED": "1"})
     try:
         assert proc.stdout is not None

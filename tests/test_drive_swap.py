@@ -73,7 +73,7 @@ def free_udp_port() -> int:
 def drive_process() -> Iterator[BusConfig]:
     """The simulated drive in its own process on udp_multicast (hop limit 0, a port of its own)."""
     group, port = "239.74.163.2", free_udp_port()
-    proc = subprocess.Popen([sys.executable, "-m", "wcfmi.drive.sim", "--interface", "udp_multicast",
+    proc = subprocess.Popen([sys.executable, "-m", "wcfmi.cli", "drive-sim", "--interface", "udp_multicast",
                              "--channel", group, "--port", str(port), "--duration", "120"],
                             stdout=subprocess.PIPE, text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
     try:

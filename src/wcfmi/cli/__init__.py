@@ -2,7 +2,7 @@
 
 Verbs, one module each: ``run [SSP]`` (default: the ergometer demo; :mod:`wcfmi.cli.run`), ``validate SSP|FMU``
 and ``info SSP|FMU`` (:mod:`wcfmi.cli.ssp`), ``build`` (:mod:`wcfmi.cli.fmu`), and ``drive-sim`` (the simulated
-CiA 402 drive, :mod:`wcfmi.drive.sim`).
+CiA 402 drive; :mod:`wcfmi.cli.drive`).
 """
 
 from __future__ import annotations
@@ -13,14 +13,8 @@ import sys
 from collections.abc import Sequence
 
 from wcfmi import __version__
-from wcfmi.cli import fmu, run, ssp
+from wcfmi.cli import drive, fmu, run, ssp
 from wcfmi.errors import WcfmiError
-
-
-def _drive_sim(args: argparse.Namespace) -> int:
-    from wcfmi.drive.sim import main as drive_sim_main
-
-    return drive_sim_main(args.drive_args)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -29,11 +23,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"wcfmi {__version__}")
     parser.add_argument("-v", "--verbose", action="store_true", help="log at DEBUG level")
     verbs = parser.add_subparsers(dest="verb", required=True)
-    for group in (run, ssp, fmu):
+    for group in (run, ssp, fmu, drive):
         group.add_verbs(verbs)
-    drive = verbs.add_parser("drive-sim", add_help=False,
-                             help="run the simulated CiA 402 drive on a CAN bus (wcfmi drive-sim --help)")
-    drive.set_defaults(func=_drive_sim, drive_args=[])
     return parser
 
 

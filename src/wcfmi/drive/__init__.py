@@ -4,7 +4,7 @@
   connectors of :class:`~wcfmi.models.motor.MotorPlant` and its safety supervisor.
 - :mod:`wcfmi.drive.plant`: the client as the ergometer's ``plant`` component.
 - :mod:`wcfmi.drive.slave`: the base of the ``CanDrive`` FMU (the CAN proxy), over the client.
-- :mod:`wcfmi.drive.sim`: the simulated drive (``python -m wcfmi.drive.sim``).
+- :mod:`wcfmi.drive.sim`: the simulated drive (``wcfmi drive-sim`` runs it in a process of its own).
 - :mod:`wcfmi.drive.feedback`: feedback decoding, live and from a BLF log.
 - :mod:`wcfmi.drive.pacing`: real-time pacing with deadline-miss statistics.
 

@@ -23,23 +23,20 @@ model. Object dictionary: ``wcfmi_drive.eds`` beside this module. What it does, 
 Disabled axes hold their wheel at zero command (as a holding brake would); the physics has one torque limit
 for both axes, from the lower of the two 0x6072.
 
-Run it in its own process with ``python -m wcfmi.drive.sim --interface udp_multicast --channel 239.74.163.2
---port 43113`` (see :func:`main`).
+Run it in its own process with ``wcfmi drive-sim --interface udp_multicast --channel 239.74.163.2 --port 43113``
+(:mod:`wcfmi.cli.drive`).
 """
 
 from __future__ import annotations
 
-import argparse
 import logging
 import math
-import signal
-import sys
 import threading
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from types import FrameType, TracebackType
+from types import TracebackType
 from typing import Any
 
 import can
@@ -549,48 +546,3 @@ def _towards(value: float, target: float, step: float) -> float:
     if value < target:
         return min(value + step, target)
     return max(value - step, target)
-
-
-# --- in its own process -------------------------------------------------------------------------------------
-
-def bus_from_args(args: argparse.Namespace) -> can.BusABC:
-    """A python-can bus from ``--interface/--channel/--bitrate/--port/--hop-limit`` (no config files read)."""
-    options: dict[str, Any] = {}
-    if args.interface == "udp_multicast":
-        options = {"port": args.port, "hop_limit": args.hop_limit}
-    elif args.bitrate:
-        options = {"bitrate": args.bitrate}
-    return can.Bus(interface=args.interface, channel=args.channel, ignore_config=True, **options)
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """Run the simulated drive until SIGINT/SIGTERM (or ``--duration``); prints ``ready`` once it listens."""
-    parser = argparse.ArgumentParser(prog="wcfmi drive-sim", description=__doc__.split("\n")[0])
-    parser.add_argument("--interface", default="udp_multicast", help="python-can interface (default udp_multicast)")
-    parser.add_argument("--channel", default="239.74.163.2", help="channel (multicast group for udp_multicast)")
-    parser.add_argument("--port", type=int, default=43113, help="UDP port (udp_multicast)")
-    parser.add_argument("--hop-limit", type=int, default=0, help="multicast hop limit (0: this machine only)")
-    parser.add_argument("--bitrate", type=int, default=None, help="bit rate [bit/s] (hardware interfaces)")
-    parser.add_argument("--node-ids", default="1,2", help="node ids of the left and right axes")
-    parser.add_argument("--pv-only", action="store_true", help="advertise PV only in 0x6502 (no CSV)")
-    parser.add_argument("--duration", type=float, default=None, help="exit after this many seconds")
-    parser.add_argument("--log-level", default="WARNING")
-    args = parser.parse_args(argv)
-    logging.basicConfig(level=args.log_level.upper(), format="%(asctime)s %(name)s %(levelname)s %(message)s")
-    stop = threading.Event()
-
-    def on_signal(signum: int, frame: FrameType | None) -> None:
-        stop.set()
-
-    signal.signal(signal.SIGTERM, on_signal)
-    signal.signal(signal.SIGINT, on_signal)
-    modes = MODE_BITS[MODE_PV] | (0 if args.pv_only else MODE_BITS[MODE_CSV])
-    node_ids = [int(n) for n in args.node_ids.split(",")]
-    with SimulatedDrive(bus_from_args(args), node_ids=node_ids, supported_modes=modes):
-        print("ready", flush=True)
-        stop.wait(args.duration)
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
