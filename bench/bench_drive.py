@@ -28,8 +28,8 @@ from contextlib import contextmanager
 import numpy as np
 
 from wcfmi.drive.client import BusConfig, DriveClient, SafetyConfig
-from wcfmi.drive.pacing import Pacer
 from wcfmi.drive.sim import SimulatedDrive
+from wcfmi.pacing import RealTime
 
 
 @contextmanager
@@ -69,7 +69,7 @@ def longest_run(flags: np.ndarray) -> int:
 
 def measure(config: BusConfig, step: float, cycles: int, paced: bool) -> dict[str, float]:
     safety = SafetyConfig(feedback_timeout=step / 2 if paced else 0.05, max_misses=10**9)
-    pacer = Pacer(step) if paced else None
+    pacer = RealTime() if paced else None
     with DriveClient(config, step=step, safety=safety, physics_input=True, pacer=pacer) as drive:
         first = len(drive.samples())
         for k in range(cycles):
@@ -88,7 +88,8 @@ def measure(config: BusConfig, step: float, cycles: int, paced: bool) -> dict[st
 
 def pacer_alone(step: float, cycles: int) -> dict[str, float]:
     """The machine's own share: the same pacing with no work in the loop."""
-    pacer = Pacer(step)
+    pacer = RealTime()
+    pacer.start(step)
     for _ in range(cycles):
         pacer.wait()
     stats = pacer.stats()

@@ -19,8 +19,8 @@ from wcfmi.drive.cia402 import (
     wrap_int32,
 )
 from wcfmi.drive.client import SafetyConfig, bus_load, stop_on_signals
-from wcfmi.drive.pacing import Pacer
 from wcfmi.errors import DriveConfigError, DriveError, DriveTimeoutError, WcfmiError
+from wcfmi.pacing import RealTime
 
 
 @pytest.mark.parametrize("state", list(State))
@@ -87,7 +87,8 @@ def test_pacer_keeps_absolute_deadlines() -> None:
         now[0] += 1e-4  # every reading advances the fake clock by 0.1 ms
         return now[0]
 
-    pacer = Pacer(1e-3, spin=2e-3, tolerance=3e-4, clock=clock)
+    pacer = RealTime(spin=2e-3, tolerance=3e-4, clock=clock)
+    pacer.start(1e-3)
     for _ in range(50):
         pacer.wait()
     stats = pacer.stats()
@@ -97,14 +98,14 @@ def test_pacer_keeps_absolute_deadlines() -> None:
 
 def test_pacer_counts_misses_and_reanchors() -> None:
     now = [0.0]
-    pacer = Pacer(1e-3, spin=1.0, clock=lambda: now[0])
-    pacer.wait()
+    pacer = RealTime(spin=1.0, clock=lambda: now[0])
+    pacer.start(1e-3)
     now[0] = 5.5e-3  # the loop stalled for five periods
     assert pacer.wait() == pytest.approx(4.5e-3)
     now[0] = 6.0e-3
     late = pacer.wait()  # re-anchored: the next deadline is one period after the stalled cycle's
     assert late == pytest.approx(0.0, abs=1e-9)
-    assert pacer.stats().misses == 1 and pacer.stats().miss_rate == pytest.approx(1 / 3)
+    assert pacer.stats().misses == 1 and pacer.stats().miss_rate == pytest.approx(1 / 2)
 
 
 def test_sigterm_becomes_keyboard_interrupt() -> None:

@@ -283,7 +283,7 @@ def test_real_time_pacer_keeps_the_wall_clock() -> None:
     pacer = RealTime(2.0)
     info = execution.run(0.4, pacer=pacer)
     assert 0.19 <= info.wall_time < 0.4
-    assert info.overruns == pacer.overruns
+    assert pacer.stats().cycles == info.steps == 40  # one wait per step, counted by the pacer alone
 
 
 def test_csv_and_mat_writers_round_trip(tmp_path: Path) -> None:

@@ -185,8 +185,9 @@ def _run(args: argparse.Namespace, path: Path, overrides: Overrides, substitutes
     for line in summary_lines(result, info.wall_time):
         print(line)
     if pacer is not None:
-        print(f"real time x{args.real_time:g}: {pacer.overruns} overrun(s) of {info.steps} steps, "
-              f"worst {pacer.worst_lateness * 1e3:.2f} ms late")
+        stats = pacer.stats()
+        print(f"real time x{args.real_time:g}: {stats.misses} overrun(s) of {info.steps} steps, "
+              f"worst {stats.lateness_max * 1e3:.2f} ms late")
     if args.plot:
         from wcfmi.plot import plot_ergometer, plot_result
 

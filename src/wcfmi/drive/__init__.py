@@ -6,7 +6,6 @@
 - :mod:`wcfmi.drive.slave`: the base of the ``CanDrive`` FMU (the CAN proxy), over the client.
 - :mod:`wcfmi.drive.sim`: the simulated drive (``wcfmi drive-sim`` runs it in a process of its own).
 - :mod:`wcfmi.drive.feedback`: feedback decoding, live and from a BLF log.
-- :mod:`wcfmi.drive.pacing`: real-time pacing with deadline-miss statistics.
 
 Importing this package imports neither python-can nor canopen; its modules do.
 """

@@ -72,7 +72,6 @@ from wcfmi.drive.cia402 import (
 )
 from wcfmi.drive.config import BusConfig, SafetyConfig, bus_load
 from wcfmi.drive.feedback import FEEDBACK_DTYPE, DriveOutputs, FeedbackDecoder, sidecar
-from wcfmi.drive.pacing import Pacer
 from wcfmi.drive.sim import EDS_PATH
 from wcfmi.errors import (
     DriveBusError,
@@ -84,6 +83,7 @@ from wcfmi.errors import (
     DriveTimeoutError,
 )
 from wcfmi.models.motor import MotorParams
+from wcfmi.pacing import Pacer
 
 __all__ = ["BusConfig", "DriveClient", "SafetyConfig", "bus_load", "stop_on_signals"]
 
@@ -154,7 +154,7 @@ class DriveClient:
     log_path
         BLF file for every frame of the run (with a JSON sidecar for :func:`~wcfmi.drive.feedback.read_log`).
     pacer
-        Pace each step in real time (``None``: as fast as the drive answers).
+        Pace each step in real time (:class:`wcfmi.pacing.RealTime`; ``None``: as fast as the drive answers).
     """
 
     def __init__(self, bus: BusConfig, *, params: MotorParams | None = None, step: float = 2e-3,
@@ -221,6 +221,8 @@ class DriveClient:
             self._check_bus_load()
             self._operational()
             self._enable()
+            if self.pacer is not None:
+                self.pacer.start(self.h)  # the first exchange one step after the enable
         except DriveError as err:
             self._fail(err)
             self.close()

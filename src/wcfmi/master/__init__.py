@@ -17,8 +17,8 @@ from wcfmi.master.execution import ALGORITHMS, Execution, RunInfo
 from wcfmi.master.manipulators import Fault, Manipulator, Scenario, Table
 from wcfmi.master.observers import FileRecorder, Observer, Recorder
 from wcfmi.master.ordering import delayed, dependency_order
-from wcfmi.master.pacer import AsFastAsPossible, Pacer, RealTime
 from wcfmi.master.system import Overrides, ensure_fmus, open_system, read_parameter_set
+from wcfmi.pacing import AsFastAsPossible, Pacer, RealTime
 
 __all__ = [
     "ALGORITHMS",

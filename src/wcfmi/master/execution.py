@@ -28,7 +28,7 @@ from wcfmi.master.component import Component, nonfinite
 from wcfmi.master.manipulators import Manipulator
 from wcfmi.master.observers import Observer
 from wcfmi.master.ordering import dependency_order
-from wcfmi.master.pacer import AsFastAsPossible, Pacer
+from wcfmi.pacing import AsFastAsPossible, Pacer
 
 logger = logging.getLogger(__name__)
 
@@ -39,12 +39,11 @@ Link = tuple[str, str, str, str]
 
 @dataclass(frozen=True)
 class RunInfo:
-    """How a run went: steps done, simulated end time and span [s], wall-clock time [s], pacer overruns."""
+    """How a run went: steps done, simulated end time and span [s], wall-clock time [s] (misses: the pacer's)."""
 
     steps: int
     end_time: float
     wall_time: float
-    overruns: int
     simulated_time: float = 0.0
 
     @property
@@ -186,7 +185,7 @@ class Execution:
             wall = time.perf_counter() - started
             for observer in opened:
                 observer.close()
-        return RunInfo(k, self.start_time + k * self.step, wall, pacer.overruns, (k - first) * self.step)
+        return RunInfo(k, self.start_time + k * self.step, wall, (k - first) * self.step)
 
     def _loop(self, steps: int, observers: Sequence[Observer], manipulators: Sequence[Manipulator],
               overrides: list[tuple[Manipulator, dict[str, tuple[str, int]]]], pacer: Pacer,
@@ -197,7 +196,7 @@ class Execution:
         plan = [(self.components[n], self._index[n], n) for n in self.order]
         take, isfinite, copyto = source.take, np.isfinite, np.copyto  # the method: no numpy dispatch per call
         tick = max(steps // 100, 1)
-        k = first = self.k
+        k = self.k
         while True:
             t = t0 + k * h
             for observer in observers:
@@ -222,7 +221,7 @@ class Execution:
             self.k = k
             if not isfinite(outputs.sum()):
                 self._check_outputs(k, t)
-            pacer.wait(k - first)
+            pacer.wait()
             if progress is not None and k % tick == 0:
                 progress(k, steps)
         return k
