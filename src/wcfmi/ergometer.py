@@ -19,7 +19,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from wcfmi.errors import InputError
+from wcfmi.errors import DefinitionError, InputError
 from wcfmi.models.base import Signal
 from wcfmi.models.biofeedback import Biofeedback, BiofeedbackParams
 from wcfmi.models.caster import CasterEstimator, CasterParams
@@ -111,7 +111,7 @@ class DriveErgometerSetup(ErgometerSetup):
         from wcfmi.drive.plant import DrivePlant
 
         if not isinstance(self.drive, DriveClient):
-            raise TypeError(f"DriveErgometerSetup.drive = {self.drive!r}: must be a started DriveClient")
+            raise DefinitionError(f"DriveErgometerSetup.drive = {self.drive!r}: must be a started DriveClient")
         models = super().models()
         models["plant"] = DrivePlant(self.drive)
         return models

@@ -16,6 +16,48 @@ class StaleBuildError(WcfmiError, ImportError):
     """A compiled module is older than its source (names both): the build must be redone."""
 
 
+class DefinitionError(WcfmiError, TypeError):
+    """A model, FMU class or setup is declared inconsistently (names the class and the field or table)."""
+
+
+class UnitError(WcfmiError, KeyError):
+    """A unit is not in :data:`wcfmi.units.UNITS` (names the unit)."""
+
+    def __str__(self) -> str:  # the message, not KeyError's repr of it
+        return str(self.args[0]) if self.args else ""
+
+
+class FmuError(WcfmiError, ValueError):
+    """An FMU is not what it should be: a model description, a variable set that may not be, a saved state."""
+
+
+class FmuTypeError(FmuError, TypeError):
+    """An FMU variable is accessed as the wrong type (names the value references and their types)."""
+
+
+class UnknownVariableError(FmuError, KeyError):
+    """No FMU variable of that name (names the FMU and the variable)."""
+
+    def __str__(self) -> str:  # the message, not KeyError's repr of it
+        return str(self.args[0]) if self.args else ""
+
+
+class PackageFileError(WcfmiError, OSError):
+    """A file of an SSP package cannot be read or written where asked (names the file)."""
+
+
+class MissingFileError(PackageFileError, FileNotFoundError):
+    """A member of an SSP package is not there (names it)."""
+
+
+class FolderNotEmptyError(PackageFileError, FileExistsError):
+    """An SSP archive is unpacked only into an empty folder (names the folder)."""
+
+
+class UnsafePathError(PackageFileError, PermissionError):
+    """An archive member would be written outside the extraction folder (names both)."""
+
+
 class ParameterError(WcfmiError, ValueError):
     """A model parameter is out of its physical range (names the parameter, its value and unit)."""
 

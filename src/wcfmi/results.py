@@ -11,6 +11,8 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from wcfmi.errors import DefinitionError, RecordingError
+
 
 @dataclass(frozen=True)
 class Result:
@@ -58,7 +60,8 @@ class Result:
     def names(self) -> tuple[str, ...]:
         """Field names, ``time`` first."""
         names = self.array.dtype.names
-        assert names is not None
+        if names is None:
+            raise DefinitionError(f"Result.array of dtype {self.array.dtype}: must be a structured array, time first")
         return names
 
     def __getitem__(self, name: str) -> NDArray[np.float64]:
@@ -101,7 +104,7 @@ class Result:
         values = np.array([[float(x) for x in row] for row in rows if len(row) == len(names)], dtype=np.float64)
         values = values.reshape(-1, len(names))
         if not names or names[0] != "time":
-            raise ValueError(f"{path}: the first column must be 'time', got {names[:1]}")
+            raise RecordingError(f"{path}: the first column must be 'time', got {names[:1]}")
         return cls.from_rows(values[:, 0], names[1:], values[:, 1:], units[1:])
 
     @classmethod
@@ -113,7 +116,7 @@ class Result:
         names = [str(np.ravel(n)[0]) if np.size(n) else "" for n in data["names"].ravel()]
         units = [str(np.ravel(u)[0]) if np.size(u) else "" for u in data["units"].ravel()]
         if not names or names[0] != "time":
-            raise ValueError(f"{path}: the first field must be 'time', got {names[:1]}")
+            raise RecordingError(f"{path}: the first field must be 'time', got {names[:1]}")
         columns = [np.asarray(data[mat_name(n)], dtype=np.float64).ravel() for n in names]
         rows = np.column_stack(columns[1:]) if len(columns) > 1 else np.zeros((len(columns[0]), 0))
         return cls.from_rows(columns[0], names[1:], rows, units[1:])

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+from wcfmi.errors import UnitError
+
 
 class BaseUnit(NamedTuple):
     """Exponents of the SI base units (and rad, as FMI 2.0 counts it)."""
@@ -65,7 +67,7 @@ DISPLAY_UNITS: dict[str, tuple[DisplayUnit, ...]] = {
 
 
 def check_unit(unit: str) -> str:
-    """Return ``unit`` if it is in :data:`UNITS`, else raise ``KeyError`` naming it."""
+    """Return ``unit`` if it is in :data:`UNITS`, else raise :class:`~wcfmi.errors.UnitError` (a ``KeyError``)."""
     if unit not in UNITS:
-        raise KeyError(f"unit {unit!r} is not in wcfmi.units.UNITS; add it there with its base-unit exponents")
+        raise UnitError(f"unit {unit!r} is not in wcfmi.units.UNITS; add it there with its base-unit exponents")
     return unit

@@ -21,6 +21,8 @@ from dataclasses import dataclass
 from enum import IntEnum
 from typing import Any
 
+from wcfmi.errors import RecordingError
+
 SYNC_COB_ID = 0x080
 NMT_COB_ID = 0x000
 HEARTBEAT_BASE = 0x700
@@ -155,7 +157,8 @@ class PdoLayout:
     def from_json(cls, data: dict[str, object]) -> PdoLayout:
         """Inverse of :meth:`to_json`."""
         entries = data["entries"]
-        assert isinstance(entries, list)
+        if not isinstance(entries, list):
+            raise RecordingError(f"PDO layout entries = {entries!r}: expected a list of [index, subindex]")
         return cls(int(str(data["cob_id"])), tuple((int(i), int(s)) for i, s in entries), str(data["fmt"]))
 
 

@@ -446,7 +446,8 @@ class DriveClient:
                hands: tuple[float, float], timeout: float | None = None) -> DriveOutputs | None:
         """One lockstep exchange: RPDOs of both axes, one SYNC, wait for every TPDO; ``None`` on a miss."""
         link, decoder = self._link, self._decoder
-        assert decoder is not None
+        if decoder is None:
+            raise DriveStateError("no exchange before the start-up has configured the feedback PDOs (start() first)")
         now = time.perf_counter()
         if now >= self._next_heartbeat:
             self._send(HEARTBEAT_BASE + self.config.master_id, bytes([5]))

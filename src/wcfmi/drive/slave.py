@@ -39,7 +39,7 @@ from pythonfmu.enums import Fmi2Status
 from wcfmi.drive.client import DriveClient
 from wcfmi.drive.config import BusConfig, SafetyConfig
 from wcfmi.drive.sim import SimulatedDrive
-from wcfmi.errors import DriveBusError, DriveError, ParameterError
+from wcfmi.errors import DriveBusError, DriveError, DriveStateError, ParameterError
 from wcfmi.fmi.description import Variable
 from wcfmi.fmi.slave import ModelSlave
 from wcfmi.models.motor import MotorParams, MotorPlant
@@ -249,7 +249,8 @@ class DriveSlave(ModelSlave):
         return None
 
     def _start(self, step_size: float) -> DriveClient:
-        assert self._session is not None
+        if self._session is None:
+            raise DriveStateError("the drive is started by the first step after initialization, not before")
         self._client = client = self._session.start(step_size)
         self._write_feedback(client.feedback)
         return client

@@ -18,6 +18,7 @@ from datetime import datetime, timezone
 from typing import NamedTuple
 from xml.etree.ElementTree import Element
 
+from wcfmi.errors import FmuError
 from wcfmi.units import DISPLAY_UNITS, UNITS, BaseUnit
 
 GUID_NAMESPACE = uuid.UUID("6f1c1d2e-3b47-5a8e-9c0d-2e5f7a1b4c63")
@@ -85,7 +86,7 @@ def format_value(value: Value, type_name: str) -> str:
     if type_name == "Real":
         number = float(value)
         if not math.isfinite(number):
-            raise ValueError(f"a Real start or bound must be finite, got {number!r}")
+            raise FmuError(f"a Real start or bound must be finite, got {number!r}")
         return repr(number)
     return str(value)
 
@@ -119,7 +120,7 @@ def complete(root: Element, table: Sequence[Variable]) -> Element:
     root.set("generationDateAndTime", generation_date())
     scalars = root.findall("ModelVariables/ScalarVariable")
     if [s.get("name") for s in scalars] != [v.name for v in table]:
-        raise ValueError("model description and variable table disagree on the variables or their order")
+        raise FmuError("model description and variable table disagree on the variables or their order")
     for element, var in zip(scalars, table, strict=True):
         for key in ("variability", "initial"):
             element.attrib.pop(key, None)
@@ -128,7 +129,7 @@ def complete(root: Element, table: Sequence[Variable]) -> Element:
             element.set("initial", var.initial)
         typed = element.find(var.type)
         if typed is None:
-            raise ValueError(f"variable {var.name}: no <{var.type}> element in the model description")
+            raise FmuError(f"variable {var.name}: no <{var.type}> element in the model description")
         typed.attrib.clear()
         if var.unit is not None and var.type == "Real":
             typed.set("unit", var.unit)
@@ -153,5 +154,5 @@ def complete(root: Element, table: Sequence[Variable]) -> Element:
 def _first(root: Element, tag: str) -> Element:
     element = root.find(tag)
     if element is None:
-        raise ValueError(f"model description has no <{tag}>")
+        raise FmuError(f"model description has no <{tag}>")
     return element

@@ -45,7 +45,7 @@ from pythonfmu.enums import Fmi2Status
 from pythonfmu.variables import ScalarVariable
 
 from wcfmi import __version__
-from wcfmi.errors import InputError, WcfmiError
+from wcfmi.errors import DefinitionError, FmuError, FmuTypeError, InputError, UnknownVariableError, WcfmiError
 from wcfmi.fmi.description import Value, Variable, complete, default_display_unit, guid
 from wcfmi.models.base import Model, Parameters
 
@@ -89,7 +89,7 @@ def parameter_variables(parameters: type[Parameters], *, skip: Sequence[str] = (
             description += f" (one of: {', '.join(meta['choices'])})"
         unit = str(meta.get("unit", "1"))
         if field.default is dataclasses.MISSING:
-            raise TypeError(f"{parameters.__name__}.{field.name} has no default: an FMU parameter needs a start")
+            raise DefinitionError(f"{parameters.__name__}.{field.name} has no default: an FMU parameter needs a start")
         start: Value = float(field.default) if type_name == "Real" else field.default
         rows.append(Variable(field.name, "parameter", type_name, unit if type_name == "Real" else None,
                              description, start, _bound(meta, "ge", "gt") if type_name != "String" else None,
@@ -152,7 +152,7 @@ class ModelSlave(Fmi2Slave):  # type: ignore[misc]
         rows.extend(cls.extra_variables())
         unknown = set(cls.boolean_outputs) - {s.name for s in model.OUTPUTS}
         if unknown:
-            raise TypeError(f"{cls.__name__}.boolean_outputs names no output: {sorted(unknown)}")
+            raise DefinitionError(f"{cls.__name__}.boolean_outputs names no output: {sorted(unknown)}")
         return tuple(rows)
 
     @classmethod
@@ -249,7 +249,7 @@ class ModelSlave(Fmi2Slave):  # type: ignore[misc]
     def value(self, name: str) -> Value:
         """The current value of a variable by name."""
         if name not in self._vr:
-            raise KeyError(f"{type(self).__name__} has no variable {name!r}")
+            raise UnknownVariableError(f"{type(self).__name__} has no variable {name!r}")
         return self._values[self._vr[name]]
 
     def extra_state(self) -> dict[str, Any]:
@@ -437,7 +437,7 @@ class ModelSlave(Fmi2Slave):  # type: ignore[misc]
     def _wrong_type(self, kind: str, vrs: Sequence[int]) -> None:
         bad = [f"{vr} ({self._table[vr].name}: {self._kinds[vr]})" if 0 <= vr < len(self._kinds) else
                f"{vr} (no such variable)" for vr in vrs if vr not in self._of_type[kind]]
-        raise TypeError(f"value reference(s) {', '.join(bad)} are not of type {kind}")
+        raise FmuTypeError(f"value reference(s) {', '.join(bad)} are not of type {kind}")
 
     def _check_settable(self, kind: str, vrs: Sequence[int]) -> None:
         self._check_type(kind, vrs)
@@ -445,9 +445,9 @@ class ModelSlave(Fmi2Slave):  # type: ignore[misc]
         for vr in vrs:
             var = table[vr]
             if var.causality == "output":
-                raise ValueError(f"variable {var.name} is an output and cannot be set")
+                raise FmuError(f"variable {var.name} is an output and cannot be set")
             if var.causality == "parameter" and self._initialized:
-                raise ValueError(f"parameter {var.name} is fixed: it cannot be set after initialization")
+                raise FmuError(f"parameter {var.name} is fixed: it cannot be set after initialization")
 
     # --- state: everything that defines the instance, restorable in a fresh instance ---------------------
 
@@ -471,14 +471,14 @@ class ModelSlave(Fmi2Slave):  # type: ignore[misc]
     def _restore(self, state: Mapping[str, Any]) -> None:
         if not isinstance(state, Mapping) or "error" in state:
             reason = state.get("error") if isinstance(state, Mapping) else f"not a state: {state!r}"
-            raise ValueError(f"invalid FMU state: {reason}")
+            raise FmuError(f"invalid FMU state: {reason}")
         name, version = type(self).__name__, str(self.version)
         if state.get("format") != STATE_FORMAT or state.get("fmu") != name or state.get("version") != version:
-            raise ValueError(f"the state is of {state.get('fmu')} {state.get('version')} (format "
+            raise FmuError(f"the state is of {state.get('fmu')} {state.get('version')} (format "
                              f"{state.get('format')}), not of {name} {version} (format {STATE_FORMAT})")
         values = list(state["values"])
         if len(values) != len(self._values):
-            raise ValueError(f"the state holds {len(values)} variables, this FMU has {len(self._values)}")
+            raise FmuError(f"the state holds {len(values)} variables, this FMU has {len(self._values)}")
         previous = [self._values[vr] for vr in self._config_vrs]
         self._values[:] = values
         self._failure = state["failure"]
@@ -487,8 +487,10 @@ class ModelSlave(Fmi2Slave):  # type: ignore[misc]
         if state["initialized"]:
             if self._model is None or [self._values[vr] for vr in self._config_vrs] != previous:
                 self._start_model(self.parameter_values())
-            assert self._model is not None
-            self._state = self._model.State._make(float(x) for x in state["state"])
+            model = self._model
+            if model is None:  # _start_model sets it or raises: kept explicit for the type checker
+                raise FmuError(f"invalid FMU state: {type(self).__name__} has no model to restore it into")
+            self._state = model.State._make(float(x) for x in state["state"])
             self._values[:] = values
         else:
             self._model, self._state = None, ()

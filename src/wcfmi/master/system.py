@@ -246,7 +246,9 @@ def open_system(path: str | Path, variant: str | None = None, *, overrides: Over
 
 def _link(system: System, start: str | None, start_connector: str, end: str | None, end_connector: str) -> Link:
     """(source, output, destination, input) whichever way the connection is written (SSP takes the kinds)."""
-    assert start is not None and end is not None
+    if start is None or end is None:  # SSP: no element means the system's own connector
+        raise MasterError(f"connection {start or system.name}.{start_connector} -> {end or system.name}."
+                          f"{end_connector}: the master connects components only, not the system's own connectors")
     component = system.component(start)
     connector = component.connector(start_connector) if component else None
     if connector is not None and connector.kind == "input":
@@ -285,7 +287,7 @@ def convert(value: Value | str, kind: str, name: str) -> Value:
         if kind == "Boolean":
             if isinstance(value, str):
                 if value.lower() not in ("true", "false", "1", "0"):
-                    raise ValueError(f"{value!r} is not true/false/1/0")
+                    raise MasterError(f"parameter {name} is {kind}: {value!r} is not true/false/1/0")
                 return value.lower() in ("true", "1")
             return bool(value)
         return str(value)

@@ -28,7 +28,7 @@ except ImportError:  # a pure-Python copy (as inside an FMU) needs no compiler h
         """Stand-in of mypy_extensions.mypyc_attr: leaves the class as it is."""
         return lambda cls: cls
 
-from wcfmi.errors import InputError, ParameterError
+from wcfmi.errors import DefinitionError, InputError, ParameterError
 from wcfmi.results import Result
 from wcfmi.units import check_unit
 
@@ -147,7 +147,7 @@ class Model(ABC, Generic[P, S, U, Y]):
         for table, tuple_type in ((cls.INPUTS, cls.Inputs), (cls.OUTPUTS, cls.Outputs)):
             names = tuple(s.name for s in table)
             if names != tuple_type._fields:
-                raise TypeError(f"{cls.__name__}: signal table {names} does not match {tuple_type._fields}")
+                raise DefinitionError(f"{cls.__name__}: signal table {names} does not match {tuple_type._fields}")
             for s in table:
                 check_unit(s.unit)
 

@@ -10,7 +10,7 @@ from os import PathLike
 from pathlib import Path
 from typing import IO, Any
 
-from wcfmi.errors import Problem, SspError
+from wcfmi.errors import FmuError, Problem, SspError
 from wcfmi.ssp.checks import FmuInterface, FmuVariable, check_system
 from wcfmi.ssp.model import DEFAULT_VARIANT, System, Unit
 from wcfmi.ssp.package import Package, member_name, open_package
@@ -106,7 +106,7 @@ def read_fmu_interface(stream: IO[bytes], source: str) -> FmuInterface:
 
     Raises
     ------
-    ValueError
+    FmuError
         The FMU is not a zip archive, has no acceptable modelDescription.xml, or has no co-simulation interface.
     """
     from fmpy import read_model_description
@@ -115,17 +115,17 @@ def read_fmu_interface(stream: IO[bytes], source: str) -> FmuInterface:
         with zipfile.ZipFile(stream) as fmu:
             info = fmu.getinfo("modelDescription.xml")
             if info.file_size > MAX_XML_BYTES:
-                raise ValueError(f"its modelDescription.xml is larger than {MAX_XML_BYTES} bytes")
+                raise FmuError(f"its modelDescription.xml is larger than {MAX_XML_BYTES} bytes")
             data = fmu.read(info)
     except (zipfile.BadZipFile, KeyError) as err:
-        raise ValueError(f"not an FMU ({err})") from err
+        raise FmuError(f"not an FMU ({err})") from err
     tree, problems = parse(data, "modelDescription.xml")
     if tree is None:
-        raise ValueError("; ".join(str(p) for p in problems))
+        raise FmuError("; ".join(str(p) for p in problems))
     stream.seek(0)
     description = read_model_description(stream, validate=False)
     if description.coSimulation is None:
-        raise ValueError("it has no co-simulation interface")
+        raise FmuError("it has no co-simulation interface")
     return FmuInterface(source, {v.name: _variable(v) for v in description.modelVariables},
                         {u.name: _unit(u).dimension for u in description.unitDefinitions if u.baseUnit is not None})
 

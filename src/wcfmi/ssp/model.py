@@ -10,6 +10,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
 
+from wcfmi.errors import Problem, SspError
 from wcfmi.ssp.package import member_name
 from wcfmi.units import UNITS, check_unit
 
@@ -247,7 +248,8 @@ class System:
         """Return the FMU file of ``component`` (requires ``root``, which :func:`wcfmi.ssp.load` sets)."""
         name = member_name(component.source)
         if self.root is None or name is None:
-            raise ValueError(f"{component.source!r} of system {self.name!r} is not a file of a loaded package")
+            where = f"not a file of a loaded package (system {self.name!r})"
+            raise SspError([Problem(str(component.source), None, where)])
         return self.root / name
 
     def with_declared_units(self) -> System:

@@ -17,7 +17,7 @@ from pathlib import Path, PurePosixPath
 from typing import IO
 from urllib.parse import unquote, urlsplit
 
-from wcfmi.errors import Problem
+from wcfmi.errors import FolderNotEmptyError, MissingFileError, Problem, UnsafePathError
 
 MAX_UNPACKED_BYTES = 4 * 2**30
 """The largest total size an archive may unpack to (4 GiB), against zip bombs."""
@@ -92,7 +92,7 @@ class Package:
         return target is not None and target.is_file()
 
     def read(self, name: str) -> bytes:
-        """Return the contents of the member ``name`` (``FileNotFoundError`` if it is not there)."""
+        """Return the contents of the member ``name`` (``MissingFileError``, a ``FileNotFoundError``, if not there)."""
         with self.open(name) as stream:
             return stream.read()
 
@@ -101,13 +101,13 @@ class Package:
         """Open the member ``name`` for binary reading (a seekable stream, also inside an archive)."""
         if self._zip is not None:
             if name not in self._entries:
-                raise FileNotFoundError(self.file_name(name))
+                raise MissingFileError(self.file_name(name))
             with self._zip.open(self._entries[name]) as stream:
                 yield stream
             return
         target = self._folder_member(name)
         if target is None:
-            raise FileNotFoundError(self.file_name(name))
+            raise MissingFileError(self.file_name(name))
         with target.open("rb") as stream:
             yield stream
 
@@ -121,12 +121,12 @@ class Package:
             return self.path
         workdir.mkdir(parents=True, exist_ok=True)
         if any(workdir.iterdir()):
-            raise FileExistsError(f"{workdir} is not empty: an SSP archive is unpacked only into an empty folder")
+            raise FolderNotEmptyError(f"{workdir} is not empty: an SSP archive is unpacked only into an empty folder")
         base = workdir.resolve()
         for name, info in sorted(self._entries.items()):
             target = (base / name).resolve()
             if not target.is_relative_to(base):
-                raise PermissionError(f"{self.file_name(name)} would be written outside {base}")
+                raise UnsafePathError(f"{self.file_name(name)} would be written outside {base}")
             target.parent.mkdir(parents=True, exist_ok=True)
             with self._zip.open(info) as source, target.open("xb") as sink:
                 shutil.copyfileobj(source, sink)

@@ -13,7 +13,7 @@ from typing import cast
 
 from lxml import etree  # type: ignore[import-untyped]  # no stubs in the venv
 
-from wcfmi.errors import Problem
+from wcfmi.errors import Problem, SspError
 from wcfmi.ssp.model import (
     Annotation,
     Component,
@@ -96,7 +96,8 @@ class _Reader:
 
     def document(self, root: etree._Element, variant: str) -> System:
         element = root.find(q("ssd", "System"))
-        assert element is not None  # required by the schema
+        if element is None:  # the schema requires one
+            raise SspError([Problem(self.file, root.sourceline, "the SSD has no ssd:System element")])
         for dictionaries in element.iterfind(q("ssd", "SignalDictionaries")):
             self.unsupported(dictionaries)
         system_annotations, oms_step = self.system_annotations(element)
@@ -222,7 +223,9 @@ class _Reader:
         if name is None:
             self.problem(element, f"parameter source {source!r} must be a relative path inside the package")
             return None
-        assert self.package is not None  # only SSDs, which are read from a package, reference .ssv files
+        if self.package is None:  # only SSDs, which are read from a package, reference .ssv files
+            self.problem(element, f"parameter source {source!r}: a parameter file is read only from a package")
+            return None
         if not self.package.exists(name):
             self.problem(element, f"parameter source {source!r} does not exist in the package")
             return None
@@ -267,7 +270,7 @@ class _Reader:
     def units(self, element: etree._Element | None) -> tuple[Unit, ...]:
         if element is None:
             return ()
-        return tuple(_unit(u) for u in element.iterfind(q("ssc", "Unit")))
+        return tuple(_unit(u, self.file) for u in element.iterfind(q("ssc", "Unit")))
 
     def annotations(self, element: etree._Element | None) -> tuple[Annotation, ...]:
         if element is None:
@@ -324,9 +327,10 @@ def _value(type_name: str, text: str) -> Value:
     return text
 
 
-def _unit(element: etree._Element) -> Unit:
+def _unit(element: etree._Element, file: str) -> Unit:
     base = element.find(q("ssc", "BaseUnit"))
-    assert base is not None  # required by the schema
+    if base is None:  # the schema requires one; a reader without schema check must not crash on it
+        raise SspError([Problem(file, element.sourceline, f"unit {element.get('name')!r} has no ssc:BaseUnit")])
     exponents = {key: int(base.get(key, "0")) for key in ("kg", "m", "s", "A", "K", "mol", "cd", "rad")}
     return Unit(
         element.get("name", ""), **exponents,
