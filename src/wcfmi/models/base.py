@@ -29,7 +29,7 @@ except ImportError:  # a pure-Python copy (as inside an FMU) needs no compiler h
         """Stand-in of mypy_extensions.mypyc_attr: leaves the class as it is."""
         return lambda cls: cls
 
-from wcfmi.errors import InputError, ParameterError
+from wcfmi.errors import DefinitionError, InputError, ParameterError
 from wcfmi.results import Result
 from wcfmi.units import check_unit
 
@@ -78,7 +78,7 @@ _TABLES: dict[type[Any], tuple[Signal, ...]] = {}
 def signals(tuple_type: type[Any]) -> tuple[Signal, ...]:
     """The signal table of a NamedTuple whose fields are declared with :func:`signal` (read once, cached).
 
-    Raises ``TypeError`` naming the field that lacks a declaration.
+    Raises :class:`~wcfmi.errors.DefinitionError` naming the field that lacks a declaration.
     """
     if tuple_type in _TABLES:
         return _TABLES[tuple_type]
@@ -87,7 +87,7 @@ def signals(tuple_type: type[Any]) -> tuple[Signal, ...]:
     for name in tuple_type._fields:
         declared = defaults.get(name)
         if not isinstance(declared, _Declared):
-            raise TypeError(f"{tuple_type.__name__}.{name}: declare it as "
+            raise DefinitionError(f"{tuple_type.__name__}.{name}: declare it as "
                             f"{name}: float = signal(default, unit, description)")
         table.append(Signal(name, declared.unit, declared.description))
     plain = {name: float(value) for name, value in defaults.items()}
