@@ -60,7 +60,7 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 from wcfmi.fmi import ModelSlave
-from wcfmi.models.base import Model, Parameters, Signal, param
+from wcfmi.models.base import Model, Parameters, param, signal
 
 
 @dataclass(frozen=True)
@@ -73,18 +73,16 @@ class FaultyState(NamedTuple):
 
 
 class FaultyInputs(NamedTuple):
-    u: float = 0.0
-    fail: float = 0.0
+    u: float = signal(0.0, "1", "input")
+    fail: float = signal(0.0, "1", "1: the step raises")
 
 
 class FaultyOutputs(NamedTuple):
-    x: float
+    x: float = signal(0.0, "1", "integral of u")
 
 
 class FaultyModel(Model[FaultyParams, FaultyState, FaultyInputs, FaultyOutputs]):
     State, Inputs, Outputs = FaultyState, FaultyInputs, FaultyOutputs
-    INPUTS = (Signal("u", "1", "input"), Signal("fail", "1", "1: the step raises"))
-    OUTPUTS = (Signal("x", "1", "integral of u"),)
 
     def advance(self, state, inputs, h):
         if inputs.fail > 0.5:
@@ -266,6 +264,25 @@ def test_two_builds_are_identical(built: dict[str, Path], tmp_path: Path) -> Non
         with zipfile.ZipFile(path) as a, zipfile.ZipFile(built[path.stem]) as b:
             assert a.read("modelDescription.xml") == b.read("modelDescription.xml")
         assert path.read_bytes() == built[path.stem].read_bytes()
+
+
+def test_a_build_ignores_the_same_package_loaded_from_another_fmu(tmp_path: Path) -> None:
+    """An FMU loaded before (pythonfmu imports its package by name) may have left that name in sys.modules,
+    pointing at a folder since removed; building an FMU embedding the same package must not import from it."""
+    import types
+
+    from wcfmi.fmi.builder import vendored_for
+
+    script = FMU_SCRIPTS / "pushrim_compensator.py"
+    name = vendored_for(script).name
+    gone = types.ModuleType(name)
+    gone.__path__ = [str(tmp_path / "removed" / name)]  # a package whose folder is gone
+    sys.modules[name] = gone
+    try:
+        assert build_fmu(script, tmp_path).name == "PushrimCompensator.fmu"
+        assert sys.modules[name] is gone  # the host's modules are left as they were
+    finally:
+        del sys.modules[name]
 
 
 # --- each FMU alone gives its model's trajectory ------------------------------------------------------
