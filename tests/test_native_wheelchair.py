@@ -80,7 +80,8 @@ SPANS: dict[str, tuple[float, float, bool]] = {
     "r_h": (0.08, 0.45, False), "b": (0.12, 0.45, False), "x_s": (0.15, 0.9, False), "y_s": (0.0, 0.45, False),
     "d": (0.005, 0.15, False), "r_c": (0.02, 0.15, False), "mu_r": (0.0, 0.06, False),
     "mu_c": (0.0, 0.12, False), "CdA": (0.0, 1.2, False), "rho": (0.0, 1.5, False), "c_s": (0.0, 0.1, False),
-    "g": (1.0, 25.0, False), "v_eps": (1e-6, 3e-2, True),
+    "g": (1.0, 25.0, False), "v_eps": (1e-6, 3e-2, True), "v0": (-3.0, 3.0, False), "omega0": (-3.0, 3.0, False),
+    "x0": (-50.0, 50.0, False), "y0": (-50.0, 50.0, False), "psi0": (-10.0, 10.0, False),
 }
 H_SPAN = (1e-4, 2e-2)
 H_MAX_SPAN = (1e-4, 5e-2)  # and at least h/4: a step is cut into at most 4 sub-steps, to keep the run short
@@ -109,6 +110,10 @@ def chair_values(draw: st.DrawFn, h: float) -> dict[str, Any]:
     values["x_G"] = values["x_s"] * draw(st.one_of(st.just(0.0), st.just(1.0), st.floats(0.0, 1.0)))
     values["slope"] = draw(st.one_of(st.just(0.0), st.floats(-0.3, 0.3),
                                      st.floats(-math.pi / 2, math.pi / 2, exclude_min=True, exclude_max=True)))
+    if draw(st.booleans()):  # half the runs start at rest
+        values.update(v0=0.0, omega0=0.0)
+    if values["model"] == "WSL":  # ChairParams.check: the straight-line model has no yaw
+        values["omega0"] = 0.0
     shortest = max(H_MAX_SPAN[0], h / 4)
     values["h_max"] = draw(st.one_of(st.just(h), _log_uniform(shortest, max(shortest, h)),
                                      _log_uniform(h, H_MAX_SPAN[1])))
@@ -206,8 +211,8 @@ def runs(draw: st.DrawFn) -> tuple[dict[str, Any], float, str, Series]:
     scenario = draw(st.sampled_from(SCENARIOS))
     h = draw(st.one_of(_log_uniform(*H_SPAN), st.sampled_from((1e-3, H_SPAN[1]))))
     values = draw(chair_values(h))
-    if draw(st.booleans()) and values["model"] == "WSC":
-        values["c_s"] = draw(st.floats(0.001, SPANS["c_s"][1]))  # a yaw scrub resistance in many runs
+    if values["model"] == "WSC":  # a yaw scrub resistance in about half the runs of the model that has one
+        values["c_s"] = draw(st.one_of(st.just(0.0), st.floats(1e-3, SPANS["c_s"][1])))
     if scenario == "coast":  # on the level, with some rolling resistance to stop the chair
         values.update(slope=0.0, mu_r=max(values["mu_r"], 0.005), mu_c=max(values["mu_c"], 0.005))
     t = [k * h for k in range(STEPS)]
@@ -384,8 +389,9 @@ def set_params(kernel: KernelLibrary, layout: Layout, **values: Any) -> Callable
 @pytest.mark.parametrize("model", MODELS)
 def test_k5_coast_down_stops_in_finite_time(layout: Layout, kernel: KernelLibrary, model: str) -> None:
     # K5: m_eq = 92.222 kg, a = 0.1436 m/s², from 1.5 m/s stops after 10.445 s and 7.834 m (models.md §6).
-    param = set_params(kernel, layout, model=model, **COULOMB)
-    states = run_kernel(kernel, 12.0, state0=(1.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+    param = set_params(kernel, layout, model=model, v0=1.5, **COULOMB)
+    states = run_kernel(kernel, 12.0)
+    assert states[0] == (1.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0), "the initial state from v0"
     v = [s[0] for s in states]
     assert (v[0] - v[5000]) / 5.0 == pytest.approx(0.1436, abs=5e-5), "deceleration of Coulomb resistance"
     k = next(i for i, speed in enumerate(v) if speed < param("v_eps"))
@@ -434,14 +440,21 @@ def test_at_rest_no_creep_and_held_below_breakaway(layout: Layout, kernel: Kerne
     assert rolling[-1][0] == pytest.approx(0.5 * 13.2435 / 92.222, abs=5e-4)
 
 
-def test_setup_refuses_the_centre_of_mass_ahead_of_the_casters(layout: Layout, kernel: KernelLibrary) -> None:
-    # ChairParams.check: the same message as the Python model's, naming the parameters, values and unit.
-    for x_g, x_s in ((0.5, 0.45), (1e-5 + 1e-5, 1e-5), (100.0, 3.0), (2.5e16, 1e16)):
-        with pytest.raises(ParameterError) as python:
-            PURE.ChairParams(x_G=x_g, x_s=x_s)
-        values = kernel_params(layout, {"x_s": x_s, "x_G": 0.0})
-        values[[v.name for v in layout.params].index("x_G")] = x_g
-        with pytest.raises(NativeBuildError) as native:
-            kernel.set_params(values)
-        assert str(native.value) == f"Wheelchair: parameters refused: {python.value}"
-    kernel.set_params(kernel_params(layout, {}))
+@pytest.mark.parametrize(("fine", "bad"), [
+    ({"x_s": 0.45}, {"x_G": 0.5}), ({"x_s": 1e-5, "x_G": 0.0}, {"x_G": 1e-5 + 1e-5}),
+    ({"x_s": 3.0}, {"x_G": 100.0}), ({"x_s": 1e16}, {"x_G": 2.5e16}),
+    ({"model": "WSL"}, {"omega0": 0.1}), ({"model": "WSL"}, {"omega0": -1e-300}),
+])
+def test_setup_refuses_what_chair_params_check_refuses(layout: Layout, kernel: KernelLibrary, fine: dict[str, Any],
+                                                       bad: dict[str, float]) -> None:
+    # ChairParams.check: the centre of mass behind the casters, WSL without yaw; the same message as the Python
+    # model's, naming the parameter, its value and unit.
+    with pytest.raises(ParameterError) as python:
+        PURE.ChairParams(**{**fine, **bad})
+    values = kernel_params(layout, fine)
+    names = [v.name for v in layout.params]
+    for name, value in bad.items():
+        values[names.index(name)] = value
+    with pytest.raises(NativeBuildError) as native:
+        kernel.set_params(values)
+    assert str(native.value) == f"Wheelchair: parameters refused: {python.value}"

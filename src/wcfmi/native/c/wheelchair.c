@@ -87,8 +87,9 @@ static void add_fixed(derived *c, double f, double a_v, double a_w)
     k->a_w = a_w;
 }
 
-/* ChairParams.check (the centre of mass between the rear axle and the casters), then coefficients (models.md
- * §2: inertias m_v, m_w of (W1), (W2) or of the IRE / WSL forms, and the resistances) and Wheelchair._reach. */
+/* ChairParams.check (the centre of mass between the rear axle and the casters; WSL does not turn), then
+ * coefficients (models.md §2: inertias m_v, m_w of (W1), (W2) or of the IRE / WSL forms, and the resistances)
+ * and Wheelchair._reach. */
 static int setup(const double *params, void *out, char *msg, size_t len)
 {
     const wc_wheelchair_params *p = (const wc_wheelchair_params *)params;
@@ -102,6 +103,13 @@ static int setup(const double *params, void *out, char *msg, size_t len)
         py_repr(p->x_s, x_s, sizeof x_s);
         snprintf(msg, len, "ChairParams.x_G = %s m: must be <= x_s = %s m (centre of mass behind the casters, "
                  "else the caster load exceeds the weight)", x_g, x_s);
+        return WC_ERROR;
+    }
+    if (p->model == WC_WHEELCHAIR_MODEL_WSL && p->omega0 != 0.0) {
+        char omega0[REPR_LEN];
+        py_repr(p->omega0, omega0, sizeof omega0);
+        snprintf(msg, len, "ChairParams.omega0 = %s rad/s: must be 0 with model = WSL (the straight-line model "
+                 "has no yaw)", omega0);
         return WC_ERROR;
     }
     static_loads(p, &n_r, &n_c);
@@ -271,13 +279,20 @@ static void newton(const derived *c, double v, double w, double q_v, double q_w,
     *w_out = w1;
 }
 
-/* The Python FMU's initial state: at rest at the origin (Model.initial_state). */
+/* Wheelchair.initial_state: the parameters' initial speeds and pose (v0, omega0, x0, y0, psi0), wheel angles 0. */
 static void init(const double *params, const void *derived_data, const double *inputs, double *state)
 {
-    (void)params;
+    const wc_wheelchair_params *p = (const wc_wheelchair_params *)params;
+    wc_wheelchair_state *s = (wc_wheelchair_state *)state;
     (void)derived_data;
     (void)inputs;
-    memset(state, 0, sizeof(wc_wheelchair_state));
+    s->v = p->v0;
+    s->omega = p->omega0;
+    s->x = p->x0;
+    s->y = p->y0;
+    s->psi = p->psi0;
+    s->theta_L = 0.0;
+    s->theta_R = 0.0;
 }
 
 /* Wheelchair.advance: sub-steps of at most h_max of backward Euler in (v, omega) with the resistances implicit
