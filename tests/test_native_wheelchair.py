@@ -168,8 +168,9 @@ def moments(draw: st.DrawFn, scenario: str, values: dict[str, Any], t: list[floa
     sign = -1.0 if scenario == "reverse" else 1.0
     stop = math.inf
     if scenario == "coast":
-        # Pushes of k times the breakaway moment over the first fifth of the run at most, on the level: the
-        # chair then coasts for at most (k - 1) times as long as it was pushed, so it stops within the run.
+        # Pushes of k times the breakaway moment over the first fifth of the run at most, on the level: a chair
+        # that started at rest then coasts for at most (k - 1) times as long as it was pushed, so it stops
+        # within the run (one that started rolling at v0 may too).
         amplitude, stop = limit * draw(st.floats(1.5, 4.0)), t[-1] * draw(st.floats(0.05, 0.2))
     left, right = [], []
     for tk in t:

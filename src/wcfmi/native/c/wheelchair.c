@@ -79,6 +79,7 @@ static void static_loads(const wc_wheelchair_params *p, double *n_r, double *n_c
     *n_r = weight - *n_c;
 }
 
+/* Appends a resistance to the fixed ones of coefficients, in the Python tuple's order (sums follow it). */
 static void add_fixed(derived *c, double f, double a_v, double a_w)
 {
     resistance *k = &c->fixed[c->n_fixed++];
