@@ -9,6 +9,7 @@ so that a kernel bug shows as physics, not only as a mismatch.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import importlib.util
 import math
@@ -24,7 +25,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import wcfmi.models
-from wcfmi.errors import ParameterError
+from wcfmi.errors import InputError, ParameterError
 from wcfmi.native.kernel import KernelLibrary
 from wcfmi.native.layout import Layout, NativeBuildError, fmu_class, layout_of_fmu
 
@@ -335,7 +336,15 @@ def test_kernel_equals_the_python_model_on_randomized_runs(layout: Layout, kerne
         assert native == tuple(state)
         states = [state]
         for k, u in enumerate(inputs):
-            state, out = model.step(state, u, h)
+            try:
+                state, out = model.step(state, u, h)
+            except InputError:  # far outside the model's range (e.g. the yaw instability of a chair rolling
+                # backward fast): the kernel's state is non-finite too, by the model's own test (base._nonfinite)
+                with contextlib.suppress(NativeBuildError):
+                    native, _ = kernel.step(native, u, h)
+                    assert not math.isfinite(sum(native)), f"step {k}: the model refused, the kernel gave {native}"
+                seen["refused a non-finite state, both"] += 1
+                break
             native, native_out = kernel.step(native, u, h)
             if native != tuple(state) or native_out != tuple(out):
                 assert close(native, state) and close(native_out, out), (
@@ -459,3 +468,27 @@ def test_setup_refuses_what_chair_params_check_refuses(layout: Layout, kernel: K
     with pytest.raises(NativeBuildError) as native:
         kernel.set_params(values)
     assert str(native.value) == f"Wheelchair: parameters refused: {python.value}"
+
+
+def test_kernel_state_turns_non_finite_where_the_model_refuses_it(layout: Layout, kernel: KernelLibrary) -> None:
+    # Far outside the model's range: frictionless WSC on a 1 rad slope with the centre of mass at the casters and
+    # a yaw rate at the start; rolling backward, its yaw grows until the step overflows (explicit gyroscopic
+    # terms). The model refuses that step (InputError); the kernel gives the same non-finite state, which the
+    # FMI wrapper refuses (fmi2Error).
+    values = {"model": "WSC", "m": 20.0, "J_G": 0.5, "I_w": 0.0, "x_G": 0.5, "x_s": 0.5, "y_s": 0.0, "mu_r": 0.0,
+              "mu_c": 0.0, "CdA": 0.0, "slope": 1.0, "omega0": 1.0, "h_max": 0.02}
+    model = PURE.Wheelchair(PURE.ChairParams(**values))
+    kernel.set_params(kernel_params(layout, values))
+    state, native, u = model.initial_state(), kernel.initial_state((0.0,) * 4), (0.0,) * 4
+    for k in range(1000):
+        try:
+            state, _ = model.step(state, u, 0.02)
+        except InputError:
+            break
+        native, _ = kernel.step(native, u, 0.02)
+        assert native == tuple(state), f"step {k}"
+    else:
+        pytest.fail("the model did not overflow: the case no longer shows the refusal")
+    with pytest.raises(NativeBuildError, match="non-finite"):
+        kernel.step(native, u, 0.02)
+    assert k > 700 and max(abs(x) for x in native) > 1e100
