@@ -7,6 +7,7 @@ from wcfmi import ergometer
 from wcfmi.cli import main
 from wcfmi.models.compensator import CompensatorParams
 from wcfmi.models.merit import tracking_error
+from wcfmi.results import units_path
 
 
 @pytest.fixture(scope="module")
@@ -67,7 +68,9 @@ def test_demo_command_prints_a_summary_and_writes_results(tmp_path, capsys):
     for word in ("virtual chair:", "left pushes:", "tracking error", "real time"):
         assert word in out
     header = csv.read_text().splitlines()[0]
-    assert header.startswith("time [s],user.M_L [N.m]") and "plant.omega_L [rad/s]" in header
+    assert header.startswith("time,user.M_L,") and "plant.omega_L" in header.split(",")
+    units = dict(line.split(",") for line in units_path(csv).read_text().splitlines()[1:])
+    assert units["time"] == "s" and units["user.M_L"] == "N.m" and units["plant.omega_L"] == "rad/s"
     assert png.stat().st_size > 10_000
 
 
