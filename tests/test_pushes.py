@@ -28,9 +28,10 @@ def test_k10_mef_and_power_of_a_steady_push():
     assert row["MEF_mean"] == pytest.approx(59.3, abs=0.05)
     assert row["MEF_peak"] == pytest.approx(59.3, abs=0.05)
     assert row["P_mean"] == pytest.approx(24.0, abs=0.5)
-    assert row["work"] == pytest.approx(row["P_mean"] * row["push_time"])
     assert row["push_time"] == pytest.approx(0.75, abs=DT)
-    assert row["push_angle"] == pytest.approx(3.0 * row["push_time"])
+    # 8 N·m at 3 rad/s for 0.75 s, to one sample of the push's edges (24 W × Δt)
+    assert row["work"] == pytest.approx(8.0 * 3.0 * 0.75, abs=24.0 * DT)
+    assert row["push_angle"] == pytest.approx(3.0 * 0.75, abs=3.0 * DT)
     assert row["F_tot_mean"] == pytest.approx(50.0)
 
 
@@ -55,6 +56,8 @@ def test_recovers_the_synthetic_users_cadence_push_time_and_peaks(t_start):
         assert np.all(pushes["Mz_peak"] <= M_peak * (1 + 1e-12))
         assert np.all(pushes["Mz_peak"] >= M_peak * (1 - sampling))
         assert np.all(np.abs(pushes["push_angle"] - 2.0 * T_p) <= 2.0 * DT + 1e-9)
+        # work of a half-sine moment at constant ω: ω ∫ M_peak sin(πτ/T_p) dτ = ω M_peak 2 T_p / π
+        assert np.allclose(pushes["work"], 2.0 * M_peak * 2.0 * T_p / math.pi, rtol=1e-3)
         summary = pushes.summary()
         assert 1.0 / summary["cycle_time"].mean == pytest.approx(p.cadence, abs=1e-3)
         # The user applies no moment of its own hand: its FEF is its MEF, but for the hand angle, which

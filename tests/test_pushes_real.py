@@ -9,6 +9,18 @@ from wcfmi.models.propulsion import PushParams, push_metrics, read_smartwheel_cs
 DATA = Path(__file__).parent / "data" / "smartwheel"
 
 
+def onsets_by_threshold(t: np.ndarray, F_tot: np.ndarray, p: PushParams) -> np.ndarray:
+    """Times where F_tot rises through F_on after min_recovery below it and then stays above F_off for min_push.
+
+    A plain reading of the raw signal, not push_metrics' hysteresis detector (enough on this trial's clean edges).
+    """
+    fs = 1.0 / np.median(np.diff(t))
+    before, after = round(p.min_recovery * fs), round(p.min_push * fs)
+    rising = np.flatnonzero((F_tot[1:] >= p.F_on) & (F_tot[:-1] < p.F_on)) + 1
+    return np.array([t[i] for i in rising
+                     if np.all(F_tot[max(i - before, 0):i] < p.F_on) and np.all(F_tot[i:i + after] > p.F_off)])
+
+
 def test_push_metrics_on_the_real_trial():
     rec = read_smartwheel_csv(DATA / "pushrimkinetics_propulsion.csv")
     fx, fy, fz = rec.forces.T
@@ -22,9 +34,14 @@ def test_push_metrics_on_the_real_trial():
           f"{s['Mz_peak'].mean:.1f} N.m, mean power {s['P_mean'].mean:.1f} W, cycle {s['cycle_time'].mean:.2f} s")
     # Two independent detections (on F_tot, and on |Mz|/r_h) find the same pushes, to one at the ends.
     assert abs(len(on_force) - len(on_moment)) <= 1 and len(on_force) >= 10
-    # Physical coherence: work per push = mean power × push time; pushes propel (positive power and moment).
-    assert np.allclose(on_force["work"], on_force["P_mean"] * on_force["push_time"], rtol=1e-9)
-    assert s["P_mean"].mean > 0 and s["Mz_peak"].mean > 0
-    # The cycle is push + recovery.
-    cycle = on_force["cycle_time"][:-1]
-    assert np.allclose(cycle, (on_force["push_time"] + on_force["recovery_time"])[:-1], atol=1e-9)
+    # Work per push is the trapezoidal integral of the recorded power ω Mz from onset to end (push_metrics
+    # holds each sample over its interval: the two rules differ by half a sample of power at the edges).
+    power = omega * mz
+    spans = [(rec.time >= on) & (rec.time <= off) for on, off in zip(on_force["t_on"], on_force["t_off"], strict=True)]
+    work = [np.trapezoid(power[span], rec.time[span]) for span in spans]
+    np.testing.assert_allclose(on_force["work"], work, rtol=3e-3)
+    assert s["P_mean"].mean > 0 and s["Mz_peak"].mean > 0  # pushes propel
+    # Onsets and cycles against the raw force crossing the onset threshold.
+    onsets = onsets_by_threshold(rec.time, np.sqrt(fx**2 + fy**2 + fz**2), PushParams())
+    np.testing.assert_allclose(on_force["t_on"], onsets, atol=1e-9)
+    np.testing.assert_allclose(on_force["cycle_time"][:-1], np.diff(onsets), atol=1e-9)
