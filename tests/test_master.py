@@ -8,6 +8,7 @@ import math
 import sys
 import zipfile
 from pathlib import Path
+from time import sleep
 
 import numpy as np
 import pytest
@@ -277,13 +278,30 @@ def test_scenario_tables_from_csv_and_json_hold_values(tmp_path: Path) -> None:
         Table.read(bad)
 
 
-def test_real_time_pacer_keeps_the_wall_clock() -> None:
-    component = Failing()
-    execution = Execution([component], [], step=0.01)
-    pacer = RealTime(2.0)
-    info = execution.run(0.4, pacer=pacer)
-    assert 0.19 <= info.wall_time < 0.4
-    assert info.overruns == pacer.overruns
+class Sleepy(Failing):
+    """A component whose steps number ``slow`` (0-based) take ``pause`` [s] of wall-clock time."""
+
+    def __init__(self, slow: set[int], pause: float) -> None:
+        super().__init__()
+        self.slow, self.pause, self.steps = slow, pause, 0
+
+    def do_step(self, time: float, step: float) -> None:
+        if self.steps in self.slow:
+            sleep(self.pause)
+        self.steps += 1
+        super().do_step(time, step)
+
+
+@pytest.mark.parametrize("slow", [set(), {2, 5}])
+def test_real_time_pacer_keeps_the_wall_clock_and_counts_the_slow_steps(slow: set[int]) -> None:
+    # 8 steps of 0.1 s at twice real time: 50 ms each on the wall clock; a slow step takes 75 ms, so it ends
+    # past its deadline (an overrun) and the next one catches up. Stalls of this machine may add overruns.
+    info = Execution([Sleepy(slow, 0.075)], [], step=0.1).run(0.8, pacer=RealTime(2.0))
+    assert info.steps == 8
+    assert 0.4 <= info.wall_time < 0.8
+    assert info.overruns >= len(slow)
+    if not slow:
+        assert info.overruns == 0
 
 
 def test_csv_and_mat_writers_round_trip(tmp_path: Path) -> None:
