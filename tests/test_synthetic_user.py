@@ -10,6 +10,7 @@ from wcfmi.models.biofeedback import mef, total_force
 from wcfmi.models.hand import HandImpedance
 from wcfmi.models.propulsion.pushes import push_metrics
 from wcfmi.models.propulsion.synthetic import SyntheticUser, SyntheticUserParams, UserInputs, time_in_push
+from wcfmi.models.wheelchair import ChairInputs, ChairParams, Wheelchair
 
 H = 1e-3
 P = SyntheticUserParams()
@@ -185,15 +186,14 @@ def test_non_finite_input_is_refused(name, unit):
 
 def drive_chair(user: SyntheticUser, chair_params, seconds: float, steer: float = 0.0):
     """The user's hands on the lead's virtual wheelchair, both read at the step's start (Jacobi, 1 ms)."""
-    wheelchair = pytest.importorskip("wcfmi.models.wheelchair")
-    chair = wheelchair.Wheelchair(chair_params)
+    chair = Wheelchair(chair_params)
     u_state, c_state = user.initial_state(), chair.initial_state()
     y, c = user.outputs(u_state), chair.outputs(c_state)
     rows = []
     for _ in range(round(seconds / H)):
         rows.append((*y, c.omega_L, c.omega_R, c.v, c.omega))
         u_state, y_next = user.step(u_state, UserInputs(c.theta_L, c.theta_R, c.omega_L, c.omega_R, steer), H)
-        c_state, c = chair.step(c_state, wheelchair.ChairInputs(M_L=y.M_L, M_R=y.M_R), H)
+        c_state, c = chair.step(c_state, ChairInputs(M_L=y.M_L, M_R=y.M_R), H)
         y = y_next
     rows.append((*y, c.omega_L, c.omega_R, c.v, c.omega))
     return np.arange(len(rows)) * H, np.array(rows)
@@ -202,8 +202,7 @@ def drive_chair(user: SyntheticUser, chair_params, seconds: float, steer: float 
 def test_user_with_hand_impedance_drives_the_virtual_wheelchair():
     # Frictionless straight-line chair (models.md §2, WSL): its kinetic energy ½ (m + 2 I_w/r²) v² is the
     # work of both hands, ∫ (M_L ω_L + M_R ω_R) dt, summed over the pushes.
-    wheelchair = pytest.importorskip("wcfmi.models.wheelchair")
-    chair = wheelchair.ChairParams(model="WSL", mu_r=0.0, mu_c=0.0, CdA=0.0)
+    chair = ChairParams(model="WSL", mu_r=0.0, mu_c=0.0, CdA=0.0)
     t, rows = drive_chair(SyntheticUser(hand=HandImpedance()), chair, P.t_start + 2.9 / P.cadence)
     M_L, M_R, Fx_L, Fx_R, Fy_L, Fy_R, Fz_L, Fz_R, _, _, w_L, w_R, v, _ = rows.T
     work = sum(push_metrics(t, M, Fx=Fx, Fy=Fy, Fz=Fz, omega=w)["work"].sum()
@@ -215,9 +214,8 @@ def test_user_with_hand_impedance_drives_the_virtual_wheelchair():
 
 def test_steering_turns_the_virtual_wheelchair_left():
     # steer > 0 pushes harder on the right: yaw rate ω > 0, turning left (models.md §0).
-    wheelchair = pytest.importorskip("wcfmi.models.wheelchair")
-    _, straight = drive_chair(SyntheticUser(), wheelchair.ChairParams(), 2.0)
-    _, turning = drive_chair(SyntheticUser(), wheelchair.ChairParams(), 2.0, steer=0.3)
+    _, straight = drive_chair(SyntheticUser(), ChairParams(), 2.0)
+    _, turning = drive_chair(SyntheticUser(), ChairParams(), 2.0, steer=0.3)
     assert np.abs(straight[:, -1]).max() < 1e-9
     assert turning[-1, -1] > 0.1
     assert straight[-1, -2] > 0.1
