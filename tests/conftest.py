@@ -1,7 +1,15 @@
-"""Shared fixtures: the repository's SSP systems with freshly built FMUs, once per test session."""
+"""Shared helpers and fixtures: optional dependencies, and the FMUs built once per session.
+
+Optional dependencies: a test module that needs an extra calls :func:`needs` before importing it (a single
+test calls it in its body), ``from conftest import needs``. Without the extra the module (or the test) is
+skipped, saying which extra to install; in CI (``CI`` set), which installs every extra, it fails instead: a
+skip there would hide a broken install.
+"""
 
 from __future__ import annotations
 
+import importlib
+import os
 import shutil
 from pathlib import Path
 
@@ -10,6 +18,44 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 SSP = REPO / "ssp"
 
+EXTRAS = {"fmpy": "fmi", "pythonfmu": "fmi", "lxml": "fmi", "can": "can", "canopen": "can", "matplotlib": "plot",
+          "libcosimpy": "test"}
+"""The extra of pyproject.toml that installs each optional dependency the tests import."""
+
+
+def in_ci() -> bool:
+    """Whether the tests run in CI (the ``CI`` environment variable, ``true`` there)."""
+    return os.environ.get("CI", "").strip().lower() not in ("", "0", "false", "no")
+
+
+def needs(*modules: str) -> None:
+    """Skip the calling test module or test unless every one of ``modules`` imports; fail instead in CI.
+
+    Called at a module's top level it skips the whole module, in a test or fixture that test alone. Only an
+    absent module counts: one that is installed but fails to import raises, as any broken import does.
+    """
+    missing = []
+    for name in modules:
+        if name not in EXTRAS:
+            raise ValueError(f"needs({name!r}): not an optional dependency of wcfmi; known: {sorted(EXTRAS)}")
+        try:
+            importlib.import_module(name)
+        except ModuleNotFoundError as err:
+            if err.name != name:
+                raise
+            missing.append(name)
+    if not missing:
+        return
+    extras = sorted({EXTRAS[name] for name in missing})
+    reason = (f"install the {' and '.join(extras)} extra{'s' if len(extras) > 1 else ''} "
+              f"(pip install -e '.[{','.join(extras)}]'): {', '.join(missing)} not installed")
+    if in_ci():
+        pytest.fail(f"CI installs every extra, yet: {reason}", pytrace=False)
+    pytest.skip(reason, allow_module_level=True)
+
+
+# --- FMUs and SSP packages --------------------------------------------------------------------------------------
+
 
 @pytest.fixture(scope="session")
 def ssp_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
@@ -17,8 +63,7 @@ def ssp_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
     Tests never depend on, nor write into, ``ssp/resources/*.fmu`` of the working tree.
     """
-    pytest.importorskip("fmpy")
-    pytest.importorskip("pythonfmu")
+    needs("fmpy", "pythonfmu")
     from wcfmi.fmi.builder import build_all
 
     folder = tmp_path_factory.mktemp("ssp") / "ssp"
@@ -33,8 +78,7 @@ def drive_fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
 
     Keys ``CanDrive`` and ``MotorPlant`` give the ``.fmu`` files; ``CanDrive/`` and ``MotorPlant/`` the folders.
     """
-    pytest.importorskip("fmpy")
-    pytest.importorskip("pythonfmu")
+    needs("fmpy", "pythonfmu")
     from fmpy import extract
 
     from wcfmi.fmi.builder import FMU_SCRIPTS, build_fmu

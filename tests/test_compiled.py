@@ -19,7 +19,11 @@ from types import ModuleType
 import numpy as np
 import pytest
 
-from wcfmi.fmi.builder import vendored_package
+from conftest import needs
+
+needs("pythonfmu")
+
+from wcfmi.fmi.builder import vendored_package  # noqa: E402
 
 KERNELS = ("base", "wheelchair", "caster", "motor", "compensator", "biofeedback", "hand", "pushrim",
            "propulsion.synthetic", "propulsion.playback")  # what setup.py compiles, under wcfmi.models

@@ -8,15 +8,20 @@ import time
 import uuid
 from collections.abc import Iterator
 
-import can
 import numpy as np
 import pytest
 
-from wcfmi.drive.cia402 import MODE_BITS, MODE_CSV, MODE_PV, State
-from wcfmi.drive.client import BusConfig, DriveClient, SafetyConfig
-from wcfmi.drive.feedback import read_log
-from wcfmi.drive.sim import SimulatedDrive
-from wcfmi.errors import (
+from conftest import needs
+
+needs("can", "canopen")
+
+import can  # noqa: E402
+
+from wcfmi.drive.cia402 import MODE_BITS, MODE_CSV, MODE_PV, State  # noqa: E402
+from wcfmi.drive.client import BusConfig, DriveClient, SafetyConfig  # noqa: E402
+from wcfmi.drive.feedback import read_log  # noqa: E402
+from wcfmi.drive.sim import SimulatedDrive  # noqa: E402
+from wcfmi.errors import (  # noqa: E402
     DriveBusError,
     DriveCommandError,
     DriveConfigError,
@@ -25,7 +30,7 @@ from wcfmi.errors import (
     DriveStateError,
     DriveTimeoutError,
 )
-from wcfmi.models.motor import MotorParams, MotorPlant
+from wcfmi.models.motor import MotorParams, MotorPlant  # noqa: E402
 
 H = 2e-3
 SAFETY = SafetyConfig(feedback_timeout=0.05, drive_heartbeat_timeout=0.3, master_heartbeat_timeout=0.3)

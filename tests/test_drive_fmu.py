@@ -26,8 +26,9 @@ from typing import Any
 import numpy as np
 import pytest
 
-fmpy = pytest.importorskip("fmpy")
-pytest.importorskip("pythonfmu")
+from conftest import needs
+
+needs("fmpy", "pythonfmu", "can", "canopen")
 
 from fmpy import read_model_description  # noqa: E402
 from fmpy.fmi1 import FMICallException  # noqa: E402
@@ -351,7 +352,7 @@ def test_libcosim_makes_the_same_swap(drive_fmus: dict[str, Path], tmp_path: Pat
     Each system holds the plant alone, its speed commands set by a parameter set (values of inputs, as SSP
     allows); 1 s at 1 ms from rest. The drive enables, follows, and misses no deadline under a foreign host.
     """
-    pytest.importorskip("libcosimpy")
+    needs("libcosimpy")
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimObserver import CosimObserver

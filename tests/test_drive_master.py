@@ -13,17 +13,21 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from test_drive_swap import SAFETY, assert_same_speeds
-from wcfmi.cli import main
-from wcfmi.drive.client import DriveClient
-from wcfmi.drive.component import DriveComponent, simulated_rig
-from wcfmi.drive.feedback import read_log
-from wcfmi.errors import WcfmiError
-from wcfmi.master import Overrides, Recorder, open_system
-from wcfmi.master.cli import is_can_drive, plant_params
-from wcfmi.models.motor import MotorParams
-from wcfmi.results import Result
-from wcfmi.ssp import load, validate
+from conftest import needs
+
+needs("lxml", "can", "canopen")
+
+from test_drive_swap import SAFETY, assert_same_speeds  # noqa: E402
+from wcfmi.cli import main  # noqa: E402
+from wcfmi.drive.client import DriveClient  # noqa: E402
+from wcfmi.drive.component import DriveComponent, simulated_rig  # noqa: E402
+from wcfmi.drive.feedback import read_log  # noqa: E402
+from wcfmi.errors import WcfmiError  # noqa: E402
+from wcfmi.master import Overrides, Recorder, open_system  # noqa: E402
+from wcfmi.master.cli import is_can_drive, plant_params  # noqa: E402
+from wcfmi.models.motor import MotorParams  # noqa: E402
+from wcfmi.results import Result  # noqa: E402
+from wcfmi.ssp import load, validate  # noqa: E402
 
 STOP, H = 2.0, 1e-3
 REPLAYED = ("omega_L", "omega_R", "theta_L", "theta_R", "tau_m_L", "tau_m_R")

@@ -22,12 +22,16 @@ from collections.abc import Iterator
 import numpy as np
 import pytest
 
-from wcfmi import ergometer
-from wcfmi.drive.client import BusConfig, DriveClient, SafetyConfig
-from wcfmi.drive.component import DriveComponent, simulated_rig
-from wcfmi.drive.plant import DriveErgometerSetup
-from wcfmi.drive.sim import SimulatedDrive
-from wcfmi.results import Result
+from conftest import needs
+
+needs("lxml", "can", "canopen")
+
+from wcfmi import ergometer  # noqa: E402
+from wcfmi.drive.client import BusConfig, DriveClient, SafetyConfig  # noqa: E402
+from wcfmi.drive.component import DriveComponent, simulated_rig  # noqa: E402
+from wcfmi.drive.plant import DriveErgometerSetup  # noqa: E402
+from wcfmi.drive.sim import SimulatedDrive  # noqa: E402
+from wcfmi.results import Result  # noqa: E402
 
 STOP, H = 2.0, 1e-3
 MAX_ABS, MAX_RMS = 0.05, 0.01

@@ -7,7 +7,11 @@ import signal
 
 import pytest
 
-from wcfmi.drive.cia402 import (
+from conftest import needs
+
+needs("can", "canopen")
+
+from wcfmi.drive.cia402 import (  # noqa: E402
     Command,
     DriveScaling,
     PdoLayout,
@@ -18,9 +22,9 @@ from wcfmi.drive.cia402 import (
     transition,
     wrap_int32,
 )
-from wcfmi.drive.client import SafetyConfig, bus_load, stop_on_signals
-from wcfmi.drive.pacing import Pacer
-from wcfmi.errors import DriveConfigError, DriveError, DriveTimeoutError, WcfmiError
+from wcfmi.drive.client import SafetyConfig, bus_load, stop_on_signals  # noqa: E402
+from wcfmi.drive.pacing import Pacer  # noqa: E402
+from wcfmi.errors import DriveConfigError, DriveError, DriveTimeoutError, WcfmiError  # noqa: E402
 
 
 @pytest.mark.parametrize("state", list(State))

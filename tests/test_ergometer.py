@@ -1,10 +1,12 @@
-"""The ergometer wired in Python: the loop renders the virtual chair (models.md §3) and the demo runs."""
+"""The ergometer wired in Python: the loop renders the virtual chair (models.md §3).
+
+The demo command (``wcfmi run``) is tested in test_master.py, on the session's SSP copy.
+"""
 
 import numpy as np
 import pytest
 
 from wcfmi import ergometer
-from wcfmi.cli import main
 from wcfmi.models.compensator import CompensatorParams
 from wcfmi.models.merit import tracking_error
 
@@ -56,17 +58,6 @@ def test_the_user_feels_the_virtual_chair_not_the_rollers(demo_run):
     r = demo_run.result
     for s in "LR":
         assert r[f"plant.theta_{s}"][-1] == pytest.approx(r[f"chair.theta_{s}"][-1], rel=0.01)
-
-
-def test_demo_command_prints_a_summary_and_writes_results(tmp_path, capsys):
-    csv, png = tmp_path / "run.csv", tmp_path / "run.png"
-    assert main(["run", "--stop-time", "3", "--output", str(csv), "--plot", str(png)]) == 0
-    out = capsys.readouterr().out
-    for word in ("virtual chair:", "left pushes:", "tracking error", "real time"):
-        assert word in out
-    header = csv.read_text().splitlines()[0]
-    assert header.startswith("time [s],user.M_L [N.m]") and "plant.omega_L [rad/s]" in header
-    assert png.stat().st_size > 10_000
 
 
 def test_bad_algorithm_is_refused():

@@ -7,11 +7,12 @@ from pathlib import Path
 
 import pytest
 
-pytest.importorskip("fmpy")
-pytest.importorskip("pythonfmu")
+from conftest import needs
 
-from wcfmi.cli_fmi import main
-from wcfmi.fmi.builder import FMU_SCRIPTS
+needs("fmpy", "pythonfmu")
+
+from wcfmi.cli_fmi import main  # noqa: E402
+from wcfmi.fmi.builder import FMU_SCRIPTS  # noqa: E402
 
 
 @pytest.fixture(scope="module")

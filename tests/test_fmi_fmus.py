@@ -15,9 +15,11 @@ from typing import Any
 import numpy as np
 import pytest
 
-fmpy = pytest.importorskip("fmpy")
-pytest.importorskip("pythonfmu")
+from conftest import needs
 
+needs("fmpy", "pythonfmu")
+
+import fmpy  # noqa: E402
 from fmpy import extract, read_model_description  # noqa: E402
 from fmpy.fmi1 import FMICallException  # noqa: E402
 from fmpy.fmi2 import (  # noqa: E402
@@ -438,7 +440,8 @@ def test_all_fmus_in_one_process_run_independently(unzipped: dict[str, Path]) ->
 
 @pytest.fixture(scope="module")
 def libcosim() -> Iterator[Any]:
-    libcosimpy = pytest.importorskip("libcosimpy")
+    needs("libcosimpy")
+    import libcosimpy
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
 
     log_output_level(CosimLogLevel.ERROR)

@@ -13,16 +13,18 @@ from xml.etree.ElementTree import Element, SubElement
 import numpy as np
 import pytest
 
-pytest.importorskip("pythonfmu")
+from conftest import needs
 
-from pythonfmu.enums import Fmi2Status
+needs("pythonfmu")
 
-from wcfmi.errors import ParameterError, RecordingError
-from wcfmi.fmi.builder import FMU_SCRIPTS, rewrite_imports, runtime_sources
-from wcfmi.fmi.description import Variable, complete, guid, unit_definitions
-from wcfmi.models.propulsion.playback import PlaybackParams, RecordingPlayback, Track, read_track, user_model
-from wcfmi.models.propulsion.synthetic import SyntheticUser, SyntheticUserParams, UserInputs
-from wcfmi.models.wheelchair import ChairParams, Wheelchair
+from pythonfmu.enums import Fmi2Status  # noqa: E402
+
+from wcfmi.errors import ParameterError, RecordingError  # noqa: E402
+from wcfmi.fmi.builder import FMU_SCRIPTS, rewrite_imports, runtime_sources  # noqa: E402
+from wcfmi.fmi.description import Variable, complete, guid, unit_definitions  # noqa: E402
+from wcfmi.models.propulsion.playback import PlaybackParams, RecordingPlayback, Track, read_track, user_model  # noqa: E402
+from wcfmi.models.propulsion.synthetic import SyntheticUser, SyntheticUserParams, UserInputs  # noqa: E402
+from wcfmi.models.wheelchair import ChairParams, Wheelchair  # noqa: E402
 
 RECORDING = Path(__file__).parent / "data" / "smartwheel" / "pushrimkinetics_propulsion.csv"
 

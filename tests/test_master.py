@@ -13,9 +13,13 @@ from time import sleep
 import numpy as np
 import pytest
 
-from wcfmi import ergometer
-from wcfmi.errors import SspError
-from wcfmi.master import (
+from conftest import needs
+
+needs("lxml")
+
+from wcfmi import ergometer  # noqa: E402
+from wcfmi.errors import SspError  # noqa: E402
+from wcfmi.master import (  # noqa: E402
     Execution,
     Fault,
     FileRecorder,
@@ -29,8 +33,8 @@ from wcfmi.master import (
     open_system,
     read_parameter_set,
 )
-from wcfmi.results import Result
-from wcfmi.ssp import validate
+from wcfmi.results import Result  # noqa: E402
+from wcfmi.ssp import validate  # noqa: E402
 
 SSP = Path(__file__).resolve().parents[1] / "ssp"
 
@@ -70,7 +74,7 @@ def test_master_reproduces_the_direct_wired_ergometer(ssp_dir: Path, algorithm: 
 
 
 def test_jacobi_matches_libcosimpy_on_the_same_ssp(ssp_dir: Path) -> None:
-    pytest.importorskip("libcosimpy")
+    needs("libcosimpy")
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimManipulator import CosimManipulator
@@ -318,7 +322,7 @@ def test_csv_and_mat_writers_round_trip(tmp_path: Path) -> None:
 
 
 def test_demo_plot_has_labelled_axes_with_units(ssp_dir: Path, tmp_path: Path) -> None:
-    pytest.importorskip("matplotlib")
+    needs("matplotlib")
     from wcfmi.plot import ergometer_figure, plot_ergometer
 
     result, _ = run_master(ssp_dir, 2.0, manipulators=[Scenario(ergometer.turning_scenario(2.0), ["user.steer"])])
@@ -336,15 +340,18 @@ def test_demo_plot_has_labelled_axes_with_units(ssp_dir: Path, tmp_path: Path) -
 
 
 def test_wcfmi_run_without_ssp_runs_the_ergometer_demo(ssp_dir: Path, tmp_path: Path, monkeypatch, capsys) -> None:
+    needs("matplotlib")
     from wcfmi import cli
     from wcfmi.master import system
 
-    monkeypatch.setattr(system, "REPO_SSP", ssp_dir)
+    monkeypatch.setattr(system, "REPO_SSP", ssp_dir)  # not ssp/ of the working tree: it would build FMUs there
     out, png = tmp_path / "demo.csv", tmp_path / "demo.png"
     assert cli.main(["run", "--stop-time", "4", "--output", str(out), "--plot", str(png), "--progress"]) == 0
     text = capsys.readouterr().out
     for expected in ("virtual chair:", "m in 4 s, mean speed", "left pushes:", "tracking error", "x real time"):
         assert expected in text, text
+    header = out.read_text().splitlines()[0]
+    assert header.startswith("time [s],user.M_L [N.m]") and "plant.omega_L [rad/s]" in header
     assert len(Result.from_csv(out)) == 4001 and png.stat().st_size > 10_000
 
 

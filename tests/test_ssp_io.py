@@ -6,10 +6,15 @@ from dataclasses import replace
 from pathlib import Path
 
 import pytest
-from pythonfmu.builder import FmuBuilder
 
-from wcfmi.errors import SspError
-from wcfmi.ssp import (
+from conftest import needs
+
+needs("lxml", "pythonfmu")
+
+from pythonfmu.builder import FmuBuilder  # noqa: E402
+
+from wcfmi.errors import SspError  # noqa: E402
+from wcfmi.ssp import (  # noqa: E402
     Annotation,
     Component,
     Connection,
@@ -147,13 +152,15 @@ def test_vendor_annotations_carry_the_step_for_each_tool(tmp_path, fmus):
 
 @pytest.mark.parametrize("archive", [False, True])
 def test_libcosimpy_loads_the_written_package_and_applies_component_parameters(tmp_path, fmus, archive):
-    cosim = pytest.importorskip("libcosimpy.CosimExecution")
-    observer_module = pytest.importorskip("libcosimpy.CosimObserver")
+    needs("libcosimpy")
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimObserver import CosimObserver
+
     step = 130_000  # ns: 0.00013 s would be truncated to 129 999 ns; the writer picks 0.00013000000000000002
     system = replace(closed_loop(), default_experiment=DefaultExperiment(0.0, 1.0, step / 1e9))
     path = write(tmp_path / ("pkg.ssp" if archive else "pkg"), fmus, system)
-    execution = cosim.CosimExecution.from_ssp_file(str(path))
-    observer = observer_module.CosimObserver.create_last_value()
+    execution = CosimExecution.from_ssp_file(str(path))
+    observer = CosimObserver.create_last_value()
     execution.add_observer(observer)
     assert execution.num_slaves() == 2
     execution.step(1)
@@ -167,8 +174,10 @@ def test_libcosimpy_loads_the_written_package_and_applies_component_parameters(t
 
 
 def test_libcosim_limits_are_named_before_libcosim_meets_them(tmp_path, fmus):
-    cosim = pytest.importorskip("libcosimpy.CosimExecution")
-    internal = pytest.importorskip("libcosimpy._internal")
+    needs("libcosimpy")
+    from libcosimpy import _internal as internal
+    from libcosimpy.CosimExecution import CosimExecution
+
     assert libcosim_problems(closed_loop()) == []
     folder = write(tmp_path / "pkg", fmus, closed_loop(), open_loop())
     open_variant = load(folder, "Open")
@@ -177,7 +186,7 @@ def test_libcosim_limits_are_named_before_libcosim_meets_them(tmp_path, fmus):
         "libcosim refuses connections to system connectors",
     ]
     with pytest.raises(AssertionError):
-        cosim.CosimExecution.from_ssp_file(str(folder / "Open.ssd"))
+        CosimExecution.from_ssp_file(str(folder / "Open.ssd"))
     assert internal.get_last_error_message() == "No such node (<xmlattr>.startElement)"
     # SSP takes the direction from the kinds, libcosim from the order: valid here, a trap there
     reversed_loop = replace(closed_loop(), connections=(Connection("integrator", "u", "gain", "y"),

@@ -9,8 +9,12 @@ from pathlib import Path
 
 import pytest
 
-from wcfmi.errors import SspError
-from wcfmi.ssp import load, validate, variants
+from conftest import needs
+
+needs("lxml")
+
+from wcfmi.errors import SspError  # noqa: E402
+from wcfmi.ssp import load, validate, variants  # noqa: E402
 
 NAMESPACES = ('xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" '
               'xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" '
