@@ -1,4 +1,4 @@
-"""Shared helpers and fixtures: optional dependencies, and the FMUs built once per session.
+"""Shared helpers and fixtures: optional dependencies, the test data, and the FMUs built once per session.
 
 Optional dependencies: a test module that needs an extra calls :func:`needs` before importing it (a single
 test calls it in its body), ``from conftest import needs``. Without the extra the module (or the test) is
@@ -15,8 +15,13 @@ from pathlib import Path
 
 import pytest
 
+from wcfmi.models.propulsion import PushrimRecording, read_smartwheel_csv
+
 REPO = Path(__file__).resolve().parents[1]
 SSP = REPO / "ssp"
+SMARTWHEEL = Path(__file__).resolve().parent / "data" / "smartwheel"
+"""SmartWheel recordings (Kinetics Toolkit's sample files, tests/data/smartwheel/README.md)."""
+PROPULSION_CSV = SMARTWHEEL / "pushrimkinetics_propulsion.csv"
 
 EXTRAS = {"fmpy": "fmi", "pythonfmu": "fmi", "lxml": "fmi", "can": "can", "canopen": "can", "matplotlib": "plot",
           "libcosimpy": "test"}
@@ -54,39 +59,75 @@ def needs(*modules: str) -> None:
     pytest.skip(reason, allow_module_level=True)
 
 
+# --- recordings -------------------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="session")
+def propulsion() -> PushrimRecording:
+    """The SmartWheel propulsion trial (CSV export, 240 Hz)."""
+    return read_smartwheel_csv(PROPULSION_CSV)
+
+
+@pytest.fixture(scope="session")
+def offsets_trial() -> PushrimRecording:
+    """A propulsion trial recorded for offset correction (raw channels)."""
+    return read_smartwheel_csv(SMARTWHEEL / "pushrimkinetics_offsets_propulsion.csv")
+
+
+@pytest.fixture(scope="session")
+def baseline() -> PushrimRecording:
+    """The wheel turned by hand, no push: the baseline of ``offsets_trial``."""
+    return read_smartwheel_csv(SMARTWHEEL / "pushrimkinetics_offsets_baseline.csv")
+
+
 # --- FMUs and SSP packages --------------------------------------------------------------------------------------
 
 
 @pytest.fixture(scope="session")
-def ssp_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A copy of ``ssp/`` (SSD, SSV and recording files as committed) whose FMUs are built from this checkout.
+def built_fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """Every FMU of ``fmus/`` built once from this checkout, by model name (``Wheelchair``, ``CanDrive``, ...).
 
-    Tests never depend on, nor write into, ``ssp/resources/*.fmu`` of the working tree.
+    Shared: tests copy what they change.
     """
     needs("fmpy", "pythonfmu")
     from wcfmi.fmi.builder import build_all
 
+    return {path.stem: path for path in build_all(tmp_path_factory.mktemp("fmus"))}
+
+
+@pytest.fixture(scope="session")
+def ssp_dir(tmp_path_factory: pytest.TempPathFactory, built_fmus: dict[str, Path]) -> Path:
+    """A copy of ``ssp/`` (SSD, SSV and recording files as committed) with the FMUs built from this checkout.
+
+    Tests never depend on, nor write into, ``ssp/resources/*.fmu`` of the working tree; nor into this folder
+    (``ssp_copy`` is theirs to change).
+    """
     folder = tmp_path_factory.mktemp("ssp") / "ssp"
     shutil.copytree(SSP, folder, ignore=shutil.ignore_patterns("*.fmu", "__pycache__", "*.part"))
-    build_all(folder / "resources")
+    for fmu in built_fmus.values():
+        shutil.copyfile(fmu, folder / "resources" / fmu.name)
+    return folder
+
+
+@pytest.fixture
+def ssp_copy(ssp_dir: Path, tmp_path: Path) -> Path:
+    """A copy of ``ssp_dir``, FMUs included, for one test to change (a real folder: packages refuse links)."""
+    folder = tmp_path / "ssp"
+    shutil.copytree(ssp_dir, folder)
     return folder
 
 
 @pytest.fixture(scope="session")
-def drive_fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+def drive_fmus(tmp_path_factory: pytest.TempPathFactory, built_fmus: dict[str, Path]) -> dict[str, Path]:
     """``CanDrive.fmu`` and ``MotorPlant.fmu`` built from this checkout, by name, with their extracted folders.
 
     Keys ``CanDrive`` and ``MotorPlant`` give the ``.fmu`` files; ``CanDrive/`` and ``MotorPlant/`` the folders.
     """
-    needs("fmpy", "pythonfmu")
     from fmpy import extract
-
-    from wcfmi.fmi.builder import FMU_SCRIPTS, build_fmu
 
     out = tmp_path_factory.mktemp("drive_fmus")
     found: dict[str, Path] = {}
-    for script in ("can_drive.py", "motor_plant.py"):
-        fmu = build_fmu(FMU_SCRIPTS / script, out)
-        found[fmu.stem] = fmu
-        found[f"{fmu.stem}/"] = Path(extract(str(fmu), unzipdir=str(out / fmu.stem)))
+    for name in ("CanDrive", "MotorPlant"):
+        found[name] = built_fmus[name]
+        found[f"{name}/"] = Path(extract(str(built_fmus[name]), unzipdir=str(out / name)))
     return found

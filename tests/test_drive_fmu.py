@@ -293,8 +293,8 @@ def test_a_bad_parameter_is_an_error_at_initialization(drive_fmus: dict[str, Pat
 # --- the ergometer through the master, CanDrive.fmu in the MotorPlant's place ------------------------------
 
 
-def test_the_master_runs_the_ergometer_on_the_can_drive_fmu(ssp_dir: Path, drive_fmus: dict[str, Path],
-                                                               tmp_path: Path) -> None:
+def test_the_master_runs_the_ergometer_on_the_can_drive_fmu(ssp_dir: Path, ssp_copy: Path,
+                                                               drive_fmus: dict[str, Path]) -> None:
     """SystemStructure.ssd with ``plant`` sourced from CanDrive.fmu (its own simulated drive) gives the speeds.
 
     Closed loop, so the tolerance of :mod:`test_drive_swap` (measured here: max 0.020, RMS 0.0076 rad/s, as
@@ -303,8 +303,7 @@ def test_the_master_runs_the_ergometer_on_the_can_drive_fmu(ssp_dir: Path, drive
     from test_drive_swap import assert_same_speeds
     from wcfmi.master import Overrides, Recorder, open_system
 
-    folder = tmp_path / "ssp"
-    shutil.copytree(ssp_dir, folder)  # the package refuses symbolic links
+    folder = ssp_copy
     shutil.copyfile(drive_fmus["CanDrive"], folder / "resources" / "CanDrive.fmu")
     ssd = folder / "SystemStructure.ssd"
     text = ssd.read_text(encoding="utf-8")

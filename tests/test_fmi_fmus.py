@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from conftest import needs
+from conftest import PROPULSION_CSV, needs
 
 needs("fmpy", "pythonfmu")
 
@@ -42,7 +42,6 @@ from wcfmi.models.pushrim import PushrimCompensator  # noqa: E402
 from wcfmi.models.wheelchair import ChairParams, Wheelchair  # noqa: E402
 
 H = 1e-3
-RECORDING = Path(__file__).parent / "data" / "smartwheel" / "pushrimkinetics_propulsion.csv"
 
 # The model each FMU wraps, called directly: (factory, initial state from the first inputs).
 REFERENCES: dict[str, tuple[Callable[[], Any], Callable[[Any, Any], Any]]] = {
@@ -107,13 +106,11 @@ class Faulty(ModelSlave):
 
 
 @pytest.fixture(scope="module")
-def built(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
-    out = tmp_path_factory.mktemp("fmus")
-    paths = {p.stem: p for p in build_all(out)}
+def built(built_fmus: dict[str, Path], tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """The session's FMUs and one whose model fails on purpose (``Faulty``)."""
     script = tmp_path_factory.mktemp("faulty") / "faulty.py"
     script.write_text(FAULTY_SCRIPT)
-    paths["Faulty"] = build_fmu(script, out)
-    return paths
+    return {**built_fmus, "Faulty": build_fmu(script, script.parent)}
 
 
 @pytest.fixture(scope="module")
@@ -288,7 +285,7 @@ def test_trajectory_equals_the_model_called_directly(unzipped: dict[str, Path], 
 # --- state: save, restore, serialize, restore in a fresh instance --------------------------------------
 
 STATE_CASES: list[tuple[str, dict[str, Any]]] = [(name, {}) for name in MODEL_FMUS] + [("User", {"source": "playback",
-                                                               "recording_L": str(RECORDING)})]
+                                                               "recording_L": str(PROPULSION_CSV)})]
 
 
 def _run(host: Host, rows: list[list[float]], k0: int, k1: int) -> np.ndarray:
@@ -346,7 +343,7 @@ def test_nan_input_is_a_discard_naming_the_variable(unzipped: dict[str, Path]) -
     ("Wheelchair", {"model": "XYZ"}, "ChairParams.model = 'XYZ': must be one of WSC, WSL, IRE"),
     ("CasterEstimator", {"feed": "nope"}, "CasterParams.feed = 'nope'"),
     ("User", {"source": "playback", "recording_L": "/no/such/file.csv"}, "/no/such/file.csv: no such recording"),
-    ("User", {"source": "playback", "recording_L": str(RECORDING.with_name("README.md"))}, "RecordingError"),
+    ("User", {"source": "playback", "recording_L": str(PROPULSION_CSV.with_name("README.md"))}, "RecordingError"),
 ])
 def test_invalid_parameter_is_an_error_at_initialization(unzipped: dict[str, Path], name: str,
                                                           start: dict[str, Any], expected: str) -> None:

@@ -5,7 +5,6 @@ from __future__ import annotations
 import importlib.util
 import json
 import math
-from pathlib import Path
 from types import ModuleType
 from typing import Any
 from xml.etree.ElementTree import Element, SubElement
@@ -13,7 +12,7 @@ from xml.etree.ElementTree import Element, SubElement
 import numpy as np
 import pytest
 
-from conftest import needs
+from conftest import PROPULSION_CSV, needs
 
 needs("pythonfmu")
 
@@ -25,8 +24,6 @@ from wcfmi.fmi.description import Variable, complete, guid, unit_definitions  # 
 from wcfmi.models.propulsion.playback import PlaybackParams, RecordingPlayback, Track, read_track, user_model  # noqa: E402
 from wcfmi.models.propulsion.synthetic import SyntheticUser, SyntheticUserParams, UserInputs  # noqa: E402
 from wcfmi.models.wheelchair import ChairParams, Wheelchair  # noqa: E402
-
-RECORDING = Path(__file__).parent / "data" / "smartwheel" / "pushrimkinetics_propulsion.csv"
 
 
 def _script(stem: str) -> ModuleType:
@@ -224,14 +221,14 @@ def test_playback_interpolates_and_is_zero_outside_the_recording() -> None:
 
 
 def test_read_track_from_the_test_recording() -> None:
-    track = read_track(RECORDING, 5.0)
+    track = read_track(PROPULSION_CSV, 5.0)
     assert track.columns.shape == (len(track.time), 5) and track.columns[:, 4].any()
 
 
 def test_user_model_choices_and_errors() -> None:
     params = SyntheticUserParams()
     assert isinstance(user_model("synthetic", params), SyntheticUser)
-    assert isinstance(user_model("playback", params, recording_R=str(RECORDING)), RecordingPlayback)
+    assert isinstance(user_model("playback", params, recording_R=str(PROPULSION_CSV)), RecordingPlayback)
     with pytest.raises(ParameterError, match="source = 'other'"):
         user_model("other", params)
     with pytest.raises(ParameterError, match="needs recording_L or recording_R"):
@@ -245,7 +242,7 @@ def test_user_fmu_declares_its_extra_parameters() -> None:
     names = [v.name for v in user._table if v.causality == "parameter"]
     assert {"source", "recording_L", "recording_R", "hand_impedance", "m_h", "F_contact"} <= set(names)
     user.set_string([_vr(user, "source")], ["playback"])
-    user.set_string([_vr(user, "recording_L")], [str(RECORDING)])
+    user.set_string([_vr(user, "recording_L")], [str(PROPULSION_CSV)])
     user.exit_initialization_mode()
     assert isinstance(user._model, RecordingPlayback) and user.log_queue == []
 

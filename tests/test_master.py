@@ -125,14 +125,11 @@ def test_every_system_in_ssp_validates(ssp_dir: Path) -> None:
         assert read_parameter_set(ssv).parameters
 
 
-def test_cli_validate_exits_zero_on_ssp_and_nonzero_on_a_broken_copy(ssp_dir: Path, tmp_path: Path) -> None:
+def test_cli_validate_exits_zero_on_ssp_and_nonzero_on_a_broken_copy(ssp_dir: Path, ssp_copy: Path) -> None:
     from wcfmi.cli import main
 
     assert main(["validate", str(ssp_dir)]) == 0
-    broken = tmp_path / "broken"
-    import shutil
-
-    shutil.copytree(ssp_dir, broken)
+    broken = ssp_copy
     ssd = broken / "Overground.ssd"
     ssd.write_text(ssd.read_text().replace('startElement="caster"', 'startElement="castor"'))
     assert main(["validate", str(broken)]) == 1
@@ -418,14 +415,12 @@ def test_a_run_in_two_parts_equals_one_run(ssp_dir: Path) -> None:
     assert np.array_equal(second.result().array, whole.array[400:])
 
 
-def test_system_level_bindings_win_over_component_level(ssp_dir: Path, tmp_path: Path) -> None:
-    import shutil
+def test_system_level_bindings_win_over_component_level(ssp_copy: Path) -> None:
     from dataclasses import replace
 
     from wcfmi.ssp import Parameter, ParameterBinding, ParameterSet, load, write_ssp
 
-    folder = tmp_path / "pkg"
-    shutil.copytree(ssp_dir, folder)
+    folder = ssp_copy
     system = load(folder)
     binding = ParameterBinding(ParameterSet("system", (Parameter("chair.m", 100.0, unit="kg"),)))
     write_ssp(folder, [replace(system, parameter_bindings=(binding,), variant="SysLevel.ssd", structure_name="sys")])
@@ -465,14 +460,10 @@ def test_a_substitute_replaces_the_plant_fmu_and_the_master_does_not_notice(ssp_
         open_system(ssp_dir, substitutes={"motor": ModelComponent("motor", MotorPlant())})
 
 
-def test_an_fmu_built_from_other_sources_is_rebuilt(ssp_dir: Path, tmp_path: Path) -> None:
-    import shutil
-    import zipfile
-
+def test_an_fmu_built_from_other_sources_is_rebuilt(ssp_copy: Path) -> None:
     from wcfmi.master import ensure_fmus
 
-    folder = tmp_path / "stale"
-    shutil.copytree(ssp_dir, folder)
+    folder = ssp_copy
     fmu = folder / "resources" / "Wheelchair.fmu"
     with zipfile.ZipFile(fmu) as archive:
         members = {i.filename: archive.read(i) for i in archive.infolist()}

@@ -1,12 +1,8 @@
 """Per-push metrics on a real SmartWheel propulsion trial (models.md §4; data: tests/data/smartwheel)."""
 
-from pathlib import Path
-
 import numpy as np
 
-from wcfmi.models.propulsion import PushParams, push_metrics, read_smartwheel_csv
-
-DATA = Path(__file__).parent / "data" / "smartwheel"
+from wcfmi.models.propulsion import PushParams, PushrimRecording, push_metrics
 
 
 def onsets_by_threshold(t: np.ndarray, F_tot: np.ndarray, p: PushParams) -> np.ndarray:
@@ -21,8 +17,8 @@ def onsets_by_threshold(t: np.ndarray, F_tot: np.ndarray, p: PushParams) -> np.n
                      if np.all(F_tot[max(i - before, 0):i] < p.F_on) and np.all(F_tot[i:i + after] > p.F_off)])
 
 
-def test_push_metrics_on_the_real_trial():
-    rec = read_smartwheel_csv(DATA / "pushrimkinetics_propulsion.csv")
+def test_push_metrics_on_the_real_trial(propulsion: PushrimRecording):
+    rec = propulsion
     fx, fy, fz = rec.forces.T
     mz = rec.moments[:, 2]
     omega = rec.velocity()

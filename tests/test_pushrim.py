@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from wcfmi.errors import InputError, ParameterError
-from wcfmi.models.propulsion.smartwheel import PushrimRecording, read_smartwheel_csv
+from wcfmi.models.propulsion.smartwheel import PushrimRecording
 from wcfmi.models.pushrim import (
     KINETICS,
     PushrimCompensator,
@@ -22,7 +21,6 @@ from wcfmi.models.pushrim import (
     to_control_rate,
 )
 
-DATA = Path(__file__).parent / "data" / "smartwheel"
 FS = 240.0
 
 
@@ -177,15 +175,9 @@ def test_compensator_linear_with_steps_longer_than_the_sensor_period_holds_the_l
         assert out.Mz == value - 1.0
 
 
-@pytest.fixture(scope="module")
-def trials() -> tuple[PushrimRecording, PushrimRecording]:
-    return (read_smartwheel_csv(DATA / "pushrimkinetics_offsets_propulsion.csv"),
-            read_smartwheel_csv(DATA / "pushrimkinetics_offsets_baseline.csv"))
-
-
-def test_compensator_online_matches_the_offline_removal_on_a_real_trial(
-        trials: tuple[PushrimRecording, PushrimRecording]) -> None:
-    trial, baseline = trials
+def test_compensator_online_matches_the_offline_removal_on_a_real_trial(offsets_trial: PushrimRecording,
+                                                                       baseline: PushrimRecording) -> None:
+    trial = offsets_trial
     coefficients = trial.offset_coefficients(baseline=baseline)
     offline = trial.remove_offsets(baseline=baseline).kinetics
     comp = PushrimCompensator(PushrimParams.from_coefficients(coefficients, rate_conversion="hold"))

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conftest import PROPULSION_CSV, SMARTWHEEL
 from wcfmi.errors import InputError, ParameterError, RecordingError
 from wcfmi.models.propulsion.smartwheel import (
     SMARTWHEEL_123,
@@ -19,31 +20,14 @@ from wcfmi.models.propulsion.smartwheel import (
     wheel_velocity,
 )
 
-DATA = Path(__file__).parent / "data" / "smartwheel"
-PROPULSION_CSV = DATA / "pushrimkinetics_propulsion.csv"
-PROPULSION_SD = DATA / "pushrimkinetics_propulsion.txt"
-OFFSETS_CSV = DATA / "pushrimkinetics_offsets_propulsion.csv"
-BASELINE_CSV = DATA / "pushrimkinetics_offsets_baseline.csv"
-
-
-@pytest.fixture(scope="module")
-def propulsion() -> PushrimRecording:
-    return read_smartwheel_csv(PROPULSION_CSV)
+PROPULSION_SD = SMARTWHEEL / "pushrimkinetics_propulsion.txt"
+OFFSETS_CSV = SMARTWHEEL / "pushrimkinetics_offsets_propulsion.csv"
+BASELINE_CSV = SMARTWHEEL / "pushrimkinetics_offsets_baseline.csv"
 
 
 @pytest.fixture(scope="module")
 def propulsion_sd() -> PushrimRecording:
     return read_smartwheel_sd(PROPULSION_SD)
-
-
-@pytest.fixture(scope="module")
-def offsets_trial() -> PushrimRecording:
-    return read_smartwheel_csv(OFFSETS_CSV)
-
-
-@pytest.fixture(scope="module")
-def baseline() -> PushrimRecording:
-    return read_smartwheel_csv(BASELINE_CSV)
 
 
 # --- reading ---------------------------------------------------------------------------------------------------
