@@ -39,6 +39,7 @@ def needs(*modules: str) -> None:
     Called at a module's top level it skips the whole module, in a test or fixture that test alone. Only an
     absent module counts: one that is installed but fails to import raises, as any broken import does.
     """
+    __tracebackhide__ = True  # the skip or failure is reported at the caller's line
     missing = []
     for name in modules:
         if name not in EXTRAS:
@@ -87,9 +88,9 @@ def baseline() -> PushrimRecording:
 def built_fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     """Every FMU of ``fmus/`` built once from this checkout, by model name (``Wheelchair``, ``CanDrive``, ...).
 
-    Shared: tests copy what they change.
+    Shared: tests copy what they change. Building ``CanDrive`` instantiates its class, which imports python-can.
     """
-    needs("fmpy", "pythonfmu")
+    needs("fmpy", "pythonfmu", "can", "canopen")
     from wcfmi.fmi.builder import build_all
 
     return {path.stem: path for path in build_all(tmp_path_factory.mktemp("fmus"))}

@@ -126,6 +126,7 @@ def test_bus_load() -> None:
 
 def test_wcfmi_drive_sim_takes_the_drives_own_options(capsys) -> None:
     """``wcfmi drive-sim --interface ...`` as README gives it (the verb hands every option to the drive)."""
+    needs("lxml")  # the wcfmi command imports the SSP verbs' modules even to run drive-sim
     from wcfmi.cli import main
 
     assert main(["drive-sim", "--interface", "virtual", "--channel", "cli-drive-sim", "--duration", "0.1"]) == 0
