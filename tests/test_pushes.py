@@ -126,7 +126,8 @@ def test_moment_only_detection():
     assert np.isnan(pushes["MEF_mean"][0]) and np.isnan(pushes["FEF_peak"][0])
     summary = pushes.summary()
     assert summary["MEF_mean"].n == 0 and math.isnan(summary["MEF_mean"].mean)
-    assert summary["Mz_peak"] == (pytest.approx(10.8, abs=0.05), summary["Mz_peak"].sd, 1)
+    mean, sd, n = summary["Mz_peak"]
+    assert (mean, n) == (pytest.approx(10.8, abs=0.05), 1) and math.isnan(sd)  # one push: no spread
 
 
 def test_summary_over_pushes():
