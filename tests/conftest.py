@@ -11,11 +11,18 @@ from __future__ import annotations
 import importlib
 import os
 import shutil
+import uuid
+from collections.abc import Iterator
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import pytest
 
 from wcfmi.models.propulsion import PushrimRecording, read_smartwheel_csv
+
+if TYPE_CHECKING:
+    from wcfmi.drive.client import BusConfig
+    from wcfmi.drive.sim import SimulatedDrive
 
 REPO = Path(__file__).resolve().parents[1]
 SSP = REPO / "ssp"
@@ -132,3 +139,24 @@ def drive_fmus(tmp_path_factory: pytest.TempPathFactory, built_fmus: dict[str, P
         found[name] = built_fmus[name]
         found[f"{name}/"] = Path(extract(str(built_fmus[name]), unzipdir=str(out / name)))
     return found
+
+
+# --- CAN --------------------------------------------------------------------------------------------------------
+
+
+@pytest.fixture
+def bus() -> BusConfig:
+    """A channel of python-can's ``virtual`` bus (in this process) that no other test uses."""
+    needs("can", "canopen")
+    from wcfmi.drive.client import BusConfig
+
+    return BusConfig("virtual", f"test-{uuid.uuid4().hex}")
+
+
+@pytest.fixture
+def sim(bus: BusConfig) -> Iterator[SimulatedDrive]:
+    """The simulated CiA 402 drive on ``bus``, closed after the test."""
+    from wcfmi.drive.sim import SimulatedDrive
+
+    with SimulatedDrive(bus.open()) as drive:
+        yield drive

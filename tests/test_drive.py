@@ -5,8 +5,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-import uuid
-from collections.abc import Iterator
 
 import numpy as np
 import pytest
@@ -42,20 +40,9 @@ def relaxed(**changes: object) -> SafetyConfig:
     return dataclasses.replace(SAFETY, **changes)  # type: ignore[arg-type]
 
 
-@pytest.fixture
-def config() -> BusConfig:
-    return BusConfig("virtual", f"drive-{uuid.uuid4().hex}")
-
-
-@pytest.fixture
-def sim(config: BusConfig) -> Iterator[SimulatedDrive]:
-    with SimulatedDrive(config.open()) as drive:
-        yield drive
-
-
-def client(config: BusConfig, **kwargs: object) -> DriveClient:
+def client(bus: BusConfig, **kwargs: object) -> DriveClient:
     options: dict[str, object] = {"step": H, "safety": SAFETY, "physics_input": True, **kwargs}
-    return DriveClient(config, **options)  # type: ignore[arg-type]
+    return DriveClient(bus, **options)  # type: ignore[arg-type]
 
 
 def run_until_error(drive: DriveClient, inputs: tuple[float, ...] = MOVE, cycles: int = 500) -> DriveError:
@@ -76,8 +63,8 @@ def assert_stopped(sim: SimulatedDrive, err: DriveError, drive: DriveClient) -> 
         drive.step(MOVE, H)
 
 
-def test_start_up_configures_and_enables_at_zero(config: BusConfig, sim: SimulatedDrive) -> None:
-    with client(config) as drive:
+def test_start_up_configures_and_enables_at_zero(bus: BusConfig, sim: SimulatedDrive) -> None:
+    with client(bus) as drive:
         assert drive.mode == MODE_CSV
         assert drive.identity[1][1] == 0x57434649
         assert sim.state(0) is State.OPERATION_ENABLED and sim.state(1) is State.OPERATION_ENABLED
@@ -91,14 +78,14 @@ def test_start_up_configures_and_enables_at_zero(config: BusConfig, sim: Simulat
     assert max(abs(w) for w in sim.speeds) < 0.05
 
 
-def test_open_loop_matches_motor_plant(config: BusConfig, sim: SimulatedDrive) -> None:
+def test_open_loop_matches_motor_plant(bus: BusConfig, sim: SimulatedDrive) -> None:
     """The same physics: a command sequence gives the MotorPlant's outputs up to the PDO quantisation."""
     t = np.arange(400) * H
     command = 2.0 * np.sin(2 * math.pi * t)
     moment = 5.0 * np.cos(3 * math.pi * t)
     plant = MotorPlant(MotorParams())
     state = plant.initial_state()
-    with client(config) as drive:
+    with client(bus) as drive:
         for w, m in zip(command, moment, strict=True):
             state, ref = plant.step(state, (w, -w, 0.1, 0.0, m, -m), H)
             got = drive.step((w, -w, 0.1, 0.0, m, -m), H)
@@ -108,26 +95,26 @@ def test_open_loop_matches_motor_plant(config: BusConfig, sim: SimulatedDrive) -
             assert got.tau_m_L == pytest.approx(ref.tau_m_L, abs=0.01)
 
 
-def test_profile_velocity_fallback(config: BusConfig) -> None:
-    with SimulatedDrive(config.open(), supported_modes=MODE_BITS[MODE_PV]), client(config) as drive:
+def test_profile_velocity_fallback(bus: BusConfig) -> None:
+    with SimulatedDrive(bus.open(), supported_modes=MODE_BITS[MODE_PV]), client(bus) as drive:
         assert drive.mode == MODE_PV
         speeds = [drive.step((4.0, 4.0, 0.0, 0.0, 0.0, 0.0), H).omega_L for _ in range(40)]
         assert speeds[5] < 2.0 < speeds[-1]  # ramps at 200 rad/s2 instead of stepping
 
 
-def test_identity_checked(config: BusConfig, sim: SimulatedDrive) -> None:
+def test_identity_checked(bus: BusConfig, sim: SimulatedDrive) -> None:
     with pytest.raises(DriveConfigError, match="product code"):
-        client(config, safety=relaxed(product_code=0x1234)).start()
+        client(bus, safety=relaxed(product_code=0x1234)).start()
     assert sim.state(0) is State.SWITCH_ON_DISABLED
 
 
-def test_step_must_be_whole_microseconds(config: BusConfig, sim: SimulatedDrive) -> None:
+def test_step_must_be_whole_microseconds(bus: BusConfig, sim: SimulatedDrive) -> None:
     with pytest.raises(DriveConfigError, match="microseconds"):
-        client(config, step=1.00005e-3).start()
+        client(bus, step=1.00005e-3).start()
 
 
-def test_drive_heartbeat_lost(config: BusConfig, sim: SimulatedDrive) -> None:
-    with client(config) as drive:
+def test_drive_heartbeat_lost(bus: BusConfig, sim: SimulatedDrive) -> None:
+    with client(bus) as drive:
         drive.step(MOVE, H)
         sim.stop_heartbeat()
         err = run_until_error(drive, cycles=2000)
@@ -135,8 +122,8 @@ def test_drive_heartbeat_lost(config: BusConfig, sim: SimulatedDrive) -> None:
         assert_stopped(sim, err, drive)
 
 
-def test_drive_mute(config: BusConfig, sim: SimulatedDrive) -> None:
-    with client(config) as drive:
+def test_drive_mute(bus: BusConfig, sim: SimulatedDrive) -> None:
+    with client(bus) as drive:
         drive.step(MOVE, H)
         sim.mute()
         err = run_until_error(drive, cycles=10)
@@ -145,8 +132,8 @@ def test_drive_mute(config: BusConfig, sim: SimulatedDrive) -> None:
         assert_stopped(sim, err, drive)
 
 
-def test_master_stall_stops_the_drive_by_itself(config: BusConfig, sim: SimulatedDrive) -> None:
-    with client(config) as drive:
+def test_master_stall_stops_the_drive_by_itself(bus: BusConfig, sim: SimulatedDrive) -> None:
+    with client(bus) as drive:
         for _ in range(100):
             drive.step(MOVE, H)
         assert sim.speeds[0] > 1.9
@@ -158,8 +145,8 @@ def test_master_stall_stops_the_drive_by_itself(config: BusConfig, sim: Simulate
         assert_stopped(sim, err, drive)
 
 
-def test_emcy_from_the_drive(config: BusConfig, sim: SimulatedDrive) -> None:
-    with client(config) as drive:
+def test_emcy_from_the_drive(bus: BusConfig, sim: SimulatedDrive) -> None:
+    with client(bus) as drive:
         drive.step(MOVE, H)
         sim.inject_fault(0, 0x2310)
         err = run_until_error(drive, cycles=50)
@@ -170,8 +157,8 @@ def test_emcy_from_the_drive(config: BusConfig, sim: SimulatedDrive) -> None:
 
 
 @pytest.mark.filterwarnings("ignore::pytest.PytestUnhandledThreadExceptionWarning")  # the injected error
-def test_bus_error_kills_the_notifier(config: BusConfig, sim: SimulatedDrive) -> None:
-    with client(config) as drive:
+def test_bus_error_kills_the_notifier(bus: BusConfig, sim: SimulatedDrive) -> None:
+    with client(bus) as drive:
         drive.step(MOVE, H)
 
         def broken(timeout: float | None = None) -> can.Message:
@@ -185,10 +172,10 @@ def test_bus_error_kills_the_notifier(config: BusConfig, sim: SimulatedDrive) ->
         assert_stopped(sim, err, drive)
 
 
-def test_drive_refusing_operation_enabled(config: BusConfig) -> None:
-    with SimulatedDrive(config.open(), refuse_enable=True) as sim:
+def test_drive_refusing_operation_enabled(bus: BusConfig) -> None:
+    with SimulatedDrive(bus.open(), refuse_enable=True) as sim:
         with pytest.raises(DriveStateError, match="refused OPERATION_ENABLED") as info:
-            client(config, safety=relaxed(enable_cycles=10)).start()
+            client(bus, safety=relaxed(enable_cycles=10)).start()
         assert isinstance(info.value.samples, np.ndarray) and len(info.value.samples) >= 10
         assert sim.state(0) is State.SWITCH_ON_DISABLED
 
@@ -198,25 +185,25 @@ def test_drive_refusing_operation_enabled(config: BusConfig) -> None:
     ((0.0, 0.0, 0.0, 0.0, 0.0, math.inf), "M_R = inf"),
     ((0.0, 25.0, 0.0, 0.0, 0.0, 0.0), "omega_cmd_R = 25 rad/s is over its limit ±20 rad/s"),
 ])
-def test_bad_commands_stop(config: BusConfig, sim: SimulatedDrive, inputs: tuple[float, ...], match: str) -> None:
-    with client(config) as drive:
+def test_bad_commands_stop(bus: BusConfig, sim: SimulatedDrive, inputs: tuple[float, ...], match: str) -> None:
+    with client(bus) as drive:
         drive.step(MOVE, H)
         with pytest.raises(DriveCommandError, match=match) as info:
             drive.step(inputs, H)
         assert_stopped(sim, info.value, drive)
 
 
-def test_clamping_commands(config: BusConfig, sim: SimulatedDrive) -> None:
-    with client(config, safety=relaxed(max_speed=3.0, on_limit="clamp")) as drive:
+def test_clamping_commands(bus: BusConfig, sim: SimulatedDrive) -> None:
+    with client(bus, safety=relaxed(max_speed=3.0, on_limit="clamp")) as drive:
         for _ in range(200):
             y = drive.step((5.0, -5.0, 0.0, 0.0, 0.0, 0.0), H)
         assert drive.clamped == 400
         assert y.omega_L == pytest.approx(3.0, abs=2e-3) and y.omega_R == pytest.approx(-3.0, abs=2e-3)
 
 
-def test_drive_limits_the_speed_itself(config: BusConfig, sim: SimulatedDrive) -> None:
+def test_drive_limits_the_speed_itself(bus: BusConfig, sim: SimulatedDrive) -> None:
     """0x607F is set 5 % over the client's limit; the drive clamps there and flags its internal limit."""
-    with client(config, safety=relaxed(max_speed=3.0)) as drive:
+    with client(bus, safety=relaxed(max_speed=3.0)) as drive:
         sim._axes[0].rx[(0x60FF, 0)] = 0  # nothing in flight
         for _ in range(5):
             drive.step((3.0, 0.0, 0.0, 0.0, 0.0, 0.0), H)
@@ -226,11 +213,11 @@ def test_drive_limits_the_speed_itself(config: BusConfig, sim: SimulatedDrive) -
         assert y is not None and y.omega_L == pytest.approx(3.15, abs=3e-3) and y.sat_L == 1.0
 
 
-def test_blf_log_replays_to_the_same_feedback(config: BusConfig, sim: SimulatedDrive, tmp_path: object) -> None:
+def test_blf_log_replays_to_the_same_feedback(bus: BusConfig, sim: SimulatedDrive, tmp_path: object) -> None:
     from pathlib import Path
 
     log = Path(str(tmp_path)) / "run.blf"
-    with client(config, log_path=log) as drive:
+    with client(bus, log_path=log) as drive:
         for k in range(300):
             drive.step((2.0 * math.sin(k * H * 6), 1.0, 0.5, 0.0, 1.0, 0.0), H)
     samples = drive.samples()
@@ -244,20 +231,20 @@ def test_blf_log_replays_to_the_same_feedback(config: BusConfig, sim: SimulatedD
             assert row[name] == sample[name], name
 
 
-def test_close_is_idempotent_and_del_warns(config: BusConfig, sim: SimulatedDrive,
+def test_close_is_idempotent_and_del_warns(bus: BusConfig, sim: SimulatedDrive,
                                             caplog: pytest.LogCaptureFixture) -> None:
-    drive = client(config).start()
+    drive = client(bus).start()
     drive.close()
     drive.close()
-    other = client(config).start()
+    other = client(bus).start()
     other.__del__()
     assert "was not closed" in caplog.text
     other.close()
 
 
-def test_command_deadline_in_the_drive(config: BusConfig, sim: SimulatedDrive) -> None:
+def test_command_deadline_in_the_drive(bus: BusConfig, sim: SimulatedDrive) -> None:
     """SYNCs go on but the command RPDOs stop: after 0x2102 = 3 SYNCs the drive stops itself (EMCY 0x8250)."""
-    with client(config) as drive:
+    with client(bus) as drive:
         drive.step(MOVE, H)
         for _ in range(4):
             drive._send(0x080, b"")
@@ -268,13 +255,13 @@ def test_command_deadline_in_the_drive(config: BusConfig, sim: SimulatedDrive) -
         assert "0x8250" in str(err) or "QUICK_STOP_ACTIVE" in str(err)
 
 
-def test_error_frames_stop_the_drive(config: BusConfig, sim: SimulatedDrive) -> None:
-    with client(config, safety=relaxed(max_error_frames=5)) as drive:
+def test_error_frames_stop_the_drive(bus: BusConfig, sim: SimulatedDrive) -> None:
+    with client(bus, safety=relaxed(max_error_frames=5)) as drive:
         drive.step(MOVE, H)
-        bus = sim.network.bus
-        assert bus is not None
+        wire = sim.network.bus
+        assert wire is not None
         for _ in range(6):
-            bus.send(can.Message(is_error_frame=True, arbitration_id=0, is_extended_id=False))
+            wire.send(can.Message(is_error_frame=True, arbitration_id=0, is_extended_id=False))
         err = run_until_error(drive, cycles=50)
         assert isinstance(err, DriveBusError) and "6 error frames" in str(err)
         assert_stopped(sim, err, drive)

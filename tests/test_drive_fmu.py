@@ -17,7 +17,6 @@ from __future__ import annotations
 import gc
 import math
 import shutil
-import uuid
 import zipfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -79,17 +78,6 @@ def profile(k: int) -> list[float]:
     t = k * H
     return [2.0 * math.sin(2 * math.pi * t), -1.5 * math.sin(3.0 * t), 0.5 * math.sin(5.0 * t), 0.0,
             5.0 * math.cos(3 * math.pi * t), -3.0]
-
-
-@pytest.fixture
-def bus() -> BusConfig:
-    return BusConfig("virtual", f"fmu-test-{uuid.uuid4().hex}")
-
-
-@pytest.fixture
-def sim(bus: BusConfig) -> Iterator[SimulatedDrive]:
-    with SimulatedDrive(bus.open()) as drive:
-        yield drive
 
 
 @pytest.fixture
