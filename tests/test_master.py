@@ -135,7 +135,7 @@ def test_cli_validate_exits_zero_on_ssp_and_nonzero_on_a_broken_copy(ssp_dir: Pa
     assert main(["validate", str(broken)]) == 1
 
 
-def test_generated_files_are_the_committed_ones(ssp_dir: Path, tmp_path: Path) -> None:
+def test_generated_files_are_the_committed_ones(ssp_dir: Path, tmp_path: Path, monkeypatch) -> None:
     sys.path.insert(0, str(SSP))
     try:
         import generate  # ssp/generate.py
@@ -145,6 +145,8 @@ def test_generated_files_are_the_committed_ones(ssp_dir: Path, tmp_path: Path) -
     (out / "resources").mkdir(parents=True)
     for fmu in (ssp_dir / "resources").glob("*.fmu"):
         (out / "resources" / fmu.name).symlink_to(fmu)
+    # generate reads the FMUs' interfaces from its RESOURCES, and builds them there if missing: here, not ssp/
+    monkeypatch.setattr(generate, "RESOURCES", out / "resources")
     written = generate.generate(out)
     assert written
     for path in written:
