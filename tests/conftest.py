@@ -1,48 +1,162 @@
-"""Shared fixtures: the repository's SSP systems with freshly built FMUs, once per test session."""
+"""Shared helpers and fixtures: optional dependencies, the test data, and the FMUs built once per session.
+
+Optional dependencies: a test module that needs an extra calls :func:`needs` before importing it (a single
+test calls it in its body), ``from conftest import needs``. Without the extra the module (or the test) is
+skipped, saying which extra to install; in CI (``CI`` set), which installs every extra, it fails instead: a
+skip there would hide a broken install.
+"""
 
 from __future__ import annotations
 
+import importlib
+import os
 import shutil
+import uuid
+from collections.abc import Iterator
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import pytest
 
+from wcfmi.recordings import PushrimRecording, read_smartwheel_csv
+
+if TYPE_CHECKING:
+    from wcfmi.drive.client import BusConfig
+    from wcfmi.drive.sim import SimulatedDrive
+
 REPO = Path(__file__).resolve().parents[1]
 SSP = REPO / "ssp"
+SMARTWHEEL = Path(__file__).resolve().parent / "data" / "smartwheel"
+"""SmartWheel recordings (Kinetics Toolkit's sample files, tests/data/smartwheel/README.md)."""
+PROPULSION_CSV = SMARTWHEEL / "pushrimkinetics_propulsion.csv"
+
+EXTRAS = {"fmpy": "fmi", "pythonfmu": "fmi", "lxml": "fmi", "can": "can", "canopen": "can", "matplotlib": "plot",
+          "libcosimpy": "test"}
+"""The extra of pyproject.toml that installs each optional dependency the tests import."""
+
+
+def in_ci() -> bool:
+    """Whether the tests run in CI (the ``CI`` environment variable, ``true`` there)."""
+    return os.environ.get("CI", "").strip().lower() not in ("", "0", "false", "no")
+
+
+def needs(*modules: str) -> None:
+    """Skip the calling test module or test unless every one of ``modules`` imports; fail instead in CI.
+
+    Called at a module's top level it skips the whole module, in a test or fixture that test alone. Only an
+    absent module counts: one that is installed but fails to import raises, as any broken import does.
+    """
+    __tracebackhide__ = True  # the skip or failure is reported at the caller's line
+    missing = []
+    for name in modules:
+        if name not in EXTRAS:
+            raise ValueError(f"needs({name!r}): not an optional dependency of wcfmi; known: {sorted(EXTRAS)}")
+        try:
+            importlib.import_module(name)
+        except ModuleNotFoundError as err:
+            if err.name != name:
+                raise
+            missing.append(name)
+    if not missing:
+        return
+    extras = sorted({EXTRAS[name] for name in missing})
+    reason = (f"install the {' and '.join(extras)} extra{'s' if len(extras) > 1 else ''} "
+              f"(pip install -e '.[{','.join(extras)}]'): {', '.join(missing)} not installed")
+    if in_ci():
+        pytest.fail(f"CI installs every extra, yet: {reason}", pytrace=False)
+    pytest.skip(reason, allow_module_level=True)
+
+
+# --- recordings -------------------------------------------------------------------------------------------------
 
 
 @pytest.fixture(scope="session")
-def ssp_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A copy of ``ssp/`` (SSD, SSV and recording files as committed) whose FMUs are built from this checkout.
+def propulsion() -> PushrimRecording:
+    """The SmartWheel propulsion trial (CSV export, 240 Hz)."""
+    return read_smartwheel_csv(PROPULSION_CSV)
 
-    Tests never depend on, nor write into, ``ssp/resources/*.fmu`` of the working tree.
+
+@pytest.fixture(scope="session")
+def offsets_trial() -> PushrimRecording:
+    """A propulsion trial recorded for offset correction (raw channels)."""
+    return read_smartwheel_csv(SMARTWHEEL / "pushrimkinetics_offsets_propulsion.csv")
+
+
+@pytest.fixture(scope="session")
+def baseline() -> PushrimRecording:
+    """The wheel turned by hand, no push: the baseline of ``offsets_trial``."""
+    return read_smartwheel_csv(SMARTWHEEL / "pushrimkinetics_offsets_baseline.csv")
+
+
+# --- FMUs and SSP packages --------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="session")
+def built_fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """Every FMU of ``fmus/`` built once from this checkout, by model name (``Wheelchair``, ``CanDrive``, ...).
+
+    Shared: tests copy what they change. Building ``CanDrive`` instantiates its class, which imports python-can.
     """
-    pytest.importorskip("fmpy")
-    pytest.importorskip("pythonfmu")
+    needs("fmpy", "pythonfmu", "can", "canopen")
     from wcfmi.fmi.builder import build_all
 
+    return {path.stem: path for path in build_all(tmp_path_factory.mktemp("fmus"))}
+
+
+@pytest.fixture(scope="session")
+def ssp_dir(tmp_path_factory: pytest.TempPathFactory, built_fmus: dict[str, Path]) -> Path:
+    """A copy of ``ssp/`` (SSD, SSV and recording files as committed) with the FMUs built from this checkout.
+
+    Tests never depend on, nor write into, ``ssp/resources/*.fmu`` of the working tree; nor into this folder
+    (``ssp_copy`` is theirs to change).
+    """
     folder = tmp_path_factory.mktemp("ssp") / "ssp"
     shutil.copytree(SSP, folder, ignore=shutil.ignore_patterns("*.fmu", "__pycache__", "*.part"))
-    build_all(folder / "resources")
+    for fmu in built_fmus.values():
+        shutil.copyfile(fmu, folder / "resources" / fmu.name)
+    return folder
+
+
+@pytest.fixture
+def ssp_copy(ssp_dir: Path, tmp_path: Path) -> Path:
+    """A copy of ``ssp_dir``, FMUs included, for one test to change (a real folder: packages refuse links)."""
+    folder = tmp_path / "ssp"
+    shutil.copytree(ssp_dir, folder)
     return folder
 
 
 @pytest.fixture(scope="session")
-def drive_fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+def drive_fmus(tmp_path_factory: pytest.TempPathFactory, built_fmus: dict[str, Path]) -> dict[str, Path]:
     """``CanDrive.fmu`` and ``MotorPlant.fmu`` built from this checkout, by name, with their extracted folders.
 
     Keys ``CanDrive`` and ``MotorPlant`` give the ``.fmu`` files; ``CanDrive/`` and ``MotorPlant/`` the folders.
     """
-    pytest.importorskip("fmpy")
-    pytest.importorskip("pythonfmu")
     from fmpy import extract
-
-    from wcfmi.fmi.builder import FMU_SCRIPTS, build_fmu
 
     out = tmp_path_factory.mktemp("drive_fmus")
     found: dict[str, Path] = {}
-    for script in ("can_drive.py", "motor_plant.py"):
-        fmu = build_fmu(FMU_SCRIPTS / script, out)
-        found[fmu.stem] = fmu
-        found[f"{fmu.stem}/"] = Path(extract(str(fmu), unzipdir=str(out / fmu.stem)))
+    for name in ("CanDrive", "MotorPlant"):
+        found[name] = built_fmus[name]
+        found[f"{name}/"] = Path(extract(str(built_fmus[name]), unzipdir=str(out / name)))
     return found
+
+
+# --- CAN --------------------------------------------------------------------------------------------------------
+
+
+@pytest.fixture
+def bus() -> BusConfig:
+    """A channel of python-can's ``virtual`` bus (in this process) that no other test uses."""
+    needs("can", "canopen")
+    from wcfmi.drive.client import BusConfig
+
+    return BusConfig("virtual", f"test-{uuid.uuid4().hex}")
+
+
+@pytest.fixture
+def sim(bus: BusConfig) -> Iterator[SimulatedDrive]:
+    """The simulated CiA 402 drive on ``bus``, closed after the test."""
+    from wcfmi.drive.sim import SimulatedDrive
+
+    with SimulatedDrive(bus.open()) as drive:
+        yield drive

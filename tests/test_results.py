@@ -6,11 +6,11 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-import pytest
 
+from conftest import needs
 from wcfmi.results import CsvWriter, Result, units_path
 
-fmpy_util = pytest.importorskip("fmpy.util")
+needs("fmpy")
 
 
 def sample() -> Result:
@@ -22,7 +22,9 @@ def sample() -> Result:
 def test_fmpy_reads_our_csv_by_name_and_the_units_are_beside_it(tmp_path: Path) -> None:
     result = sample()
     path = result.write_csv(tmp_path / "run.csv")
-    read = fmpy_util.read_csv(str(path))
+    from fmpy.util import read_csv
+
+    read = read_csv(str(path))
     assert read.dtype.names == ("time", "chair.v", "plant.omega_L")
     for name in read.dtype.names:
         np.testing.assert_array_equal(read[name], result[name])  # every double exactly
