@@ -12,10 +12,9 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
+from conftest import needs
 
-pytest.importorskip("fmpy")
-pytest.importorskip("pythonfmu")
+needs("fmpy", "pythonfmu", "can")  # can: the full build, against which this one is told apart
 
 REPO = Path(__file__).resolve().parents[1]
 WITHOUT_CAN = ("import sys; sys.modules.update(can=None, canopen=None)  # as if the can extra were not installed\n"
