@@ -98,26 +98,35 @@ def _log_uniform(lo: float, hi: float) -> st.SearchStrategy[float]:
     return st.floats(math.log(lo), math.log(hi)).map(lambda z: min(max(math.exp(z), lo), hi))
 
 
-def _span(name: str) -> st.SearchStrategy[float]:
-    lo, hi, log = SPANS[name]
-    return _log_uniform(lo, hi) if log else st.floats(lo, hi)
+def _log_between(draw: st.DrawFn, lo: float, hi: float) -> float:
+    """A log-uniform draw in [lo, hi] whose bounds depend on earlier draws."""
+    return min(max(lo * (hi / lo) ** draw(UNIT), lo), hi)
+
+
+# Strategies are built once: hypothesis spends more on a strategy made anew for each draw than on the draw.
+UNIT = st.floats(0.0, 1.0)
+SPAN_DRAWS = {name: _log_uniform(lo, hi) if log else st.floats(lo, hi) for name, (lo, hi, log) in SPANS.items()}
+MODEL_DRAW = st.sampled_from(FIELDS["model"].metadata["choices"])
+X_G_FRACTION = st.one_of(st.just(0.0), st.just(1.0), UNIT)
+SLOPE_DRAW = st.one_of(st.just(0.0), st.floats(-0.3, 0.3),
+                       st.floats(-math.pi / 2, math.pi / 2, exclude_min=True, exclude_max=True))
+H_MAX_KIND = st.sampled_from(("h", "shorter", "longer"))
 
 
 @st.composite
 def chair_values(draw: st.DrawFn, h: float) -> dict[str, Any]:
     """A dict of every ChairParams field, for a run of steps h."""
-    values: dict[str, Any] = {name: draw(_span(name)) for name in SPANS}
-    values["model"] = draw(st.sampled_from(FIELDS["model"].metadata["choices"]))
-    values["x_G"] = values["x_s"] * draw(st.one_of(st.just(0.0), st.just(1.0), st.floats(0.0, 1.0)))
-    values["slope"] = draw(st.one_of(st.just(0.0), st.floats(-0.3, 0.3),
-                                     st.floats(-math.pi / 2, math.pi / 2, exclude_min=True, exclude_max=True)))
+    values: dict[str, Any] = {name: draw(strategy) for name, strategy in SPAN_DRAWS.items()}
+    values["model"] = draw(MODEL_DRAW)
+    values["x_G"] = values["x_s"] * draw(X_G_FRACTION)
+    values["slope"] = draw(SLOPE_DRAW)
     if draw(st.booleans()):  # half the runs start at rest
         values.update(v0=0.0, omega0=0.0)
     if values["model"] == "WSL":  # ChairParams.check: the straight-line model has no yaw
         values["omega0"] = 0.0
-    shortest = max(H_MAX_SPAN[0], h / 4)
-    values["h_max"] = draw(st.one_of(st.just(h), _log_uniform(shortest, max(shortest, h)),
-                                     _log_uniform(h, H_MAX_SPAN[1])))
+    kind, shortest = draw(H_MAX_KIND), max(H_MAX_SPAN[0], h / 4)
+    values["h_max"] = (h if kind == "h" else _log_between(draw, shortest, max(shortest, h)) if kind == "shorter"
+                       else _log_between(draw, h, H_MAX_SPAN[1]))
     return values
 
 
@@ -139,12 +148,22 @@ def breakaway(values: dict[str, Any]) -> tuple[float, float]:
 
 def _segments(draw: st.DrawFn, values: list[float]) -> list[float]:
     """``values`` held over consecutive segments of the run, cut at drawn steps."""
-    cuts = sorted(draw(st.lists(st.integers(1, STEPS - 1), min_size=len(values) - 1, max_size=len(values) - 1)))
+    cuts = sorted(draw(CUT) for _ in values[1:])
     bounds = [0, *cuts, STEPS]
     return [values[i] for i in range(len(values)) for _ in range(bounds[i + 1] - bounds[i])]
 
 
 SCENARIOS = ("push", "coast", "hold", "reverse", "turn", "segments")
+SCENARIO_DRAW = st.sampled_from(SCENARIOS)
+CUT = st.integers(1, STEPS - 1)
+HOLD_FRACTIONS = st.lists(st.one_of(st.just(0.0), st.floats(-0.7, 0.7)), min_size=1, max_size=5)
+LEVEL_KIND = st.sampled_from(("zero", "below breakaway", "any"))
+SIGNED_UNIT = st.floats(-1.0, 1.0)
+CADENCE, PHASE = st.floats(0.2, 3.0), UNIT
+ANGLE = st.floats(-math.pi, math.pi)
+CASTER_KIND = st.sampled_from(("trailing", "constant", "smooth", "segments"))
+SWEEP, RATE = st.floats(0.0, 4.0), st.floats(0.1, 5.0)
+COUNT = st.integers(1, 8)
 
 
 @st.composite
@@ -154,25 +173,27 @@ def moments(draw: st.DrawFn, scenario: str, values: dict[str, Any], t: list[floa
     piecewise-constant with large moments."""
     hold, limit = breakaway(values)
     if scenario == "hold":  # zero moments at rest, and moments below the breakaway moment
-        fractions = draw(st.lists(st.one_of(st.just(0.0), st.floats(-0.7, 0.7)), min_size=1, max_size=5))
-        held = _segments(draw, [hold + f * limit if f else 0.0 for f in fractions])
+        held = _segments(draw, [hold + f * limit if f else 0.0 for f in draw(HOLD_FRACTIONS)])
         return held, held
-    amplitude = draw(st.floats(1.0, 300.0 if scenario == "segments" else 80.0))
+    amplitude = 1.0 + (299.0 if scenario == "segments" else 79.0) * draw(UNIT)  # [N.m]
     if scenario == "segments":
-        levels = st.one_of(st.just(0.0), st.floats(-1.0, 1.0).map(lambda f: hold + f * limit),
-                           st.floats(-amplitude, amplitude))
-        count = draw(st.integers(1, 8))
-        return (_segments(draw, draw(st.lists(levels, min_size=count, max_size=count))),
-                _segments(draw, draw(st.lists(levels, min_size=count, max_size=count))))
-    cadence, phase = draw(st.floats(0.2, 3.0)), draw(st.floats(0.0, 1.0))
-    share = draw(st.floats(-1.0, 1.0))  # left / right asymmetry
+
+        def level() -> float:
+            kind = draw(LEVEL_KIND)
+            return (0.0 if kind == "zero" else hold + draw(SIGNED_UNIT) * limit if kind == "below breakaway"
+                    else amplitude * draw(SIGNED_UNIT))
+
+        count = draw(COUNT)
+        return _segments(draw, [level() for _ in range(count)]), _segments(draw, [level() for _ in range(count)])
+    cadence, phase = draw(CADENCE), draw(PHASE)
+    share = draw(SIGNED_UNIT)  # left / right asymmetry
     sign = -1.0 if scenario == "reverse" else 1.0
     stop = math.inf
     if scenario == "coast":
         # Pushes of k times the breakaway moment over the first fifth of the run at most, on the level: a chair
         # that started at rest then coasts for at most (k - 1) times as long as it was pushed, so it stops
         # within the run (one that started rolling at v0 may too).
-        amplitude, stop = limit * draw(st.floats(1.5, 4.0)), t[-1] * draw(st.floats(0.05, 0.2))
+        amplitude, stop = limit * (1.5 + 2.5 * draw(UNIT)), t[-1] * (0.05 + 0.15 * draw(UNIT))
     left, right = [], []
     for tk in t:
         push = amplitude * max(0.0, math.sin(2.0 * math.pi * cadence * tk)) if tk < stop else 0.0
@@ -191,30 +212,32 @@ def moments(draw: st.DrawFn, scenario: str, values: dict[str, Any], t: list[floa
 @st.composite
 def caster_angles(draw: st.DrawFn, t: list[float]) -> tuple[list[float], list[float]]:
     """phi_L, phi_R: trailing, constant anywhere (reversed casters too), smooth sweeps across +-pi/2, or held."""
-    kind = draw(st.sampled_from(("trailing", "constant", "smooth", "segments")))
-    angles = st.floats(-math.pi, math.pi)
+    kind = draw(CASTER_KIND)
     if kind == "trailing":
         return [0.0] * len(t), [0.0] * len(t)
     if kind == "constant":
-        phi_l, phi_r = draw(angles), draw(angles)
+        phi_l, phi_r = draw(ANGLE), draw(ANGLE)
         return [phi_l] * len(t), [phi_r] * len(t)
     if kind == "segments":
-        count = draw(st.integers(1, 6))
-        return (_segments(draw, draw(st.lists(angles, min_size=count, max_size=count))),
-                _segments(draw, draw(st.lists(angles, min_size=count, max_size=count))))
-    centre, sweep, rate = draw(angles), draw(st.floats(0.0, 4.0)), draw(st.floats(0.1, 5.0))
+        count = draw(COUNT)
+        return (_segments(draw, [draw(ANGLE) for _ in range(count)]),
+                _segments(draw, [draw(ANGLE) for _ in range(count)]))
+    centre, sweep, rate = draw(ANGLE), draw(SWEEP), draw(RATE)
     return ([centre + sweep * math.sin(rate * tk) for tk in t],
             [-centre + sweep * math.cos(1.3 * rate * tk) for tk in t])
+
+
+H_DRAW = st.one_of(_log_uniform(*H_SPAN), st.sampled_from((1e-3, H_SPAN[1])))
+SCRUB_DRAW = st.one_of(st.just(0.0), st.floats(1e-3, SPANS["c_s"][1]))
 
 
 @st.composite
 def runs(draw: st.DrawFn) -> tuple[dict[str, Any], float, str, Series]:
     """(parameters, h, scenario, inputs per step)."""
-    scenario = draw(st.sampled_from(SCENARIOS))
-    h = draw(st.one_of(_log_uniform(*H_SPAN), st.sampled_from((1e-3, H_SPAN[1]))))
+    scenario, h = draw(SCENARIO_DRAW), draw(H_DRAW)
     values = draw(chair_values(h))
     if values["model"] == "WSC":  # a yaw scrub resistance in about half the runs of the model that has one
-        values["c_s"] = draw(st.one_of(st.just(0.0), st.floats(1e-3, SPANS["c_s"][1])))
+        values["c_s"] = draw(SCRUB_DRAW)
     if scenario == "coast":  # on the level, with some rolling resistance to stop the chair
         values.update(slope=0.0, mu_r=max(values["mu_r"], 0.005), mu_c=max(values["mu_c"], 0.005))
     t = [k * h for k in range(STEPS)]
