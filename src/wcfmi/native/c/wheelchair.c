@@ -307,8 +307,9 @@ static int advance(const double *params, const void *derived_data, double *state
     wc_wheelchair_state *s = (wc_wheelchair_state *)state;
     resistance res[MAX_RESISTANCES];
     size_t n_res = resistances(c, u->phi_L, u->phi_R, res);
-    /* math.ceil gives a Python int: n is a whole number, exact as a double below 2**53 sub-steps. */
-    double n = h <= c->h_max ? 1.0 : ceil(h / c->h_max - 1e-9), i;
+    /* math.ceil gives a Python int, which h / n converts back: n and the count k are whole doubles, exact below
+     * 2**53 sub-steps. */
+    double n = h <= c->h_max ? 1.0 : ceil(h / c->h_max - 1e-9), k;
     double hs = h / n;
     double v = s->v, w = s->omega, x = s->x, y = s->y, psi = s->psi, th_l = s->theta_L, th_r = s->theta_R;
     double r = c->r, b = c->b, v_eps = c->v_eps, reach = c->reach;
@@ -316,7 +317,7 @@ static int advance(const double *params, const void *derived_data, double *state
     (void)params;
     (void)msg;
     (void)len;
-    for (i = 0.0; i < n; i += 1.0) {
+    for (k = 0.0; k < n; k += 1.0) {
         double q_v, q_w, r_v, r_w, j[3], u_min, d_v, d_w, v1, w1, w_sum, heading, v_mean;
         driving_forces(c, v, w, u->M_L, u->M_R, &q_v, &q_w);
         u_min = resistance_forces(v, w, res, n_res, v_eps, &r_v, &r_w, j);
