@@ -1,0 +1,901 @@
+/* The FMI 2.0 Co-Simulation interface of every native wcfmi FMU, over one kernel (wcfmi_kernel.h) and the
+ * FMU's variable table (wcfmi_fmu.h, generated per FMU).
+ *
+ * It does for a kernel what wcfmi.fmi.slave.ModelSlave and Model.step do for a Python model (models.md, "The
+ * step contract"): parameters are checked when initialization ends (declared range, choices, then the kernel's
+ * cross-field checks), a step refuses a non-finite input or h <= 0 with fmi2Discard and the state kept, advances
+ * a copy of the state and refuses a non-finite one with fmi2Error (after which the instance refuses every step
+ * until reset). It never returns fmi2Fatal. An instance allocates all it needs when it is instantiated (through
+ * the host's callbacks); doStep allocates nothing. There is no static mutable data: instances are independent.
+ */
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmi2Functions.h"
+#include "wcfmi_fmu.h"
+
+#define MSG_LEN 1024
+
+enum phase { INSTANTIATED, INITIALIZING, STEPPING, TERMINATED };
+
+typedef struct instance {
+    const wc_model *m;
+    const wc_kernel *k;
+    fmi2CallbackFunctions cb;
+    char *name;
+    int logging;           /* fmi2SetDebugLogging: also log OK messages */
+    int phase;             /* enum phase */
+    int failed;            /* a non-finite state or refused parameters: every step is refused until reset */
+    double time;
+    double *values;        /* every variable by value reference (Integer, Boolean and choices as doubles) */
+    char **texts;          /* the value of every String variable (instance-owned copies), NULL for the others */
+    double *params, *state, *next, *inputs, *outputs;
+    void *derived;
+    char msg[MSG_LEN];
+    char escaped[2 * MSG_LEN];
+    char kernel_msg[MSG_LEN];
+} instance;
+
+/* ---- logging --------------------------------------------------------------------------------------------- */
+
+static const char *category(fmi2Status status) {
+    switch (status) {
+    case fmi2Warning: return "logStatusWarning";
+    case fmi2Discard: return "logStatusDiscard";
+    case fmi2Error: return "logStatusError";
+    case fmi2Fatal: return "logStatusFatal";
+    default: return "logAll";
+    }
+}
+
+/* Log through the host's logger: errors and discards always, the rest with debug logging on. The host formats
+ * the message as printf does (FMI 2.0, 2.1.5), and many a host (a ctypes callback) reads only the format: the
+ * message is the format, with '%' doubled, as the Python FMU does it. */
+static void report(instance *c, fmi2Status status, const char *fmt, ...) {
+    va_list args;
+    size_t i, j;
+    if (c->cb.logger == NULL || (status == fmi2OK && !c->logging)) {
+        return;
+    }
+    va_start(args, fmt);
+    vsnprintf(c->msg, sizeof c->msg, fmt, args);
+    va_end(args);
+    for (i = j = 0; c->msg[i] != '\0'; ++i) {
+        c->escaped[j++] = c->msg[i];
+        if (c->msg[i] == '%') {
+            c->escaped[j++] = '%';
+        }
+    }
+    c->escaped[j] = '\0';
+    c->cb.logger(c->cb.componentEnvironment, c->name, status, category(status), c->escaped);
+}
+
+/* A double as Python's repr writes it: the shortest text that reads back to it, with ".0" if it looks integral. */
+static const char *repr(double x, char *buf, size_t len) {
+    int digits;
+    if (isnan(x)) {
+        snprintf(buf, len, "nan");
+        return buf;
+    }
+    if (isinf(x)) {
+        snprintf(buf, len, x > 0 ? "inf" : "-inf");
+        return buf;
+    }
+    for (digits = 1; digits < 17; ++digits) {
+        snprintf(buf, len, "%.*g", digits, x);
+        if (strtod(buf, NULL) == x) {
+            break;
+        }
+    }
+    if (digits == 17) {
+        snprintf(buf, len, "%.17g", x);
+    }
+    if (strpbrk(buf, ".e") == NULL && strlen(buf) + 3 <= len) {
+        strcat(buf, ".0");
+    }
+    return buf;
+}
+
+/* ---- memory: only through the host's callbacks, only outside doStep ------------------------------------- */
+
+static void *allocate(const fmi2CallbackFunctions *cb, size_t n) {
+    return cb->allocateMemory(n == 0 ? 1 : n, 1);
+}
+
+static char *copy_text(const fmi2CallbackFunctions *cb, const char *text) {
+    size_t n = strlen(text) + 1;
+    char *copy = allocate(cb, n);
+    if (copy != NULL) {
+        memcpy(copy, text, n);
+    }
+    return copy;
+}
+
+static double *doubles(const fmi2CallbackFunctions *cb, size_t n) {
+    return allocate(cb, n * sizeof(double));
+}
+
+/* Every variable back to its start value (instantiation and reset); 0 if a copy could not be allocated. */
+static int load_starts(instance *c) {
+    size_t vr;
+    for (vr = 0; vr < c->m->n_variables; ++vr) {
+        const wc_variable *v = &c->m->variables[vr];
+        c->values[vr] = v->start;
+        if (v->type == WC_STRING) {
+            c->cb.freeMemory(c->texts[vr]);
+            c->texts[vr] = copy_text(&c->cb, v->start_text);
+            if (c->texts[vr] == NULL) {
+                return 0;
+            }
+        }
+    }
+    return 1;
+}
+
+static void free_instance(instance *c) {
+    size_t vr;
+    void (*release)(void *) = c->cb.freeMemory;
+    if (c->texts != NULL) {
+        for (vr = 0; vr < c->m->n_variables; ++vr) {
+            release(c->texts[vr]);
+        }
+    }
+    release(c->texts);
+    release(c->values);
+    release(c->params);
+    release(c->state);
+    release(c->next);
+    release(c->inputs);
+    release(c->outputs);
+    release(c->derived);
+    release(c->name);
+    release(c);
+}
+
+/* ---- instantiation --------------------------------------------------------------------------------------- */
+
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+
+const char *fmi2GetVersion(void) { return fmi2Version; }
+
+fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
+                              fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
+                              fmi2Boolean visible, fmi2Boolean loggingOn) {
+    const wc_model *m = &wc_model_of_fmu;
+    const wc_kernel *k = m->kernel;
+    const char *name = instanceName != NULL ? instanceName : "";
+    instance *c;
+    (void)fmuResourceLocation;
+    (void)visible;
+    if (functions == NULL || functions->allocateMemory == NULL || functions->freeMemory == NULL) {
+        return NULL;
+    }
+    if (fmuType != fmi2CoSimulation || fmuGUID == NULL || strcmp(fmuGUID, m->guid) != 0) {
+        if (functions->logger != NULL) {
+            functions->logger(functions->componentEnvironment, name, fmi2Error, "logStatusError",
+                              "%s: this FMU is the native %s, GUID %s, for Co-Simulation only: not instantiated "
+                              "as GUID %s, type %d", k->name, k->name, m->guid, fmuGUID ? fmuGUID : "(none)",
+                              (int)fmuType);
+        }
+        return NULL;
+    }
+    c = allocate(functions, sizeof *c);
+    if (c == NULL) {
+        return NULL;
+    }
+    memset(c, 0, sizeof *c);
+    c->m = m;
+    c->k = k;
+    c->cb = *functions;
+    c->logging = loggingOn != fmi2False;
+    c->name = copy_text(functions, name);
+    c->values = doubles(functions, m->n_variables);
+    c->texts = allocate(functions, m->n_variables * sizeof(char *));
+    c->params = doubles(functions, k->n_params);
+    c->state = doubles(functions, k->n_state);
+    c->next = doubles(functions, k->n_state);
+    c->inputs = doubles(functions, k->n_inputs);
+    c->outputs = doubles(functions, k->n_outputs);
+    c->derived = allocate(functions, k->derived_size);
+    if (c->texts != NULL) {
+        memset(c->texts, 0, m->n_variables * sizeof(char *));
+    }
+    if (c->name == NULL || c->values == NULL || c->texts == NULL || c->params == NULL || c->state == NULL
+        || c->next == NULL || c->inputs == NULL || c->outputs == NULL || c->derived == NULL || !load_starts(c)) {
+        free_instance(c);
+        return NULL;
+    }
+    memset(c->state, 0, k->n_state * sizeof(double));
+    c->phase = INSTANTIATED;
+    return c;
+}
+
+void fmi2FreeInstance(fmi2Component component) {
+    if (component != NULL) {
+        free_instance(component);
+    }
+}
+
+fmi2Status fmi2SetDebugLogging(fmi2Component component, fmi2Boolean loggingOn, size_t nCategories,
+                               const fmi2String categories[]) {
+    instance *c = component;
+    (void)nCategories;
+    (void)categories;
+    if (c == NULL) {
+        return fmi2Error;
+    }
+    c->logging = loggingOn != fmi2False;
+    return fmi2OK;
+}
+
+/* ---- initialization: the parameter checks of wcfmi.models.base.Parameters, then the kernel's ------------- */
+
+fmi2Status fmi2SetupExperiment(fmi2Component component, fmi2Boolean toleranceDefined, fmi2Real tolerance,
+                               fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
+    instance *c = component;
+    (void)toleranceDefined;
+    (void)tolerance;
+    (void)stopTimeDefined;
+    (void)stopTime;
+    if (c == NULL) {
+        return fmi2Error;
+    }
+    if (c->phase != INSTANTIATED) {
+        report(c, fmi2Error, "fmi2SetupExperiment: only after instantiation or a reset");
+        return fmi2Error;
+    }
+    c->time = startTime;
+    return fmi2OK;
+}
+
+fmi2Status fmi2EnterInitializationMode(fmi2Component component) {
+    instance *c = component;
+    if (c == NULL) {
+        return fmi2Error;
+    }
+    if (c->phase != INSTANTIATED) {
+        report(c, fmi2Error, "fmi2EnterInitializationMode: only after instantiation or a reset");
+        return fmi2Error;
+    }
+    c->phase = INITIALIZING;
+    return fmi2OK;
+}
+
+/* The kernel's params from the variables: each parameter checked against its declared range and choices, in
+ * value-reference order (the order of the parameter class's fields), worded as Python's ParameterError. */
+static int check_parameters(instance *c) {
+    char text[40];
+    size_t vr, i;
+    for (vr = 0; vr < c->m->n_variables; ++vr) {
+        const wc_variable *v = &c->m->variables[vr];
+        double x = c->values[vr];
+        if (v->causality != WC_PARAMETER || v->field < 0) {
+            continue;
+        }
+        if (v->type == WC_STRING) {
+            for (i = 0; i < v->n_choices && strcmp(c->texts[vr], v->choices[i]) != 0; ++i) {
+            }
+            if (i == v->n_choices) {
+                snprintf(c->kernel_msg, sizeof c->kernel_msg, "%s.%s = '%s': must be one of", c->m->params_class,
+                         v->name, c->texts[vr]);
+                for (i = 0; i < v->n_choices; ++i) {
+                    size_t used = strlen(c->kernel_msg);
+                    snprintf(c->kernel_msg + used, sizeof c->kernel_msg - used, "%s %s", i ? "," : "",
+                             v->choices[i]);
+                }
+                i = strlen(c->kernel_msg);
+                snprintf(c->kernel_msg + i, sizeof c->kernel_msg - i, " (%s)", v->note);
+                return 0;
+            }
+            x = (double)i;
+        } else if (!isfinite(x)) {
+            snprintf(c->kernel_msg, sizeof c->kernel_msg, "%s.%s = %s %s: must be a finite number (%s)",
+                     c->m->params_class, v->name, repr(x, text, sizeof text), v->unit, v->note);
+            return 0;
+        } else if ((v->has_lo && (v->lo_strict ? !(x > v->lo) : !(x >= v->lo)))
+                   || (v->has_hi && (v->hi_strict ? !(x < v->hi) : !(x <= v->hi)))) {
+            snprintf(c->kernel_msg, sizeof c->kernel_msg, "%s.%s = %s %s: must be %s (%s)", c->m->params_class,
+                     v->name, v->type == WC_REAL ? repr(x, text, sizeof text) : (snprintf(text, sizeof text,
+                     "%.0f", x), text), v->unit, v->range, v->note);
+            return 0;
+        }
+        c->params[v->field] = x;
+    }
+    return c->k->setup(c->params, c->derived, c->kernel_msg, sizeof c->kernel_msg) == WC_OK;
+}
+
+static void read_inputs(instance *c) {
+    size_t vr;
+    for (vr = 0; vr < c->m->n_variables; ++vr) {
+        const wc_variable *v = &c->m->variables[vr];
+        if (v->causality == WC_INPUT) {
+            c->inputs[v->field] = c->values[vr];
+        }
+    }
+}
+
+static void write_outputs(instance *c) {
+    size_t vr;
+    c->k->outputs(c->params, c->derived, c->state, c->outputs);
+    for (vr = 0; vr < c->m->n_variables; ++vr) {
+        const wc_variable *v = &c->m->variables[vr];
+        if (v->causality == WC_OUTPUT) {
+            c->values[vr] = c->outputs[v->field];
+        }
+    }
+}
+
+fmi2Status fmi2ExitInitializationMode(fmi2Component component) {
+    instance *c = component;
+    if (c == NULL) {
+        return fmi2Error;
+    }
+    if (c->phase != INITIALIZING) {
+        report(c, fmi2Error, "fmi2ExitInitializationMode: not in initialization mode");
+        return fmi2Error;
+    }
+    if (!check_parameters(c)) {
+        c->failed = 1;
+        report(c, fmi2Error, "%s '%s': initialization failed: ParameterError: %s", c->k->name, c->name,
+               c->kernel_msg);
+        return fmi2Error;
+    }
+    read_inputs(c);
+    c->k->init(c->params, c->derived, c->inputs, c->state);
+    write_outputs(c);
+    c->phase = STEPPING;
+    return fmi2OK;
+}
+
+fmi2Status fmi2Terminate(fmi2Component component) {
+    instance *c = component;
+    if (c == NULL) {
+        return fmi2Error;
+    }
+    c->phase = TERMINATED;
+    return fmi2OK;
+}
+
+fmi2Status fmi2Reset(fmi2Component component) {
+    instance *c = component;
+    if (c == NULL) {
+        return fmi2Error;
+    }
+    c->phase = INSTANTIATED;
+    c->failed = 0;
+    c->time = 0.0;
+    memset(c->state, 0, c->k->n_state * sizeof(double));
+    if (!load_starts(c)) {
+        c->failed = 1;
+        report(c, fmi2Error, "fmi2Reset: out of memory");
+        return fmi2Error;
+    }
+    return fmi2OK;
+}
+
+/* ---- variables ------------------------------------------------------------------------------------------- */
+
+/* Whether every reference is a variable of this type; logs the first that is not. */
+static int typed(instance *c, const char *what, const fmi2ValueReference vr[], size_t n, int type) {
+    static const char *const names[] = {"Real", "Integer", "Boolean", "String"};
+    size_t i;
+    for (i = 0; i < n; ++i) {
+        if (vr[i] >= c->m->n_variables) {
+            report(c, fmi2Error, "%s: value reference %u: no such variable", what, vr[i]);
+            return 0;
+        }
+        if (c->m->variables[vr[i]].type != type) {
+            report(c, fmi2Error, "%s: value reference %u (%s) is a %s, not a %s", what, vr[i],
+                   c->m->variables[vr[i]].name, names[c->m->variables[vr[i]].type], names[type]);
+            return 0;
+        }
+    }
+    return 1;
+}
+
+/* Whether every reference may be set now (FMI 2.0, 4.2.4: inputs always, fixed parameters only before
+ * initialization ends, outputs never); logs the first that may not. */
+static int settable(instance *c, const char *what, const fmi2ValueReference vr[], size_t n, int type) {
+    size_t i;
+    if (!typed(c, what, vr, n, type)) {
+        return 0;
+    }
+    for (i = 0; i < n; ++i) {
+        const wc_variable *v = &c->m->variables[vr[i]];
+        if (v->causality == WC_OUTPUT) {
+            report(c, fmi2Error, "%s: variable %s is an output and cannot be set", what, v->name);
+            return 0;
+        }
+        if (v->causality == WC_PARAMETER && c->phase != INSTANTIATED && c->phase != INITIALIZING) {
+            report(c, fmi2Error, "%s: parameter %s is fixed: it cannot be set after initialization", what,
+                   v->name);
+            return 0;
+        }
+    }
+    return 1;
+}
+
+fmi2Status fmi2GetReal(fmi2Component component, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
+    instance *c = component;
+    size_t i;
+    if (c == NULL || (nvr > 0 && (vr == NULL || value == NULL)) || !typed(c, "fmi2GetReal", vr, nvr, WC_REAL)) {
+        return fmi2Error;
+    }
+    for (i = 0; i < nvr; ++i) {
+        value[i] = c->values[vr[i]];
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetInteger(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
+                          fmi2Integer value[]) {
+    instance *c = component;
+    size_t i;
+    if (c == NULL || (nvr > 0 && (vr == NULL || value == NULL))
+        || !typed(c, "fmi2GetInteger", vr, nvr, WC_INTEGER)) {
+        return fmi2Error;
+    }
+    for (i = 0; i < nvr; ++i) {
+        value[i] = (fmi2Integer)c->values[vr[i]];
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetBoolean(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
+                          fmi2Boolean value[]) {
+    instance *c = component;
+    size_t i;
+    if (c == NULL || (nvr > 0 && (vr == NULL || value == NULL))
+        || !typed(c, "fmi2GetBoolean", vr, nvr, WC_BOOLEAN)) {
+        return fmi2Error;
+    }
+    for (i = 0; i < nvr; ++i) {
+        value[i] = c->values[vr[i]] != 0.0 ? fmi2True : fmi2False;
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetString(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
+                         fmi2String value[]) {
+    instance *c = component;
+    size_t i;
+    if (c == NULL || (nvr > 0 && (vr == NULL || value == NULL)) || !typed(c, "fmi2GetString", vr, nvr, WC_STRING)) {
+        return fmi2Error;
+    }
+    for (i = 0; i < nvr; ++i) {
+        value[i] = c->texts[vr[i]];
+    }
+    return fmi2OK;
+}
+
+/* A NaN or infinite input is kept as set: the next step discards it, naming it (as the Python FMU does). */
+fmi2Status fmi2SetReal(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
+                       const fmi2Real value[]) {
+    instance *c = component;
+    size_t i;
+    if (c == NULL || (nvr > 0 && (vr == NULL || value == NULL)) || !settable(c, "fmi2SetReal", vr, nvr, WC_REAL)) {
+        return fmi2Error;
+    }
+    for (i = 0; i < nvr; ++i) {
+        c->values[vr[i]] = value[i];
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetInteger(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
+                          const fmi2Integer value[]) {
+    instance *c = component;
+    size_t i;
+    if (c == NULL || (nvr > 0 && (vr == NULL || value == NULL))
+        || !settable(c, "fmi2SetInteger", vr, nvr, WC_INTEGER)) {
+        return fmi2Error;
+    }
+    for (i = 0; i < nvr; ++i) {
+        c->values[vr[i]] = (double)value[i];
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetBoolean(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
+                          const fmi2Boolean value[]) {
+    instance *c = component;
+    size_t i;
+    if (c == NULL || (nvr > 0 && (vr == NULL || value == NULL))
+        || !settable(c, "fmi2SetBoolean", vr, nvr, WC_BOOLEAN)) {
+        return fmi2Error;
+    }
+    for (i = 0; i < nvr; ++i) {
+        c->values[vr[i]] = value[i] != fmi2False ? 1.0 : 0.0;
+    }
+    return fmi2OK;
+}
+
+/* A String is copied (the host's may not outlive the call); a choice is checked when initialization ends. */
+fmi2Status fmi2SetString(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
+                         const fmi2String value[]) {
+    instance *c = component;
+    size_t i;
+    if (c == NULL || (nvr > 0 && (vr == NULL || value == NULL))
+        || !settable(c, "fmi2SetString", vr, nvr, WC_STRING)) {
+        return fmi2Error;
+    }
+    for (i = 0; i < nvr; ++i) {
+        char *copy = copy_text(&c->cb, value[i] != NULL ? value[i] : "");
+        if (copy == NULL) {
+            report(c, fmi2Error, "fmi2SetString: out of memory");
+            return fmi2Error;
+        }
+        c->cb.freeMemory(c->texts[vr[i]]);
+        c->texts[vr[i]] = copy;
+    }
+    return fmi2OK;
+}
+
+/* ---- the step: Model.step's contract (models.md, "The step contract") ------------------------------------ */
+
+fmi2Status fmi2DoStep(fmi2Component component, fmi2Real t, fmi2Real h, fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
+    instance *c = component;
+    char text[40];
+    size_t vr, i;
+    (void)noSetFMUStatePriorToCurrentPoint;
+    if (c == NULL) {
+        return fmi2Error;
+    }
+    if (c->failed) {
+        report(c, fmi2Error, "%s '%s': step refused at t = %s s: the instance is in the error state; free or "
+               "reset it", c->k->name, c->name, repr(t, text, sizeof text));
+        return fmi2Error;
+    }
+    if (c->phase != STEPPING) {
+        report(c, fmi2Error, "%s '%s': step refused: initialization has not ended, or the instance is terminated",
+               c->k->name, c->name);
+        return fmi2Error;
+    }
+    if (!(h > 0.0) || isinf(h)) {
+        report(c, fmi2Discard, "%s '%s': step from t = %s s discarded, state kept: step h = %s s must be finite "
+               "and > 0 (time cannot go backwards or stand still)", c->k->name, c->name, repr(t, text, sizeof text),
+               repr(h, c->kernel_msg, sizeof c->kernel_msg));
+        return fmi2Discard;
+    }
+    read_inputs(c);
+    for (vr = 0; vr < c->m->n_variables; ++vr) {
+        const wc_variable *v = &c->m->variables[vr];
+        if (v->causality == WC_INPUT && !isfinite(c->values[vr])) {
+            report(c, fmi2Discard, "%s '%s': step from t = %s s discarded, state kept: input %s = %s %s must be "
+                   "finite (%s)", c->k->name, c->name, repr(t, text, sizeof text), v->name,
+                   repr(c->values[vr], c->kernel_msg, sizeof c->kernel_msg), v->unit, v->note);
+            return fmi2Discard;
+        }
+    }
+    memcpy(c->next, c->state, c->k->n_state * sizeof(double));
+    if (c->k->advance(c->params, c->derived, c->next, c->inputs, h, c->kernel_msg, sizeof c->kernel_msg) != WC_OK) {
+        report(c, fmi2Discard, "%s '%s': step from t = %s s discarded, state kept: %s", c->k->name, c->name,
+               repr(t, text, sizeof text), c->kernel_msg);
+        return fmi2Discard;
+    }
+    for (i = 0; i < c->k->n_state; ++i) {
+        if (!isfinite(c->next[i])) {
+            c->failed = 1;
+            report(c, fmi2Error, "%s '%s': the state became non-finite in the step from t = %s s of h = %s s "
+                   "(state field %u); inputs or step are far outside the model's range. The state is kept; the "
+                   "instance refuses every later step", c->k->name, c->name, repr(t, text, sizeof text),
+                   repr(h, c->kernel_msg, sizeof c->kernel_msg), (unsigned)i);
+            return fmi2Error;
+        }
+    }
+    memcpy(c->state, c->next, c->k->n_state * sizeof(double));
+    write_outputs(c);
+    c->time = t + h;
+    return fmi2OK;
+}
+
+fmi2Status fmi2CancelStep(fmi2Component component) {
+    instance *c = component;
+    if (c != NULL) {
+        report(c, fmi2Error, "fmi2CancelStep: doStep is synchronous, nothing to cancel");
+    }
+    return fmi2Error;
+}
+
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
+                                       const fmi2Integer order[], const fmi2Real value[]) {
+    instance *c = component;
+    (void)vr;
+    (void)order;
+    (void)value;
+    if (c != NULL && nvr > 0) {
+        report(c, fmi2Error, "fmi2SetRealInputDerivatives: the inputs are held over the step "
+               "(canInterpolateInputs=false)");
+        return fmi2Error;
+    }
+    return c != NULL ? fmi2OK : fmi2Error;
+}
+
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
+                                        const fmi2Integer order[], fmi2Real value[]) {
+    instance *c = component;
+    (void)vr;
+    (void)order;
+    (void)value;
+    if (c != NULL && nvr > 0) {
+        report(c, fmi2Error, "fmi2GetRealOutputDerivatives: no output derivatives (maxOutputDerivativeOrder=0)");
+        return fmi2Error;
+    }
+    return c != NULL ? fmi2OK : fmi2Error;
+}
+
+fmi2Status fmi2GetStatus(fmi2Component component, const fmi2StatusKind s, fmi2Status *value) {
+    (void)s;
+    (void)value;
+    return component != NULL ? fmi2Discard : fmi2Error; /* doStep is never pending */
+}
+
+fmi2Status fmi2GetRealStatus(fmi2Component component, const fmi2StatusKind s, fmi2Real *value) {
+    instance *c = component;
+    if (c == NULL || value == NULL || s != fmi2LastSuccessfulTime) {
+        return c != NULL ? fmi2Discard : fmi2Error;
+    }
+    *value = c->time;
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetIntegerStatus(fmi2Component component, const fmi2StatusKind s, fmi2Integer *value) {
+    (void)s;
+    (void)value;
+    return component != NULL ? fmi2Discard : fmi2Error;
+}
+
+fmi2Status fmi2GetBooleanStatus(fmi2Component component, const fmi2StatusKind s, fmi2Boolean *value) {
+    if (component == NULL || value == NULL || s != fmi2Terminated) {
+        return component != NULL ? fmi2Discard : fmi2Error;
+    }
+    *value = fmi2False; /* the FMU never asks to end the simulation */
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetStringStatus(fmi2Component component, const fmi2StatusKind s, fmi2String *value) {
+    (void)s;
+    (void)value;
+    return component != NULL ? fmi2Discard : fmi2Error;
+}
+
+/* ---- FMU state: one byte layout for get/set and serialize/deserialize ------------------------------------
+ *
+ * A saved state is its serialized form: a header (magic, the FMU's GUID, the counts and the total size), then
+ * the time, phase, failure flag, every variable's value and the kernel state as doubles, then each String's
+ * length and bytes. A state restores into any instance of the same FMU (the header is checked), also a fresh
+ * one: the kernel's params and derived data are rebuilt from the restored parameters. */
+
+#define MAGIC "WCFMIST1"
+#define GUID_LEN 40
+
+typedef struct header {
+    char magic[8];
+    char guid[GUID_LEN];
+    unsigned long long size, n_variables, n_state;
+} header;
+
+static size_t state_size(const instance *c) {
+    size_t vr, n = sizeof(header) + (3 + c->m->n_variables + c->k->n_state) * sizeof(double);
+    for (vr = 0; vr < c->m->n_variables; ++vr) {
+        if (c->m->variables[vr].type == WC_STRING) {
+            n += sizeof(unsigned long long) + strlen(c->texts[vr]);
+        }
+    }
+    return n;
+}
+
+static void put(char **at, const void *data, size_t n) {
+    memcpy(*at, data, n);
+    *at += n;
+}
+
+fmi2Status fmi2GetFMUstate(fmi2Component component, fmi2FMUstate *FMUstate) {
+    instance *c = component;
+    header h;
+    double flags[3];
+    size_t vr, n;
+    char *data, *at;
+    if (c == NULL || FMUstate == NULL) {
+        return fmi2Error;
+    }
+    n = state_size(c);
+    data = allocate(&c->cb, n);
+    if (data == NULL) {
+        report(c, fmi2Error, "fmi2GetFMUstate: out of memory");
+        return fmi2Error;
+    }
+    memset(&h, 0, sizeof h);
+    memcpy(h.magic, MAGIC, sizeof h.magic);
+    strncpy(h.guid, c->m->guid, GUID_LEN - 1);
+    h.size = n;
+    h.n_variables = c->m->n_variables;
+    h.n_state = c->k->n_state;
+    flags[0] = c->time;
+    flags[1] = (double)c->phase;
+    flags[2] = (double)c->failed;
+    at = data;
+    put(&at, &h, sizeof h);
+    put(&at, flags, sizeof flags);
+    put(&at, c->values, c->m->n_variables * sizeof(double));
+    put(&at, c->state, c->k->n_state * sizeof(double));
+    for (vr = 0; vr < c->m->n_variables; ++vr) {
+        if (c->m->variables[vr].type == WC_STRING) {
+            unsigned long long len = strlen(c->texts[vr]);
+            put(&at, &len, sizeof len);
+            put(&at, c->texts[vr], (size_t)len);
+        }
+    }
+    c->cb.freeMemory(*FMUstate); /* FMI 2.0, 2.1.8: a state given back is overwritten (its size may differ) */
+    *FMUstate = data;
+    return fmi2OK;
+}
+
+/* Whether data[0, n) is a state of this FMU: the header's magic, GUID, counts and size, and each String's
+ * length within the data. */
+static int valid_state(instance *c, const char *data, size_t n) {
+    header h;
+    size_t vr, at;
+    if (data == NULL || n < sizeof h) {
+        report(c, fmi2Error, "FMU state: %u bytes, not a state of this FMU", (unsigned)n);
+        return 0;
+    }
+    memcpy(&h, data, sizeof h);
+    if (memcmp(h.magic, MAGIC, sizeof h.magic) != 0 || strncmp(h.guid, c->m->guid, GUID_LEN) != 0
+        || h.size != n || h.n_variables != c->m->n_variables || h.n_state != c->k->n_state) {
+        report(c, fmi2Error, "FMU state: not a state of the native %s, GUID %s (another FMU, version or a "
+               "corrupted copy)", c->k->name, c->m->guid);
+        return 0;
+    }
+    at = sizeof h + (3 + c->m->n_variables + c->k->n_state) * sizeof(double);
+    for (vr = 0; vr < c->m->n_variables; ++vr) {
+        unsigned long long len;
+        if (c->m->variables[vr].type != WC_STRING) {
+            continue;
+        }
+        if (at + sizeof len > n) {
+            report(c, fmi2Error, "FMU state: truncated");
+            return 0;
+        }
+        memcpy(&len, data + at, sizeof len);
+        at += sizeof len;
+        if (len > n - at) {
+            report(c, fmi2Error, "FMU state: truncated");
+            return 0;
+        }
+        at += (size_t)len;
+    }
+    return at == n;
+}
+
+fmi2Status fmi2SetFMUstate(fmi2Component component, fmi2FMUstate FMUstate) {
+    instance *c = component;
+    const char *data = FMUstate;
+    header h;
+    double flags[3];
+    size_t vr, at;
+    if (c == NULL) {
+        return fmi2Error;
+    }
+    if (data == NULL) {
+        report(c, fmi2Error, "fmi2SetFMUstate: no state");
+        return fmi2Error;
+    }
+    memcpy(&h, data, sizeof h);
+    if (!valid_state(c, data, (size_t)h.size)) {
+        return fmi2Error;
+    }
+    at = sizeof h;
+    memcpy(flags, data + at, sizeof flags);
+    at += sizeof flags;
+    memcpy(c->values, data + at, c->m->n_variables * sizeof(double));
+    at += c->m->n_variables * sizeof(double);
+    memcpy(c->state, data + at, c->k->n_state * sizeof(double));
+    at += c->k->n_state * sizeof(double);
+    for (vr = 0; vr < c->m->n_variables; ++vr) {
+        unsigned long long len;
+        char *copy;
+        if (c->m->variables[vr].type != WC_STRING) {
+            continue;
+        }
+        memcpy(&len, data + at, sizeof len);
+        at += sizeof len;
+        copy = allocate(&c->cb, (size_t)len + 1);
+        if (copy == NULL) {
+            report(c, fmi2Error, "fmi2SetFMUstate: out of memory");
+            return fmi2Error;
+        }
+        memcpy(copy, data + at, (size_t)len);
+        copy[len] = '\0';
+        at += (size_t)len;
+        c->cb.freeMemory(c->texts[vr]);
+        c->texts[vr] = copy;
+    }
+    c->time = flags[0];
+    c->phase = (int)flags[1];
+    c->failed = (int)flags[2];
+    if (c->phase == STEPPING && !c->failed && !check_parameters(c)) {
+        c->failed = 1;
+        report(c, fmi2Error, "fmi2SetFMUstate: the state's parameters are refused: %s", c->kernel_msg);
+        return fmi2Error;
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2FreeFMUstate(fmi2Component component, fmi2FMUstate *FMUstate) {
+    instance *c = component;
+    if (c == NULL || FMUstate == NULL) {
+        return fmi2Error;
+    }
+    c->cb.freeMemory(*FMUstate);
+    *FMUstate = NULL;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component component, fmi2FMUstate FMUstate, size_t *size) {
+    instance *c = component;
+    header h;
+    if (c == NULL || FMUstate == NULL || size == NULL) {
+        return fmi2Error;
+    }
+    memcpy(&h, FMUstate, sizeof h);
+    *size = (size_t)h.size;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SerializeFMUstate(fmi2Component component, fmi2FMUstate FMUstate, fmi2Byte serializedState[],
+                                 size_t size) {
+    instance *c = component;
+    header h;
+    if (c == NULL || FMUstate == NULL || serializedState == NULL) {
+        return fmi2Error;
+    }
+    memcpy(&h, FMUstate, sizeof h);
+    if (size < h.size) {
+        report(c, fmi2Error, "fmi2SerializeFMUstate: %u bytes given, the state has %u", (unsigned)size,
+               (unsigned)h.size);
+        return fmi2Error;
+    }
+    memcpy(serializedState, FMUstate, (size_t)h.size);
+    return fmi2OK;
+}
+
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component component, const fmi2Byte serializedState[], size_t size,
+                                   fmi2FMUstate *FMUstate) {
+    instance *c = component;
+    char *copy;
+    if (c == NULL || FMUstate == NULL) {
+        return fmi2Error;
+    }
+    if (!valid_state(c, serializedState, size)) {
+        return fmi2Error;
+    }
+    copy = allocate(&c->cb, size);
+    if (copy == NULL) {
+        report(c, fmi2Error, "fmi2DeSerializeFMUstate: out of memory");
+        return fmi2Error;
+    }
+    memcpy(copy, serializedState, size);
+    c->cb.freeMemory(*FMUstate);
+    *FMUstate = copy;
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component component, const fmi2ValueReference vUnknown_ref[],
+                                        size_t nUnknown, const fmi2ValueReference vKnown_ref[], size_t nKnown,
+                                        const fmi2Real dvKnown[], fmi2Real dvUnknown[]) {
+    instance *c = component;
+    (void)vUnknown_ref;
+    (void)nUnknown;
+    (void)vKnown_ref;
+    (void)nKnown;
+    (void)dvKnown;
+    (void)dvUnknown;
+    if (c != NULL) {
+        report(c, fmi2Error, "fmi2GetDirectionalDerivative: not provided (providesDirectionalDerivative=false)");
+    }
+    return fmi2Error;
+}
