@@ -199,20 +199,20 @@ def fmu_source(layout: Layout, cls: type[ModelSlave], root: Element) -> str:
 
 # --- compiling and packing -------------------------------------------------------------------------------------
 
-def compile_binary(sources: Path, target: Path, *, cc: str = "cc", flags: Sequence[str] = FMU_CFLAGS) -> Path:
-    """Compile the C files of ``sources`` (one FMU's) into the shared library ``target``.
+def compile_binary(sources: Path, name: str, *, cc: str = "cc", flags: Sequence[str] = FMU_CFLAGS) -> Path:
+    """Compile the C files of ``sources`` (one FMU's) into the shared library ``sources/<name>``.
 
-    The compiler runs in ``sources`` on relative names, so the binary does not depend on where it is built.
+    The compiler runs in ``sources`` on relative names, so the binary does not depend on where it is built (the
+    MinGW linker derives a DLL's image base from its file name, and stamps the time unless told not to).
     """
     files = sorted(p.name for p in sources.glob("*.c"))
     windows = "mingw" in Path(cc).name
     command = [cc, *(f for f in flags if not (windows and f == "-fPIC")), "-shared", "-I.", f"-I{fmi_headers()}",
-               *files, "-o", str(target.resolve()), *(["-static-libgcc"] if windows else []), "-lm"]
-    target.parent.mkdir(parents=True, exist_ok=True)
+               *files, "-o", name, *(["-static-libgcc", "-Wl,--no-insert-timestamp"] if windows else []), "-lm"]
     done = subprocess.run(command, cwd=sources, capture_output=True, text=True, check=False)
     if done.returncode:
-        raise NativeBuildError(f"{target.name} does not compile ({' '.join(command)}):\n{done.stderr}")
-    return target
+        raise NativeBuildError(f"{name} does not compile ({' '.join(command)}):\n{done.stderr}")
+    return sources / name
 
 
 def _write(zf: zipfile.ZipFile, arcname: str, data: bytes) -> None:
@@ -255,10 +255,10 @@ def build_native_fmu(script: str | Path, out_dir: str | Path = DEFAULT_OUT, *, f
         for arcname, data in files.items():
             if arcname.startswith("sources/"):
                 (folder / arcname).write_bytes(data)
-        so = compile_binary(folder / "sources", folder / f"{layout.name}.so", flags=flags)
+        so = compile_binary(folder / "sources", f"{layout.name}.so", flags=flags)
         files[f"binaries/linux64/{layout.name}.so"] = so.read_bytes()
         if windows if windows is not None else shutil.which(MINGW) is not None:
-            dll = compile_binary(folder / "sources", folder / f"{layout.name}.dll", cc=MINGW,
+            dll = compile_binary(folder / "sources", f"{layout.name}.dll", cc=MINGW,
                                  flags=[f for f in flags if f not in SANITIZE])
             files[f"binaries/win64/{layout.name}.dll"] = dll.read_bytes()
     out = Path(out_dir)

@@ -1,0 +1,356 @@
+"""Every native FMU, from any host: fmpy validates and simulates it as its Python twin, its status semantics and
+FMU state hold, and a plain C host (no Python in the process) and a sanitizer build run it without a finding.
+
+The FMUs are built once per session (``native_fmus``, ``native_twins`` in conftest.py); every test is
+parametrized over the models that have a kernel, so a kernel that lands is covered without a change here.
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+import subprocess
+import zipfile
+from pathlib import Path
+from typing import Any
+from xml.etree.ElementTree import Element, fromstring, tostring
+
+import numpy as np
+import pytest
+
+fmpy = pytest.importorskip("fmpy")
+from fmpy import extract, read_model_description, simulate_fmu  # noqa: E402
+from fmpy.fmi1 import FMICallException  # noqa: E402
+from fmpy.validation import validate_fmu  # noqa: E402
+
+from native_slave import Slave  # noqa: E402
+from wcfmi.native.build import (  # noqa: E402
+    FMU_CFLAGS,
+    MINGW,
+    SANITIZE,
+    build_all_native,
+    build_native_fmu,
+    fmi_headers,
+    native_scripts,
+)
+from wcfmi.native.layout import fmu_class  # noqa: E402
+
+NAMES = [fmu_class(script).__name__ for script in native_scripts()]
+HOST = Path(__file__).parent / "data" / "native" / "host.c"
+DISCARD, ERROR, FATAL = 2, 3, 4
+
+
+@pytest.fixture(scope="module")
+def unzipped(native_fmus: dict[str, Path], native_twins: dict[str, Path],
+             tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """Every native FMU extracted (key: name), and its Python twin (key: ``python/<name>``)."""
+    out = tmp_path_factory.mktemp("native_unzipped")
+    found = {name: Path(extract(str(fmu), unzipdir=str(out / name))) for name, fmu in native_fmus.items()}
+    found.update({f"python/{name}": Path(extract(str(fmu), unzipdir=str(out / "python" / name)))
+                  for name, fmu in native_twins.items()})
+    return found
+
+
+def signals(slave: Slave, steps: int, h: float = 1e-3) -> np.ndarray[Any, Any]:
+    """Smooth inputs of every step: input i is 0.5 sin(2 (i + 1) t) (the C host's)."""
+    t = h * np.arange(steps)
+    return np.column_stack([0.5 * np.sin(2.0 * (i + 1) * t) for i in range(len(slave.inputs))] or
+                           [np.zeros(steps)])[:, :len(slave.inputs)]
+
+
+def run(slave: Slave, inputs: np.ndarray[Any, Any], t0: float = 0.0, h: float = 1e-3) -> np.ndarray[Any, Any]:
+    """The outputs after every step of an initialized instance."""
+    return np.array([slave.step(t0 + h * k, h, u) for k, u in enumerate(inputs)])
+
+
+def statuses(slave: Slave) -> list[int]:
+    return [status for status, _ in slave.log]
+
+
+# --- fmpy: validation, the interface of the Python twin, simulation ------------------------------------------
+
+@pytest.mark.parametrize("name", NAMES)
+def test_fmpy_validates(native_fmus: dict[str, Path], name: str) -> None:
+    assert validate_fmu(str(native_fmus[name])) == []
+
+
+def _strip(root: Element) -> Element:
+    """The model description without what a native FMU changes (GUID, generation tool, <CoSimulation>)."""
+    for key in ("guid", "generationTool"):
+        root.attrib.pop(key)
+    cosim = root.find("CoSimulation")
+    assert cosim is not None
+    root.remove(cosim)
+    return root
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_same_interface_as_the_python_fmu(native_fmus: dict[str, Path], native_twins: dict[str, Path],
+                                          name: str) -> None:
+    """Variables, units, starts, ranges, structure byte for byte the Python FMU's; sources listed and present."""
+    with zipfile.ZipFile(native_fmus[name]) as zf:
+        native = fromstring(zf.read("modelDescription.xml"))
+        names = set(zf.namelist())
+    with zipfile.ZipFile(native_twins[name]) as zf:
+        python = fromstring(zf.read("modelDescription.xml"))
+    assert native.get("guid") != python.get("guid")
+    cosim = native.find("CoSimulation")
+    assert cosim is not None and cosim.get("needsExecutionTool") == "false"
+    assert cosim.get("canBeInstantiatedOnlyOncePerProcess") == "false"
+    assert cosim.get("canGetAndSetFMUstate") == cosim.get("canSerializeFMUstate") == "true"
+    sources = [f.get("name") for f in cosim.findall("SourceFiles/File")]
+    assert sources and all(f"sources/{s}" in names for s in sources)
+    assert f"binaries/linux64/{name}.so" in names
+    assert (f"binaries/win64/{name}.dll" in names) == (shutil.which(MINGW) is not None)
+    assert tostring(_strip(native)) == tostring(_strip(python))
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_simulate_equals_the_python_fmu(native_fmus: dict[str, Path], native_twins: dict[str, Path],
+                                        name: str) -> None:
+    md = read_model_description(str(native_fmus[name]))
+    inputs = [v.name for v in md.modelVariables if v.causality == "input"]
+    outputs = [v.name for v in md.modelVariables if v.causality == "output"]
+    t = np.arange(0.0, 1.0, 1e-3)
+    signal = np.zeros(len(t), dtype=[("time", float), *((n, float) for n in inputs)])
+    signal["time"] = t
+    for i, n in enumerate(inputs):
+        signal[n] = 0.5 * np.sin(2.0 * (i + 1) * t) + (i % 3) * np.sign(np.sin(7.0 * t))
+    results = [simulate_fmu(str(fmu), input=signal, output=outputs, step_size=1e-3, stop_time=1.0)
+               for fmu in (native_fmus[name], native_twins[name])]
+    assert len(results[0]) == len(results[1]) == len(t) + 1
+    for n in outputs:
+        a, b = results[0][n].astype(float), results[1][n].astype(float)
+        assert np.all(np.abs(a - b) <= np.maximum(1e-12 * np.abs(b), 1e-12)), n
+
+
+# --- status semantics ---------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("name", NAMES)
+def test_nan_input_is_discarded_and_the_state_kept(unzipped: dict[str, Path], name: str) -> None:
+    """A NaN input: fmi2Discard naming it; the redone step and all after it equal a run without the NaN."""
+    reference, tested = Slave(unzipped[name], "reference"), Slave(unzipped[name], "tested")
+    reference.start()
+    tested.start()
+    inputs = signals(tested, 40)
+    expected = run(reference, inputs)
+    first = run(tested, inputs[:20])
+    bad = inputs[20].copy()
+    bad[-1] = math.nan
+    with pytest.raises(FMICallException) as failed:
+        tested.step(0.02, 1e-3, bad)
+    assert failed.value.status == DISCARD
+    variable = tested.md.modelVariables[tested.inputs[-1]]
+    assert statuses(tested) == [DISCARD]
+    assert f"input {variable.name} = nan {variable.unit or '1'} must be finite" in tested.log[0][1]
+    rest = run(tested, inputs[20:], t0=0.02)
+    assert np.array_equal(np.vstack([first, rest]), expected)
+    for h in (0.0, -1e-3, math.inf):
+        with pytest.raises(FMICallException) as failed:
+            tested.step(0.06, h, inputs[0])
+        assert failed.value.status == DISCARD
+    reference.unload()
+    tested.unload()
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_bad_parameter_is_an_error_naming_it(unzipped: dict[str, Path], name: str) -> None:
+    """A parameter below its range: fmi2Error at the end of initialization, with name, value and unit logged;
+    then every step is an Error, never Fatal, and a reset with good values runs again."""
+    slave = Slave(unzipped[name])
+    param = next(v for v in slave.md.modelVariables
+                 if v.causality == "parameter" and v.type == "Real" and v.min is not None)
+    value = float(param.min) - 1.0
+    slave.fmu.setupExperiment(startTime=0.0)
+    slave.fmu.enterInitializationMode()
+    slave.set({param.name: value})
+    with pytest.raises(FMICallException) as failed:
+        slave.fmu.exitInitializationMode()
+    assert failed.value.status == ERROR
+    assert statuses(slave) == [ERROR]
+    assert f"{param.name} = {value!r} {param.unit}: must be >" in slave.log[0][1]
+    with pytest.raises(FMICallException) as failed:
+        slave.step(0.0, 1e-3, signals(slave, 1)[0])
+    assert failed.value.status == ERROR
+    slave.fmu.reset()
+    slave.start()
+    assert np.isfinite(run(slave, signals(slave, 5))).all()
+    slave.unload()
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_what_may_not_be_set_is_an_error(unzipped: dict[str, Path], name: str) -> None:
+    """A parameter after initialization, an output, a wrong type or reference: fmi2Error logged, never Fatal."""
+    slave = Slave(unzipped[name])
+    slave.start()
+    param = next(v for v in slave.md.modelVariables if v.causality == "parameter" and v.type == "Real")
+    output = slave.md.modelVariables[(slave.real_outputs or slave.boolean_outputs)[0]]
+    calls = [lambda: slave.set({param.name: float(param.start)}),
+             lambda: slave.set({output.name: float(output.start) if output.type == "Real" else False}),
+             lambda: slave.fmu.getInteger([param.valueReference]),
+             lambda: slave.fmu.getReal([len(slave.md.modelVariables)]),
+             slave.fmu.exitInitializationMode]
+    for call in calls:
+        with pytest.raises(FMICallException) as failed:
+            call()
+        assert failed.value.status == ERROR
+    assert "cannot be set after initialization" in slave.log[0][1]
+    assert "is an output and cannot be set" in slave.log[1][1]
+    assert FATAL not in statuses(slave)
+    slave.unload()
+
+
+@pytest.fixture()
+def compensator(unzipped: dict[str, Path]) -> Slave:
+    if "Compensator" not in unzipped:
+        pytest.skip("no native Compensator")
+    return Slave(unzipped["Compensator"])
+
+
+def test_compensator_non_finite_state_is_an_error(compensator: Slave) -> None:
+    """An input of 1e308 overflows the lead filter's state (the command is clipped, the filter state is not):
+    fmi2Error naming the step, the outputs of the last good step kept, then every step refused with an Error."""
+    compensator.start()
+    good = compensator.step(0.0, 1e-3, [1.0, 1.0, 0.0, 0.0])
+    with pytest.raises(FMICallException) as failed:
+        compensator.step(1e-3, 1e-3, [1e308, 0.0, 0.0, 0.0])
+    assert failed.value.status == ERROR
+    assert "state became non-finite" in compensator.log[-1][1]
+    assert compensator.outputs() == good
+    with pytest.raises(FMICallException) as failed:
+        compensator.step(1e-3, 1e-3, [1.0, 1.0, 0.0, 0.0])
+    assert failed.value.status == ERROR
+    assert FATAL not in statuses(compensator)
+    compensator.unload()
+
+
+# --- FMU state, instances, libraries ------------------------------------------------------------------------
+
+@pytest.mark.parametrize("name", NAMES)
+def test_state_restores_also_into_a_fresh_instance(unzipped: dict[str, Path], name: str) -> None:
+    slave = Slave(unzipped[name], "original")
+    slave.start()
+    inputs = signals(slave, 100)
+    run(slave, inputs[:50])
+    saved = slave.fmu.getFMUstate()
+    data = slave.fmu.serializeFMUstate(saved)
+    expected = run(slave, inputs[50:], t0=0.05)
+    slave.fmu.setFMUstate(saved)
+    assert np.array_equal(run(slave, inputs[50:], t0=0.05), expected)
+    slave.fmu.freeFMUstate(saved)
+    fresh = Slave(unzipped[name], "fresh")  # instantiated only: the state brings parameters and phase
+    state = fresh.fmu.deSerializeFMUstate(data)
+    fresh.fmu.setFMUstate(state)
+    fresh.fmu.freeFMUstate(state)
+    assert np.array_equal(run(fresh, inputs[50:], t0=0.05), expected)
+    with pytest.raises(FMICallException) as failed:  # a truncated copy is refused
+        fresh.fmu.deSerializeFMUstate(data[:-1])
+    assert failed.value.status == ERROR
+    slave.free()
+    fresh.unload()
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_two_instances_at_once(unzipped: dict[str, Path], name: str) -> None:
+    """Two instances stepped in turn with different inputs each give what it gives alone."""
+    a, b = Slave(unzipped[name], "a"), Slave(unzipped[name], "b")
+    a.start()
+    b.start()
+    inputs = signals(a, 50)
+    together = [(a.step(1e-3 * k, 1e-3, u), b.step(1e-3 * k, 1e-3, -u)) for k, u in enumerate(inputs)]
+    a.fmu.reset()
+    a.start()
+    alone = run(a, -inputs)
+    assert np.array_equal(np.array([y for _, y in together]), alone)
+    a.free()
+    b.unload()
+
+
+def test_two_different_native_fmus_at_once(unzipped: dict[str, Path]) -> None:
+    if len(NAMES) < 2:
+        pytest.skip(f"only one native FMU so far ({NAMES})")
+    slaves = [Slave(unzipped[name]) for name in NAMES]
+    for slave in slaves:
+        slave.start()
+    for k in range(20):
+        for slave in slaves:
+            assert np.isfinite(slave.step(1e-3 * k, 1e-3, signals(slave, 20)[k])).all()
+    for slave in slaves:
+        slave.unload()
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_load_free_reload(unzipped: dict[str, Path], name: str) -> None:
+    results = []
+    for _ in range(3):
+        slave = Slave(unzipped[name])
+        slave.start()
+        results.append(run(slave, signals(slave, 20)))
+        slave.unload()
+    assert np.array_equal(results[0], results[1]) and np.array_equal(results[0], results[2])
+
+
+def test_builds_are_reproducible(native_fmus: dict[str, Path], tmp_path: Path) -> None:
+    script = native_scripts()[0]
+    again = build_native_fmu(script, tmp_path)
+    assert again.read_bytes() == native_fmus[again.stem].read_bytes()
+
+
+def test_fmpy_builds_the_sources(native_fmus: dict[str, Path], tmp_path: Path) -> None:
+    """The source-code FMU compiles with fmpy's build (CMake, fmpy's headers) into a binary that simulates."""
+    if shutil.which("cmake") is None:
+        pytest.skip("no cmake")
+    from fmpy.build import build_platform_binary
+
+    name = NAMES[0]
+    folder = Path(extract(str(native_fmus[name]), unzipdir=str(tmp_path / name)))
+    (folder / "binaries" / "linux64" / f"{name}.so").unlink()
+    (tmp_path / "cmake").mkdir()
+    build_platform_binary(folder, build_dir=tmp_path / "cmake")
+    slave = Slave(folder)
+    slave.start()
+    assert np.isfinite(run(slave, signals(slave, 10))).all()
+    slave.unload()
+
+
+# --- any host: a plain C program, and the sanitizers --------------------------------------------------------
+
+def host_arguments(folder: Path) -> list[str]:
+    """The C host's arguments for every native FMU extracted in ``folder``: library, GUID, Real ins and outs."""
+    args = []
+    for name in NAMES:
+        md = read_model_description(str(folder / name))
+        ins = [str(v.valueReference) for v in md.modelVariables if v.causality == "input"]
+        outs = [str(v.valueReference) for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+        args += [str(folder / name / "binaries" / "linux64" / f"{name}.so"), md.guid, ",".join(ins) or "-",
+                 ",".join(outs) or "-"]
+    return args
+
+
+def compile_host(target: Path, flags: list[str]) -> Path:
+    subprocess.run(["cc", "-std=c99", "-Wall", "-Wextra", "-Werror", *flags, f"-I{fmi_headers()}", str(HOST),
+                    "-o", str(target), "-ldl", "-lm"], check=True, capture_output=True, text=True)
+    return target
+
+
+def test_plain_c_host(unzipped: dict[str, Path], tmp_path: Path) -> None:
+    """Every native FMU loaded at once, two instances each, 1000 steps, state copied, freed, one reloaded;
+    no libpython mapped in the process."""
+    host = compile_host(tmp_path / "host", ["-O2"])
+    folder = next(iter(unzipped.values())).parent
+    done = subprocess.run([str(host), "1000", *host_arguments(folder)], capture_output=True, text=True,
+                          timeout=60)
+    assert (done.returncode, done.stderr) == (0, "")
+    assert "libpython" not in subprocess.run(["ldd", str(host)], capture_output=True, text=True).stdout
+
+
+def test_sanitizers(tmp_path: Path) -> None:
+    """The FMUs and the C host built with AddressSanitizer and UndefinedBehaviorSanitizer: no finding."""
+    built = build_all_native(tmp_path / "fmus", flags=(*FMU_CFLAGS, *SANITIZE), windows=False)
+    for fmu in built:
+        extract(str(fmu), unzipdir=str(tmp_path / fmu.stem))
+    host = compile_host(tmp_path / "host", list(SANITIZE))
+    assert "libasan" in subprocess.run(["ldd", str(host)], capture_output=True, text=True).stdout
+    done = subprocess.run([str(host), "1000", *host_arguments(tmp_path)], capture_output=True, text=True,
+                          timeout=120)
+    assert (done.returncode, done.stderr) == (0, "")
