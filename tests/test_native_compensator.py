@@ -8,6 +8,7 @@ outputs at every step within 1e-12 relative (1e-12 absolute near zero).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 from collections.abc import Iterator
@@ -140,3 +141,33 @@ def test_cross_field_check(kernel: KernelLibrary) -> None:
     with pytest.raises(NativeBuildError, match=re.escape("tau_v = 0.001 s: must be >= tau_f = 0.002 s")):
         kernel.set_params((2e-3, 1e-3, 0.1, 1.0, 0.02, 0.01, 1.0, 20.0, 150.0))
     kernel.set_params(vars_of(CompensatorParams()))
+
+
+@pytest.fixture(scope="module")
+def fmu_folders(native_fmus: dict[str, Path], native_twins: dict[str, Path],
+                tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    """The native Compensator FMU and its Python twin, extracted."""
+    from fmpy import extract
+
+    out = tmp_path_factory.mktemp("compensator_fmus")
+    return (Path(extract(str(native_fmus["Compensator"]), unzipdir=str(out / "native"))),
+            Path(extract(str(native_twins["Compensator"]), unzipdir=str(out / "python"))))
+
+
+@settings(max_examples=50, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
+                                                                HealthCheck.function_scoped_fixture])
+@given(run=runs())
+def test_native_fmu_equals_python_fmu(fmu_folders: tuple[Path, Path], run: tuple[CompensatorParams, Any, Any]) -> None:
+    """Through fmpy, set + doStep + get at every step: the native FMU's outputs are the Python FMU's."""
+    from native_slave import Slave
+
+    p, inputs, steps = run
+    slaves = [Slave(folder) for folder in fmu_folders]
+    t = np.concatenate([[0.0], np.cumsum(steps)])
+    results = []
+    for slave in slaves:
+        slave.start({f.name: getattr(p, f.name) for f in dataclasses.fields(p)})
+        results.append(np.array([slave.step(float(t[k]), float(h), list(map(float, u)))
+                                 for k, (u, h) in enumerate(zip(inputs, steps, strict=True))]))
+        slave.free()
+    assert close(results[0], results[1]).all(), np.argwhere(~close(results[0], results[1]))[:5]
