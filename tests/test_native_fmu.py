@@ -179,6 +179,20 @@ def test_bad_parameter_is_an_error_naming_it(unzipped: dict[str, Path], name: st
 
 
 @pytest.mark.parametrize("name", NAMES)
+def test_unknown_choice_is_an_error_naming_it(unzipped: dict[str, Path], name: str) -> None:
+    slave = Slave(unzipped[name])
+    choice = next((v for v in slave.md.modelVariables if v.causality == "parameter" and v.type == "String"
+                   and "(one of: " in (v.description or "")), None)
+    if choice is None:
+        pytest.skip(f"{name} has no String parameter with choices")
+    with pytest.raises(FMICallException) as failed:
+        slave.start({choice.name: "no such choice"})
+    assert failed.value.status == ERROR
+    assert f"{choice.name} = 'no such choice': must be one of " in slave.log[0][1]
+    slave.unload()
+
+
+@pytest.mark.parametrize("name", NAMES)
 def test_what_may_not_be_set_is_an_error(unzipped: dict[str, Path], name: str) -> None:
     """A parameter after initialization, an output, a wrong type or reference: fmi2Error logged, never Fatal."""
     slave = Slave(unzipped[name])
@@ -215,7 +229,7 @@ def test_compensator_non_finite_state_is_an_error(compensator: Slave) -> None:
     with pytest.raises(FMICallException) as failed:
         compensator.step(1e-3, 1e-3, [1e308, 0.0, 0.0, 0.0])
     assert failed.value.status == ERROR
-    assert "state became non-finite" in compensator.log[-1][1]
+    assert "state became non-finite" in compensator.log[-1][1] and "(y_L = inf)" in compensator.log[-1][1]
     assert compensator.outputs() == good
     with pytest.raises(FMICallException) as failed:
         compensator.step(1e-3, 1e-3, [1.0, 1.0, 0.0, 0.0])

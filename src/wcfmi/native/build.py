@@ -191,9 +191,10 @@ def fmu_source(layout: Layout, cls: type[ModelSlave], root: Element) -> str:
             c_string(unit), c_string(_range_text(meta) if meta else ""), c_string(note),
             f"choices_{vr}" if choices else "NULL", str(len(choices))]) + "},")
     lines += ["", "static const wc_variable variables[] = {", *rows, "};", "",
-              "const wc_model wc_model_of_fmu = {",
+              f"static const char *const state_names[] = {{{', '.join(map(c_string, layout.state)) or 'NULL'}}};",
+              "", "const wc_model wc_model_of_fmu = {",
               f"    &{layout.prefix}_kernel, {c_string(root.get('guid', ''))}, {c_string(cls.parameters.__name__)},",
-              f"    {len(table)}, variables,", "};", ""]
+              f"    {len(table)}, variables, state_names,", "};", ""]
     return "\n".join(lines)
 
 

@@ -579,10 +579,12 @@ fmi2Status fmi2DoStep(fmi2Component component, fmi2Real t, fmi2Real h, fmi2Boole
     for (i = 0; i < c->k->n_state; ++i) {
         if (!isfinite(c->next[i])) {
             c->failed = 1;
+            char value[40];
             report(c, fmi2Error, "%s '%s': the state became non-finite in the step from t = %s s of h = %s s "
-                   "(state field %u); inputs or step are far outside the model's range. The state is kept; the "
+                   "(%s = %s); inputs or step are far outside the model's range. The state is kept; the "
                    "instance refuses every later step", c->k->name, c->name, repr(t, text, sizeof text),
-                   repr(h, c->kernel_msg, sizeof c->kernel_msg), (unsigned)i);
+                   repr(h, c->kernel_msg, sizeof c->kernel_msg), c->m->state_names[i],
+                   repr(c->next[i], value, sizeof value));
             return fmi2Error;
         }
     }

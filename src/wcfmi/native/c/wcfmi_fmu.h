@@ -36,6 +36,7 @@ typedef struct wc_model {
     const char *params_class;   /* the Python parameter class ("CompensatorParams"): messages name it as Python does */
     size_t n_variables;
     const wc_variable *variables;
+    const char *const *state_names; /* the kernel's state fields (the Python model's State), for messages */
 } wc_model;
 
 extern const wc_model wc_model_of_fmu;
