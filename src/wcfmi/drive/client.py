@@ -72,7 +72,6 @@ from wcfmi.drive.cia402 import (
 )
 from wcfmi.drive.config import BusConfig, SafetyConfig, bus_load
 from wcfmi.drive.feedback import FEEDBACK_DTYPE, DriveOutputs, FeedbackDecoder, sidecar
-from wcfmi.drive.pacing import Pacer
 from wcfmi.drive.sim import eds_path
 from wcfmi.errors import (
     DriveBusError,
@@ -84,6 +83,7 @@ from wcfmi.errors import (
     DriveTimeoutError,
 )
 from wcfmi.models.motor import MotorParams
+from wcfmi.pacing import Pacer
 
 __all__ = ["BusConfig", "DriveClient", "SafetyConfig", "bus_load", "stop_on_signals"]
 
@@ -154,7 +154,7 @@ class DriveClient:
     log_path
         BLF file for every frame of the run (with a JSON sidecar for :func:`~wcfmi.drive.feedback.read_log`).
     pacer
-        Pace each step in real time (``None``: as fast as the drive answers).
+        Pace each step in real time (:class:`wcfmi.pacing.RealTime`; ``None``: as fast as the drive answers).
     """
 
     def __init__(self, bus: BusConfig, *, params: MotorParams | None = None, step: float = 2e-3,
@@ -221,6 +221,8 @@ class DriveClient:
             self._check_bus_load()
             self._operational()
             self._enable()
+            if self.pacer is not None:
+                self.pacer.start(self.h)  # the first exchange one step after the enable
         except DriveError as err:
             self._fail(err)
             self.close()
@@ -444,7 +446,8 @@ class DriveClient:
                hands: tuple[float, float], timeout: float | None = None) -> DriveOutputs | None:
         """One lockstep exchange: RPDOs of both axes, one SYNC, wait for every TPDO; ``None`` on a miss."""
         link, decoder = self._link, self._decoder
-        assert decoder is not None
+        if decoder is None:
+            raise DriveStateError("no exchange before the start-up has configured the feedback PDOs (start() first)")
         now = time.perf_counter()
         if now >= self._next_heartbeat:
             self._send(HEARTBEAT_BASE + self.config.master_id, bytes([5]))

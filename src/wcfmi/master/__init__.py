@@ -11,14 +11,14 @@ Examples
 ...     info = execution.run(20.0, observers=[FileRecorder("out/ergometer.csv")])
 """
 
+from wcfmi.errors import MasterError, StepError
 from wcfmi.master.component import Component, FmuComponent, ModelComponent, Stateful, is_stateful
-from wcfmi.master.errors import MasterError, StepError
 from wcfmi.master.execution import ALGORITHMS, Execution, RunInfo
 from wcfmi.master.manipulators import Fault, Manipulator, Scenario, Table
 from wcfmi.master.observers import FileRecorder, Observer, Recorder
 from wcfmi.master.ordering import delayed, dependency_order
-from wcfmi.master.pacer import AsFastAsPossible, Pacer, RealTime
 from wcfmi.master.system import Overrides, ensure_fmus, open_system, read_parameter_set
+from wcfmi.pacing import AsFastAsPossible, Pacer, RealTime
 
 __all__ = [
     "ALGORITHMS",

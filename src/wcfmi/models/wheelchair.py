@@ -29,7 +29,7 @@ from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 from wcfmi.errors import ParameterError
-from wcfmi.models.base import Model, Parameters, Signal, param
+from wcfmi.models.base import Model, Parameters, param, signal
 
 MODELS = ("WSC", "WSL", "IRE")
 
@@ -64,12 +64,20 @@ class ChairParams(Parameters):
     v_eps: float = param(1e-4, "m/s", "speed scale of the smooth sign tanh(u/v_eps) of Coulomb resistances",
                          gt=0.0)
     h_max: float = param(1e-3, "s", "largest internal sub-step", gt=0.0)
+    v0: float = param(0.0, "m/s", "initial forward speed of O (the chair already rolling at the start)")
+    omega0: float = param(0.0, "rad/s", "initial yaw rate, > 0 turning left (0 for WSL)")
+    x0: float = param(0.0, "m", "initial position of O, floor x")
+    y0: float = param(0.0, "m", "initial position of O, floor y")
+    psi0: float = param(0.0, "rad", "initial heading of body x from floor x, CCW")
 
     def check(self) -> None:
-        """Cross-field checks: the centre of mass lies between the rear axle and the casters."""
+        """Cross-field checks: the centre of mass between the rear axle and the casters; WSL does not turn."""
         if self.x_G > self.x_s:
             raise ParameterError(f"ChairParams.x_G = {self.x_G!r} m: must be <= x_s = {self.x_s!r} m "
                                  "(centre of mass behind the casters, else the caster load exceeds the weight)")
+        if self.model == "WSL" and self.omega0 != 0.0:
+            raise ParameterError(f"ChairParams.omega0 = {self.omega0!r} rad/s: must be 0 with model = WSL "
+                                 "(the straight-line model has no yaw)")
 
 
 class ChairState(NamedTuple):
@@ -87,24 +95,24 @@ class ChairState(NamedTuple):
 class ChairInputs(NamedTuple):
     """Hand moments and caster angles."""
 
-    M_L: float = 0.0
-    M_R: float = 0.0
-    phi_L: float = 0.0
-    phi_R: float = 0.0
+    M_L: float = signal(0.0, "N.m", "hand moment on the left wheel about its axle, > 0 pushing forward")
+    M_R: float = signal(0.0, "N.m", "hand moment on the right wheel about its axle, > 0 pushing forward")
+    phi_L: float = signal(0.0, "rad", "left caster angle, CCW from body x, 0 trailing straight (WSC only)")
+    phi_R: float = signal(0.0, "rad", "right caster angle, CCW from body x, 0 trailing straight (WSC only)")
 
 
 class ChairOutputs(NamedTuple):
     """Wheel speeds and angles, chair speeds and pose."""
 
-    omega_L: float
-    omega_R: float
-    theta_L: float
-    theta_R: float
-    v: float
-    omega: float
-    x: float
-    y: float
-    psi: float
+    omega_L: float = signal(0.0, "rad/s", "left rear wheel angular velocity, > 0 rolling forward")
+    omega_R: float = signal(0.0, "rad/s", "right rear wheel angular velocity, > 0 rolling forward")
+    theta_L: float = signal(0.0, "rad", "left rear wheel angle (continuous)")
+    theta_R: float = signal(0.0, "rad", "right rear wheel angle (continuous)")
+    v: float = signal(0.0, "m/s", "forward speed of the rear-axle midpoint O")
+    omega: float = signal(0.0, "rad/s", "yaw rate, > 0 turning left")
+    x: float = signal(0.0, "m", "position of O, floor x")
+    y: float = signal(0.0, "m", "position of O, floor y")
+    psi: float = signal(0.0, "rad", "heading of body x from floor x, CCW (continuous)")
 
 
 # --- rear-wheel kinematics (models.md §1, no slip) ------------------------------------------------------------
@@ -308,23 +316,6 @@ class Wheelchair(Model[ChairParams, ChairState, ChairInputs, ChairOutputs]):
     State = ChairState
     Inputs = ChairInputs
     Outputs = ChairOutputs
-    INPUTS = (
-        Signal("M_L", "N.m", "hand moment on the left wheel about its axle, > 0 pushing forward"),
-        Signal("M_R", "N.m", "hand moment on the right wheel about its axle, > 0 pushing forward"),
-        Signal("phi_L", "rad", "left caster angle, CCW from body x, 0 trailing straight (WSC only)"),
-        Signal("phi_R", "rad", "right caster angle, CCW from body x, 0 trailing straight (WSC only)"),
-    )
-    OUTPUTS = (
-        Signal("omega_L", "rad/s", "left rear wheel angular velocity, > 0 rolling forward"),
-        Signal("omega_R", "rad/s", "right rear wheel angular velocity, > 0 rolling forward"),
-        Signal("theta_L", "rad", "left rear wheel angle (continuous)"),
-        Signal("theta_R", "rad", "right rear wheel angle (continuous)"),
-        Signal("v", "m/s", "forward speed of the rear-axle midpoint O"),
-        Signal("omega", "rad/s", "yaw rate, > 0 turning left"),
-        Signal("x", "m", "position of O, floor x"),
-        Signal("y", "m", "position of O, floor y"),
-        Signal("psi", "rad", "heading of body x from floor x, CCW (continuous)"),
-    )
 
     def __init__(self, params: ChairParams | None = None) -> None:
         super().__init__(params or ChairParams())
@@ -332,6 +323,16 @@ class Wheelchair(Model[ChairParams, ChairState, ChairInputs, ChairOutputs]):
         self._h_max, self._r, self._b = self.params.h_max, c.r, c.b
         # Largest |a_ω| of any resistance: bounds how much a step (Δv, Δω) changes a contact speed.
         self._reach = max([abs(a_w) for _, _, a_w in c.fixed] + [math.hypot(c.x_s, c.y_s)])
+
+    def initial_state(self, **values: float) -> ChairState:
+        """The state at the parameters' initial speeds and pose (v0, omega0, x0, y0, psi0), wheel angles 0.
+
+        Any field of :class:`ChairState` given by keyword overrides them.
+        """
+        p = self.params
+        start = {"v": p.v0, "omega": p.omega0, "x": p.x0, "y": p.y0, "psi": p.psi0}
+        state: ChairState = super().initial_state(**{**start, **values})
+        return state
 
     def advance(self, state: ChairState, inputs: ChairInputs, h: float) -> ChairState:
         """Sub-steps of backward Euler in (v, ω), resistances implicit; trapezoidal pose and wheel angles.
