@@ -310,6 +310,17 @@ def test_builds_are_reproducible(native_fmus: dict[str, Path], tmp_path: Path) -
     assert again.read_bytes() == native_fmus[again.stem].read_bytes()
 
 
+def test_a_model_without_kernel_is_named(tmp_path: Path) -> None:
+    from wcfmi.fmi.builder import fmu_scripts
+    from wcfmi.native.layout import NativeBuildError
+
+    missing = [script for script in fmu_scripts() if script not in native_scripts()]
+    if not missing:
+        pytest.skip("every model has a kernel")
+    with pytest.raises(NativeBuildError, match="no native kernel"):
+        build_all_native(tmp_path, scripts=missing[:1])
+
+
 def test_fmpy_builds_the_sources(native_fmus: dict[str, Path], tmp_path: Path) -> None:
     """The source-code FMU compiles with fmpy's build (CMake, fmpy's headers) into a binary that simulates."""
     if shutil.which("cmake") is None:

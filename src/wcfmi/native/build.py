@@ -34,7 +34,7 @@ from typing import Any
 from xml.dom.minidom import parseString
 from xml.etree.ElementTree import Element, SubElement, fromstring, tostring
 
-from wcfmi.fmi.builder import DEFAULT_OUT, FMU_SCRIPTS, BuildProgress, BuildStep, fmu_scripts
+from wcfmi.fmi.builder import FMU_SCRIPTS, BuildProgress, BuildStep, fmu_scripts
 from wcfmi.fmi.description import GUID_NAMESPACE, Variable
 from wcfmi.fmi.slave import ModelSlave
 from wcfmi.native import C_SOURCES
@@ -50,6 +50,10 @@ SANITIZE = ("-O1", "-g", "-fsanitize=address,undefined", "-fno-omit-frame-pointe
 
 MINGW = "x86_64-w64-mingw32-gcc"
 """The MinGW-w64 cross compiler that builds ``binaries/win64`` when it is on PATH."""
+
+DEFAULT_NATIVE_OUT = Path("build") / "native"
+"""Default output folder of the native FMUs (git-ignored): not the Python FMUs' ``build/fmus``, since a native
+FMU has the same file name as the Python FMU of its model."""
 
 WRAPPER = "fmi2_wrapper.c"
 HEADERS = ("wcfmi_kernel.h", "wcfmi_fmu.h")
@@ -223,7 +227,7 @@ def _write(zf: zipfile.ZipFile, arcname: str, data: bytes) -> None:
     zf.writestr(info, data)
 
 
-def build_native_fmu(script: str | Path, out_dir: str | Path = DEFAULT_OUT, *, flags: Sequence[str] = FMU_CFLAGS,
+def build_native_fmu(script: str | Path, out_dir: str | Path = DEFAULT_NATIVE_OUT, *, flags: Sequence[str] = FMU_CFLAGS,
                      windows: bool | None = None) -> Path:
     """Build the native source-code FMU of one FMU script; return ``<out_dir>/<Name>.fmu``.
 
@@ -273,21 +277,23 @@ def build_native_fmu(script: str | Path, out_dir: str | Path = DEFAULT_OUT, *, f
     return target
 
 
-def build_all_native(out_dir: str | Path = DEFAULT_OUT, progress: BuildProgress | None = None, *,
-                     flags: Sequence[str] = FMU_CFLAGS, windows: bool | None = None) -> list[Path]:
-    """Build the native FMU of every model of ``fmus/`` that has a kernel; return the ``.fmu`` paths.
+def build_all_native(out_dir: str | Path = DEFAULT_NATIVE_OUT, progress: BuildProgress | None = None, *,
+                     scripts: Sequence[str | Path] | None = None, flags: Sequence[str] = FMU_CFLAGS,
+                     windows: bool | None = None) -> list[Path]:
+    """Build the native FMU of every model of ``fmus/`` that has a kernel (or of ``scripts``); return the paths.
 
-    ``progress`` is called before and after each FMU, as by :func:`wcfmi.fmi.builder.build_all`.
+    ``progress`` is called before and after each FMU, as by :func:`wcfmi.fmi.builder.build_all`. A script named
+    in ``scripts`` whose model has no kernel is a :class:`~wcfmi.native.layout.NativeBuildError`.
     """
-    scripts = native_scripts()
-    if not scripts:
+    chosen = [Path(s) for s in scripts] if scripts is not None else native_scripts()
+    if not chosen:
         raise NativeBuildError(f"no model of {FMU_SCRIPTS} has a native kernel in {C_SOURCES}")
     built = []
-    for index, script in enumerate(scripts, 1):
+    for index, script in enumerate(chosen, 1):
         if progress is not None:
-            progress(BuildStep(index, len(scripts), script))
+            progress(BuildStep(index, len(chosen), script))
         start = time.perf_counter()
         built.append(build_native_fmu(script, out_dir, flags=flags, windows=windows))
         if progress is not None:
-            progress(BuildStep(index, len(scripts), script, built[-1], time.perf_counter() - start))
+            progress(BuildStep(index, len(chosen), script, built[-1], time.perf_counter() - start))
     return built
