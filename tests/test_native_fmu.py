@@ -338,6 +338,36 @@ def test_fmpy_builds_the_sources(native_fmus: dict[str, Path], tmp_path: Path) -
     slave.unload()
 
 
+@pytest.mark.parametrize("name", NAMES)
+def test_libcosimpy_steps_it_as_fmpy(native_fmus: dict[str, Path], unzipped: dict[str, Path], name: str) -> None:
+    pytest.importorskip("libcosimpy")
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimManipulator import CosimManipulator
+    from libcosimpy.CosimObserver import CosimObserver
+    from libcosimpy.CosimSlave import CosimLocalSlave
+
+    log_output_level(CosimLogLevel.ERROR)
+    slave = Slave(unzipped[name])
+    slave.start()
+    inputs = signals(slave, 300)
+    expected = run(slave, inputs)
+    slave.unload()
+    execution = CosimExecution.from_step_size(step_size=1_000_000)
+    index = execution.add_local_slave(CosimLocalSlave(fmu_path=str(native_fmus[name]), instance_name=name))
+    observer, manipulator = CosimObserver.create_last_value(), CosimManipulator.create_override()
+    execution.add_observer(observer)
+    execution.add_manipulator(manipulator)
+    got = []
+    for row in inputs:
+        manipulator.slave_real_values(index, slave.inputs, list(map(float, row)))
+        assert execution.step()
+        flags = observer.last_boolean_values(index, slave.boolean_outputs) if slave.boolean_outputs else []
+        got.append([*observer.last_real_values(index, slave.real_outputs), *map(float, flags)])
+    # libcosim hands over steps from integer nanoseconds: they may differ from 1e-3 s by an ulp.
+    np.testing.assert_allclose(np.array(got), expected, rtol=1e-12, atol=1e-12)
+
+
 # --- any host: a plain C program, and the sanitizers --------------------------------------------------------
 
 def host_arguments(folder: Path) -> list[str]:
