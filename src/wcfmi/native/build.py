@@ -34,7 +34,7 @@ from typing import Any
 from xml.dom.minidom import parseString
 from xml.etree.ElementTree import Element, SubElement, fromstring, tostring
 
-from wcfmi.fmi.builder import FMU_SCRIPTS, BuildProgress, BuildStep, fmu_scripts
+from wcfmi.fmi.builder import FMU_SCRIPTS, BuildProgress, BuildStep, fmu_scripts, missing_requirements
 from wcfmi.fmi.description import GUID_NAMESPACE, Variable
 from wcfmi.fmi.slave import ModelSlave
 from wcfmi.native import C_SOURCES
@@ -87,8 +87,11 @@ def has_kernel(script: str | Path) -> bool:
 
 
 def native_scripts(folder: Path = FMU_SCRIPTS) -> list[Path]:
-    """The FMU scripts of ``folder`` whose model has a kernel, sorted."""
-    return [script for script in fmu_scripts(folder) if has_kernel(script)]
+    """The FMU scripts of ``folder`` whose model has a kernel, sorted.
+
+    Only those this Python can import are looked at (the CAN drive's needs python-can, and has no model).
+    """
+    return [script for script in fmu_scripts(folder) if not missing_requirements(script) and has_kernel(script)]
 
 
 # --- the model description: the Python FMU's, with only what must differ changed --------------------------------
