@@ -21,7 +21,9 @@ the build folder on relative paths, so two builds of the same sources give byte-
 
 from __future__ import annotations
 
+import ast
 import dataclasses
+import re
 import shutil
 import subprocess
 import tempfile
@@ -34,7 +36,7 @@ from typing import Any
 from xml.dom.minidom import parseString
 from xml.etree.ElementTree import Element, SubElement, fromstring, tostring
 
-from wcfmi.fmi.builder import FMU_SCRIPTS, BuildProgress, BuildStep, fmu_scripts, missing_requirements
+from wcfmi.fmi.builder import FMU_SCRIPTS, BuildProgress, BuildStep, fmu_scripts
 from wcfmi.fmi.description import GUID_NAMESPACE, Variable
 from wcfmi.fmi.slave import ModelSlave
 from wcfmi.native import C_SOURCES
@@ -81,17 +83,20 @@ def native_guid(name: str, version: str) -> uuid.UUID:
 
 
 def has_kernel(script: str | Path) -> bool:
-    """Whether the model of an FMU script has a native kernel (``c/<name>.c``)."""
-    layout = layout_of_fmu(fmu_class(script))
-    return (C_SOURCES / f"{layout.prefix[len('wc_'):]}.c").is_file()
+    """Whether the model of an FMU script has a native kernel (``c/<name>.c``).
+
+    The model name is the name of the script's one class (a thin script's FMU class), read without importing the
+    script (importing them all costs seconds: scipy, python-can); a script with several classes is imported.
+    """
+    tree = ast.parse(Path(script).read_text(encoding="utf-8"))
+    classes = [node.name for node in tree.body if isinstance(node, ast.ClassDef)]
+    name = classes[0] if len(classes) == 1 else fmu_class(script).__name__
+    return (C_SOURCES / f"{re.sub(r'(?<!^)(?=[A-Z])', '_', name).lower()}.c").is_file()  # as Layout.prefix
 
 
 def native_scripts(folder: Path = FMU_SCRIPTS) -> list[Path]:
-    """The FMU scripts of ``folder`` whose model has a kernel, sorted.
-
-    Only those this Python can import are looked at (the CAN drive's needs python-can, and has no model).
-    """
-    return [script for script in fmu_scripts(folder) if not missing_requirements(script) and has_kernel(script)]
+    """The FMU scripts of ``folder`` whose model has a kernel, sorted."""
+    return [script for script in fmu_scripts(folder) if has_kernel(script)]
 
 
 # --- the model description: the Python FMU's, with only what must differ changed --------------------------------

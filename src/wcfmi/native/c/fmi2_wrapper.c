@@ -161,6 +161,22 @@ const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
 
 const char *fmi2GetVersion(void) { return fmi2Version; }
 
+/* Whether every variable's field is within the kernel's struct of its causality (a table and a kernel compiled
+ * from different layouts would read and write past them). */
+static int fits(const wc_model *m) {
+    size_t vr;
+    for (vr = 0; vr < m->n_variables; ++vr) {
+        const wc_variable *v = &m->variables[vr];
+        size_t n = v->causality == WC_PARAMETER ? m->kernel->n_params
+                   : v->causality == WC_INPUT   ? m->kernel->n_inputs
+                                                : m->kernel->n_outputs;
+        if (v->field >= 0 && (size_t)v->field >= n) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
 fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
                               fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
                               fmi2Boolean visible, fmi2Boolean loggingOn) {
@@ -179,6 +195,13 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
                               "%s: this FMU is the native %s, GUID %s, for Co-Simulation only: not instantiated "
                               "as GUID %s, type %d", k->name, k->name, m->guid, fmuGUID ? fmuGUID : "(none)",
                               (int)fmuType);
+        }
+        return NULL;
+    }
+    if (!fits(m)) {
+        if (functions->logger != NULL) {
+            functions->logger(functions->componentEnvironment, name, fmi2Error, "logStatusError",
+                              "%s: the variable table does not fit the kernel's structs: rebuild the FMU", k->name);
         }
         return NULL;
     }
