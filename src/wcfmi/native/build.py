@@ -181,7 +181,11 @@ def fmu_source(layout: Layout, cls: type[ModelSlave], root: Element) -> str:
              f"extern const wc_kernel {layout.prefix}_kernel;", ""]
     rows = []
     for vr, (element, var) in enumerate(zip(elements, table, strict=True)):
-        meta = metas.get(var.name, {})
+        # A parameter of the parameter class is checked and named as Python's; an extra one of the FMU class (a
+        # table node) by its inclusive bounds.
+        where = f"{cls.parameters.__name__ if var.name in metas else cls.__name__}.{var.name}"
+        meta = metas.get(var.name) or ({"ge": var.min, "le": var.max, "description": var.description}
+                                       if var.causality == "parameter" else {})
         choices = layout.choices.get(var.name, ()) if var.type == "String" else ()
         if choices:
             lines.append(f"static const char *const choices_{vr}[] = {{{', '.join(map(c_string, choices))}}};")
@@ -195,7 +199,8 @@ def fmu_source(layout: Layout, cls: type[ModelSlave], root: Element) -> str:
         unit = var.unit or str(meta.get("unit", "1"))
         note = str(meta.get("description", var.description))
         rows.append("    {" + ", ".join([
-            c_string(var.name), _TYPES[var.type], _CAUSALITIES[var.causality], str(fields.get(var.name, -1)), start,
+            c_string(var.name), c_string(where), _TYPES[var.type], _CAUSALITIES[var.causality],
+            str(fields.get(var.name, -1)), start,
             c_string(start_text) if var.type == "String" else "NULL",
             "1" if lo is not None else "0", "1" if meta.get("gt") is not None else "0",
             "1" if hi is not None else "0", "1" if meta.get("lt") is not None else "0",
@@ -205,7 +210,7 @@ def fmu_source(layout: Layout, cls: type[ModelSlave], root: Element) -> str:
     lines += ["", "static const wc_variable variables[] = {", *rows, "};", "",
               f"static const char *const state_names[] = {{{', '.join(map(c_string, layout.state)) or 'NULL'}}};",
               "", "const wc_model wc_model_of_fmu = {",
-              f"    &{layout.prefix}_kernel, {c_string(root.get('guid', ''))}, {c_string(cls.parameters.__name__)},",
+              f"    &{layout.prefix}_kernel, {c_string(root.get('guid', ''))},",
               f"    {len(table)}, variables, state_names,", "};", ""]
     return "\n".join(lines)
 

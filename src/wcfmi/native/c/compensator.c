@@ -56,7 +56,8 @@ static double limit_command(double y, double previous, double omega_max, double 
     return y;
 }
 
-/* τ_ff of (F1): I (ω_cmd − ω_cmd⁻)/h + T_c tanh(ω_cmd/ω_ε) + b_v ω_cmd − k_M M (feedforward_torque, models.md §3). */
+/* τ_ff of (F1): I (ω_cmd − ω_cmd⁻)/h + T_c tanh(ω_cmd/ω_ε) + b_v ω_cmd − k_M M (feedforward_torque, models.md
+ * §3). */
 static double feedforward_torque(const wc_compensator_params *p, double command, double previous, double h,
                                  double M) {
     return p->I_dev * (command - previous) / h + p->T_c * tanh(command / p->omega_eps) + p->b_v * command

@@ -302,8 +302,8 @@ static int check_parameters(instance *c) {
             for (i = 0; i < v->n_choices && strcmp(c->texts[vr], v->choices[i]) != 0; ++i) {
             }
             if (i == v->n_choices) {
-                snprintf(c->kernel_msg, sizeof c->kernel_msg, "%s.%s = '%s': must be one of", c->m->params_class,
-                         v->name, c->texts[vr]);
+                snprintf(c->kernel_msg, sizeof c->kernel_msg, "%s = '%s': must be one of", v->where,
+                         c->texts[vr]);
                 for (i = 0; i < v->n_choices; ++i) {
                     size_t used = strlen(c->kernel_msg);
                     snprintf(c->kernel_msg + used, sizeof c->kernel_msg - used, "%s %s", i ? "," : "",
@@ -315,14 +315,18 @@ static int check_parameters(instance *c) {
             }
             x = (double)i;
         } else if (!isfinite(x)) {
-            snprintf(c->kernel_msg, sizeof c->kernel_msg, "%s.%s = %s %s: must be a finite number (%s)",
-                     c->m->params_class, v->name, repr(x, text, sizeof text), v->unit, v->note);
+            snprintf(c->kernel_msg, sizeof c->kernel_msg, "%s = %s %s: must be a finite number (%s)", v->where,
+                     repr(x, text, sizeof text), v->unit, v->note);
             return 0;
         } else if ((v->has_lo && (v->lo_strict ? !(x > v->lo) : !(x >= v->lo)))
                    || (v->has_hi && (v->hi_strict ? !(x < v->hi) : !(x <= v->hi)))) {
-            snprintf(c->kernel_msg, sizeof c->kernel_msg, "%s.%s = %s %s: must be %s (%s)", c->m->params_class,
-                     v->name, v->type == WC_REAL ? repr(x, text, sizeof text) : (snprintf(text, sizeof text,
-                     "%.0f", x), text), v->unit, v->range, v->note);
+            if (v->type == WC_REAL) {
+                repr(x, text, sizeof text);
+            } else { /* an Integer or Boolean, as Python's repr of an int */
+                snprintf(text, sizeof text, "%.0f", x);
+            }
+            snprintf(c->kernel_msg, sizeof c->kernel_msg, "%s = %s %s: must be %s (%s)", v->where, text, v->unit,
+                     v->range, v->note);
             return 0;
         }
         c->params[v->field] = x;

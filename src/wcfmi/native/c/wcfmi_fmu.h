@@ -16,6 +16,7 @@ enum wc_causality { WC_PARAMETER, WC_INPUT, WC_OUTPUT };
 
 typedef struct wc_variable {
     const char *name;
+    const char *where;          /* the name in messages, as Python's ("CompensatorParams.tau_f") */
     int type;                   /* enum wc_type */
     int causality;              /* enum wc_causality */
     int field;                  /* index in the kernel's params, inputs or outputs struct; -1: none (a free String) */
@@ -33,7 +34,6 @@ typedef struct wc_variable {
 typedef struct wc_model {
     const wc_kernel *kernel;
     const char *guid;           /* the native FMU's GUID: instantiation and saved states are checked against it */
-    const char *params_class;   /* the Python parameter class ("CompensatorParams"): messages name it as Python does */
     size_t n_variables;
     const wc_variable *variables;
     const char *const *state_names; /* the kernel's state fields (the Python model's State), for messages */
