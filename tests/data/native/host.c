@@ -4,9 +4,10 @@
  *
  * IN_VRS and OUT_VRS are comma-separated value references of Real inputs and outputs ("-" for none). The host
  * loads every FMU at once, instantiates each twice, steps both instances STEPS steps of 1 ms with the same
- * inputs (and checks they agree), saves the state of one, serializes it, restores it into the other and checks
- * that both continue alike, frees everything and unloads; then loads, steps, frees and unloads the first FMU
- * again; and last checks that no libpython is mapped in the process. Exit 0 when all went well. */
+ * inputs (and checks they agree), checks that a NaN input and a wrong reference are refused and logged, saves
+ * the state of one, serializes it, restores it into the other and checks that both continue alike, frees
+ * everything and unloads; then loads, steps, frees and unloads the first FMU again; and last checks that no
+ * libpython is mapped in the process. Exit 0 when all went well. */
 #include <dlfcn.h>
 #include <math.h>
 #include <stdarg.h>
@@ -41,18 +42,25 @@ typedef struct {
     size_t n_in, n_out;
 } fmu;
 
+/* Messages are counted by status, not printed: a clean run writes nothing (the sanitizer test reads stderr). */
 static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
                    fmi2String message, ...) {
+    int *counts = env;
+    char text[4096];
     va_list args;
-    (void)env;
+    (void)name;
+    (void)category;
     va_start(args, message);
-    fprintf(stderr, "[%s %d %s] ", name, (int)status, category);
-    vfprintf(stderr, message, args);
-    fprintf(stderr, "\n");
+    vsnprintf(text, sizeof text, message, args); /* formatted, as a host does */
     va_end(args);
+    if (status >= fmi2OK && status <= fmi2Pending) {
+        ++counts[status];
+    }
 }
 
-static const fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
+static int logged[fmi2Pending + 1];
+
+static const fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, logged};
 
 static int fail(const char *what, const char *detail) {
     fprintf(stderr, "host: %s %s\n", what, detail);
@@ -133,6 +141,25 @@ static int step(const fmu *f, fmi2Component a, fmi2Component b, int k) {
     return 1;
 }
 
+/* The refusals, logged and survived: a NaN input is a Discard with the state kept, a reference that names no
+ * variable an Error; the instance steps on afterwards. */
+static int refusals(const fmu *f, fmi2Component a, int k) {
+    double nan_input = NAN, y;
+    fmi2ValueReference nowhere = 1000000;
+    int discards = logged[fmi2Discard], errors = logged[fmi2Error];
+    if (f->n_in == 0) {
+        return 1;
+    }
+    if (f->set_real(a, f->in, 1, &nan_input) != fmi2OK || f->do_step(a, 1e-3 * k, 1e-3, fmi2True) != fmi2Discard
+        || logged[fmi2Discard] != discards + 1) {
+        return fail("a NaN input is not a logged Discard:", f->guid);
+    }
+    if (f->get_real(a, &nowhere, 1, &y) != fmi2Error || logged[fmi2Error] != errors + 1) {
+        return fail("a reference to no variable is not a logged Error:", f->guid);
+    }
+    return 1;
+}
+
 /* Save a's state, serialize it, restore it into b through a deserialized copy. */
 static int copy_state(const fmu *f, fmi2Component a, fmi2Component b) {
     fmi2FMUstate saved = NULL, restored = NULL;
@@ -199,6 +226,9 @@ int main(int argc, char **argv) {
         }
     }
     for (i = 0; i < n; ++i) {
+        if (!refusals(&fmus[i], a[i], steps)) {
+            return 1;
+        }
         for (k = 0; k < 10; ++k) { /* b diverges, then gets a's state back: both continue alike */
             if (fmus[i].set_real(b[i], fmus[i].in, fmus[i].n_in, (double[MAX_VRS]){1.0}) != fmi2OK
                 || fmus[i].do_step(b[i], 1e-3 * (steps + k), 1e-3, fmi2True) != fmi2OK) {
