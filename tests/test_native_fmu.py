@@ -304,6 +304,18 @@ def test_load_free_reload(unzipped: dict[str, Path], name: str) -> None:
     assert np.array_equal(results[0], results[1]) and np.array_equal(results[0], results[2])
 
 
+@pytest.mark.parametrize("name", NAMES)
+def test_only_fmi2_functions_are_exported(unzipped: dict[str, Path], name: str) -> None:
+    """Nothing else of an FMU (kernel, variable table) is visible to the host or to another FMU."""
+    if shutil.which("nm") is None:
+        pytest.skip("no nm")
+    so = unzipped[name] / "binaries" / "linux64" / f"{name}.so"
+    listed = subprocess.run(["nm", "-D", "--defined-only", str(so)], capture_output=True, text=True, check=True)
+    symbols = {line.split()[-1] for line in listed.stdout.splitlines() if line.strip()}
+    assert {"fmi2Instantiate", "fmi2DoStep", "fmi2SerializeFMUstate"} <= symbols
+    assert {s for s in symbols if not s.startswith("fmi2")} == set()
+
+
 def test_builds_are_reproducible(native_fmus: dict[str, Path], tmp_path: Path) -> None:
     script = native_scripts()[0]
     again = build_native_fmu(script, tmp_path)
