@@ -8,6 +8,7 @@ parametrized over the models that have a kernel, so a kernel that lands is cover
 from __future__ import annotations
 
 import math
+import re
 import shutil
 import subprocess
 import zipfile
@@ -306,7 +307,8 @@ def test_load_free_reload(unzipped: dict[str, Path], name: str) -> None:
 
 @pytest.mark.parametrize("name", NAMES)
 def test_only_fmi2_functions_are_exported(unzipped: dict[str, Path], name: str) -> None:
-    """Nothing else of an FMU (kernel, variable table) is visible to the host or to another FMU."""
+    """Nothing else of an FMU (kernel, variable table) is visible to the host or to another FMU; the DLL, when
+    built, exports the same and needs only Windows' own libraries."""
     if shutil.which("nm") is None:
         pytest.skip("no nm")
     so = unzipped[name] / "binaries" / "linux64" / f"{name}.so"
@@ -314,6 +316,13 @@ def test_only_fmi2_functions_are_exported(unzipped: dict[str, Path], name: str) 
     symbols = {line.split()[-1] for line in listed.stdout.splitlines() if line.strip()}
     assert {"fmi2Instantiate", "fmi2DoStep", "fmi2SerializeFMUstate"} <= symbols
     assert {s for s in symbols if not s.startswith("fmi2")} == set()
+    dll = unzipped[name] / "binaries" / "win64" / f"{name}.dll"
+    if dll.is_file() and shutil.which("x86_64-w64-mingw32-objdump"):
+        table = subprocess.run(["x86_64-w64-mingw32-objdump", "-p", str(dll)], capture_output=True, text=True,
+                               check=True).stdout
+        exported = set(re.findall(r"^\s*\[\s*\d+\]\s+(\w+)$", table, flags=re.MULTILINE))
+        assert exported == symbols
+        assert set(re.findall(r"DLL Name: (\S+)", table)) <= {"KERNEL32.dll", "msvcrt.dll"}
 
 
 def test_builds_are_reproducible(native_fmus: dict[str, Path], tmp_path: Path) -> None:
