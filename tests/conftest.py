@@ -46,24 +46,3 @@ def drive_fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
         found[fmu.stem] = fmu
         found[f"{fmu.stem}/"] = Path(extract(str(fmu), unzipdir=str(out / fmu.stem)))
     return found
-
-
-@pytest.fixture(scope="session")
-def native_fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
-    """Every native FMU (each model with a kernel), built once from this checkout, by model name."""
-    pytest.importorskip("fmpy")
-    from wcfmi.native.build import build_all_native
-
-    return {fmu.stem: fmu for fmu in build_all_native(tmp_path_factory.mktemp("native_fmus"))}
-
-
-@pytest.fixture(scope="session")
-def native_twins(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
-    """The Python FMU of every model that has a native FMU, built once from this checkout, by model name."""
-    pytest.importorskip("fmpy")
-    pytest.importorskip("pythonfmu")
-    from wcfmi.fmi.builder import build_fmu
-    from wcfmi.native.build import native_scripts
-
-    out = tmp_path_factory.mktemp("native_twins")
-    return {fmu.stem: fmu for fmu in (build_fmu(script, out) for script in native_scripts())}

@@ -144,14 +144,17 @@ def test_cross_field_check(kernel: KernelLibrary) -> None:
 
 
 @pytest.fixture(scope="module")
-def fmu_folders(native_fmus: dict[str, Path], native_twins: dict[str, Path],
-                tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
-    """The native Compensator FMU and its Python twin, extracted."""
-    from fmpy import extract
+def fmu_folders(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    """The native Compensator FMU and its Python twin, built and extracted."""
+    fmpy = pytest.importorskip("fmpy")
+    pytest.importorskip("pythonfmu")
+    from wcfmi.fmi.builder import build_fmu
+    from wcfmi.native.build import build_native_fmu
 
     out = tmp_path_factory.mktemp("compensator_fmus")
-    return (Path(extract(str(native_fmus["Compensator"]), unzipdir=str(out / "native"))),
-            Path(extract(str(native_twins["Compensator"]), unzipdir=str(out / "python"))))
+    return (Path(fmpy.extract(str(build_native_fmu(SCRIPT, out / "native", windows=False)),
+                              unzipdir=str(out / "native" / "unzipped"))),
+            Path(fmpy.extract(str(build_fmu(SCRIPT, out / "python")), unzipdir=str(out / "python" / "unzipped"))))
 
 
 @settings(max_examples=50, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,

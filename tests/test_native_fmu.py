@@ -1,7 +1,7 @@
 """Every native FMU, from any host: fmpy validates and simulates it as its Python twin, its status semantics and
 FMU state hold, and a plain C host (no Python in the process) and a sanitizer build run it without a finding.
 
-The FMUs are built once per session (``native_fmus``, ``native_twins`` in conftest.py); every test is
+The FMUs are built once for the module (``native_fmus``, ``native_twins``); every test is
 parametrized over the models that have a kernel, so a kernel that lands is covered without a change here.
 """
 
@@ -39,6 +39,22 @@ from wcfmi.native.layout import fmu_class  # noqa: E402
 NAMES = [fmu_class(script).__name__ for script in native_scripts()]
 HOST = Path(__file__).parent / "data" / "native" / "host.c"
 DISCARD, ERROR, FATAL = 2, 3, 4
+
+
+@pytest.fixture(scope="module")
+def native_fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """Every native FMU (each model with a kernel), built once from this checkout, by model name."""
+    return {fmu.stem: fmu for fmu in build_all_native(tmp_path_factory.mktemp("native_fmus"))}
+
+
+@pytest.fixture(scope="module")
+def native_twins(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """The Python FMU of every model that has a native FMU, built once from this checkout, by model name."""
+    pytest.importorskip("pythonfmu")
+    from wcfmi.fmi.builder import build_fmu
+
+    out = tmp_path_factory.mktemp("native_twins")
+    return {fmu.stem: fmu for fmu in (build_fmu(script, out) for script in native_scripts())}
 
 
 @pytest.fixture(scope="module")
