@@ -20,6 +20,7 @@ import pytest
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
+from conftest import needs
 from wcfmi.models.compensator import Compensator, CompensatorParams
 from wcfmi.native.kernel import KernelLibrary
 from wcfmi.native.layout import fmu_class, layout_of_fmu
@@ -144,17 +145,16 @@ def test_cross_field_check(kernel: KernelLibrary) -> None:
 
 
 @pytest.fixture(scope="module")
-def fmu_folders(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
-    """The native Compensator FMU and its Python twin, built and extracted."""
-    fmpy = pytest.importorskip("fmpy")
-    pytest.importorskip("pythonfmu")
-    from wcfmi.fmi.builder import build_fmu
+def fmu_folders(built_fmus: dict[str, Path], tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    """The native Compensator FMU, built, and its Python twin (the session's), extracted."""
+    needs("fmpy")
+    from fmpy import extract
+
     from wcfmi.native.build import build_native_fmu
 
     out = tmp_path_factory.mktemp("compensator_fmus")
-    return (Path(fmpy.extract(str(build_native_fmu(SCRIPT, out / "native", windows=False)),
-                              unzipdir=str(out / "native" / "unzipped"))),
-            Path(fmpy.extract(str(build_fmu(SCRIPT, out / "python")), unzipdir=str(out / "python" / "unzipped"))))
+    return (Path(extract(str(build_native_fmu(SCRIPT, out, windows=False)), unzipdir=str(out / "native"))),
+            Path(extract(str(built_fmus["Compensator"]), unzipdir=str(out / "python"))))
 
 
 @settings(max_examples=50, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,

@@ -1,7 +1,8 @@
 """Every native FMU, from any host: fmpy validates and simulates it as its Python twin, its status semantics and
 FMU state hold, and a plain C host (no Python in the process) and a sanitizer build run it without a finding.
 
-The FMUs are built once for the module (``native_fmus``, ``native_twins``); every test is
+The native FMUs are built once for the module (``native_fmus``), the Python ones once per session
+(``built_fmus``); every test is
 parametrized over the models that have a kernel, so a kernel that lands is covered without a change here.
 """
 
@@ -19,7 +20,10 @@ from xml.etree.ElementTree import Element, fromstring, tostring
 import numpy as np
 import pytest
 
-fmpy = pytest.importorskip("fmpy")
+from conftest import needs
+
+needs("fmpy")
+
 from fmpy import extract, read_model_description, simulate_fmu  # noqa: E402
 from fmpy.fmi1 import FMICallException  # noqa: E402
 from fmpy.validation import validate_fmu  # noqa: E402
@@ -48,13 +52,9 @@ def native_fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
 
 
 @pytest.fixture(scope="module")
-def native_twins(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
-    """The Python FMU of every model that has a native FMU, built once from this checkout, by model name."""
-    pytest.importorskip("pythonfmu")
-    from wcfmi.fmi.builder import build_fmu
-
-    out = tmp_path_factory.mktemp("native_twins")
-    return {fmu.stem: fmu for fmu in (build_fmu(script, out) for script in native_scripts())}
+def native_twins(built_fmus: dict[str, Path]) -> dict[str, Path]:
+    """The Python FMU of every model that has a native FMU (the session's), by model name."""
+    return {name: built_fmus[name] for name in NAMES}
 
 
 @pytest.fixture(scope="module")
@@ -377,7 +377,7 @@ def test_fmpy_builds_the_sources(native_fmus: dict[str, Path], tmp_path: Path) -
 
 @pytest.mark.parametrize("name", NAMES)
 def test_libcosimpy_steps_it_as_fmpy(native_fmus: dict[str, Path], unzipped: dict[str, Path], name: str) -> None:
-    pytest.importorskip("libcosimpy")
+    needs("libcosimpy")
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimManipulator import CosimManipulator
