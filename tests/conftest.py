@@ -111,7 +111,7 @@ def ssp_dir(tmp_path_factory: pytest.TempPathFactory, built_fmus: dict[str, Path
     (``ssp_copy`` is theirs to change).
     """
     folder = tmp_path_factory.mktemp("ssp") / "ssp"
-    shutil.copytree(SSP, folder, ignore=shutil.ignore_patterns("*.fmu", "__pycache__", "*.part"))
+    shutil.copytree(SSP, folder, ignore=shutil.ignore_patterns("*.fmu", "__pycache__", "*.part", "native"))
     for fmu in built_fmus.values():
         shutil.copyfile(fmu, folder / "resources" / fmu.name)
     return folder

@@ -48,7 +48,7 @@ def test_asking_for_the_can_drive_by_name_fails_with_the_same_hint(tmp_path: Pat
 
 def test_run_builds_what_it_needs_and_simulates(tmp_path: Path) -> None:
     folder = tmp_path / "ssp"
-    shutil.copytree(REPO / "ssp", folder, ignore=shutil.ignore_patterns("*.fmu", "__pycache__", "*.part"))
+    shutil.copytree(REPO / "ssp", folder, ignore=shutil.ignore_patterns("*.fmu", "__pycache__", "*.part", "native"))
     out = tmp_path / "run.csv"
     done = wcfmi_without_can("run", str(folder), "--stop-time", "0.2", "--output", str(out))
     assert done.returncode == 0, done.stderr

@@ -27,9 +27,14 @@ def build(args: argparse.Namespace) -> int:
     """``wcfmi build``: build every FMU of ``fmus/`` (or the scripts given) into ``--out``."""
     from wcfmi.fmi.builder import DEFAULT_OUT, build_all
 
-    out = Path(args.out) if args.out else DEFAULT_OUT
     scripts = args.scripts or None
-    for path in build_all(out, scripts, progress=print_build_progress):
+    if args.native:
+        from wcfmi.native.build import DEFAULT_NATIVE_OUT, build_all_native
+
+        built = build_all_native(Path(args.out or DEFAULT_NATIVE_OUT), print_build_progress, scripts=scripts)
+    else:
+        built = build_all(Path(args.out) if args.out else DEFAULT_OUT, scripts, progress=print_build_progress)
+    for path in built:
         print(path)
     return 0
 
@@ -95,4 +100,6 @@ def add_verbs(verbs: Any) -> None:
     p_build.add_argument("--out", metavar="DIR", help="output folder (default: build/fmus, git-ignored; the SSP "
                          "systems use ssp/resources)")
     p_build.add_argument("scripts", nargs="*", metavar="SCRIPT.py", help="FMU scripts (default: all of fmus/)")
+    p_build.add_argument("--native", action="store_true", help="build the native (C) source-code FMUs instead, of "
+                         "every model with a kernel (default folder: build/native)")
     p_build.set_defaults(func=build)

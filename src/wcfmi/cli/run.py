@@ -76,6 +76,9 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--progress", action="store_true", help="show a progress bar on stderr")
     parser.add_argument("--in-process", action="store_true", help="run pythonfmu FMUs' Python slaves in-process, "
                         "without their binary (same results, faster; wcfmi.master.pyslave)")
+    parser.add_argument("--native", action="store_true", help="run the native (C) twin of every wcfmi FMU that has "
+                        "one in its place (same interface and numbers, no Python inside; built into native/ "
+                        "beside the FMUs on first use)")
     drive = parser.add_argument_group("the real drive", "the CiA 402 drive pair over CAN in the plant's place")
     drive.add_argument("--plant", choices=("fmu", "can"), help="the motor plant: the MotorPlant FMU, or the drive "
                        "over CAN (default: can for a variant whose plant is annotated so, e.g. RealDrive, else fmu)")
@@ -101,7 +104,7 @@ def run(args: argparse.Namespace) -> int:
     path = Path(args.ssp) if args.ssp else REPO_SSP
     overrides = Overrides([(comp, read_parameter_set(file)) for comp, file in args.parameter_set],
                           dict(args.param))
-    system = load_system(path, args.variant)
+    system = load_system(path, args.variant, native=args.native)
     plants = [c.name for c in system.elements if is_can_drive(c.annotations)]
     if args.plant == "can" or (plants and args.plant != "fmu"):
         return _run_on_drive(args, path, overrides, system, plants or ["plant"])
@@ -158,7 +161,7 @@ def _run(args: argparse.Namespace, path: Path, overrides: Overrides, substitutes
 
     demo = args.ssp is None
     execution, system = open_system(path, args.variant, overrides=overrides, step=args.step, algorithm=args.algorithm,
-                                    in_process=args.in_process, substitutes=substitutes)
+                                    in_process=args.in_process, native=args.native, substitutes=substitutes)
     with execution:
         experiment = system.default_experiment
         stop = args.stop_time or (experiment.stop_time if experiment and experiment.stop_time else DEMO_STOP_TIME)

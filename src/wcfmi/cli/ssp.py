@@ -19,17 +19,26 @@ if TYPE_CHECKING:
     from wcfmi.ssp import System
 
 
-def load_system(path: Path, variant: str | None) -> System:
-    """The variant as :func:`~wcfmi.master.system.open_system` will read it (its FMUs built first)."""
-    from wcfmi.master.system import ensure_fmus
+def load_system(path: Path, variant: str | None, *, native: bool = False) -> System:
+    """The variant as :func:`~wcfmi.master.system.open_system` will read it (its FMUs built first).
+
+    ``native``: the native twins of its FMUs built too, where the FMUs are in a folder (an archive's are built by
+    the run itself).
+    """
+    from wcfmi.master.system import ensure_fmus, native_folder, native_twins
     from wcfmi.ssp import load
 
     start = time.perf_counter()
     built = ensure_fmus(path, variant, progress=fmu.print_build_progress)
+    system = _load_archive(path, variant) if path.suffix == ".ssp" else load(path, variant)
+    folder = native_folder(system) if native and path.suffix != ".ssp" else None
+    if folder is not None:
+        before = {p.name for p in folder.glob("*.fmu")}
+        built += [p for p in native_twins(system, folder, fmu.print_build_progress).values() if p.name not in before]
     if built:  # the first run (or one after a model edit) builds the FMUs: say so, with the time it took
         print(f"FMUs built into {built[0].parent} in {time.perf_counter() - start:.1f} s (later runs reuse them)",
               file=sys.stderr)
-    return _load_archive(path, variant) if path.suffix == ".ssp" else load(path, variant)
+    return system
 
 
 def validate(args: argparse.Namespace) -> int:

@@ -84,33 +84,77 @@ def ensure_fmus(path: str | Path, variant: str | None = None, *, progress: Build
     return [p for p in built if p in missing]
 
 
-def _out_of_date(fmu: Path) -> bool:
-    """Whether ``fmu`` was built from a script of ``fmus/`` whose current build would differ (see ensure_fmus)."""
-    import re
+def _built_from(fmu: Path) -> tuple[Path, str, str] | None:
+    """(script, slave module name, embedded script text) of an FMU that :mod:`wcfmi.fmi.builder` built.
+
+    None for an FMU of another origin.
+    """
     import zipfile
 
-    from wcfmi.fmi.builder import fmu_scripts, script_text
+    from wcfmi.fmi.builder import fmu_scripts
 
     try:
         with zipfile.ZipFile(fmu) as archive:
             module = archive.read("resources/slavemodule.txt").decode("utf-8").strip()
             if not module.startswith("wcfmi_fmu_"):
-                return False
+                return None
             embedded = archive.read(f"resources/{module}.py").decode("utf-8")
     except (KeyError, OSError, zipfile.BadZipFile, UnicodeDecodeError):
-        return False
+        return None
     for script in fmu_scripts():
-        name = f"wcfmi_fmu_{re.sub(r'[^0-9A-Za-z_]', '_', script.stem)}_"
-        if not module.startswith(name):
-            continue
-        vendored = _current_vendored(script)
-        if module[len(name):].count("_") == vendored.count("_"):
-            current = f"{name}{vendored}"
-            stale = module != current or embedded != script_text(script, f"wcfmi_{vendored}")
-            if stale:
-                logger.info("%s is out of date (built as %s, the checkout gives %s)", fmu, module, current)
-            return stale
-    return False
+        name = _module_prefix(script)
+        if module.startswith(name) and module[len(name):].count("_") == _current_vendored(script).count("_"):
+            return script, module, embedded
+    return None
+
+
+def _module_prefix(script: Path) -> str:
+    """How the builder's module names of the FMU of ``script`` start (then the embedded package's suffix)."""
+    import re
+
+    return f"wcfmi_fmu_{re.sub(r'[^0-9A-Za-z_]', '_', script.stem)}_"
+
+
+def _out_of_date(fmu: Path) -> bool:
+    """Whether ``fmu`` was built from a script of ``fmus/`` whose current build would differ (see ensure_fmus)."""
+    from wcfmi.fmi.builder import script_text
+
+    origin = _built_from(fmu)
+    if origin is None:
+        return False
+    script, module, embedded = origin
+    vendored = _current_vendored(script)
+    current = _module_prefix(script) + vendored
+    stale = module != current or embedded != script_text(script, f"wcfmi_{vendored}")
+    if stale:
+        logger.info("%s is out of date (built as %s, the checkout gives %s)", fmu, module, current)
+    return stale
+
+
+def native_folder(system: System) -> Path | None:
+    """Where the native twins of a folder package's FMUs are kept: ``native/`` beside them.
+
+    None if the FMUs are in several folders.
+    """
+    sources = {system.source_path(c).parent for c in system.elements}
+    return sources.pop() / "native" if len(sources) == 1 else None
+
+
+def native_twins(system: System, out_dir: Path, progress: BuildProgress | None = None) -> dict[str, Path]:
+    """The native FMU to run in place of each component's wcfmi Python FMU whose model has a kernel.
+
+    Built into ``out_dir`` where missing or out of date (:func:`wcfmi.native.build.ensure_native`); by component
+    name. Components whose FMU has no native twin keep their FMU.
+    """
+    from wcfmi.native.build import ensure_native, has_kernel
+
+    scripts = {}
+    for c in system.elements:
+        origin = _built_from(system.source_path(c))
+        if origin is not None and has_kernel(origin[0]):
+            scripts[c.name] = origin[0]
+    built = ensure_native(sorted(set(scripts.values())), out_dir, progress)
+    return {name: built[script.stem] for name, script in scripts.items()}
 
 
 _VENDORED: dict[Path, str] = {}
@@ -159,7 +203,8 @@ def component_parameters(system: System, overrides: Overrides | None = None) -> 
 def open_system(path: str | Path, variant: str | None = None, *, overrides: Overrides | None = None,
                 step: float | None = None, algorithm: str | None = None, workdir: str | Path | None = None,
                 build_missing: bool = True, logging_on: bool = True, in_process: bool = False,
-                substitutes: Mapping[str, Component] | None = None) -> tuple[Execution, System]:
+                native: bool = False, substitutes: Mapping[str, Component] | None = None,
+                ) -> tuple[Execution, System]:
     """Load and validate an SSP package, instantiate its FMUs with their parameters, return the execution.
 
     Parameters
@@ -181,6 +226,10 @@ def open_system(path: str | Path, variant: str | None = None, *, overrides: Over
     in_process
         Run pythonfmu FMUs' slave classes in-process, without their binary
         (:class:`~wcfmi.master.pyslave.PythonSlaveComponent`: same results, faster); other FMUs as usual.
+    native
+        Run the native twin (C, :mod:`wcfmi.native`) of every wcfmi FMU whose model has one, in its place: the
+        same interface, the same numbers. They are built into ``native/`` beside the FMUs (a cache) or, for an
+        archive, into the run's folder.
     substitutes
         Components to use instead of the FMUs of the same instance names (the real drive over CAN for
         ``plant``, a :class:`~wcfmi.master.component.ModelComponent`); the package's parameters for those
@@ -220,11 +269,14 @@ def open_system(path: str | Path, variant: str | None = None, *, overrides: Over
         unknown = sorted(set(substitutes or {}) - {c.name for c in system.elements})
         if unknown:
             raise MasterError(f"substitutes {unknown} name no component of {system.variant}")
+        archive = Path(path).suffix == ".ssp"  # unpacked into the run's folder: its twins are built there too
+        twins = native_twins(system, (None if archive else native_folder(system)) or run_dir / "native") if native \
+            else {}
         for c in system.elements:
             if substitutes and c.name in substitutes:
                 components.append(substitutes[c.name])
                 continue
-            fmu = system.source_path(c)
+            fmu = twins.get(c.name, system.source_path(c))
             typed = _typed(c.name, values[c.name], fmu)
             if in_process and is_python_fmu(fmu):
                 components.append(PythonSlaveComponent(c.name, fmu, parameters=typed, workdir=run_dir / "fmus"))

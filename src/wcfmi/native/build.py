@@ -310,3 +310,55 @@ def build_all_native(out_dir: str | Path = DEFAULT_NATIVE_OUT, progress: BuildPr
         if progress is not None:
             progress(BuildStep(index, len(chosen), script, built[-1], time.perf_counter() - start))
     return built
+
+
+def _inputs_digest(script: Path) -> str:
+    """A hash of everything a native FMU is built from: the C sources, the script and the wcfmi it imports."""
+    import hashlib
+
+    import wcfmi
+
+    digest = hashlib.sha256()
+    root = Path(wcfmi.__file__).parent
+    for path in sorted([*C_SOURCES.glob("*.[ch]"), script, *root.rglob("*.py")]):
+        digest.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
+    return digest.hexdigest()
+
+
+def ensure_native(scripts: Sequence[str | Path], out_dir: str | Path, progress: BuildProgress | None = None,
+                  ) -> dict[str, Path]:
+    """The native FMUs of ``scripts`` in ``out_dir`` (a cache), built where missing or made from other sources.
+
+    Returns the FMU path by script stem. Each FMU has a stamp beside it, the hash of what it was built from; the
+    binaries are for this platform only (no win64).
+    """
+    out = Path(out_dir)
+    chosen = [Path(s) for s in scripts]
+    digests = {script: _inputs_digest(script) for script in chosen}
+    stale = [script for script in chosen if _stamped(out, script) != digests[script]]
+    found: dict[str, Path] = {}
+    for index, script in enumerate(stale, 1):
+        if progress is not None:
+            progress(BuildStep(index, len(stale), script))
+        start = time.perf_counter()
+        fmu = build_native_fmu(script, out, windows=False)
+        _stamp(out, script).write_text(f"{digests[script]} {fmu.name}\n", encoding="utf-8")
+        if progress is not None:
+            progress(BuildStep(index, len(stale), script, fmu, time.perf_counter() - start))
+    for script in chosen:
+        found[script.stem] = out / _stamp(out, script).read_text(encoding="utf-8").split()[1]
+    return found
+
+
+def _stamp(out: Path, script: Path) -> Path:
+    return out / f".{script.stem}.stamp"
+
+
+def _stamped(out: Path, script: Path) -> str | None:
+    """The digest that the FMU of ``script`` in ``out`` was built from, if both its stamp and the FMU are there."""
+    stamp = _stamp(out, script)
+    if not stamp.is_file():
+        return None
+    digest, _, name = stamp.read_text(encoding="utf-8").strip().partition(" ")
+    return digest if (out / name).is_file() else None
+
