@@ -1,0 +1,216 @@
+/* The User kernel: the C twin of the User FMU with source = "synthetic", wcfmi.models.propulsion.synthetic
+ * (models.md §4, "Synthetic user"): the push clock, half-sine pushes scaled at each onset by the cruising PI
+ * regulator, and the hand impedance Z_h = m_h s + b_h + k_h/s of wcfmi.models.hand (models.md §3, "Passivity and
+ * minimal virtual mass") when hand_impedance is set. Without it the impedance is zero, as the Python model makes
+ * it (HandImpedance(0, 0, 0)), so that both do the same operations on the same doubles. Every expression is the
+ * Python one, operation for operation. */
+#include <math.h>
+#include <stdio.h>
+
+#include "User_layout.h"
+#include "wcfmi_kernel.h"
+
+/* Python's math.pi, the double nearest to π (C99 has no M_PI). */
+#define WC_PI 3.141592653589793
+
+/* Cycles by which a time may fall short of a push onset and still count as it (synthetic.ONSET_TOLERANCE). */
+#define ONSET_TOLERANCE 1e-9
+
+/* What SyntheticUser.__init__ derives once: the HandConstants it keeps and its regulator tuple. */
+typedef struct {
+    double w_p;       /* π / T_p = π f / duty [rad/s], the rate of the half-sine */
+    double cos_beta;  /* cos β, sin β of the non-tangential force's angle out of the wheel plane */
+    double sin_beta;
+    double K;         /* k_h r_h², b_h r_h², m_h r_h²: the impedance about the axle (0 without the hand) */
+    double B;
+    double I_h;
+    double v_target;  /* the target speed, 0 (no regulation) when a push adds no speed (gain 0) [m/s] */
+    double gain;      /* r M̄_peak T_p (2/π) / I_plan: the speed a push at scale 1 adds, as planned [m/s] */
+    double r_cadence; /* r f: the mean speed over a cycle per radian of mean wheel angle turned [m/s/rad] */
+} user_derived;
+
+/* user_model and SyntheticUser.__init__: the synthetic source only, its constants and regulator (models.md §4). */
+static int setup(const double *params, void *derived, char *msg, size_t len) {
+    const wc_user_params *p = (const wc_user_params *)params;
+    user_derived *d = (user_derived *)derived;
+    const double r2 = p->r_h * p->r_h;
+    const int hand = p->hand_impedance != 0.0;
+    double gain;
+    if (p->source == WC_USER_SOURCE_PLAYBACK) {
+        snprintf(msg, len, "source = playback: the native User FMU plays no recordings; use the Python FMU");
+        return WC_ERROR;
+    }
+    if (p->source != WC_USER_SOURCE_SYNTHETIC) {
+        snprintf(msg, len, "source = %.17g: not the index of one of synthetic, playback (what drives the user)",
+                 p->source);
+        return WC_ERROR;
+    }
+    d->w_p = WC_PI * p->cadence / p->duty;
+    d->cos_beta = cos(p->beta);
+    d->sin_beta = sin(p->beta);
+    d->K = (hand ? p->k_h : 0.0) * r2;
+    d->B = (hand ? p->b_h : 0.0) * r2;
+    d->I_h = (hand ? p->m_h : 0.0) * r2;
+    gain = p->r * 0.5 * (p->M_peak_L + p->M_peak_R) * (p->duty / p->cadence) * (2.0 / WC_PI) / p->I_plan;
+    d->v_target = gain > 0.0 ? p->v_target : 0.0;
+    d->gain = gain;
+    d->r_cadence = p->r * p->cadence;
+    return WC_OK;
+}
+
+/* The state at rest (UserState(): hands off, time 0, no onset seen, scale 1). */
+static void init(const double *params, const void *derived, const double *inputs, double *state) {
+    wc_user_state *x = (wc_user_state *)state;
+    const wc_user_state rest = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                                0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0};
+    (void)params;
+    (void)derived;
+    (void)inputs;
+    *x = rest;
+}
+
+/* τ since the onset of the push under way at t, or −1 in recovery: onsets at t_start + k/f, pushes of duty/f
+ * (time_in_push, models.md §4). Python's math.floor gives an int k; as a double it is the same whole number. */
+static double time_in_push(double t, double t_start, double cadence, double duty) {
+    const double cycles = (t - t_start) * cadence;
+    const double k = floor(cycles + ONSET_TOLERANCE);
+    const double phase = cycles - k;
+    if (k < 0.0 || phase >= duty) {
+        return -1.0;
+    }
+    return phase > 0.0 ? phase / cadence : 0.0;
+}
+
+/* One hand τ into a push (hand_on_rim, models.md §3 and §4): M = M_ff + K (θ_ref − θ) + B (ω_ref − ω)
+ * + I_h (α_ref − α) about the planned motion of a wheel of inertia I_plan, then F_t = M/r_h, F_n = F_grip
+ * + κ_n |F_t| split radially and axially by β, and (Fx, Fy) at the hand angle φ_on + θ − θ_on. A hand not yet
+ * touching starts its push now: θ_on, ω_on from the wheel. out = (M, Fx, Fy, Fz). */
+static void hand_on_rim(const wc_user_params *p, const user_derived *d, double tau, double M_peak, double theta,
+                        double omega, double alpha, double touching, double *theta_on, double *omega_on,
+                        double out[4]) {
+    double x, s, a, a_T, M, F_t, F_r, phi_h, cos_h, sin_h, F_in;
+    if (touching < 0.5) {
+        *omega_on = omega;
+        *theta_on = theta - omega * tau;
+    }
+    x = d->w_p * tau;
+    s = sin(x);
+    a = M_peak / p->I_plan;
+    a_T = a / d->w_p;
+    M = M_peak * s + d->K * (*theta_on + *omega_on * tau + a_T * (tau - s / d->w_p) - theta)
+        + d->B * (*omega_on + a_T * (1.0 - cos(x)) - omega) + d->I_h * (a * s - alpha);
+    F_t = M / p->r_h;
+    F_r = -(p->F_grip + p->kappa_n * fabs(F_t));
+    phi_h = p->phi_on + theta - *theta_on;
+    cos_h = cos(phi_h);
+    sin_h = sin(phi_h);
+    F_in = F_r * d->cos_beta;
+    out[0] = M;
+    out[1] = F_t * cos_h + F_in * sin_h;
+    out[2] = F_in * cos_h - F_t * sin_h;
+    out[3] = -F_r * d->sin_beta;
+}
+
+/* The cruising regulator (push_scale, models.md §4): scale = clip(s_int + k_p (v_target − v_now)/g, 0, s_max),
+ * s_int ← max(0, s_int + k_i (v_target − v̄)/g), the integral held while the scale clips. */
+static void push_scale(const wc_user_params *p, const user_derived *d, double v_now, double v_mean, double *scale,
+                       double *s_int) {
+    const double next = *s_int + p->k_p * (d->v_target - v_now) / d->gain;
+    double learnt;
+    if (next > p->s_max) {
+        *scale = p->s_max;
+        return;
+    }
+    if (next < 0.0) {
+        *scale = 0.0;
+        return;
+    }
+    *scale = next;
+    learnt = *s_int + p->k_i * (d->v_target - v_mean) / d->gain;
+    *s_int = learnt > 0.0 ? learnt : 0.0; /* Python's max(0.0, x): x only if x > 0 */
+}
+
+/* SyntheticUser.advance (models.md §4): count the step (time t_base + n h, never a running sum), then both hands
+ * at its end from the inputs held over it; a push's onset first sets its scale from the regulator. */
+static int advance(const double *params, const void *derived, double *state, const double *inputs, double h,
+                   char *msg, size_t len) {
+    const wc_user_params *p = (const wc_user_params *)params;
+    const user_derived *d = (const user_derived *)derived;
+    const wc_user_inputs *u = (const wc_user_inputs *)inputs;
+    wc_user_state *x = (wc_user_state *)state;
+    double tau, steer, hand_L[4], hand_R[4];
+    (void)msg;
+    (void)len;
+    if (h == x->h_last) {
+        x->n += 1.0;
+    } else {
+        x->t_base = x->t_base + x->n * x->h_last;
+        x->n = 1.0;
+    }
+    x->h_last = h;
+    tau = time_in_push(x->t_base + x->n * h, p->t_start, p->cadence, p->duty);
+    if (tau < 0.0) { /* recovery: hands off, no push memory; the speeds kept for the next onset's ω̇ */
+        x->M_L = x->M_R = x->Fx_L = x->Fx_R = x->Fy_L = x->Fy_R = x->Fz_L = x->Fz_R = 0.0;
+        x->contact_L = x->contact_R = 0.0;
+        x->theta_on_L = x->theta_on_R = x->omega_on_L = x->omega_on_R = 0.0;
+        x->omega_prev_L = u->omega_L;
+        x->omega_prev_R = u->omega_R;
+        return WC_OK;
+    }
+    if (x->contact_L < 0.5 && d->v_target > 0.0) { /* a push starts: its effort from the cycle just ended */
+        const double th_onset = 0.5 * (u->theta_L + u->theta_R - (u->omega_L + u->omega_R) * tau);
+        const double v_now = 0.5 * p->r * (u->omega_L + u->omega_R);
+        const double v_mean = x->cycles > 0.5 ? d->r_cadence * (th_onset - x->theta_cycle) : v_now;
+        push_scale(p, d, v_now, v_mean, &x->scale, &x->s_int);
+        x->theta_cycle = th_onset;
+        x->cycles = 1.0;
+    }
+    steer = u->steer > 1.0 ? 1.0 : u->steer < -1.0 ? -1.0 : u->steer;
+    hand_on_rim(p, d, tau, x->scale * p->M_peak_L * (1.0 - steer), u->theta_L, u->omega_L,
+                (u->omega_L - x->omega_prev_L) / h, x->contact_L, &x->theta_on_L, &x->omega_on_L, hand_L);
+    hand_on_rim(p, d, tau, x->scale * p->M_peak_R * (1.0 + steer), u->theta_R, u->omega_R,
+                (u->omega_R - x->omega_prev_R) / h, x->contact_R, &x->theta_on_R, &x->omega_on_R, hand_R);
+    x->M_L = hand_L[0];
+    x->M_R = hand_R[0];
+    x->Fx_L = hand_L[1];
+    x->Fx_R = hand_R[1];
+    x->Fy_L = hand_L[2];
+    x->Fy_R = hand_R[2];
+    x->Fz_L = hand_L[3];
+    x->Fz_R = hand_R[3];
+    x->contact_L = x->contact_R = 1.0;
+    x->omega_prev_L = u->omega_L;
+    x->omega_prev_R = u->omega_R;
+    return WC_OK;
+}
+
+/* SyntheticUser.outputs: the outputs kept in the state (its first ten fields). */
+static void outputs(const double *params, const void *derived, const double *state, double *out) {
+    const wc_user_state *x = (const wc_user_state *)state;
+    wc_user_outputs *y = (wc_user_outputs *)out;
+    (void)params;
+    (void)derived;
+    y->M_L = x->M_L;
+    y->M_R = x->M_R;
+    y->Fx_L = x->Fx_L;
+    y->Fx_R = x->Fx_R;
+    y->Fy_L = x->Fy_L;
+    y->Fy_R = x->Fy_R;
+    y->Fz_L = x->Fz_L;
+    y->Fz_R = x->Fz_R;
+    y->contact_L = x->contact_L;
+    y->contact_R = x->contact_R;
+}
+
+const wc_kernel wc_user_kernel = {
+    "User",
+    sizeof(wc_user_params) / sizeof(double),
+    sizeof(wc_user_state) / sizeof(double),
+    sizeof(wc_user_inputs) / sizeof(double),
+    sizeof(wc_user_outputs) / sizeof(double),
+    sizeof(user_derived),
+    setup,
+    init,
+    advance,
+    outputs,
+};
