@@ -1,0 +1,412 @@
+"""The native User kernel (native/c/user.c) against the synthetic user, step by step (models.md §3 and §4).
+
+The Python model is built as the User FMU builds it (``ModelSlave._start_model``: the parameter dataclass from
+the parameter values, then the FMU's ``make_model``, which reads ``source``, ``hand_impedance`` and the hand's
+m_h, b_h, k_h from its extra variables, and ``initial_state``); the kernel gets the same values through the
+layout of the same FMU. Both run the same inputs from their own initial states and are compared at every step.
+Physical checks run through the kernel alone, so that a kernel bug shows as physics, not only as a mismatch.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from wcfmi.models.propulsion.synthetic import SyntheticUser
+from wcfmi.native.kernel import KernelLibrary
+from wcfmi.native.layout import NativeBuildError, fmu_class, layout_of_fmu
+from wcfmi.recordings.playback import SOURCES
+
+FMU = fmu_class(Path(__file__).resolve().parents[1] / "fmus" / "user.py")
+LAYOUT = layout_of_fmu(FMU, choices={"source": SOURCES})
+SLAVE = FMU(instance_name="python twin")
+TABLE = {v.name: (vr, v) for vr, v in enumerate(FMU.variable_table())}
+DEFAULTS: dict[str, Any] = {v.name: v.start for v in FMU.variable_table() if v.causality == "parameter"}
+STEPS = 1000
+RTOL = ATOL = 1e-12
+STATE = LAYOUT.state
+OUTPUTS = tuple(v.name for v in LAYOUT.outputs)
+
+
+def param_vector(values: Mapping[str, Any]) -> list[float]:
+    """The params struct for parameter values by name (defaults for the rest; a choice as its index)."""
+    merged = {**DEFAULTS, **values}
+    return [float(LAYOUT.choices[v.name].index(merged[v.name])) if v.name in LAYOUT.choices
+            else float(merged[v.name]) for v in LAYOUT.params]
+
+
+def python_model(values: Mapping[str, Any]) -> SyntheticUser:
+    """The model the Python FMU makes of these parameter values (defaults for the rest), set as a host sets them."""
+    for name, value in {**DEFAULTS, **values}.items():
+        vr, var = TABLE[name]
+        setter: Callable[[list[int], list[Any]], None] = {
+            "Real": SLAVE.set_real, "Boolean": SLAVE.set_boolean, "String": SLAVE.set_string}[var.type]
+        setter([vr], [value])
+    model = SLAVE.make_model(FMU.parameters(**SLAVE.parameter_values()))
+    assert isinstance(model, SyntheticUser)
+    return model
+
+
+@pytest.fixture(scope="module")
+def kernel() -> Iterator[KernelLibrary]:
+    """One compiled kernel for the module; each run sets its parameters."""
+    lib = KernelLibrary(LAYOUT, param_vector({}))
+    yield lib
+    lib.close()
+
+
+def assert_rows_close(what: str, native: list[Sequence[float]], python: list[Sequence[float]],
+                      names: Sequence[str]) -> None:
+    """Every row within RTOL relative (ATOL absolute near zero); the first difference named otherwise."""
+    a, b = np.array(native, dtype=np.float64), np.array(python, dtype=np.float64)
+    bad = ~(np.abs(a - b) <= ATOL + RTOL * np.abs(b))
+    if bad.any():
+        k, j = (int(i) for i in np.argwhere(bad)[0])
+        raise AssertionError(f"step {k}: {what} {names[j]}: native {a[k, j]!r} != Python {b[k, j]!r} "
+                             f"(diff {a[k, j] - b[k, j]:.3g})")
+
+
+
+# --- the runs: open-loop wheel motions, or a wheel driven by the user -------------------------------------------
+
+@dataclass(frozen=True)
+class Steps:
+    """STEPS communication steps in [1e-4, 2e-3] s: one size, blocks of one size each, or each its own (seed)."""
+
+    sizes: tuple[float, ...]
+    seed: int | None = None
+
+    def values(self) -> list[float]:
+        if self.seed is not None:
+            return np.random.default_rng(self.seed).uniform(1e-4, 2e-3, STEPS).tolist()
+        block = STEPS // len(self.sizes) + 1
+        return [self.sizes[k // block] for k in range(STEPS)]
+
+
+@dataclass(frozen=True)
+class Smooth:
+    """Open-loop wheels: ω = mean + swing sin(rate t + phase) per side, θ its integral from ``offset``."""
+
+    mean: tuple[float, float]
+    swing: tuple[float, float]
+    rate: float
+    phase: tuple[float, float]
+    offset: tuple[float, float]
+
+    def __call__(self, k: int, t: float) -> tuple[float, ...]:
+        w = [self.mean[s] + self.swing[s] * math.sin(self.rate * t + self.phase[s]) for s in (0, 1)]
+        th = [self.offset[s] + self.mean[s] * t - self.swing[s] / self.rate * math.cos(self.rate * t + self.phase[s])
+              for s in (0, 1)]
+        return (th[0], th[1], w[0], w[1])
+
+
+@dataclass(frozen=True)
+class Piecewise:
+    """Open-loop wheels: speeds held over blocks of steps, the angles off their integral (jumps between blocks)."""
+
+    levels: tuple[tuple[float, float], ...]
+    offset: tuple[float, float]
+
+    def __call__(self, k: int, t: float) -> tuple[float, ...]:
+        w = self.levels[k // (STEPS // len(self.levels) + 1)]
+        return (self.offset[0] + w[0] * t, self.offset[1] + w[1] * t, w[0], w[1])
+
+
+@dataclass
+class Wheel:
+    """A test double of both wheels: inertia I, a resistance c sign(ω) + b ω, driven by the user's last moments.
+
+    Integrated exactly over a step (acceleration constant), read by the user at the step's start: one step of
+    delay each way, as a co-simulation master gives it.
+    """
+
+    inertia: float
+    coulomb: float
+    viscous: float
+    omega0: float
+
+    def __post_init__(self) -> None:
+        self.theta = [0.0, 0.0]
+        self.omega = [self.omega0, self.omega0]
+
+    def advance(self, moments: tuple[float, float], h: float) -> None:
+        for side in (0, 1):
+            w = self.omega[side]
+            accel = (moments[side] - math.copysign(self.coulomb, w) - self.viscous * w) / self.inertia
+            self.theta[side] += w * h + 0.5 * accel * h * h
+            self.omega[side] = w + accel * h
+
+
+@dataclass(frozen=True)
+class Steer:
+    """The steering input: mean + swing sin(rate k 1e-3) at step k, beyond ±1 at times (clipped by the user)."""
+
+    mean: float
+    swing: float
+    rate: float
+
+    def __call__(self, k: int) -> float:
+        return self.mean + self.swing * math.sin(self.rate * k * 1e-3)
+
+
+@dataclass(frozen=True)
+class Run:
+    """One randomized run: every parameter value, the steps, the wheels and the steering."""
+
+    values: dict[str, Any]
+    steps: Steps
+    wheels: Smooth | Piecewise | Wheel
+    steer: Steer
+
+
+@st.composite
+def steps_of(draw: st.DrawFn) -> Steps:
+    kind = draw(st.sampled_from(["constant", "blocks", "each"]))
+    if kind == "constant":
+        return Steps((draw(st.one_of(st.sampled_from([1e-4, 5e-4, 1e-3, 2e-3]), st.floats(1e-4, 2e-3))),))
+    if kind == "blocks":
+        return Steps(tuple(draw(st.lists(st.floats(1e-4, 2e-3), min_size=2, max_size=6))))
+    return Steps((), draw(st.integers(0, 2**32 - 1)))
+
+
+@st.composite
+def user_values(draw: st.DrawFn, duration: float, h0: float) -> dict[str, Any]:
+    """Every parameter across its declared range, timed so that pushes start within a run of ``duration`` s."""
+    return {
+        # cadence (0, 5]: a few pushes per run up to 5 Hz, slow ones, or a cycle of a whole number of steps
+        "cadence": draw(st.one_of(st.floats(0.05, 5.0), st.just(5.0),
+                                  st.floats(1.0, 8.0).map(lambda c: min(5.0, c / duration)),
+                                  st.integers(1, 20).map(lambda m: min(5.0, 1.0 / (m * 100 * h0))))),
+        "duty": draw(st.one_of(st.floats(0.01, 0.99), st.just(0.35))),
+        "M_peak_L": draw(st.one_of(st.just(0.0), st.floats(0.0, 100.0))),
+        "M_peak_R": draw(st.one_of(st.just(0.0), st.floats(0.0, 100.0))),
+        # t_start > 0: within the run, often on a step (the onset tolerance), at times after it (no push)
+        "t_start": draw(st.one_of(st.floats(0.0, 0.5 * duration, exclude_min=True),
+                                  st.floats(0.0, 0.1 * duration, exclude_min=True),
+                                  st.integers(1, 300).map(lambda k: k * h0), st.integers(1, 100).map(lambda k: k * h0),
+                                  st.floats(duration, 2.0 * duration))),
+        "r_h": draw(st.floats(0.05, 0.5)),
+        "phi_on": draw(st.floats(-math.pi, math.pi)),
+        "F_grip": draw(st.floats(0.0, 100.0)),
+        "kappa_n": draw(st.floats(0.0, 3.0)),
+        "beta": draw(st.floats(-math.pi / 2, math.pi / 2)),
+        "I_plan": draw(st.floats(0.1, 20.0)),
+        # v_target >= 0: 0 (no regulation) in a quarter of the runs
+        "v_target": draw(st.integers(0, 3).flatmap(lambda k: st.just(0.0) if k == 0 else st.floats(0.0, 3.0))),
+        "r": draw(st.floats(0.1, 0.5)),
+        "s_max": draw(st.one_of(st.just(1.0), st.floats(1.0, 5.0))),
+        "k_p": draw(st.floats(0.0, 2.0, exclude_max=True)),
+        "k_i": draw(st.floats(0.0, 1.0, exclude_max=True)),
+        "hand_impedance": draw(st.booleans()),
+        "m_h": draw(st.floats(0.0, 5.0)),
+        "b_h": draw(st.floats(0.0, 200.0)),
+        "k_h": draw(st.floats(0.0, 2000.0)),
+        "F_contact": draw(st.floats(0.0, 50.0)),
+        "t_offset": draw(st.floats(-10.0, 10.0)),
+    }
+
+
+@st.composite
+def wheel_motion(draw: st.DrawFn, omega_target: float) -> Smooth | Piecewise:
+    """Open-loop wheels about the target speed (reversing too), smooth or piecewise constant."""
+    scale = omega_target if omega_target > 0.0 else 5.0
+    near = st.floats(0.7, 1.3)  # about the target: pushes the regulator neither clips nor skips
+    factor = st.one_of(st.floats(-0.5, 2.0), near, near).map(lambda q: q * scale)
+    offset = (draw(st.floats(-20.0, 20.0)), draw(st.floats(-20.0, 20.0)))
+    if draw(st.booleans()):
+        swing = st.floats(0.0, 1.5).map(lambda q: q * scale)
+        return Smooth((draw(factor), draw(factor)), (draw(swing), draw(swing)), draw(st.floats(0.1, 20.0)),
+                      (draw(st.floats(0.0, 6.3)), draw(st.floats(0.0, 6.3))), offset)
+    return Piecewise(tuple(draw(st.lists(st.tuples(factor, factor), min_size=1, max_size=8))), offset)
+
+
+@st.composite
+def user_runs(draw: st.DrawFn) -> Run:
+    steps = draw(steps_of())
+    h = steps.values()
+    values = draw(user_values(sum(h), h[0]))
+    omega_target = values["v_target"] / values["r"]
+    wheels: Smooth | Piecewise | Wheel
+    if draw(st.booleans()):
+        wheels = draw(wheel_motion(omega_target))
+    else:  # a wheel the user drives: its regulator acts on the speed it makes (start-up, cruise, coast)
+        wheels = Wheel(max(values["I_plan"] * draw(st.floats(0.3, 3.0)), 1.0), draw(st.floats(0.0, 5.0)),
+                       draw(st.floats(0.0, 2.0)),
+                       draw(st.one_of(st.just(0.0), st.floats(-0.5, 2.0), st.floats(0.7, 1.3))) * omega_target)
+    return Run(values, steps, wheels, Steer(draw(st.floats(-1.5, 1.5)), draw(st.floats(0.0, 1.0)),
+                                            draw(st.floats(0.0, 10.0))))
+
+
+def run_both(kernel: KernelLibrary, run: Run) -> tuple[np.ndarray, np.ndarray]:
+    """Both twins over the run, compared at every step: the inputs and the Python states, by step."""
+    model = python_model(run.values)
+    kernel.set_params(param_vector(run.values))
+    wheels, steer = run.wheels, run.steer
+    t = 0.0
+    inputs: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, steer(0))
+    py_state = SLAVE.initial_state(model, model.Inputs._make(inputs))
+    c_state = kernel.initial_state(inputs)
+    assert_rows_close("initial state", [c_state], [py_state], STATE)
+    rows_in, py_rows, c_rows = [], [], []
+    for k, h in enumerate(run.steps.values()):
+        if isinstance(wheels, Wheel):
+            inputs = (*wheels.theta, *wheels.omega, steer(k))
+            wheels.advance((py_state[0], py_state[1]), h)
+        else:
+            inputs = (*wheels(k, t), steer(k))
+        py_state, py_out = model.step(py_state, inputs, h)
+        c_state, c_out = kernel.step(c_state, inputs, h)
+        rows_in.append(inputs)
+        py_rows.append((*py_state, *py_out))
+        c_rows.append((*c_state, *c_out))
+        t += h
+    assert_rows_close("state/output", c_rows, py_rows, (*STATE, *OUTPUTS))
+    return np.array(rows_in), np.array(py_rows)[:, :len(STATE)]
+
+
+def regimes(values: Mapping[str, Any], inputs: np.ndarray, states: np.ndarray) -> set[str]:
+    """What a run went through: push onsets, the regulator's clips and learning, the hand impedance, reversals."""
+    x = dict(zip(STATE, states.T, strict=True))
+    onsets = int(np.sum(np.diff(x["contact_L"]) > 0.5))
+    regulated = values["v_target"] > 0.0 and values["M_peak_L"] + values["M_peak_R"] > 0.0
+    seen = set()
+    if onsets:
+        seen.add("hand impedance" if values["hand_impedance"] else "pure source")
+    if regulated and onsets >= 2:
+        seen.add("mean speed of a cycle")
+    if regulated and np.any(x["scale"] == values["s_max"]):
+        seen.add("scale clipped at s_max")
+    if regulated and np.any(x["scale"] == 0.0):
+        seen.add("scale clipped at 0")
+    if np.any((x["scale"] > 0.0) & (x["scale"] < values["s_max"]) & (x["cycles"] > 0.5)):
+        seen.add("scale within its range")
+    if np.any(np.diff(x["s_int"]) != 0.0):
+        seen.add("integral learns")
+    if np.any(x["t_base"] > 0.0):
+        seen.add("step size changed")
+    if np.any(np.diff(np.sign(inputs[:, 2])) != 0.0):
+        seen.add("wheel reverses")
+    if np.any(np.abs(inputs[:, 4]) > 1.0):
+        seen.add("steer clipped")
+    return seen
+
+
+REGIMES = ("pure source", "hand impedance", "mean speed of a cycle", "scale clipped at s_max", "scale clipped at 0",
+           "scale within its range", "integral learns", "step size changed", "wheel reverses", "steer clipped")
+
+
+def test_equals_the_python_model_at_every_step(kernel):
+    seen: Counter[str] = Counter()
+
+    @settings(max_examples=200, deadline=None)
+    @given(run=user_runs())
+    def check(run: Run) -> None:
+        seen.update(regimes(run.values, *run_both(kernel, run)))
+
+    check()
+    # The runs reach every branch of the step (hypothesis draws afresh each time: each is in >= 15 of 200).
+    for regime in REGIMES:
+        assert seen[regime] >= 5, f"only {seen[regime]} of 200 runs reach '{regime}': {dict(seen)}"
+
+
+# --- the interface and the refusals ----------------------------------------------------------------------------
+
+def test_layout_has_the_source_choice_and_no_recording_fields():
+    names = [v.name for v in LAYOUT.params]
+    assert "source" in names and "hand_impedance" in names
+    assert "recording_L" not in names and "recording_R" not in names
+    assert LAYOUT.choices["source"] == SOURCES
+
+
+def test_playback_is_refused_with_a_message(kernel):
+    with pytest.raises(NativeBuildError, match="source = playback: the native User FMU plays no recordings; "
+                                               "use the Python FMU"):
+        kernel.set_params(param_vector({"source": "playback"}))
+    kernel.set_params(param_vector({}))
+
+
+# --- physics through the kernel alone ---------------------------------------------------------------------------
+
+def kernel_run(kernel: KernelLibrary, seconds: float, h: float,
+               motion: Callable[[float], tuple[float, float]] = lambda t: (0.0, 0.0), **values: Any) -> np.ndarray:
+    """The kernel over ``seconds`` at step h, both wheels at ``motion(t) = (θ, ω)`` at each step's end (the time
+    at which the user evaluates its hands): its outputs by step."""
+    kernel.set_params(param_vector(values))
+    state = kernel.initial_state((0.0,) * 5)
+    rows = []
+    for k in range(round(seconds / h)):
+        theta, omega = motion((k + 1) * h)
+        state, out = kernel.step(state, (theta, theta, omega, omega, 0.0), h)
+        rows.append(out)
+    return np.array(rows)
+
+
+@pytest.mark.parametrize(("cadence", "duty", "t_start"), [(1.0, 0.35, 0.25), (1.3, 0.4, 0.3), (2.5, 0.2, 0.01)])
+def test_push_count_over_ten_seconds_is_cadence_times_time(kernel, cadence, duty, t_start):
+    # Onsets at t_start + k/f: f × 10 s pushes in the 10 s from t_start (the next one at its end), each of duty/f
+    # in contact.
+    h = 1e-3
+    out = kernel_run(kernel, t_start + 10.0 - h, h, cadence=cadence, duty=duty, t_start=t_start, v_target=0.0)
+    contact = out[:, OUTPUTS.index("contact_L")]
+    onsets = np.flatnonzero(np.diff(np.concatenate([[0.0], contact])) > 0.5)
+    assert len(onsets) == round(cadence * 10.0)
+    t_end = (onsets + 1) * h  # row k holds the outputs at (k + 1) h
+    assert np.allclose(t_end, t_start + np.arange(len(onsets)) / cadence, atol=h)
+    assert np.sum(contact) * h == pytest.approx(len(onsets) * duty / cadence, abs=len(onsets) * h)
+    assert np.array_equal(contact, out[:, OUTPUTS.index("contact_R")])
+
+
+def test_an_unregulated_push_peaks_at_m_peak_mid_push(kernel):
+    # v_target = 0: every push is M_peak sin(π τ/T_p), whatever the wheel does: its peak M_peak at τ = T_p/2.
+    h = 1e-4
+    out = kernel_run(kernel, 1.0, h, lambda t: (3.0 * t, 3.0), v_target=0.0, M_peak_L=12.0, M_peak_R=7.0)
+    for name, peak in (("M_L", 12.0), ("M_R", 7.0)):
+        moment = out[:, OUTPUTS.index(name)]
+        k = int(np.argmax(moment))
+        assert moment[k] == pytest.approx(peak, rel=1e-6)
+        assert (k + 1) * h == pytest.approx(0.25 + 0.35 / 2, abs=h)
+
+
+def test_a_wheel_moving_as_planned_feels_the_intended_moment(kernel):
+    # With the hand impedance, a wheel that moves as the user plans (that of inertia I_plan under M_ff from rest at
+    # the onset) gets M = M_ff; one held at rest gets more (K θ_ref + B ω_ref + I_h α_ref, models.md §4). Up to
+    # the backward difference ω̇ of the speed inputs: I_h a w_p h / 2 ≈ 1e-4 N·m here.
+    h, t_start, M_peak, I_plan, T_p = 1e-4, 0.25, 10.0, 4.15, 0.35
+    a, w_p = M_peak / I_plan, math.pi / T_p
+
+    def planned(t: float) -> tuple[float, float]:
+        tau = min(max(t - t_start, 0.0), T_p)
+        return a / w_p * (tau - math.sin(w_p * tau) / w_p), a / w_p * (1.0 - math.cos(w_p * tau))
+
+    p = {"v_target": 0.0, "M_peak_L": M_peak, "M_peak_R": M_peak, "I_plan": I_plan, "t_start": t_start,
+         "hand_impedance": True}
+    pushing = slice(round(t_start / h) + 1, round((t_start + T_p) / h) - 1)
+    tau = np.arange(1, round(0.7 / h) + 1)[pushing] * h - t_start
+    intended = M_peak * np.sin(w_p * tau)
+    as_planned = kernel_run(kernel, 0.7, h, planned, **p)[pushing, OUTPUTS.index("M_L")]
+    assert np.max(np.abs(as_planned - intended)) < 1e-3
+    held = kernel_run(kernel, 0.7, h, **p)[pushing, OUTPUTS.index("M_L")]
+    assert np.all(held[10:] > intended[10:] + 1e-3), "a wheel held at rest does not get more than M_ff"
+
+
+@pytest.mark.parametrize("v_ratio", [0.0, 0.9, 1.0, 1.5])
+def test_a_regulated_push_from_a_steady_speed_is_scaled_as_planned(kernel, v_ratio):
+    # The first push from a wheel at the steady speed v: scale = clip(k_p (v_target − v)/g, 0, s_max) (s_int = 0),
+    # g = r M_peak T_p (2/π)/I_plan (models.md §4): at rest the start-up push at s_max, at the target none.
+    p = {"v_target": 1.2, "k_p": 0.8, "s_max": 3.0, "r": 0.3, "M_peak_L": 10.0, "M_peak_R": 10.0, "duty": 0.35,
+         "cadence": 1.0, "I_plan": 4.15}
+    gain = p["r"] * p["M_peak_L"] * p["duty"] / p["cadence"] * (2.0 / math.pi) / p["I_plan"]
+    v = v_ratio * p["v_target"]
+    scale = min(p["s_max"], max(0.0, p["k_p"] * (p["v_target"] - v) / gain))
+    omega = v / p["r"]
+    out = kernel_run(kernel, 1.0, 1e-3, lambda t: (omega * t, omega), **p)
+    assert np.max(out[:, OUTPUTS.index("M_L")]) == pytest.approx(scale * p["M_peak_L"], rel=1e-4, abs=1e-9)
