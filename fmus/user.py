@@ -1,5 +1,6 @@
 """FMU ``User``: the hand-moment source, a synthetic user or the playback of SmartWheel recordings."""
 
+from types import MappingProxyType
 from typing import Any
 
 from wcfmi.fmi import ModelSlave, Variable
@@ -16,6 +17,7 @@ class User(ModelSlave):
     model = SyntheticUser
     parameters = SyntheticUserParams
     description = "Wheelchair user: synthetic periodic pushes (optionally with hand impedance) or recorded pushes"
+    extra_choices = MappingProxyType({"source": SOURCES})
 
     @classmethod
     def extra_variables(cls) -> tuple[Variable, ...]:

@@ -27,7 +27,7 @@ from wcfmi.native.layout import NativeBuildError, fmu_class, layout_of_fmu
 from wcfmi.recordings.playback import SOURCES
 
 FMU = fmu_class(Path(__file__).resolve().parents[1] / "fmus" / "user.py")
-LAYOUT = layout_of_fmu(FMU, choices={"source": SOURCES})
+LAYOUT = layout_of_fmu(FMU)
 SLAVE = FMU(instance_name="python twin")
 TABLE = {v.name: (vr, v) for vr, v in enumerate(FMU.variable_table())}
 DEFAULTS: dict[str, Any] = {v.name: v.start for v in FMU.variable_table() if v.causality == "parameter"}
@@ -321,10 +321,12 @@ def test_equals_the_python_model_at_every_step(kernel):
 # --- the interface and the refusals ----------------------------------------------------------------------------
 
 def test_layout_has_the_source_choice_and_no_recording_fields():
+    # The User FMU declares the choices of source (extra_choices): any layout of it, a native build's too, has them.
     names = [v.name for v in LAYOUT.params]
     assert "source" in names and "hand_impedance" in names
     assert "recording_L" not in names and "recording_R" not in names
     assert LAYOUT.choices["source"] == SOURCES
+    assert layout_of_fmu(FMU, choices={"source": SOURCES}) == LAYOUT
 
 
 def test_playback_is_refused_with_a_message(kernel):

@@ -119,6 +119,9 @@ class ModelSlave(Fmi2Slave):  # type: ignore[misc]
     """Display unit by variable name, over the default (``deg`` for every angle)."""
     step_size: ClassVar[float] = 1e-3
     """Default communication step [s] written into ``<DefaultExperiment>``."""
+    extra_choices: ClassVar[Mapping[str, tuple[str, ...]]] = MappingProxyType({})
+    """The choices of the String parameters of :meth:`extra_variables` that have them, by name (the native
+    FMU's layout gives each a field, :mod:`wcfmi.native.layout`)."""
     author = "wcfmi (after Chénier, Bigras & Aissaoui, ÉTS Montréal)"
     license = "Apache-2.0"
     copyright = "wcfmi authors"

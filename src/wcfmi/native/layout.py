@@ -82,9 +82,13 @@ def fmu_class(script: str | Path) -> type[ModelSlave]:
 
 
 def layout_of_fmu(cls: type[ModelSlave], choices: Mapping[str, tuple[str, ...]] | None = None) -> Layout:
-    """The layout of the Python FMU class ``cls``; ``choices`` adds those of its extra String parameters."""
+    """The layout of the Python FMU class ``cls``; ``choices`` adds to those it declares or overrides some.
+
+    The choices of its String parameters come from the parameter dataclass's metadata and, for the extra
+    parameters, from :attr:`~wcfmi.fmi.slave.ModelSlave.extra_choices`.
+    """
     return layout_of(cls.__name__, cls.variable_table(), cls.model.State._fields,
-                     {**choices_of([cls.parameters]), **(choices or {})})
+                     {**choices_of([cls.parameters]), **cls.extra_choices, **(choices or {})})
 
 
 def _comment(variable: Variable) -> str:
