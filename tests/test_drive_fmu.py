@@ -17,7 +17,6 @@ from __future__ import annotations
 import gc
 import math
 import shutil
-import uuid
 import zipfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -26,8 +25,9 @@ from typing import Any
 import numpy as np
 import pytest
 
-fmpy = pytest.importorskip("fmpy")
-pytest.importorskip("pythonfmu")
+from conftest import needs
+
+needs("fmpy", "pythonfmu", "can", "canopen")
 
 from fmpy import read_model_description  # noqa: E402
 from fmpy.fmi1 import FMICallException  # noqa: E402
@@ -78,17 +78,6 @@ def profile(k: int) -> list[float]:
     t = k * H
     return [2.0 * math.sin(2 * math.pi * t), -1.5 * math.sin(3.0 * t), 0.5 * math.sin(5.0 * t), 0.0,
             5.0 * math.cos(3 * math.pi * t), -3.0]
-
-
-@pytest.fixture
-def bus() -> BusConfig:
-    return BusConfig("virtual", f"fmu-test-{uuid.uuid4().hex}")
-
-
-@pytest.fixture
-def sim(bus: BusConfig) -> Iterator[SimulatedDrive]:
-    with SimulatedDrive(bus.open()) as drive:
-        yield drive
 
 
 @pytest.fixture
@@ -293,8 +282,8 @@ def test_a_bad_parameter_is_an_error_at_initialization(drive_fmus: dict[str, Pat
 # --- the ergometer through the master, CanDrive.fmu in the MotorPlant's place ------------------------------
 
 
-def test_the_master_runs_the_ergometer_on_the_can_drive_fmu(ssp_dir: Path, drive_fmus: dict[str, Path],
-                                                               tmp_path: Path) -> None:
+def test_the_master_runs_the_ergometer_on_the_can_drive_fmu(ssp_dir: Path, ssp_copy: Path,
+                                                               drive_fmus: dict[str, Path]) -> None:
     """SystemStructure.ssd with ``plant`` sourced from CanDrive.fmu (its own simulated drive) gives the speeds.
 
     Closed loop, so the tolerance of :mod:`test_drive_swap` (measured here: max 0.020, RMS 0.0076 rad/s, as
@@ -303,8 +292,7 @@ def test_the_master_runs_the_ergometer_on_the_can_drive_fmu(ssp_dir: Path, drive
     from test_drive_swap import assert_same_speeds
     from wcfmi.master import Overrides, Recorder, open_system
 
-    folder = tmp_path / "ssp"
-    shutil.copytree(ssp_dir, folder)  # the package refuses symbolic links
+    folder = ssp_copy
     shutil.copyfile(drive_fmus["CanDrive"], folder / "resources" / "CanDrive.fmu")
     ssd = folder / "SystemStructure.ssd"
     text = ssd.read_text(encoding="utf-8")
@@ -352,7 +340,7 @@ def test_libcosim_makes_the_same_swap(drive_fmus: dict[str, Path], tmp_path: Pat
     Each system holds the plant alone, its speed commands set by a parameter set (values of inputs, as SSP
     allows); 1 s at 1 ms from rest. The drive enables, follows, and misses no deadline under a foreign host.
     """
-    pytest.importorskip("libcosimpy")
+    needs("libcosimpy")
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimObserver import CosimObserver

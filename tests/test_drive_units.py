@@ -7,7 +7,11 @@ import signal
 
 import pytest
 
-from wcfmi.drive.cia402 import (
+from conftest import needs
+
+needs("can", "canopen")
+
+from wcfmi.drive.cia402 import (  # noqa: E402
     Command,
     DriveScaling,
     PdoLayout,
@@ -18,9 +22,9 @@ from wcfmi.drive.cia402 import (
     transition,
     wrap_int32,
 )
-from wcfmi.drive.client import SafetyConfig, bus_load, stop_on_signals
-from wcfmi.errors import DriveConfigError, DriveError, DriveTimeoutError, WcfmiError
-from wcfmi.pacing import RealTime
+from wcfmi.drive.client import SafetyConfig, bus_load, stop_on_signals  # noqa: E402
+from wcfmi.errors import DriveConfigError, DriveError, DriveTimeoutError, WcfmiError  # noqa: E402
+from wcfmi.pacing import RealTime  # noqa: E402
 
 
 @pytest.mark.parametrize("state", list(State))
@@ -123,6 +127,7 @@ def test_bus_load() -> None:
 
 def test_wcfmi_drive_sim_takes_the_drives_own_options(capsys) -> None:
     """``wcfmi drive-sim --interface ...`` as README gives it (the verb hands every option to the drive)."""
+    needs("lxml")  # the wcfmi command imports the SSP verbs' modules even to run drive-sim
     from wcfmi.cli import main
 
     assert main(["drive-sim", "--interface", "virtual", "--channel", "cli-drive-sim", "--duration", "0.1"]) == 0

@@ -16,8 +16,9 @@ from pathlib import Path
 
 import pytest
 
-pytest.importorskip("fmpy")
-pytest.importorskip("pythonfmu")
+from conftest import needs
+
+needs("fmpy", "pythonfmu", "can")  # every FMU, the CAN drive too
 
 SCRIPT = Path(__file__).parent / "data" / "fmi" / "share_process.py"
 TIMED = {"CanDrive"}
