@@ -21,10 +21,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from wcfmi.models.propulsion.synthetic import SyntheticUser
-from wcfmi.native.kernel import KernelLibrary
-from wcfmi.native.layout import NativeBuildError, fmu_class, layout_of_fmu
-from wcfmi.recordings.playback import SOURCES
+from conftest import needs
+
+needs("pythonfmu")  # the FMU class, whose table the layout is generated from
+
+from wcfmi.models.propulsion.synthetic import SyntheticUser  # noqa: E402
+from wcfmi.native.kernel import KernelLibrary  # noqa: E402
+from wcfmi.native.layout import NativeBuildError, fmu_class, layout_of_fmu  # noqa: E402
+from wcfmi.recordings.playback import SOURCES  # noqa: E402
 
 FMU = fmu_class(Path(__file__).resolve().parents[1] / "fmus" / "user.py")
 LAYOUT = layout_of_fmu(FMU)
