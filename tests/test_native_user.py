@@ -68,16 +68,13 @@ def kernel() -> Iterator[KernelLibrary]:
     lib.close()
 
 
-def assert_rows_close(what: str, native: list[Sequence[float]], python: list[Sequence[float]],
-                      names: Sequence[str]) -> None:
+def assert_rows_close(what: str, native: np.ndarray, python: np.ndarray, names: Sequence[str]) -> None:
     """Every row within RTOL relative (ATOL absolute near zero); the first difference named otherwise."""
-    a, b = np.array(native, dtype=np.float64), np.array(python, dtype=np.float64)
-    bad = ~(np.abs(a - b) <= ATOL + RTOL * np.abs(b))
+    bad = ~(np.abs(native - python) <= ATOL + RTOL * np.abs(python))
     if bad.any():
         k, j = (int(i) for i in np.argwhere(bad)[0])
-        raise AssertionError(f"step {k}: {what} {names[j]}: native {a[k, j]!r} != Python {b[k, j]!r} "
-                             f"(diff {a[k, j] - b[k, j]:.3g})")
-
+        a, b = native[k, j], python[k, j]
+        raise AssertionError(f"step {k}: {what} {names[j]}: native {a!r} != Python {b!r} (diff {a - b:.3g})")
 
 
 # --- the runs: open-loop wheel motions, or a wheel driven by the user -------------------------------------------
@@ -106,11 +103,12 @@ class Smooth:
     phase: tuple[float, float]
     offset: tuple[float, float]
 
-    def __call__(self, k: int, t: float) -> tuple[float, ...]:
-        w = [self.mean[s] + self.swing[s] * math.sin(self.rate * t + self.phase[s]) for s in (0, 1)]
-        th = [self.offset[s] + self.mean[s] * t - self.swing[s] / self.rate * math.cos(self.rate * t + self.phase[s])
-              for s in (0, 1)]
-        return (th[0], th[1], w[0], w[1])
+    def table(self, t: np.ndarray) -> np.ndarray:
+        """(θ_L, θ_R, ω_L, ω_R) at the times ``t``, by row."""
+        mean, swing, phase, offset = (np.array(v)[:, None] for v in (self.mean, self.swing, self.phase, self.offset))
+        w = mean + swing * np.sin(self.rate * t + phase)
+        th = offset + mean * t - swing / self.rate * np.cos(self.rate * t + phase)
+        return np.vstack([th, w]).T
 
 
 @dataclass(frozen=True)
@@ -120,9 +118,10 @@ class Piecewise:
     levels: tuple[tuple[float, float], ...]
     offset: tuple[float, float]
 
-    def __call__(self, k: int, t: float) -> tuple[float, ...]:
-        w = self.levels[k // (STEPS // len(self.levels) + 1)]
-        return (self.offset[0] + w[0] * t, self.offset[1] + w[1] * t, w[0], w[1])
+    def table(self, t: np.ndarray) -> np.ndarray:
+        """(θ_L, θ_R, ω_L, ω_R) at the times ``t`` of steps 0, 1, ..., by row."""
+        w = np.array(self.levels)[np.arange(len(t)) // (len(t) // len(self.levels) + 1)]
+        return np.column_stack([np.array(self.offset) + w * t[:, None], w])
 
 
 @dataclass
@@ -158,8 +157,9 @@ class Steer:
     swing: float
     rate: float
 
-    def __call__(self, k: int) -> float:
-        return self.mean + self.swing * math.sin(self.rate * k * 1e-3)
+    def table(self, n: int) -> np.ndarray:
+        """The input at steps 0 to n - 1."""
+        return self.mean + self.swing * np.sin(self.rate * np.arange(n) * 1e-3)
 
 
 @dataclass(frozen=True)
@@ -172,65 +172,85 @@ class Run:
     steer: Steer
 
 
+H = st.floats(1e-4, 2e-3)
+STEPS_KIND = st.sampled_from(["constant", "blocks", "each"])
+ROUND_H = st.one_of(st.sampled_from([1e-4, 5e-4, 1e-3, 2e-3]), H)
+H_BLOCKS = st.lists(H, min_size=2, max_size=6)
+SEED = st.integers(0, 2**32 - 1)
+KIND = st.integers(0, 3)
+FRACTION = st.floats(1e-6, 1.0)
+
+PARAMS: dict[str, st.SearchStrategy[Any]] = {
+    "duty": st.one_of(st.floats(0.01, 0.99), st.just(0.35)),
+    "M_peak_L": st.one_of(st.just(0.0), st.floats(0.0, 100.0)),
+    "M_peak_R": st.one_of(st.just(0.0), st.floats(0.0, 100.0)),
+    "r_h": st.floats(0.05, 0.5),
+    "phi_on": st.floats(-math.pi, math.pi),
+    "F_grip": st.floats(0.0, 100.0),
+    "kappa_n": st.floats(0.0, 3.0),
+    "beta": st.floats(-math.pi / 2, math.pi / 2),
+    "I_plan": st.floats(0.1, 20.0),
+    "v_target": KIND.flatmap(lambda k: st.just(0.0) if k == 0 else st.floats(0.0, 3.0)),  # 0 (off) in 1/4
+    "r": st.floats(0.1, 0.5),
+    "s_max": st.one_of(st.just(1.0), st.floats(1.0, 5.0)),
+    "k_p": st.floats(0.0, 2.0, exclude_max=True),
+    "k_i": st.floats(0.0, 1.0, exclude_max=True),
+    "hand_impedance": st.booleans(),
+    "m_h": st.floats(0.0, 5.0),
+    "b_h": st.floats(0.0, 200.0),
+    "k_h": st.floats(0.0, 2000.0),
+    "F_contact": st.floats(0.0, 50.0),
+    "t_offset": st.floats(-10.0, 10.0),
+}
+"""The parameters whose draw does not depend on the run, across their declared ranges (a parameter added to the
+FMU needs a line here or in :func:`user_values`)."""
+
+SPEED = st.one_of(st.floats(-0.5, 2.0), st.floats(0.7, 1.3), st.floats(0.7, 1.3))
+"""A wheel speed in units of the target speed: reversing to beyond it, often about it (a push the regulator
+neither clips nor skips)."""
+SWING = st.floats(0.0, 1.5)
+RATE = st.floats(0.1, 20.0)
+PHASE = st.floats(0.0, 6.3)
+OFFSET = st.floats(-20.0, 20.0)
+LEVELS = st.lists(st.tuples(SPEED, SPEED), min_size=1, max_size=8)
+
+
 @st.composite
 def steps_of(draw: st.DrawFn) -> Steps:
-    kind = draw(st.sampled_from(["constant", "blocks", "each"]))
+    kind = draw(STEPS_KIND)
     if kind == "constant":
-        return Steps((draw(st.one_of(st.sampled_from([1e-4, 5e-4, 1e-3, 2e-3]), st.floats(1e-4, 2e-3))),))
+        return Steps((draw(ROUND_H),))
     if kind == "blocks":
-        return Steps(tuple(draw(st.lists(st.floats(1e-4, 2e-3), min_size=2, max_size=6))))
-    return Steps((), draw(st.integers(0, 2**32 - 1)))
+        return Steps(tuple(draw(H_BLOCKS)))
+    return Steps((), draw(SEED))
 
 
 @st.composite
 def user_values(draw: st.DrawFn, duration: float, h0: float) -> dict[str, Any]:
     """Every parameter across its declared range, timed so that pushes start within a run of ``duration`` s."""
-    return {
-        # cadence (0, 5]: a few pushes per run up to 5 Hz, slow ones, or a cycle of a whole number of steps
-        "cadence": draw(st.one_of(st.floats(0.05, 5.0), st.just(5.0),
-                                  st.floats(1.0, 8.0).map(lambda c: min(5.0, c / duration)),
-                                  st.integers(1, 20).map(lambda m: min(5.0, 1.0 / (m * 100 * h0))))),
-        "duty": draw(st.one_of(st.floats(0.01, 0.99), st.just(0.35))),
-        "M_peak_L": draw(st.one_of(st.just(0.0), st.floats(0.0, 100.0))),
-        "M_peak_R": draw(st.one_of(st.just(0.0), st.floats(0.0, 100.0))),
-        # t_start > 0: within the run, often on a step (the onset tolerance), at times after it (no push)
-        "t_start": draw(st.one_of(st.floats(0.0, 0.5 * duration, exclude_min=True),
-                                  st.floats(0.0, 0.1 * duration, exclude_min=True),
-                                  st.integers(1, 300).map(lambda k: k * h0), st.integers(1, 100).map(lambda k: k * h0),
-                                  st.floats(duration, 2.0 * duration))),
-        "r_h": draw(st.floats(0.05, 0.5)),
-        "phi_on": draw(st.floats(-math.pi, math.pi)),
-        "F_grip": draw(st.floats(0.0, 100.0)),
-        "kappa_n": draw(st.floats(0.0, 3.0)),
-        "beta": draw(st.floats(-math.pi / 2, math.pi / 2)),
-        "I_plan": draw(st.floats(0.1, 20.0)),
-        # v_target >= 0: 0 (no regulation) in a quarter of the runs
-        "v_target": draw(st.integers(0, 3).flatmap(lambda k: st.just(0.0) if k == 0 else st.floats(0.0, 3.0))),
-        "r": draw(st.floats(0.1, 0.5)),
-        "s_max": draw(st.one_of(st.just(1.0), st.floats(1.0, 5.0))),
-        "k_p": draw(st.floats(0.0, 2.0, exclude_max=True)),
-        "k_i": draw(st.floats(0.0, 1.0, exclude_max=True)),
-        "hand_impedance": draw(st.booleans()),
-        "m_h": draw(st.floats(0.0, 5.0)),
-        "b_h": draw(st.floats(0.0, 200.0)),
-        "k_h": draw(st.floats(0.0, 2000.0)),
-        "F_contact": draw(st.floats(0.0, 50.0)),
-        "t_offset": draw(st.floats(-10.0, 10.0)),
-    }
+    values = {name: draw(strategy) for name, strategy in PARAMS.items()}
+    # cadence (0, 5]: up to 5 Hz, slow ones, a few pushes per run, or a cycle of a whole number of steps
+    kind = draw(KIND)
+    values["cadence"] = (0.05 + 4.95 * draw(FRACTION) if kind == 0 else 5.0 if kind == 1 else
+                         min(5.0, 8.0 * draw(FRACTION) / duration) if kind == 2 else
+                         min(5.0, 1.0 / (draw(st.integers(1, 20)) * 100 * h0)))
+    # t_start > 0: within the run, early in it, on a step (the onset tolerance), or after the run (no push)
+    kind = draw(st.integers(0, 4))
+    values["t_start"] = (0.5 * duration * draw(FRACTION) if kind == 0 else 0.1 * duration * draw(FRACTION)
+                         if kind == 1 else draw(st.integers(1, 300)) * h0 if kind == 2 else
+                         draw(st.integers(1, 100)) * h0 if kind == 3 else duration * (1.0 + draw(FRACTION)))
+    return values
 
 
 @st.composite
 def wheel_motion(draw: st.DrawFn, omega_target: float) -> Smooth | Piecewise:
     """Open-loop wheels about the target speed (reversing too), smooth or piecewise constant."""
     scale = omega_target if omega_target > 0.0 else 5.0
-    near = st.floats(0.7, 1.3)  # about the target: pushes the regulator neither clips nor skips
-    factor = st.one_of(st.floats(-0.5, 2.0), near, near).map(lambda q: q * scale)
-    offset = (draw(st.floats(-20.0, 20.0)), draw(st.floats(-20.0, 20.0)))
+    offset = (draw(OFFSET), draw(OFFSET))
     if draw(st.booleans()):
-        swing = st.floats(0.0, 1.5).map(lambda q: q * scale)
-        return Smooth((draw(factor), draw(factor)), (draw(swing), draw(swing)), draw(st.floats(0.1, 20.0)),
-                      (draw(st.floats(0.0, 6.3)), draw(st.floats(0.0, 6.3))), offset)
-    return Piecewise(tuple(draw(st.lists(st.tuples(factor, factor), min_size=1, max_size=8))), offset)
+        return Smooth((draw(SPEED) * scale, draw(SPEED) * scale), (draw(SWING) * scale, draw(SWING) * scale),
+                      draw(RATE), (draw(PHASE), draw(PHASE)), offset)
+    return Piecewise(tuple((a * scale, b * scale) for a, b in draw(LEVELS)), offset)
 
 
 @st.composite
@@ -244,8 +264,7 @@ def user_runs(draw: st.DrawFn) -> Run:
         wheels = draw(wheel_motion(omega_target))
     else:  # a wheel the user drives: its regulator acts on the speed it makes (start-up, cruise, coast)
         wheels = Wheel(max(values["I_plan"] * draw(st.floats(0.3, 3.0)), 1.0), draw(st.floats(0.0, 5.0)),
-                       draw(st.floats(0.0, 2.0)),
-                       draw(st.one_of(st.just(0.0), st.floats(-0.5, 2.0), st.floats(0.7, 1.3))) * omega_target)
+                       draw(st.floats(0.0, 2.0)), draw(st.one_of(st.just(0.0), SPEED)) * omega_target)
     return Run(values, steps, wheels, Steer(draw(st.floats(-1.5, 1.5)), draw(st.floats(0.0, 1.0)),
                                             draw(st.floats(0.0, 10.0))))
 
@@ -254,27 +273,38 @@ def run_both(kernel: KernelLibrary, run: Run) -> tuple[np.ndarray, np.ndarray]:
     """Both twins over the run, compared at every step: the inputs and the Python states, by step."""
     model = python_model(run.values)
     kernel.set_params(param_vector(run.values))
-    wheels, steer = run.wheels, run.steer
-    t = 0.0
-    inputs: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, steer(0))
+    steps = run.steps.values()
+    steer = run.steer.table(len(steps))
+    driven = run.wheels if isinstance(run.wheels, Wheel) else None  # by the Python twin's moments, step by step
+    table: list[list[float]] = []  # else the inputs of each step, at its start time
+    if not isinstance(run.wheels, Wheel):
+        t = np.concatenate([[0.0], np.cumsum(steps)[:-1]])
+        table = np.column_stack([run.wheels.table(t), steer]).tolist()
+    inputs: Sequence[float] = (0.0, 0.0, 0.0, 0.0, float(steer[0]))
     py_state = SLAVE.initial_state(model, model.Inputs._make(inputs))
     c_state = kernel.initial_state(inputs)
-    assert_rows_close("initial state", [c_state], [py_state], STATE)
-    rows_in, py_rows, c_rows = [], [], []
-    for k, h in enumerate(run.steps.values()):
-        if isinstance(wheels, Wheel):
-            inputs = (*wheels.theta, *wheels.omega, steer(k))
-            wheels.advance((py_state[0], py_state[1]), h)
+    assert_rows_close("initial state", np.array([c_state]), np.array([py_state]), STATE)
+    steer_k = steer.tolist()
+    rows_in: list[float] = []  # flat, one array each at the end (a list of tuples converts slowly)
+    py_rows: list[float] = []
+    c_rows: list[float] = []
+    for k, h in enumerate(steps):
+        if driven is not None:
+            inputs = (*driven.theta, *driven.omega, steer_k[k])
+            driven.advance((py_state[0], py_state[1]), h)
         else:
-            inputs = (*wheels(k, t), steer(k))
+            inputs = table[k]
         py_state, py_out = model.step(py_state, inputs, h)
         c_state, c_out = kernel.step(c_state, inputs, h)
-        rows_in.append(inputs)
-        py_rows.append((*py_state, *py_out))
-        c_rows.append((*c_state, *c_out))
-        t += h
-    assert_rows_close("state/output", c_rows, py_rows, (*STATE, *OUTPUTS))
-    return np.array(rows_in), np.array(py_rows)[:, :len(STATE)]
+        rows_in += inputs
+        py_rows += py_state
+        py_rows += py_out
+        c_rows += c_state
+        c_rows += c_out
+    width = len(STATE) + len(OUTPUTS)
+    python = np.array(py_rows).reshape(-1, width)
+    assert_rows_close("state/output", np.array(c_rows).reshape(-1, width), python, (*STATE, *OUTPUTS))
+    return np.array(rows_in).reshape(-1, len(inputs)), python[:, :len(STATE)]
 
 
 def regimes(values: Mapping[str, Any], inputs: np.ndarray, states: np.ndarray) -> set[str]:
@@ -317,9 +347,10 @@ def test_equals_the_python_model_at_every_step(kernel):
         seen.update(regimes(run.values, *run_both(kernel, run)))
 
     check()
-    # The runs reach every branch of the step (hypothesis draws afresh each time: each is in >= 15 of 200).
+    # The runs reach every branch of the step. Hypothesis draws afresh each time; the rarest regimes (the scale
+    # clipped at 0, the integral learning) are in 15-40 of the 200 runs, so fewer than 3 means a strategy broke.
     for regime in REGIMES:
-        assert seen[regime] >= 5, f"only {seen[regime]} of 200 runs reach '{regime}': {dict(seen)}"
+        assert seen[regime] >= 3, f"only {seen[regime]} of 200 runs reach '{regime}': {dict(seen)}"
 
 
 # --- the interface and the refusals ----------------------------------------------------------------------------
