@@ -73,7 +73,7 @@ def assert_rows_close(what: str, native: np.ndarray, python: np.ndarray, names: 
     bad = ~(np.abs(native - python) <= ATOL + RTOL * np.abs(python))
     if bad.any():
         k, j = (int(i) for i in np.argwhere(bad)[0])
-        a, b = native[k, j], python[k, j]
+        a, b = float(native[k, j]), float(python[k, j])
         raise AssertionError(f"step {k}: {what} {names[j]}: native {a!r} != Python {b!r} (diff {a - b:.3g})")
 
 
