@@ -353,6 +353,12 @@ def test_equals_the_python_model_at_every_step(kernel):
         assert seen[regime] >= 3, f"only {seen[regime]} of 200 runs reach '{regime}': {dict(seen)}"
 
 
+def test_every_parameter_is_drawn():
+    # A parameter added to the FMU must be drawn too: all but the source (synthetic: the kernel's one) and the
+    # recordings (no field in the layout).
+    assert {*PARAMS, "cadence", "t_start", "source", "recording_L", "recording_R"} == set(DEFAULTS)
+
+
 # --- the interface and the refusals ----------------------------------------------------------------------------
 
 def test_layout_has_the_source_choice_and_no_recording_fields():
