@@ -276,10 +276,10 @@ def run_both(kernel: KernelLibrary, run: Run) -> tuple[np.ndarray, np.ndarray]:
     steps = run.steps.values()
     steer = run.steer.table(len(steps))
     driven = run.wheels if isinstance(run.wheels, Wheel) else None  # by the Python twin's moments, step by step
-    table: list[list[float]] = []  # else the inputs of each step, at its start time
+    table: list[tuple[float, ...]] = []  # else the inputs of each step, at its start time (tuples, as the FMU's)
     if not isinstance(run.wheels, Wheel):
         t = np.concatenate([[0.0], np.cumsum(steps)[:-1]])
-        table = np.column_stack([run.wheels.table(t), steer]).tolist()
+        table = [tuple(row) for row in np.column_stack([run.wheels.table(t), steer]).tolist()]
     inputs: Sequence[float] = (0.0, 0.0, 0.0, 0.0, float(steer[0]))
     py_state = SLAVE.initial_state(model, model.Inputs._make(inputs))
     c_state = kernel.initial_state(inputs)
