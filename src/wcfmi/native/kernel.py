@@ -13,9 +13,10 @@ import math
 import shutil
 import subprocess
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
+from wcfmi.fmi.description import Value
 from wcfmi.native import C_SOURCES
 from wcfmi.native.layout import Layout, NativeBuildError, header
 
@@ -58,6 +59,27 @@ def compile_kernel(layout: Layout, folder: Path, *, cc: str = "cc", flags: Seque
     return library
 
 
+def param_vector(layout: Layout, values: Mapping[str, Value]) -> list[float]:
+    """The params struct of ``layout`` for parameter values by name (a Python FMU's ``parameter_values()``).
+
+    A String parameter with choices becomes the index of its value; a missing field or a value that is not one
+    of the choices raises :class:`NativeBuildError`.
+    """
+    vector = []
+    for variable in layout.params:
+        if variable.name not in values:
+            raise NativeBuildError(f"{layout.name}: no value for parameter {variable.name}")
+        value = values[variable.name]
+        if variable.name in layout.choices:
+            options = layout.choices[variable.name]
+            if value not in options:
+                raise NativeBuildError(f"{layout.name}: {variable.name} = {value!r} is not one of {options}")
+            vector.append(float(options.index(str(value))))
+        else:
+            vector.append(float(value))
+    return vector
+
+
 class KernelLibrary:
     """One kernel, compiled, with its parameters set: ``state, outputs = lib.step(state, inputs, h)``.
 
@@ -69,13 +91,19 @@ class KernelLibrary:
         A value for every field of the params struct, in its order (choices as their index).
     folder
         Where to compile (default: a temporary folder, removed by :meth:`close`).
+    library
+        A library :func:`compile_kernel` already made of this layout: loaded as it is, not compiled again (a
+        kernel keeps nothing between calls, so one library serves any number of parameter sets).
     """
 
-    def __init__(self, layout: Layout, params: Sequence[float], folder: Path | None = None) -> None:
+    def __init__(self, layout: Layout, params: Sequence[float], folder: Path | None = None, *,
+                 library: Path | None = None) -> None:
         self.layout = layout
-        self._tmp = None if folder is not None else Path(tempfile.mkdtemp(prefix="wcfmi_kernel_"))
-        build = folder if folder is not None else Path(self._tmp or ".")
-        self._dll = ctypes.CDLL(str(compile_kernel(layout, build)))
+        self._tmp = None if folder is not None or library is not None else Path(tempfile.mkdtemp(
+            prefix="wcfmi_kernel_"))
+        if library is None:
+            library = compile_kernel(layout, folder if folder is not None else Path(self._tmp or "."))
+        self._dll = ctypes.CDLL(str(library))
         self._k = _Kernel.in_dll(self._dll, f"{layout.prefix}_kernel")
         expected = (len(layout.params), len(layout.state), len(layout.inputs), len(layout.outputs))
         got = (self._k.n_params, self._k.n_state, self._k.n_inputs, self._k.n_outputs)
