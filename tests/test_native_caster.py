@@ -42,7 +42,7 @@ def twins(library: Path, values: Mapping[str, Any], inputs0: Sequence[float]) ->
     model = SLAVE.make_model(FMU.parameters(**values))
     state = SLAVE.initial_state(model, model.Inputs._make(inputs0))
     kernel = KernelLibrary(LAYOUT, param_vector(LAYOUT, values), library=library)
-    return model, tuple(state), kernel, kernel.initial_state(inputs0)
+    return model, state, kernel, kernel.initial_state(inputs0)
 
 
 def assert_close(what: str, k: int, native: Sequence[float], python: Sequence[float], names: Sequence[str]) -> None:
