@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from wcfmi.models.caster import steady_angle, straight_line_angle
@@ -125,6 +125,13 @@ def wheel_run(segments: list[tuple[float, float, int]], h: float, jitter: bool, 
        theta0=st.tuples(st.floats(-1e3, 1e3), st.floats(-1e3, 1e3)), seed=st.integers(0, 2**32 - 1))
 def test_equals_the_python_model_at_every_step(library, values, segments, h, jitter, noise, ticks, theta0, seed):
     inputs, steps = wheel_run(segments, h, jitter, noise, ticks, theta0, values["r"], values["b"], seed)
+    speeds = [v for v, _, _ in segments]
+    if any(a * b < 0.0 for a, b in zip(speeds, speeds[1:] + speeds[:1], strict=True)):
+        event("reverse (caster flip)")
+    if any(v == 0.0 and w != 0.0 for v, w, _ in segments):
+        event("pivot spin")
+    if max(abs(v) for v in speeds) / values["d"] >= 60.0:
+        event("stiff: |v|/d >= 60 1/s")
     run_both(library, values, inputs, steps, (0.0, 0.0, *theta0))
 
 
