@@ -7,6 +7,7 @@ from wcfmi import ergometer
 from wcfmi.cli import main
 from wcfmi.models.compensator import CompensatorParams
 from wcfmi.models.merit import tracking_error
+from wcfmi.results import units_path
 
 
 @pytest.fixture(scope="module")
@@ -47,8 +48,10 @@ def test_jacobi_adds_a_delay_per_link():
 def test_jacobi_delays_destabilise_the_stiff_hand_loop(demo_run):
     # With the hand coupled to the rim, the loop user -> compensator -> plant -> user has three steps of delay
     # under Jacobi instead of one: the hand-rim loop oscillates (models.md §3: delay injects energy).
+    # Measured as the step-to-step change of the hand moment (≈ 60 N.m against ≈ 1 N.m RMS): the peak moment
+    # no longer isolates it, the cruising user's start-up pushes reaching 3 M_peak in either run.
     jacobi = ergometer.run(stop_time=8.0, scenario=ergometer.turning_scenario(8.0), algorithm="jacobi")
-    assert jacobi.result["user.M_L"].max() > 3 * demo_run.result["user.M_L"].max()
+    assert np.std(np.diff(jacobi.result["user.M_L"])) > 10 * np.std(np.diff(demo_run.result["user.M_L"]))
 
 
 def test_the_user_feels_the_virtual_chair_not_the_rollers(demo_run):
@@ -65,7 +68,9 @@ def test_demo_command_prints_a_summary_and_writes_results(tmp_path, capsys):
     for word in ("virtual chair:", "left pushes:", "tracking error", "real time"):
         assert word in out
     header = csv.read_text().splitlines()[0]
-    assert header.startswith("time [s],user.M_L [N.m]") and "plant.omega_L [rad/s]" in header
+    assert header.startswith("time,user.M_L,") and "plant.omega_L" in header.split(",")
+    units = dict(line.split(",") for line in units_path(csv).read_text().splitlines()[1:])
+    assert units["time"] == "s" and units["user.M_L"] == "N.m" and units["plant.omega_L"] == "rad/s"
     assert png.stat().st_size > 10_000
 
 
