@@ -36,17 +36,19 @@ static int caster_setup(const double *params, void *derived, char *msg, size_t l
     return WC_OK;
 }
 
-/* Initial state: the Python FMU's, the model at rest (every field 0), whatever the inputs. */
+/* Initial state: the Python FMU's, the casters at phi_L0, phi_R0 (the initial guess the observer of models.md §1
+ * integrates from), at rest, with the wheel angles set at initialization (the angle feed's first difference
+ * starts from them). */
 static void caster_init(const double *params, const void *derived, const double *inputs, double *state)
 {
+    const params_t *p = (const params_t *)params;
+    const inputs_t *in = (const inputs_t *)inputs;
     state_t *x = (state_t *)state;
-    (void)params;
     (void)derived;
-    (void)inputs;
-    x->phi_L = 0.0;
-    x->phi_R = 0.0;
-    x->theta_L = 0.0;
-    x->theta_R = 0.0;
+    x->phi_L = p->phi_L0;
+    x->phi_R = p->phi_R0;
+    x->theta_L = in->theta_L;
+    x->theta_R = in->theta_R;
     x->u_L = 0.0;
     x->u_R = 0.0;
 }
