@@ -9,6 +9,7 @@ folder from the Python FMU's variable table (:mod:`wcfmi.native.layout`).
 from __future__ import annotations
 
 import ctypes
+import functools
 import math
 import shutil
 import subprocess
@@ -119,6 +120,11 @@ class KernelLibrary:
         self._x = (ctypes.c_double * max(1, len(layout.state)))()
         self._u = (ctypes.c_double * max(1, len(layout.inputs)))()
         self._y = (ctypes.c_double * max(1, len(layout.outputs)))()
+        # The calls of a step with their arguments bound once, as pointers: ctypes converts nothing per step.
+        p, x, u, y = (ctypes.cast(a, _D) for a in (self._p, self._x, self._u, self._y))
+        self._advance = functools.partial(self._k.advance, p, self._derived, x, u)
+        self._outputs = functools.partial(self._k.outputs, p, self._derived, x, y)
+        self._sizes = (len(layout.state), len(layout.inputs), len(layout.outputs))
 
     def initial_state(self, inputs: Sequence[float]) -> tuple[float, ...]:
         """The kernel's initial state for these inputs."""
@@ -133,16 +139,16 @@ class KernelLibrary:
         A refusal of the kernel raises :class:`NativeBuildError` with its message; the wrapper's checks (finite
         inputs, h > 0, finite state) are not made here.
         """
-        n = len(self.layout.state)
+        n, m, k = self._sizes
         self._x[:n] = list(state)
-        self._u[:len(inputs)] = list(inputs)
-        if self._k.advance(self._p, self._derived, self._x, self._u, h, self._msg, len(self._msg)):
+        self._u[:m] = list(inputs)
+        if self._advance(h, self._msg, len(self._msg)):
             raise NativeBuildError(f"{self.layout.name}: step refused: {self._msg.value.decode()}")
-        self._k.outputs(self._p, self._derived, self._x, self._y)
+        self._outputs()
         new = tuple(self._x[:n])
-        if not all(math.isfinite(v) for v in new):
+        if not all(map(math.isfinite, new)):
             raise NativeBuildError(f"{self.layout.name}: the state became non-finite: {new}")
-        return new, tuple(self._y[:len(self.layout.outputs)])
+        return new, tuple(self._y[:k])
 
     def close(self) -> None:
         """Remove the temporary build folder (the library stays loaded in this process)."""
