@@ -1,14 +1,12 @@
 """The native CasterEstimator kernel (c/caster_estimator.c) against its Python model (models.md §1, (C1), (C2)).
 
-The Python model is built as its FMU builds it (``ModelSlave._start_model``: the parameter dataclass, then
-``make_model`` and ``initial_state`` of the FMU class), the kernel from the same parameter values through the
-layout of the same FMU; both run the same inputs from their own initial states, compared at every step.
+Both twins are built from the FMU script as native_twins describes and compared at every step.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -17,57 +15,20 @@ import pytest
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
+from native_twins import Twins
 from wcfmi.models.caster import steady_angle, straight_line_angle
-from wcfmi.native.kernel import KernelLibrary, compile_kernel, param_vector
-from wcfmi.native.layout import NativeBuildError, fmu_class, layout_of_fmu
+from wcfmi.native.kernel import compile_kernel
+from wcfmi.native.layout import NativeBuildError
 
-FMU = fmu_class(Path(__file__).resolve().parents[1] / "fmus" / "caster_estimator.py")
-LAYOUT = layout_of_fmu(FMU)
-SLAVE = FMU(instance_name="python twin")
+TWINS = Twins("caster_estimator.py")
+LAYOUT = TWINS.layout
+DEFAULTS = TWINS.defaults
 STEPS = 1000
-TOL = 1e-12  # relative, and absolute near zero
-DEFAULTS = SLAVE.parameter_values()
 
 
 @pytest.fixture(scope="module")
 def library(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return compile_kernel(LAYOUT, tmp_path_factory.mktemp("caster_kernel"))
-
-
-def twins(library: Path, values: Mapping[str, Any], inputs0: Sequence[float]) -> tuple[Any, tuple[float, ...],
-                                                                                         KernelLibrary,
-                                                                                         tuple[float, ...]]:
-    """The Python model and its initial state as the FMU makes them, and the kernel and its initial state."""
-    values = {**DEFAULTS, **values}
-    model = SLAVE.make_model(FMU.parameters(**values))
-    state = SLAVE.initial_state(model, model.Inputs._make(inputs0))
-    kernel = KernelLibrary(LAYOUT, param_vector(LAYOUT, values), library=library)
-    return model, state, kernel, kernel.initial_state(inputs0)
-
-
-def assert_close(what: str, k: int, native: Sequence[float], python: Sequence[float], names: Sequence[str]) -> None:
-    for name, a, b in zip(names, native, python, strict=True):
-        if not abs(a - b) <= TOL + TOL * abs(b):
-            raise AssertionError(f"step {k}: {what} {name}: native {a!r} != Python {b!r} (diff {a - b:.3g})")
-
-
-def run_both(library: Path, values: Mapping[str, Any], inputs: np.ndarray, steps: np.ndarray,
-             inputs0: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
-    """Both twins over the input rows, compared at every step; the Python states and outputs."""
-    model, py_state, kernel, c_state = twins(library, values, inputs0)
-    state_names = LAYOUT.state
-    output_names = [v.name for v in LAYOUT.outputs]
-    assert_close("initial state", 0, c_state, py_state, state_names)
-    states, outs = [], []
-    for k, (row, h) in enumerate(zip(inputs.tolist(), steps.tolist(), strict=True)):
-        py_state, py_out = model.step(py_state, tuple(row), h)
-        c_state, c_out = kernel.step(c_state, row, h)
-        assert_close("state", k, c_state, py_state, state_names)
-        assert_close("output", k, c_out, py_out, output_names)
-        states.append(py_state)
-        outs.append(py_out)
-    kernel.close()
-    return np.array(states), np.array(outs)
 
 
 # --- randomized runs ---------------------------------------------------------------------------------------
@@ -106,8 +67,9 @@ def wheel_run(segments: list[tuple[float, float, int]], h: float, jitter: bool, 
     ``ticks`` (the angle feed then sees ±1-tick jitter).
     """
     rng = np.random.default_rng(seed)
-    v = np.concatenate([np.full(n, s) for s, _, n in segments] * STEPS)[:STEPS]
-    omega = np.concatenate([np.full(n, w) for _, w, n in segments] * STEPS)[:STEPS]
+    repeats = -(-STEPS // sum(n for _, _, n in segments))
+    v = np.tile(np.concatenate([np.full(n, s) for s, _, n in segments]), repeats)[:STEPS]
+    omega = np.tile(np.concatenate([np.full(n, w) for _, w, n in segments]), repeats)[:STEPS]
     v = v + noise * rng.standard_normal(STEPS)
     omega = omega + noise * rng.standard_normal(STEPS)
     steps = h * rng.uniform(0.5, 1.0, STEPS) if jitter else np.full(STEPS, h)
@@ -132,7 +94,7 @@ def test_equals_the_python_model_at_every_step(library, values, segments, h, jit
         event("pivot spin")
     if max(abs(v) for v in speeds) / values["d"] >= 60.0:
         event("stiff: |v|/d >= 60 1/s")
-    run_both(library, values, inputs, steps, (0.0, 0.0, *theta0))
+    TWINS.run(library, values, inputs, steps, (0.0, 0.0, *theta0))
 
 
 # --- closed forms through the kernel (a wrong kernel shows a physical message) ------------------------------
@@ -140,9 +102,8 @@ def test_equals_the_python_model_at_every_step(library, values, segments, h, jit
 def kernel_run(library: Path, state: Sequence[float], v: float, omega: float, h: float, n: int,
                **values: Any) -> list[tuple[tuple[float, ...], tuple[float, ...]]]:
     """The kernel alone over n steps of h with (v, ω) held, wheel speeds from the default geometry."""
-    values = {**DEFAULTS, **values}
-    kernel = KernelLibrary(LAYOUT, param_vector(LAYOUT, values), library=library)
-    r, b = values["r"], values["b"]
+    kernel = TWINS.kernel(library, values)
+    r, b = DEFAULTS["r"], DEFAULTS["b"]
     row = [(v - omega * b) / r, (v + omega * b) / r, 0.0, 0.0]
     rows = []
     for _ in range(n):
@@ -196,8 +157,8 @@ def test_angle_feed_takes_the_first_difference_over_the_step(library):
     # The angle feed is the speed feed with ω = Δθ/h: wheel angles that advance by ω h each step give the
     # speed feed's angles (to rounding of the difference).
     h, w_l, w_r = 1e-3, 2.0, 4.0
-    speed = KernelLibrary(LAYOUT, param_vector(LAYOUT, DEFAULTS), library=library)
-    angle = KernelLibrary(LAYOUT, param_vector(LAYOUT, {**DEFAULTS, "feed": "angle"}), library=library)
+    speed = TWINS.kernel(library, {})
+    angle = TWINS.kernel(library, {"feed": "angle"})
     s_state = a_state = (0.5, -0.5, 0.0, 0.0, 0.0, 0.0)
     for k in range(1, 301):
         s_state, s_out = speed.step(s_state, [w_l, w_r, 0.0, 0.0], h)
@@ -208,7 +169,7 @@ def test_angle_feed_takes_the_first_difference_over_the_step(library):
 def test_a_step_whose_turn_cannot_be_counted_is_refused_as_in_python(library):
     # A wheel speed of 1e300 rad/s: R² overflows and the count of pieces is infinite; Python raises on
     # math.ceil, the kernel refuses the step with a message naming the turn.
-    model, state, kernel, c_state = twins(library, {}, (0.0,) * 4)
+    model, state, kernel, c_state = TWINS.make(library, {}, (0.0,) * 4)
     with pytest.raises(OverflowError):
         model.step(state, (1e300, -1e300, 0.0, 0.0), 1e-3)
     with pytest.raises(NativeBuildError, match="would turn by up to inf rad"):

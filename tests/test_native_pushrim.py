@@ -1,14 +1,12 @@
 """The native PushrimCompensator kernel (c/pushrim_compensator.c) against its Python model (models.md §3, (O1)).
 
-The Python model is built as its FMU builds it (``ModelSlave._start_model``: the parameter dataclass, then
-``make_model`` and ``initial_state`` of the FMU class), the kernel from the same parameter values through the
-layout of the same FMU; both run the same inputs from their own initial states, compared at every step.
+Both twins are built from the FMU script as native_twins describes and compared at every step.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from fractions import Fraction
 from pathlib import Path
 from typing import Any
@@ -18,16 +16,15 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from native_twins import Twins
 from wcfmi.models.pushrim import KINETICS
-from wcfmi.native.kernel import KernelLibrary, compile_kernel, param_vector
-from wcfmi.native.layout import NativeBuildError, fmu_class, layout_of_fmu
+from wcfmi.native.kernel import compile_kernel
+from wcfmi.native.layout import NativeBuildError
 
-FMU = fmu_class(Path(__file__).resolve().parents[1] / "fmus" / "pushrim_compensator.py")
-LAYOUT = layout_of_fmu(FMU)
-SLAVE = FMU(instance_name="python twin")
+TWINS = Twins("pushrim_compensator.py")
+LAYOUT = TWINS.layout
+DEFAULTS = TWINS.defaults
 STEPS = 1000
-TOL = 1e-12  # relative, and absolute near zero
-DEFAULTS = SLAVE.parameter_values()
 SCALES = (300.0, 300.0, 300.0, 50.0, 50.0, 50.0)
 """Typical magnitudes of the channels Fx, Fy, Fz [N] and Mx, My, Mz [N·m] on a SmartWheel."""
 
@@ -35,41 +32,6 @@ SCALES = (300.0, 300.0, 300.0, 50.0, 50.0, 50.0)
 @pytest.fixture(scope="module")
 def library(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return compile_kernel(LAYOUT, tmp_path_factory.mktemp("pushrim_kernel"))
-
-
-def twins(library: Path, values: Mapping[str, Any], inputs0: Sequence[float]) -> tuple[Any, tuple[float, ...],
-                                                                                         KernelLibrary,
-                                                                                         tuple[float, ...]]:
-    """The Python model and its initial state as the FMU makes them, and the kernel and its initial state."""
-    values = {**DEFAULTS, **values}
-    model = SLAVE.make_model(FMU.parameters(**values))
-    state = SLAVE.initial_state(model, model.Inputs._make(inputs0))
-    kernel = KernelLibrary(LAYOUT, param_vector(LAYOUT, values), library=library)
-    return model, state, kernel, kernel.initial_state(inputs0)
-
-
-def assert_close(what: str, k: int, native: Sequence[float], python: Sequence[float], names: Sequence[str]) -> None:
-    for name, a, b in zip(names, native, python, strict=True):
-        if not abs(a - b) <= TOL + TOL * abs(b):
-            raise AssertionError(f"step {k}: {what} {name}: native {a!r} != Python {b!r} (diff {a - b:.3g})")
-
-
-def run_both(library: Path, values: Mapping[str, Any], inputs: np.ndarray,
-             steps: np.ndarray) -> list[tuple[float, ...]]:
-    """Both twins over the input rows, compared at every step; the kernel's outputs."""
-    model, py_state, kernel, c_state = twins(library, values, inputs[0].tolist())
-    state_names = LAYOUT.state
-    output_names = [v.name for v in LAYOUT.outputs]
-    assert_close("initial state", 0, c_state, py_state, state_names)
-    outs = []
-    for k, (row, h) in enumerate(zip(inputs.tolist(), steps.tolist(), strict=True)):
-        py_state, py_out = model.step(py_state, tuple(row), h)
-        c_state, c_out = kernel.step(c_state, row, h)
-        assert_close("state", k, c_state, py_state, state_names)
-        assert_close("output", k, c_out, py_out, output_names)
-        outs.append(c_out)
-    kernel.close()
-    return outs
 
 
 # --- randomized runs ---------------------------------------------------------------------------------------
@@ -126,7 +88,7 @@ def pushrim_run(h: float, jitter: bool, wrapped: bool, turn_rate: float, seed: i
        turn_rate=st.floats(-10.0, 10.0), seed=st.integers(0, 2**32 - 1))
 def test_equals_the_python_model_at_every_step(library, values, step, jitter, wrapped, turn_rate, seed):
     inputs, steps = pushrim_run(step_size(step, values["f_s"]), jitter, wrapped, turn_rate, seed)
-    run_both(library, values, inputs, steps)
+    TWINS.run(library, values, inputs, steps, inputs[0].tolist())
 
 
 # --- closed forms through the kernel (a wrong kernel shows a physical message) ------------------------------
@@ -134,7 +96,7 @@ def test_equals_the_python_model_at_every_step(library, values, step, jitter, wr
 def kernel_run(library: Path, rows: Sequence[Sequence[float]], h: float,
                **values: Any) -> list[tuple[float, ...]]:
     """The kernel alone from its initial state over the input rows, one step of h each: the outputs."""
-    kernel = KernelLibrary(LAYOUT, param_vector(LAYOUT, {**DEFAULTS, **values}), library=library)
+    kernel = TWINS.kernel(library, values)
     state = kernel.initial_state(rows[0])
     outs = []
     for row in rows:
@@ -178,7 +140,7 @@ def test_linear_is_the_input_ramp_one_sensor_period_late(library):
 
 def test_a_sample_count_that_overflows_is_refused_as_in_python(library):
     # t f_s = inf: Python raises on math.ceil, the kernel refuses the step with a message naming t and f_s.
-    model, state, kernel, c_state = twins(library, {"f_s": 1e308}, (0.0,) * 7)
+    model, state, kernel, c_state = TWINS.make(library, {"f_s": 1e308}, (0.0,) * 7)
     with pytest.raises(OverflowError):
         model.step(state, (0.0,) * 7, 10.0)
     with pytest.raises(NativeBuildError, match=r"t f_s = inf at t = 10 s with f_s = 1\.?0*e\+308 Hz"):
