@@ -5,10 +5,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fmpy.fmi1 import FMICallException
 from hypothesis import given
 from hypothesis import strategies as st
 
+from conftest import needs
 from wcfmi.errors import InputError, ParameterError
 from wcfmi.models.biofeedback import (
     Biofeedback,
@@ -195,6 +195,7 @@ def test_tables_round_trip_through_their_nodes():
 
 @pytest.fixture(scope="module")
 def biofeedback_fmu(tmp_path_factory):
+    needs("fmpy", "pythonfmu")
     from fmpy import extract
 
     from wcfmi.fmi.builder import FMU_SCRIPTS, build_fmu
@@ -244,6 +245,8 @@ def test_a_bad_table_node_is_an_error_naming_it(biofeedback_fmu, start, expected
     try:
         errors = [m for s, m in host.messages if s == 3]
         assert errors and "initialization failed" in errors[0] and expected in errors[0]
+        from fmpy.fmi1 import FMICallException
+
         with pytest.raises(FMICallException):
             host.fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=1e-3)
     finally:
