@@ -30,30 +30,34 @@ class Twins:
         self.slave = self.fmu(instance_name="python twin")
         self.defaults = self.slave.parameter_values()
 
-    def kernel(self, library: Path, values: Mapping[str, Any]) -> KernelLibrary:
-        """The kernel with these parameter values (over the defaults)."""
-        return KernelLibrary(self.layout, param_vector(self.layout, {**self.defaults, **values}), library=library)
+    def compile(self) -> KernelLibrary:
+        """The kernel, compiled, with the default parameter values (:meth:`make` sets others)."""
+        return KernelLibrary(self.layout, param_vector(self.layout, self.defaults))
 
-    def make(self, library: Path, values: Mapping[str, Any],
-             inputs0: Sequence[float]) -> tuple[Any, Any, KernelLibrary, tuple[float, ...]]:
-        """The Python model and its initial state as the FMU makes them, the kernel and its initial state."""
+    def set_params(self, kernel: KernelLibrary, values: Mapping[str, Any]) -> KernelLibrary:
+        """The kernel with these parameter values (over the defaults)."""
+        kernel.set_params(param_vector(self.layout, {**self.defaults, **values}))
+        return kernel
+
+    def make(self, kernel: KernelLibrary, values: Mapping[str, Any],
+             inputs0: Sequence[float]) -> tuple[Any, Any, tuple[float, ...]]:
+        """The Python model and its initial state as the FMU makes them, and the kernel's initial state, for
+        these parameter values (over the defaults) and the inputs ``inputs0`` set at initialization."""
         model = self.slave.make_model(self.fmu.parameters(**{**self.defaults, **values}))
         state = self.slave.initial_state(model, model.Inputs._make(inputs0))
-        kernel = self.kernel(library, values)
-        return model, state, kernel, kernel.initial_state(inputs0)
+        return model, state, self.set_params(kernel, values).initial_state(inputs0)
 
-    def run(self, library: Path, values: Mapping[str, Any], inputs: np.ndarray, steps: np.ndarray,
+    def run(self, kernel: KernelLibrary, values: Mapping[str, Any], inputs: np.ndarray, steps: np.ndarray,
             inputs0: Sequence[float]) -> None:
-        """Both twins over the input rows (one step of ``steps[k]`` each) from their initial states (inputs
-        ``inputs0`` set at initialization): states and outputs equal within TOL at every step (0: initial)."""
-        model, py_state, kernel, c_state = self.make(library, values, inputs0)
+        """Both twins over the input rows (one step of ``steps[k]`` each) from their initial states (:meth:`make`):
+        states and outputs equal within TOL at every step (0: initial)."""
+        model, py_state, c_state = self.make(kernel, values, inputs0)
         py_rows, c_rows = [(py_state, ())], [(c_state, ())]
         for row, h in zip(inputs.tolist(), steps.tolist(), strict=True):
             py_state, py_out = model.step(py_state, tuple(row), h)
             c_state, c_out = kernel.step(c_state, row, h)
             py_rows.append((py_state, py_out))
             c_rows.append((c_state, c_out))
-        kernel.close()
         assert_close("state", [s for s, _ in c_rows], [s for s, _ in py_rows], self.layout.state, 0)
         assert_close("output", [y for _, y in c_rows[1:]], [y for _, y in py_rows[1:]],
                      [v.name for v in self.layout.outputs], 1)

@@ -6,9 +6,8 @@ Both twins are built from the FMU script as native_twins describes and compared 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from fractions import Fraction
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -18,7 +17,7 @@ from hypothesis import strategies as st
 
 from native_twins import Twins
 from wcfmi.models.pushrim import KINETICS
-from wcfmi.native.kernel import compile_kernel
+from wcfmi.native.kernel import KernelLibrary
 from wcfmi.native.layout import NativeBuildError
 
 TWINS = Twins("pushrim_compensator.py")
@@ -30,8 +29,11 @@ SCALES = (300.0, 300.0, 300.0, 50.0, 50.0, 50.0)
 
 
 @pytest.fixture(scope="module")
-def library(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    return compile_kernel(LAYOUT, tmp_path_factory.mktemp("pushrim_kernel"))
+def kernel() -> Iterator[KernelLibrary]:
+    """The kernel compiled once for the module; each run sets its parameters."""
+    compiled = TWINS.compile()
+    yield compiled
+    compiled.close()
 
 
 # --- randomized runs ---------------------------------------------------------------------------------------
@@ -86,17 +88,17 @@ def pushrim_run(h: float, jitter: bool, wrapped: bool, turn_rate: float, seed: i
 @settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(values=parameter_values(), step=STEP, jitter=st.booleans(), wrapped=st.booleans(),
        turn_rate=st.floats(-10.0, 10.0), seed=st.integers(0, 2**32 - 1))
-def test_equals_the_python_model_at_every_step(library, values, step, jitter, wrapped, turn_rate, seed):
+def test_equals_the_python_model_at_every_step(kernel, values, step, jitter, wrapped, turn_rate, seed):
     inputs, steps = pushrim_run(step_size(step, values["f_s"]), jitter, wrapped, turn_rate, seed)
-    TWINS.run(library, values, inputs, steps, inputs[0].tolist())
+    TWINS.run(kernel, values, inputs, steps, inputs[0].tolist())
 
 
 # --- closed forms through the kernel (a wrong kernel shows a physical message) ------------------------------
 
-def kernel_run(library: Path, rows: Sequence[Sequence[float]], h: float,
+def kernel_run(kernel: KernelLibrary, rows: Sequence[Sequence[float]], h: float,
                **values: Any) -> list[tuple[float, ...]]:
     """The kernel alone from its initial state over the input rows, one step of h each: the outputs."""
-    kernel = TWINS.kernel(library, values)
+    TWINS.set_params(kernel, values)
     state = kernel.initial_state(rows[0])
     outs = []
     for row in rows:
@@ -105,7 +107,7 @@ def kernel_run(library: Path, rows: Sequence[Sequence[float]], h: float,
     return outs
 
 
-def test_hold_removes_the_angle_dependent_offsets(library):
+def test_hold_removes_the_angle_dependent_offsets(kernel):
     # (O1): with nobody on the pushrim the channels read A sin θ + B cos θ + C; compensated, they read 0.
     coefficients = {f"{row}_{name}": 10.0 * (i + 1) * (1 if row == "A" else -0.5)
                     for i, name in enumerate(KINETICS) for row in "ABC"}
@@ -114,33 +116,33 @@ def test_hold_removes_the_angle_dependent_offsets(library):
         theta = 0.05 * k
         rows.append([theta, *(coefficients[f"A_{n}"] * math.sin(theta) + coefficients[f"B_{n}"] * math.cos(theta)
                               + coefficients[f"C_{n}"] for n in KINETICS)])
-    outs = kernel_run(library, rows, 1.0 / 240.0, rate_conversion="hold", **coefficients)
+    outs = kernel_run(kernel, rows, 1.0 / 240.0, rate_conversion="hold", **coefficients)
     assert np.max(np.abs(outs)) < 1e-12, "the offsets (O1) at the input angle are not removed"
 
 
-def test_hold_keeps_the_latest_sample_between_samples(library):
+def test_hold_keeps_the_latest_sample_between_samples(kernel):
     # At 1 kHz, the 240 Hz wheel's latest sample at the end of step k is the last instant j / f_s before
     # (k + 1) h, taken in the step m = floor(j / (f_s h)) that contains it: held, the output is step m's input.
     rows = [[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, float(k)] for k in range(200)]
-    outs = kernel_run(library, rows, 1e-3, rate_conversion="hold")
+    outs = kernel_run(kernel, rows, 1e-3, rate_conversion="hold")
     for k, out in enumerate(outs):
         j = math.ceil((k + 1) * Fraction(240, 1000)) - 1
         assert out[5] == math.floor(j * Fraction(1000, 240)), f"held sample at the end of step {k}"
 
 
-def test_linear_is_the_input_ramp_one_sensor_period_late(library):
+def test_linear_is_the_input_ramp_one_sensor_period_late(kernel):
     # Steps on the sensor's grid (h = 1/(4 f_s)), the input a ramp Mz = t at each step's start: the linear
     # conversion gives the ramp delayed by one sensor period, Mz(t) = t − 1/f_s, once two samples are in.
     f_s, h = 240.0, 1.0 / 960.0
     rows = [[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, k * h] for k in range(400)]
-    outs = kernel_run(library, rows, h, f_s=f_s)
+    outs = kernel_run(kernel, rows, h, f_s=f_s)
     for k in range(8, 400):
         assert outs[k][5] == pytest.approx((k + 1) * h - 1.0 / f_s, abs=1e-12), f"ramp at t = {(k + 1) * h} s"
 
 
-def test_a_sample_count_that_overflows_is_refused_as_in_python(library):
+def test_a_sample_count_that_overflows_is_refused_as_in_python(kernel):
     # t f_s = inf: Python raises on math.ceil, the kernel refuses the step with a message naming t and f_s.
-    model, state, kernel, c_state = TWINS.make(library, {"f_s": 1e308}, (0.0,) * 7)
+    model, state, c_state = TWINS.make(kernel, {"f_s": 1e308}, (0.0,) * 7)
     with pytest.raises(OverflowError):
         model.step(state, (0.0,) * 7, 10.0)
     with pytest.raises(NativeBuildError, match=r"t f_s = inf at t = 10 s with f_s = 1\.?0*e\+308 Hz"):

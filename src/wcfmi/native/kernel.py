@@ -92,19 +92,13 @@ class KernelLibrary:
         A value for every field of the params struct, in its order (choices as their index).
     folder
         Where to compile (default: a temporary folder, removed by :meth:`close`).
-    library
-        A library :func:`compile_kernel` already made of this layout: loaded as it is, not compiled again (a
-        kernel keeps nothing between calls, so one library serves any number of parameter sets).
     """
 
-    def __init__(self, layout: Layout, params: Sequence[float], folder: Path | None = None, *,
-                 library: Path | None = None) -> None:
+    def __init__(self, layout: Layout, params: Sequence[float], folder: Path | None = None) -> None:
         self.layout = layout
-        self._tmp = None if folder is not None or library is not None else Path(tempfile.mkdtemp(
-            prefix="wcfmi_kernel_"))
-        if library is None:
-            library = compile_kernel(layout, folder if folder is not None else Path(self._tmp or "."))
-        self._dll = ctypes.CDLL(str(library))
+        self._tmp = None if folder is not None else Path(tempfile.mkdtemp(prefix="wcfmi_kernel_"))
+        build = folder if folder is not None else Path(self._tmp or ".")
+        self._dll = ctypes.CDLL(str(compile_kernel(layout, build)))
         self._k = _Kernel.in_dll(self._dll, f"{layout.prefix}_kernel")
         expected = (len(layout.params), len(layout.state), len(layout.inputs), len(layout.outputs))
         got = (self._k.n_params, self._k.n_state, self._k.n_inputs, self._k.n_outputs)
