@@ -9,13 +9,15 @@ folder from the Python FMU's variable table (:mod:`wcfmi.native.layout`).
 from __future__ import annotations
 
 import ctypes
+import functools
 import math
 import shutil
 import subprocess
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
+from wcfmi.fmi.description import Value
 from wcfmi.native import C_SOURCES
 from wcfmi.native.layout import Layout, NativeBuildError, header
 
@@ -58,6 +60,27 @@ def compile_kernel(layout: Layout, folder: Path, *, cc: str = "cc", flags: Seque
     return library
 
 
+def param_vector(layout: Layout, values: Mapping[str, Value]) -> list[float]:
+    """The params struct of ``layout`` for parameter values by name (a Python FMU's ``parameter_values()``).
+
+    A String parameter with choices becomes the index of its value; a missing field or a value that is not one
+    of the choices raises :class:`NativeBuildError`.
+    """
+    vector = []
+    for variable in layout.params:
+        if variable.name not in values:
+            raise NativeBuildError(f"{layout.name}: no value for parameter {variable.name}")
+        value = values[variable.name]
+        if variable.name in layout.choices:
+            options = layout.choices[variable.name]
+            if value not in options:
+                raise NativeBuildError(f"{layout.name}: {variable.name} = {value!r} is not one of {options}")
+            vector.append(float(options.index(str(value))))
+        else:
+            vector.append(float(value))
+    return vector
+
+
 class KernelLibrary:
     """One kernel, compiled, with its parameters set: ``state, outputs = lib.step(state, inputs, h)``.
 
@@ -88,6 +111,11 @@ class KernelLibrary:
         self._x = (ctypes.c_double * max(1, len(layout.state)))()
         self._u = (ctypes.c_double * max(1, len(layout.inputs)))()
         self._y = (ctypes.c_double * max(1, len(layout.outputs)))()
+        # The calls of a step with their arguments bound once, as pointers: ctypes converts nothing per step.
+        p, x, u, y = (ctypes.cast(a, _D) for a in (self._p, self._x, self._u, self._y))
+        self._advance = functools.partial(self._k.advance, p, self._derived, x, u)
+        self._outputs = functools.partial(self._k.outputs, p, self._derived, x, y)
+        self._sizes = (len(layout.state), len(layout.inputs), len(layout.outputs))
 
     def set_params(self, params: Sequence[float]) -> None:
         """Set every parameter (in the params struct's order) and run the kernel's setup on them.
@@ -114,16 +142,16 @@ class KernelLibrary:
         A refusal of the kernel raises :class:`NativeBuildError` with its message; the wrapper's checks (finite
         inputs, h > 0, finite state) are not made here.
         """
-        n = len(self.layout.state)
+        n, m, k = self._sizes
         self._x[:n] = list(state)
-        self._u[:len(inputs)] = list(inputs)
-        if self._k.advance(self._p, self._derived, self._x, self._u, h, self._msg, len(self._msg)):
+        self._u[:m] = list(inputs)
+        if self._advance(h, self._msg, len(self._msg)):
             raise NativeBuildError(f"{self.layout.name}: step refused: {self._msg.value.decode()}")
-        self._k.outputs(self._p, self._derived, self._x, self._y)
+        self._outputs()
         new = tuple(self._x[:n])
-        if not all(math.isfinite(v) for v in new):
+        if not all(map(math.isfinite, new)):
             raise NativeBuildError(f"{self.layout.name}: the state became non-finite: {new}")
-        return new, tuple(self._y[:len(self.layout.outputs)])
+        return new, tuple(self._y[:k])
 
     def close(self) -> None:
         """Remove the temporary build folder (the library stays loaded in this process)."""
