@@ -7,10 +7,20 @@ import timeit
 
 import numpy as np
 import pytest
+import scipy.linalg
 import scipy.signal
 
 from wcfmi.errors import InputError, ParameterError
-from wcfmi.models.motor import MotorParams, MotorPlant, encoder_angle, encoder_speed, friction_torque
+from wcfmi.models.motor import (
+    MotorParams,
+    MotorPlant,
+    encoder_angle,
+    encoder_speed,
+    expm,
+    friction_torque,
+    loop_matrices,
+    saturated_matrices,
+)
 
 
 def closed_loop_step(p: MotorParams, t: np.ndarray, h: float, *, disturbance: bool = False) -> np.ndarray:
@@ -164,6 +174,29 @@ def test_delay_can_be_removed() -> None:
     s_fast, _ = fast.step(fast.initial_state(), u, 1e-3)
     s_slow, _ = slow.step(slow.initial_state(), u, 1e-3)
     assert s_fast.omega_L > 1e-3 and s_slow.omega_L == 0.0
+
+
+@pytest.mark.parametrize("h", [1e-5, 1e-3, 2e-2, 0.3])
+@pytest.mark.parametrize("values", [{}, {"tau_c": 1e-2, "K_p": 500.0, "K_i": 1e5, "b_v": 3.0}])
+def test_expm_equals_scipy(h: float, values: dict[str, float]) -> None:
+    # The plant's own matrix exponential (plain floats, so that the native kernel can equal it) is as accurate
+    # as scipy's on the Van Loan blocks it exponentiates: both within 1e-13 of the block's largest entry.
+    p = MotorParams(**values)
+    for A, B in (loop_matrices(p), saturated_matrices(p)):
+        n, m = B.shape
+        block = np.zeros((n + m, n + m))
+        block[:n, :n], block[:n, n:] = A, B
+        reference = scipy.linalg.expm(block * h)
+        ours = np.array(expm((block * h).tolist()))
+        assert np.max(np.abs(ours - reference)) <= 1e-13 * np.max(np.abs(reference))
+
+
+def test_expm_of_a_rotation() -> None:
+    # e^{[[0, w], [-w, 0]]} is the rotation by w: a closed form beside the plant's (here scaled 2^4 times).
+    w = 100.0
+    (c, s), (minus_s, c2) = expm([[0.0, w], [-w, 0.0]])
+    assert c == pytest.approx(math.cos(w), abs=1e-13) and c2 == pytest.approx(math.cos(w), abs=1e-13)
+    assert s == pytest.approx(math.sin(w), abs=1e-13) and minus_s == pytest.approx(-math.sin(w), abs=1e-13)
 
 
 def test_defaults_are_the_documented_device() -> None:

@@ -27,7 +27,8 @@ Why continuous, not discrete: the AKD closes its velocity loop at 16 kHz (T_vel 
 75 Hz default bandwidth; sampling there adds T_vel/2 ≈ 31 µs of equivalent delay (< 1° at 75 Hz), far below the
 one-step transport delay modelled explicitly. The loop (P1)-(P3) is therefore integrated as a continuous system,
 exactly: on each internal sub-step (≤ ``h_max``) the linear part is advanced with its matrix exponential
-(:func:`discretise`, cached per sub-step length), and the Coulomb term, held over the sub-step, is made
+(:func:`discretise`, cached per sub-step length; its :func:`expm` is plain floats in a fixed order, no BLAS, the
+same bits on every machine and in the native kernel), and the Coulomb term, held over the sub-step, is made
 linearly implicit — its slope F' at the sub-step's start enters as δ = −F'(ω⁺ − ω)/(1 + g F'), g the wheel
 speed's exact response to a unit torque over the sub-step, with the friction it implies kept within ±T_c —
 so a small ω_ε is stable at any step (stiff-safe), the wheel comes to rest without chattering, and a wheel torn
@@ -46,7 +47,6 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-import scipy.linalg
 from numpy.typing import NDArray
 
 from wcfmi.errors import ParameterError
@@ -211,14 +211,130 @@ def saturated_matrices(p: MotorParams) -> tuple[NDArray[np.float64], NDArray[np.
     return A, B
 
 
+_PADE13 = (64764752532480000.0, 32382376266240000.0, 7771770303897600.0, 1187353796428800.0,
+           129060195264000.0, 10559470521600.0, 670442572800.0, 33522128640.0, 1323241920.0, 40840800.0,
+           960960.0, 16380.0, 182.0, 1.0)
+"""Coefficients b_0 … b_13 of the [13/13] Padé approximant of e^x (Higham 2005, Table 2.2 and eq. 2.1)."""
+_THETA13 = 5.371920351148152
+"""Largest 1-norm for which the [13/13] Padé approximant is exact in double precision (Higham 2005, Table 2.3)."""
+
+_Matrix = list[list[float]]
+
+
+def _matmul(a: _Matrix, b: _Matrix) -> _Matrix:
+    """The product a b, each entry summed over k in increasing order from 0.0 (the C kernel sums alike)."""
+    inner, cols = range(len(b)), range(len(b[0]))
+    out = []
+    for row in a:
+        new = []
+        for j in cols:
+            acc = 0.0
+            for k in inner:
+                acc += row[k] * b[k][j]
+            new.append(acc)
+        out.append(new)
+    return out
+
+
+def _combine(terms: list[tuple[float, _Matrix]], base: _Matrix | None, identity: float) -> _Matrix:
+    """The sum base + Σ c_k M_k + identity·I, entry by entry, left to right (base first, the identity last)."""
+    n = len(terms[0][1])
+    out = []
+    for i in range(n):
+        row = []
+        for j in range(n):
+            acc = 0.0 if base is None else base[i][j]
+            for c, m in terms:
+                acc += c * m[i][j]
+            row.append(acc + identity * (1.0 if i == j else 0.0))
+        out.append(row)
+    return out
+
+
+def _solve(p: _Matrix, q: _Matrix) -> _Matrix:
+    """X with P X = Q: Gaussian elimination with partial pivoting (first largest |pivot|), back substitution."""
+    n = len(p)
+    p, q = [row[:] for row in p], [row[:] for row in q]
+    for k in range(n):
+        best = k
+        for i in range(k + 1, n):
+            if abs(p[i][k]) > abs(p[best][k]):
+                best = i
+        p[k], p[best], q[k], q[best] = p[best], p[k], q[best], q[k]
+        for i in range(k + 1, n):
+            f = p[i][k] / p[k][k]
+            for j in range(k + 1, n):
+                p[i][j] -= f * p[k][j]
+            for j in range(n):
+                q[i][j] -= f * q[k][j]
+    x = [[0.0] * n for _ in range(n)]
+    for i in range(n - 1, -1, -1):
+        for c in range(n):
+            acc = q[i][c]
+            for j in range(i + 1, n):
+                acc -= p[i][j] * x[j][c]
+            x[i][c] = acc / p[i][i]
+    return x
+
+
+def _norm1(a: _Matrix) -> float:
+    """‖A‖₁, the largest column sum of |a_ij| (summed down each column from 0.0)."""
+    best = 0.0
+    for j in range(len(a[0])):
+        acc = 0.0
+        for row in a:
+            acc += abs(row[j])
+        if acc > best:
+            best = acc
+    return best
+
+
+def _scaled(a: _Matrix, k: int) -> _Matrix:
+    """2^k A, exactly (a power of two)."""
+    return [[math.ldexp(v, k) for v in row] for row in a]
+
+
+def expm(a: _Matrix) -> _Matrix:
+    """e^A of a small square matrix: scaling and squaring with the [13/13] Padé approximant.
+
+    A is scaled by 2^-s, s the least integer ≥ 0 with η 2^-s ≤ θ₁₃, η = min(max(d₆, d₈), max(d₈, d₁₀)) and
+    d_k = ‖A^k‖₁^(1/k) (Al-Mohy & Higham 2009, Alg. 3.1, with exact norms: the bound that does not over-scale
+    the loop's strongly non-normal matrix as ‖A‖₁ would); the approximant (Higham 2005, eq. 2.1) is then squared
+    s times. Plain floats in a fixed order of operations, no BLAS: the same bits on every machine, and the native
+    kernel (``native/c/motor_plant.c``) does the same operations, so that the two plants are equal to the bit.
+    """
+    a2 = _matmul(a, a)
+    a4 = _matmul(a2, a2)
+    a6 = _matmul(a4, a2)
+    d8 = _norm1(_matmul(a4, a4)) ** (1.0 / 8.0)
+    eta = min(max(_norm1(a6) ** (1.0 / 6.0), d8), max(d8, _norm1(_matmul(a4, a6)) ** (1.0 / 10.0)))
+    s = 0
+    if eta > _THETA13:
+        mantissa, s = math.frexp(eta / _THETA13)      # ⌈log₂ x⌉ exactly: x = mantissa 2^s, mantissa in [½, 1)
+        if mantissa == 0.5:
+            s -= 1
+    a, a2, a4, a6 = _scaled(a, -s), _scaled(a2, -2 * s), _scaled(a4, -4 * s), _scaled(a6, -6 * s)
+    b = _PADE13
+    u = _matmul(a, _combine([(b[7], a6), (b[5], a4), (b[3], a2)],
+                            _matmul(a6, _combine([(b[13], a6), (b[11], a4), (b[9], a2)], None, 0.0)), b[1]))
+    v = _combine([(b[6], a6), (b[4], a4), (b[2], a2)],
+                 _matmul(a6, _combine([(b[12], a6), (b[10], a4), (b[8], a2)], None, 0.0)), b[0])
+    e = _solve(_combine([(-1.0, u)], v, 0.0), _combine([(1.0, u)], v, 0.0))
+    for _ in range(s):
+        e = _matmul(e, e)
+    return e
+
+
 def discretise(
     A: NDArray[np.float64], B: NDArray[np.float64], h: float,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Exact zero-order-hold discretisation (Φ, Γ) = (e^{Ah}, ∫₀ʰ e^{As} ds B) by Van Loan's block exponential."""
+    """Exact zero-order-hold discretisation (Φ, Γ) = (e^{Ah}, ∫₀ʰ e^{As} ds B) by Van Loan's block exponential.
+
+    The block [[A h, B h], [0, 0]] is exponentiated by :func:`expm`.
+    """
     n, m = B.shape
-    block = np.zeros((n + m, n + m))
-    block[:n, :n], block[:n, n:] = A, B
-    E = scipy.linalg.expm(block * h)
+    rows = [[*a, *b] for a, b in zip(A.tolist(), B.tolist(), strict=True)] + [[0.0] * (n + m)] * m
+    E = np.array(expm([[v * h for v in row] for row in rows]))
     return E[:n, :n], E[:n, n:]
 
 
