@@ -81,16 +81,22 @@ class KernelLibrary:
         got = (self._k.n_params, self._k.n_state, self._k.n_inputs, self._k.n_outputs)
         if got != expected:
             raise NativeBuildError(f"{layout.name}: the kernel's sizes {got} are not the layout's {expected}")
-        if len(params) != len(layout.params):
-            raise NativeBuildError(f"{layout.name}: {len(params)} parameter values for {len(layout.params)} fields")
-        self._p = (ctypes.c_double * len(params))(*params)
         self._derived = ctypes.create_string_buffer(max(1, self._k.derived_size))
+        self._advance, self._outputs = self._k.advance, self._k.outputs   # bound once: a field read costs µs
         self._msg = ctypes.create_string_buffer(512)
-        if self._k.setup(self._p, self._derived, self._msg, len(self._msg)):
-            raise NativeBuildError(f"{layout.name}: parameters refused: {self._msg.value.decode()}")
+        self.set_params(params)
         self._x = (ctypes.c_double * max(1, len(layout.state)))()
         self._u = (ctypes.c_double * max(1, len(layout.inputs)))()
         self._y = (ctypes.c_double * max(1, len(layout.outputs)))()
+
+    def set_params(self, params: Sequence[float]) -> None:
+        """Set other parameters (the kernel's setup again, on the library already compiled and loaded)."""
+        if len(params) != len(self.layout.params):
+            raise NativeBuildError(f"{self.layout.name}: {len(params)} parameter values for "
+                                   f"{len(self.layout.params)} fields")
+        self._p = (ctypes.c_double * len(params))(*params)
+        if self._k.setup(self._p, self._derived, self._msg, len(self._msg)):
+            raise NativeBuildError(f"{self.layout.name}: parameters refused: {self._msg.value.decode()}")
 
     def initial_state(self, inputs: Sequence[float]) -> tuple[float, ...]:
         """The kernel's initial state for these inputs."""
@@ -108,9 +114,9 @@ class KernelLibrary:
         n = len(self.layout.state)
         self._x[:n] = list(state)
         self._u[:len(inputs)] = list(inputs)
-        if self._k.advance(self._p, self._derived, self._x, self._u, h, self._msg, len(self._msg)):
+        if self._advance(self._p, self._derived, self._x, self._u, h, self._msg, len(self._msg)):
             raise NativeBuildError(f"{self.layout.name}: step refused: {self._msg.value.decode()}")
-        self._k.outputs(self._p, self._derived, self._x, self._y)
+        self._outputs(self._p, self._derived, self._x, self._y)
         new = tuple(self._x[:n])
         if not all(math.isfinite(v) for v in new):
             raise NativeBuildError(f"{self.layout.name}: the state became non-finite: {new}")
