@@ -3,9 +3,10 @@
 Tolerance: the same physics runs behind the CAN link; what differs is the PDO quantisation (0.001 rpm of the
 motor for speeds, 1 ‰ of the 1 N·m rated torque for the feed-forward), which the demo's closed loop (hand
 impedance, biofeedback, compensator) amplifies into its own step-to-step chatter of a few 0.01 rad/s. Stated
-tolerance over a 2 s run at 1 kHz (peak wheel speed ≈ 1.1 rad/s): max |Δω| ≤ 0.05 rad/s, RMS ≤ 0.01 rad/s
-(measured: 0.020 and 0.0076 rad/s; the exchange is deterministic, so these do not vary from run to run as long
-as no feedback deadline is missed, which the test asserts).
+tolerance over a 2 s run at 1 kHz (peak wheel speed ≈ 3.5 rad/s, the cruising user's start-up pushes reaching
+3 M_peak): max |Δω| ≤ 0.05 rad/s, RMS ≤ 0.015 rad/s (measured: RMS 0.0101 rad/s; 0.0076 with the unregulated
+user's 1.1 rad/s peak; the exchange is deterministic, so these do not vary from run to run as long as no
+feedback deadline is missed, which the test asserts).
 """
 
 from __future__ import annotations
@@ -25,12 +26,12 @@ import pytest
 from wcfmi import ergometer
 from wcfmi.drive.client import BusConfig, DriveClient, SafetyConfig
 from wcfmi.drive.component import DriveComponent, simulated_rig
-from wcfmi.drive.plant import DriveErgometerSetup
 from wcfmi.drive.sim import SimulatedDrive
+from wcfmi.ergometer import DriveErgometerSetup
 from wcfmi.results import Result
 
 STOP, H = 2.0, 1e-3
-MAX_ABS, MAX_RMS = 0.05, 0.01
+MAX_ABS, MAX_RMS = 0.05, 0.015
 SAFETY = SafetyConfig(feedback_timeout=0.05, drive_heartbeat_timeout=0.3, master_heartbeat_timeout=0.3)
 
 
@@ -73,7 +74,7 @@ def free_udp_port() -> int:
 def drive_process() -> Iterator[BusConfig]:
     """The simulated drive in its own process on udp_multicast (hop limit 0, a port of its own)."""
     group, port = "239.74.163.2", free_udp_port()
-    proc = subprocess.Popen([sys.executable, "-m", "wcfmi.drive.sim", "--interface", "udp_multicast",
+    proc = subprocess.Popen([sys.executable, "-m", "wcfmi.cli", "drive-sim", "--interface", "udp_multicast",
                              "--channel", group, "--port", str(port), "--duration", "120"],
                             stdout=subprocess.PIPE, text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
     try:

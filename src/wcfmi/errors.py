@@ -12,6 +12,52 @@ class WcfmiError(Exception):
     """Root of every error that wcfmi raises on purpose."""
 
 
+class StaleBuildError(WcfmiError, ImportError):
+    """A compiled module is older than its source (names both): the build must be redone."""
+
+
+class DefinitionError(WcfmiError, TypeError):
+    """A model, FMU class or setup is declared inconsistently (names the class and the field or table)."""
+
+
+class UnitError(WcfmiError, KeyError):
+    """A unit is not in :data:`wcfmi.units.UNITS` (names the unit)."""
+
+    def __str__(self) -> str:  # the message, not KeyError's repr of it
+        return str(self.args[0]) if self.args else ""
+
+
+class FmuError(WcfmiError, ValueError):
+    """An FMU is not what it should be: a model description, a variable set that may not be, a saved state."""
+
+
+class FmuTypeError(FmuError, TypeError):
+    """An FMU variable is accessed as the wrong type (names the value references and their types)."""
+
+
+class UnknownVariableError(FmuError, KeyError):
+    """No FMU variable of that name (names the FMU and the variable)."""
+
+    def __str__(self) -> str:  # the message, not KeyError's repr of it
+        return str(self.args[0]) if self.args else ""
+
+
+class PackageFileError(WcfmiError, OSError):
+    """A file of an SSP package cannot be read or written where asked (names the file)."""
+
+
+class MissingFileError(PackageFileError, FileNotFoundError):
+    """A member of an SSP package is not there (names it)."""
+
+
+class FolderNotEmptyError(PackageFileError, FileExistsError):
+    """An SSP archive is unpacked only into an empty folder (names the folder)."""
+
+
+class UnsafePathError(PackageFileError, PermissionError):
+    """An archive member would be written outside the extraction folder (names both)."""
+
+
 class ParameterError(WcfmiError, ValueError):
     """A model parameter is out of its physical range (names the parameter, its value and unit)."""
 
@@ -79,3 +125,34 @@ class DriveBusError(DriveError, ConnectionError):
 
 class DriveCommandError(DriveError, ValueError):
     """A command was refused: NaN or infinite, or over the configured limit (names the signal, value, unit)."""
+
+
+class MasterError(WcfmiError, RuntimeError):
+    """The co-simulation master: a system cannot be set up or run (names the component and what was expected)."""
+
+
+class StepError(MasterError):
+    """A component failed at a communication point: which component, which variable, when, with what status.
+
+    Attributes
+    ----------
+    component
+        The component's instance name.
+    variable
+        The variable the failure is about (a non-finite input or output, or the one the FMU's message names),
+        or ``None`` where nothing points at one.
+    time
+        Simulation time of the communication point the failed step started from [s].
+    status
+        The FMI status name (``Discard``, ``Error``, ``Fatal``) or ``non-finite`` for a NaN output.
+    detail
+        The component's own message (the last one the FMU logged), if any.
+    """
+
+    def __init__(self, component: str, variable: str | None, time: float, status: str, detail: str = "") -> None:
+        self.component, self.variable, self.time, self.status, self.detail = component, variable, time, status, detail
+        what = f"variable {variable!r}" if variable else "no variable named"
+        text = f"component {component!r} failed at t = {time:.9g} s with status {status} ({what})"
+        if detail:
+            text += f": {detail}"
+        super().__init__(text)

@@ -10,8 +10,9 @@ The archive has pythonfmu's layout (``resources/<module>.py``, ``resources/slave
   python-can and canopen for the CAN drive; distribution names, see :data:`DISTRIBUTIONS`), not an
   installed wcfmi; and an FMU never picks up another wcfmi already imported by its host, nor lends it its own.
 - **only what the FMU imports beyond that**: :data:`OPTIONAL_FILES` (the CAN drive client, the simulated drive
-  and its EDS) go only into the FMUs whose script reaches them through its imports, under a name hashed over
-  exactly the files that FMU embeds; the other FMUs keep the package, and the name, they had without them.
+  and its EDS, the recording readers) go only into the FMUs whose script reaches them through its imports, under
+  a name hashed over exactly the files that FMU embeds; the other FMUs keep the package, and the name, they had
+  without them.
   Whatever else of wcfmi a script reaches (the master, the CLI, the builder) is a build error.
 - **copies that exist**: before its first import of the package, the script calls
   :func:`wcfmi.fmi.slave.refresh_package_paths` (:func:`with_package_finder`), so that an FMU loaded after another
@@ -63,10 +64,11 @@ RUNTIME_FILES = ("__init__.py", "errors.py", "units.py", "results.py", "fmi/__in
                  "fmi/slave.py")
 """Files of wcfmi copied into every FMU besides ``models/`` (the builder itself, the CLI, the master stay out)."""
 
-OPTIONAL_FILES = ("fmi/drive_slave.py", "drive/__init__.py", "drive/cia402.py", "drive/client.py", "drive/config.py",
-                  "drive/feedback.py", "drive/pacing.py", "drive/sim.py")
+OPTIONAL_FILES = ("drive/__init__.py", "drive/cia402.py", "drive/client.py", "drive/config.py", "drive/feedback.py",
+                  "drive/sim.py", "drive/slave.py", "pacing.py", "recordings/__init__.py",
+                  "recordings/playback.py", "recordings/smartwheel.py")
 """Files of wcfmi copied only into the FMUs that import them (not ``drive/plant.py`` nor ``drive/component.py``:
-those need the ergometer and the master)."""
+they adapt the drive to the Python-wired ergometer and to the master, not to an FMU)."""
 
 DATA_FILES = {"drive/sim.py": ("drive/wcfmi_drive.eds",)}
 """Data files that travel with a module (the EDS beside ``sim.py``, :func:`wcfmi.drive.sim.eds_path`)."""
@@ -300,8 +302,11 @@ def _describe(resources: Path, module_name: str, vendored: str) -> tuple[str, by
     """Import the rewritten script from ``resources``, instantiate its class: (model name, XML, requirements).
 
     The modules imported for it are dropped afterwards, so that a later load of the FMU in this process
-    imports them from the FMU's own resources.
+    imports them from the FMU's own resources; a package of the same name that an FMU loaded before left in
+    ``sys.modules`` (its folder maybe removed since) is set aside meanwhile, then put back.
     """
+    ours = [name for name in sys.modules if name in (module_name, vendored) or name.startswith(vendored + ".")]
+    loaded = {name: sys.modules.pop(name) for name in ours}
     before = set(sys.modules)
     sys.path.insert(0, str(resources))
     try:
@@ -321,6 +326,7 @@ def _describe(resources: Path, module_name: str, vendored: str) -> tuple[str, by
         for name in set(sys.modules) - before:
             if name in (module_name, vendored) or name.startswith(vendored + "."):
                 del sys.modules[name]
+        sys.modules.update(loaded)
 
 
 def _write(zf: zipfile.ZipFile, arcname: str, data: bytes) -> None:

@@ -37,11 +37,12 @@ from __future__ import annotations
 
 import math
 from bisect import bisect_right
+from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import NamedTuple
 
 from wcfmi.errors import ParameterError
-from wcfmi.models.base import Model, Parameters, Signal, Validated, param
+from wcfmi.models.base import Model, Parameters, Validated, param, signal
 from wcfmi.units import check_unit
 
 # --- effectiveness and rim geometry (models.md §4) ----------------------------------------------------
@@ -159,12 +160,13 @@ class BiofeedbackTables(metaclass=Validated):
     The defaults are placeholders [E] of plausible shape, not the published tables (unknown to us): a target
     that rises from 50 % at onset to 80 % mid-push and falls back, over a push of 1.6 rad (≈ 92°), and a
     constant intensity of 0.1 N·m per % (10 % short of the target: 1 N·m more resistance, ≈ 10 % of a push).
+    Each has five nodes, which is what the FMU exposes (:meth:`nodes`, :meth:`from_nodes`).
     """
 
     theta_T: tuple[float, ...] = (0.0, 0.4, 0.8, 1.2, 1.6)
     MEF_T: tuple[float, ...] = (50.0, 70.0, 80.0, 70.0, 50.0)
-    theta_eps: tuple[float, ...] = (0.0,)
-    eps: tuple[float, ...] = (0.1,)
+    theta_eps: tuple[float, ...] = (0.0, 0.4, 0.8, 1.2, 1.6)
+    eps: tuple[float, ...] = (0.1, 0.1, 0.1, 0.1, 0.1)
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -177,13 +179,44 @@ class BiofeedbackTables(metaclass=Validated):
                                      f"need as many values as breakpoints, at least one ({what})")
             for k, x in enumerate(xs):
                 if not math.isfinite(x) or (k and not x > xs[k - 1]):
-                    raise ParameterError(f"{where}.{x_name}[{k}] = {x!r} rad: breakpoints must be finite and "
-                                         f"strictly increasing ({what})")
+                    after = f" (> {x_name}_{k - 1} = {xs[k - 1]!r} rad)" if k else ""
+                    raise ParameterError(f"{where}.{x_name}[{k}] (node {x_name}_{k}) = {x!r} rad: breakpoints "
+                                         f"must be finite and strictly increasing{after} ({what})")
             for k, y in enumerate(ys):
                 if not low <= y <= high:
                     upper = f" and <= {high:g}" if math.isfinite(high) else ""
-                    raise ParameterError(f"{where}.{y_name}[{k}] = {y!r} {unit}: must be >= {low:g}{upper} "
-                                         f"({what})")
+                    raise ParameterError(f"{where}.{y_name}[{k}] (node {y_name}_{k}) = {y!r} {unit}: must be "
+                                         f">= {low:g}{upper} ({what})")
+
+    def nodes(self) -> tuple[tuple[str, float, str, str, float | None, float | None], ...]:
+        """The tables as scalar nodes (name, value, unit, description, min, max): ``theta_T_0``, ``MEF_T_0``, ...
+
+        FMI 2.0 has no arrays: this is how an FMU or an SSP parameter set carries the tables (five nodes
+        each with the defaults); :meth:`from_nodes` reads them back.
+        """
+        found: list[tuple[str, float, str, str, float | None, float | None]] = []
+        for x_name, y_name, unit, what, low, high in _TABLE_SPEC:
+            xs, ys = getattr(self, x_name), getattr(self, y_name)
+            top = high if math.isfinite(high) else None
+            for k, x in enumerate(xs):
+                found.append((f"{x_name}_{k}", x, "rad", f"{what}: push angle of node {k}, strictly increasing",
+                              None, None))
+            for k, y in enumerate(ys):
+                found.append((f"{y_name}_{k}", y, unit, f"{what} at node {k}", low, top))
+        return tuple(found)
+
+    @classmethod
+    def from_nodes(cls, values: Mapping[str, float], *, like: BiofeedbackTables | None = None
+                   ) -> BiofeedbackTables:
+        """Tables of as many nodes as ``like`` (default: the defaults), their values by node name.
+
+        A node missing from ``values`` keeps its value in ``like``; validated as on construction.
+        """
+        like = like or cls()
+        tables = {}
+        for f in fields(like):
+            tables[f.name] = tuple(float(values.get(f"{f.name}_{k}", v)) for k, v in enumerate(getattr(like, f.name)))
+        return cls(**tables)
 
 
 # --- the model ----------------------------------------------------------------------------------------
@@ -192,35 +225,37 @@ class BiofeedbackTables(metaclass=Validated):
 class BiofeedbackInputs(NamedTuple):
     """Instrumented-wheel signals of both sides (defaults: no contact, at rest)."""
 
-    Mz_L: float = 0.0
-    Mz_R: float = 0.0
-    Fx_L: float = 0.0
-    Fx_R: float = 0.0
-    Fy_L: float = 0.0
-    Fy_R: float = 0.0
-    Fz_L: float = 0.0
-    Fz_R: float = 0.0
-    theta_L: float = 0.0
-    theta_R: float = 0.0
-    omega_L: float = 0.0
-    omega_R: float = 0.0
-    contact_L: float = 0.0
-    contact_R: float = 0.0
+    Mz_L: float = signal(0.0, "N.m", "hand moment about the wheel axle (instrumented wheel Mz), > 0 pushing forward")
+    Mz_R: float = signal(0.0, "N.m", "hand moment about the wheel axle (instrumented wheel Mz), > 0 pushing forward")
+    Fx_L: float = signal(0.0, "N", "hand force on the pushrim, forward (wheel plane, frame not turning with the wheel)")
+    Fx_R: float = signal(0.0, "N", "hand force on the pushrim, forward (wheel plane, frame not turning with the wheel)")
+    Fy_L: float = signal(0.0, "N", "hand force on the pushrim, up (wheel plane, frame not turning with the wheel)")
+    Fy_R: float = signal(0.0, "N", "hand force on the pushrim, up (wheel plane, frame not turning with the wheel)")
+    Fz_L: float = signal(0.0, "N", "hand force on the pushrim along the axle, > 0 outward")
+    Fz_R: float = signal(0.0, "N", "hand force on the pushrim along the axle, > 0 outward")
+    theta_L: float = signal(0.0, "rad", "wheel angle, > 0 rolling forward (continuous)")
+    theta_R: float = signal(0.0, "rad", "wheel angle, > 0 rolling forward (continuous)")
+    omega_L: float = signal(0.0, "rad/s", "wheel angular velocity, > 0 rolling forward")
+    omega_R: float = signal(0.0, "rad/s", "wheel angular velocity, > 0 rolling forward")
+    contact_L: float = signal(0.0, "1", "hand on the pushrim: 1 (>= 0.5) in contact, 0 not")
+    contact_R: float = signal(0.0, "1", "hand on the pushrim: 1 (>= 0.5) in contact, 0 not")
 
 
 class BiofeedbackOutputs(NamedTuple):
     """Effective moments, biofeedback moments, effectiveness and push angle of both sides."""
 
-    M_eff_L: float
-    M_eff_R: float
-    M_BF_L: float
-    M_BF_R: float
-    MEF_L: float
-    MEF_R: float
-    FEF_L: float
-    FEF_R: float
-    theta_p_L: float
-    theta_p_R: float
+    M_eff_L: float = signal(0.0, "N.m", "effective moment Mz − M_BF, for the wheelchair model")
+    M_eff_R: float = signal(0.0, "N.m", "effective moment Mz − M_BF, for the wheelchair model")
+    M_BF_L: float = signal(0.0, "N.m", "biofeedback moment (a resistance: M_BF ω >= 0), 0 outside contact")
+    M_BF_R: float = signal(0.0, "N.m", "biofeedback moment (a resistance: M_BF ω >= 0), 0 outside contact")
+    MEF_L: float = signal(0.0, "%", "moment effectiveness (Mz/r_h)/F_tot; 0 when F_tot <= F_min")
+    MEF_R: float = signal(0.0, "%", "moment effectiveness (Mz/r_h)/F_tot; 0 when F_tot <= F_min")
+    FEF_L: float = signal(0.0, "%",
+                          "geometric force effectiveness F_t/F_tot at the hand; 0 outside contact or F_tot <= F_min")
+    FEF_R: float = signal(0.0, "%",
+                          "geometric force effectiveness F_t/F_tot at the hand; 0 outside contact or F_tot <= F_min")
+    theta_p_L: float = signal(0.0, "rad", "push angle: wheel angle turned since push onset; 0 outside contact")
+    theta_p_R: float = signal(0.0, "rad", "push angle: wheel angle turned since push onset; 0 outside contact")
 
 
 class BiofeedbackState(NamedTuple):
@@ -240,26 +275,6 @@ class BiofeedbackState(NamedTuple):
     FEF_R: float = 0.0
     theta_p_L: float = 0.0
     theta_p_R: float = 0.0
-
-
-_SIGNALS: dict[str, tuple[str, str]] = {
-    "Mz": ("N.m", "hand moment about the wheel axle (instrumented wheel Mz), > 0 pushing forward"),
-    "Fx": ("N", "hand force on the pushrim, forward (wheel plane, frame not turning with the wheel)"),
-    "Fy": ("N", "hand force on the pushrim, up (wheel plane, frame not turning with the wheel)"),
-    "Fz": ("N", "hand force on the pushrim along the axle, > 0 outward"),
-    "theta": ("rad", "wheel angle, > 0 rolling forward (continuous)"),
-    "omega": ("rad/s", "wheel angular velocity, > 0 rolling forward"),
-    "contact": ("1", "hand on the pushrim: 1 (>= 0.5) in contact, 0 not"),
-    "M_eff": ("N.m", "effective moment Mz − M_BF, for the wheelchair model"),
-    "M_BF": ("N.m", "biofeedback moment (a resistance: M_BF ω >= 0), 0 outside contact"),
-    "MEF": ("%", "moment effectiveness (Mz/r_h)/F_tot; 0 when F_tot <= F_min"),
-    "FEF": ("%", "geometric force effectiveness F_t/F_tot at the hand; 0 outside contact or F_tot <= F_min"),
-    "theta_p": ("rad", "push angle: wheel angle turned since push onset; 0 outside contact"),
-}
-
-
-def _side_signals(side: str, name: str) -> tuple[Signal, ...]:
-    return tuple(Signal(f"{name}_{s}", *_SIGNALS[name]) for s in side)
 
 
 
@@ -290,8 +305,6 @@ class Biofeedback(Model[BiofeedbackParams, BiofeedbackState, BiofeedbackInputs, 
     State = BiofeedbackState
     Inputs = BiofeedbackInputs
     Outputs = BiofeedbackOutputs
-    INPUTS = sum((_side_signals("LR", n) for n in ("Mz", "Fx", "Fy", "Fz", "theta", "omega", "contact")), ())
-    OUTPUTS = sum((_side_signals("LR", n) for n in ("M_eff", "M_BF", "MEF", "FEF", "theta_p")), ())
 
     def __init__(self, params: BiofeedbackParams | None = None, *, tables: BiofeedbackTables | None = None
                  ) -> None:

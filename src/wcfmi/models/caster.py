@@ -32,7 +32,7 @@ from typing import Final, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike
 
-from wcfmi.models.base import Model, Parameters, Signal, param
+from wcfmi.models.base import Model, Parameters, param, signal
 from wcfmi.results import Result
 
 FEEDS = ("speed", "angle")
@@ -52,11 +52,20 @@ class CasterParams(Parameters):
     y_s: float = param(0.25, "m", "caster swivel axes left/right of O", ge=0.0)
     d: float = param(0.05, "m", "caster trail (swivel axis to contact point)", gt=0.0)
     r_c: float = param(0.0635, "m", "caster wheel radius", gt=0.0)
+    phi_L0: float = param(0.0, "rad", "left caster angle at the start, CCW from body x, 0 trailing straight",
+                          ge=-math.pi, le=math.pi)
+    phi_R0: float = param(0.0, "rad", "right caster angle at the start, CCW from body x, 0 trailing straight",
+                          ge=-math.pi, le=math.pi)
 
     @classmethod
-    def matching(cls, chair: object, feed: str = "speed") -> CasterParams:
-        """The estimator's geometry taken from a chair's parameters (any object with r, b, x_s, y_s, d, r_c)."""
-        return cls(feed=feed, **{name: getattr(chair, name) for name in ("r", "b", "x_s", "y_s", "d", "r_c")})
+    def matching(cls, chair: object, feed: str = "speed", *, phi_L0: float = 0.0, phi_R0: float = 0.0
+                 ) -> CasterParams:
+        """The estimator's geometry taken from a chair's parameters (any object with r, b, x_s, y_s, d, r_c).
+
+        ``phi_L0``, ``phi_R0`` [rad] are the casters' angles at the start.
+        """
+        return cls(feed=feed, phi_L0=phi_L0, phi_R0=phi_R0,
+                   **{name: getattr(chair, name) for name in ("r", "b", "x_s", "y_s", "d", "r_c")})
 
 
 class CasterState(NamedTuple):
@@ -73,19 +82,19 @@ class CasterState(NamedTuple):
 class CasterInputs(NamedTuple):
     """Rear wheel speeds (speed feed) or angles (angle feed)."""
 
-    omega_L: float = 0.0
-    omega_R: float = 0.0
-    theta_L: float = 0.0
-    theta_R: float = 0.0
+    omega_L: float = signal(0.0, "rad/s", "left rear wheel angular velocity, > 0 rolling forward (speed feed)")
+    omega_R: float = signal(0.0, "rad/s", "right rear wheel angular velocity, > 0 rolling forward (speed feed)")
+    theta_L: float = signal(0.0, "rad", "left rear wheel angle at the end of the step, continuous (angle feed)")
+    theta_R: float = signal(0.0, "rad", "right rear wheel angle at the end of the step, continuous (angle feed)")
 
 
 class CasterOutputs(NamedTuple):
     """Caster angles, wrapped, and caster wheel spins."""
 
-    phi_L: float
-    phi_R: float
-    omega_c_L: float
-    omega_c_R: float
+    phi_L: float = signal(0.0, "rad", "left caster angle, CCW from body x, 0 trailing straight, in (-pi, pi]")
+    phi_R: float = signal(0.0, "rad", "right caster angle, CCW from body x, 0 trailing straight, in (-pi, pi]")
+    omega_c_L: float = signal(0.0, "rad/s", "left caster wheel spin, > 0 rolling along its heading")
+    omega_c_R: float = signal(0.0, "rad/s", "right caster wheel spin, > 0 rolling along its heading")
 
 
 def swivel_velocity(v: float, omega: float, x_s: float, y: float) -> tuple[float, float]:
@@ -171,8 +180,8 @@ class CasterEstimator(Model[CasterParams, CasterState, CasterInputs, CasterOutpu
 
     Examples
     --------
-    >>> est = CasterEstimator(CasterParams())
-    >>> state = est.initial_state(phi_L=1.0, phi_R=-1.0)
+    >>> est = CasterEstimator(CasterParams(phi_L0=1.0, phi_R0=-1.0))
+    >>> state = est.initial_state()
     >>> state, out = est.step(state, CasterInputs(omega_L=3.0, omega_R=3.0), 0.02)
     >>> abs(out.phi_L) < 1.0
     True
@@ -181,24 +190,22 @@ class CasterEstimator(Model[CasterParams, CasterState, CasterInputs, CasterOutpu
     State = CasterState
     Inputs = CasterInputs
     Outputs = CasterOutputs
-    INPUTS = (
-        Signal("omega_L", "rad/s", "left rear wheel angular velocity, > 0 rolling forward (speed feed)"),
-        Signal("omega_R", "rad/s", "right rear wheel angular velocity, > 0 rolling forward (speed feed)"),
-        Signal("theta_L", "rad", "left rear wheel angle at the end of the step, continuous (angle feed)"),
-        Signal("theta_R", "rad", "right rear wheel angle at the end of the step, continuous (angle feed)"),
-    )
-    OUTPUTS = (
-        Signal("phi_L", "rad", "left caster angle, CCW from body x, 0 trailing straight, in (-pi, pi]"),
-        Signal("phi_R", "rad", "right caster angle, CCW from body x, 0 trailing straight, in (-pi, pi]"),
-        Signal("omega_c_L", "rad/s", "left caster wheel spin, > 0 rolling along its heading"),
-        Signal("omega_c_R", "rad/s", "right caster wheel spin, > 0 rolling along its heading"),
-    )
 
     def __init__(self, params: CasterParams | None = None) -> None:
         super().__init__(params or CasterParams())
         p = self.params
         self._angle_feed = p.feed == "angle"
         self._geometry, self._r_c = (p.r, p.b, p.x_s, p.y_s, p.d), p.r_c
+
+    def initial_state(self, **values: float) -> CasterState:
+        """The state with the casters at the parameters' start angles (phi_L0, phi_R0), at rest.
+
+        Any field of :class:`CasterState` given by keyword overrides them (with the angle feed, the wheel
+        angles ``theta_L``, ``theta_R`` of the first sample).
+        """
+        start = {"phi_L": self.params.phi_L0, "phi_R": self.params.phi_R0}
+        state: CasterState = super().initial_state(**{**start, **values})
+        return state
 
     def advance(self, state: CasterState, inputs: CasterInputs, h: float) -> CasterState:
         """Both casters over h by :func:`advance_angle`, from held speeds or angle differences."""
