@@ -8,13 +8,18 @@ import math
 import sys
 import zipfile
 from pathlib import Path
+from time import sleep
 
 import numpy as np
 import pytest
 
-from wcfmi import ergometer
-from wcfmi.errors import SspError
-from wcfmi.master import (
+from conftest import needs
+
+needs("lxml")
+
+from wcfmi import ergometer  # noqa: E402
+from wcfmi.errors import SspError  # noqa: E402
+from wcfmi.master import (  # noqa: E402
     Execution,
     Fault,
     FileRecorder,
@@ -28,8 +33,8 @@ from wcfmi.master import (
     open_system,
     read_parameter_set,
 )
-from wcfmi.results import Result
-from wcfmi.ssp import validate
+from wcfmi.results import Result, units_path  # noqa: E402
+from wcfmi.ssp import validate  # noqa: E402
 
 SSP = Path(__file__).resolve().parents[1] / "ssp"
 
@@ -69,7 +74,7 @@ def test_master_reproduces_the_direct_wired_ergometer(ssp_dir: Path, algorithm: 
 
 
 def test_jacobi_matches_libcosimpy_on_the_same_ssp(ssp_dir: Path) -> None:
-    pytest.importorskip("libcosimpy")
+    needs("libcosimpy")
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimManipulator import CosimManipulator
@@ -120,20 +125,17 @@ def test_every_system_in_ssp_validates(ssp_dir: Path) -> None:
         assert read_parameter_set(ssv).parameters
 
 
-def test_cli_validate_exits_zero_on_ssp_and_nonzero_on_a_broken_copy(ssp_dir: Path, tmp_path: Path) -> None:
+def test_cli_validate_exits_zero_on_ssp_and_nonzero_on_a_broken_copy(ssp_dir: Path, ssp_copy: Path) -> None:
     from wcfmi.cli import main
 
     assert main(["validate", str(ssp_dir)]) == 0
-    broken = tmp_path / "broken"
-    import shutil
-
-    shutil.copytree(ssp_dir, broken)
+    broken = ssp_copy
     ssd = broken / "Overground.ssd"
     ssd.write_text(ssd.read_text().replace('startElement="caster"', 'startElement="castor"'))
     assert main(["validate", str(broken)]) == 1
 
 
-def test_generated_files_are_the_committed_ones(ssp_dir: Path, tmp_path: Path) -> None:
+def test_generated_files_are_the_committed_ones(ssp_dir: Path, tmp_path: Path, monkeypatch) -> None:
     sys.path.insert(0, str(SSP))
     try:
         import generate  # ssp/generate.py
@@ -143,6 +145,8 @@ def test_generated_files_are_the_committed_ones(ssp_dir: Path, tmp_path: Path) -
     (out / "resources").mkdir(parents=True)
     for fmu in (ssp_dir / "resources").glob("*.fmu"):
         (out / "resources" / fmu.name).symlink_to(fmu)
+    # generate reads the FMUs' interfaces from its RESOURCES, and builds them there if missing: here, not ssp/
+    monkeypatch.setattr(generate, "RESOURCES", out / "resources")
     written = generate.generate(out)
     assert written
     for path in written:
@@ -277,13 +281,31 @@ def test_scenario_tables_from_csv_and_json_hold_values(tmp_path: Path) -> None:
         Table.read(bad)
 
 
-def test_real_time_pacer_keeps_the_wall_clock() -> None:
-    component = Failing()
-    execution = Execution([component], [], step=0.01)
-    pacer = RealTime(2.0)
-    info = execution.run(0.4, pacer=pacer)
-    assert 0.19 <= info.wall_time < 0.4
-    assert pacer.stats().cycles == info.steps == 40  # one wait per step, counted by the pacer alone
+class Sleepy(Failing):
+    """A component whose steps number ``slow`` (0-based) take ``pause`` [s] of wall-clock time."""
+
+    def __init__(self, slow: set[int], pause: float) -> None:
+        super().__init__()
+        self.slow, self.pause, self.steps = slow, pause, 0
+
+    def do_step(self, time: float, step: float) -> None:
+        if self.steps in self.slow:
+            sleep(self.pause)
+        self.steps += 1
+        super().do_step(time, step)
+
+
+@pytest.mark.parametrize("slow", [set(), {2, 5}])
+def test_real_time_pacer_keeps_the_wall_clock_and_counts_the_slow_steps(slow: set[int]) -> None:
+    # 8 steps of 0.1 s at twice real time: 50 ms each on the wall clock; a slow step takes 75 ms, so the pacer
+    # wakes 25 ms past its deadline (a miss beyond 20 ms of tolerance) and the next step is on time again.
+    pacer = RealTime(2.0, tolerance=0.02)
+    info = Execution([Sleepy(slow, 0.075)], [], step=0.1).run(0.8, pacer=pacer)
+    assert info.steps == pacer.stats().cycles == 8  # one wait per step
+    assert 0.4 <= info.wall_time < 0.8
+    assert pacer.stats().misses >= len(slow)
+    if not slow:
+        assert pacer.stats().misses == 0
 
 
 def test_csv_and_mat_writers_round_trip(tmp_path: Path) -> None:
@@ -300,7 +322,7 @@ def test_csv_and_mat_writers_round_trip(tmp_path: Path) -> None:
 
 
 def test_demo_plot_has_labelled_axes_with_units(ssp_dir: Path, tmp_path: Path) -> None:
-    pytest.importorskip("matplotlib")
+    needs("matplotlib")
     from wcfmi.plot import ergometer_figure, plot_ergometer
 
     result, _ = run_master(ssp_dir, 2.0, manipulators=[Scenario(ergometer.turning_scenario(2.0), ["user.steer"])])
@@ -318,15 +340,20 @@ def test_demo_plot_has_labelled_axes_with_units(ssp_dir: Path, tmp_path: Path) -
 
 
 def test_wcfmi_run_without_ssp_runs_the_ergometer_demo(ssp_dir: Path, tmp_path: Path, monkeypatch, capsys) -> None:
+    needs("matplotlib")
     from wcfmi import cli
     from wcfmi.master import system
 
-    monkeypatch.setattr(system, "REPO_SSP", ssp_dir)
+    monkeypatch.setattr(system, "REPO_SSP", ssp_dir)  # not ssp/ of the working tree: it would build FMUs there
     out, png = tmp_path / "demo.csv", tmp_path / "demo.png"
     assert cli.main(["run", "--stop-time", "4", "--output", str(out), "--plot", str(png), "--progress"]) == 0
     text = capsys.readouterr().out
     for expected in ("virtual chair:", "m in 4 s, mean speed", "left pushes:", "tracking error", "x real time"):
         assert expected in text, text
+    header = out.read_text().splitlines()[0]
+    assert header.startswith("time,user.M_L,") and "plant.omega_L" in header.split(",")
+    units = dict(line.split(",") for line in units_path(out).read_text().splitlines()[1:])
+    assert units["time"] == "s" and units["user.M_L"] == "N.m" and units["plant.omega_L"] == "rad/s"
     assert len(Result.from_csv(out)) == 4001 and png.stat().st_size > 10_000
 
 
@@ -393,14 +420,12 @@ def test_a_run_in_two_parts_equals_one_run(ssp_dir: Path) -> None:
     assert np.array_equal(second.result().array, whole.array[400:])
 
 
-def test_system_level_bindings_win_over_component_level(ssp_dir: Path, tmp_path: Path) -> None:
-    import shutil
+def test_system_level_bindings_win_over_component_level(ssp_copy: Path) -> None:
     from dataclasses import replace
 
     from wcfmi.ssp import Parameter, ParameterBinding, ParameterSet, load, write_ssp
 
-    folder = tmp_path / "pkg"
-    shutil.copytree(ssp_dir, folder)
+    folder = ssp_copy
     system = load(folder)
     binding = ParameterBinding(ParameterSet("system", (Parameter("chair.m", 100.0, unit="kg"),)))
     write_ssp(folder, [replace(system, parameter_bindings=(binding,), variant="SysLevel.ssd", structure_name="sys")])
@@ -440,14 +465,10 @@ def test_a_substitute_replaces_the_plant_fmu_and_the_master_does_not_notice(ssp_
         open_system(ssp_dir, substitutes={"motor": ModelComponent("motor", MotorPlant())})
 
 
-def test_an_fmu_built_from_other_sources_is_rebuilt(ssp_dir: Path, tmp_path: Path) -> None:
-    import shutil
-    import zipfile
-
+def test_an_fmu_built_from_other_sources_is_rebuilt(ssp_copy: Path) -> None:
     from wcfmi.master import ensure_fmus
 
-    folder = tmp_path / "stale"
-    shutil.copytree(ssp_dir, folder)
+    folder = ssp_copy
     fmu = folder / "resources" / "Wheelchair.fmu"
     with zipfile.ZipFile(fmu) as archive:
         members = {i.filename: archive.read(i) for i in archive.infolist()}

@@ -8,12 +8,14 @@ from typing import Any
 import numpy as np
 import pytest
 
-pytest.importorskip("matplotlib")
+from conftest import needs
 
-from matplotlib.colors import to_rgba
+needs("matplotlib")
 
-from wcfmi import ergometer
-from wcfmi.plot import (
+from matplotlib.colors import to_rgba  # noqa: E402
+
+from wcfmi import ergometer  # noqa: E402
+from wcfmi.plot import (  # noqa: E402
     LEFT,
     RIGHT,
     RunMetadata,
@@ -22,7 +24,7 @@ from wcfmi.plot import (
     plot_run,
     result_figure,
 )
-from wcfmi.results import Result
+from wcfmi.results import Result  # noqa: E402
 
 METADATA = RunMetadata("ssp/SystemStructure.ssd", "ergometer-simulated-plant", "jacobi", 0.001, 2.0,
                        ("user: adult_user.ssv", "chair.m=80 (given)"))

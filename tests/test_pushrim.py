@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,9 +19,8 @@ from wcfmi.models.pushrim import (
     remove_offsets,
     to_control_rate,
 )
-from wcfmi.recordings.smartwheel import PushrimRecording, read_smartwheel_csv
+from wcfmi.recordings.smartwheel import PushrimRecording
 
-DATA = Path(__file__).parent / "data" / "smartwheel"
 FS = 240.0
 
 
@@ -177,15 +175,9 @@ def test_compensator_linear_with_steps_longer_than_the_sensor_period_holds_the_l
         assert out.Mz == value - 1.0
 
 
-@pytest.fixture(scope="module")
-def trials() -> tuple[PushrimRecording, PushrimRecording]:
-    return (read_smartwheel_csv(DATA / "pushrimkinetics_offsets_propulsion.csv"),
-            read_smartwheel_csv(DATA / "pushrimkinetics_offsets_baseline.csv"))
-
-
-def test_compensator_online_matches_the_offline_removal_on_a_real_trial(
-        trials: tuple[PushrimRecording, PushrimRecording]) -> None:
-    trial, baseline = trials
+def test_compensator_online_matches_the_offline_removal_on_a_real_trial(offsets_trial: PushrimRecording,
+                                                                       baseline: PushrimRecording) -> None:
+    trial = offsets_trial
     coefficients = trial.offset_coefficients(baseline=baseline)
     offline = trial.remove_offsets(baseline=baseline).kinetics
     comp = PushrimCompensator(PushrimParams.from_coefficients(coefficients, rate_conversion="hold"))
