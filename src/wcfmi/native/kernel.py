@@ -118,7 +118,7 @@ class KernelLibrary:
             raise NativeBuildError(f"{self.layout.name}: step refused: {self._msg.value.decode()}")
         self._outputs(self._p, self._derived, self._x, self._y)
         new = tuple(self._x[:n])
-        if not all(math.isfinite(v) for v in new):
+        if not math.isfinite(sum(new)) and not all(map(math.isfinite, new)):  # the sum first: one test a step
             raise NativeBuildError(f"{self.layout.name}: the state became non-finite: {new}")
         return new, tuple(self._y[:len(self.layout.outputs)])
 
