@@ -17,10 +17,14 @@ import pytest
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
-from wcfmi.errors import WcfmiError
-from wcfmi.fmi.slave import ModelSlave
-from wcfmi.native.kernel import KernelLibrary
-from wcfmi.native.layout import Layout, NativeBuildError, fmu_class, layout_of_fmu
+from conftest import needs
+
+needs("pythonfmu")  # the Python FMU classes are the oracle
+
+from wcfmi.errors import WcfmiError  # noqa: E402
+from wcfmi.fmi.slave import ModelSlave  # noqa: E402
+from wcfmi.native.kernel import KernelLibrary  # noqa: E402
+from wcfmi.native.layout import Layout, NativeBuildError, fmu_class, layout_of_fmu  # noqa: E402
 
 FMU = fmu_class(Path(__file__).resolve().parents[1] / "fmus" / "biofeedback.py")
 RTOL = ATOL = 1e-12
@@ -69,7 +73,8 @@ def run_both(kernel: KernelLibrary, values: dict[str, float], inputs: Sequence[S
         native, native_out = kernel.step(native, u, h)
         for row, value in zip(rows, (state, out, native, native_out), strict=True):
             row.append(value)
-    return np.hstack([np.array(rows[0]), np.array(rows[1])]), np.hstack([np.array(rows[2]), np.array(rows[3])])
+    py, c = (np.hstack([np.array(rows[k], float), np.array(rows[k + 1], float)]) for k in (0, 2))
+    return py, c
 
 
 def names(layout: Layout) -> list[str]:

@@ -17,11 +17,15 @@ import pytest
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
-from wcfmi.errors import WcfmiError
-from wcfmi.fmi.slave import ModelSlave
-from wcfmi.models.motor import MotorPlant as Model
-from wcfmi.native.kernel import KernelLibrary
-from wcfmi.native.layout import Layout, NativeBuildError, fmu_class, layout_of_fmu
+from conftest import needs
+
+needs("pythonfmu")  # the Python FMU classes are the oracle
+
+from wcfmi.errors import WcfmiError  # noqa: E402
+from wcfmi.fmi.slave import ModelSlave  # noqa: E402
+from wcfmi.models.motor import MotorPlant as Model  # noqa: E402
+from wcfmi.native.kernel import KernelLibrary  # noqa: E402
+from wcfmi.native.layout import Layout, NativeBuildError, fmu_class, layout_of_fmu  # noqa: E402
 
 FMU = fmu_class(Path(__file__).resolve().parents[1] / "fmus" / "motor_plant.py")
 RTOL = ATOL = 1e-12
@@ -91,7 +95,8 @@ def run_both(kernel: KernelLibrary, values: dict[str, Any], inputs: Sequence[Seq
         c_y.append(native_out)
     if not py_x:
         return empty, empty
-    return np.hstack([np.array(py_x), np.array(py_y)]), np.hstack([np.array(c_x), np.array(c_y)])
+    return (np.hstack([np.array(py_x, float), np.array(py_y, float)]),
+            np.hstack([np.array(c_x, float), np.array(c_y, float)]))
 
 
 def assert_equal_runs(py: np.ndarray, c: np.ndarray, names: Sequence[str]) -> None:
