@@ -138,7 +138,8 @@ def _gains(draw: dict[str, Any]) -> dict[str, Any]:
 
 _level = st.one_of(st.just(0.0), st.floats(-1.0, 1.0), st.floats(-40.0, 40.0))
 _moment = st.one_of(st.just(0.0), st.floats(-3.0, 3.0), st.floats(-120.0, 120.0))
-_segment = st.tuples(st.integers(1, 400), _level, _level, _moment, _moment, _moment, _moment)
+_segment = st.one_of(st.tuples(st.integers(1, 400), _level, _level, _moment, _moment, _moment, _moment),
+                     st.tuples(st.integers(1, 400), *[st.just(0.0)] * 6))     # standstill: all commands off
 
 
 def _inputs(segments: list[tuple[int, float, float, float, float, float, float]], steps: int) -> list[list[float]]:
@@ -179,6 +180,7 @@ def test_kernel_equals_python_model(kernel: KernelLibrary, values: dict[str, Any
     event("refused" if not len(py) else "saturated and back" if np.any(np.diff(sat) < 0) else
           "saturated" if sat.any() else "linear")
     event("reversal" if omega.max(initial=0.0) > 0.0 > omega.min(initial=0.0) else "one way")
+    event("at rest a while" if np.any((np.abs(omega) < 1e-6)[:-10] & (np.abs(omega) < 1e-6)[10:]) else "moving")
     event("whole sub-steps" if h / math.ceil(h / values["h_max"] - 1e-9) == values["h_max"] else "other sub-steps")
 
 
