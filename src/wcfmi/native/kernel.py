@@ -106,6 +106,7 @@ class KernelLibrary:
             raise NativeBuildError(f"{layout.name}: the kernel's sizes {got} are not the layout's {expected}")
         self._p = (ctypes.c_double * len(layout.params))()
         self._derived = ctypes.create_string_buffer(max(1, self._k.derived_size))
+        self._advance, self._outputs = self._k.advance, self._k.outputs   # bound once: a field read costs µs
         self._msg = ctypes.create_string_buffer(512)
         self.set_params(params)
         self._x = (ctypes.c_double * max(1, len(layout.state)))()
