@@ -15,11 +15,16 @@ $(BIN)/.installed: pyproject.toml setup.py $(wildcard src/wcfmi/models/*.py src/
 	@echo "wcfmi: [2/2] pip: the dependencies (numpy, scipy, fmpy, pythonfmu, python-can, matplotlib, ...), then"
 	@echo "wcfmi:       the models compiled by mypyc (pip's 'Building editable for wcfmi' step, about a minute)"
 	$(BIN)/pip install -e '.[test]'
-	@echo "wcfmi: installed; the first run also builds the 8 FMUs into ssp/resources (about 5 s, a line each)"
+	@echo "wcfmi: installed; the first run also builds the FMUs into ssp/resources and their native twins into"
+	@echo "wcfmi: ssp/resources/native (about 15 s, a line each)"
 	touch $@
 
+# The demo runs the native (C) twins of the FMUs: the same numbers as the Python FMUs, about 5x faster
+# (bench/bench_master.py measures both side by side).
 demo: $(BIN)/.installed
-	$(BIN)/wcfmi run --plot out/demo.png
+	@echo "wcfmi: the ergometer on the native (C) FMUs, the faster of the two kinds (wcfmi run without --native:"
+	@echo "wcfmi: the Python FMUs, the same numbers)"
+	$(BIN)/wcfmi run --native --plot out/demo.png
 
 lint: $(BIN)/.installed
 	$(BIN)/ruff check src tests bench fmus
@@ -31,6 +36,7 @@ test: lint
 bench: $(BIN)/.installed
 	$(BIN)/python bench/bench_models.py
 	$(BIN)/python bench/bench_fmus.py
+	$(BIN)/python bench/bench_native.py
 	$(BIN)/python bench/bench_master.py
 	$(BIN)/python bench/bench_drive.py
 

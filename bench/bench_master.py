@@ -33,8 +33,12 @@ H = 1e-3
 SSP = Path(__file__).resolve().parents[1] / "ssp"
 
 
-def ours(seconds: float, record: bool, in_process: bool = False, *, own_sources: bool = False) -> float:
-    """Wall time of our master; ``own_sources``: in-process slaves on the FMUs' own pure sources."""
+def ours(seconds: float, record: bool, in_process: bool = False, *, own_sources: bool = False,
+         native: bool = False) -> float:
+    """Wall time of our master.
+
+    ``own_sources``: in-process slaves on the FMUs' own pure sources; ``native``: their native (C) twins instead.
+    """
     from unittest import mock
 
     from wcfmi.master import Recorder, open_system, pyslave
@@ -43,7 +47,7 @@ def ours(seconds: float, record: bool, in_process: bool = False, *, own_sources:
     # without that shortcut they run the FMU's copy, as a foreign host would.
     shortcut = mock.patch.object(pyslave, "_on_installed_wcfmi", lambda *_: None) if own_sources else None
     with shortcut or contextlib.nullcontext():
-        execution, _ = open_system(SSP, in_process=in_process)
+        execution, _ = open_system(SSP, in_process=in_process, native=native)
     with execution:
         execution.initialize()
         observers = [Recorder()] if record else []
@@ -188,6 +192,7 @@ def main() -> None:
         (f"wcfmi.master --in-process, recorded, {build}", lambda: ours(args.seconds, True, True)),
         ("wcfmi.master --in-process, recorded, FMUs' pure sources",
          lambda: ours(args.seconds, True, True, own_sources=True)),
+        ("wcfmi.master --native, recorded (C FMUs)", lambda: ours(args.seconds, True, native=True)),
         ("libcosimpy (same SSP)", lambda: libcosim(args.seconds)),
         ("plain fmpy loop", lambda: plain_fmpy(args.seconds)),
         ("FMU calls alone, no coupling (floor)", lambda: floor(args.seconds)),
