@@ -446,3 +446,16 @@ def test_sanitizers(tmp_path: Path) -> None:
     done = subprocess.run([str(host), "1000", *host_arguments(tmp_path)], capture_output=True, text=True,
                           timeout=120)
     assert (done.returncode, done.stderr) == (0, "")
+
+
+def test_a_non_finite_initial_state_is_an_error(unzipped: dict[str, Path]) -> None:
+    """The angle-fed estimator starts from the wheel angles set during initialization: a NaN one is refused when
+    initialization ends, as the Python FMU's initial_state refuses it, and no step runs on it."""
+    if "CasterEstimator" not in unzipped:
+        pytest.skip("no native CasterEstimator")
+    slave = Slave(unzipped["CasterEstimator"])
+    with pytest.raises(FMICallException) as failed:
+        slave.start({"feed": "angle", "theta_L": math.nan})
+    assert failed.value.status == ERROR
+    assert "initial state theta_L = nan must be finite" in slave.log[-1][1]
+    slave.unload()

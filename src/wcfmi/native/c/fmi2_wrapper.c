@@ -357,6 +357,7 @@ static void write_outputs(instance *c) {
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component component) {
     instance *c = component;
+    size_t i;
     if (c == NULL) {
         return fmi2Error;
     }
@@ -372,6 +373,16 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component component) {
     }
     read_inputs(c);
     c->k->init(c->params, c->derived, c->inputs, c->state);
+    for (i = 0; i < c->k->n_state; ++i) {
+        if (!isfinite(c->state[i])) { /* as the Python model's initial_state refuses it (InputError) */
+            char value[40];
+            c->failed = 1;
+            report(c, fmi2Error, "%s '%s': initialization failed: the initial state %s = %s must be finite (the "
+                   "inputs set during initialization or the initial-state parameters)", c->k->name, c->name,
+                   c->m->state_names[i], repr(c->state[i], value, sizeof value));
+            return fmi2Error;
+        }
+    }
     write_outputs(c);
     c->phase = STEPPING;
     return fmi2OK;
