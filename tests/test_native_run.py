@@ -21,7 +21,9 @@ def test_the_native_ergometer_equals_the_python_one_over_20_s(ssp_dir: Path, tmp
     assert main(["run", str(ssp_dir), "--stop-time", "20", "--output", str(python)]) == 0
     assert main(["run", str(ssp_dir), "--stop-time", "20", "--output", str(native), "--native"]) == 0
     twins = sorted(p.stem for p in (ssp_dir / "resources" / "native").glob("*.fmu"))
-    assert twins == sorted(p.stem.title().replace("_", "") for p in native_scripts()) and twins
+    # every component of the ergometer ran native: each of its FMUs has a twin
+    assert twins == ["Biofeedback", "CasterEstimator", "Compensator", "MotorPlant", "User", "Wheelchair"]
+    assert len(native_scripts()) == 7  # those and the PushrimCompensator, which the ergometer does not use
     a, b = Result.from_csv(python), Result.from_csv(native)
     assert a.names == b.names and len(a) == len(b) == 20001
     for name in a.names:
