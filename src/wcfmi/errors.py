@@ -156,3 +156,18 @@ class StepError(MasterError):
         if detail:
             text += f": {detail}"
         super().__init__(text)
+
+
+class Terminated(StepError):  # noqa: N818 - the normal end of a run, not an error
+    """A component ended the run normally (FMI 2.0: ``fmi2DoStep`` returned Discard and ``fmi2Terminated`` is true).
+
+    ``time`` is the component's last successful time [s], at which its outputs were read; the master records
+    that point and ends the run without an error. A caller that does not know this class sees a StepError.
+    """
+
+    def __init__(self, component: str, time: float, detail: str = "") -> None:
+        super().__init__(component, None, time, "Discard", detail)
+        self.args = (f"component {component!r} ended the run at t = {time:.9g} s (fmi2Terminated)",)
+
+    def __str__(self) -> str:
+        return str(self.args[0])

@@ -2,14 +2,17 @@
 
 The interface
 -------------
-A *component* is anything that, given Real inputs, advances by a communication step and gives Real outputs:
+A *component* is anything that, given inputs, advances by a communication step and gives outputs:
 an FMU through fmpy (:class:`FmuComponent`), the real drive over CAN, a Python model. The master never asks
 which. It needs, and only needs:
 
 ``name``
     The instance name (``plant``), used in results (``plant.omega_L``), logs and error messages.
 ``input_names``, ``input_units``, ``output_names``, ``output_units``
-    Tuples in a fixed order; Boolean outputs are given as 0.0/1.0. Units as in :mod:`wcfmi.units`.
+    Tuples in a fixed order. Units as in :mod:`wcfmi.units`.
+``input_types``, ``output_types`` (optional: all ``Real`` without them)
+    The FMI 2.0 type of each (:data:`TYPES`). Every type travels as a float: Integer and Enumeration as
+    their integer values, Boolean as 0.0/1.0, String as its code in :data:`STRINGS`.
 ``inputs``, ``outputs``
     1-D ``float64`` arrays of those lengths. The master writes ``inputs`` before each call and reads
     ``outputs`` after it. ``inputs`` holds the inputs' start values when the component is created. The master
@@ -22,7 +25,9 @@ which. It needs, and only needs:
 ``do_step(time, step)``
     Hold ``inputs`` over ``[time, time + step)``, advance, fill ``outputs`` with the values at
     ``time + step``. On failure raise :class:`~wcfmi.errors.StepError` (component, variable, time,
-    status). The master computes ``time`` as ``t0 + k * step`` from an integer counter.
+    status); to end the run normally (FMI: Discard with ``fmi2Terminated``), raise
+    :class:`~wcfmi.errors.Terminated` with the outputs at its time. The master computes ``time`` as
+    ``t0 + k * step`` from an integer counter.
 ``close()``
     Release everything; idempotent; safe after a failure. (A hardware adapter first makes the hardware safe.)
 
@@ -48,12 +53,13 @@ import shutil
 import tempfile
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Protocol, runtime_checkable
+from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
 
-from wcfmi.errors import MasterError, StepError
+from wcfmi.errors import MasterError, StepError, Terminated
+from wcfmi.results import STRINGS
 
 Value = float | int | bool | str
 """A parameter value."""
@@ -63,8 +69,7 @@ STATUS_NAMES = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal", 5: 
 
 _LEVELS = {0: logging.DEBUG, 1: logging.WARNING, 2: logging.WARNING, 3: logging.ERROR, 4: logging.CRITICAL}
 _DOUBLE_P = ctypes.POINTER(ctypes.c_double)
-_UINT_P = ctypes.POINTER(ctypes.c_uint)
-_INT_P = ctypes.POINTER(ctypes.c_int)
+_FMI2_LAST_SUCCESSFUL_TIME, _FMI2_TERMINATED = 2, 3  # fmi2StatusKind
 
 
 def nonfinite(names: tuple[str, ...], values: object) -> str | None:
@@ -130,8 +135,61 @@ def extract_fmu(fmu: str | Path, name: str, workdir: str | Path | None) -> tuple
     return Path(extract(str(path), unzipdir=str(root / name))), tmp
 
 
+TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration")
+"""The FMI 2.0 variable types; every one travels in the master's float vectors (module docstring)."""
+
+
+def start_value(variable: Any) -> float:
+    """The start value of an fmpy model variable as the master's float (0 where it has none)."""
+    start = variable.start
+    if start is None:
+        return 0.0
+    if variable.type == "String":
+        return STRINGS.code(str(start))
+    if variable.type == "Boolean":
+        return 1.0 if str(start).lower() in ("true", "1") else 0.0
+    return float(start)
+
+
+class _Group:
+    """The variables of one FMI type among a component's inputs or outputs: positions, value references, a buffer."""
+
+    _CTYPES: ClassVar[dict[str, Any]] = {"Real": ctypes.c_double, "Integer": ctypes.c_int, "Boolean": ctypes.c_int,
+                                         "String": ctypes.c_char_p}
+
+    def __init__(self, kind: str, variables: list[Any], positions: list[int]) -> None:
+        self.kind = kind
+        self.positions = np.array(positions, dtype=np.intp)
+        self.vr = (ctypes.c_uint * len(positions))(*(variables[i].valueReference for i in positions))
+        self.size = len(positions)
+        self.buffer: Any = (self._CTYPES[kind] * len(positions))()
+        self.view: Any = np.ctypeslib.as_array(self.buffer) if kind != "String" else None
+
+    @classmethod
+    def split(cls, variables: list[Any]) -> list[_Group]:
+        """One group per FMI function family (Enumerations are Integers to FMI 2.0), Real first."""
+        kinds = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer", "Boolean": "Boolean",
+                 "String": "String"}
+        groups = []
+        for kind in ("Real", "Integer", "Boolean", "String"):
+            positions = [i for i, v in enumerate(variables) if kinds[v.type] == kind]
+            if positions:
+                groups.append(cls(kind, variables, positions))
+        return groups
+
+
 class FmuComponent:
     """An FMI 2.0 co-simulation FMU instance through fmpy, stepped with raw ctypes calls on prepared arrays.
+
+    Every input and output of every FMI 2.0 type is in :attr:`inputs` and :attr:`outputs` (their types in
+    :attr:`input_types` and :attr:`output_types`): Integers and Enumerations as their integer values,
+    Booleans as 0.0/1.0, Strings as their codes in :data:`STRINGS`. Inputs hold their start values until
+    something sets them.
+
+    The instance makes only the calls the standard allows in its state: ``fmi2Terminate`` only once it is
+    initialized, ``fmi2FreeInstance`` always except after a Fatal status (after which the standard allows
+    no call at all). A step that returns Discard with ``fmi2Terminated`` true is the FMU ending the run: it
+    raises :class:`~wcfmi.errors.Terminated` with the FMU's last successful time, its outputs read there.
 
     Parameters
     ----------
@@ -161,7 +219,7 @@ class FmuComponent:
         self.name = name
         self.logger = logging.getLogger(f"wcfmi.master.fmu.{name}")
         self.last_message = ""
-        self._closed = True
+        self._state = "closed"
         folder, self._tmp = extract_fmu(fmu, name, workdir)
         md: Any = read_model_description(str(folder / "modelDescription.xml"))
         if md.coSimulation is None:
@@ -169,69 +227,59 @@ class FmuComponent:
         self.model_description = md
         self.variables: dict[str, Any] = {v.name: v for v in md.modelVariables}
         inputs = [v for v in md.modelVariables if v.causality == "input"]
-        bad = [v.name for v in inputs if v.type != "Real"]
-        if bad:
-            raise MasterError(f"component {name!r}: inputs {bad} are not Real; the master connects Real inputs")
-        outputs = [v for v in md.modelVariables if v.causality == "output" and v.type in ("Real", "Boolean",
-                                                                                              "Integer")]
+        outputs = [v for v in md.modelVariables if v.causality == "output"]
         self.input_names = tuple(v.name for v in inputs)
         self.input_units = tuple(_unit(v) for v in inputs)
+        self.input_types = tuple(str(v.type) for v in inputs)
         self.output_names = tuple(v.name for v in outputs)
-        self.output_units = tuple(_unit(v) if v.type == "Real" else "1" for v in outputs)
+        self.output_units = tuple(_unit(v) for v in outputs)
+        self.output_types = tuple(str(v.type) for v in outputs)
+        self._in_groups = _Group.split(inputs)
+        self._out_groups = _Group.split(outputs)
+        # the common case, Reals only (or Reals first): set and read straight from and into the arrays
+        self._in_real = all(t == "Real" for t in self.input_types)
+        real_out = [i for i, t in enumerate(self.output_types) if t == "Real"]
+        self._reals_first = real_out == list(range(len(real_out)))
+        self._real_vr = (ctypes.c_uint * len(real_out))(*(outputs[i].valueReference for i in real_out))
         self._in_vr = (ctypes.c_uint * len(inputs))(*(v.valueReference for v in inputs))
-        real = [i for i, v in enumerate(outputs) if v.type == "Real"]
-        other = [i for i, v in enumerate(outputs) if v.type != "Real"]
-        self._real_pos = np.array(real, dtype=np.intp)
-        self._other_pos = np.array(other, dtype=np.intp)
-        self._real_vr = (ctypes.c_uint * len(real))(*(outputs[i].valueReference for i in real))
-        self._bool_pos = np.array([i for i in other if outputs[i].type == "Boolean"], dtype=np.intp)
-        self._int_pos = np.array([i for i in other if outputs[i].type == "Integer"], dtype=np.intp)
-        self._bool_vr = (ctypes.c_uint * len(self._bool_pos))(*(outputs[i].valueReference for i in self._bool_pos))
-        self._int_vr = (ctypes.c_uint * len(self._int_pos))(*(outputs[i].valueReference for i in self._int_pos))
-        self._bool_buf = np.zeros(len(self._bool_pos), dtype=np.intc)
-        self._int_buf = np.zeros(len(self._int_pos), dtype=np.intc)
-        self._bool_ptr = self._bool_buf.ctypes.data_as(_INT_P)
-        self._int_ptr = self._int_buf.ctypes.data_as(_INT_P)
-        self._all_real = len(other) == 0
-        self._reals_first = real == list(range(len(real)))  # then Reals are read straight into the outputs
-        tail = self._bool_pos.tolist() == list(range(len(real), len(outputs)))
-        self._bool_target: slice | NDArray[np.intp] = slice(len(real), len(outputs)) if tail else self._bool_pos
-        self._real_buf = np.zeros(len(real))
-        self.inputs = np.array([float(v.start) if v.start is not None else 0.0 for v in inputs])
+        self.inputs = np.array([start_value(v) for v in inputs])
         self.outputs = np.zeros(len(outputs))
         self.parameters = dict(parameters or {})
         self._callbacks = self._make_callbacks()
         self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=str(folder),
                               modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
         self._fmu.instantiate(callbacks=self._callbacks, loggingOn=logging_on)
-        self._closed = False
+        self._state = "instantiated"
         self._c = self._fmu.component
-        hot = _hot_functions(self._fmu.dll, python=(folder / "resources" / "slavemodule.txt").is_file())
-        self._set_real, self._get_real, self._get_boolean, self._get_integer, self._do_step = hot
+        self._f = _hot_functions(self._fmu.dll, python=(folder / "resources" / "slavemodule.txt").is_file())
+        self._set_real, self._get_real, self._do_step = self._f["fmi2SetReal"], self._f["fmi2GetReal"], self._f[
+            "fmi2DoStep"]
 
     # --- buffers: the master may swap them for views of its own ------------------------------------------
 
     @property
     def inputs(self) -> NDArray[np.float64]:
-        """The inputs sent before each step, in :attr:`input_names` order."""
+        """The inputs sent before each step, in :attr:`input_names` order (types as the class docstring)."""
         return self._inputs
 
     @inputs.setter
     def inputs(self, array: NDArray[np.float64]) -> None:
-        self._inputs = _checked(array, len(self._in_vr), self.name, "inputs")
+        self._inputs = _checked(array, len(self.input_names), self.name, "inputs")
         self._in_ptr = self._inputs.ctypes.data_as(_DOUBLE_P)
 
     @property
     def outputs(self) -> NDArray[np.float64]:
-        """The outputs after the last step (Booleans as 0.0/1.0), in :attr:`output_names` order."""
+        """The outputs after the last step, in :attr:`output_names` order (types as the class docstring)."""
         return self._outputs
 
     @outputs.setter
     def outputs(self, array: NDArray[np.float64]) -> None:
-        self._outputs = _checked(array, len(self._real_pos) + len(self._other_pos), self.name, "outputs")
-        target = self._outputs if self._all_real else (
-            self._outputs[: len(self._real_pos)] if self._reals_first else self._real_buf)
-        self._out_ptr = target.ctypes.data_as(_DOUBLE_P)
+        self._outputs = _checked(array, len(self.output_names), self.name, "outputs")
+        if self._reals_first:
+            self._out_ptr = self._outputs[: len(self._real_vr)].ctypes.data_as(_DOUBLE_P)
+        else:
+            real = self._out_groups[0]
+            self._out_ptr = ctypes.cast(real.buffer, _DOUBLE_P)
 
     # --- life cycle ----------------------------------------------------------------------------------------
 
@@ -241,33 +289,52 @@ class FmuComponent:
         for key, value in self.parameters.items():
             self._call(f"setting parameter {key} = {value!r}", lambda k=key, v=value: self._set(k, v), start_time, key)
         self._call("entering initialization", self._fmu.enterInitializationMode, start_time)
+        self._state = "initialization"
         self._read(start_time)
 
     def exit_initialization(self) -> None:
         """Send the inputs, exit initialization mode, read the outputs at the start time."""
         self._send(0.0)
         self._call("exiting initialization", self._fmu.exitInitializationMode, 0.0)
+        self._state = "initialized"
         self._read(0.0)
 
     def do_step(self, time: float, step: float) -> None:
-        """Send the inputs, step, read the outputs (raw calls; a status above Warning is a StepError)."""
+        """Send the inputs, step, read the outputs (raw calls; a status above Warning is a StepError).
+
+        Raises
+        ------
+        wcfmi.errors.Terminated
+            The FMU ended the run: Discard with ``fmi2Terminated`` true (the outputs are read first).
+        StepError
+            Any other status above Warning.
+        """
         c = self._c
-        status = self._set_real(c, self._in_vr, len(self._in_vr), self._in_ptr)
-        if status > 1:
-            raise self._error(time, status, "fmi2SetReal")
+        if self._in_real:
+            status = self._set_real(c, self._in_vr, len(self._in_vr), self._in_ptr)
+            if status > 1:
+                raise self._error(time, status, "fmi2SetReal")
+        else:
+            self._send(time)
         status = self._do_step(c, time, step, 1)
         if status > 1:
+            if status == 2 and self._terminated():
+                raise self._terminate(time)
             raise self._error(time, status, "fmi2DoStep")
         self._read(time)
 
     def close(self) -> None:
-        """Terminate and free the instance, remove its temporary folder (idempotent)."""
-        if not self._closed:
-            self._closed = True
+        """Terminate (if initialized) and free the instance (unless Fatal), remove its temporary folder (idempotent).
+
+        Only calls that the standard allows in the instance's state are made (class docstring).
+        """
+        state, self._state = self._state, "closed"
+        if state == "initialized":
             try:
                 self._fmu.terminate()
-            except Exception as err:  # fmpy raises FMICallException; a failed instance may refuse terminate
+            except Exception as err:  # fmpy raises FMICallException; freeInstance is still due
                 self.logger.debug("terminate: %s", err)
+        if state not in ("closed", "fatal"):
             self._fmu.freeInstance()  # the library stays loaded: pythonfmu's binary holds the interpreter
         if self._tmp is not None:
             shutil.rmtree(self._tmp, ignore_errors=True)
@@ -293,28 +360,53 @@ class FmuComponent:
     # --- internals -----------------------------------------------------------------------------------------
 
     def _send(self, time: float) -> None:
-        status = self._set_real(self._c, self._in_vr, len(self._in_vr), self._in_ptr)
-        if status > 1:
-            raise self._error(time, status, "fmi2SetReal")
+        c, inputs = self._c, self._inputs
+        for group in self._in_groups:
+            values = inputs[group.positions]
+            if group.kind == "String":
+                for j, code in enumerate(values.tolist()):
+                    group.buffer[j] = STRINGS.text(code).encode("utf-8")
+            else:
+                group.view[:] = values != 0 if group.kind == "Boolean" else values
+            function = f"fmi2Set{group.kind}"
+            status = self._f[function](c, group.vr, group.size, group.buffer)
+            if status > 1:
+                raise self._error(time, status, function)
 
     def _read(self, time: float) -> None:
-        c = self._c
+        c, out = self._c, self._outputs
         status = self._get_real(c, self._real_vr, len(self._real_vr), self._out_ptr)
         if status > 1:
             raise self._error(time, status, "fmi2GetReal")
-        if self._all_real:
-            return
-        out = self._outputs
-        if not self._reals_first:
-            out[self._real_pos] = self._real_buf
-        if len(self._bool_vr):
-            if self._get_boolean(c, self._bool_vr, len(self._bool_vr), self._bool_ptr) > 1:
-                raise self._error(time, 3, "fmi2GetBoolean")
-            out[self._bool_target] = self._bool_buf
-        if len(self._int_vr):
-            if self._get_integer(c, self._int_vr, len(self._int_vr), self._int_ptr) > 1:
-                raise self._error(time, 3, "fmi2GetInteger")
-            out[self._int_pos] = self._int_buf
+        for group in self._out_groups:
+            if group.kind == "Real":
+                if not self._reals_first:
+                    out[group.positions] = group.view
+                continue
+            function = f"fmi2Get{group.kind}"
+            status = self._f[function](c, group.vr, group.size, group.buffer)
+            if status > 1:
+                raise self._error(time, status, function)
+            if group.kind == "String":
+                out[group.positions] = [STRINGS.code((b or b"").decode("utf-8", "replace")) for b in group.buffer]
+            elif group.kind == "Boolean":
+                out[group.positions] = group.view != 0
+            else:
+                out[group.positions] = group.view
+
+    def _terminated(self) -> bool:
+        """After a Discard: whether the FMU says the run is over (``fmi2GetBooleanStatus(fmi2Terminated)``)."""
+        value = ctypes.c_int(0)
+        status = self._f["fmi2GetBooleanStatus"](self._c, _FMI2_TERMINATED, ctypes.byref(value))
+        return status <= 1 and value.value != 0
+
+    def _terminate(self, time: float) -> Terminated:
+        """The FMU ended the run in the step from ``time``: its outputs and last successful time."""
+        last = ctypes.c_double(time)
+        if self._f["fmi2GetRealStatus"](self._c, _FMI2_LAST_SUCCESSFUL_TIME, ctypes.byref(last)) > 1:
+            last.value = time
+        self._read(last.value)
+        return Terminated(self.name, last.value, self.last_message)
 
     def _set(self, name: str, value: Value) -> None:
         variable = self.variables.get(name)
@@ -323,7 +415,7 @@ class FmuComponent:
         vr, kind = [variable.valueReference], variable.type
         if kind == "Real":
             self._fmu.setReal(vr, [float(value)])
-        elif kind == "Integer":
+        elif kind in ("Integer", "Enumeration"):
             self._fmu.setInteger(vr, [int(value)])
         elif kind == "Boolean":
             self._fmu.setBoolean(vr, [bool(value)])
@@ -336,11 +428,20 @@ class FmuComponent:
         try:
             call()
         except FMICallException as err:
+            self._failed(err.status)
             raise StepError(self.name, variable or self._named_variable(), time, STATUS_NAMES.get(err.status, "?"),
                             f"{what} failed" + (f": {self.last_message}" if self.last_message else "")) from err
 
+    def _failed(self, status: int) -> None:
+        """Follow the standard's state machine on a failed call: Error and Fatal leave few calls legal."""
+        if status == 3:
+            self._state = "error"
+        elif status >= 4:
+            self._state = "fatal"
+
     def _error(self, time: float, status: int, function: str) -> StepError:
-        variable = nonfinite(self.input_names, self._inputs.tolist()) if function != "fmi2GetReal" else None
+        self._failed(status)
+        variable = nonfinite(self.input_names, self._inputs.tolist()) if not function.startswith("fmi2Get") else None
         return StepError(self.name, variable or self._named_variable(), time, STATUS_NAMES.get(status, str(status)),
                          f"{function}: {self.last_message}" if self.last_message else function)
 
@@ -375,23 +476,24 @@ class FmuComponent:
         return callbacks
 
 
-def _hot_functions(dll: Any, *, python: bool) -> tuple[Any, ...]:
-    """fmi2SetReal, fmi2GetReal, fmi2GetBoolean, fmi2GetInteger, fmi2DoStep, with fmpy's argument types.
+def _hot_functions(dll: Any, *, python: bool) -> dict[str, Any]:
+    """The FMI functions of a step by name (setters, getters, fmi2DoStep, the status getters), fmpy's argument types.
 
     For a pythonfmu FMU (``python``), the functions are bound through :class:`ctypes.PyDLL` on the same
     library handle, so the calls keep the GIL that the FMU takes at once anyway (5 to 15 % faster per step,
     measured); a native FMU's calls release it, so that other Python threads run meanwhile.
     """
-    names = ("fmi2SetReal", "fmi2GetReal", "fmi2GetBoolean", "fmi2GetInteger", "fmi2DoStep")
+    names = [f"fmi2{verb}{kind}" for verb in ("Set", "Get") for kind in ("Real", "Integer", "Boolean", "String")]
+    names += ["fmi2DoStep", "fmi2GetBooleanStatus", "fmi2GetRealStatus"]
     if not python:
-        return tuple(getattr(dll, name) for name in names)
+        return {name: getattr(dll, name) for name in names}
     library = ctypes.PyDLL(dll._name, handle=dll._handle)
-    found = []
+    found = {}
     for name in names:
         function, template = getattr(library, name), getattr(dll, name)
         function.argtypes, function.restype = template.argtypes, template.restype
-        found.append(function)
-    return tuple(found)
+        found[name] = function
+    return found
 
 
 def _unit(variable: Any) -> str:

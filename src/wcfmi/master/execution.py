@@ -23,12 +23,13 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from wcfmi.errors import MasterError, StepError
+from wcfmi.errors import MasterError, StepError, Terminated
 from wcfmi.master.component import Component, nonfinite
 from wcfmi.master.manipulators import Manipulator
 from wcfmi.master.observers import Observer
 from wcfmi.master.ordering import dependency_order
 from wcfmi.pacing import AsFastAsPossible, Pacer
+from wcfmi.results import STRINGS
 
 logger = logging.getLogger(__name__)
 
@@ -45,6 +46,8 @@ class RunInfo:
     end_time: float
     wall_time: float
     simulated_time: float = 0.0
+    ended_by: str | None = None
+    """The component that ended the run before its stop time (:class:`~wcfmi.errors.Terminated`), if one did."""
 
     @property
     def real_time_factor(self) -> float:
@@ -89,6 +92,7 @@ class Execution:
         self._layout()
         self.k = 0
         self._initialized = False
+        self.ended: Terminated | None = None
 
     # --- layout --------------------------------------------------------------------------------------------
 
@@ -102,6 +106,7 @@ class Execution:
         n_out = position
         self.names = tuple(f"{c.name}.{o}" for c in comps for o in c.output_names)
         self.units = tuple(u for c in comps for u in c.output_units)
+        self.types = tuple(t for c in comps for t in _types(c, "output"))
         sources: dict[tuple[str, str], int] = {}
         for src, out, dst, inp in self.connections:
             for comp, var, kind in ((src, out, "output"), (dst, inp, "input")):
@@ -112,6 +117,10 @@ class Execution:
                     raise MasterError(f"connection {src}.{out} -> {dst}.{inp}: {comp!r} has no {kind} {var!r}")
             if (dst, inp) in sources:
                 raise MasterError(f"input {dst}.{inp} is driven by more than one connection")
+            kinds = (_types(self.components[src], "output")[self.components[src].output_names.index(out)],
+                     _types(self.components[dst], "input")[self.components[dst].input_names.index(inp)])
+            if kinds[0] != kinds[1] and "String" in kinds:  # numbers convert into each other, text does not
+                raise MasterError(f"connection {src}.{out} -> {dst}.{inp}: a {kinds[0]} output to a {kinds[1]} input")
             sources[dst, inp] = self.offsets[src] + self.components[src].output_names.index(out)
         constants: list[float] = []
         self._index: dict[str, NDArray[np.intp]] = {}
@@ -174,7 +183,7 @@ class Execution:
         opened: list[Observer] = []
         try:
             for observer in observers:
-                observer.start(self.names, self.units, steps)
+                observer.start(self.names, self.units, steps, types=self.types)
                 opened.append(observer)
             if not self._initialized:
                 self.initialize()
@@ -185,6 +194,9 @@ class Execution:
             wall = time.perf_counter() - started
             for observer in opened:
                 observer.close()
+        if self.ended is not None:  # a component ended the run at its own time
+            end = self.ended.time
+            return RunInfo(k, end, wall, end - self.start_time - first * self.step, self.ended.component)
         return RunInfo(k, self.start_time + k * self.step, wall, (k - first) * self.step)
 
     def _loop(self, steps: int, observers: Sequence[Observer], manipulators: Sequence[Manipulator],
@@ -203,20 +215,27 @@ class Execution:
                 observer.observe(k, t, outputs)
             if k >= steps:
                 break
-            pending: dict[str, list[tuple[int, float]]] = {}
+            pending: dict[str, list[tuple[int, float | str]]] = {}
             for manipulator, slots in overrides:
                 for key, value in manipulator.values(k, t).items():
                     comp, index = slots[key]
                     pending.setdefault(comp, []).append((index, value))
             if jacobi:
                 copyto(source, y)
-            for component, gather, name in plan:
-                take(gather, out=component.inputs)
-                if pending and name in pending:
-                    inputs = component.inputs
-                    for i, value in pending[name]:
-                        inputs[i] = value
-                component.do_step(t, h)
+            try:
+                for component, gather, name in plan:
+                    take(gather, out=component.inputs)
+                    if pending and name in pending:
+                        inputs = component.inputs
+                        for i, value in pending[name]:
+                            inputs[i] = STRINGS.code(value) if isinstance(value, str) else value
+                    component.do_step(t, h)
+            except Terminated as end:  # the normal end: its point is the last one
+                logger.info("%s", end)
+                self.ended, self.k = end, k + 1
+                for observer in observers:
+                    observer.observe(k + 1, end.time, outputs)
+                return k + 1
             k += 1
             self.k = k
             if not isfinite(outputs.sum()):
@@ -249,3 +268,9 @@ class Execution:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def _types(component: Component, kind: str) -> tuple[str, ...]:
+    """The FMI types of a component's inputs or outputs (all Real for a component that does not give them)."""
+    names: tuple[str, ...] = getattr(component, f"{kind}_names")
+    return tuple(getattr(component, f"{kind}_types", ("Real",) * len(names)))

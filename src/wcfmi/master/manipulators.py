@@ -29,8 +29,11 @@ class Manipulator(Protocol):
     def names(self) -> Sequence[str]:
         """The ``component.input`` names this manipulator may override."""
 
-    def values(self, k: int, t: float) -> Mapping[str, float]:
-        """The overrides for step ``k`` starting at ``t`` [s], by name (a subset of :meth:`names`)."""
+    def values(self, k: int, t: float) -> Mapping[str, float | str]:
+        """The overrides for step ``k`` starting at ``t`` [s], by name (a subset of :meth:`names`).
+
+        Integer, Enumeration and Boolean inputs take numbers; a String input takes a ``str``.
+        """
 
 
 class Scenario:

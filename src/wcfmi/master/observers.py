@@ -21,8 +21,12 @@ from wcfmi.results import CsvWriter, MatWriter, Result
 class Observer(Protocol):
     """Sees the outputs at each communication point."""
 
-    def start(self, names: Sequence[str], units: Sequence[str], steps: int) -> None:
-        """The run records ``names`` (units beside) and has ``steps`` steps (``steps + 1`` points)."""
+    def start(self, names: Sequence[str], units: Sequence[str], steps: int, *, types: Sequence[str] = ()) -> None:
+        """The run records ``names`` (units and FMI types beside) and has ``steps`` steps (``steps + 1`` points).
+
+        ``types`` as :data:`wcfmi.master.component.TYPES` (all Real if empty); String values are codes of
+        :data:`wcfmi.results.STRINGS`.
+        """
 
     def observe(self, k: int, t: float, values: NDArray[np.float64]) -> None:
         """The outputs at point ``k``, time ``t`` [s] (the array is reused: copy what you keep)."""
@@ -41,11 +45,13 @@ class _Selecting:
         self.variables = None if variables is None else tuple(variables)
         self.names: tuple[str, ...] = ()
         self.units: tuple[str, ...] = ()
+        self.types: tuple[str, ...] = ()
         self._take: NDArray[np.intp] | None = None
 
-    def _select(self, names: Sequence[str], units: Sequence[str]) -> None:
+    def _select(self, names: Sequence[str], units: Sequence[str], types: Sequence[str]) -> None:
+        types = tuple(types) or ("Real",) * len(names)
         if self.variables is None:
-            self.names, self.units, self._take = tuple(names), tuple(units), None
+            self.names, self.units, self.types, self._take = tuple(names), tuple(units), types, None
             return
         index = {n: i for i, n in enumerate(names)}
         unknown = [v for v in self.variables if v not in index]
@@ -53,6 +59,7 @@ class _Selecting:
             raise MasterError(f"cannot record {unknown}: the system's outputs are {list(names)}")
         self._take = np.array([index[v] for v in self.variables], dtype=np.intp)
         self.names, self.units = self.variables, tuple(units[index[v]] for v in self.variables)
+        self.types = tuple(types[index[v]] for v in self.variables)
 
     def _row(self, t: float, values: NDArray[np.float64]) -> NDArray[np.float64]:
         picked = values if self._take is None else values[self._take]
@@ -62,10 +69,10 @@ class _Selecting:
 class Recorder(_Selecting):
     """Keep every ``decimation``-th point (``k % decimation == 0``) in memory; :meth:`result` gives them."""
 
-    def start(self, names: Sequence[str], units: Sequence[str], steps: int) -> None:
+    def start(self, names: Sequence[str], units: Sequence[str], steps: int, *, types: Sequence[str] = ()) -> None:
         """Allocate room for every recorded point."""
-        self._select(names, units)
-        self._rows = np.empty((steps // self.decimation + 1, len(self.names) + 1))
+        self._select(names, units, types)
+        self._rows = np.empty((steps // self.decimation + 2, len(self.names) + 1))  # + the point of an early end
         self._count = 0
 
     def observe(self, k: int, t: float, values: NDArray[np.float64]) -> None:
@@ -82,7 +89,7 @@ class Recorder(_Selecting):
     def result(self) -> Result:
         """The points recorded so far."""
         rows = self._rows[: self._count]
-        return Result.from_rows(rows[:, 0], self.names, rows[:, 1:], self.units)
+        return Result.from_rows(rows[:, 0], self.names, rows[:, 1:], self.units, types=self.types)
 
 
 class FileRecorder(_Selecting):
@@ -101,11 +108,12 @@ class FileRecorder(_Selecting):
         self.block = block
         self._writer: CsvWriter | MatWriter | None = None
 
-    def start(self, names: Sequence[str], units: Sequence[str], steps: int) -> None:
+    def start(self, names: Sequence[str], units: Sequence[str], steps: int, *, types: Sequence[str] = ()) -> None:
         """Open the file and write its header."""
-        self._select(names, units)
+        self._select(names, units, types)
         kind = CsvWriter if self.path.suffix.lower() == ".csv" else MatWriter
-        self._writer = kind(self.path, ("time", *self.names), ("s", *self.units), block=self.block)
+        self._writer = kind(self.path, ("time", *self.names), ("s", *self.units), block=self.block,
+                            types=("Real", *self.types))
 
     def observe(self, k: int, t: float, values: NDArray[np.float64]) -> None:
         """Append the row of a recorded point."""

@@ -21,9 +21,9 @@ def build(name: str, out: Path) -> Path:
         raise FileNotFoundError("gcc is needed to build the C test FMUs")
     headers = Path(fmpy.__file__).parent / "c-code"
     library = out / f"{name}.so"
-    subprocess.run([gcc, "-shared", "-fPIC", "-O1", "-Wall", "-Werror", "-Wno-unused-parameter",
-                    "-Wno-unused-variable", "-Wno-format-truncation", "-I", str(headers), "-I", str(HERE), str(HERE / "frame.c"),
-                    str(HERE / MODELS[name]), "-o", str(library)], check=True)
+    warnings = ["-Wall", "-Werror", "-Wno-unused-parameter", "-Wno-unused-variable", "-Wno-format-truncation"]
+    subprocess.run([gcc, "-shared", "-fPIC", "-O1", *warnings, "-I", str(headers), "-I", str(HERE),
+                    str(HERE / "frame.c"), str(HERE / MODELS[name]), "-o", str(library)], check=True)
     fmu = out / f"{name}.fmu"
     with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as archive:
         archive.write(HERE / f"{name}.xml", "modelDescription.xml")
