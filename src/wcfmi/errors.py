@@ -151,8 +151,9 @@ class StepError(MasterError):
 
     def __init__(self, component: str, variable: str | None, time: float, status: str, detail: str = "") -> None:
         self.component, self.variable, self.time, self.status, self.detail = component, variable, time, status, detail
-        what = f"variable {variable!r}" if variable else "no variable named"
-        text = f"component {component!r} failed at t = {time:.9g} s with status {status} ({what})"
+        text = f"component {component!r} failed at t = {time:.9g} s with status {status}"
+        if variable:
+            text += f" (variable {variable!r})"
         if detail:
             text += f": {detail}"
         super().__init__(text)

@@ -52,7 +52,7 @@ def _parameter_set(text: str) -> tuple[str | None, str]:
 def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     """The options of ``wcfmi run``."""
     parser.add_argument("ssp", nargs="?", metavar="SSP",
-                        help="an .ssp archive, SSP folder or .ssd file (default: the ergometer demo, ssp/)")
+                        help="an .ssp archive, SSP folder, .ssd file or a bare .fmu (default: the ergometer demo, ssp/)")
     parser.add_argument("--variant", metavar="V", help="the SSD to run (default SystemStructure.ssd)")
     parser.add_argument("--stop-time", type=float, metavar="T", help="simulated time [s] (default: the "
                         f"DefaultExperiment's stop time, else {DEMO_STOP_TIME:g})")
@@ -95,13 +95,13 @@ def run(args: argparse.Namespace) -> int:
     """
     from wcfmi.cli.ssp import load_system
     from wcfmi.master import Overrides
-    from wcfmi.master.system import REPO_SSP, read_parameter_set
+    from wcfmi.master.system import REPO_SSP, fmu_system, read_parameter_set
     from wcfmi.ssp.vendor import is_can_drive
 
     path = Path(args.ssp) if args.ssp else REPO_SSP
     overrides = Overrides([(comp, read_parameter_set(file)) for comp, file in args.parameter_set],
                           dict(args.param))
-    system = load_system(path, args.variant)
+    system = fmu_system(path) if path.suffix.lower() == ".fmu" else load_system(path, args.variant)
     plants = [c.name for c in system.elements if is_can_drive(c.annotations)]
     if args.plant == "can" or (plants and args.plant != "fmu"):
         return _run_on_drive(args, path, overrides, system, plants or ["plant"])
@@ -183,6 +183,8 @@ def _run(args: argparse.Namespace, path: Path, overrides: Overrides, substitutes
             if args.output:
                 print(f"results: {args.output}")
     result = recorder.result()
+    if info.ended_by is not None:
+        print(f"{info.ended_by} ended the run at t = {info.end_time:.9g} s (fmi2Terminated)")
     for line in summary_lines(result, info.wall_time):
         print(line)
     if pacer is not None:

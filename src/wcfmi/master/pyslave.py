@@ -32,7 +32,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from wcfmi.errors import MasterError, StepError
-from wcfmi.master.component import STATUS_NAMES, Value, extract_fmu, nonfinite
+from wcfmi.master.component import STATUS_NAMES, Value, extract_fmu, nonfinite, start_value
+from wcfmi.results import STRINGS
 
 _LEVELS = {0: logging.DEBUG, 1: logging.WARNING, 2: logging.WARNING, 3: logging.ERROR, 4: logging.CRITICAL}
 
@@ -52,7 +53,8 @@ def is_python_fmu(fmu: str | Path) -> bool:
 class PythonSlaveComponent:
     """A pythonfmu FMU's slave class, run in-process (module docstring).
 
-    It has the component interface of :mod:`wcfmi.master.component`.
+    It has the component interface of :mod:`wcfmi.master.component`, every type as
+    :class:`~wcfmi.master.component.FmuComponent` gives it.
 
     Parameters
     ----------
@@ -71,32 +73,32 @@ class PythonSlaveComponent:
         md: Any = read_model_description(str(folder / "modelDescription.xml"))
         self.variables: dict[str, Any] = {v.name: v for v in md.modelVariables}
         inputs = [v for v in md.modelVariables if v.causality == "input"]
-        outputs = [v for v in md.modelVariables if v.causality == "output" and v.type in ("Real", "Boolean",
-                                                                                              "Integer")]
-        if any(v.type != "Real" for v in inputs):
-            raise MasterError(f"component {name!r}: the master connects Real inputs only")
+        outputs = [v for v in md.modelVariables if v.causality == "output"]
         self.input_names = tuple(v.name for v in inputs)
         self.input_units = tuple(str(v.unit or (v.declaredType.unit if v.declaredType else None) or "1")
                                  for v in inputs)
+        self.input_types = tuple(str(v.type) for v in inputs)
         self.output_names = tuple(v.name for v in outputs)
         self.output_units = tuple(str(v.unit or (v.declaredType.unit if v.declaredType else None) or "1")
                                   if v.type == "Real" else "1" for v in outputs)
+        self.output_types = tuple(str(v.type) for v in outputs)
         self._in_vrs = [v.valueReference for v in inputs]
+        self._in_groups = _groups(inputs)
+        self._out_groups = _groups(outputs)
         self._real = [i for i, v in enumerate(outputs) if v.type == "Real"]
         self._real_vrs = [outputs[i].valueReference for i in self._real]
         self._bool = [i for i, v in enumerate(outputs) if v.type == "Boolean"]
-        self._bool_vrs = [outputs[i].valueReference for i in self._bool]
+        self._in_real = all(t == "Real" for t in self.input_types)
         self._all_real = len(self._real) == len(outputs)
-        self._reals_first = self._real == list(range(len(self._real))) and len(self._real) + len(self._bool) == len(
-            outputs)
-        self.inputs: NDArray[np.float64] = np.array([float(v.start) if v.start is not None else 0.0 for v in inputs])
+        self.inputs: NDArray[np.float64] = np.array([start_value(v) for v in inputs])
         self.outputs: NDArray[np.float64] = np.zeros(len(outputs))
         self.parameters = dict(parameters or {})
         self._slave = _instantiate(folder, name)
         self._queue: list[Any] = self._slave.log_queue
         # A wcfmi slave whose inputs and outputs are exactly the model's takes all three calls of a step in one.
         fused = (getattr(self._slave, "exchange", None) and list(self._slave.input_references) == self._in_vrs
-                 and list(self._slave.output_references) == [v.valueReference for v in outputs])
+                 and list(self._slave.output_references) == [v.valueReference for v in outputs]
+                 and self._in_real and all(t in ("Real", "Boolean") for t in self.output_types))
         self._exchange = self._slave.exchange if fused else None
 
     def enter_initialization(self, start_time: float) -> None:
@@ -110,7 +112,7 @@ class PythonSlaveComponent:
 
     def exit_initialization(self) -> None:
         """Send the inputs, ``exit_initialization_mode``, read the outputs."""
-        self._slave.set_real(self._in_vrs, self.inputs.tolist())
+        self._send()
         self._slave.exit_initialization_mode()
         self._check(0.0, "initialization")
         self._read()
@@ -120,7 +122,7 @@ class PythonSlaveComponent:
         if self._exchange is not None:
             ok, values = self._exchange(self.inputs.tolist(), time, step)
         else:
-            self._slave.set_real(self._in_vrs, self.inputs.tolist())
+            self._send()
             ok = self._slave.do_step(time, step)
         if self._queue:
             self._check(time, "do_step", discard=not ok)
@@ -142,27 +144,38 @@ class PythonSlaveComponent:
             shutil.rmtree(self._tmp, ignore_errors=True)
             self._tmp = None
 
+    def _send(self) -> None:
+        slave = self._slave
+        if self._in_real:
+            slave.set_real(self._in_vrs, self.inputs.tolist())
+            return
+        for kind, positions, vrs in self._in_groups:
+            values = self.inputs[positions].tolist()
+            if kind == "String":
+                slave.set_string(vrs, [STRINGS.text(code) for code in values])
+            else:
+                convert = {"Real": float, "Integer": int, "Boolean": bool}[kind]
+                getattr(slave, f"set_{kind.lower()}")(vrs, [convert(v) for v in values])
+
     def _read(self) -> None:
         slave = self._slave
         if self._all_real:
             self.outputs[:] = slave.get_real(self._real_vrs)
             return
         out = self.outputs
-        if self._reals_first:  # slices: no fancy indexing
-            n = len(self._real_vrs)
-            out[:n] = slave.get_real(self._real_vrs)
-            out[n:] = slave.get_boolean(self._bool_vrs)
-            return
-        out[self._real] = slave.get_real(self._real_vrs)
-        if self._bool:
-            out[self._bool] = slave.get_boolean(self._bool_vrs)
+        for kind, positions, vrs in self._out_groups:
+            if kind == "String":
+                out[positions] = [STRINGS.code(text) for text in slave.get_string(vrs)]
+            else:
+                out[positions] = getattr(slave, f"get_{kind.lower()}")(vrs)
 
     def _set(self, name: str, value: Value) -> None:
         variable = self.variables.get(name)
         if variable is None:
             raise MasterError(f"component {self.name!r} has no variable {name!r} (parameter given)")
         setter = {"Real": (self._slave.set_real, float), "Integer": (self._slave.set_integer, int),
-                  "Boolean": (self._slave.set_boolean, bool)}.get(variable.type, (self._slave.set_string, str))
+                  "Enumeration": (self._slave.set_integer, int), "Boolean": (self._slave.set_boolean, bool)}.get(
+            variable.type, (self._slave.set_string, str))
         setter[0]([variable.valueReference], [setter[1](value)])
 
     def _check(self, time: float, where: str, *, discard: bool = False) -> None:
@@ -185,6 +198,18 @@ class PythonSlaveComponent:
             if re.search(rf"(?<![\w.]){re.escape(name)}(?![\w])", self.last_message):
                 return str(name)
         return None
+
+
+def _groups(variables: list[Any]) -> list[tuple[str, NDArray[np.intp], list[int]]]:
+    """(pythonfmu type, positions, value references) per type among ``variables`` (Enumerations as Integers)."""
+    kinds = [("Integer" if v.type == "Enumeration" else str(v.type)) for v in variables]
+    groups = []
+    for kind in ("Real", "Integer", "Boolean", "String"):
+        positions = [i for i, k in enumerate(kinds) if k == kind]
+        if positions:
+            vrs = [variables[i].valueReference for i in positions]
+            groups.append((kind, np.array(positions, dtype=np.intp), vrs))
+    return groups
 
 
 def _on_installed_wcfmi(resources: Path, module_name: str) -> ModuleType | None:

@@ -9,6 +9,9 @@ Parameter values, each level overriding the one before (SSP: the higher level wi
 
 A String parameter whose value is a relative path to a file of the package (``resources/...``) is given to
 the FMU as that file's absolute path, so that recordings travel with the package.
+
+A bare FMU (``X.fmu``) is run as a system of one component named after the file (:func:`fmu_system`), its
+experiment as ``fmpy.simulate_fmu`` takes it from the FMU.
 """
 
 from __future__ import annotations
@@ -24,7 +27,8 @@ from typing import TYPE_CHECKING, Any
 from wcfmi.errors import MasterError
 from wcfmi.master.component import Component, FmuComponent, Value
 from wcfmi.master.execution import Execution, Link
-from wcfmi.ssp import ParameterSet, System
+from wcfmi.ssp import Component as SspComponent
+from wcfmi.ssp import DefaultExperiment, ParameterSet, System
 from wcfmi.ssp.package import member_name
 
 if TYPE_CHECKING:
@@ -156,6 +160,47 @@ def component_parameters(system: System, overrides: Overrides | None = None) -> 
     return values
 
 
+def fmu_system(path: str | Path) -> System:
+    """A bare FMU as a system of one component named after the file (``Types.fmu`` → ``Types``).
+
+    Its default experiment is the one ``fmpy.simulate_fmu`` would run: the FMU's start and stop time (0 and
+    1 s where not given) and its step (``fixedInternalStepSize``, else the DefaultExperiment's ``stepSize``,
+    doubled while there would be more than 1000 steps; else fmpy's ``auto_interval``).
+
+    Raises
+    ------
+    MasterError
+        No such file, or no FMI 2.0 co-simulation FMU (``wcfmi validate`` says why).
+    """
+    from fmpy import read_model_description
+    from fmpy.util import auto_interval
+
+    fmu = Path(path).resolve()
+    if not fmu.is_file():
+        raise MasterError(f"{path}: no such FMU")
+    try:
+        md: Any = read_model_description(str(fmu))
+    except Exception as err:  # fmpy raises whatever zipfile or lxml raise
+        raise MasterError(f"{path}: not a readable FMU ({err}); see wcfmi validate {path}") from err
+    if md.fmiVersion != "2.0" or md.coSimulation is None:
+        raise MasterError(f"{path}: the master runs FMI 2.0 co-simulation FMUs; this is FMI {md.fmiVersion}"
+                          f"{'' if md.coSimulation else ' without co-simulation'}")
+    experiment = md.defaultExperiment
+    start = float(experiment.startTime) if experiment and experiment.startTime is not None else 0.0
+    stop = float(experiment.stopTime) if experiment and experiment.stopTime is not None else start + 1.0
+    fixed = md.coSimulation.fixedInternalStepSize
+    step = float(fixed) if fixed is not None else (
+        float(experiment.stepSize) if experiment and experiment.stepSize is not None else None)
+    if step is None:
+        step = float(auto_interval(stop - start))
+    else:
+        while (stop - start) / step > 1000:
+            step *= 2
+    component = SspComponent(fmu.stem, fmu.name)
+    return System(fmu.stem, elements=(component,), default_experiment=DefaultExperiment(start, stop, step),
+                  description=md.description, structure_name=fmu.name, root=fmu.parent)
+
+
 def open_system(path: str | Path, variant: str | None = None, *, overrides: Overrides | None = None,
                 step: float | None = None, algorithm: str | None = None, workdir: str | Path | None = None,
                 build_missing: bool = True, logging_on: bool = True, in_process: bool = False,
@@ -165,7 +210,7 @@ def open_system(path: str | Path, variant: str | None = None, *, overrides: Over
     Parameters
     ----------
     path
-        An ``.ssp`` archive, an SSP folder or an ``.ssd`` file.
+        An ``.ssp`` archive, an SSP folder or an ``.ssd`` file; or an ``.fmu`` (:func:`fmu_system`).
     variant
         The SSD (default ``SystemStructure.ssd``).
     overrides
@@ -201,7 +246,10 @@ def open_system(path: str | Path, variant: str | None = None, *, overrides: Over
     run_dir = Path(tempfile.mkdtemp(prefix="wcfmi-run-")) if workdir is None else Path(workdir)
     components: list[Any] = []
     try:
-        system = load(path, variant, workdir=run_dir / "package" if Path(path).suffix == ".ssp" else None)
+        if Path(path).suffix.lower() == ".fmu":
+            system = fmu_system(path)
+        else:
+            system = load(path, variant, workdir=run_dir / "package" if Path(path).suffix == ".ssp" else None)
         experiment = system.default_experiment
         h = step if step is not None else (experiment.step_size if experiment else None)
         if h is None:
@@ -263,12 +311,15 @@ def _typed(component: str, values: Mapping[str, Value | str], fmu: Path) -> dict
     from fmpy import read_model_description
 
     md: Any = read_model_description(str(fmu))
-    kinds = {v.name: v.type for v in md.modelVariables}
+    variables = {v.name: v for v in md.modelVariables}
     typed: dict[str, Value] = {}
     for name, value in values.items():
-        if name not in kinds:
+        variable = variables.get(name)
+        if variable is None:
             raise MasterError(f"parameter {component}.{name}: the FMU {fmu.name} has no variable {name!r}")
-        typed[name] = convert(value, kinds[name], f"{component}.{name}")
+        items = {i.name: i.value for i in variable.declaredType.items} if variable.type == "Enumeration" else {}
+        typed[name] = convert(items.get(value, value) if isinstance(value, str) else value, variable.type,
+                              f"{component}.{name}")
     return typed
 
 
@@ -280,11 +331,14 @@ def _parameter_names(fmu: Path) -> list[str]:
 
 
 def convert(value: Value | str, kind: str, name: str) -> Value:
-    """``value`` as an FMI ``kind`` (``Real``, ``Integer``, ``Boolean``, ``String``); strings are parsed."""
+    """``value`` as an FMI ``kind`` (``Real``, ``Integer``, ``Enumeration``, ``Boolean``, ``String``); strings parsed.
+
+    An Enumeration is given as its integer value (:func:`open_system` also accepts the item's name).
+    """
     try:
         if kind == "Real":
             return float(value)
-        if kind == "Integer":
+        if kind in ("Integer", "Enumeration"):
             return int(value)
         if kind == "Boolean":
             if isinstance(value, str):
