@@ -52,7 +52,7 @@ def _parameter_set(text: str) -> tuple[str | None, str]:
 def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     """The options of ``wcfmi run``."""
     parser.add_argument("ssp", nargs="?", metavar="SSP",
-                        help="an .ssp archive, SSP folder, .ssd file or a bare .fmu (default: the ergometer demo, ssp/)")
+                        help="an .ssp archive, SSP folder, .ssd file or bare .fmu (default: the ergometer demo, ssp/)")
     parser.add_argument("--variant", metavar="V", help="the SSD to run (default SystemStructure.ssd)")
     parser.add_argument("--stop-time", type=float, metavar="T", help="simulated time [s] (default: the "
                         f"DefaultExperiment's stop time, else {DEMO_STOP_TIME:g})")
