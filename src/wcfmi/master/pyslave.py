@@ -103,7 +103,7 @@ class PythonSlaveComponent:
 
     def enter_initialization(self, start_time: float) -> None:
         """``setup_experiment``, the parameters, ``enter_initialization_mode``, the initial guesses."""
-        self._slave.setup_experiment(start_time)
+        self._slave.setup_experiment(start_time, None, None)  # pythonfmu: no stop time, no tolerance
         for key, value in self.parameters.items():
             self._set(key, value)
         self._slave.enter_initialization_mode()
