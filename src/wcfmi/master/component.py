@@ -189,7 +189,8 @@ class FmuComponent:
     The instance makes only the calls the standard allows in its state: ``fmi2Terminate`` only once it is
     initialized, ``fmi2FreeInstance`` always except after a Fatal status (after which the standard allows
     no call at all). A step that returns Discard with ``fmi2Terminated`` true is the FMU ending the run: it
-    raises :class:`~wcfmi.errors.Terminated` with the FMU's last successful time, its outputs read there.
+    raises :class:`~wcfmi.errors.Terminated` with the FMU's last successful time, its outputs read there
+    (not for a pythonfmu FMU, whose binary says "terminated" after any refused step: a StepError).
 
     Parameters
     ----------
@@ -251,7 +252,10 @@ class FmuComponent:
         self._fmu.instantiate(callbacks=self._callbacks, loggingOn=logging_on)
         self._state = "instantiated"
         self._c = self._fmu.component
-        self._f = _hot_functions(self._fmu.dll, python=(folder / "resources" / "slavemodule.txt").is_file())
+        # pythonfmu's binary answers fmi2Terminated = true after every refused step, whatever its slave meant
+        # (measured): its answer tells nothing, so its Discard stays a failure, as in PythonSlaveComponent
+        self._python = (folder / "resources" / "slavemodule.txt").is_file()
+        self._f = _hot_functions(self._fmu.dll, python=self._python)
         self._set_real, self._get_real, self._do_step = self._f["fmi2SetReal"], self._f["fmi2GetReal"], self._f[
             "fmi2DoStep"]
 
@@ -318,7 +322,7 @@ class FmuComponent:
             self._send(time)
         status = self._do_step(c, time, step, 1)
         if status > 1:
-            if status == 2 and self._terminated():
+            if status == 2 and not self._python and self._terminated():
                 raise self._terminate(time)
             raise self._error(time, status, "fmi2DoStep")
         self._read(time)
