@@ -388,3 +388,22 @@ def test_missing_parameter_file(tmp_path, fmus):
     problem = only_problem(validate(folder))
     assert problem.line == line_of(folder / "SystemStructure.ssd", 'source="resources/gain.ssv"')
     assert "parameter source 'resources/gain.ssv' does not exist" in problem.message
+
+
+def test_connectors_of_every_type_are_valid_ssp():
+    """An Enumeration connector names its enumeration type (SSP 1.0 requires it); every type passes the XSDs."""
+    from lxml import etree
+
+    from wcfmi.ssp.xmlsafe import schema_problems
+
+    connectors = tuple(Connector(f"u_{kind}", "input", kind, "rad" if kind == "Real" else None,
+                                 enumeration="Colors" if kind == "Enumeration" else None)
+                       for kind in ("Real", "Integer", "Boolean", "String", "Enumeration", "Binary"))
+    system = System("types", elements=(Component("types", "resources/Types.fmu", connectors=connectors),))
+    document = etree.ElementTree(etree.fromstring(ssd_bytes(system)))
+    assert schema_problems(document, "SystemStructure.ssd") == []
+    assert b'<ssc:Enumeration name="Colors"/>' in ssd_bytes(system)
+    nameless = replace(system, elements=(Component("types", "resources/Types.fmu",
+                                                   connectors=(Connector("u_e", "input", "Enumeration"),)),))
+    with pytest.raises(SspError, match="enumeration type"):
+        ssd_bytes(nameless)

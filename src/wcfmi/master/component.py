@@ -241,6 +241,7 @@ class FmuComponent:
         self._in_real = all(t == "Real" for t in self.input_types)
         real_out = [i for i, t in enumerate(self.output_types) if t == "Real"]
         self._reals_first = real_out == list(range(len(real_out)))
+        self._out_real = len(real_out) == len(outputs)
         self._real_vr = (ctypes.c_uint * len(real_out))(*(outputs[i].valueReference for i in real_out))
         self._in_vr = (ctypes.c_uint * len(inputs))(*(v.valueReference for v in inputs))
         self.inputs = np.array([start_value(v) for v in inputs])
@@ -382,6 +383,8 @@ class FmuComponent:
         status = self._get_real(c, self._real_vr, len(self._real_vr), self._out_ptr)
         if status > 1:
             raise self._error(time, status, "fmi2GetReal")
+        if self._out_real:
+            return
         for group in self._out_groups:
             if group.kind == "Real":
                 if not self._reals_first:

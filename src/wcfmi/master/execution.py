@@ -10,7 +10,12 @@ with one ``numpy.take`` on prepared indices, overridden by the manipulators, the
 
 Time is ``t_k = t0 + k h`` from the integer counter ``k``. Observers see ``y`` at every point ``k`` before
 step ``k`` (so a failing step leaves every point up to its start recorded); the pacer is called after each
-step.
+step. A component that ends the run (:class:`~wcfmi.errors.Terminated`: FMI's Discard with
+``fmi2Terminated``) ends it normally: the observers see one last point at its time, and
+:attr:`RunInfo.ended_by` names it.
+
+Every FMI type travels in ``y`` as a float (:mod:`wcfmi.master.component`); a String is connected only to
+a String, numbers to any number.
 """
 
 from __future__ import annotations

@@ -75,7 +75,9 @@ class Annotation:
 class Connector:
     """A connector (``ssd:Connector``) of a component or of the system.
 
-    ``type`` is ``None`` when the SSD leaves it to the FMU; ``unit`` applies to ``Real`` connectors only.
+    ``type`` is ``None`` when the SSD leaves it to the FMU; ``unit`` applies to ``Real`` connectors only;
+    ``enumeration`` names the enumeration type of an ``Enumeration`` connector (``ssc:Enumeration/@name``,
+    which SSP 1.0 requires).
     """
 
     name: str
@@ -84,6 +86,7 @@ class Connector:
     unit: str | None = None
     description: str | None = None
     line: int | None = _line()
+    enumeration: str | None = None
 
 
 @dataclass(frozen=True)

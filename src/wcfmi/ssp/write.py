@@ -52,6 +52,8 @@ def ssd_bytes(system: System) -> bytes:
     ------
     KeyError
         A unit is used that is neither in ``system.units`` nor in :data:`wcfmi.units.UNITS`.
+    SspError
+        An Enumeration connector without the name of its enumeration type.
     """
     system = system.with_declared_units()
     root = etree.Element(q("ssd", "SystemStructureDescription"), nsmap=PREFIXES)
@@ -189,8 +191,14 @@ def _connectors(parent: etree._Element, connectors: tuple[Connector, ...]) -> No
     for connector in connectors:
         element = etree.SubElement(container, q("ssd", "Connector"))
         _attributes(element, name=connector.name, kind=connector.kind, description=connector.description)
-        if connector.type is not None:
-            _attributes(etree.SubElement(element, q("ssc", connector.type)), unit=connector.unit)
+        if connector.type == "Enumeration":
+            if not connector.enumeration:  # SSP 1.0 requires the enumeration type's name
+                raise SspError([Problem(connector.name, connector.line, "an Enumeration connector needs the name of "
+                                        "its enumeration type (Connector.enumeration)")])
+            _attributes(etree.SubElement(element, q("ssc", "Enumeration")), name=connector.enumeration)
+        elif connector.type is not None:
+            _attributes(etree.SubElement(element, q("ssc", connector.type)),
+                        unit=connector.unit if connector.type == "Real" else None)
 
 
 def _connection(element: etree._Element, connection: Connection) -> None:
