@@ -58,3 +58,23 @@ def test_files_of_the_earlier_format_still_read(tmp_path: Path) -> None:
     path.write_text("time [s],chair.v [m/s]\n0,1.5\n0.001,1.25\n")
     back = Result.from_csv(path)
     assert back.units == {"time": "s", "chair.v": "m/s"} and list(back["chair.v"]) == [1.5, 1.25]
+
+
+def test_every_fmi_type_round_trips_through_csv_and_mat(tmp_path):
+    """Integers, Booleans and Strings keep their values; Strings in the CSV beside, fmpy reads the numbers by name."""
+    from fmpy.util import read_csv
+
+    from wcfmi.results import STRINGS, strings_path
+
+    rows = [[1.5, 3, 1, STRINGS.code("a, \"quoted\" text")], [2.5, -4, 0, STRINGS.code("")]]
+    result = Result.from_rows([0.0, 0.1], ["c.r", "c.i", "c.b", "c.s"], rows, ["m", "1", "1", "1"],
+                              types=["Real", "Integer", "Boolean", "String"])
+    assert result.types == ("Real", "Real", "Integer", "Boolean", "String")
+    assert list(result.array["c.s"]) == ['a, "quoted" text', ""]
+    back = Result.from_csv(result.write_csv(tmp_path / "r.csv"))
+    assert list(back.array["c.s"]) == list(result.array["c.s"]) and list(back["c.i"]) == [3.0, -4.0]
+    assert read_csv(tmp_path / "r.csv").dtype.names == ("time", "c.r", "c.i", "c.b")
+    assert strings_path(tmp_path / "r.csv").read_text(encoding="utf-8").splitlines()[0] == '"time","c.s"'
+    mat = Result.from_mat(result.write_mat(tmp_path / "r.mat"))
+    assert mat.types == result.types
+    assert all(np.array_equal(mat.array[n], result.array[n]) for n in result.names)
