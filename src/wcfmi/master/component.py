@@ -164,6 +164,8 @@ class _Group:
         self.size = len(positions)
         self.buffer: Any = (self._CTYPES[kind] * len(positions))()
         self.view: Any = np.ctypeslib.as_array(self.buffer) if kind != "String" else None
+        self.function = ""  # fmi2Set<kind> or fmi2Get<kind>, and the function itself, once the library is loaded
+        self.call: Any = None
 
     @classmethod
     def split(cls, variables: list[Any]) -> list[_Group]:
@@ -259,6 +261,10 @@ class FmuComponent:
         self._f = _hot_functions(self._fmu.dll, python=self._python)
         self._set_real, self._get_real, self._do_step = self._f["fmi2SetReal"], self._f["fmi2GetReal"], self._f[
             "fmi2DoStep"]
+        for verb, groups in (("Set", self._in_groups), ("Get", self._out_groups)):
+            for group in groups:
+                group.function = f"fmi2{verb}{group.kind}"
+                group.call = self._f[group.function]
 
     # --- buffers: the master may swap them for views of its own ------------------------------------------
 
@@ -373,10 +379,9 @@ class FmuComponent:
                     group.buffer[j] = STRINGS.text(code).encode("utf-8")
             else:
                 group.view[:] = values != 0 if group.kind == "Boolean" else values
-            function = f"fmi2Set{group.kind}"
-            status = self._f[function](c, group.vr, group.size, group.buffer)
+            status = group.call(c, group.vr, group.size, group.buffer)
             if status > 1:
-                raise self._error(time, status, function)
+                raise self._error(time, status, group.function)
 
     def _read(self, time: float) -> None:
         c, out = self._c, self._outputs
@@ -390,10 +395,9 @@ class FmuComponent:
                 if not self._reals_first:
                     out[group.positions] = group.view
                 continue
-            function = f"fmi2Get{group.kind}"
-            status = self._f[function](c, group.vr, group.size, group.buffer)
+            status = group.call(c, group.vr, group.size, group.buffer)
             if status > 1:
-                raise self._error(time, status, function)
+                raise self._error(time, status, group.function)
             if group.kind == "String":
                 out[group.positions] = [STRINGS.code((b or b"").decode("utf-8", "replace")) for b in group.buffer]
             elif group.kind == "Boolean":
