@@ -181,6 +181,9 @@ def test_discard_with_terminated_ends_the_run_normally_with_its_last_point(tmp_p
     result = Result.from_csv(out)
     assert_equal_to_fmpy(result, "Stair", reference, {})
     assert result["time"][-1] == 9.0 and result["Stair.counter"][-1] == 10
+    decimated = tmp_path / "decimated.csv"
+    assert wcfmi_run(c_fmus["Stair"], "--output", decimated, "--decimation", "4").returncode == 0
+    assert list(Result.from_csv(decimated)["time"][-2:]) == [8.8, 9.0]  # every 0.8 s, and the end point
     assert [line.split()[1] for line in calls(trace)][-7:] == [  # the outputs read in the step-failed state
         "fmi2DoStep", "fmi2GetBooleanStatus", "fmi2GetRealStatus", "fmi2GetReal", "fmi2GetInteger", "fmi2Terminate",
         "fmi2FreeInstance"]

@@ -239,7 +239,7 @@ class Execution:
                 logger.info("%s", end)
                 self.ended, self.k = end, k + 1
                 for observer in observers:
-                    observer.observe(k + 1, end.time, outputs)
+                    observer.observe(k + 1, end.time, outputs, final=True)
                 return k + 1
             k += 1
             self.k = k

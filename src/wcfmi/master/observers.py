@@ -28,8 +28,12 @@ class Observer(Protocol):
         :data:`wcfmi.results.STRINGS`.
         """
 
-    def observe(self, k: int, t: float, values: NDArray[np.float64]) -> None:
-        """The outputs at point ``k``, time ``t`` [s] (the array is reused: copy what you keep)."""
+    def observe(self, k: int, t: float, values: NDArray[np.float64], *, final: bool = False) -> None:
+        """The outputs at point ``k``, time ``t`` [s] (the array is reused: copy what you keep).
+
+        ``final``: the point at which a component ended the run (:class:`~wcfmi.errors.Terminated`), at its own
+        time; record it whatever the decimation, as fmpy does.
+        """
 
     def close(self) -> None:
         """The run has ended (or failed): write out what is left."""
@@ -75,9 +79,9 @@ class Recorder(_Selecting):
         self._rows = np.empty((steps // self.decimation + 2, len(self.names) + 1))  # + the point of an early end
         self._count = 0
 
-    def observe(self, k: int, t: float, values: NDArray[np.float64]) -> None:
+    def observe(self, k: int, t: float, values: NDArray[np.float64], *, final: bool = False) -> None:
         """Copy the row of a recorded point."""
-        if k % self.decimation == 0:
+        if k % self.decimation == 0 or final:
             row = self._rows[self._count]
             row[0] = t
             row[1:] = values if self._take is None else values[self._take]
@@ -115,9 +119,9 @@ class FileRecorder(_Selecting):
         self._writer = kind(self.path, ("time", *self.names), ("s", *self.units), block=self.block,
                             types=("Real", *self.types))
 
-    def observe(self, k: int, t: float, values: NDArray[np.float64]) -> None:
+    def observe(self, k: int, t: float, values: NDArray[np.float64], *, final: bool = False) -> None:
         """Append the row of a recorded point."""
-        if k % self.decimation == 0 and self._writer is not None:
+        if (k % self.decimation == 0 or final) and self._writer is not None:
             self._writer.append(self._row(t, values))
 
     def close(self) -> None:
