@@ -265,3 +265,32 @@ def test_a_bare_fmu_that_is_not_one_is_one_line(tmp_path, content, message):
     assert "Traceback" not in done.stderr
     assert done.stderr.count("\n") == 1 and message in done.stderr
     assert not (tmp_path / "out.csv").exists()
+
+
+def test_an_ssp_of_every_type_connected_and_a_second_fmu_of_the_same_guid(tmp_path, c_fmus):
+    """``wcfmi run pkg.ssp``: a.y_* -> b.u_* for every type, and Stair (Types' GUID) beside; a and Stair equal fmpy."""
+    from wcfmi.ssp import Component, Connection, Connector, DefaultExperiment, System, write_ssp
+
+    def types(name: str) -> Component:
+        ends = [Connector(f"{d}_{k}", kind, None) for d, kind in (("u", "input"), ("y", "output")) for k in "ribse"]
+        return Component(name, "resources/Types.fmu", connectors=tuple(ends))
+
+    stair = Component("stair", "resources/Stair.fmu", connectors=(Connector("counter", "output", None),))
+    system = System("every_type", elements=(types("a"), types("b"), stair),
+                    connections=tuple(Connection("a", f"y_{k}", "b", f"u_{k}") for k in "ribse"),
+                    default_experiment=DefaultExperiment(0.0, 4.0, 0.2))
+    package = write_ssp(tmp_path / "every_type.ssp", [system],
+                        resources={f"resources/{n}.fmu": c_fmus[n] for n in ("Types", "Stair")})
+    out = tmp_path / "out.csv"
+    done = wcfmi_run(package, "--output", out, trace=tmp_path / "trace.txt")
+    assert done.returncode == 0, done.stderr
+    result = Result.from_csv(out)
+    for name, component in (("Types", "a"), ("Stair", "stair")):
+        reference, texts = fmpy_run(c_fmus[name], 4.0, 0.2)
+        assert np.array_equal(result["time"], reference["time"])
+        for variable in reference.dtype.names[1:]:
+            assert np.array_equal(result[f"{component}.{variable}"], reference[variable]), variable
+        for variable, values in texts.items():
+            assert list(result[f"{component}.{variable}"][1:]) == values
+    assert list(result["b.y_s"][:3]) == ["ppu00", "ppu11", "ppu22"]  # b's String input is a's output
+    calls(tmp_path / "trace.txt")
