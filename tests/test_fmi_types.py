@@ -294,3 +294,17 @@ def test_an_ssp_of_every_type_connected_and_a_second_fmu_of_the_same_guid(tmp_pa
             assert list(result[f"{component}.{variable}"][1:]) == values
     assert list(result["b.y_s"][:3]) == ["ppu00", "ppu11", "ppu22"]  # b's String input is a's output
     calls(tmp_path / "trace.txt")
+
+
+def test_an_fmu_whose_binary_refuses_its_guid_is_one_line(tmp_path, c_fmus):
+    import zipfile
+
+    fmu = tmp_path / "Stair.fmu"
+    with zipfile.ZipFile(c_fmus["Stair"]) as source, zipfile.ZipFile(fmu, "w") as target:
+        for item in source.infolist():
+            data = source.read(item)
+            target.writestr(item, data.replace(b"{8c4e810f", b"{00000000") if item.filename.endswith(".xml") else data)
+    done = wcfmi_run(fmu)
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    assert done.stderr.splitlines() == [f"wcfmi: error: component 'Stair': {fmu}: fmi2Instantiate failed "
+                                        "(a GUID or platform the binary refuses?)"]

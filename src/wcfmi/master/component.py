@@ -252,7 +252,12 @@ class FmuComponent:
         self._callbacks = self._make_callbacks()
         self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=str(folder),
                               modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
-        self._fmu.instantiate(callbacks=self._callbacks, loggingOn=logging_on)
+        try:
+            self._fmu.instantiate(callbacks=self._callbacks, loggingOn=logging_on)
+        except Exception as err:  # fmpy raises a bare Exception when fmi2Instantiate returns NULL
+            self.close()
+            detail = f": {self.last_message}" if self.last_message else " (a GUID or platform the binary refuses?)"
+            raise MasterError(f"component {name!r}: {fmu}: fmi2Instantiate failed{detail}") from err
         self._state = "instantiated"
         self._c = self._fmu.component
         # pythonfmu's binary answers fmi2Terminated = true after every refused step, whatever its slave meant
