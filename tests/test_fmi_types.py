@@ -308,3 +308,14 @@ def test_an_fmu_whose_binary_refuses_its_guid_is_one_line(tmp_path, c_fmus):
     assert done.returncode == 2 and "Traceback" not in done.stderr
     assert done.stderr.splitlines() == [f"wcfmi: error: component 'Stair': {fmu}: fmi2Instantiate failed "
                                         "(a GUID or platform the binary refuses?)"]
+
+
+def test_an_fmu_message_goes_to_the_logger_of_its_own_instance(c_fmus, caplog):
+    """fmpy's logger proxy keeps the last callback given: a's message came under b's logger, without a's detail."""
+    a = FmuComponent("a", c_fmus["Types"], parameters={"fail_at": 0.15})
+    b = FmuComponent("b", c_fmus["Types"])
+    with Execution([a, b], [], step=0.1) as execution, pytest.raises(StepError) as caught:
+        execution.run(1.0)
+    assert caught.value.detail == "fmi2DoStep: failing on purpose in the step from t = 0.1 s"
+    assert [(r.name, r.getMessage()) for r in caplog.records if r.levelno >= 40] == [
+        ("wcfmi.master.fmu.a", "failing on purpose in the step from t = 0.1 s")]

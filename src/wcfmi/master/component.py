@@ -259,6 +259,7 @@ class FmuComponent:
             detail = f": {self.last_message}" if self.last_message else " (a GUID or platform the binary refuses?)"
             raise MasterError(f"component {name!r}: {fmu}: fmi2Instantiate failed{detail}") from err
         self._state = "instantiated"
+        _INSTANCES[name] = self
         self._c = self._fmu.component
         # pythonfmu's binary answers fmi2Terminated = true after every refused step, whatever its slave meant
         # (measured): its answer tells nothing, so its Discard stays a failure, as in PythonSlaveComponent
@@ -345,6 +346,8 @@ class FmuComponent:
         Only calls that the standard allows in the instance's state are made (class docstring).
         """
         state, self._state = self._state, "closed"
+        if _INSTANCES.get(self.name) is self:
+            del _INSTANCES[self.name]
         if state == "initialized":
             try:
                 self._fmu.terminate()
@@ -479,10 +482,12 @@ class FmuComponent:
         from fmpy.logging import addLoggerProxy
 
         def log(env: object, instance: bytes, status: int, category: bytes, message: bytes) -> None:
+            # fmpy's logger proxy keeps one callback for the process (the last one given): route by instance name
+            target = _INSTANCES.get((instance or b"").decode("utf-8", "replace"), self)
             text = message.decode("utf-8", "replace")
             if status >= 2:
-                self.last_message = text
-            self.logger.log(_LEVELS.get(status, logging.ERROR), "%s", text)
+                target.last_message = text
+            target.logger.log(_LEVELS.get(status, logging.ERROR), "%s", text)
 
         callbacks = fmi2CallbackFunctions()
         callbacks.logger = fmi2CallbackLoggerTYPE(log)
@@ -490,6 +495,10 @@ class FmuComponent:
         callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         addLoggerProxy(ctypes.byref(callbacks))
         return callbacks
+
+
+_INSTANCES: dict[str, FmuComponent] = {}
+"""The open FMU instances by instance name, to which FMU messages are routed (FmuComponent._make_callbacks)."""
 
 
 def _hot_functions(dll: Any, *, python: bool) -> dict[str, Any]:
