@@ -249,6 +249,8 @@ def test_a_bare_fmu_opens_as_a_system_of_one_component(c_fmus):
         assert [c.name for c in system.elements] == ["Stair"]
         assert (system.default_experiment.stop_time, execution.step) == (10.0, 0.2)
         info = execution.run(10.0)
+        with pytest.raises(MasterError, match="ended the run at t = 9 s"):
+            execution.run(12.0)
     assert (info.ended_by, info.end_time) == ("Stair", 9.0)
 
 

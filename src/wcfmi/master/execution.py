@@ -178,6 +178,7 @@ class Execution:
             A component failed or gave a non-finite output; the observers are closed first, with every point
             up to the failed step's start.
         """
+        self._check_not_ended()
         steps = round((stop_time - self.start_time) / self.step)
         if steps < 0:
             raise MasterError(f"stop time {stop_time} s is before the start time {self.start_time} s")
@@ -249,6 +250,11 @@ class Execution:
             if progress is not None and k % tick == 0:
                 progress(k, steps)
         return k
+
+    def _check_not_ended(self) -> None:
+        """The component that ended the run takes no further step (FMI: only terminate and free it)."""
+        if self.ended is not None:
+            raise MasterError(f"{self.ended}: the run cannot go on; open the system again")
 
     def _bind(self, manipulators: Sequence[Manipulator]) -> list[tuple[Manipulator, dict[str, tuple[str, int]]]]:
         return [(m, {name: self.input_slot(name) for name in m.names()}) for m in manipulators]
