@@ -10,7 +10,12 @@ with one ``numpy.take`` on prepared indices, overridden by the manipulators, the
 
 Time is ``t_k = t0 + k h`` from the integer counter ``k``. Observers see ``y`` at every point ``k`` before
 step ``k`` (so a failing step leaves every point up to its start recorded); the pacer is called after each
-step.
+step. A component that ends the run (:class:`~wcfmi.errors.Terminated`: FMI's Discard with
+``fmi2Terminated``) ends it normally: the observers see one last point at its time, and
+:attr:`RunInfo.ended_by` names it.
+
+Every FMI type travels in ``y`` as a float (:mod:`wcfmi.master.component`); a String is connected only to
+a String, numbers to any number.
 """
 
 from __future__ import annotations
@@ -23,12 +28,13 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from wcfmi.errors import MasterError, StepError
+from wcfmi.errors import MasterError, StepError, Terminated
 from wcfmi.master.component import Component, nonfinite
 from wcfmi.master.manipulators import Manipulator
 from wcfmi.master.observers import Observer
 from wcfmi.master.ordering import dependency_order
 from wcfmi.pacing import AsFastAsPossible, Pacer
+from wcfmi.results import STRINGS
 
 logger = logging.getLogger(__name__)
 
@@ -45,6 +51,8 @@ class RunInfo:
     end_time: float
     wall_time: float
     simulated_time: float = 0.0
+    ended_by: str | None = None
+    """The component that ended the run before its stop time (:class:`~wcfmi.errors.Terminated`), if one did."""
 
     @property
     def real_time_factor(self) -> float:
@@ -89,6 +97,7 @@ class Execution:
         self._layout()
         self.k = 0
         self._initialized = False
+        self.ended: Terminated | None = None
 
     # --- layout --------------------------------------------------------------------------------------------
 
@@ -102,6 +111,7 @@ class Execution:
         n_out = position
         self.names = tuple(f"{c.name}.{o}" for c in comps for o in c.output_names)
         self.units = tuple(u for c in comps for u in c.output_units)
+        self.types = tuple(t for c in comps for t in _types(c, "output"))
         sources: dict[tuple[str, str], int] = {}
         for src, out, dst, inp in self.connections:
             for comp, var, kind in ((src, out, "output"), (dst, inp, "input")):
@@ -112,6 +122,10 @@ class Execution:
                     raise MasterError(f"connection {src}.{out} -> {dst}.{inp}: {comp!r} has no {kind} {var!r}")
             if (dst, inp) in sources:
                 raise MasterError(f"input {dst}.{inp} is driven by more than one connection")
+            kinds = (_types(self.components[src], "output")[self.components[src].output_names.index(out)],
+                     _types(self.components[dst], "input")[self.components[dst].input_names.index(inp)])
+            if kinds[0] != kinds[1] and "String" in kinds:  # numbers convert into each other, text does not
+                raise MasterError(f"connection {src}.{out} -> {dst}.{inp}: a {kinds[0]} output to a {kinds[1]} input")
             sources[dst, inp] = self.offsets[src] + self.components[src].output_names.index(out)
         constants: list[float] = []
         self._index: dict[str, NDArray[np.intp]] = {}
@@ -164,6 +178,7 @@ class Execution:
             A component failed or gave a non-finite output; the observers are closed first, with every point
             up to the failed step's start.
         """
+        self._check_not_ended()
         steps = round((stop_time - self.start_time) / self.step)
         if steps < 0:
             raise MasterError(f"stop time {stop_time} s is before the start time {self.start_time} s")
@@ -174,7 +189,7 @@ class Execution:
         opened: list[Observer] = []
         try:
             for observer in observers:
-                observer.start(self.names, self.units, steps)
+                observer.start(self.names, self.units, steps, types=self.types)
                 opened.append(observer)
             if not self._initialized:
                 self.initialize()
@@ -185,6 +200,9 @@ class Execution:
             wall = time.perf_counter() - started
             for observer in opened:
                 observer.close()
+        if self.ended is not None:  # a component ended the run at its own time
+            end = self.ended.time
+            return RunInfo(k, end, wall, end - self.start_time - first * self.step, self.ended.component)
         return RunInfo(k, self.start_time + k * self.step, wall, (k - first) * self.step)
 
     def _loop(self, steps: int, observers: Sequence[Observer], manipulators: Sequence[Manipulator],
@@ -203,20 +221,27 @@ class Execution:
                 observer.observe(k, t, outputs)
             if k >= steps:
                 break
-            pending: dict[str, list[tuple[int, float]]] = {}
+            pending: dict[str, list[tuple[int, float | str]]] = {}
             for manipulator, slots in overrides:
                 for key, value in manipulator.values(k, t).items():
                     comp, index = slots[key]
                     pending.setdefault(comp, []).append((index, value))
             if jacobi:
                 copyto(source, y)
-            for component, gather, name in plan:
-                take(gather, out=component.inputs)
-                if pending and name in pending:
-                    inputs = component.inputs
-                    for i, value in pending[name]:
-                        inputs[i] = value
-                component.do_step(t, h)
+            try:
+                for component, gather, name in plan:
+                    take(gather, out=component.inputs)
+                    if pending and name in pending:
+                        inputs = component.inputs
+                        for i, value in pending[name]:
+                            inputs[i] = STRINGS.code(value) if isinstance(value, str) else value
+                    component.do_step(t, h)
+            except Terminated as end:  # the normal end: its point is the last one
+                logger.info("%s", end)
+                self.ended, self.k = end, k + 1
+                for observer in observers:
+                    observer.observe(k + 1, end.time, outputs, final=True)
+                return k + 1
             k += 1
             self.k = k
             if not isfinite(outputs.sum()):
@@ -225,6 +250,11 @@ class Execution:
             if progress is not None and k % tick == 0:
                 progress(k, steps)
         return k
+
+    def _check_not_ended(self) -> None:
+        """The component that ended the run takes no further step (FMI: only terminate and free it)."""
+        if self.ended is not None:
+            raise MasterError(f"{self.ended}: the run cannot go on; open the system again")
 
     def _bind(self, manipulators: Sequence[Manipulator]) -> list[tuple[Manipulator, dict[str, tuple[str, int]]]]:
         return [(m, {name: self.input_slot(name) for name in m.names()}) for m in manipulators]
@@ -249,3 +279,9 @@ class Execution:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def _types(component: Component, kind: str) -> tuple[str, ...]:
+    """The FMI types of a component's inputs or outputs (all Real for a component that does not give them)."""
+    names: tuple[str, ...] = getattr(component, f"{kind}_names")
+    return tuple(getattr(component, f"{kind}_types", ("Real",) * len(names)))
