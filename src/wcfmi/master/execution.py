@@ -16,6 +16,7 @@ step.
 from __future__ import annotations
 
 import logging
+import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -155,8 +156,12 @@ class Execution:
         self._initialized = True
 
     def run(self, stop_time: float, *, observers: Sequence[Observer] = (), manipulators: Sequence[Manipulator] = (),
-            pacer: Pacer | None = None, progress: Callable[[int, int], None] | None = None) -> RunInfo:
+            pacer: Pacer | None = None, progress: Callable[[int, int], None] | None = None,
+            stop: threading.Event | None = None) -> RunInfo:
         """Initialize (if not yet), then step to ``stop_time`` [s] (rounded to a whole number of steps).
+
+        ``stop``, once set (e.g. by a signal handler), ends the run between two steps, the point reached
+        recorded; :attr:`RunInfo.steps` then tells where. ``progress`` is called once before the first step.
 
         Raises
         ------
@@ -180,7 +185,9 @@ class Execution:
                 self.initialize()
             self._check_outputs(0, self.start_time)
             pacer.start(self.step)
-            k = self._loop(steps, observers, manipulators, overrides, pacer, progress)
+            if progress is not None:
+                progress(self.k, steps)
+            k = self._loop(steps, observers, manipulators, overrides, pacer, progress, stop or threading.Event())
         finally:
             wall = time.perf_counter() - started
             for observer in opened:
@@ -189,19 +196,20 @@ class Execution:
 
     def _loop(self, steps: int, observers: Sequence[Observer], manipulators: Sequence[Manipulator],
               overrides: list[tuple[Manipulator, dict[str, tuple[str, int]]]], pacer: Pacer,
-              progress: Callable[[int, int], None] | None) -> int:
+              progress: Callable[[int, int], None] | None, stop: threading.Event) -> int:
         h, t0, y, outputs = self.step, self.start_time, self.y, self.outputs
         jacobi = self.algorithm == "jacobi"
         source = self._previous if jacobi else y
         plan = [(self.components[n], self._index[n], n) for n in self.order]
         take, isfinite, copyto = source.take, np.isfinite, np.copyto  # the method: no numpy dispatch per call
+        stopped = stop.is_set
         tick = max(steps // 100, 1)
         k = self.k
         while True:
             t = t0 + k * h
             for observer in observers:
                 observer.observe(k, t, outputs)
-            if k >= steps:
+            if k >= steps or stopped():
                 break
             pending: dict[str, list[tuple[int, float]]] = {}
             for manipulator, slots in overrides:
