@@ -46,6 +46,7 @@ import math
 import re
 import shutil
 import tempfile
+import weakref
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
@@ -60,6 +61,10 @@ Value = float | int | bool | str
 
 STATUS_NAMES = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal", 5: "Pending"}
 """FMI 2.0 status codes by value."""
+
+_BY_INSTANCE: weakref.WeakValueDictionary[str, FmuComponent] = weakref.WeakValueDictionary()
+"""Live components by instance name: fmpy's logger proxy keeps one logger for the whole process (the last
+registered), so each message is routed to its instance by the name the FMU passes."""
 
 _LEVELS = {0: logging.DEBUG, 1: logging.WARNING, 2: logging.WARNING, 3: logging.ERROR, 4: logging.CRITICAL}
 _DOUBLE_P = ctypes.POINTER(ctypes.c_double)
@@ -246,7 +251,11 @@ class FmuComponent:
     def exit_initialization(self) -> None:
         """Send the inputs, exit initialization mode, read the outputs at the start time."""
         self._send(0.0)
+        self.last_message = ""
         self._call("exiting initialization", self._fmu.exitInitializationMode, 0.0)
+        if self.last_message:  # pythonfmu returns OK here whatever happened: an Error logged is the failure
+            raise StepError(self.name, self._named_variable(), 0.0, "Error",
+                            f"exiting initialization: {self.last_message}")
         self._read(0.0)
 
     def do_step(self, time: float, step: float) -> None:
@@ -346,8 +355,8 @@ class FmuComponent:
 
     def _named_variable(self) -> str | None:
         """The first of this FMU's variable names that its last message mentions (as a whole word)."""
-        for name in (*self.input_names, *self.output_names, *self.variables):
-            if re.search(rf"(?<![\w.]){re.escape(name)}(?![\w])", self.last_message):
+        for name in (*self.input_names, *self.output_names, *self.variables):  # wcfmi FMUs write Params.name
+            if re.search(rf"((?<![\w.])|Params\.){re.escape(name)}(?![\w])", self.last_message):
                 return str(name)
         return None
 
@@ -363,10 +372,12 @@ class FmuComponent:
 
         def log(env: object, instance: bytes, status: int, category: bytes, message: bytes) -> None:
             text = message.decode("utf-8", "replace")
+            target = _BY_INSTANCE.get((instance or b"").decode("utf-8", "replace"), self)
             if status >= 2:
-                self.last_message = text
-            self.logger.log(_LEVELS.get(status, logging.ERROR), "%s", text)
+                target.last_message = text
+            target.logger.log(_LEVELS.get(status, logging.ERROR), "%s", text)
 
+        _BY_INSTANCE[self.name] = self
         callbacks = fmi2CallbackFunctions()
         callbacks.logger = fmi2CallbackLoggerTYPE(log)
         callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
