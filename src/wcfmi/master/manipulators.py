@@ -99,31 +99,88 @@ class Table:
         """Read a CSV (``time`` then ``component.input`` columns, units in brackets ignored) or JSON file.
 
         The JSON form is ``{"component.input": [[t, value], ...], ...}``; its times are merged.
+
+        Raises
+        ------
+        MasterError
+            The file is missing, not UTF-8, not valid JSON, empty, or has a row of the wrong length or a value
+            that is not a number: one line naming the file, the line and what is wrong.
         """
         path = Path(path)
         if not path.is_file():
             raise MasterError(f"{path}: no such scenario file")
-        if path.suffix.lower() == ".json":
-            data = json.loads(path.read_text(encoding="utf-8"))
-            if not isinstance(data, dict):
-                raise MasterError(f"{path}: expected an object of name -> [[time, value], ...]")
-            times = sorted({float(t) for pairs in data.values() for t, _ in pairs})
-            columns = {}
-            for name, pairs in data.items():
-                table = Table([float(t) for t, _ in pairs], {name: [float(v) for _, v in pairs]})
-                columns[name] = [table.values(0, t).get(name, math.nan) for t in times]
-            return cls(times, columns)
-        with path.open(newline="", encoding="utf-8") as stream:
-            rows = [row for row in csv.reader(stream) if row and not row[0].startswith("#")]
-        header = [h.split("[")[0].strip() for h in rows[0]]
-        if not header or header[0] != "time":
-            raise MasterError(f"{path}: the first column must be 'time' [s], got {rows[0][:1]}")
+        data = path.read_bytes()
         try:
-            values = np.array([[float(x) for x in row] for row in rows[1:]], dtype=np.float64)
-        except ValueError as err:
-            raise MasterError(f"{path}: {err}") from err
-        values = values.reshape(-1, len(header))
-        return cls(values[:, 0], {name: values[:, j] for j, name in enumerate(header) if j})
+            text = data.decode("utf-8")
+        except UnicodeDecodeError as err:
+            line = data.count(b"\n", 0, err.start) + 1
+            raise MasterError(f"{path}:{line}: not UTF-8 text (byte 0x{data[err.start]:02x}); save the scenario "
+                              "as UTF-8") from err
+        if path.suffix.lower() == ".json":
+            return cls._from_json(path, text)
+        return cls._from_csv(path, text)
+
+    @classmethod
+    def _from_json(cls, path: Path, text: str) -> Table:
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as err:
+            raise MasterError(f"{path}:{err.lineno}:{err.colno}: invalid JSON: {err.msg}") from err
+        expected = 'expected {"component.input": [[time, value], ...], ...}'
+        if not isinstance(data, dict) or not data:
+            raise MasterError(f"{path}: {expected}")
+        pairs_of: dict[str, list[tuple[float, float]]] = {}
+        for name, pairs in data.items():
+            try:
+                pairs_of[name] = [(float(t), float(v)) for t, v in pairs]
+            except (TypeError, ValueError) as err:
+                raise MasterError(f"{path}: {name!r}: {expected} ({err})") from err
+        times = sorted({t for pairs in pairs_of.values() for t, _ in pairs})
+        columns = {}
+        for name, pairs in pairs_of.items():
+            table = cls._checked(path, name, [t for t, _ in pairs], {name: [v for _, v in pairs]})
+            columns[name] = [table.values(0, t).get(name, math.nan) for t in times]
+        return cls._checked(path, "", times, columns)
+
+    @classmethod
+    def _from_csv(cls, path: Path, text: str) -> Table:
+        reader = csv.reader(text.splitlines())
+        rows = [(reader.line_num, row) for row in reader if row and not row[0].lstrip().startswith("#")]
+        if not rows:
+            raise MasterError(f"{path}: empty; expected a header 'time,component.input,...' and rows of numbers")
+        header = [h.split("[")[0].strip() for h in rows[0][1]]
+        if header[0] != "time":
+            raise MasterError(f"{path}:{rows[0][0]}: the first column must be 'time' [s], got {header[0]!r}")
+        values = []
+        for line, row in rows[1:]:
+            if len(row) != len(header):
+                raise MasterError(f"{path}:{line}: {len(row)} values for the {len(header)} columns of the header")
+            try:
+                values.append([float(x) for x in row])
+            except ValueError:
+                column = next(j for j, x in enumerate(row) if not _is_number(x))
+                raise MasterError(f"{path}:{line}: {header[column]} = {row[column]!r} is not a number") from None
+        if not values:
+            raise MasterError(f"{path}: a header but no rows; add rows 'time,value,...'")
+        array = np.array(values, dtype=np.float64)
+        return cls._checked(path, "", array[:, 0], {name: array[:, j] for j, name in enumerate(header) if j})
+
+    @classmethod
+    def _checked(cls, path: Path, name: str, time: Sequence[float] | NDArray[np.float64],
+                 columns: Mapping[str, ArrayLike]) -> Table:
+        """The table, its MasterError prefixed by the file (and column)."""
+        try:
+            return cls(time, columns)
+        except MasterError as err:
+            raise MasterError(f"{path}: {name + ': ' if name else ''}{err}") from err
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 class Fault:
