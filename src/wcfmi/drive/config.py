@@ -16,7 +16,7 @@ from typing import Any
 
 import can
 
-from wcfmi.errors import DriveConfigError
+from wcfmi.errors import DriveBusError, DriveConfigError
 
 
 @dataclass(frozen=True)
@@ -52,7 +52,13 @@ class BusConfig:
             kwargs["bitrate"] = self.bitrate
         if receive_own_messages and self.interface != "udp_multicast":
             kwargs["receive_own_messages"] = True
-        return can.Bus(interface=self.interface, channel=self.channel, ignore_config=True, **kwargs)
+        try:
+            return can.Bus(interface=self.interface, channel=self.channel, ignore_config=True, **kwargs)
+        except (can.CanError, OSError, ImportError, ValueError) as err:  # a driver missing, a channel absent
+            raise DriveBusError(f"CAN interface {self.interface!r}, channel {self.channel!r}: cannot open the bus "
+                                f"({str(err).rstrip('.')}); install the interface's driver library (python-can's "
+                                "documentation of the interface names it) and check --can-interface and "
+                                "--can-channel") from err
 
 
 def bus_load(payloads: Sequence[int], step: float, bitrate: int) -> float:
