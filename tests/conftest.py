@@ -3,12 +3,22 @@
 from __future__ import annotations
 
 import shutil
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 SSP = REPO / "ssp"
+
+
+@pytest.fixture(scope="session", autouse=True)
+def fmu_cache(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
+    """The extracted-FMU cache of :func:`wcfmi.master.system.fmu_cache` in the session's temporary folder."""
+    folder = tmp_path_factory.mktemp("cache")
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("WCFMI_CACHE", str(folder))
+        yield folder
 
 
 @pytest.fixture(scope="session")

@@ -13,7 +13,9 @@ the FMU as that file's absolute path, so that recordings travel with the package
 
 from __future__ import annotations
 
+import hashlib
 import logging
+import os
 import shutil
 import tempfile
 from collections.abc import Mapping, Sequence
@@ -35,6 +37,9 @@ logger = logging.getLogger(__name__)
 REPO_SSP = Path(__file__).resolve().parents[3] / "ssp"
 """The systems of this repository (``ssp/``), whose FMUs are built into ``ssp/resources`` when missing."""
 
+CACHE_ENTRIES = 64
+"""Extracted FMUs kept in :func:`fmu_cache` (the least recently used beyond that are removed)."""
+
 
 @dataclass
 class Overrides:
@@ -53,14 +58,42 @@ def ensure_fmus(path: str | Path, variant: str | None = None, *, progress: Build
     there and current, or if ``path`` is an archive). ``progress`` sees each FMU built
     (:func:`wcfmi.fmi.builder.build_all`).
     """
-    from wcfmi.ssp.package import open_package
-    from wcfmi.ssp.read import read_system
-
     folder = Path(path)
     if folder.suffix == ".ssd":
         variant, folder = variant or folder.name, folder.parent
     if not folder.is_dir():
         return []
+    stamp = fmu_cache().parent / "checked" / hashlib.sha256(f"{folder.resolve()}\0{variant}".encode()).hexdigest()
+    if stamp.is_file() and stamp.read_text(encoding="utf-8") == _fingerprint(folder):
+        return []  # nothing changed since the last check, which found every FMU there and current
+    built = _build_missing(folder, variant, progress)
+    try:
+        stamp.parent.mkdir(parents=True, exist_ok=True)
+        stamp.write_text(_fingerprint(folder), encoding="utf-8")
+    except OSError as err:  # no cache: the next run checks again
+        logger.info("cannot remember the FMU check in %s: %s", stamp, err)
+    return built
+
+
+def _fingerprint(folder: Path) -> str:
+    """A digest of the sizes and modification times of what :func:`ensure_fmus` reads.
+
+    The package's files, wcfmi's sources and the FMU scripts: a stat of each, where checking the FMUs
+    themselves takes most of a second.
+    """
+    import wcfmi
+
+    roots = [folder, Path(wcfmi.__file__).parent, REPO_SSP.parent / "fmus"]
+    lines = [f"{p}\0{p.stat().st_size}\0{p.stat().st_mtime_ns}" for root in roots if root.is_dir()
+             for p in sorted(root.rglob("*")) if p.is_file() and "__pycache__" not in p.parts]
+    return hashlib.sha256("\n".join(lines).encode()).hexdigest()
+
+
+def _build_missing(folder: Path, variant: str | None, progress: BuildProgress | None) -> list[Path]:
+    """:func:`ensure_fmus` on a folder, without the shortcut."""
+    from wcfmi.ssp.package import open_package
+    from wcfmi.ssp.read import read_system
+
     with open_package(folder) as package:
         names = [variant if (variant or "").endswith(".ssd") else f"{variant}.ssd"] if variant else package.variants()
         missing = set()
@@ -128,6 +161,50 @@ def _current_vendored(script: Path) -> str:
     return _VENDORED[script]
 
 
+def fmu_cache() -> Path:
+    """Where :func:`open_system` keeps extracted FMUs (:func:`extracted`).
+
+    ``$WCFMI_CACHE``, else ``$XDG_CACHE_HOME/wcfmi``, else ``~/.cache/wcfmi``; then ``fmus/``.
+    """
+    base = os.environ.get("WCFMI_CACHE") or Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "wcfmi"
+    return Path(base) / "fmus"
+
+
+def extracted(fmu: Path, name: str) -> Path | None:
+    """``fmu`` extracted once into :func:`fmu_cache`, keyed by its contents and the instance name.
+
+    A run then starts on a folder that is already there, with the ``__pycache__`` of a Python FMU's sources
+    (extracting and compiling them anew took most of a second). One folder per instance name, so two
+    instances of one FMU still load two copies of its binary, as from a run folder. ``None`` if the cache
+    cannot be written (the caller extracts into the run's folder).
+    """
+    from fmpy import extract
+
+    digest = hashlib.sha256(fmu.read_bytes()).hexdigest()[:16]
+    folder = fmu_cache() / f"{fmu.stem}-{digest}-{name}"
+    if folder.is_dir():
+        os.utime(folder)  # recently used: kept by the pruning
+        return folder
+    try:
+        folder.parent.mkdir(parents=True, exist_ok=True)
+        partial = Path(tempfile.mkdtemp(prefix=f".{folder.name}-", dir=folder.parent))
+    except OSError as err:
+        logger.info("no FMU cache (%s): extracting %s into the run's folder", err, fmu.name)
+        return None
+    try:
+        extract(str(fmu), unzipdir=str(partial))
+        partial.rename(folder)  # atomic: a run started at the same time sees all of it or nothing
+    except OSError:
+        if not folder.is_dir():  # else the other run renamed first: use its folder
+            raise
+    finally:
+        shutil.rmtree(partial, ignore_errors=True)
+    entries = sorted((p for p in folder.parent.iterdir() if not p.name.startswith(".")), key=os.path.getmtime)
+    for old in entries[:-CACHE_ENTRIES]:
+        shutil.rmtree(old, ignore_errors=True)
+    return folder
+
+
 def component_parameters(system: System, overrides: Overrides | None = None) -> dict[str, dict[str, Value]]:
     """The parameter values to set, by component and variable (module docstring for the precedence)."""
     values: dict[str, dict[str, Value]] = {c.name: {} for c in system.elements}
@@ -173,7 +250,8 @@ def open_system(path: str | Path, variant: str | None = None, *, overrides: Over
     step, algorithm
         Override the DefaultExperiment's step [s] and algorithm.
     workdir
-        The run's folder (archive unpacked and FMUs extracted there); a temporary one removed on close if None.
+        The run's folder (archive unpacked and FMUs extracted there); a temporary one removed on close if None,
+        and then the FMUs are extracted once into :func:`fmu_cache` instead (:func:`extracted`).
     build_missing
         Build missing FMUs into a folder package first (:func:`ensure_fmus`).
     logging_on
@@ -226,10 +304,11 @@ def open_system(path: str | Path, variant: str | None = None, *, overrides: Over
                 continue
             fmu = system.source_path(c)
             typed = _typed(c.name, values[c.name], fmu)
+            source: Path = (extracted(fmu, c.name) if own and fmu.is_file() else None) or fmu
             if in_process and is_python_fmu(fmu):
-                components.append(PythonSlaveComponent(c.name, fmu, parameters=typed, workdir=run_dir / "fmus"))
+                components.append(PythonSlaveComponent(c.name, source, parameters=typed, workdir=run_dir / "fmus"))
             else:
-                components.append(FmuComponent(c.name, fmu, parameters=typed, workdir=run_dir / "fmus",
+                components.append(FmuComponent(c.name, source, parameters=typed, workdir=run_dir / "fmus",
                                                logging_on=logging_on))
         links: list[Link] = [_link(system, c.start_element, c.start_connector, c.end_element, c.end_connector)
                              for c in system.connections]
@@ -267,7 +346,8 @@ def _typed(component: str, values: Mapping[str, Value | str], fmu: Path) -> dict
     typed: dict[str, Value] = {}
     for name, value in values.items():
         if name not in kinds:
-            raise MasterError(f"parameter {component}.{name}: the FMU {fmu.name} has no variable {name!r}")
+            raise MasterError(f"parameter {component}.{name}: the FMU {fmu.name} has no variable {name!r} "
+                              f"(wcfmi info {fmu} lists them)")
         typed[name] = convert(value, kinds[name], f"{component}.{name}")
     return typed
 

@@ -33,7 +33,6 @@ from typing import ClassVar, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.signal import savgol_filter
 
 from wcfmi.errors import InputError, ParameterError, RecordingError
 from wcfmi.models import pushrim
@@ -166,6 +165,8 @@ def wheel_velocity(angle: ArrayLike, *, sample_rate: float = SAMPLE_RATE) -> NDA
     if theta.ndim != 1 or len(theta) < _VELOCITY_WINDOW or not sample_rate > 0.0:
         raise InputError(f"wheel_velocity: needs a 1-D angle of at least {_VELOCITY_WINDOW} samples and a "
                          f"sample rate > 0 Hz; got shape {theta.shape} at {sample_rate} Hz")
+    from scipy.signal import savgol_filter  # here: importing scipy.signal takes 1-2 s (the User FMU's start-up)
+
     velocity: NDArray[np.float64] = savgol_filter(theta, _VELOCITY_WINDOW, _VELOCITY_ORDER, deriv=1,
                                                   delta=1.0 / sample_rate, mode="interp")
     return velocity
