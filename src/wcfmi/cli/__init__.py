@@ -38,8 +38,31 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error(f"unrecognized arguments: {' '.join(rest)}")
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
+    if not args.verbose:  # the master raises with an FMU's error message: the one line printed below says it
+        for handler in logging.getLogger().handlers:
+            handler.addFilter(_fmu_errors_raised)
     try:
-        return int(args.func(args))
+        code = int(args.func(args))
+        sys.stdout.flush()  # a reader gone shows here, not in the interpreter's own flush at exit
+        return code
     except WcfmiError as err:
         print(f"wcfmi: error: {err}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # the reader left early (wcfmi info ... | head -1): not an error of ours
+        _silence_stdout()
+        return 141
+    except KeyboardInterrupt:  # outside a run (whose StopSignals ends it between steps)
+        print("wcfmi: interrupted", file=sys.stderr)
+        return 130
+
+
+def _fmu_errors_raised(record: logging.LogRecord) -> bool:
+    return not (record.name.startswith("wcfmi.master.fmu.") and record.levelno >= logging.ERROR)
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null so that the interpreter's final flush does not fail again (Python docs, SIGPIPE)."""
+    import os
+
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())

@@ -11,6 +11,8 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from wcfmi.errors import FmuError
+
 if TYPE_CHECKING:
     from wcfmi.fmi.builder import BuildStep
 
@@ -34,10 +36,33 @@ def build(args: argparse.Namespace) -> int:
     return 0
 
 
+def check_archive(path: str | Path) -> None:
+    """Raise :class:`~wcfmi.errors.FmuError` unless ``path`` is a zip archive with a ``modelDescription.xml``."""
+    import zipfile
+
+    path = Path(path)
+    if not path.is_file():
+        raise FmuError(f"{path}: no such file" if not path.exists() else f"{path}: a folder, not an .fmu file")
+    try:
+        with zipfile.ZipFile(path) as archive:
+            archive.getinfo("modelDescription.xml")
+            broken = archive.testzip()
+    except zipfile.BadZipFile as err:
+        raise FmuError(f"{path}: not an FMU: not a zip archive ({err}; truncated or another kind of file); "
+                       "build or download it again") from err
+    except KeyError as err:
+        raise FmuError(f"{path}: not an FMU: the archive has no modelDescription.xml") from err
+    except (OSError, EOFError) as err:
+        raise FmuError(f"{path}: cannot read the archive ({err}); build or download it again") from err
+    if broken is not None:
+        raise FmuError(f"{path}: damaged archive: {broken} fails its checksum; build or download it again")
+
+
 def describe(path: str | Path) -> list[str]:
     """Lines of ``wcfmi info``: the FMU's identity, then one line per variable (causality, type, start, unit)."""
     from fmpy import read_model_description
 
+    check_archive(path)
     md: Any = read_model_description(str(path))
     cs = md.coSimulation
     lines = [f"{md.modelName} {md.version or ''}".rstrip() + f"  (FMI {md.fmiVersion}, co-simulation "
@@ -68,11 +93,15 @@ def info(args: argparse.Namespace) -> int:
 
 
 def problems(path: str | Path) -> list[str]:
-    """Every problem ``fmpy`` finds in an FMU (schema, names, model structure, start values, units)."""
+    """Every problem ``fmpy`` finds in an FMU (schema, names, model structure, start values, units).
+
+    A file that is not an FMU archive at all raises :class:`~wcfmi.errors.FmuError` (:func:`check_archive`).
+    """
     from fmpy.validation import validate_fmu
 
     if not Path(path).is_file():
         return [f"{path}: no such file"]
+    check_archive(path)
     found: list[str] = validate_fmu(str(path))
     return found
 

@@ -10,15 +10,23 @@ whose ``plant`` carries :func:`wcfmi.ssp.vendor.can_drive_annotation`) puts a
 ``open_system(substitutes=...)``; nothing else in the system changes.
 ``--simulated-drive`` starts the simulated CiA 402 drive on an in-process ``virtual`` bus instead (the hand
 moments reach it as a test-only physics input). The run writes a BLF log of the bus beside its results.
+
+SIGINT and SIGTERM end a run between two steps (:class:`StopSignals`): the components are terminated and
+freed, the results kept, and the exit code is 130 or 143.
 """
 
 from __future__ import annotations
 
 import argparse
 import logging
+import math
+import os
+import signal
 import sys
+import threading
 from collections.abc import Iterator
 from pathlib import Path
+from types import FrameType, TracebackType
 from typing import TYPE_CHECKING, Any
 
 from wcfmi.errors import WcfmiError
@@ -26,6 +34,7 @@ from wcfmi.results import Result
 
 if TYPE_CHECKING:
     from wcfmi.drive.client import DriveClient
+    from wcfmi.drive.config import BusConfig
     from wcfmi.master.system import Overrides
     from wcfmi.models.motor import MotorParams
     from wcfmi.ssp import System
@@ -35,6 +44,55 @@ DEMO_STOP_TIME = 20.0
 
 DRIVE_LOG = "run.blf"
 """File name of the drive's BLF log, in the folder of ``--output`` (else ``out/``)."""
+
+STABLE_STEP = 1.2e-3
+"""Largest step [s] at which the synthetic user's hand impedance renders well (README: "Keep the step at 1 ms")."""
+
+RECORDER_MEMORY = 0.5
+"""Share of the machine's available memory the in-memory recording of a run may take."""
+
+
+class StopSignals:
+    """SIGINT and SIGTERM set :attr:`event` (the run loop ends between two steps) instead of raising.
+
+    A KeyboardInterrupt raised inside a pythonfmu binary's doStep is a Fatal error there (and crashed the
+    process), so the handler only sets the flag. A second signal puts the previous handlers back, so a third
+    one interrupts at once (a run stuck in a component).
+    """
+
+    def __init__(self) -> None:
+        self.event = threading.Event()
+        self.signum: int | None = None
+        self._previous: dict[int, Any] = {}
+
+    def __enter__(self) -> StopSignals:
+        self._previous = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self._restore()
+
+    def _on_signal(self, signum: int, frame: FrameType | None) -> None:
+        if self.signum is not None:
+            self._restore()
+        self.signum = signum
+        self.event.set()
+
+    def _restore(self) -> None:
+        for number, handler in self._previous.items():
+            signal.signal(number, handler)
+        self._previous = {}
+
+    @property
+    def name(self) -> str:
+        """``SIGINT`` or ``SIGTERM``."""
+        return signal.Signals(self.signum).name if self.signum is not None else ""
+
+    @property
+    def exit_code(self) -> int:
+        """128 + the signal number (130 for SIGINT, 143 for SIGTERM), as shells report it."""
+        return 128 + (self.signum or 0)
 
 
 def _parameter_value(text: str) -> tuple[str, str]:
@@ -90,9 +148,16 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """``wcfmi run``: run an SSP system (or the ergometer demo) and print its summary.
 
-    With the CAN drive as the plant (``--plant can``, or a variant annotated so), the run is wrapped in
-    :func:`~wcfmi.drive.client.stop_on_signals` and the drive's deadline misses and round trips are printed.
+    The flags are checked first (:func:`check_flags`), then the run goes under :class:`StopSignals`. With the
+    CAN drive as the plant (``--plant can``, or a variant annotated so), the drive's deadline misses and round
+    trips are printed.
     """
+    check_flags(args)
+    with StopSignals() as signals:
+        return _run_system(args, signals)
+
+
+def _run_system(args: argparse.Namespace, signals: StopSignals) -> int:
     from wcfmi.cli.ssp import load_system
     from wcfmi.master import Overrides
     from wcfmi.master.system import REPO_SSP, read_parameter_set
@@ -104,17 +169,69 @@ def run(args: argparse.Namespace) -> int:
     system = load_system(path, args.variant)
     plants = [c.name for c in system.elements if is_can_drive(c.annotations)]
     if args.plant == "can" or (plants and args.plant != "fmu"):
-        return _run_on_drive(args, path, overrides, system, plants or ["plant"])
+        return _run_on_drive(args, path, overrides, system, plants or ["plant"], signals)
     if args.simulated_drive or args.can_interface or args.can_channel:
         raise WcfmiError("--simulated-drive and --can-* need the drive as the plant (--plant can)")
-    return _run(args, path, overrides)
+    return _run(args, path, overrides, signals)
 
 
-def _run_on_drive(args: argparse.Namespace, path: Path, overrides: Overrides, system: System, plants: list[str]) -> int:
+def check_flags(args: argparse.Namespace) -> None:
+    """Refuse numeric flags no run can use, and outputs that cannot be written, before anything starts."""
+    if args.stop_time is not None and not (math.isfinite(args.stop_time) and args.stop_time >= 0):
+        raise WcfmiError(f"--stop-time {args.stop_time:g} s: must be a finite time >= 0 s (0 records the initial "
+                         "point only)")
+    if args.step is not None and not (math.isfinite(args.step) and args.step > 0):
+        raise WcfmiError(f"--step {args.step:g} s: must be a finite step > 0 s (1e-3 for the ergometer)")
+    if args.real_time is not None and not (math.isfinite(args.real_time) and args.real_time > 0):
+        raise WcfmiError(f"--real-time {args.real_time:g}: the factor must be > 0 and finite (1: real time; "
+                         "leave the flag out to run as fast as possible)")
+    if args.decimation < 1:
+        raise WcfmiError(f"--decimation {args.decimation}: must be an integer >= 1")
+    if args.output:
+        check_writable(Path(args.output), "--output")
+        if Path(args.output).suffix.lower() not in (".csv", ".mat"):
+            raise WcfmiError(f"--output {args.output}: results are written as .csv or .mat; give one of those")
+    if args.plot:
+        from matplotlib.backend_bases import FigureCanvasBase
+
+        check_writable(Path(args.plot), "--plot")
+        kinds = FigureCanvasBase.get_supported_filetypes()
+        if Path(args.plot).suffix.lower().lstrip(".") not in kinds:
+            raise WcfmiError(f"--plot {args.plot}: not an image type matplotlib writes; give one of "
+                             f"{', '.join('.' + k for k in sorted(kinds))}")
+
+
+def check_writable(path: Path, flag: str) -> None:
+    """Raise unless ``path`` can be written (its folder created where missing), leaving nothing behind.
+
+    Tried, not predicted from permission bits: root passes every ``os.access`` check, and /proc refuses anyway.
+    """
+    import tempfile
+
+    if path.is_dir():
+        raise WcfmiError(f"{flag} {path}: is a folder; give a file name in it")
+    folder = path.parent
+    while not folder.exists():  # the writers create missing folders: the first existing one must take them
+        folder = folder.parent
+    if not folder.is_dir():
+        raise WcfmiError(f"{flag} {path}: {folder} is a file, not a folder; choose another path")
+    try:
+        if path.exists():
+            with path.open("ab"):  # appending nothing leaves the file as it is
+                pass
+        else:
+            with tempfile.TemporaryFile(dir=folder):
+                pass
+    except OSError as err:
+        raise WcfmiError(f"{flag} {path}: cannot write there ({err.strerror}); choose another path") from err
+
+
+def _run_on_drive(args: argparse.Namespace, path: Path, overrides: Overrides, system: System, plants: list[str],
+                  signals: StopSignals) -> int:
     """:func:`run` with the CAN drive (real, or simulated on a virtual bus) in place of the ``plants``."""
     from contextlib import ExitStack
 
-    from wcfmi.drive.client import BusConfig, DriveClient, SafetyConfig, stop_on_signals
+    from wcfmi.drive.client import BusConfig, DriveClient, SafetyConfig
     from wcfmi.drive.component import DriveComponent, simulated_rig
 
     if len(plants) != 1 or system.component(plants[0]) is None:
@@ -127,13 +244,14 @@ def _run_on_drive(args: argparse.Namespace, path: Path, overrides: Overrides, sy
         raise WcfmiError(f"{system.variant}: no step size in the DefaultExperiment; give one (--step)")
     params = plant_params(system, overrides, name)
     log = (Path(args.output).parent if args.output else Path("out")) / DRIVE_LOG
-    with stop_on_signals(), ExitStack() as stack:
+    with ExitStack() as stack:
         if args.simulated_drive:
             if args.can_interface or args.can_channel:
                 raise WcfmiError("--simulated-drive starts its own virtual bus: leave out --can-interface/-channel")
             config = stack.enter_context(simulated_rig(params))
         elif args.can_interface and args.can_channel:
             config = BusConfig(args.can_interface, args.can_channel, bitrate=args.bitrate)
+            _probe_bus(config)
         else:
             raise WcfmiError("the CAN drive needs --can-interface and --can-channel (or --simulated-drive)")
         # the simulated drive shares this process (and its GIL) with the FMUs: deadlines relaxed as in
@@ -143,7 +261,7 @@ def _run_on_drive(args: argparse.Namespace, path: Path, overrides: Overrides, sy
         client = DriveClient(config, params=params, step=h, safety=safety, physics_input=args.simulated_drive,
                              log_path=log)
         try:
-            return _run(args, path, overrides, {name: DriveComponent(name, client)})
+            return _run(args, path, overrides, signals, {name: DriveComponent(name, client)})
         finally:  # a failed run too: what the drive did, and where its log is
             for line in drive_summary_lines(client):
                 print(line)
@@ -151,22 +269,47 @@ def _run_on_drive(args: argparse.Namespace, path: Path, overrides: Overrides, sy
                 print(f"CAN log: {log}")
 
 
-def _run(args: argparse.Namespace, path: Path, overrides: Overrides, substitutes: dict[str, Any] | None = None) -> int:
-    """Open the system (``substitutes`` in place of FMUs), run it, print the summary; the exit code."""
-    from wcfmi import ergometer
-    from wcfmi.master import FileRecorder, RealTime, Recorder, Scenario, Table, open_system
+def _probe_bus(config: BusConfig) -> None:
+    """Open and close the bus once before the FMUs load: a missing driver is one line, and nothing is written.
 
-    demo = args.ssp is None
+    python-can's own warnings while opening (e.g. pcan's optional ``uptime``) are left out of that line.
+    """
+    can_logger = logging.getLogger("can")
+    level = can_logger.level
+    can_logger.setLevel(logging.ERROR)
+    try:
+        config.open().shutdown()
+    finally:
+        can_logger.setLevel(level)
+
+
+def _run(args: argparse.Namespace, path: Path, overrides: Overrides, signals: StopSignals,
+         substitutes: dict[str, Any] | None = None) -> int:
+    """Open the system (``substitutes`` in place of FMUs), run it, print the summary; the exit code."""
+    from wcfmi.master import FileRecorder, RealTime, Recorder, Scenario, Table, open_system
+    from wcfmi.master.system import REPO_SSP
+
+    scenario = Table.read(args.scenario) if args.scenario else None
     execution, system = open_system(path, args.variant, overrides=overrides, step=args.step, algorithm=args.algorithm,
-                                    in_process=args.in_process, substitutes=substitutes)
+                                    in_process=args.in_process, substitutes=substitutes,
+                                    build_missing=False)  # load_system built them
     with execution:
         experiment = system.default_experiment
-        stop = args.stop_time or (experiment.stop_time if experiment and experiment.stop_time else DEMO_STOP_TIME)
+        stop = args.stop_time if args.stop_time is not None else (
+            experiment.stop_time if experiment and experiment.stop_time else DEMO_STOP_TIME)
         manipulators: list[Any] = []
-        if args.scenario:
-            manipulators.append(Table.read(args.scenario))
-        elif demo:
+        applied = None
+        if scenario is not None:
+            manipulators.append(scenario)
+            applied = f"scenario: {args.scenario} ({', '.join(scenario.names())})"
+        elif _in_repo(path, REPO_SSP) and "steer" in getattr(execution.components.get("user"), "input_names", ()):
+            from wcfmi import ergometer  # the repository's ergometer, with or without its path: the same run
+
             manipulators.append(Scenario(ergometer.turning_scenario(stop), ["user.steer"]))
+            applied = (f"scenario: the demo's left turn (user.steer 0.3 from {stop / 3:g} to {2 * stop / 3:g} s; "
+                       "--scenario FILE for another)")
+        _check_step(execution.step, system, overrides)
+        _check_memory(execution, stop, args.decimation)
         recorder = Recorder(args.decimation)
         observers: list[Any] = [recorder]
         if args.output:
@@ -174,17 +317,32 @@ def _run(args: argparse.Namespace, path: Path, overrides: Overrides, substitutes
         pacer = RealTime(args.real_time) if args.real_time else None
         print(f"{system.variant_name}: {', '.join(execution.order)} ({execution.algorithm}, h = {execution.step:g} s, "
               f"{stop:g} s)", flush=True)
+        if applied:  # `wcfmi run` and `wcfmi run ssp` differed silently here (issue 11)
+            print(applied, flush=True)
+        written = [p for p in _output_files(args.output) if not p.exists()]
         try:
             info = execution.run(stop, observers=observers, manipulators=manipulators, pacer=pacer,
-                                 progress=_progress_bar if args.progress else None)
+                                 progress=_progress_bar if args.progress else None, stop=signals.event)
+        except BaseException:
+            if execution.k == 0:  # the run could not start: leave no empty output behind
+                _remove(written)
+            elif args.output:
+                print(f"results up to the failure: {args.output}", file=sys.stderr)
+            raise
         finally:
             if args.progress:
                 print(file=sys.stderr)
-            if args.output:
-                print(f"results: {args.output}")
+    if args.output:
+        print(f"results: {args.output}")
     result = recorder.result()
+    stopped = signals.signum is not None and info.steps < round((stop - execution.start_time) / execution.step)
+    if stopped:
+        where = f"; results in {args.output}" if args.output else ""
+        print(f"stopped by {signals.name} at t = {info.end_time:.6g} s ({info.steps} steps){where}", file=sys.stderr)
     for line in summary_lines(result, info.wall_time):
         print(line)
+    if stopped:  # the user asked to stop: no plot of a run cut short
+        return signals.exit_code
     if pacer is not None:
         stats = pacer.stats()
         print(f"real time x{args.real_time:g}: {stats.misses} overrun(s) of {info.steps} steps, "
@@ -195,10 +353,65 @@ def _run(args: argparse.Namespace, path: Path, overrides: Overrides, substitutes
         metadata = RunMetadata.of(system, path, algorithm=execution.algorithm, step=execution.step, stop_time=stop,
                                   extra_sets=args.parameter_set, values=args.param)
         print(f"plot: {plot_run(result, args.plot, metadata)}")
-    return 0
+    return signals.exit_code if signals.signum is not None else 0
+
+
+def _in_repo(path: Path, repo: Path) -> bool:
+    """Whether ``path`` (an SSP folder or one of its .ssd files) is the repository's ``ssp/``."""
+    folder = path.parent if path.suffix == ".ssd" else path
+    return folder.resolve() == repo.resolve()
+
+
+def _check_step(step: float, system: System, overrides: Overrides) -> None:
+    """Warn (stderr) of a step past :data:`STABLE_STEP` where a component couples the hand by its impedance."""
+    if step <= STABLE_STEP:
+        return
+    coupled = [name for name, values in parameter_values(system, overrides).items()
+               if str(values.get("hand_impedance", "")).lower() in ("true", "1")]
+    if coupled:
+        print(f"wcfmi: warning: step {step * 1e3:g} ms is past the {STABLE_STEP * 1e3:g} ms at which the hand "
+              f"impedance of {', '.join(coupled)} stays stable (tracking error 20 % at 1.25 ms, 44 % at 2 ms); "
+              "keep --step 0.001", file=sys.stderr)
+
+
+def _check_memory(execution: Any, stop: float, decimation: int) -> None:
+    """Refuse a run whose recording would not fit in memory (e.g. --stop-time 1e12)."""
+    steps = round((stop - execution.start_time) / execution.step)
+    need = (steps // decimation + 1) * (len(execution.names) + 1) * 8
+    try:
+        free = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):  # no sysconf (Windows): assume 8 GB
+        free = 8 << 30
+    if need > RECORDER_MEMORY * free:
+        raise WcfmiError(f"--stop-time {stop:g} s: {steps:.3g} steps of {execution.step:g} s, whose recording would "
+                         f"take {need / 2**30:.3g} GB of the {free / 2**30:.3g} GB free; shorten --stop-time or "
+                         f"record every N-th step (--decimation N)")
+
+
+def _output_files(output: str | None) -> list[Path]:
+    """The files and folders a FileRecorder to ``output`` creates (results.CsvWriter, MatWriter)."""
+    if not output:
+        return []
+    from wcfmi.results import units_path
+
+    path = Path(output)
+    if path.suffix.lower() == ".csv":
+        return [path, units_path(path)]
+    return [path, path.with_name(path.name + ".spool")]
+
+
+def _remove(paths: list[Path]) -> None:
+    import shutil
+
+    for path in paths:
+        if path.is_dir():
+            shutil.rmtree(path, ignore_errors=True)
+        else:
+            path.unlink(missing_ok=True)
 
 
 def _progress_bar(k: int, steps: int) -> None:
+    steps = max(steps, 1)  # --stop-time 0: the bar is drawn once, at 0 %
     filled = 40 * k // steps
     print(f"\r[{'#' * filled}{'.' * (40 - filled)}] {100 * k // steps:3d} %", end="", file=sys.stderr, flush=True)
 
@@ -221,6 +434,9 @@ def summary_lines(result: Result, wall_time: float) -> Iterator[str]:
     from wcfmi import demo, ergometer
 
     names = set(result.names)
+    if len(result) < 2:  # --stop-time 0 (or a stop before the first step): nothing to sum up
+        yield f"initial point only (t = {float(result['time'][0]):g} s): no step run"
+        return
     ergometer_names = {f"{c}.{v}" for c, v in (("user", "M_L"), ("plant", "omega_L"), ("chair", "x"),
                                                 ("biofeedback", "M_BF_L"))}
     if ergometer_names <= names:
@@ -239,17 +455,23 @@ def summary_lines(result: Result, wall_time: float) -> Iterator[str]:
     yield f"run time {wall_time:.2f} s, {stop / wall_time if wall_time > 0 else float('inf'):.1f}x real time"
 
 
-def plant_params(system: System, overrides: Overrides, name: str) -> MotorParams:
-    """The :class:`~wcfmi.models.motor.MotorParams` of component ``name`` from the package's and given values."""
+def parameter_values(system: System, overrides: Overrides) -> dict[str, dict[str, Any]]:
+    """Every component's parameter values from the package's and the given ones, sets resolved as open_system does."""
     from wcfmi.master.system import Overrides, _parameter_names, component_parameters, resolve_set_component
-    from wcfmi.models.motor import MotorParams
 
-    if overrides.sets:  # as open_system resolves them
+    if overrides.sets:
         names = {c.name: _parameter_names(system.source_path(c)) for c in system.elements}
         overrides = Overrides([(resolve_set_component(system, s, comp, names), s) for comp, s in overrides.sets],
                               overrides.values)
+    return component_parameters(system, overrides)
+
+
+def plant_params(system: System, overrides: Overrides, name: str) -> MotorParams:
+    """The :class:`~wcfmi.models.motor.MotorParams` of component ``name`` from the package's and given values."""
+    from wcfmi.models.motor import MotorParams
+
     defaults = MotorParams()
-    values = component_parameters(system, overrides)[name]
+    values = parameter_values(system, overrides)[name]
     try:
         params: MotorParams = defaults.replace(**{k: type(getattr(defaults, k))(v) for k, v in values.items()})
     except (AttributeError, TypeError, ValueError) as err:
