@@ -33,6 +33,7 @@ bench: $(BIN)/.installed
 	$(BIN)/python bench/bench_fmus.py
 	$(BIN)/python bench/bench_master.py
 	$(BIN)/python bench/bench_drive.py
+	$(BIN)/python bench/bench_startup.py
 
 clean:
 	rm -rf out build dist .pytest_cache .mypy_cache .ruff_cache src/*.egg-info $(BIN)/.installed
