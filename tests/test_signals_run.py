@@ -28,6 +28,44 @@ CASES = [(signal.SIGINT if k % 2 == 0 else signal.SIGTERM, k % 5 == 4) for k in 
 STOPPED = re.compile(r"^stopped by (SIGINT|SIGTERM) at t = (\S+) s \((\d+) steps\); results in (.+)$", re.M)
 
 
+def test_the_handler_sets_the_stop_event_and_raises_nothing() -> None:
+    """In-process: SIGINT and SIGTERM set the event (no KeyboardInterrupt); the handlers are put back after."""
+    from wcfmi.cli.run import StopSignals
+
+    before = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        with StopSignals() as signals:
+            os.kill(os.getpid(), signum)
+            assert signals.event.wait(5.0)
+            assert signals.exit_code == 128 + signum and signals.name == signal.Signals(signum).name
+    assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)) == before
+
+
+def test_a_stop_event_ends_the_run_between_two_steps_with_the_point_reached_recorded() -> None:
+    """The loop checks the event once per step; here a manipulator sets it during step 37."""
+    import threading
+
+    from wcfmi.master import Execution, ModelComponent, Recorder
+    from wcfmi.models.motor import MotorPlant
+
+    stop = threading.Event()
+
+    class SetAt:
+        def names(self) -> tuple[str, ...]:
+            return ()
+
+        def values(self, k: int, t: float) -> dict[str, float]:
+            if k == 37:
+                stop.set()
+            return {}
+
+    recorder = Recorder()
+    with Execution([ModelComponent("plant", MotorPlant())], [], step=H) as execution:
+        info = execution.run(1.0, observers=[recorder], manipulators=[SetAt()], stop=stop)
+    assert info.steps == 38 and info.end_time == pytest.approx(38 * H)
+    np.testing.assert_allclose(recorder.result()["time"], np.arange(39) * H, rtol=0, atol=1e-12)
+
+
 def _run_and_signal(ssp_dir: Path, out: Path, signum: int, drive: bool, delay: float,
                     tmp: Path) -> tuple[int, str, str]:
     env = {**os.environ, "TMPDIR": str(tmp),  # the run's temporary folders go there: checked empty after

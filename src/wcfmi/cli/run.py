@@ -66,7 +66,8 @@ class StopSignals:
         self._previous: dict[int, Any] = {}
 
     def __enter__(self) -> StopSignals:
-        self._previous = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+        if threading.current_thread() is threading.main_thread():  # only there can Python handle signals
+            self._previous = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
         return self
 
     def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
@@ -338,7 +339,7 @@ def _run(args: argparse.Namespace, path: Path, overrides: Overrides, signals: St
     stopped = signals.signum is not None and info.steps < round((stop - execution.start_time) / execution.step)
     if stopped:
         where = f"; results in {args.output}" if args.output else ""
-        print(f"stopped by {signals.name} at t = {info.end_time:.6g} s ({info.steps} steps){where}", file=sys.stderr)
+        print(f"stopped by {signals.name} at t = {info.end_time:.10g} s ({info.steps} steps){where}", file=sys.stderr)
     for line in summary_lines(result, info.wall_time):
         print(line)
     if stopped:  # the user asked to stop: no plot of a run cut short
