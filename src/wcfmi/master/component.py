@@ -41,6 +41,7 @@ pythonfmu FMU's Python slave without its binary.
 from __future__ import annotations
 
 import ctypes
+import itertools
 import logging
 import math
 import re
@@ -62,9 +63,10 @@ Value = float | int | bool | str
 STATUS_NAMES = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal", 5: "Pending"}
 """FMI 2.0 status codes by value."""
 
-_BY_INSTANCE: weakref.WeakValueDictionary[str, FmuComponent] = weakref.WeakValueDictionary()
-"""Live components by instance name: fmpy's logger proxy keeps one logger for the whole process (the last
-registered), so each message is routed to its instance by the name the FMU passes."""
+_BY_ENVIRONMENT: weakref.WeakValueDictionary[int, FmuComponent] = weakref.WeakValueDictionary()
+"""Live components by their componentEnvironment: fmpy's logger proxy keeps one logger for the whole process
+(the last registered), so each message is routed to its instance by the environment the FMU passes back."""
+_ENVIRONMENTS = itertools.count(1)
 
 _LEVELS = {0: logging.DEBUG, 1: logging.WARNING, 2: logging.WARNING, 3: logging.ERROR, 4: logging.CRITICAL}
 _DOUBLE_P = ctypes.POINTER(ctypes.c_double)
@@ -372,13 +374,15 @@ class FmuComponent:
 
         def log(env: object, instance: bytes, status: int, category: bytes, message: bytes) -> None:
             text = message.decode("utf-8", "replace")
-            target = _BY_INSTANCE.get((instance or b"").decode("utf-8", "replace"), self)
+            target = _BY_ENVIRONMENT.get(env, self) if isinstance(env, int) else self
             if status >= 2:
                 target.last_message = text
             target.logger.log(_LEVELS.get(status, logging.ERROR), "%s", text)
 
-        _BY_INSTANCE[self.name] = self
+        environment = next(_ENVIRONMENTS)
+        _BY_ENVIRONMENT[environment] = self
         callbacks = fmi2CallbackFunctions()
+        callbacks.componentEnvironment = environment
         callbacks.logger = fmi2CallbackLoggerTYPE(log)
         callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
