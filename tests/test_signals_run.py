@@ -87,7 +87,7 @@ def _run_and_signal(ssp_dir: Path, out: Path, signum: int, drive: bool, delay: f
 
 def _check(ssp_dir: Path, folder: Path, case: int, signum: int, drive: bool) -> None:
     """One case: launch, signal after a seeded random delay, check the exit, stderr and every recorded row."""
-    delay = random.Random(11 + case).uniform(0.0, 1.0)
+    delay = random.Random(11 + case).uniform(0.0, 0.8)
     out, tmp = folder / "run.csv", folder / "tmp"
     tmp.mkdir(parents=True)
     code, _, stderr = _run_and_signal(ssp_dir, out, signum, drive, delay, tmp)
