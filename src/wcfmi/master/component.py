@@ -46,11 +46,13 @@ pythonfmu FMU's Python slave without its binary.
 from __future__ import annotations
 
 import ctypes
+import itertools
 import logging
 import math
 import re
 import shutil
 import tempfile
+import weakref
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, ClassVar, Protocol, runtime_checkable
@@ -66,6 +68,11 @@ Value = float | int | bool | str
 
 STATUS_NAMES = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal", 5: "Pending"}
 """FMI 2.0 status codes by value."""
+
+_BY_ENVIRONMENT: weakref.WeakValueDictionary[int, FmuComponent] = weakref.WeakValueDictionary()
+"""Live components by their componentEnvironment: fmpy's logger proxy keeps one logger for the whole process
+(the last registered), so each message is routed to its instance by the environment the FMU passes back."""
+_ENVIRONMENTS = itertools.count(1)
 
 _LEVELS = {0: logging.DEBUG, 1: logging.WARNING, 2: logging.WARNING, 3: logging.ERROR, 4: logging.CRITICAL}
 _DOUBLE_P = ctypes.POINTER(ctypes.c_double)
@@ -312,8 +319,12 @@ class FmuComponent:
     def exit_initialization(self) -> None:
         """Send the inputs, exit initialization mode, read the outputs at the start time."""
         self._send(0.0)
+        self.last_message = ""
         self._call("exiting initialization", self._fmu.exitInitializationMode, 0.0)
         self._state = "initialized"
+        if self.last_message:  # pythonfmu returns OK here whatever happened: an Error logged is the failure
+            raise StepError(self.name, self._named_variable(), 0.0, "Error",
+                            f"exiting initialization: {self.last_message}")
         self._read(0.0)
 
     def do_step(self, time: float, step: float) -> None:
@@ -466,8 +477,8 @@ class FmuComponent:
 
     def _named_variable(self) -> str | None:
         """The first of this FMU's variable names that its last message mentions (as a whole word)."""
-        for name in (*self.input_names, *self.output_names, *self.variables):
-            if re.search(rf"(?<![\w.]){re.escape(name)}(?![\w])", self.last_message):
+        for name in (*self.input_names, *self.output_names, *self.variables):  # wcfmi FMUs write Params.name
+            if re.search(rf"((?<![\w.])|Params\.){re.escape(name)}(?![\w])", self.last_message):
                 return str(name)
         return None
 
@@ -485,11 +496,15 @@ class FmuComponent:
             # fmpy's logger proxy keeps one callback for the process (the last one given): route by instance name
             target = _INSTANCES.get((instance or b"").decode("utf-8", "replace"), self)
             text = message.decode("utf-8", "replace")
+            target = _BY_ENVIRONMENT.get(env, self) if isinstance(env, int) else self
             if status >= 2:
                 target.last_message = text
             target.logger.log(_LEVELS.get(status, logging.ERROR), "%s", text)
 
+        environment = next(_ENVIRONMENTS)
+        _BY_ENVIRONMENT[environment] = self
         callbacks = fmi2CallbackFunctions()
+        callbacks.componentEnvironment = environment
         callbacks.logger = fmi2CallbackLoggerTYPE(log)
         callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
