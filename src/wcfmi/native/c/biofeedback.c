@@ -12,25 +12,13 @@
 #include <stdlib.h>
 
 #include "wcfmi_kernel.h"
+#include "wcfmi_py.h"
 #include "Biofeedback_layout.h"
 
 /* The nodes of each table, and where each table starts among the parameters (the params struct is an array of
  * doubles for the wrapper, so the nodes of a table are consecutive doubles of it). */
 #define AT(field) (offsetof(wc_biofeedback_params, field) / sizeof(double))
 #define NODES (AT(MEF_T_0) - AT(theta_T_0))
-
-/* x in the fewest of 15, 16 or 17 significant digits that read back as x, for messages (as Python's repr). */
-static const char *repr(double x, char *buf, size_t len) {
-    int digits;
-    for (digits = 15; digits < 17; digits++) {
-        snprintf(buf, len, "%.*g", digits, x);
-        if (strtod(buf, NULL) == x) {
-            return buf;
-        }
-    }
-    snprintf(buf, len, "%.17g", x);
-    return buf;
-}
 
 /* The piecewise-linear table y(x) through (xs, ys), xs increasing, the end values held outside
  * (biofeedback.interpolate; bisect_right is the first node beyond x). */
@@ -108,11 +96,11 @@ static int setup(const double *params, void *derived, char *msg, size_t len) {
                 if (k) {
                     snprintf(msg, len, "BiofeedbackTables.%s[%u] (node %s_%u) = %s rad: breakpoints must be finite "
                              "and strictly increasing (> %s_%u = %s rad) (%s)", names[t], (unsigned)k, names[t],
-                             (unsigned)k, repr(xs[k], a, sizeof a), names[t], (unsigned)(k - 1),
-                             repr(xs[k - 1], b, sizeof b), what[t]);
+                             (unsigned)k, wc_py_repr(xs[k], a, sizeof a), names[t], (unsigned)(k - 1),
+                             wc_py_repr(xs[k - 1], b, sizeof b), what[t]);
                 } else {
                     snprintf(msg, len, "BiofeedbackTables.%s[0] (node %s_0) = %s rad: breakpoints must be finite "
-                             "and strictly increasing (%s)", names[t], names[t], repr(xs[0], a, sizeof a), what[t]);
+                             "and strictly increasing (%s)", names[t], names[t], wc_py_repr(xs[0], a, sizeof a), what[t]);
                 }
                 return WC_ERROR;
             }

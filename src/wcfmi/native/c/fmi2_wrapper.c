@@ -16,6 +16,7 @@
 
 #include "fmi2Functions.h"
 #include "wcfmi_fmu.h"
+#include "wcfmi_py.h"
 
 #define MSG_LEN 1024
 
@@ -71,32 +72,6 @@ static void report(instance *c, fmi2Status status, const char *fmt, ...) {
     }
     c->escaped[j] = '\0';
     c->cb.logger(c->cb.componentEnvironment, c->name, status, category(status), c->escaped);
-}
-
-/* A double as Python's repr writes it: the shortest text that reads back to it, with ".0" if it looks integral. */
-static const char *repr(double x, char *buf, size_t len) {
-    int digits;
-    if (isnan(x)) {
-        snprintf(buf, len, "nan");
-        return buf;
-    }
-    if (isinf(x)) {
-        snprintf(buf, len, x > 0 ? "inf" : "-inf");
-        return buf;
-    }
-    for (digits = 1; digits < 17; ++digits) {
-        snprintf(buf, len, "%.*g", digits, x);
-        if (strtod(buf, NULL) == x) {
-            break;
-        }
-    }
-    if (digits == 17) {
-        snprintf(buf, len, "%.17g", x);
-    }
-    if (strpbrk(buf, ".e") == NULL && strlen(buf) + 3 <= len) {
-        strcat(buf, ".0");
-    }
-    return buf;
 }
 
 /* ---- memory: only through the host's callbacks, only outside doStep ------------------------------------- */
@@ -316,12 +291,12 @@ static int check_parameters(instance *c) {
             x = (double)i;
         } else if (!isfinite(x)) {
             snprintf(c->kernel_msg, sizeof c->kernel_msg, "%s = %s %s: must be a finite number (%s)", v->where,
-                     repr(x, text, sizeof text), v->unit, v->note);
+                     wc_py_repr(x, text, sizeof text), v->unit, v->note);
             return 0;
         } else if ((v->has_lo && (v->lo_strict ? !(x > v->lo) : !(x >= v->lo)))
                    || (v->has_hi && (v->hi_strict ? !(x < v->hi) : !(x <= v->hi)))) {
             if (v->type == WC_REAL) {
-                repr(x, text, sizeof text);
+                wc_py_repr(x, text, sizeof text);
             } else { /* an Integer or Boolean, as Python's repr of an int */
                 snprintf(text, sizeof text, "%.0f", x);
             }
@@ -379,7 +354,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component component) {
             c->failed = 1;
             report(c, fmi2Error, "%s '%s': initialization failed: the initial state %s = %s must be finite (the "
                    "inputs set during initialization or the initial-state parameters)", c->k->name, c->name,
-                   c->m->state_names[i], repr(c->state[i], value, sizeof value));
+                   c->m->state_names[i], wc_py_repr(c->state[i], value, sizeof value));
             return fmi2Error;
         }
     }
@@ -584,7 +559,7 @@ fmi2Status fmi2DoStep(fmi2Component component, fmi2Real t, fmi2Real h, fmi2Boole
     }
     if (c->failed) {
         report(c, fmi2Error, "%s '%s': step refused at t = %s s: the instance is in the error state; free or "
-               "reset it", c->k->name, c->name, repr(t, text, sizeof text));
+               "reset it", c->k->name, c->name, wc_py_repr(t, text, sizeof text));
         return fmi2Error;
     }
     if (c->phase != STEPPING) {
@@ -594,8 +569,8 @@ fmi2Status fmi2DoStep(fmi2Component component, fmi2Real t, fmi2Real h, fmi2Boole
     }
     if (!(h > 0.0) || isinf(h)) {
         report(c, fmi2Discard, "%s '%s': step from t = %s s discarded, state kept: step h = %s s must be finite "
-               "and > 0 (time cannot go backwards or stand still)", c->k->name, c->name, repr(t, text, sizeof text),
-               repr(h, c->kernel_msg, sizeof c->kernel_msg));
+               "and > 0 (time cannot go backwards or stand still)", c->k->name, c->name, wc_py_repr(t, text, sizeof text),
+               wc_py_repr(h, c->kernel_msg, sizeof c->kernel_msg));
         return fmi2Discard;
     }
     read_inputs(c);
@@ -603,15 +578,15 @@ fmi2Status fmi2DoStep(fmi2Component component, fmi2Real t, fmi2Real h, fmi2Boole
         const wc_variable *v = &c->m->variables[vr];
         if (v->causality == WC_INPUT && !isfinite(c->values[vr])) {
             report(c, fmi2Discard, "%s '%s': step from t = %s s discarded, state kept: input %s = %s %s must be "
-                   "finite (%s)", c->k->name, c->name, repr(t, text, sizeof text), v->name,
-                   repr(c->values[vr], c->kernel_msg, sizeof c->kernel_msg), v->unit, v->note);
+                   "finite (%s)", c->k->name, c->name, wc_py_repr(t, text, sizeof text), v->name,
+                   wc_py_repr(c->values[vr], c->kernel_msg, sizeof c->kernel_msg), v->unit, v->note);
             return fmi2Discard;
         }
     }
     memcpy(c->next, c->state, c->k->n_state * sizeof(double));
     if (c->k->advance(c->params, c->derived, c->next, c->inputs, h, c->kernel_msg, sizeof c->kernel_msg) != WC_OK) {
         report(c, fmi2Discard, "%s '%s': step from t = %s s discarded, state kept: %s", c->k->name, c->name,
-               repr(t, text, sizeof text), c->kernel_msg);
+               wc_py_repr(t, text, sizeof text), c->kernel_msg);
         return fmi2Discard;
     }
     for (i = 0; i < c->k->n_state; ++i) {
@@ -620,9 +595,9 @@ fmi2Status fmi2DoStep(fmi2Component component, fmi2Real t, fmi2Real h, fmi2Boole
             char value[40];
             report(c, fmi2Error, "%s '%s': the state became non-finite in the step from t = %s s of h = %s s "
                    "(%s = %s); inputs or step are far outside the model's range. The state is kept; the "
-                   "instance refuses every later step", c->k->name, c->name, repr(t, text, sizeof text),
-                   repr(h, c->kernel_msg, sizeof c->kernel_msg), c->m->state_names[i],
-                   repr(c->next[i], value, sizeof value));
+                   "instance refuses every later step", c->k->name, c->name, wc_py_repr(t, text, sizeof text),
+                   wc_py_repr(h, c->kernel_msg, sizeof c->kernel_msg), c->m->state_names[i],
+                   wc_py_repr(c->next[i], value, sizeof value));
             return fmi2Error;
         }
     }

@@ -15,6 +15,7 @@
 #include <stdlib.h>
 
 #include "wcfmi_kernel.h"
+#include "wcfmi_py.h"
 #include "MotorPlant_layout.h"
 
 #define PI 3.141592653589793
@@ -34,30 +35,6 @@ static const double pade13[14] = {
     64764752532480000.0, 32382376266240000.0, 7771770303897600.0, 1187353796428800.0, 129060195264000.0,
     10559470521600.0, 670442572800.0, 33522128640.0, 1323241920.0, 40840800.0, 960960.0, 16380.0, 182.0, 1.0};
 static const double theta13 = 5.371920351148152;
-
-/* Python's float ** float: libm's pow at run time. The exponent is hidden from the optimiser, which would turn
- * pow(x, 2.0) into x * x; glibc's pow (< 0.52 ulp) need not round as x * x does. */
-static double py_pow(double x, double y) {
-    volatile double e = y;
-    return pow(x, e);
-}
-
-/* x in the fewest of 15, 16 or 17 significant digits that read back as x, for messages (as Python's repr). */
-static const char *repr(double x, char *buf, size_t len) {
-    int digits;
-    for (digits = 15; digits < 17; digits++) {
-        snprintf(buf, len, "%.*g", digits, x);
-        if (strtod(buf, NULL) == x) {
-            return buf;
-        }
-    }
-    snprintf(buf, len, "%.17g", x);
-    return buf;
-}
-
-/* Python's max(a, b) and min(a, b): the first argument unless the second is strictly beyond it. */
-static double py_max(double a, double b) { return b > a ? b : a; }
-static double py_min(double a, double b) { return b < a ? b : a; }
 
 /* Python's round(x, 15) for x > 0 (the cache key of a sub-step): the double nearest to the multiple of 1e-15
  * nearest to x, ties to even, as CPython's correctly rounded dtoa and strtod give it. x 10^15 is formed exactly
@@ -201,9 +178,10 @@ static void expm(int n, mat a0, mat e) {
     matmul(n, a2, a2, a4);
     matmul(n, a4, a2, a6);
     matmul(n, a4, a4, t1);
-    d8 = py_pow(norm1(n, t1), 1.0 / 8.0);
+    d8 = wc_py_pow(norm1(n, t1), 1.0 / 8.0);
     matmul(n, a4, a6, t1);
-    eta = py_min(py_max(py_pow(norm1(n, a6), 1.0 / 6.0), d8), py_max(d8, py_pow(norm1(n, t1), 1.0 / 10.0)));
+    eta = wc_py_min(wc_py_max(wc_py_pow(norm1(n, a6), 1.0 / 6.0), d8),
+                    wc_py_max(d8, wc_py_pow(norm1(n, t1), 1.0 / 10.0)));
     if (eta > theta13) {
         double mantissa = frexp(eta / theta13, &s); /* ⌈log₂ x⌉ exactly */
         if (mantissa == 0.5) {
@@ -252,7 +230,7 @@ static void discretise(int n, int m, const double *a, const double *b, double h,
 }
 
 /* I = I_w + n² I_m, n = r / r_roll (MotorParams.inertia, models.md §3). */
-static double inertia(const wc_motor_plant_params *p) { return p->I_w + py_pow(p->r / p->r_roll, 2.0) * p->I_m; }
+static double inertia(const wc_motor_plant_params *p) { return p->I_w + wc_py_pow(p->r / p->r_roll, 2.0) * p->I_m; }
 
 /* The coefficients of a sub-step hs (MotorPlant._coefficients): linear-mode rows of (Φ, Γ) of (P1)-(P3) (the
  * unsaturated loop, motor.loop_matrices) for ω, τ, z, θ, saturated-mode rows (motor.saturated_matrices), then
@@ -302,7 +280,7 @@ static int coefficients(const wc_motor_plant_params *p, double hs, double *co, c
         char a[32], b[32];
         snprintf(msg, len, "MotorParams.h_max = %s s: the wheel speed's response to a torque over a sub-step of "
                  "%s s is not positive; the velocity loop is too fast for h_max (reduce h_max)",
-                 repr(p->h_max, a, sizeof a), repr(hs, b, sizeof b));
+                 wc_py_repr(p->h_max, a, sizeof a), wc_py_repr(hs, b, sizeof b));
         return WC_ERROR;
     }
     return WC_OK;
@@ -393,7 +371,7 @@ static int setup(const double *params, void *derived, char *msg, size_t len) {
     if (p->delay_cycles != 0.0 && p->delay_cycles != 1.0) {
         char a[32];
         snprintf(msg, len, "MotorParams.delay_cycles = %s 1: must be 0 or 1 (transport delay of the commands "
-                 "in communication steps)", repr(p->delay_cycles, a, sizeof a));
+                 "in communication steps)", wc_py_repr(p->delay_cycles, a, sizeof a));
         return WC_ERROR;
     }
     d->q = 2.0 * PI / (p->counts * (p->r / p->r_roll)); /* MotorParams.angle_quantum */
@@ -431,7 +409,7 @@ static int advance(const double *params, const void *derived, double *state, con
         if (!(n <= 1e12)) {
             char a[32], b[32];
             snprintf(msg, len, "MotorPlant: a step of h = %s s needs more than 1e12 sub-steps of h_max = %s s",
-                     repr(h, a, sizeof a), repr(p->h_max, b, sizeof b));
+                     wc_py_repr(h, a, sizeof a), wc_py_repr(p->h_max, b, sizeof b));
             return WC_ERROR;
         }
     }

@@ -13,6 +13,7 @@
 
 #include "Wheelchair_layout.h"
 #include "wcfmi_kernel.h"
+#include "wcfmi_py.h"
 
 /* Fixed resistances (rear wheels, yaw scrub) plus the two casters. */
 #define MAX_FIXED 3
@@ -34,42 +35,6 @@ typedef struct {
     size_t n_fixed;
     resistance fixed[MAX_FIXED];
 } derived;
-
-/* Python's x**2 is libm's pow(x, 2.0), which differs from x * x in the last bit for some x; GCC folds pow with a
- * constant exponent 2 into x * x, so the exponent is read through a volatile to keep the libm call. */
-static double py_square(double x)
-{
-    volatile double two = 2.0;
-    return pow(x, two);
-}
-
-/* Enough for any double as %.16e or Python repr. */
-#define REPR_LEN 40
-
-/* Python's repr of a float (shortest digits that read back, exponent form below 1e-4 and from 1e16), so that the
- * messages read as the Python model's. */
-static void py_repr(double x, char *out, size_t len)
-{
-    char buf[REPR_LEN];
-    int p = 1, e;
-    if (!isfinite(x)) {
-        snprintf(out, len, "%s", isnan(x) ? "nan" : (x > 0.0 ? "inf" : "-inf"));
-        return;
-    }
-    for (; p < 17; ++p) {
-        snprintf(buf, sizeof buf, "%.*e", p - 1, x);
-        if (strtod(buf, NULL) == x)
-            break;
-    }
-    snprintf(buf, sizeof buf, "%.*e", p - 1, x);
-    e = atoi(strchr(buf, 'e') + 1);
-    if (e < -4 || e >= 16) {
-        snprintf(out, len, "%s", buf);
-    } else {
-        int decimals = p - 1 - e > 0 ? p - 1 - e : 0;
-        snprintf(out, len, decimals ? "%.*f" : "%.*f.0", decimals, x);
-    }
-}
 
 /* static_loads (models.md §0): total normal loads on the rear wheels and on the casters, N = m g cos(slope). */
 static void static_loads(const wc_wheelchair_params *p, double *n_r, double *n_c)
@@ -99,16 +64,16 @@ static int setup(const double *params, void *out, char *msg, size_t len)
     int wsc = p->model == WC_WHEELCHAIR_MODEL_WSC;
     size_t k;
     if (p->x_G > p->x_s) {
-        char x_g[REPR_LEN], x_s[REPR_LEN];
-        py_repr(p->x_G, x_g, sizeof x_g);
-        py_repr(p->x_s, x_s, sizeof x_s);
+        char x_g[WC_REPR_LEN], x_s[WC_REPR_LEN];
+        wc_py_repr(p->x_G, x_g, sizeof x_g);
+        wc_py_repr(p->x_s, x_s, sizeof x_s);
         snprintf(msg, len, "ChairParams.x_G = %s m: must be <= x_s = %s m (centre of mass behind the casters, "
                  "else the caster load exceeds the weight)", x_g, x_s);
         return WC_ERROR;
     }
     if (p->model == WC_WHEELCHAIR_MODEL_WSL && p->omega0 != 0.0) {
-        char omega0[REPR_LEN];
-        py_repr(p->omega0, omega0, sizeof omega0);
+        char omega0[WC_REPR_LEN];
+        wc_py_repr(p->omega0, omega0, sizeof omega0);
         snprintf(msg, len, "ChairParams.omega0 = %s rad/s: must be 0 with model = WSL (the straight-line model "
                  "has no yaw)", omega0);
         return WC_ERROR;
@@ -117,16 +82,16 @@ static int setup(const double *params, void *out, char *msg, size_t len)
     memset(c, 0, sizeof *c);
     c->wsl = p->model == WC_WHEELCHAIR_MODEL_WSL;
     c->ire = p->model == WC_WHEELCHAIR_MODEL_IRE;
-    c->m_v = p->m + 2.0 * p->I_w / py_square(p->r);
+    c->m_v = p->m + 2.0 * p->I_w / wc_py_pow(p->r, 2.0);
     total = p->mu_r * n_r + p->mu_c * n_c;
     if (wsc) {
-        c->m_w = p->J_G + p->m * py_square(p->x_G) + 2.0 * p->I_w * py_square(p->b) / py_square(p->r);
+        c->m_w = p->J_G + p->m * wc_py_pow(p->x_G, 2.0) + 2.0 * p->I_w * wc_py_pow(p->b, 2.0) / wc_py_pow(p->r, 2.0);
         add_fixed(c, p->mu_r * n_r / 2, 1.0, -p->b);
         add_fixed(c, p->mu_r * n_r / 2, 1.0, p->b);
         if (p->c_s > 0.0)
             add_fixed(c, p->c_s * n_r, 0.0, 1.0);
     } else if (c->ire) {
-        c->m_w = c->m_v * py_square(p->b);
+        c->m_w = c->m_v * wc_py_pow(p->b, 2.0);
         add_fixed(c, total / 2, 1.0, -p->b);
         add_fixed(c, total / 2, 1.0, p->b);
     } else {
