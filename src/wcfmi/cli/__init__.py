@@ -38,9 +38,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error(f"unrecognized arguments: {' '.join(rest)}")
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
-    if not args.verbose:  # the master raises with an FMU's error message: the one line printed below says it
-        for handler in logging.getLogger().handlers:
-            handler.addFilter(_fmu_errors_raised)
+    # the master raises with an FMU's error message: the one line printed below says it (for this call only: a
+    # host that calls main keeps its handlers as they were)
+    quieted = [] if args.verbose else list(logging.getLogger().handlers)
+    for handler in quieted:
+        handler.addFilter(_fmu_errors_raised)
     try:
         code = int(args.func(args))
         sys.stdout.flush()  # a reader gone shows here, not in the interpreter's own flush at exit
@@ -54,6 +56,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:  # outside a run (whose StopSignals ends it between steps)
         print("wcfmi: interrupted", file=sys.stderr)
         return 130
+    finally:
+        for handler in quieted:
+            handler.removeFilter(_fmu_errors_raised)
 
 
 def _fmu_errors_raised(record: logging.LogRecord) -> bool:

@@ -214,6 +214,8 @@ class FmuComponent:
     logging_on
         Whether the FMU sends its messages (pythonfmu sends none without it, not even errors); they are
         forwarded to ``logging`` under ``wcfmi.master.fmu.<name>``, OK messages at DEBUG level.
+    origin
+        The FMU as the user named it, in messages (default ``fmu``; an extracted folder is a cache's path).
 
     Examples
     --------
@@ -222,9 +224,11 @@ class FmuComponent:
     """
 
     def __init__(self, name: str, fmu: str | Path, *, parameters: Mapping[str, Value] | None = None,
-                 workdir: str | Path | None = None, logging_on: bool = True) -> None:
+                 workdir: str | Path | None = None, logging_on: bool = True, origin: str | Path | None = None) -> None:
         from fmpy import read_model_description
         from fmpy.fmi2 import FMU2Slave
+
+        origin = fmu if origin is None else origin
 
         self.name = name
         self.logger = logging.getLogger(f"wcfmi.master.fmu.{name}")
@@ -233,7 +237,7 @@ class FmuComponent:
         folder, self._tmp = extract_fmu(fmu, name, workdir)
         md: Any = read_model_description(str(folder / "modelDescription.xml"))
         if md.coSimulation is None:
-            raise MasterError(f"component {name!r}: {fmu} has no co-simulation interface")
+            raise MasterError(f"component {name!r}: {origin} has no co-simulation interface")
         self.model_description = md
         self.variables: dict[str, Any] = {v.name: v for v in md.modelVariables}
         inputs = [v for v in md.modelVariables if v.causality == "input"]
@@ -264,7 +268,7 @@ class FmuComponent:
         except Exception as err:  # fmpy raises a bare Exception when fmi2Instantiate returns NULL
             self.close()
             detail = f": {self.last_message}" if self.last_message else " (a GUID or platform the binary refuses?)"
-            raise MasterError(f"component {name!r}: {fmu}: fmi2Instantiate failed{detail}") from err
+            raise MasterError(f"component {name!r}: {origin}: fmi2Instantiate failed{detail}") from err
         self._state = "instantiated"
         _INSTANCES[name] = self
         self._c = self._fmu.component

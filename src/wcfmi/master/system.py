@@ -409,7 +409,7 @@ def open_system(path: str | Path, variant: str | None = None, *, overrides: Over
                 components.append(PythonSlaveComponent(c.name, source, parameters=typed, workdir=run_dir / "fmus"))
             else:
                 components.append(FmuComponent(c.name, source, parameters=typed, workdir=run_dir / "fmus",
-                                               logging_on=logging_on))
+                                               logging_on=logging_on, origin=fmu))
         links: list[Link] = [_link(system, c.start_element, c.start_connector, c.end_element, c.end_connector)
                              for c in system.connections]
         execution = Execution(components, links, step=h, start_time=experiment.start_time if experiment else 0.0,
