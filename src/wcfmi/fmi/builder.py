@@ -329,11 +329,18 @@ def _describe(resources: Path, module_name: str, vendored: str) -> tuple[str, by
         sys.modules.update(loaded)
 
 
-def _write(zf: zipfile.ZipFile, arcname: str, data: bytes) -> None:
-    info = zipfile.ZipInfo(arcname, date_time=_EPOCH)
-    info.compress_type = zipfile.ZIP_DEFLATED
-    info.external_attr = 0o644 << 16
-    zf.writestr(info, data)
+def write_archive(target: Path, files: dict[str, bytes]) -> Path:
+    """Write an FMU archive reproducibly: entries sorted, dated 1980-01-01, mode 644; ``target`` replaced whole."""
+    target.parent.mkdir(parents=True, exist_ok=True)
+    partial = target.with_suffix(".fmu.part")
+    with zipfile.ZipFile(partial, "w") as zf:
+        for arcname in sorted(files):
+            info = zipfile.ZipInfo(arcname, date_time=_EPOCH)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = 0o644 << 16
+            zf.writestr(info, files[arcname])
+    partial.replace(target)
+    return target
 
 
 def build_fmu(script: str | Path, out_dir: str | Path = DEFAULT_OUT, *, vendored: Vendored | None = None) -> Path:
@@ -384,14 +391,7 @@ def build_fmu(script: str | Path, out_dir: str | Path = DEFAULT_OUT, *, vendored
     for binary in sorted((pythonfmu_root / "resources" / "binaries").glob("*/*")):
         if binary.suffix in (".so", ".dll", ".dylib"):
             files[f"binaries/{binary.parent.name}/{model_name}{binary.suffix}"] = binary.read_bytes()
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    target = out / f"{model_name}.fmu"
-    partial = target.with_suffix(".fmu.part")
-    with zipfile.ZipFile(partial, "w") as zf:
-        for arcname in sorted(files):
-            _write(zf, arcname, files[arcname])
-    partial.replace(target)
+    target = write_archive(Path(out_dir) / f"{model_name}.fmu", files)
     logger.info("built %s from %s (module %s)", target, script, module_name)
     return target
 

@@ -29,14 +29,13 @@ import subprocess
 import tempfile
 import time
 import uuid
-import zipfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 from xml.dom.minidom import parseString
 from xml.etree.ElementTree import Element, SubElement, fromstring, tostring
 
-from wcfmi.fmi.builder import FMU_SCRIPTS, BuildProgress, BuildStep, fmu_scripts
+from wcfmi.fmi.builder import FMU_SCRIPTS, BuildProgress, BuildStep, fmu_scripts, write_archive
 from wcfmi.fmi.description import GUID_NAMESPACE, Variable
 from wcfmi.fmi.slave import ModelSlave
 from wcfmi.native import C_SOURCES
@@ -60,7 +59,6 @@ FMU has the same file name as the Python FMU of its model."""
 WRAPPER = "fmi2_wrapper.c"
 HEADERS = ("wcfmi_kernel.h", "wcfmi_fmu.h", "wcfmi_py.h")
 
-_EPOCH = (1980, 1, 1, 0, 0, 0)
 _TYPES = {"Real": "WC_REAL", "Integer": "WC_INTEGER", "Boolean": "WC_BOOLEAN", "String": "WC_STRING"}
 _CAUSALITIES = {"parameter": "WC_PARAMETER", "input": "WC_INPUT", "output": "WC_OUTPUT"}
 
@@ -233,11 +231,6 @@ def compile_binary(sources: Path, name: str, *, cc: str = "cc", flags: Sequence[
     return sources / name
 
 
-def _write(zf: zipfile.ZipFile, arcname: str, data: bytes) -> None:
-    info = zipfile.ZipInfo(arcname, date_time=_EPOCH)
-    info.compress_type = zipfile.ZIP_DEFLATED
-    info.external_attr = 0o644 << 16
-    zf.writestr(info, data)
 
 
 def build_native_fmu(script: str | Path, out_dir: str | Path = DEFAULT_NATIVE_OUT, *, flags: Sequence[str] = FMU_CFLAGS,
@@ -279,15 +272,7 @@ def build_native_fmu(script: str | Path, out_dir: str | Path = DEFAULT_NATIVE_OU
             dll = compile_binary(folder / "sources", f"{layout.name}.dll", cc=MINGW,
                                  flags=[f for f in flags if f not in SANITIZE])
             files[f"binaries/win64/{layout.name}.dll"] = dll.read_bytes()
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    target = out / f"{layout.name}.fmu"
-    partial = target.with_suffix(".fmu.part")
-    with zipfile.ZipFile(partial, "w") as zf:
-        for arcname in sorted(files):
-            _write(zf, arcname, files[arcname])
-    partial.replace(target)
-    return target
+    return write_archive(Path(out_dir) / f"{layout.name}.fmu", files)
 
 
 def build_all_native(out_dir: str | Path = DEFAULT_NATIVE_OUT, progress: BuildProgress | None = None, *,
