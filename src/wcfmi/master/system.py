@@ -395,9 +395,10 @@ def open_system(path: str | Path, variant: str | None = None, *, overrides: Over
         unknown = sorted(set(substitutes or {}) - {c.name for c in system.elements})
         if unknown:
             raise MasterError(f"substitutes {unknown} name no component of {system.variant}")
-        archive = Path(path).suffix == ".ssp"  # unpacked into the run's folder: its twins are built there too
-        twins = native_twins(system, (None if archive else native_folder(system)) or run_dir / "native") if native \
-            else {}
+        twins: dict[str, Path] = {}
+        if native:  # an archive is unpacked into the run's folder: its twins are built there too
+            kept = None if Path(path).suffix == ".ssp" else native_folder(system)
+            twins = native_twins(system, kept or run_dir / "native")
         for c in system.elements:
             if substitutes and c.name in substitutes:
                 components.append(substitutes[c.name])
