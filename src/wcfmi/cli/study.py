@@ -1,0 +1,211 @@
+"""The ``study`` verbs of the ``wcfmi`` command line: ``study sensitivity`` and ``study stability-map``.
+
+Both run their sweep (:mod:`wcfmi.studies`) on a Dask LocalCluster of ``--workers`` processes (default 2), on an
+existing scheduler (``--scheduler tcp://host:port``), or in this process (``--in-process``), with a progress bar
+on stderr; the results are the same table either way.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import logging
+import sys
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from wcfmi.errors import InputError
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+    from wcfmi.studies.sweep import RunFunction
+
+
+def progress_bar(done: int, total: int) -> None:
+    """``[#########...........]  12/31 runs`` on stderr, redrawn in place as it grows; a newline at the end."""
+    width = 30
+    filled = width * done // total
+    if done not in (1, total) and filled == width * (done - 1) // total:
+        return
+    end = "\n" if done == total else ""
+    print(f"\r[{'#' * filled}{'.' * (width - filled)}] {done:>4}/{total} runs", end=end, file=sys.stderr,
+          flush=True)
+
+
+@contextmanager
+def client_of(args: argparse.Namespace) -> Iterator[Any]:
+    """The Dask client the options ask for, or None with ``--in-process``."""
+    if args.in_process:
+        yield None
+        return
+    try:
+        import distributed
+
+        from wcfmi.studies.sweep import open_client
+    except ModuleNotFoundError as err:
+        if err.name not in ("dask", "distributed"):
+            raise
+        raise InputError("a study on Dask needs dask.distributed: pip install 'wcfmi[studies]' "
+                         "(or run it with --in-process)") from err
+    if not args.verbose:  # distributed logs every worker's start and stop at INFO (its import sets that level)
+        logging.getLogger(distributed.__name__).setLevel(logging.WARNING)
+    with open_client(args.scheduler, workers=args.workers) as client:
+        yield client
+
+
+def run_sweep(args: argparse.Namespace, fn: RunFunction, runs: Sequence[Mapping[str, Any]]) -> pd.DataFrame:
+    """The sweep of ``fn`` over ``runs`` where the options say; failed runs reported on stderr."""
+    from wcfmi.studies.sweep import sweep
+
+    with client_of(args) as client:
+        table = sweep(fn, runs, seed=args.seed, client=client, progress=progress_bar)
+    failed = table[table["error"] != ""]
+    for _, row in failed.head(5).iterrows():
+        print(f"wcfmi: run {row['run']} failed: {row['error']}", file=sys.stderr)
+    if len(failed):
+        print(f"wcfmi: {len(failed)} of {len(table)} runs failed (their rows have the error)", file=sys.stderr)
+    if args.runs:
+        write_csv(table, args.runs)
+    return table
+
+
+def write_csv(table: pd.DataFrame, path: str | Path) -> None:
+    """Write ``table`` as CSV, its folder made; a path that cannot be written is one error line."""
+    path = Path(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        table.to_csv(path, index=False)
+    except OSError as err:
+        raise InputError(f"{path}: cannot write the table ({err.strerror or err})") from err
+
+
+def parse_settings(pairs: Sequence[str]) -> dict[str, float]:
+    """``component.field=value`` pairs as a dict of floats."""
+    out = {}
+    for pair in pairs:
+        name, eq, value = pair.partition("=")
+        try:
+            if not eq or "." not in name:
+                raise ValueError
+            out[name] = float(value)
+        except ValueError as err:
+            raise InputError(f"--set {pair!r}: expected component.field=number, e.g. chair.m=80") from err
+    return out
+
+
+def sensitivity(args: argparse.Namespace) -> int:
+    """``wcfmi study sensitivity``: S_p of the rendered feel or of the velocity-prediction error."""
+    from wcfmi.models.wheelchair import ChairParams
+    from wcfmi.studies import sensitivity as sens
+    from wcfmi.studies.feel import CHAIR_PARAMETERS
+
+    chair = ChairParams()
+    base = {f"chair.{n}": float(getattr(chair, n)) for n in CHAIR_PARAMETERS}
+    base.update(parse_settings(args.set))
+    names = args.param or [f"chair.{n}" for n in CHAIR_PARAMETERS]
+    fn: RunFunction
+    if args.error == "feel":
+        from wcfmi.studies.feel import rendered_feel
+
+        stop_time = 2.0 if args.stop_time is None else args.stop_time
+        fn, outputs, fixed = rendered_feel, ["tracking_error", "stability_margin"], {"stop_time": stop_time}
+        base.update({name: _default(name) for name in names if name not in base})
+    else:
+        if args.recording is None:
+            raise InputError("study sensitivity --error prediction needs --recording FILE.csv (a SmartWheel CSV)")
+        from wcfmi.recordings import read_smartwheel_csv
+        from wcfmi.studies.prediction import trial_from_recording, velocity_prediction_error
+
+        trial = trial_from_recording(read_smartwheel_csv(args.recording), stop_time=args.stop_time)
+        fn, outputs, fixed = functools.partial(velocity_prediction_error, trial=trial), ["rms_error",
+                                                                                        "rms_error_pct"], {}
+    table = run_sweep(args, fn, sens.runs(base, names, step=args.step, fixed=fixed))
+    result = sens.sensitivities(table, outputs)
+    if args.output:
+        write_csv(result, args.output)
+    print(f"sensitivity S = (Δe/e)/(Δp/p) for ±{100 * args.step:g} % ({len(table)} runs; "
+          f"base: {', '.join(f'{o} = {result[result.output == o].e0.iloc[0]:.6g}' for o in outputs)})")
+    wide = result.pivot(index="parameter", columns="output", values=["S_minus", "S_plus", "S"])
+    header = "  ".join(f"{f'{kind}({o})':>24}" for o in outputs for kind in ("S-", "S+", "S"))
+    print(f"{'parameter':<18}{'value':>10}  {header}")
+    for name in names:
+        value = float(result[result.parameter == name].value.iloc[0])
+        cells = "  ".join(f"{wide.loc[name, (kind, o)]:>24.4g}" for o in outputs for kind in ("S_minus", "S_plus",
+                                                                                                "S"))
+        print(f"{name:<18}{value:>10.4g}  {cells}")
+    return 0
+
+
+def _default(name: str) -> float:
+    """The default value of a ``component.field`` parameter of the ergometer."""
+    from wcfmi.studies.feel import setup
+
+    component, _, field = name.partition(".")
+    try:
+        value = getattr(getattr(setup({}), component), field)
+    except AttributeError as err:
+        raise InputError(f"--param {name!r}: no such ergometer parameter (component.field, e.g. hand.m_h)") \
+            from err
+    return float(value)
+
+
+def stability_map(args: argparse.Namespace) -> int:
+    """``wcfmi study stability-map``: the loop's stability over mass × yaw inertia, its minima, a plot."""
+    from wcfmi.studies import stability as st
+
+    masses = st.log_grid(args.masses, name="--masses", unit="kg")
+    inertias = st.log_grid(args.yaw_inertias, name="--yaw-inertias", unit="kg.m2")
+    table = run_sweep(args, st.stability_point, st.grid(masses, inertias))
+    if args.output:
+        write_csv(table, args.output)
+    m_min, J_min = st.minimal_inertias(table)
+    print(f"stability map, {len(masses)} masses × {len(inertias)} yaw inertias ({len(table)} runs): stable for "
+          f"m ≥ {m_min:.4g} kg and J ≥ {J_min:.4g} kg·m² on the grid (paper: {st.PAPER_LIMITS[0]:g} kg, "
+          f"{st.PAPER_LIMITS[1]:g} kg·m²)")
+    if args.plot:
+        print(st.plot_stability_map(table, args.plot))
+    return 0
+
+
+def add_verbs(verbs: Any) -> None:
+    """Add ``study`` with its two sub-verbs to the sub-parsers ``verbs``."""
+    p_study = verbs.add_parser("study", help="parameter studies: sensitivity, stability map (on Dask)")
+    studies = p_study.add_subparsers(dest="study", required=True)
+    common = argparse.ArgumentParser(add_help=False)
+    where = common.add_mutually_exclusive_group()
+    where.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on this Dask scheduler's workers")
+    where.add_argument("--in-process", action="store_true", help="run every run in this process (no Dask)")
+    common.add_argument("--workers", type=int, default=2, metavar="N",
+                        help="worker processes of the LocalCluster (default 2)")
+    common.add_argument("--seed", type=int, default=None, help="seed of the sweep (each run gets its own)")
+    common.add_argument("--runs", metavar="FILE.csv", help="write the table of every run (parameters, outputs, "
+                        "error)")
+    common.add_argument("--output", metavar="FILE.csv", help="write the result table")
+
+    p_sens = studies.add_parser("sensitivity", parents=[common], help="S_p = (Δe/e)/(Δp/p) for ±10 %% of every "
+                                "parameter")
+    p_sens.add_argument("--error", choices=("feel", "prediction"), default="feel",
+                        help="feel: the ergometer's tracking error and stability margin (default); prediction: "
+                        "the velocity-prediction error on --recording")
+    p_sens.add_argument("--param", action="append", default=[], metavar="COMPONENT.FIELD",
+                        help="a parameter to vary (repeat; default: every physical chair.* parameter)")
+    p_sens.add_argument("--set", action="append", default=[], metavar="COMPONENT.FIELD=VALUE",
+                        help="base value of a parameter (repeat)")
+    p_sens.add_argument("--step", type=float, default=0.1, help="relative change of each parameter (default 0.1)")
+    p_sens.add_argument("--stop-time", type=float, default=None, metavar="T",
+                        help="seconds of each ergometer run (feel, default 2) or of the recording kept "
+                        "(prediction, default all)")
+    p_sens.add_argument("--recording", metavar="FILE.csv", help="SmartWheel CSV of the trial (prediction)")
+    p_sens.set_defaults(func=sensitivity)
+
+    p_map = studies.add_parser("stability-map", parents=[common], help="stability of the loop with the user over "
+                               "virtual mass × yaw inertia")
+    p_map.add_argument("--masses", default="1:100:25", metavar="LO:HI:N", help="log grid of masses [kg] "
+                       "(default 1:100:25)")
+    p_map.add_argument("--yaw-inertias", default="0.05:10:25", metavar="LO:HI:N", help="log grid of yaw "
+                       "inertias [kg.m2] (default 0.05:10:25)")
+    p_map.add_argument("--plot", metavar="FILE.png", help="draw the map")
+    p_map.set_defaults(func=stability_map)
