@@ -14,7 +14,8 @@ from wcfmi.fmi.builder import fmu_scripts
 SPHINX_MARKUP = ("``", ":func:", ":class:", ":mod:", ":meth:", ":data:", ":attr:")
 
 
-@pytest.mark.parametrize("verb", [[], ["run"], ["build"], ["info"], ["validate"], ["drive-sim"]])
+@pytest.mark.parametrize("verb", [[], ["run"], ["build"], ["info"], ["validate"], ["drive-sim"], ["study"],
+                                  ["study", "sensitivity"], ["study", "stability-map"]])
 def test_help_texts_are_plain_text_without_sphinx_markup(verb: list[str], capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(SystemExit) as exit_:
         cli.main([*verb, "--help"])

@@ -54,9 +54,10 @@ def test_feel_sensitivity_of_the_stability_margin_has_its_closed_form() -> None:
     # margin = min(m/m_c, J_O/J_c), J_O = J_G + m x_G²; at the default chair the yaw side is the smaller
     # (13.1 against 15.8) and m_c, J_c do not depend on m, J_G, x_G, μ_r, so S follows from J_O alone:
     # S(J_G) = J_G/J_O, S(m) = m x_G²/J_O, S(x_G) = 2 m x_G²/J_O (central, exact for a quadratic), S(μ_r) = 0.
+    # The virtual chair's handrim radius enters nothing on the ergometer (the hand holds the real rim).
     c = ChairParams()
-    names = ["chair.m", "chair.J_G", "chair.x_G", "chair.mu_r"]
-    base = {f"chair.{n}": float(getattr(c, n)) for n in ("m", "J_G", "x_G", "mu_r")}
+    names = ["chair.m", "chair.J_G", "chair.x_G", "chair.mu_r", "chair.r_h"]
+    base = {f"chair.{n}": float(getattr(c, n)) for n in ("m", "J_G", "x_G", "mu_r", "r_h")}
     table = sweep(feel.rendered_feel, sensitivity.runs(base, names, fixed={"stop_time": 0.5}))
     assert (table["error"] == "").all()
     result = sensitivity.sensitivities(table, ["tracking_error", "stability_margin"]).set_index(["parameter",
@@ -64,7 +65,7 @@ def test_feel_sensitivity_of_the_stability_margin_has_its_closed_form() -> None:
     J_O = c.J_G + c.m * c.x_G**2
     margin = result.xs("stability_margin", level="output")
     expected = {"chair.J_G": c.J_G / J_O, "chair.m": c.m * c.x_G**2 / J_O, "chair.x_G": 2 * c.m * c.x_G**2 / J_O,
-                "chair.mu_r": 0.0}
+                "chair.mu_r": 0.0, "chair.r_h": 0.0}
     for name, S in expected.items():
         assert margin.loc[name, "S"] == pytest.approx(S, rel=1e-9, abs=1e-12), name
     # J_O is linear in J_G and m: both one-sided estimates equal the central one
@@ -73,6 +74,7 @@ def test_feel_sensitivity_of_the_stability_margin_has_its_closed_form() -> None:
     assert margin.loc["chair.m", "e0"] == pytest.approx(J_O / merit.critical_yaw_inertia(), rel=1e-3)
     # the tracking error: defined, and moved by every parameter but by less than 5 × its change
     tracking = result.xs("tracking_error", level="output")
+    assert tracking.loc["chair.r_h", ["S_minus", "S_plus"]].tolist() == [0.0, 0.0]
     assert 0.0 < tracking["e0"].iloc[0] < 0.05
     assert tracking["S"].abs().max() < 5.0 and np.isfinite(tracking[["S_minus", "S_plus"]].to_numpy()).all()
 
@@ -160,6 +162,8 @@ def test_stability_map_cli_draws_it(tmp_path: Path, capsys: pytest.CaptureFixtur
     assert "stable for m ≥" in capsys.readouterr().out
     assert main(["study", "stability-map", "--masses", "1:100", "--in-process"]) == 2
     assert "--masses = '1:100': expected LO:HI:N" in capsys.readouterr().err
+    assert main(["study", "stability-map", "--yaw-inertias", "1:inf:5", "--in-process"]) == 2
+    assert "--yaw-inertias = '1:inf:5' kg.m2: needs 0 < LO < HI < inf" in capsys.readouterr().err
     unstable = sweep(stability.stability_point, stability.grid([1.0, 2.0], [0.05, 0.1]))
     with pytest.raises(InputError, match="unstable at the largest"):
         stability.minimal_inertias(unstable)

@@ -126,17 +126,24 @@ def sensitivity(args: argparse.Namespace) -> int:
     result = sens.sensitivities(table, outputs)
     if args.output:
         write_csv(result, args.output)
-    print(f"sensitivity S = (Δe/e)/(Δp/p) for ±{100 * args.step:g} % ({len(table)} runs; "
-          f"base: {', '.join(f'{o} = {result[result.output == o].e0.iloc[0]:.6g}' for o in outputs)})")
-    wide = result.pivot(index="parameter", columns="output", values=["S_minus", "S_plus", "S"])
-    header = "  ".join(f"{f'{kind}({o})':>24}" for o in outputs for kind in ("S-", "S+", "S"))
-    print(f"{'parameter':<18}{'value':>10}  {header}")
+    print(f"sensitivity S = (Δe/e)/(Δp/p) for ±{100 * args.step:g} % of each parameter ({len(table)} runs)")
+    for line in sensitivity_lines(result, names, outputs):
+        print(line)
+    return 0
+
+
+def sensitivity_lines(result: pd.DataFrame, names: Sequence[str], outputs: Sequence[str]) -> list[str]:
+    """The table as printed: a column group per output (S₋, S₊, S), a row per parameter with its base value."""
+    groups = [f"{o} (base {result[result.output == o].e0.iloc[0]:.4g})" for o in outputs]
+    lines = [f"{'':<26}" + "".join(f"  {g:<29}" for g in groups),
+             f"{'parameter':<16}{'value':>10}" + "".join(f"  {'S-':>9} {'S+':>9} {'S':>9}" for _ in outputs)]
+    indexed = result.set_index(["parameter", "output"])
     for name in names:
         value = float(result[result.parameter == name].value.iloc[0])
-        cells = "  ".join(f"{wide.loc[name, (kind, o)]:>24.4g}" for o in outputs for kind in ("S_minus", "S_plus",
-                                                                                                "S"))
-        print(f"{name:<18}{value:>10.4g}  {cells}")
-    return 0
+        cells = "".join("  " + " ".join(f"{indexed.loc[(name, o), k]:>9.4g}" for k in ("S_minus", "S_plus", "S"))
+                        for o in outputs)
+        lines.append(f"{name:<16}{value:>10.4g}{cells}")
+    return [line.rstrip() for line in lines]
 
 
 def _default(name: str) -> float:

@@ -8,8 +8,8 @@ Gauss-Seidel at 1 ms, the turning scenario) with some parameters changed, and re
 - ``stability_margin`` [1]: the factor by which the virtual chair's inertias could shrink before the loop with
   the user goes unstable, min(m/m_c, J_O/J_c), the critical mass and yaw inertia of the linearised sampled
   loop (:func:`~wcfmi.models.merit.critical_mass`, :func:`~wcfmi.models.merit.critical_yaw_inertia`, the
-  minimal virtual mass of models.md §3) computed with the run's own chair geometry, hand, compensator and
-  plant; J_O = J_G + m x_G² (the loop is linearised at x_G = 0 about O).
+  minimal virtual mass of models.md §3) computed with the run's own chair geometry, hand (at the user's
+  handrim radius), compensator and plant; J_O = J_G + m x_G² (the loop is linearised at x_G = 0 about O).
 
 Parameters are named ``component.field``: ``chair.m``, ``hand.m_h``, ``compensator.tau_v``, ``plant.K_p``,
 ``user.cadence``, ...; ``stop_time`` [s] sets the run's length (default 2 s).
@@ -72,17 +72,22 @@ def setup(params: Mapping[str, Any]) -> ergometer.ErgometerSetup:
 @functools.lru_cache(maxsize=256)
 def critical_inertias(h: float, plant: MotorParams, compensator: CompensatorParams, hand: HandImpedance | None,
                       r: float, b: float, r_h: float, I_w: float) -> tuple[float, float]:
-    """(m_c [kg], J_c [kg.m2]) of the loop (:mod:`wcfmi.models.merit`), cached: most runs of a sweep share them."""
-    loop: dict[str, Any] = {"h": h, "plant": plant, "compensator": compensator, "hand": hand or HandImpedance(m_h=0.0,
-                            b_h=0.0, k_h=0.0), "r": r, "b": b, "r_h": r_h, "I_w": I_w}
+    """(m_c [kg], J_c [kg.m2]) of the loop (:mod:`wcfmi.models.merit`), cached: most runs of a sweep share them.
+
+    No hand impedance (``hand`` None: a user who is a pure moment source) couples nothing back: a zero impedance.
+    """
+    no_hand = HandImpedance(m_h=0.0, b_h=0.0, k_h=0.0)
+    loop: dict[str, Any] = {"h": h, "plant": plant, "compensator": compensator, "hand": hand or no_hand,
+                            "r": r, "b": b, "r_h": r_h, "I_w": I_w}
     return merit.critical_mass(rtol=1e-6, **loop), merit.critical_yaw_inertia(rtol=1e-6, **loop)
 
 
 def stability_margin(chosen: ergometer.ErgometerSetup, *, h: float = 1e-3) -> float:
     """min(m/m_c, J_O/J_c) [1] of the setup's loop with the user (see the module docstring)."""
     chair = chosen.chair
-    m_c, J_c = critical_inertias(h, chosen.plant, chosen.compensator, chosen.hand, chair.r, chair.b, chair.r_h,
-                                 chair.I_w)
+    # the hand holds the real rim, the user's (the virtual chair's r_h enters nothing on the ergometer)
+    m_c, J_c = critical_inertias(h, chosen.plant, chosen.compensator, chosen.hand, chair.r, chair.b,
+                                 chosen.user.r_h, chair.I_w)
     return min(chair.m / m_c, (chair.J_G + chair.m * chair.x_G**2) / J_c)
 
 

@@ -73,8 +73,9 @@ def sensitivities(table: pd.DataFrame, outputs: Sequence[str]) -> pd.DataFrame:
             ok = e0 != 0.0 and math.isfinite(e0)
             rows.append({"parameter": name, "value": float(base[name]), "output": output, "e0": e0,
                          "e_minus": em, "e_plus": ep,
-                         "S_minus": (em - e0) / e0 / -step if ok else math.nan,
-                         "S_plus": (ep - e0) / e0 / step if ok else math.nan,
-                         "S": (ep - em) / e0 / (2 * step) if ok else math.nan})
+                         # + 0.0: no −0 where the error did not move
+                         "S_minus": (em - e0) / e0 / -step + 0.0 if ok else math.nan,
+                         "S_plus": (ep - e0) / e0 / step + 0.0 if ok else math.nan,
+                         "S": (ep - em) / e0 / (2 * step) + 0.0 if ok else math.nan})
     return pd.DataFrame(rows, columns=["parameter", "value", "output", "e0", "e_minus", "e_plus", "S_minus",
                                        "S_plus", "S"])

@@ -104,10 +104,10 @@ def plot_stability_map(table: pd.DataFrame, path: str | Path, *, title: str = ""
 def log_grid(text: str, *, name: str, unit: str) -> Sequence[float]:
     """Values of ``LO:HI:N`` (N log-spaced values from LO to HI), the map's axes on the command line."""
     try:
-        lo, hi, n = text.split(":")
-        values = np.geomspace(float(lo), float(hi), int(n))
+        lo_text, hi_text, n_text = text.split(":")
+        lo, hi, n = float(lo_text), float(hi_text), int(n_text)
     except ValueError as err:
         raise InputError(f"{name} = {text!r}: expected LO:HI:N, e.g. 1:100:25 ({unit})") from err
-    if not (float(lo) > 0.0 and float(hi) > float(lo) and int(n) >= 2 and math.isfinite(float(hi))):
-        raise InputError(f"{name} = {text!r} {unit}: needs 0 < LO < HI and N >= 2")
-    return [float(v) for v in values]
+    if not (0.0 < lo < hi < math.inf and n >= 2):
+        raise InputError(f"{name} = {text!r} {unit}: needs 0 < LO < HI < inf and N >= 2")
+    return [float(v) for v in np.geomspace(lo, hi, n)]
