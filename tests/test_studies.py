@@ -162,6 +162,8 @@ def test_stability_map_cli_draws_it(tmp_path: Path, capsys: pytest.CaptureFixtur
     assert "stable for m ≥" in capsys.readouterr().out
     assert main(["study", "stability-map", "--masses", "1:100", "--in-process"]) == 2
     assert "--masses = '1:100': expected LO:HI:N" in capsys.readouterr().err
+    assert main(["study", "sensitivity", "--set", "chair.m", "--in-process"]) == 2
+    assert "--set 'chair.m': expected component.field=number" in capsys.readouterr().err
     assert main(["study", "stability-map", "--yaw-inertias", "1:inf:5", "--in-process"]) == 2
     assert "--yaw-inertias = '1:inf:5' kg.m2: needs 0 < LO < HI < inf" in capsys.readouterr().err
     unstable = sweep(stability.stability_point, stability.grid([1.0, 2.0], [0.05, 0.1]))

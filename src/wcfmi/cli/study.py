@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import functools
 import logging
+import math
 import sys
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
@@ -86,13 +87,14 @@ def parse_settings(pairs: Sequence[str]) -> dict[str, float]:
     """``component.field=value`` pairs as a dict of floats."""
     out = {}
     for pair in pairs:
-        name, eq, value = pair.partition("=")
+        name, _, value = pair.partition("=")
         try:
-            if not eq or "." not in name:
-                raise ValueError
-            out[name] = float(value)
-        except ValueError as err:
-            raise InputError(f"--set {pair!r}: expected component.field=number, e.g. chair.m=80") from err
+            number = float(value)
+        except ValueError:
+            number = math.nan
+        if "." not in name or not math.isfinite(number):
+            raise InputError(f"--set {pair!r}: expected component.field=number, e.g. chair.m=80")
+        out[name] = number
     return out
 
 
