@@ -26,7 +26,7 @@ import wcfmi.models.base
 from builds import build_of
 from wcfmi.models.wheelchair import ChairParams
 from wcfmi.studies import sensitivity
-from wcfmi.studies.feel import CHAIR_PARAMETERS, rendered_feel
+from wcfmi.studies.feel import CHAIR_PARAMETERS, critical_inertias, rendered_feel
 from wcfmi.studies.sweep import open_client, sweep
 
 
@@ -69,6 +69,7 @@ def main() -> None:
                                      "start 2": [], "overhead": []}
     oracle = None
     for _ in range(args.repeat):
+        critical_inertias.cache_clear()  # every path starts cold, as a new worker does
         wall, table = timed(rendered_feel, sweep_runs, None)
         walls["in process"].append(wall)
         oracle = table if oracle is None else oracle
