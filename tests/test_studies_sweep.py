@@ -90,10 +90,7 @@ def dask_processes(worker_path: dict[str, str], tmp_path: Path) -> Iterator[str]
                                   "--scheduler-file", str(info)], **common)  # type: ignore[call-overload]
     procs = [scheduler]
     try:
-        deadline = time.monotonic() + 30
-        while not info.is_file() and time.monotonic() < deadline:
-            time.sleep(0.1)
-        address = json.loads(info.read_text())["address"]
+        address = scheduler_address(info)
         assert address.startswith("tcp://127.0.0.1:")
         procs += [subprocess.Popen([dask, "worker", address, "--no-nanny", "--nthreads", "1", "--no-dashboard",
                                     "--host", "127.0.0.1"], **common) for _ in range(2)]  # type: ignore[call-overload]
@@ -102,8 +99,24 @@ def dask_processes(worker_path: dict[str, str], tmp_path: Path) -> Iterator[str]
         for proc in reversed(procs):
             proc.terminate()
         for proc in reversed(procs):
-            proc.wait(timeout=30)
+            try:
+                proc.wait(timeout=20)
+            except subprocess.TimeoutExpired:  # a loaded machine: a worker still closing gracefully
+                proc.kill()
+                proc.wait(timeout=20)
         assert all(p.poll() is not None for p in procs)  # no leftover processes
+
+
+def scheduler_address(info: Path, timeout: float = 30.0) -> str:
+    """The address in the scheduler file, once the scheduler has written it whole."""
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            return str(json.loads(info.read_text())["address"])
+        except (OSError, ValueError, KeyError):
+            if time.monotonic() > deadline:
+                raise
+            time.sleep(0.1)
 
 
 def test_a_sweep_through_a_running_schedulers_address(dask_processes: str, tmp_path: Path,
