@@ -1,6 +1,5 @@
 """FMU ``User``: the hand-moment source, a synthetic user or the playback of SmartWheel recordings."""
 
-from types import MappingProxyType
 from typing import Any
 
 from wcfmi.fmi import ModelSlave, Variable
@@ -8,7 +7,7 @@ from wcfmi.fmi.slave import parameter_variables
 from wcfmi.models.hand import HandImpedance
 from wcfmi.models.propulsion.playback import PlaybackParams
 from wcfmi.models.propulsion.synthetic import SyntheticUser, SyntheticUserParams
-from wcfmi.recordings.playback import SOURCES, user_model
+from wcfmi.recordings.playback import RECORDING_CHOICES, SOURCES, user_model
 
 
 class User(ModelSlave):
@@ -17,14 +16,15 @@ class User(ModelSlave):
     model = SyntheticUser
     parameters = SyntheticUserParams
     description = "Wheelchair user: synthetic periodic pushes (optionally with hand impedance) or recorded pushes"
-    extra_choices = MappingProxyType({"source": SOURCES})
 
     @classmethod
     def extra_variables(cls) -> tuple[Variable, ...]:
         """Source selector, recordings, hand impedance and playback settings."""
         return (
-            Variable("source", "parameter", "String", None, f"what drives the user (one of: {', '.join(SOURCES)})",
-                     "synthetic"),
+            Variable("source", "parameter", "Enumeration", None, "what drives the user", 1, items=SOURCES),
+            Variable("recording", "parameter", "Enumeration", None, "playback: the files recording_L and "
+                     "recording_R, or the SmartWheel propulsion trial the FMU carries, on both hands", 1,
+                     items=RECORDING_CHOICES),
             Variable("recording_L", "parameter", "String", None, "playback: path of the left wheel's SmartWheel "
                      "recording (CSV export); empty: left hand off the rim", ""),
             Variable("recording_R", "parameter", "String", None, "playback: path of the right wheel's SmartWheel "
@@ -39,6 +39,7 @@ class User(ModelSlave):
         """The synthetic user, or the playback of the recordings (read here, when initialization ends)."""
         hand = HandImpedance(**{k: float(self.value(k)) for k in ("m_h", "b_h", "k_h")})
         playback = PlaybackParams(**{k: float(self.value(k)) for k in ("F_contact", "t_offset")})
-        return user_model(str(self.value("source")), params,
+        return user_model(self.item("source"), params,
                           hand=hand if self.value("hand_impedance") else None, playback=playback,
-                          recording_L=str(self.value("recording_L")), recording_R=str(self.value("recording_R")))
+                          recording=self.item("recording"), recording_L=str(self.value("recording_L")),
+                          recording_R=str(self.value("recording_R")))

@@ -22,7 +22,6 @@ so the files stay consistent with the FMUs' variable names.
 from __future__ import annotations
 
 import dataclasses
-import shutil
 import sys
 from pathlib import Path
 
@@ -45,10 +44,6 @@ from wcfmi.ssp.vendor import can_drive_annotation
 
 HERE = Path(__file__).resolve().parent
 RESOURCES = HERE / "resources"
-RECORDING = Path(__file__).resolve().parents[1] / "tests" / "data" / "smartwheel"
-RECORDING_FILES = ("pushrimkinetics_propulsion.csv", "LICENSE.txt", "NOTICE.txt")
-"""The SmartWheel trial the estimator system plays back, copied unmodified with its licence (Apache-2.0)."""
-RECORDING_MEMBER = "resources/recordings/pushrimkinetics_propulsion.csv"
 
 FMUS = {"user": "User", "biofeedback": "Biofeedback", "chair": "Wheelchair", "caster": "CasterEstimator",
         "compensator": "Compensator", "plant": "MotorPlant"}
@@ -64,11 +59,11 @@ ADULT_USER: dict[str, float | bool | str] = {
 :class:`ErgometerSetup`)."""
 
 CHAIRS: dict[str, dict[str, float | str]] = {
-    "everyday_chair": {"model": "WSC", "m": 90.0, "J_G": 5.0, "x_G": 0.1, "I_w": 0.1, "r": 0.3, "r_h": 0.27,
+    "everyday_chair": {"dynamics": "WSC", "m": 90.0, "J_G": 5.0, "x_G": 0.1, "I_w": 0.1, "r": 0.3, "r_h": 0.27,
                        "b": 0.28, "x_s": 0.45, "y_s": 0.25, "d": 0.05, "r_c": 0.0635},
-    "sports_chair": {"model": "WSC", "m": 78.0, "J_G": 3.6, "x_G": 0.06, "I_w": 0.07, "r": 0.305, "r_h": 0.28,
+    "sports_chair": {"dynamics": "WSC", "m": 78.0, "J_G": 3.6, "x_G": 0.06, "I_w": 0.07, "r": 0.305, "r_h": 0.28,
                      "b": 0.30, "x_s": 0.40, "y_s": 0.20, "d": 0.03, "r_c": 0.04},
-    "heavy_chair": {"model": "WSC", "m": 125.0, "J_G": 8.0, "x_G": 0.15, "I_w": 0.14, "r": 0.3, "r_h": 0.27,
+    "heavy_chair": {"dynamics": "WSC", "m": 125.0, "J_G": 8.0, "x_G": 0.15, "I_w": 0.14, "r": 0.3, "r_h": 0.27,
                     "b": 0.30, "x_s": 0.50, "y_s": 0.28, "d": 0.06, "r_c": 0.1},
 }
 """Wheelchair + user: mass [kg], yaw inertia [kg.m2], geometry [m] (everyday = the models' defaults)."""
@@ -90,10 +85,17 @@ def _type(value: float | bool | str) -> str:
 
 def parameter_set(name: str, values: dict[str, float | bool | str], fmu: FmuInterface,
                   description: str) -> ParameterSet:
-    """A parameter set of ``values``, each with the FMU variable's type and unit."""
+    """A parameter set of ``values``, each with the FMU variable's type and unit.
+
+    An Enumeration, given by its item's name, is bound as an ``ssv:Integer`` of the item's value: libcosim and
+    OMSimulator read no ``ssv:Enumeration``.
+    """
     parameters = []
     for key, value in values.items():
         variable = fmu.variables[key]  # KeyError: the FMU has no such parameter
+        if variable.type == "Enumeration":
+            parameters.append(Parameter(key, dict(variable.items)[str(value)], "Integer", None))
+            continue
         kind = _type(value)
         if kind != variable.type:
             raise TypeError(f"{fmu.source}: {key} is {variable.type}, the set gives a {kind}")
@@ -139,7 +141,9 @@ def sets(fmus: dict[str, FmuInterface]) -> dict[str, ParameterSet]:
     found["biofeedback_tables"] = parameter_set("biofeedback_tables", nodes, fmus["Biofeedback"],
                                                 "target MEF_T(theta_p) and intensity eps(theta_p), node by node "
                                                 "(placeholders: edit them to a study's pattern)")
-    playback = {"source": "playback", "recording_L": RECORDING_MEMBER, "recording_R": RECORDING_MEMBER,
+    # The SmartWheel trial inside the User FMU (wcfmi.recordings.playback.RECORDINGS, with its licence): no
+    # String parameter, and no recording under resources/, where a tool would take it for a result table.
+    playback = {"source": "playback", "recording": "propulsion",
                 "F_contact": 5.0, "t_offset": 0.0}
     found["recorded_user"] = parameter_set("recorded_user", playback, user,
                                            "SmartWheel propulsion trial played back on both hands")
@@ -180,7 +184,7 @@ def ergometer_system(fmus: dict[str, FmuInterface], found: dict[str, ParameterSe
                   description="Haptic wheelchair ergometer (Chénier, Bigras & Aissaoui): user, biofeedback, "
                               "virtual WSC chair, caster estimator, compensator and simulated motor plant",
                   default_experiment=DefaultExperiment(0.0, 20.0, 1e-3, "gauss-seidel"),
-                  structure_name="ergometer-simulated-plant")
+                  structure_name="ergometer_simulated_plant")
 
 
 def real_drive_system(fmus: dict[str, FmuInterface], found: dict[str, ParameterSet]) -> System:
@@ -191,7 +195,7 @@ def real_drive_system(fmus: dict[str, FmuInterface], found: dict[str, ParameterS
     return dataclasses.replace(simulated, elements=elements, variant="RealDrive.ssd",
                                description="Haptic wheelchair ergometer on the real drives: the motor plant is "
                                            "the CiA 402 drive pair over CAN (wcfmi run --variant RealDrive)",
-                               structure_name="ergometer-real-drive")
+                               structure_name="ergometer_real_drive")
 
 
 def overground_system(fmus: dict[str, FmuInterface], found: dict[str, ParameterSet]) -> System:
@@ -237,14 +241,10 @@ def generate(destination: Path = HERE) -> list[Path]:
     systems = [ergometer_system(fmus, found), real_drive_system(fmus, found), overground_system(fmus, found),
                estimator_system(fmus, found)]
     extra = [binding(s, stem) for stem, s in found.items()]
-    carrier = System("parameter-sets", elements=(Component(
+    carrier = System("parameter_sets", elements=(Component(
         "sets", "resources/User.fmu", parameter_bindings=tuple(extra)),), variant="_sets.ssd")
     write_ssp(destination, [*systems, carrier])
     (destination / carrier.variant).unlink()  # the carrier only made the writer write every .ssv file
-    recordings = destination / "resources" / "recordings"
-    recordings.mkdir(parents=True, exist_ok=True)
-    for name in RECORDING_FILES:
-        shutil.copyfile(RECORDING / name, recordings / name)
     return sorted(p for p in destination.rglob("*") if p.suffix in (".ssd", ".ssv"))
 
 

@@ -51,11 +51,13 @@ class Slave:
         self.log.append((status, message.decode("utf-8").replace("%%", "%")))
 
     def set(self, values: Mapping[str, Value]) -> None:
-        """Set variables by name, each with the setter of its type."""
+        """Set variables by name, each with the setter of its type (an Enumeration by its item's name or value)."""
         for name, value in values.items():
             var = self.variables[name]
+            if var.type == "Enumeration" and isinstance(value, str):
+                value = next(int(i.value) for i in var.declaredType.items if i.name == value)
             setter = {"Real": self.fmu.setReal, "Integer": self.fmu.setInteger, "Boolean": self.fmu.setBoolean,
-                      "String": self.fmu.setString}[var.type]
+                      "String": self.fmu.setString, "Enumeration": self.fmu.setInteger}[var.type]
             setter([var.valueReference], [value])
 
     def start(self, parameters: Mapping[str, Value] | None = None) -> None:

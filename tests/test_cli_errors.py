@@ -176,8 +176,10 @@ def test_a_step_past_the_stability_limit_is_warned_of(ssp_dir: Path, capsys: pyt
 @pytest.mark.parametrize(("value", "expected"), [
     ("chair.m=-5", "component 'chair' failed at t = 0 s with status Error (variable 'm'): exiting initialization: "
                    "Wheelchair 'chair': initialization failed: ParameterError: ChairParams.m = -5.0 kg: must be > 0"),
-    ("chair.model=XYZ", "(variable 'model'): exiting initialization: Wheelchair 'chair': initialization failed: "
-                        "ParameterError: ChairParams.model = 'XYZ': must be one of WSC, WSL, IRE"),
+    ("chair.dynamics=XYZ", "parameter chair.dynamics is an Enumeration: 'XYZ' is none of its items WSC (1), WSL (2), "
+                           "IRE (3)"),
+    ("chair.dynamics=4", "(variable 'dynamics'): exiting initialization: Wheelchair 'chair': initialization failed: "
+                         "ParameterError: ChairParams.dynamics = 4: must be one of 1 (WSC), 2 (WSL), 3 (IRE)"),
     ("chair.nosuch=1", "parameter chair.nosuch: the FMU Wheelchair.fmu has no variable 'nosuch' (wcfmi info"),
 ])
 def test_a_bad_param_names_its_component_variable_and_value(ssp_dir: Path, value: str, expected: str) -> None:

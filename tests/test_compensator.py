@@ -36,7 +36,7 @@ def ergometer_run(compensator: Compensator | None, *, duration: float = 6.0) -> 
     act on the real wheels (plant input M) and feed the virtual chair and the compensator (measured exactly
     here; the pushrim's own compensation is another component). Returns ω* and ω_wheel (measured), (n, 2).
     """
-    chair, plant = Wheelchair(ChairParams(model="WSC")), MotorPlant()
+    chair, plant = Wheelchair(ChairParams(dynamics="WSC")), MotorPlant()
     c_state, p_state = chair.initial_state(), plant.initial_state()
     c_out, p_out = chair.outputs(c_state), plant.outputs(p_state)
     q_state = None if compensator is None else compensator.initial_state()

@@ -149,7 +149,9 @@ def test_only_the_can_drive_script_needs_the_drive_package(tmp_path: Path) -> No
     extras = {s.stem: required_extras(s) for s in fmu_scripts(FMU_SCRIPTS)}
     assert {"drive/client.py", "drive/sim.py", "drive/wcfmi_drive.eds", "drive/slave.py"} <= set(
         extras.pop("can_drive"))
-    assert extras.pop("user") == ("recordings/__init__.py", "recordings/playback.py", "recordings/smartwheel.py")
+    assert extras.pop("user") == ("recordings/__init__.py", "recordings/data/LICENSE.txt", "recordings/data/NOTICE.txt",
+                                  "recordings/data/pushrimkinetics_propulsion.csv", "recordings/playback.py",
+                                  "recordings/smartwheel.py")
     assert set(extras.values()) == {()}
     script = tmp_path / "bad.py"
     script.write_text("from wcfmi.drive.component import DriveComponent\n")

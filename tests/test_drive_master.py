@@ -59,7 +59,7 @@ def assert_drive_run(out: Path, printed: str) -> None:
 def test_run_with_the_simulated_drive(ssp_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert run_cli(ssp_dir, tmp_path, "--plant", "can", "--simulated-drive") == 0
     printed = capsys.readouterr().out
-    assert "ergometer-simulated-plant" in printed
+    assert "ergometer_simulated_plant" in printed
     assert_drive_run(tmp_path, printed)
 
 
@@ -71,7 +71,7 @@ def test_real_drive_variant_validates_and_runs_on_the_drive(ssp_dir: Path, tmp_p
     assert not any(is_can_drive(c.annotations) for c in load(ssp_dir).elements)
     assert run_cli(ssp_dir, tmp_path, "--variant", "RealDrive", "--simulated-drive") == 0
     printed = capsys.readouterr().out
-    assert "ergometer-real-drive" in printed
+    assert "ergometer_real_drive" in printed
     assert_drive_run(tmp_path, printed)
 
 

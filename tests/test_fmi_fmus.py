@@ -156,8 +156,10 @@ class Host:
 
     def set(self, name: str, value: Any) -> None:
         v = self.vars[name]
+        if v.type == "Enumeration" and isinstance(value, str):  # by its item's name
+            value = next(int(i.value) for i in v.declaredType.items if i.name == value)
         setter = {"Real": self.fmu.setReal, "Integer": self.fmu.setInteger, "Boolean": self.fmu.setBoolean,
-                  "String": self.fmu.setString}[v.type]
+                  "String": self.fmu.setString, "Enumeration": self.fmu.setInteger}[v.type]
         setter([v.valueReference], [value])
 
     def read(self) -> list[float]:
@@ -252,7 +254,9 @@ def test_display_units_and_booleans(built: dict[str, Path]) -> None:
     assert motor["omega_L"].displayUnit == "rpm" and motor["theta_L"].displayUnit == "deg"
     assert motor["sat_L"].type == "Boolean" and motor["sat_L"].variability == "discrete"
     chair = {v.name: v for v in read_model_description(str(built["Wheelchair"])).modelVariables}
-    assert chair["m"].unit == "kg" and chair["m"].min == "0.0" and chair["model"].type == "String"
+    assert chair["m"].unit == "kg" and chair["m"].min == "0.0" and chair["dynamics"].type == "Enumeration"
+    assert [(i.name, i.value) for i in chair["dynamics"].declaredType.items] == [("WSC", "1"), ("WSL", "2"),
+                                                                                  ("IRE", "3")]
     units = {u.name: u for u in read_model_description(str(built["Wheelchair"])).unitDefinitions}
     assert (units["N.m"].baseUnit.kg, units["N.m"].baseUnit.m, units["N.m"].baseUnit.s) == (1, 2, -2)
 
@@ -357,8 +361,8 @@ def test_nan_input_is_a_discard_naming_the_variable(unzipped: dict[str, Path]) -
 
 @pytest.mark.parametrize(("name", "start", "expected"), [
     ("Wheelchair", {"m": -1.0}, "ChairParams.m = -1.0 kg: must be > 0"),
-    ("Wheelchair", {"model": "XYZ"}, "ChairParams.model = 'XYZ': must be one of WSC, WSL, IRE"),
-    ("CasterEstimator", {"feed": "nope"}, "CasterParams.feed = 'nope'"),
+    ("Wheelchair", {"dynamics": 4}, "ChairParams.dynamics = 4: must be one of 1 (WSC), 2 (WSL), 3 (IRE)"),
+    ("CasterEstimator", {"feed": 0}, "CasterParams.feed = 0: must be one of 1 (speed), 2 (angle)"),
     ("User", {"source": "playback", "recording_L": "/no/such/file.csv"}, "/no/such/file.csv: no such recording"),
     ("User", {"source": "playback", "recording_L": str(PROPULSION_CSV.with_name("README.md"))}, "RecordingError"),
 ])
@@ -420,8 +424,8 @@ def test_exception_in_a_model_is_an_error_and_the_host_survives(unzipped: dict[s
 
 def test_two_instances_of_one_fmu_are_independent(unzipped: dict[str, Path]) -> None:
     rows, expected = reference("Wheelchair", 600)
-    a, b = Host(unzipped["Wheelchair"], "a"), Host(unzipped["Wheelchair"], "b", start={"model": "IRE"})
-    ire = Wheelchair(ChairParams(model="IRE"))
+    a, b = Host(unzipped["Wheelchair"], "a"), Host(unzipped["Wheelchair"], "b", start={"dynamics": "IRE"})
+    ire = Wheelchair(ChairParams(dynamics="IRE"))
     state = ire.initial_state()
     try:
         for k, row in enumerate(rows):

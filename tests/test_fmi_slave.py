@@ -62,7 +62,8 @@ def test_variables_come_from_the_model_tables(chair: Any) -> None:
     params = {v.name: v for v in table if v.causality == "parameter"}
     assert params["m"].unit == "kg" and params["m"].min == 0.0 and params["m"].max is None
     assert params["slope"].min == pytest.approx(-math.pi / 2) and params["slope"].display_unit == "deg"
-    assert params["model"].type == "String" and "WSC, WSL, IRE" in params["model"].description
+    assert params["dynamics"].type == "Enumeration" and params["dynamics"].items == ("WSC", "WSL", "IRE")
+    assert params["dynamics"].start == 1  # WSC, the first item
 
 
 def test_output_starts_are_the_outputs_at_rest(chair: Any) -> None:
@@ -110,7 +111,7 @@ def test_a_step_steps_the_model(chair: Any) -> None:
 
 @pytest.mark.parametrize("call", [
     lambda s: s.get_real([999]),
-    lambda s: s.get_real([0]),  # the String parameter "model"
+    lambda s: s.get_real([0]),  # the Enumeration parameter "dynamics"
     lambda s: s.get_integer([1]),
     lambda s: s.get_boolean([1]),
     lambda s: s.get_string([5, 999]),
@@ -190,12 +191,12 @@ def test_state_is_restored_in_a_fresh_instance(chair_class: Any) -> None:
 
 def test_a_state_of_other_parameters_rebuilds_the_model(chair_class: Any) -> None:
     a = chair_class(instance_name="a")
-    a.set_string([_vr(a, "model")], ["WSL"])
+    a.set_integer([_vr(a, "dynamics")], [2])
     a.exit_initialization_mode()
     b = chair_class(instance_name="b")
     b.exit_initialization_mode()
     b._set_fmu_state(a._get_fmu_state())
-    assert b._model.params.model == "WSL" and b.log_queue == []
+    assert b._model.params.dynamics == "WSL" and b.log_queue == []
 
 
 def test_a_state_of_another_fmu_is_refused(chair: Any) -> None:
@@ -236,16 +237,52 @@ def test_user_model_choices_and_errors() -> None:
         user_model("playback", params)
     with pytest.raises(RecordingError, match="no such recording"):
         user_model("playback", params, recording_L="/nonexistent.csv")
+    with pytest.raises(ParameterError, match="recording = 'other': must be one of files, propulsion"):
+        user_model("playback", params, recording="other")
 
 
 def test_user_fmu_declares_its_extra_parameters() -> None:
     user = _script("user").User(instance_name="u")
     names = [v.name for v in user._table if v.causality == "parameter"]
     assert {"source", "recording_L", "recording_R", "hand_impedance", "m_h", "F_contact"} <= set(names)
-    user.set_string([_vr(user, "source")], ["playback"])
+    user.set_integer([_vr(user, "source")], [2])  # playback
     user.set_string([_vr(user, "recording_L")], [str(PROPULSION_CSV)])
     user.exit_initialization_mode()
     assert isinstance(user._model, RecordingPlayback) and user.log_queue == []
+
+
+def test_user_fmu_plays_the_recording_it_carries_on_both_hands() -> None:
+    # Issue 11 item 5: the recording inside the FMU that plays it, picked by an Enumeration (no String, no file
+    # under the SSP's resources/): the same track as the test copy of the trial, on both hands.
+    user = _script("user").User(instance_name="u")
+    user.set_integer([_vr(user, "source"), _vr(user, "recording")], [2, 2])  # playback, propulsion
+    user.exit_initialization_mode()
+    model, expected = user._model, read_track(PROPULSION_CSV, 5.0)
+    assert isinstance(model, RecordingPlayback) and user.log_queue == []
+    for track in model.tracks:
+        assert np.array_equal(track.time, expected.time) and np.array_equal(track.columns, expected.columns)
+
+
+def test_an_enumeration_is_an_integer_to_the_binary_and_an_item_to_the_model(chair_class: Any) -> None:
+    # Issue 11 item 5: a model selector is an Enumeration (FMI 2.0 TypeDefinitions), set through fmi2SetInteger.
+    root = chair_class(instance_name="x").to_xml()
+    items = [(i.get("name"), i.get("value")) for i in root.findall("TypeDefinitions/SimpleType[@name='dynamics']"
+                                                                     "/Enumeration/Item")]
+    assert items == [("WSC", "1"), ("WSL", "2"), ("IRE", "3")]
+    variable = root.find("ModelVariables/ScalarVariable[@name='dynamics']")
+    assert variable is not None and variable.find("Integer") is None and variable.get("variability") == "fixed"
+    assert variable.find("Enumeration").attrib == {"declaredType": "dynamics", "start": "1"}
+    chair = chair_class(instance_name="ire")
+    assert chair.get_integer([_vr(chair, "dynamics")]) == [1]
+    chair.set_integer([_vr(chair, "dynamics")], [3])
+    chair.exit_initialization_mode()
+    assert chair._model.params.dynamics == "IRE" and chair.log_queue == []
+    bad = chair_class(instance_name="bad")
+    bad.set_integer([_vr(bad, "dynamics")], [4])
+    bad.exit_initialization_mode()
+    assert _statuses(bad) == [int(Fmi2Status.error)]
+    assert "ChairParams.dynamics = 4: must be one of 1 (WSC), 2 (WSL), 3 (IRE) (dynamic model:" in \
+        bad.log_queue[0].msg
 
 
 # --- builder pieces -----------------------------------------------------------------------------------

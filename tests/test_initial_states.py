@@ -9,8 +9,8 @@ from fmpy import extract, simulate_fmu
 
 from wcfmi.errors import ParameterError
 from wcfmi.fmi.builder import FMU_SCRIPTS, build_all
-from wcfmi.models.caster import CasterEstimator, CasterInputs, CasterParams
-from wcfmi.models.wheelchair import MODELS, ChairInputs, ChairParams, Wheelchair
+from wcfmi.models.caster import FEEDS, CasterEstimator, CasterInputs, CasterParams
+from wcfmi.models.wheelchair import DYNAMICS, ChairInputs, ChairParams, Wheelchair
 
 H = 1e-3
 EVERY = 4
@@ -27,7 +27,7 @@ def pivot_spin(phi_true0: tuple[float, float], phi_est0: tuple[float, float], T:
     chair's wheel speeds at every 1 ms step. The estimator under test starts at ``phi_est0`` and sees only the
     wheel angles, at 250 Hz.
     """
-    chair = Wheelchair(ChairParams(model="WSC"))
+    chair = Wheelchair(ChairParams(dynamics="WSC"))
     truth = CasterEstimator(CasterParams.matching(chair.params, phi_L0=phi_true0[0], phi_R0=phi_true0[1]))
     est = CasterEstimator(CasterParams.matching(chair.params, "angle", phi_L0=phi_est0[0], phi_R0=phi_est0[1]))
     c_state, t_state, e_state = chair.initial_state(), truth.initial_state(), est.initial_state()
@@ -72,10 +72,10 @@ def test_caster_start_angle_out_of_range_is_rejected_naming_it():
         CasterParams(phi_L0=4.0)
 
 
-@pytest.mark.parametrize("model", MODELS)
+@pytest.mark.parametrize("model", DYNAMICS)
 def test_chair_started_at_v0_coasts_down_per_k5(model):
     # K5: Coulomb only, μ = 0.015 everywhere: a = μ m g / m_eq = 13.2435 N / 92.222 kg = 0.1436 m/s².
-    chair = Wheelchair(ChairParams(model=model, mu_r=0.015, mu_c=0.015, CdA=0.0, v0=1.2))
+    chair = Wheelchair(ChairParams(dynamics=model, mu_r=0.015, mu_c=0.015, CdA=0.0, v0=1.2))
     a = 0.015 * 90.0 * 9.81 / chair.coefficients.m_v
     assert a == pytest.approx(0.1436, abs=5e-5)
     t = np.arange(0.0, 9.0 + H / 2, H)
@@ -89,7 +89,7 @@ def test_chair_started_at_v0_coasts_down_per_k5(model):
 
 
 def test_pose_offsets_are_a_rigid_motion_of_the_path():
-    base = dict(model="WSC", v0=0.8, omega0=0.4)
+    base = dict(dynamics="WSC", v0=0.8, omega0=0.4)
     x0, y0, psi0 = 2.5, -1.25, 0.7
     t = np.arange(0.0, 3.0 + H / 2, H)
     pushes = dict(M_L=np.where(t % 1.0 < 0.4, 6.0, 0.0), M_R=np.where(t % 1.0 < 0.4, 9.0, 0.0), phi_L=0.3,
@@ -106,8 +106,8 @@ def test_pose_offsets_are_a_rigid_motion_of_the_path():
 
 
 def test_straight_line_chair_refuses_a_yaw_rate():
-    with pytest.raises(ParameterError, match=r"ChairParams\.omega0 = 0\.5 rad/s: must be 0 with model = WSL"):
-        ChairParams(model="WSL", omega0=0.5)
+    with pytest.raises(ParameterError, match=r"ChairParams\.omega0 = 0\.5 rad/s: must be 0 with dynamics = WSL"):
+        ChairParams(dynamics="WSL", omega0=0.5)
 
 
 # --- the FMUs honour them (built, run by fmpy) --------------------------------------------------------
@@ -123,10 +123,11 @@ def fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
 
 
 def test_wheelchair_fmu_starts_from_its_initial_state_parameters(fmus):
-    start = {"model": "IRE", "mu_r": 0.015, "mu_c": 0.015, "CdA": 0.0, "v0": 1.2, "x0": 2.0, "y0": -1.0,
+    start = {"dynamics": "IRE", "mu_r": 0.015, "mu_c": 0.015, "CdA": 0.0, "v0": 1.2, "x0": 2.0, "y0": -1.0,
              "psi0": 0.5}
     res = simulate_fmu(str(fmus["Wheelchair"]), start_time=0.0, stop_time=2.0, output_interval=0.01,
-                       start_values=start, output=["v", "x", "y", "psi"])
+                       start_values={**start, "dynamics": DYNAMICS.index("IRE") + 1},  # the item's value
+                       output=["v", "x", "y", "psi"])
     params = ChairParams(**start)
     chair = Wheelchair(params)
     a = 0.015 * 90.0 * 9.81 / chair.coefficients.m_v
@@ -146,7 +147,8 @@ def test_caster_fmu_starts_from_its_initial_angles(fmus):
                        dtype=[("time", float), ("theta_L", float), ("theta_R", float)])
     start = {"feed": "angle", "phi_L0": SWUNG[0], "phi_R0": SWUNG[1]}
     res = simulate_fmu(str(fmus["CasterEstimator"]), start_time=0.0, stop_time=1.0, output_interval=0.004,
-                       step_size=0.004, start_values=start, input=signals, output=["phi_L", "phi_R"])
+                       step_size=0.004, start_values={**start, "feed": FEEDS.index("angle") + 1}, input=signals,
+                       output=["phi_L", "phi_R"])
     est = CasterEstimator(CasterParams(**start))
     ref = est.simulate(t_in, theta_L=signals["theta_L"], theta_R=signals["theta_R"])
     assert (res["phi_L"][0], res["phi_R"][0]) == SWUNG
@@ -170,4 +172,4 @@ def test_estimator_system_carries_the_initial_caster_angles():
     values = ET.parse(ssp / sources[0]).getroot()
     found = {p.get("name"): p[0].attrib for p in values.iter() if p.tag.endswith("}Parameter")}
     assert found["phi_L0"] == {"value": "0.0", "unit": "rad"} and found["phi_R0"] == {"value": "0.0", "unit": "rad"}
-    assert found["feed"] == {"value": "angle"}
+    assert found["feed"] == {"value": str(FEEDS.index("angle") + 1)}  # an ssv:Integer: the item's value

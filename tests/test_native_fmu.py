@@ -196,16 +196,18 @@ def test_bad_parameter_is_an_error_naming_it(unzipped: dict[str, Path], name: st
 
 
 @pytest.mark.parametrize("name", NAMES)
-def test_unknown_choice_is_an_error_naming_it(unzipped: dict[str, Path], name: str) -> None:
+def test_unknown_item_is_an_error_naming_the_items(unzipped: dict[str, Path], name: str) -> None:
+    # An Enumeration's value that names no item: an Error listing them, as the Python FMU words it.
     slave = Slave(unzipped[name])
-    choice = next((v for v in slave.md.modelVariables if v.causality == "parameter" and v.type == "String"
-                   and "(one of: " in (v.description or "")), None)
+    choice = next((v for v in slave.md.modelVariables if v.causality == "parameter" and v.type == "Enumeration"),
+                  None)
     if choice is None:
-        pytest.skip(f"{name} has no String parameter with choices")
+        pytest.skip(f"{name} has no Enumeration parameter")
+    items = ", ".join(f"{i.value} ({i.name})" for i in choice.declaredType.items)
     with pytest.raises(FMICallException) as failed:
-        slave.start({choice.name: "no such choice"})
+        slave.start({choice.name: len(choice.declaredType.items) + 1})
     assert failed.value.status == ERROR
-    assert f"{choice.name} = 'no such choice': must be one of " in slave.log[0][1]
+    assert f"{choice.name} = {len(choice.declaredType.items) + 1}: must be one of {items} (" in slave.log[0][1]
     slave.unload()
 
 

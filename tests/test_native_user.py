@@ -42,9 +42,11 @@ OUTPUTS = tuple(v.name for v in LAYOUT.outputs)
 
 
 def param_vector(values: Mapping[str, Any]) -> list[float]:
-    """The params struct for parameter values by name (defaults for the rest; a choice as its index)."""
+    """The params struct for parameter values by name (defaults for the rest; an item, named or by its value
+    from 1, as its index from 0)."""
     merged = {**DEFAULTS, **values}
-    return [float(LAYOUT.choices[v.name].index(merged[v.name])) if v.name in LAYOUT.choices
+    return [float(LAYOUT.choices[v.name].index(merged[v.name]) if isinstance(merged[v.name], str)
+                  else merged[v.name] - 1) if v.name in LAYOUT.choices
             else float(merged[v.name]) for v in LAYOUT.params]
 
 
@@ -53,8 +55,9 @@ def python_model(values: Mapping[str, Any]) -> SyntheticUser:
     for name, value in {**DEFAULTS, **values}.items():
         vr, var = TABLE[name]
         setter: Callable[[list[int], list[Any]], None] = {
-            "Real": SLAVE.set_real, "Boolean": SLAVE.set_boolean, "String": SLAVE.set_string}[var.type]
-        setter([vr], [value])
+            "Real": SLAVE.set_real, "Boolean": SLAVE.set_boolean, "String": SLAVE.set_string,
+            "Enumeration": SLAVE.set_integer}[var.type]
+        setter([vr], [var.items.index(value) + 1 if var.type == "Enumeration" and isinstance(value, str) else value])
     model = SLAVE.make_model(FMU.parameters(**SLAVE.parameter_values()))
     assert isinstance(model, SyntheticUser)
     return model
@@ -355,14 +358,14 @@ def test_equals_the_python_model_at_every_step(kernel):
 
 def test_every_parameter_is_drawn():
     # A parameter added to the FMU must be drawn too: all but the source (synthetic: the kernel's one) and the
-    # recordings (no field in the layout).
-    assert {*PARAMS, "cadence", "t_start", "source", "recording_L", "recording_R"} == set(DEFAULTS)
+    # recordings (the native FMU plays none; the paths have no field in the layout).
+    assert {*PARAMS, "cadence", "t_start", "source", "recording", "recording_L", "recording_R"} == set(DEFAULTS)
 
 
 # --- the interface and the refusals ----------------------------------------------------------------------------
 
 def test_layout_has_the_source_choice_and_no_recording_fields():
-    # The User FMU declares the choices of source (extra_choices): any layout of it, a native build's too, has them.
+    # The User FMU declares the items of its Enumeration source: any layout of it, a native build's too, has them.
     names = [v.name for v in LAYOUT.params]
     assert "source" in names and "hand_impedance" in names
     assert "recording_L" not in names and "recording_R" not in names

@@ -106,7 +106,7 @@ def _log_between(draw: st.DrawFn, lo: float, hi: float) -> float:
 # Strategies are built once: hypothesis spends more on a strategy made anew for each draw than on the draw.
 UNIT = st.floats(0.0, 1.0)
 SPAN_DRAWS = {name: _log_uniform(lo, hi) if log else st.floats(lo, hi) for name, (lo, hi, log) in SPANS.items()}
-MODEL_DRAW = st.sampled_from(FIELDS["model"].metadata["choices"])
+MODEL_DRAW = st.sampled_from(FIELDS["dynamics"].metadata["choices"])
 X_G_FRACTION = st.one_of(st.just(0.0), st.just(1.0), UNIT)
 SLOPE_DRAW = st.one_of(st.just(0.0), st.floats(-0.3, 0.3),
                        st.floats(-math.pi / 2, math.pi / 2, exclude_min=True, exclude_max=True))
@@ -117,12 +117,12 @@ H_MAX_KIND = st.sampled_from(("h", "shorter", "longer"))
 def chair_values(draw: st.DrawFn, h: float) -> dict[str, Any]:
     """A dict of every ChairParams field, for a run of steps h."""
     values: dict[str, Any] = {name: draw(strategy) for name, strategy in SPAN_DRAWS.items()}
-    values["model"] = draw(MODEL_DRAW)
+    values["dynamics"] = draw(MODEL_DRAW)
     values["x_G"] = values["x_s"] * draw(X_G_FRACTION)
     values["slope"] = draw(SLOPE_DRAW)
     if draw(st.booleans()):  # half the runs start at rest
         values.update(v0=0.0, omega0=0.0)
-    if values["model"] == "WSL":  # ChairParams.check: the straight-line model has no yaw
+    if values["dynamics"] == "WSL":  # ChairParams.check: the straight-line model has no yaw
         values["omega0"] = 0.0
     kind, shortest = draw(H_MAX_KIND), max(H_MAX_SPAN[0], h / 4)
     values["h_max"] = (h if kind == "h" else _log_between(draw, shortest, max(shortest, h)) if kind == "shorter"
@@ -236,7 +236,7 @@ def runs(draw: st.DrawFn) -> tuple[dict[str, Any], float, str, Series]:
     """(parameters, h, scenario, inputs per step)."""
     scenario, h = draw(SCENARIO_DRAW), draw(H_DRAW)
     values = draw(chair_values(h))
-    if values["model"] == "WSC":  # a yaw scrub resistance in about half the runs of the model that has one
+    if values["dynamics"] == "WSC":  # a yaw scrub resistance in about half the runs of the model that has one
         values["c_s"] = draw(SCRUB_DRAW)
     if scenario == "coast":  # on the level, with some rolling resistance to stop the chair
         values.update(slope=0.0, mu_r=max(values["mu_r"], 0.005), mu_c=max(values["mu_c"], 0.005))
@@ -299,7 +299,7 @@ class Branches:
 
 def configurations(values: dict[str, Any], h: float) -> Iterator[str]:
     """The branches of coefficients, driving_forces, caster_resistances and advance that a run's parameters take."""
-    model = values["model"]
+    model = values["dynamics"]
     yield f"model {model}"
     yield "air drag" if values["CdA"] * values["rho"] else "no air drag"
     if model == "WSC":
@@ -325,7 +325,7 @@ def regimes(values: dict[str, Any], inputs: Series, states: list[Any]) -> Iterat
             yield "turning"
         if max(abs(m_l), abs(m_r)) > 100.0:
             yield "large moment"
-        if values["model"] == "WSC" and values["mu_c"] > 0.0 and (math.cos(phi_l) < 0.0 or math.cos(phi_r) < 0.0):
+        if values["dynamics"] == "WSC" and values["mu_c"] > 0.0 and (math.cos(phi_l) < 0.0 or math.cos(phi_r) < 0.0):
             yield "caster leading"
 
 
@@ -334,7 +334,7 @@ def close(a: tuple[float, ...], b: tuple[float, ...]) -> bool:
 
 
 def test_spans_lie_in_the_declared_ranges() -> None:
-    assert set(SPANS) | {"model", "x_G", "slope", "h_max"} == set(FIELDS)
+    assert set(SPANS) | {"dynamics", "x_G", "slope", "h_max"} == set(FIELDS)
     for name, (lo, hi, _) in SPANS.items():
         assert lo < hi and _in_declared_range(name, lo, hi), name
     assert _in_declared_range("h_max", H_MAX_SPAN[0], H_MAX_SPAN[1])
@@ -422,7 +422,7 @@ def set_params(kernel: KernelLibrary, layout: Layout, **values: Any) -> Callable
 @pytest.mark.parametrize("model", MODELS)
 def test_k5_coast_down_stops_in_finite_time(layout: Layout, kernel: KernelLibrary, model: str) -> None:
     # K5: m_eq = 92.222 kg, a = 0.1436 m/s², from 1.5 m/s stops after 10.445 s and 7.834 m (models.md §6).
-    param = set_params(kernel, layout, model=model, v0=1.5, **COULOMB)
+    param = set_params(kernel, layout, dynamics=model, v0=1.5, **COULOMB)
     states = run_kernel(kernel, 12.0)
     assert states[0] == (1.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0), "the initial state from v0"
     v = [s[0] for s in states]
@@ -437,7 +437,7 @@ def test_k5_coast_down_stops_in_finite_time(layout: Layout, kernel: KernelLibrar
 @pytest.mark.parametrize("model", MODELS)
 def test_k6_push_from_rest(layout: Layout, kernel: KernelLibrary, model: str) -> None:
     # K6: both wheels 10 N·m for 0.5 s from rest, resistance 13.24 N -> v = 0.2896 m/s (WSC = WSL = IRE).
-    set_params(kernel, layout, model=model, **COULOMB)
+    set_params(kernel, layout, dynamics=model, **COULOMB)
     states = run_kernel(kernel, 0.5, (10.0, 10.0, 0.0, 0.0))
     assert states[-1][0] == pytest.approx(0.2896, abs=5e-5)
     assert all(s[1] == 0.0 for s in states), "symmetric pushing does not turn"
@@ -449,7 +449,7 @@ def test_k7_one_wheel_push_wsc_and_ire(layout: Layout, kernel: KernelLibrary) ->
     frictionless = {"mu_r": 0.0, "mu_c": 0.0, "CdA": 0.0, "x_G": 0.0, "J_G": 6.0}
     for model, v_dot, omega_dot, left, right in (("WSC", 0.3614, 1.5117, -0.0618, None),
                                                  ("IRE", None, None, 0.0, 0.7229)):
-        param = set_params(kernel, layout, model=model, **frictionless)
+        param = set_params(kernel, layout, dynamics=model, **frictionless)
         state, out = kernel.step(kernel.initial_state((0.0, 10.0, 0.0, 0.0)), (0.0, 10.0, 0.0, 0.0), H)
         if v_dot is not None:
             assert state[0] / H == pytest.approx(v_dot, abs=5e-5)
@@ -464,7 +464,7 @@ def test_at_rest_no_creep_and_held_below_breakaway(layout: Layout, kernel: Kerne
     # Coulomb stiction: zero moments leave the chair exactly at rest; moments of 70 % of the breakaway moment
     # (13.2435 N x r on both wheels) move it less than v_eps h per step; 150 % roll it off at the Coulomb rate
     # 0.5 x 13.2435 N / m_eq (m_eq = 92.222 kg, K5): 0.0718 m/s after 1 s.
-    param = set_params(kernel, layout, model=model, **COULOMB)
+    param = set_params(kernel, layout, dynamics=model, **COULOMB)
     assert all(s == (0.0,) * 7 for s in run_kernel(kernel, 10.0))
     moment = 0.5 * 0.015 * param("m") * param("g") * param("r")
     held = run_kernel(kernel, 5.0, (0.7 * moment, 0.7 * moment, 0.0, 0.0))
@@ -476,7 +476,7 @@ def test_at_rest_no_creep_and_held_below_breakaway(layout: Layout, kernel: Kerne
 @pytest.mark.parametrize(("fine", "bad"), [
     ({"x_s": 0.45}, {"x_G": 0.5}), ({"x_s": 1e-5, "x_G": 0.0}, {"x_G": 1e-5 + 1e-5}),
     ({"x_s": 3.0}, {"x_G": 100.0}), ({"x_s": 1e16}, {"x_G": 2.5e16}),
-    ({"model": "WSL"}, {"omega0": 0.1}), ({"model": "WSL"}, {"omega0": -1e-300}),
+    ({"dynamics": "WSL"}, {"omega0": 0.1}), ({"dynamics": "WSL"}, {"omega0": -1e-300}),
 ])
 def test_setup_refuses_what_chair_params_check_refuses(layout: Layout, kernel: KernelLibrary, fine: dict[str, Any],
                                                        bad: dict[str, float]) -> None:
@@ -498,7 +498,7 @@ def test_kernel_state_turns_non_finite_where_the_model_refuses_it(layout: Layout
     # a yaw rate at the start; rolling backward, its yaw grows until the step overflows (explicit gyroscopic
     # terms). The model refuses that step (InputError); the kernel gives the same non-finite state, which the
     # FMI wrapper refuses (fmi2Error).
-    values = {"model": "WSC", "m": 20.0, "J_G": 0.5, "I_w": 0.0, "x_G": 0.5, "x_s": 0.5, "y_s": 0.0, "mu_r": 0.0,
+    values = {"dynamics": "WSC", "m": 20.0, "J_G": 0.5, "I_w": 0.0, "x_G": 0.5, "x_s": 0.5, "y_s": 0.0, "mu_r": 0.0,
               "mu_c": 0.0, "CdA": 0.0, "slope": 1.0, "omega0": 1.0, "h_max": 0.02}
     model = PURE.Wheelchair(PURE.ChairParams(**values))
     kernel.set_params(kernel_params(layout, values))

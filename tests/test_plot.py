@@ -26,7 +26,7 @@ from wcfmi.plot import (  # noqa: E402
 )
 from wcfmi.results import Result  # noqa: E402
 
-METADATA = RunMetadata("ssp/SystemStructure.ssd", "ergometer-simulated-plant", "jacobi", 0.001, 2.0,
+METADATA = RunMetadata("ssp/SystemStructure.ssd", "ergometer_simulated_plant", "jacobi", 0.001, 2.0,
                        ("user: adult_user.ssv", "chair.m=80 (given)"))
 
 
@@ -86,7 +86,7 @@ def test_the_ergometer_figure_tells_left_from_right_in_every_panel(turning_run: 
 def test_the_ergometer_figure_names_the_run_and_marks_the_path(turning_run: Result) -> None:
     fig = ergometer_figure(turning_run, METADATA)
     title = fig.get_suptitle()
-    for part in ("ergometer-simulated-plant", "ssp/SystemStructure.ssd", "jacobi", "h = 0.001 s", "stop time 2 s",
+    for part in ("ergometer_simulated_plant", "ssp/SystemStructure.ssd", "jacobi", "h = 0.001 s", "stop time 2 s",
                  "adult_user.ssv", "chair.m=80", "wcfmi 0.1.0"):
         assert part in title, title
     assert_start_and_end_marked(path_axes(fig), turning_run["chair.x"], turning_run["chair.y"])

@@ -209,7 +209,7 @@ def drive_chair(user: SyntheticUser, chair_params, seconds: float, steer: float 
 def test_user_with_hand_impedance_drives_the_virtual_wheelchair():
     # Frictionless straight-line chair (models.md §2, WSL): its kinetic energy ½ (m + 2 I_w/r²) v² is the
     # work of both hands, ∫ (M_L ω_L + M_R ω_R) dt, summed over the pushes.
-    chair = ChairParams(model="WSL", mu_r=0.0, mu_c=0.0, CdA=0.0)
+    chair = ChairParams(dynamics="WSL", mu_r=0.0, mu_c=0.0, CdA=0.0)
     t, rows = drive_chair(SyntheticUser(P, hand=HandImpedance()), chair, P.t_start + 2.9 / P.cadence)
     M_L, M_R, Fx_L, Fx_R, Fy_L, Fy_R, Fz_L, Fz_R, _, _, w_L, w_R, v, _ = rows.T
     work = sum(push_metrics(t, M, Fx=Fx, Fy=Fy, Fz=Fz, omega=w)["work"].sum()

@@ -9,7 +9,7 @@ from scipy.integrate import solve_ivp
 from wcfmi.errors import InputError, ParameterError, WcfmiError
 from wcfmi.models.caster import CasterEstimator, CasterParams
 from wcfmi.models.wheelchair import (
-    MODELS,
+    DYNAMICS,
     ChairInputs,
     ChairParams,
     Wheelchair,
@@ -42,10 +42,10 @@ def test_k1_rear_wheel_kinematics():
     assert turning_radius(1.0, 0.0) == math.inf
 
 
-@pytest.mark.parametrize("model", MODELS)
+@pytest.mark.parametrize("model", DYNAMICS)
 def test_k5_coast_down_stops_in_finite_time(model):
     # K5: m_eq = 92.222 kg, a = 0.1436 m/s², from 1.5 m/s stops after 10.445 s and 7.834 m.
-    chair = Wheelchair(COULOMB.replace(model=model))
+    chair = Wheelchair(COULOMB.replace(dynamics=model))
     assert chair.coefficients.m_v == pytest.approx(92.222, abs=5e-4)
     res = run(chair, 12.0, state0=chair.initial_state(v=1.5))
     t, v, x = res["time"], res["v"], res["x"]
@@ -59,11 +59,11 @@ def test_k5_coast_down_stops_in_finite_time(model):
     assert v[t > t[k] + 0.05].max() < 1e-9 and x[-1] - x[k] < 1e-6
 
 
-@pytest.mark.parametrize("model", MODELS)
+@pytest.mark.parametrize("model", DYNAMICS)
 def test_k6_push_from_rest(model):
     # K6: both wheels 10 N·m for 0.5 s from rest, resistance 13.24 N -> v = 0.2896 m/s for WSC, WSL and IRE.
     # Tolerance ±5e-5 (the digits given); the exact Coulomb value for μ m g = 13.2435 N is 0.289644.
-    chair = Wheelchair(COULOMB.replace(model=model))
+    chair = Wheelchair(COULOMB.replace(dynamics=model))
     assert sum(static_loads(chair.params)) * 0.015 == pytest.approx(13.24, abs=5e-3)
     res = run(chair, 0.5, M_L=10.0, M_R=10.0)
     assert res["v"][-1] == pytest.approx(0.2896, abs=5e-5)
@@ -75,7 +75,7 @@ def test_k7_one_wheel_push_wsc_and_ire():
     frictionless = ChairParams(mu_r=0.0, mu_c=0.0, CdA=0.0, x_G=0.0, J_G=6.0)
     for model, v_dot, omega_dot, left, right in (("WSC", 0.3614, 1.5117, -0.0618, None),
                                                  ("IRE", None, None, 0.0, 0.7229)):
-        chair = Wheelchair(frictionless.replace(model=model))
+        chair = Wheelchair(frictionless.replace(dynamics=model))
         state, out = chair.step(chair.initial_state(), ChairInputs(M_R=10.0), H)
         a_left, a_right = out.omega_L * chair.params.r / H, out.omega_R * chair.params.r / H
         if v_dot is not None:
@@ -88,7 +88,7 @@ def test_k7_one_wheel_push_wsc_and_ire():
 
 def test_ire_closed_form_one_wheel_push():
     # IRE = two uncoupled wheels (m/2 + I_w/r²) v̇_i = M_i/r − f_i s(v_i), f_i = (μ_r N_r + μ_c N_c)/2.
-    p = ChairParams(model="IRE")  # air drag is split on the wheels too: with one wheel rolling it drags that one
+    p = ChairParams(dynamics="IRE")  # air drag is split on the wheels too: with one wheel rolling it drags that one
     chair = Wheelchair(p)
     res = run(chair, 2.0, M_R=12.0)
     n_r, n_c = static_loads(p)
@@ -106,8 +106,8 @@ def test_wsc_equals_wsl_under_symmetric_pushing():
     # Symmetric pushing, casters trailing: W2 has a zero right-hand side, so WSC is WSL (models.md §2).
     t = np.arange(0.0, 5.0, H)
     M = np.clip(35.0 * np.sin(2 * np.pi * t), 0.0, None)
-    wsc = Wheelchair(ChairParams(model="WSC")).simulate(t, M_L=M, M_R=M)
-    wsl = Wheelchair(ChairParams(model="WSL")).simulate(t, M_L=M, M_R=M)
+    wsc = Wheelchair(ChairParams(dynamics="WSC")).simulate(t, M_L=M, M_R=M)
+    wsl = Wheelchair(ChairParams(dynamics="WSL")).simulate(t, M_L=M, M_R=M)
     assert np.max(np.abs(wsc["v"] - wsl["v"])) < 1e-12
     assert np.max(np.abs(wsc["omega"])) == 0.0
     assert np.max(np.abs(wsc["x"] - wsl["x"])) < 1e-11
@@ -115,8 +115,8 @@ def test_wsc_equals_wsl_under_symmetric_pushing():
 
 
 def test_at_rest_with_zero_moment_no_creep():
-    for model in MODELS:
-        chair = Wheelchair(ChairParams(model=model))
+    for model in DYNAMICS:
+        chair = Wheelchair(ChairParams(dynamics=model))
         res = run(chair, 60.0, state0=chair.initial_state(), M_L=0.0, M_R=0.0)
         for name in ("v", "omega", "x", "y", "psi", "theta_L", "theta_R"):
             assert np.all(res[name] == 0.0), f"{model}: {name} crept"
@@ -225,8 +225,8 @@ def test_bad_parameters_are_named(field, value, unit):
 
 
 def test_model_selector_and_geometry_are_checked():
-    with pytest.raises(ParameterError, match=r"model = 'XYZ'.*WSC, WSL, IRE"):
-        ChairParams(model="XYZ")
+    with pytest.raises(ParameterError, match=r"dynamics = 'XYZ'.*WSC, WSL, IRE"):
+        ChairParams(dynamics="XYZ")
     with pytest.raises(ParameterError, match=r"x_G = 0\.5 m: must be <= x_s"):
         ChairParams(x_G=0.5)
 

@@ -70,8 +70,12 @@ OPTIONAL_FILES = ("drive/__init__.py", "drive/cia402.py", "drive/client.py", "dr
 """Files of wcfmi copied only into the FMUs that import them (not ``drive/plant.py`` nor ``drive/component.py``:
 they adapt the drive to the Python-wired ergometer and to the master, not to an FMU)."""
 
-DATA_FILES = {"drive/sim.py": ("drive/wcfmi_drive.eds",)}
-"""Data files that travel with a module (the EDS beside ``sim.py``, :func:`wcfmi.drive.sim.eds_path`)."""
+DATA_FILES = {"drive/sim.py": ("drive/wcfmi_drive.eds",),
+              "recordings/playback.py": tuple(f"recordings/data/{name}" for name in (
+                  "pushrimkinetics_propulsion.csv", "LICENSE.txt", "NOTICE.txt"))}
+"""Data files that travel with a module (the EDS beside ``sim.py``, :func:`wcfmi.drive.sim.eds_path`; the
+recording the ``User`` FMU plays by file name, with its licence, :data:`wcfmi.recordings.playback.RECORDINGS`):
+inside the FMU, no tool takes them for a result table of the SSP."""
 
 DISTRIBUTIONS = {"can": "python-can"}
 """pip distribution name by top-level import name, where they differ (an explicit table rather than
@@ -118,7 +122,7 @@ class Vendored:
         for path, text in self.files:
             target = folder / self.name / path
             target.parent.mkdir(parents=True, exist_ok=True)
-            target.write_text(text, encoding="utf-8")
+            target.write_bytes(text.encode("utf-8"))  # the bytes as read: a data file keeps its line ends
         return folder / self.name
 
 
@@ -162,7 +166,7 @@ def runtime_sources(root: Path = PACKAGE_ROOT, extras: Sequence[str] = ()) -> li
     """(relative path, source) of the runtime part of wcfmi and of the ``extras`` paths, sorted by path."""
     paths = [root / name for name in (*RUNTIME_FILES, *extras) if (root / name).is_file()]
     paths += sorted(p for p in (root / "models").rglob("*.py") if "__pycache__" not in p.parts)
-    return sorted({(p.relative_to(root).as_posix(), p.read_text(encoding="utf-8")) for p in paths})
+    return sorted({(p.relative_to(root).as_posix(), p.read_bytes().decode("utf-8")) for p in paths})
 
 
 def vendored_package(root: Path = PACKAGE_ROOT, version: str = __version__, extras: Sequence[str] = ()) -> Vendored:

@@ -16,9 +16,9 @@ import uuid
 from collections.abc import Iterable, Sequence
 from datetime import datetime, timezone
 from typing import NamedTuple
-from xml.etree.ElementTree import Element
+from xml.etree.ElementTree import Element, SubElement
 
-from wcfmi.errors import FmuError
+from wcfmi.errors import FmuError, ParameterError
 from wcfmi.units import DISPLAY_UNITS, UNITS, BaseUnit
 
 GUID_NAMESPACE = uuid.UUID("6f1c1d2e-3b47-5a8e-9c0d-2e5f7a1b4c63")
@@ -27,7 +27,7 @@ GUID_NAMESPACE = uuid.UUID("6f1c1d2e-3b47-5a8e-9c0d-2e5f7a1b4c63")
 GENERATION_DATE = "2026-01-01T00:00:00Z"
 """Generation date written into every model description (``SOURCE_DATE_EPOCH`` overrides it when set)."""
 
-VARIABLE_TYPES = ("Real", "Integer", "Boolean", "String")
+VARIABLE_TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration")
 CAUSALITIES = ("parameter", "input", "output")
 
 Value = float | int | bool | str
@@ -38,7 +38,9 @@ class Variable(NamedTuple):
 
     ``variability`` and ``initial`` follow from causality and type (:meth:`attributes`); ``min``/``max`` are
     the inclusive FMI bounds (a strict bound of the model, such as ``> 0``, is written as its limit and
-    enforced when initialization ends).
+    enforced when initialization ends). An ``Enumeration`` names its ``items``, whose values are 1, 2, ...
+    in that order; its start is such a value. pythonfmu has no Enumeration: the slave registers it as an
+    Integer and :func:`complete` writes it as the Enumeration of a type named after the variable.
     """
 
     name: str
@@ -50,6 +52,7 @@ class Variable(NamedTuple):
     min: float | None = None
     max: float | None = None
     display_unit: str | None = None
+    items: tuple[str, ...] = ()
 
     @property
     def variability(self) -> str:
@@ -81,7 +84,7 @@ def format_value(value: Value, type_name: str) -> str:
     """A start/min/max attribute: the shortest text that reads back to the same double (``repr``)."""
     if type_name == "Boolean":
         return "true" if value else "false"
-    if type_name == "Integer":
+    if type_name in ("Integer", "Enumeration"):
         return str(int(value))
     if type_name == "Real":
         number = float(value)
@@ -112,10 +115,44 @@ def unit_definitions(units: Iterable[str]) -> Element:
     return root
 
 
-def complete(root: Element, table: Sequence[Variable]) -> Element:
-    """Complete pythonfmu's model description in place: date, units, starts, bounds, initial, dependencies.
+def item_value(var: Variable, item: str) -> int:
+    """The value of the item named ``item`` of an Enumeration variable (1 for its first item)."""
+    if item not in var.items:
+        raise FmuError(f"{var.name} = {item!r}: must be one of {', '.join(var.items)}")
+    return var.items.index(item) + 1
 
-    ``table`` lists the variables in value-reference order (the order pythonfmu registered them in).
+
+def item_name(var: Variable, value: int, where: str) -> str:
+    """The name of the item of value ``value`` of an Enumeration variable (``where`` names it in an error).
+
+    Raises
+    ------
+    ParameterError
+        ``value`` is no item's (the message lists them, as the native FMUs word it).
+    """
+    if not 1 <= value <= len(var.items):
+        items = ", ".join(f"{k} ({item})" for k, item in enumerate(var.items, 1))
+        raise ParameterError(f"{where} = {value!r}: must be one of {items} ({var.description})")
+    return var.items[value - 1]
+
+
+def type_definitions(table: Sequence[Variable]) -> Element:
+    """``<TypeDefinitions>``: an enumeration type per Enumeration variable, named after it, items from 1."""
+    root = Element("TypeDefinitions")
+    for var in table:
+        if var.type == "Enumeration":
+            simple = SubElement(root, "SimpleType", {"name": var.name})
+            enumeration = SubElement(simple, "Enumeration")
+            for value, item in enumerate(var.items, 1):
+                SubElement(enumeration, "Item", {"name": item, "value": str(value)})
+    return root
+
+
+def complete(root: Element, table: Sequence[Variable]) -> Element:
+    """Complete pythonfmu's model description in place: date, units, types, starts, bounds, initial, dependencies.
+
+    ``table`` lists the variables in value-reference order (the order pythonfmu registered them in); an
+    Enumeration, registered as an Integer, becomes ``<Enumeration declaredType=...>``.
     """
     root.set("generationDateAndTime", generation_date())
     scalars = root.findall("ModelVariables/ScalarVariable")
@@ -127,10 +164,14 @@ def complete(root: Element, table: Sequence[Variable]) -> Element:
         element.set("variability", var.variability)
         if var.initial is not None:
             element.set("initial", var.initial)
-        typed = element.find(var.type)
+        registered = "Integer" if var.type == "Enumeration" else var.type
+        typed = element.find(registered)
         if typed is None:
-            raise FmuError(f"variable {var.name}: no <{var.type}> element in the model description")
+            raise FmuError(f"variable {var.name}: no <{registered}> element in the model description")
         typed.attrib.clear()
+        if var.type == "Enumeration":
+            typed.tag = "Enumeration"
+            typed.set("declaredType", var.name)
         if var.unit is not None and var.type == "Real":
             typed.set("unit", var.unit)
             if var.display_unit is not None:
@@ -141,9 +182,12 @@ def complete(root: Element, table: Sequence[Variable]) -> Element:
             typed.set("max", format_value(var.max, var.type))
         typed.set("start", format_value(var.start, var.type))
     units = [v.unit for v in table if v.unit is not None and v.type == "Real"]
+    position = list(root).index(_first(root, "CoSimulation")) + 1
     if units:
-        position = list(root).index(_first(root, "CoSimulation")) + 1
         root.insert(position, unit_definitions(units))
+        position += 1
+    if any(v.type == "Enumeration" for v in table):
+        root.insert(position, type_definitions(table))
     for unknown in root.findall("ModelStructure/Outputs/Unknown"):
         # Outputs are computed by doStep from the inputs held over the step: none depends on an input at the
         # same communication point (no direct feedthrough), which lets masters order the exchange freely.

@@ -47,7 +47,7 @@ from pythonfmu.variables import ScalarVariable
 
 from wcfmi import __version__
 from wcfmi.errors import DefinitionError, FmuError, FmuTypeError, InputError, UnknownVariableError, WcfmiError
-from wcfmi.fmi.description import Value, Variable, complete, default_display_unit, guid
+from wcfmi.fmi.description import Value, Variable, complete, default_display_unit, guid, item_name
 from wcfmi.models.base import Model, Parameters
 
 STATE_FORMAT: Final = 1
@@ -55,13 +55,19 @@ STATE_FORMAT: Final = 1
 
 _new_tuple = tuple.__new__
 """Build a NamedTuple from a sequence of all its fields without the keyword machinery (the hot path)."""
-_TYPES: Final = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
+_TYPES: Final = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String, "Enumeration": Integer}
+"""pythonfmu's class of each type: an Enumeration is an Integer to the binary (fmi2Get/SetInteger)."""
+_KINDS: Final = {"Real": "Real", "Integer": "Integer", "Boolean": "Boolean", "String": "String",
+                 "Enumeration": "Integer"}
+"""The FMI functions' kind (fmi2GetInteger, ...) of each type."""
 _CAUSALITY: Final = {"parameter": Fmi2Causality.parameter, "input": Fmi2Causality.input,
                      "output": Fmi2Causality.output}
 _ANNOTATIONS: Final = {"str": "String", "int": "Integer", "bool": "Boolean"}
 
 
 def _parameter_type(field: dataclasses.Field[Any]) -> str:
+    if field.metadata.get("choices"):
+        return "Enumeration"
     annotation = field.type if isinstance(field.type, str) else getattr(field.type, "__name__", "float")
     if annotation in _ANNOTATIONS:
         return _ANNOTATIONS[annotation]
@@ -86,16 +92,17 @@ def parameter_variables(parameters: type[Parameters], *, skip: Sequence[str] = (
         meta = field.metadata
         type_name = _parameter_type(field)
         description = str(meta.get("description", ""))
-        if meta.get("choices"):
-            description += f" (one of: {', '.join(meta['choices'])})"
         unit = str(meta.get("unit", "1"))
         if field.default is dataclasses.MISSING:
             raise DefinitionError(f"{parameters.__name__}.{field.name} has no default: an FMU parameter needs a start")
-        start: Value = float(field.default) if type_name == "Real" else field.default
+        items = tuple(meta.get("choices") or ())
+        start: Value = (float(field.default) if type_name == "Real" else
+                        items.index(field.default) + 1 if items else field.default)
+        bounded = type_name in ("Real", "Integer", "Boolean")
         rows.append(Variable(field.name, "parameter", type_name, unit if type_name == "Real" else None,
-                             description, start, _bound(meta, "ge", "gt") if type_name != "String" else None,
-                             _bound(meta, "le", "lt") if type_name != "String" else None,
-                             default_display_unit(unit) if type_name == "Real" else None))
+                             description, start, _bound(meta, "ge", "gt") if bounded else None,
+                             _bound(meta, "le", "lt") if bounded else None,
+                             default_display_unit(unit) if type_name == "Real" else None, items))
     return tuple(rows)
 
 
@@ -119,9 +126,6 @@ class ModelSlave(Fmi2Slave):  # type: ignore[misc]
     """Display unit by variable name, over the default (``deg`` for every angle)."""
     step_size: ClassVar[float] = 1e-3
     """Default communication step [s] written into ``<DefaultExperiment>``."""
-    extra_choices: ClassVar[Mapping[str, tuple[str, ...]]] = MappingProxyType({})
-    """The choices of the String parameters of :meth:`extra_variables` that have them, by name (the native
-    FMU's layout gives each a field, :mod:`wcfmi.native.layout`)."""
     author = "wcfmi (after Chénier, Bigras & Aissaoui, ÉTS Montréal)"
     license = "Apache-2.0"
     copyright = "wcfmi authors"
@@ -185,12 +189,12 @@ class ModelSlave(Fmi2Slave):  # type: ignore[misc]
         self._inputs = range(self._n_param, self._n_param + len(cls.model.INPUTS))
         self._outputs = range(self._inputs.stop, self._inputs.stop + len(cls.model.OUTPUTS))
         self._values: list[Value] = [var.start for var in table]
-        self._kinds: list[str] = [var.type for var in table]
+        self._kinds: list[str] = [_KINDS[var.type] for var in table]
         self._config_vrs = [vr for vr, var in enumerate(table) if var.causality == "parameter"]
-        self._of_type = {kind: frozenset(vr for vr, var in enumerate(table) if var.type == kind)
+        self._of_type = {kind: frozenset(vr for vr, var in enumerate(table) if _KINDS[var.type] == kind)
                          for kind in ("Real", "Integer", "Boolean", "String")}
         self._settable = {  # by kind, before and after initialization (then only inputs)
-            (kind, after): frozenset(vr for vr, var in enumerate(table) if var.type == kind and (
+            (kind, after): frozenset(vr for vr, var in enumerate(table) if _KINDS[var.type] == kind and (
                 var.causality == "input" or (var.causality == "parameter" and not after)))
             for kind in ("Real", "Integer", "Boolean", "String") for after in (False, True)}
         self._model: Model[Any, Any, Any, Any] | None = None
@@ -243,9 +247,15 @@ class ModelSlave(Fmi2Slave):  # type: ignore[misc]
         return state
 
     def parameter_values(self) -> dict[str, Value]:
-        """The current parameter values by name, typed as the parameter dataclass expects."""
+        """The current parameter values by name, typed as the parameter dataclass expects.
+
+        An Enumeration is given as its item's name (:class:`~wcfmi.errors.ParameterError` listing the items if
+        its value is none of theirs).
+        """
         result: dict[str, Value] = {}
         for var, value in zip(self._table[: self._n_param], self._values[: self._n_param], strict=True):
+            if var.type == "Enumeration":
+                value = item_name(var, int(value), f"{self.parameters.__name__}.{var.name}")
             result[var.name] = float(value) if var.type == "Real" else value
         return result
 
@@ -254,6 +264,10 @@ class ModelSlave(Fmi2Slave):  # type: ignore[misc]
         if name not in self._vr:
             raise UnknownVariableError(f"{type(self).__name__} has no variable {name!r}")
         return self._values[self._vr[name]]
+
+    def item(self, name: str) -> str:
+        """The name of the current item of the Enumeration variable ``name`` (an error naming the items)."""
+        return item_name(self._table[self._vr[name]], int(self.value(name)), f"{type(self).__name__}.{name}")
 
     def extra_state(self) -> dict[str, Any]:
         """JSON-able state of a subclass beyond the model state and the variables; none by default."""

@@ -451,6 +451,9 @@ def _typed(component: str, values: Mapping[str, Value | str], fmu: Path) -> dict
             raise MasterError(f"parameter {component}.{name}: the FMU {fmu.name} has no variable {name!r} "
                               f"(wcfmi info {fmu} lists them)")
         items = {i.name: i.value for i in variable.declaredType.items} if variable.type == "Enumeration" else {}
+        if items and isinstance(value, str) and value not in items and not value.strip().lstrip("+-").isdigit():
+            raise MasterError(f"parameter {component}.{name} is an Enumeration: {value!r} is none of its items "
+                              f"{', '.join(f'{item} ({number})' for item, number in items.items())}")
         typed[name] = convert(items.get(value, value) if isinstance(value, str) else value, variable.type,
                               f"{component}.{name}")
     return typed

@@ -353,7 +353,7 @@ def simulate_hand_loop(
         raise InputError(f"simulate_hand_loop: mode = {mode!r} must be 'common' or 'differential'")
     plant, hand = plant or MotorParams(), hand or HandImpedance()
     I_h, B, K = hand.m_h * r_h**2, hand.b_h * r_h**2, hand.k_h * r_h**2
-    chair = Wheelchair(ChairParams(model="WSC", m=m, J_G=J, x_G=0.0, mu_r=0.0, mu_c=0.0, CdA=0.0))
+    chair = Wheelchair(ChairParams(dynamics="WSC", m=m, J_G=J, x_G=0.0, mu_r=0.0, mu_c=0.0, CdA=0.0))
     loaded = plant.replace(I_w=plant.I_w + I_h)
     motor, comp = MotorPlant(loaded), Compensator(compensator)
     r = chair.params.r

@@ -31,7 +31,7 @@ from typing import Any, NamedTuple
 from wcfmi.errors import ParameterError
 from wcfmi.models.base import Model, Parameters, param, signal
 
-MODELS = ("WSC", "WSL", "IRE")
+DYNAMICS = ("WSC", "WSL", "IRE")
 
 FloatOrArray = Any
 """A float or a numpy array: the kinematics serve single steps and whole recordings alike."""
@@ -41,8 +41,8 @@ FloatOrArray = Any
 class ChairParams(Parameters):
     """Wheelchair + user parameters (defaults: models.md §0, a typical adult on an everyday chair)."""
 
-    model: str = param("WSC", "1", "dynamic model: WSC (curvilinear, casters), WSL (straight line), "
-                       "IRE (independent rollers)", choices=MODELS)
+    dynamics: str = param("WSC", "1", "dynamic model: WSC (curvilinear, casters), WSL (straight line), "
+                       "IRE (independent rollers)", choices=DYNAMICS)
     m: float = param(90.0, "kg", "mass of user + chair, rear wheels included", gt=0.0)
     J_G: float = param(5.0, "kg.m2", "yaw inertia of user + chair about the centre of mass", gt=0.0)
     x_G: float = param(0.10, "m", "centre of mass ahead of the rear-axle midpoint O", ge=0.0)
@@ -75,8 +75,8 @@ class ChairParams(Parameters):
         if self.x_G > self.x_s:
             raise ParameterError(f"ChairParams.x_G = {self.x_G!r} m: must be <= x_s = {self.x_s!r} m "
                                  "(centre of mass behind the casters, else the caster load exceeds the weight)")
-        if self.model == "WSL" and self.omega0 != 0.0:
-            raise ParameterError(f"ChairParams.omega0 = {self.omega0!r} rad/s: must be 0 with model = WSL "
+        if self.dynamics == "WSL" and self.omega0 != 0.0:
+            raise ParameterError(f"ChairParams.omega0 = {self.omega0!r} rad/s: must be 0 with dynamics = WSL "
                                  "(the straight-line model has no yaw)")
 
 
@@ -186,18 +186,19 @@ def coefficients(p: ChairParams) -> Coefficients:
     m_v = p.m + 2.0 * p.I_w / p.r**2
     total = p.mu_r * n_r + p.mu_c * n_c
     fixed: tuple[Resistance, ...]
-    if p.model == "WSC":
+    if p.dynamics == "WSC":
         m_w = p.J_G + p.m * p.x_G**2 + 2.0 * p.I_w * p.b**2 / p.r**2
         fixed = ((p.mu_r * n_r / 2, 1.0, -p.b), (p.mu_r * n_r / 2, 1.0, p.b))
         if p.c_s > 0.0:
             fixed += ((p.c_s * n_r, 0.0, 1.0),)
-    elif p.model == "IRE":
+    elif p.dynamics == "IRE":
         m_w, fixed = m_v * p.b**2, ((total / 2, 1.0, -p.b), (total / 2, 1.0, p.b))
     else:
         m_w, fixed = math.inf, ((total, 1.0, 0.0),)
-    wsc = p.model == "WSC"
+    wsc = p.dynamics == "WSC"
     return Coefficients(
-        wsl=p.model == "WSL", ire=p.model == "IRE", r=p.r, b=p.b, m_v=m_v, m_w=m_w, m_xg=p.m * p.x_G if wsc else 0.0,
+        wsl=p.dynamics == "WSL", ire=p.dynamics == "IRE", r=p.r, b=p.b, m_v=m_v, m_w=m_w,
+        m_xg=p.m * p.x_G if wsc else 0.0,
         drag=0.5 * p.rho * p.CdA, f_slope=p.m * p.g * math.sin(p.slope), f_c=p.mu_c * n_c / 2 if wsc else 0.0,
         x_s=p.x_s, y_s=p.y_s, v_eps=p.v_eps, fixed=fixed,
     )
@@ -303,11 +304,11 @@ _new_state = tuple.__new__
 
 
 class Wheelchair(Model[ChairParams, ChairState, ChairInputs, ChairOutputs]):
-    """The virtual wheelchair-user (WSC, WSL or IRE, by ``params.model``), stepped by the contract of base.
+    """The virtual wheelchair-user (WSC, WSL or IRE, by ``params.dynamics``), stepped by the contract of base.
 
     Examples
     --------
-    >>> chair = Wheelchair(ChairParams(model="WSC"))
+    >>> chair = Wheelchair(ChairParams(dynamics="WSC"))
     >>> state, out = chair.step(chair.initial_state(), ChairInputs(M_L=10.0, M_R=10.0), 0.001)
     >>> out.v > 0.0
     True

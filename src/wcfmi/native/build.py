@@ -59,7 +59,9 @@ FMU has the same file name as the Python FMU of its model."""
 WRAPPER = "fmi2_wrapper.c"
 HEADERS = ("wcfmi_kernel.h", "wcfmi_fmu.h", "wcfmi_py.h")
 
-_TYPES = {"Real": "WC_REAL", "Integer": "WC_INTEGER", "Boolean": "WC_BOOLEAN", "String": "WC_STRING"}
+_TYPES = {"Real": "WC_REAL", "Integer": "WC_INTEGER", "Boolean": "WC_BOOLEAN", "String": "WC_STRING",
+          "Enumeration": "WC_INTEGER"}
+"""The wrapper's type of each FMI type: an Enumeration is set and got as an Integer (its item's value)."""
 _CAUSALITIES = {"parameter": "WC_PARAMETER", "input": "WC_INPUT", "output": "WC_OUTPUT"}
 
 
@@ -184,12 +186,12 @@ def fmu_source(layout: Layout, cls: type[ModelSlave], root: Element) -> str:
         where = f"{cls.parameters.__name__ if var.name in metas else cls.__name__}.{var.name}"
         meta = metas.get(var.name) or ({"ge": var.min, "le": var.max, "description": var.description}
                                        if var.causality == "parameter" else {})
-        choices = layout.choices.get(var.name, ()) if var.type == "String" else ()
+        choices = layout.choices.get(var.name, ()) if var.type == "Enumeration" else ()
         if choices:
             lines.append(f"static const char *const choices_{vr}[] = {{{', '.join(map(c_string, choices))}}};")
         typed = element.find(var.type)
         start_text = typed.get("start", "") if typed is not None else ""
-        start = repr(float(choices.index(start_text))) if choices else _start(element, var)
+        start = _start(element, var)
         lo = meta.get("gt") if meta.get("gt") is not None else meta.get("ge", var.min)
         hi = meta.get("lt") if meta.get("lt") is not None else meta.get("le", var.max)
         if var.type == "String":

@@ -5,22 +5,21 @@
 wrapper (value reference order) and for ctypes:
 
 - ``wc_<name>_params``: every parameter of the FMU in value-reference order, Integer and Boolean ones as doubles,
-  a String parameter with choices as the index of its value among them (``WC_<NAME>_<PARAM>_<CHOICE>``); a free
-  String parameter (a file path) has no field: native FMUs take no files;
+  an Enumeration as the index of its item among them, from 0 (``WC_<NAME>_<PARAM>_<ITEM>``; the FMU's item
+  values are 1, 2, ...: the wrapper subtracts one); a String parameter (a file path) has no field: native FMUs
+  take no files;
 - ``wc_<name>_state``: the fields of the Python model's ``State``;
 - ``wc_<name>_inputs``, ``wc_<name>_outputs``: the model's inputs and outputs.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import importlib.util
 import re
 import sys
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 from wcfmi.errors import WcfmiError
 from wcfmi.fmi.description import Variable
@@ -40,7 +39,7 @@ class Layout:
     params: tuple[Variable, ...]
     """The parameters that have a field (value-reference order)."""
     choices: Mapping[str, tuple[str, ...]]
-    """The choices of each String parameter that has them."""
+    """The items of each Enumeration parameter."""
     state: tuple[str, ...]
     inputs: tuple[Variable, ...]
     outputs: tuple[Variable, ...]
@@ -51,16 +50,10 @@ class Layout:
         return "wc_" + re.sub(r"(?<!^)(?=[A-Z])", "_", self.name).lower()
 
 
-def choices_of(parameter_classes: Sequence[type[Any]]) -> dict[str, tuple[str, ...]]:
-    """The choices of every String parameter, from the metadata of the parameter dataclasses."""
-    return {f.name: tuple(f.metadata["choices"]) for cls in parameter_classes for f in dataclasses.fields(cls)
-            if f.metadata.get("choices")}
-
-
 def layout_of(name: str, table: Sequence[Variable], state: Sequence[str],
               choices: Mapping[str, tuple[str, ...]]) -> Layout:
     """The layout of the FMU ``name`` with variable ``table`` (value-reference order) and model state fields."""
-    params = tuple(v for v in table if v.causality == "parameter" and (v.type != "String" or v.name in choices))
+    params = tuple(v for v in table if v.causality == "parameter" and v.type != "String")
     return Layout(name, params, dict(choices), tuple(state),
                   tuple(v for v in table if v.causality == "input"),
                   tuple(v for v in table if v.causality == "output"))
@@ -82,13 +75,10 @@ def fmu_class(script: str | Path) -> type[ModelSlave]:
 
 
 def layout_of_fmu(cls: type[ModelSlave], choices: Mapping[str, tuple[str, ...]] | None = None) -> Layout:
-    """The layout of the Python FMU class ``cls``; ``choices`` adds to those it declares or overrides some.
-
-    The choices of its String parameters come from the parameter dataclass's metadata and, for the extra
-    parameters, from :attr:`~wcfmi.fmi.slave.ModelSlave.extra_choices`.
-    """
-    return layout_of(cls.__name__, cls.variable_table(), cls.model.State._fields,
-                     {**choices_of([cls.parameters]), **cls.extra_choices, **(choices or {})})
+    """The layout of the Python FMU class ``cls``; ``choices`` adds to the items its Enumerations declare."""
+    table = cls.variable_table()
+    return layout_of(cls.__name__, table, cls.model.State._fields,
+                     {**{v.name: v.items for v in table if v.type == "Enumeration"}, **(choices or {})})
 
 
 def _comment(variable: Variable) -> str:

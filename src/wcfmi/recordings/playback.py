@@ -16,6 +16,17 @@ from wcfmi.models.propulsion.playback import PlaybackParams, RecordingPlayback, 
 from wcfmi.models.propulsion.synthetic import SyntheticUser, SyntheticUserParams
 from wcfmi.recordings.smartwheel import read_smartwheel_csv, read_smartwheel_sd
 
+RECORDINGS = Path(__file__).resolve().parent / "data"
+"""The recordings that travel with this module, inside the ``User`` FMU: a SmartWheel propulsion trial by Félix
+Chénier (Kinetics Toolkit), Apache-2.0, with its ``LICENSE.txt`` and ``NOTICE.txt``."""
+
+BUNDLED = {"propulsion": "pushrimkinetics_propulsion.csv"}
+"""The recordings of :data:`RECORDINGS` by the name the ``User`` FMU's ``recording`` parameter gives them."""
+
+RECORDING_CHOICES = ("files", *BUNDLED)
+"""What the ``User`` FMU plays back: the files ``recording_L`` and ``recording_R`` name, or a recording it carries
+on both hands (an SSP then needs neither a String parameter nor a file of its own)."""
+
 
 def read_track(path: str | Path, F_contact: float) -> Track:
     """Read a SmartWheel recording (CSV export, or SD-card file with forces) as a :class:`Track`.
@@ -45,14 +56,18 @@ SOURCES = ("synthetic", "playback")
 
 
 def user_model(source: str, params: SyntheticUserParams, *, hand: HandImpedance | None = None,
-               playback: PlaybackParams | None = None, recording_L: str = "", recording_R: str = ""
-               ) -> SyntheticUser | RecordingPlayback:
+               playback: PlaybackParams | None = None, recording: str = "files", recording_L: str = "",
+               recording_R: str = "") -> SyntheticUser | RecordingPlayback:
     """The model behind the ``User`` FMU: the synthetic user, or the playback of one recording per side.
+
+    ``recording`` is one of :data:`RECORDING_CHOICES`: ``files`` plays the files ``recording_L``, ``recording_R``
+    (paths; empty: that hand off the rim), another one the recording of :data:`BUNDLED` on both hands.
 
     Raises
     ------
     ParameterError
-        ``source`` is not one of :data:`SOURCES`, or playback without any recording.
+        ``source`` is not one of :data:`SOURCES`, ``recording`` not one of :data:`RECORDING_CHOICES`, or
+        playback of files without any.
     RecordingError
         A recording is missing or malformed (the reader's message, naming file, line and column).
     """
@@ -60,6 +75,10 @@ def user_model(source: str, params: SyntheticUserParams, *, hand: HandImpedance 
         return SyntheticUser(params, hand=hand)
     if source != "playback":
         raise ParameterError(f"source = {source!r}: must be one of {', '.join(SOURCES)} (what drives the user)")
+    if recording != "files":
+        if recording not in BUNDLED:
+            raise ParameterError(f"recording = {recording!r}: must be one of {', '.join(RECORDING_CHOICES)}")
+        recording_L = recording_R = str(RECORDINGS / BUNDLED[recording])
     if not recording_L and not recording_R:
         raise ParameterError("source = 'playback' needs recording_L or recording_R: the path of a SmartWheel "
                              "recording (a side without one keeps its hand off the rim)")

@@ -15,7 +15,7 @@ True
 """
 
 from wcfmi.errors import Problem, SspError
-from wcfmi.ssp.checks import FmuInterface, FmuVariable, check_system, libcosim_problems
+from wcfmi.ssp.checks import FmuInterface, FmuVariable, check_system, libcosim_problems, omsimulator_problems
 from wcfmi.ssp.load import load, read_fmu_interface, validate, variants
 from wcfmi.ssp.model import (
     DEFAULT_VARIANT,
@@ -53,6 +53,7 @@ __all__ = [
     "libcosim_problems",
     "libcosim_seconds",
     "load",
+    "omsimulator_problems",
     "read_fmu_interface",
     "ssd_bytes",
     "ssv_bytes",

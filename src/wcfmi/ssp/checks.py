@@ -6,6 +6,7 @@ the checks need no FMU file and no fmpy.
 
 from __future__ import annotations
 
+import re
 from collections import defaultdict
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
@@ -30,6 +31,8 @@ class FmuVariable:
     variability: str
     type: str
     unit: str | None = None
+    items: tuple[tuple[str, int], ...] = ()
+    """An Enumeration's items: (name, value) pairs."""
 
 
 @dataclass(frozen=True)
@@ -69,12 +72,14 @@ def check_system(system: System, fmus: Mapping[str, FmuInterface]) -> list[Probl
     ]
 
 
-def libcosim_problems(system: System) -> list[Problem]:
+def libcosim_problems(system: System, fmus: Mapping[str, FmuInterface] | None = None) -> list[Problem]:
     """Return what libcosim (as in libcosimpy 0.0.6) would refuse or silently ignore in a valid ``system``.
 
     libcosim refuses connections to system connectors (it requires ``startElement`` and ``endElement``) and a
     DefaultExperiment without its step-size annotation; it ignores system-level parameter bindings and every
-    binding of a component after the first; it takes a connection's start as the output.
+    binding of a component after the first; it takes a connection's start as the output. Given the FMUs'
+    interfaces by component (``fmus``), also that it drops every Enumeration variable of an FMU ("FMI 2.0
+    Enumeration variable type not supported"), so a binding of one leaves the FMU's start value.
     """
     file = system.file or system.variant
     outer = [c for c in system.connections if c.start_element is None or c.end_element is None]
@@ -88,7 +93,59 @@ def libcosim_problems(system: System) -> list[Problem]:
               for c in system.elements for b in c.parameter_bindings[1:]]
     if system.default_experiment is None or system.default_experiment.step_size is None:
         found.append(Problem(file, system.line, "libcosim needs a step size (or one given to from_ssp_file)"))
+    for c in system.elements:
+        fmu = (fmus or {}).get(c.name)
+        if fmu is None or not c.parameter_bindings:
+            continue
+        first = c.parameter_bindings[0].parameter_set
+        found += [Problem(first.file or file, p.line, f"libcosim drops Enumeration variables: {c.name}.{p.name} "
+                                                      "keeps the FMU's start value")
+                  for p in first.parameters if p.name in fmu.variables and fmu.variables[p.name].type == "Enumeration"]
     return found
+
+
+_IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+OMSIMULATOR_PATH_ELEMENTS = frozenset({"model"})
+"""Names that OMSimulator 3.0's path resolution takes for a path element: a parameter named ``model`` makes it
+look for ``model.root.<component>.`` and crash."""
+
+
+def omsimulator_problems(system: System) -> list[Problem]:
+    """Return what OMSimulator 3.0 would refuse in a valid ``system`` (as built from its public source).
+
+    Its names must be identifiers (``[A-Za-z_][A-Za-z0-9_]*``: the SSD's name, the system's, every component's,
+    connector's and bound parameter's), its parameter importer binds Real, Integer and Boolean values only (no
+    String, no Enumeration: bind an Enumeration as the Integer of its item's value), and no parameter or connector
+    may be named like one of its path elements (:data:`OMSIMULATOR_PATH_ELEMENTS`).
+    """
+    file = system.file or system.variant
+    named: list[tuple[str, int | None, str]] = [("SSD", system.line, system.variant_name), ("system", system.line,
+                                                                                          system.name)]
+    named += [("system connector", c.line, c.name) for c in system.connectors]
+    for component in system.elements:
+        named.append(("component", component.line, component.name))
+        named += [(f"connector of {component.name!r}", c.line, c.name) for c in component.connectors]
+    found = [Problem(file, line, f"OMSimulator needs identifiers: {what} name {name!r} is not one")
+             for what, line, name in named if not _IDENTIFIER.fullmatch(name)]
+    found += [Problem(file, line, f"OMSimulator takes {what} name {name!r} for a path element: rename it")
+              for what, line, name in named if name in OMSIMULATOR_PATH_ELEMENTS and "connector" in what]
+    for binding in _all_bindings(system):
+        where = binding.parameter_set.file or file
+        for parameter in binding.parameter_set.parameters:
+            if not _IDENTIFIER.fullmatch(parameter.name):
+                found.append(Problem(where, parameter.line, f"OMSimulator needs identifiers: parameter name "
+                                                            f"{parameter.name!r} is not one"))
+            if parameter.name in OMSIMULATOR_PATH_ELEMENTS:
+                found.append(Problem(where, parameter.line, f"OMSimulator takes parameter name {parameter.name!r} "
+                                                            "for a path element: rename it"))
+            if parameter.type not in ("Real", "Integer", "Boolean"):
+                found.append(Problem(where, parameter.line, f"OMSimulator binds no {parameter.type} parameter "
+                                                            f"({parameter.name!r}): use Real, Integer or Boolean"))
+    return found
+
+
+def _all_bindings(system: System) -> list[ParameterBinding]:
+    return [*system.parameter_bindings, *(b for c in system.elements for b in c.parameter_bindings)]
 
 
 def _kind(system: System, element: str | None, name: str) -> str | None:
@@ -274,7 +331,8 @@ def _parameter_problem(system: System, parameter: Parameter, name: str, fmu: Fmu
         return f"{fmu.source} has no variable {name!r}"
     if variable.causality not in ("parameter", "input") or variable.variability == "constant":
         return f"the FMU's variable is a {variable.variability} {variable.causality}, not a parameter or input"
-    if variable.type != parameter.type:
+    if variable.type != parameter.type and (parameter.type, variable.type) != ("Integer", "Enumeration"):
+        # An Integer sets an Enumeration to its item's value: the binding that libcosim and OMSimulator read.
         return f"the value is {parameter.type} but the FMU's variable is {variable.type}"
     set_units = {u.name: u.dimension for u in binding.parameter_set.units}
     mismatch = _unit_mismatch(parameter.unit, (set_units, _ssd_units(system), fmu.units),

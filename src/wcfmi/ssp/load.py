@@ -210,7 +210,9 @@ def _variant_name_problems(package: Package) -> list[Problem]:
 
 def _variable(variable: Any) -> FmuVariable:
     unit = variable.unit or (variable.declaredType.unit if variable.declaredType is not None else None)
-    return FmuVariable(variable.name, str(variable.causality), str(variable.variability), str(variable.type), unit)
+    items = tuple((i.name, int(i.value)) for i in variable.declaredType.items) if variable.type == "Enumeration" else ()
+    return FmuVariable(variable.name, str(variable.causality), str(variable.variability), str(variable.type), unit,
+                       items)
 
 
 def _unit(unit: Any) -> Unit:

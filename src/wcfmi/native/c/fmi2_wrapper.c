@@ -31,7 +31,7 @@ typedef struct instance {
     int phase;             /* enum phase */
     int failed;            /* a non-finite state or refused parameters: every step is refused until reset */
     double time;
-    double *values;        /* every variable by value reference (Integer, Boolean and choices as doubles) */
+    double *values;        /* every variable by value reference (Integer, Enumeration, Boolean as doubles) */
     char **texts;          /* the value of every String variable (instance-owned copies), NULL for the others */
     double *params, *state, *next, *inputs, *outputs;
     void *derived;
@@ -273,22 +273,19 @@ static int check_parameters(instance *c) {
         if (v->causality != WC_PARAMETER || v->field < 0) {
             continue;
         }
-        if (v->type == WC_STRING) {
-            for (i = 0; i < v->n_choices && strcmp(c->texts[vr], v->choices[i]) != 0; ++i) {
-            }
-            if (i == v->n_choices) {
-                snprintf(c->kernel_msg, sizeof c->kernel_msg, "%s = '%s': must be one of", v->where,
-                         c->texts[vr]);
+        if (v->n_choices > 0) { /* an Enumeration: its item's value 1..n; the kernel takes the item's index */
+            if (!(x >= 1.0 && x <= (double)v->n_choices)) {
+                snprintf(c->kernel_msg, sizeof c->kernel_msg, "%s = %.0f: must be one of", v->where, x);
                 for (i = 0; i < v->n_choices; ++i) {
                     size_t used = strlen(c->kernel_msg);
-                    snprintf(c->kernel_msg + used, sizeof c->kernel_msg - used, "%s %s", i ? "," : "",
-                             v->choices[i]);
+                    snprintf(c->kernel_msg + used, sizeof c->kernel_msg - used, "%s %lu (%s)", i ? "," : "",
+                             (unsigned long)(i + 1), v->choices[i]);
                 }
                 i = strlen(c->kernel_msg);
                 snprintf(c->kernel_msg + i, sizeof c->kernel_msg - i, " (%s)", v->note);
                 return 0;
             }
-            x = (double)i;
+            x -= 1.0;
         } else if (!isfinite(x)) {
             snprintf(c->kernel_msg, sizeof c->kernel_msg, "%s = %s %s: must be a finite number (%s)", v->where,
                      wc_py_repr(x, text, sizeof text), v->unit, v->note);
@@ -526,7 +523,7 @@ fmi2Status fmi2SetBoolean(fmi2Component component, const fmi2ValueReference vr[]
     return fmi2OK;
 }
 
-/* A String is copied (the host's may not outlive the call); a choice is checked when initialization ends. */
+/* A String is copied (the host's may not outlive the call). */
 fmi2Status fmi2SetString(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
                          const fmi2String value[]) {
     instance *c = component;

@@ -20,14 +20,14 @@ typedef struct wc_variable {
     int type;                   /* enum wc_type */
     int causality;              /* enum wc_causality */
     int field;                  /* index in the kernel's params, inputs or outputs struct; -1: none (a free String) */
-    double start;               /* the start value (a String parameter with choices: the index of its start) */
+    double start;               /* the start value (an Enumeration: its item's value, from 1) */
     const char *start_text;     /* the start of a String, else NULL */
     int has_lo, lo_strict, has_hi, hi_strict; /* the declared range: > or >= lo, < or <= hi */
     double lo, hi;
     const char *unit;           /* the unit in messages ("1" when dimensionless), as the Python model writes it */
     const char *range;          /* the range as the Python ParameterError words it ("> 0 and <= 1"), or "" */
     const char *note;           /* the parameter's description, for messages */
-    const char *const *choices; /* the choices of a String parameter (NULL: free text, such as a path) */
+    const char *const *choices; /* the items of an Enumeration (NULL for any other variable) */
     size_t n_choices;
 } wc_variable;
 

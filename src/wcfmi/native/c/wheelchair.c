@@ -61,7 +61,7 @@ static int setup(const double *params, void *out, char *msg, size_t len)
     const wc_wheelchair_params *p = (const wc_wheelchair_params *)params;
     derived *c = (derived *)out;
     double n_r, n_c, total, reach;
-    int wsc = p->model == WC_WHEELCHAIR_MODEL_WSC;
+    int wsc = p->dynamics == WC_WHEELCHAIR_DYNAMICS_WSC;
     size_t k;
     if (p->x_G > p->x_s) {
         char x_g[WC_REPR_LEN], x_s[WC_REPR_LEN];
@@ -71,17 +71,17 @@ static int setup(const double *params, void *out, char *msg, size_t len)
                  "else the caster load exceeds the weight)", x_g, x_s);
         return WC_ERROR;
     }
-    if (p->model == WC_WHEELCHAIR_MODEL_WSL && p->omega0 != 0.0) {
+    if (p->dynamics == WC_WHEELCHAIR_DYNAMICS_WSL && p->omega0 != 0.0) {
         char omega0[WC_REPR_LEN];
         wc_py_repr(p->omega0, omega0, sizeof omega0);
-        snprintf(msg, len, "ChairParams.omega0 = %s rad/s: must be 0 with model = WSL (the straight-line model "
+        snprintf(msg, len, "ChairParams.omega0 = %s rad/s: must be 0 with dynamics = WSL (the straight-line model "
                  "has no yaw)", omega0);
         return WC_ERROR;
     }
     static_loads(p, &n_r, &n_c);
     memset(c, 0, sizeof *c);
-    c->wsl = p->model == WC_WHEELCHAIR_MODEL_WSL;
-    c->ire = p->model == WC_WHEELCHAIR_MODEL_IRE;
+    c->wsl = p->dynamics == WC_WHEELCHAIR_DYNAMICS_WSL;
+    c->ire = p->dynamics == WC_WHEELCHAIR_DYNAMICS_IRE;
     c->m_v = p->m + 2.0 * p->I_w / wc_py_pow(p->r, 2.0);
     total = p->mu_r * n_r + p->mu_c * n_c;
     if (wsc) {
