@@ -33,6 +33,8 @@ def test_info_lists_variables_with_causality_start_unit(chair_fmu: Path, capsys:
     line = next(x for x in out.splitlines() if x.startswith("M_L "))
     assert "input" in line and "N.m" in line and "hand moment on the left wheel" in line
     assert any(x.startswith("theta_L ") and "rad [deg]" in x for x in out.splitlines())
+    dynamics = next(x for x in out.splitlines() if x.startswith("dynamics "))  # an Enumeration: its items
+    assert "Enumeration  1 (WSC)" in dynamics and dynamics.endswith("[1 WSC, 2 WSL, 3 IRE]")
 
 
 def test_validate_passes_a_good_fmu(chair_fmu: Path, capsys: pytest.CaptureFixture[str]) -> None:

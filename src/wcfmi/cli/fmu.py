@@ -83,8 +83,12 @@ def describe(path: str | Path) -> list[str]:
         unit = v.unit or (v.declaredType.unit if v.declaredType is not None else None) or ""
         if v.displayUnit:
             unit = f"{unit} [{v.displayUnit}]"
-        rows.append((v.name, v.causality or "", v.type, "" if v.start is None else str(v.start), unit,
-                     v.description or ""))
+        start, description = "" if v.start is None else str(v.start), v.description or ""
+        if v.type == "Enumeration" and v.declaredType is not None:  # the items, by value, for --param c.e=NAME
+            items = {str(i.value): i.name for i in v.declaredType.items}
+            start = f"{start} ({items[start]})" if start in items else start
+            description = f"{description} [{', '.join(f'{k} {n}' for k, n in items.items())}]".lstrip()
+        rows.append((v.name, v.causality or "", v.type, start, unit, description))
     widths = [max(len(str(r[i])) for r in rows) for i in range(5)]
     lines += ["  ".join(str(c).ljust(w) for c, w in zip(r[:5], widths, strict=True)) + "  " + r[5] for r in rows]
     return lines
