@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import zipfile
 from pathlib import Path
+from typing import Any
 
 import pytest
 from lxml import etree
@@ -130,3 +131,34 @@ def test_libcosimpy_loads_and_steps_every_variant_as_written(ssp_dir: Path, vari
     assert b"dynamics" not in names  # libcosim drops Enumeration variables (see libcosim_problems)
     v, m = observer.last_real_values(chair, [names[b"v"], names[b"m"]])
     assert m == 90.0 and 0.0 <= v < 1.0  # the bound chair, starting from rest
+
+
+# --- the wcfmi CLI on the same SSP: item names and user recordings as before -------------------------------------
+
+def _run(ssp_dir: Path, out: Path, *params: str, variant: str = "SystemStructure", stop: str = "0.4") -> Any:
+    from fmpy.util import read_csv
+
+    from wcfmi import cli
+
+    argv = ["run", str(ssp_dir), "--variant", variant, "--stop-time", stop, "--output", str(out)]
+    assert cli.main([*argv, *(a for p in params for a in ("--param", p))]) == 0
+    return read_csv(str(out))
+
+
+def test_param_takes_the_item_name_of_a_selector(ssp_dir: Path, tmp_path: Path) -> None:
+    # Pushes harder on the right: the curvilinear chair yaws, the straight-line one (dynamics = WSL) cannot.
+    wsc = _run(ssp_dir, tmp_path / "wsc.csv", "user.M_peak_R=25")
+    wsl = _run(ssp_dir, tmp_path / "wsl.csv", "user.M_peak_R=25", "chair.dynamics=WSL")
+    assert abs(wsc["chair.omega"]).max() > 1e-3 and not wsl["chair.omega"].any()
+
+
+def test_a_recording_path_plays_as_the_recording_the_fmu_carries(ssp_dir: Path, tmp_path: Path) -> None:
+    from conftest import PROPULSION_CSV
+
+    carried = _run(ssp_dir, tmp_path / "carried.csv", variant="Estimator", stop="0.3")
+    path = str(PROPULSION_CSV)
+    given = _run(ssp_dir, tmp_path / "given.csv", "user.recording=files", f"user.recording_L={path}",
+                 f"user.recording_R={path}", variant="Estimator", stop="0.3")
+    assert abs(carried["user.M_L"]).max() > 0.0
+    for name in ("user.M_L", "user.M_R", "chair.v", "caster.phi_L"):
+        assert (carried[name] == given[name]).all(), name
