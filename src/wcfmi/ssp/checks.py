@@ -115,8 +115,9 @@ def omsimulator_problems(system: System) -> list[Problem]:
 
     Its names must be identifiers (``[A-Za-z_][A-Za-z0-9_]*``: the SSD's name, the system's, every component's,
     connector's and bound parameter's), its parameter importer binds Real, Integer and Boolean values only (no
-    String, no Enumeration: bind an Enumeration as the Integer of its item's value), and no parameter or connector
-    may be named like one of its path elements (:data:`OMSIMULATOR_PATH_ELEMENTS`).
+    String, no Enumeration: bind an Enumeration as the Integer of its item's value, which it sets, as its
+    variables count an Enumeration as an Integer), and no parameter or connector may be named like one of its
+    path elements (:data:`OMSIMULATOR_PATH_ELEMENTS`).
     """
     file = system.file or system.variant
     named: list[tuple[str, int | None, str]] = [("SSD", system.line, system.variant_name), ("system", system.line,
