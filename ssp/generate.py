@@ -141,7 +141,7 @@ def sets(fmus: dict[str, FmuInterface]) -> dict[str, ParameterSet]:
     found["biofeedback_tables"] = parameter_set("biofeedback_tables", nodes, fmus["Biofeedback"],
                                                 "target MEF_T(theta_p) and intensity eps(theta_p), node by node "
                                                 "(placeholders: edit them to a study's pattern)")
-    # The SmartWheel trial inside the User FMU (wcfmi.recordings.playback.RECORDINGS, with its licence): no
+    # The SmartWheel trial inside the User FMU (wcfmi.recordings.playback.BUNDLED, with its licence): no
     # String parameter, and no recording under resources/, where a tool would take it for a result table.
     playback = {"source": "playback", "recording": "propulsion",
                 "F_contact": 5.0, "t_offset": 0.0}

@@ -153,6 +153,8 @@ def test_param_takes_the_item_name_of_a_selector(ssp_dir: Path, tmp_path: Path) 
 
 
 def test_a_recording_path_plays_as_the_recording_the_fmu_carries(ssp_dir: Path, tmp_path: Path) -> None:
+    # After the libcosimpy runs above, the FMUs' package is imported from a folder libcosim extracted and then
+    # deleted: the carried recording is found in a copy that exists (playback.bundled_recording).
     from conftest import PROPULSION_CSV
 
     carried = _run(ssp_dir, tmp_path / "carried.csv", variant="Estimator", stop="0.3")

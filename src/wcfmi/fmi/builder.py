@@ -74,7 +74,8 @@ DATA_FILES = {"drive/sim.py": ("drive/wcfmi_drive.eds",),
               "recordings/playback.py": tuple(f"recordings/data/{name}" for name in (
                   "pushrimkinetics_propulsion.csv", "LICENSE.txt", "NOTICE.txt"))}
 """Data files that travel with a module (the EDS beside ``sim.py``, :func:`wcfmi.drive.sim.eds_path`; the
-recording the ``User`` FMU plays by file name, with its licence, :data:`wcfmi.recordings.playback.RECORDINGS`):
+recording the ``User`` FMU plays by its ``recording`` parameter, with its licence,
+:data:`wcfmi.recordings.playback.BUNDLED`):
 inside the FMU, no tool takes them for a result table of the SSP."""
 
 DISTRIBUTIONS = {"can": "python-can"}

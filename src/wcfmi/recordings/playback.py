@@ -6,6 +6,7 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -16,12 +17,10 @@ from wcfmi.models.propulsion.playback import PlaybackParams, RecordingPlayback, 
 from wcfmi.models.propulsion.synthetic import SyntheticUser, SyntheticUserParams
 from wcfmi.recordings.smartwheel import read_smartwheel_csv, read_smartwheel_sd
 
-RECORDINGS = Path(__file__).resolve().parent / "data"
-"""The recordings that travel with this module, inside the ``User`` FMU: a SmartWheel propulsion trial by Félix
-Chénier (Kinetics Toolkit), Apache-2.0, with its ``LICENSE.txt`` and ``NOTICE.txt``."""
-
 BUNDLED = {"propulsion": "pushrimkinetics_propulsion.csv"}
-"""The recordings of :data:`RECORDINGS` by the name the ``User`` FMU's ``recording`` parameter gives them."""
+"""The recordings that travel with this module (``data/`` beside it, inside the ``User`` FMU: a SmartWheel
+propulsion trial by Félix Chénier, Kinetics Toolkit, Apache-2.0, with its ``LICENSE.txt`` and ``NOTICE.txt``), by
+the name the ``User`` FMU's ``recording`` parameter gives them."""
 
 RECORDING_CHOICES = ("files", *BUNDLED)
 """What the ``User`` FMU plays back: the files ``recording_L`` and ``recording_R`` name, or a recording it carries
@@ -55,6 +54,20 @@ SOURCES = ("synthetic", "playback")
 """What drives the ``User`` FMU."""
 
 
+def bundled_recording(name: str) -> Path:
+    """The file ``data/<name>`` of this package, in a copy of it that exists.
+
+    Inside an FMU the package is imported once per process, from the first FMU a host extracted, and hosts
+    delete those folders: ``__file__`` may name a gone one, the package's search path (refreshed at each
+    instantiation, :func:`wcfmi.fmi.slave.refresh_package_paths`) the live ones, the instantiated FMU's first.
+    """
+    package = sys.modules[__name__.rpartition(".")[0]]
+    for folder in [*getattr(package, "__path__", []), str(Path(__file__).parent)]:
+        if (Path(folder) / "data" / name).is_file():
+            return Path(folder) / "data" / name
+    raise RecordingError(f"data/{name}: no copy of {package.__name__} that exists holds it")
+
+
 def user_model(source: str, params: SyntheticUserParams, *, hand: HandImpedance | None = None,
                playback: PlaybackParams | None = None, recording: str = "files", recording_L: str = "",
                recording_R: str = "") -> SyntheticUser | RecordingPlayback:
@@ -78,7 +91,7 @@ def user_model(source: str, params: SyntheticUserParams, *, hand: HandImpedance 
     if recording != "files":
         if recording not in BUNDLED:
             raise ParameterError(f"recording = {recording!r}: must be one of {', '.join(RECORDING_CHOICES)}")
-        recording_L = recording_R = str(RECORDINGS / BUNDLED[recording])
+        recording_L = recording_R = str(bundled_recording(BUNDLED[recording]))
     if not recording_L and not recording_R:
         raise ParameterError("source = 'playback' needs recording_L or recording_R: the path of a SmartWheel "
                              "recording (a side without one keeps its hand off the rim)")
