@@ -74,7 +74,7 @@ def kernel_params(layout: Layout, values: dict[str, Any]) -> list[float]:
 # The declared ranges are open above (m > 0 kg, ...): each field is drawn over a span of real chairs and users and
 # beyond, inside its declared range (checked by test_spans_lie_in_the_declared_ranges), the closed lower bounds
 # themselves included (x_G = 0, I_w = 0, mu_r = 0, CdA = 0, c_s = 0, ...: hypothesis draws the ends often).
-# "log" spans are drawn log-uniform. x_G is drawn as a fraction of x_s (ChairParams.check: x_G <= x_s), h_max
+# "log" spans are drawn log-uniform. x_G is drawn as a fraction of x_s - d (ChairParams.check: x_G <= x_s - d), h_max
 # from the step (below).
 SPANS: dict[str, tuple[float, float, bool]] = {
     "m": (20.0, 300.0, False), "J_G": (0.5, 30.0, False), "I_w": (0.0, 0.5, False), "r": (0.1, 0.45, False),
@@ -118,7 +118,8 @@ def chair_values(draw: st.DrawFn, h: float) -> dict[str, Any]:
     """A dict of every ChairParams field, for a run of steps h."""
     values: dict[str, Any] = {name: draw(strategy) for name, strategy in SPAN_DRAWS.items()}
     values["model"] = draw(MODEL_DRAW)
-    values["x_G"] = values["x_s"] * draw(X_G_FRACTION)
+    values["d"] = min(values["d"], 0.5 * values["x_s"])  # ChairParams.check: the contacts ahead of O, d < x_s
+    values["x_G"] = (values["x_s"] - values["d"]) * draw(X_G_FRACTION)
     values["slope"] = draw(SLOPE_DRAW)
     if draw(st.booleans()):  # half the runs start at rest
         values.update(v0=0.0, omega0=0.0)
@@ -298,7 +299,7 @@ class Branches:
 
 
 def configurations(values: dict[str, Any], h: float) -> Iterator[str]:
-    """The branches of coefficients, driving_forces, caster_resistances and advance that a run's parameters take."""
+    """The branches of coefficients, driving_forces, contact_resistances and advance that a run's parameters take."""
     model = values["model"]
     yield f"model {model}"
     yield "air drag" if values["CdA"] * values["rho"] else "no air drag"
@@ -474,14 +475,16 @@ def test_at_rest_no_creep_and_held_below_breakaway(layout: Layout, kernel: Kerne
 
 
 @pytest.mark.parametrize(("fine", "bad"), [
-    ({"x_s": 0.45}, {"x_G": 0.5}), ({"x_s": 1e-5, "x_G": 0.0}, {"x_G": 1e-5 + 1e-5}),
-    ({"x_s": 3.0}, {"x_G": 100.0}), ({"x_s": 1e16}, {"x_G": 2.5e16}),
+    ({"x_s": 0.45}, {"x_G": 0.5}), ({"x_s": 0.45}, {"x_G": 0.41}),
+    ({"x_s": 1e-5, "d": 1e-6, "x_G": 0.0}, {"x_G": 1e-5}),
+    ({"x_s": 3.0}, {"x_G": 100.0}), ({"x_s": 1e16}, {"x_G": 2.5e16}), ({"x_s": 0.45}, {"d": 0.45}),
+    ({"x_s": 0.06, "x_G": 0.0}, {"d": 0.07}),
     ({"model": "WSL"}, {"omega0": 0.1}), ({"model": "WSL"}, {"omega0": -1e-300}),
 ])
 def test_setup_refuses_what_chair_params_check_refuses(layout: Layout, kernel: KernelLibrary, fine: dict[str, Any],
                                                        bad: dict[str, float]) -> None:
-    # ChairParams.check: the centre of mass behind the casters, WSL without yaw; the same message as the Python
-    # model's, naming the parameter, its value and unit.
+    # ChairParams.check: the casters' contacts ahead of O, the centre of mass behind them, WSL without yaw; the same
+    # message as the Python model's, naming the parameter, its value and unit.
     with pytest.raises(ParameterError) as python:
         PURE.ChairParams(**{**fine, **bad})
     values = kernel_params(layout, fine)
@@ -494,12 +497,12 @@ def test_setup_refuses_what_chair_params_check_refuses(layout: Layout, kernel: K
 
 
 def test_kernel_state_turns_non_finite_where_the_model_refuses_it(layout: Layout, kernel: KernelLibrary) -> None:
-    # Far outside the model's range: frictionless WSC on a 1 rad slope with the centre of mass at the casters and
-    # a yaw rate at the start; rolling backward, its yaw grows until the step overflows (explicit gyroscopic
-    # terms). The model refuses that step (InputError); the kernel gives the same non-finite state, which the
+    # Far outside the model's range: frictionless WSC on a 1 rad slope with the centre of mass over the casters'
+    # contacts and a yaw rate at the start; rolling backward, its yaw grows until the step overflows (explicit
+    # gyroscopic terms). The model refuses that step (InputError); the kernel gives the same non-finite state, which the
     # FMI wrapper refuses (fmi2Error).
-    values = {"model": "WSC", "m": 20.0, "J_G": 0.5, "I_w": 0.0, "x_G": 0.5, "x_s": 0.5, "y_s": 0.0, "mu_r": 0.0,
-              "mu_c": 0.0, "CdA": 0.0, "slope": 1.0, "omega0": 1.0, "h_max": 0.02}
+    values = {"model": "WSC", "m": 20.0, "J_G": 0.5, "I_w": 0.0, "x_G": 0.25, "x_s": 0.5, "d": 0.25, "y_s": 0.0,
+              "mu_r": 0.0, "mu_c": 0.0, "CdA": 0.0, "slope": 1.0, "omega0": 1.0, "h_max": 0.02}
     model = PURE.Wheelchair(PURE.ChairParams(**values))
     kernel.set_params(kernel_params(layout, values))
     state, native, u = model.initial_state(), kernel.initial_state((0.0,) * 4), (0.0,) * 4
@@ -514,4 +517,4 @@ def test_kernel_state_turns_non_finite_where_the_model_refuses_it(layout: Layout
         pytest.fail("the model did not overflow: the case no longer shows the refusal")
     with pytest.raises(NativeBuildError, match="non-finite"):
         kernel.step(native, u, 0.02)
-    assert k > 700 and max(abs(x) for x in native) > 1e100
+    assert k > 500 and max(abs(x) for x in native) > 1e100

@@ -14,6 +14,8 @@ from wcfmi.models.wheelchair import (
     ChairParams,
     Wheelchair,
     body_velocity,
+    caster_loads,
+    contact_resistances,
     derivatives,
     kinetic_energy,
     power_balance,
@@ -122,6 +124,55 @@ def test_at_rest_with_zero_moment_no_creep():
             assert np.all(res[name] == 0.0), f"{model}: {name} crept"
 
 
+def test_trailing_casters_carry_their_load_at_the_contact():
+    # models.md §0 (static loads): with both casters trailing the contact is at x_s − d, so
+    # N_c = m g x_G/(x_s − d) = 220.7 N with the defaults (196.2 N if it were at the swivel axis x_s).
+    p = ChairParams()
+    n_r, n_c = static_loads(p)
+    assert n_c == pytest.approx(90 * 9.81 * 0.10 / 0.40, rel=1e-15) and n_c == pytest.approx(220.7, abs=0.05)
+    assert n_r + n_c == pytest.approx(p.m * p.g, rel=1e-15)
+    c = Wheelchair(p).coefficients
+    rear_l, rear_r, caster_l, caster_r = contact_resistances(c, 0.0, 0.0)
+    assert caster_l[0] + caster_r[0] == pytest.approx(p.mu_c * n_c, rel=1e-15)
+    assert rear_l[0] + rear_r[0] == pytest.approx(p.mu_r * n_r, rel=1e-15)
+
+
+@pytest.mark.parametrize("phi", [0.0, 0.7, math.pi / 2, 2.5, math.pi, -1.2])
+def test_caster_load_follows_its_angle(phi):
+    # As a caster swings its contact moves to x_s − d cos φ: each caster carries half the weight's moment about
+    # the rear axle, so Σ N_c,i (x_s − d cos φ_i) = m g x_G (pitch balance) and N_r = m g − Σ N_c,i (vertical).
+    p = ChairParams()
+    weight = p.m * p.g
+    n_l, n_r = caster_loads(weight * p.x_G / 2, p.x_s, p.d, math.cos(phi), 1.0)
+    assert n_l == pytest.approx(weight * p.x_G / (2 * (p.x_s - p.d * math.cos(phi))), rel=1e-15)
+    assert n_r == pytest.approx(static_loads(p)[1] / 2, rel=1e-15)
+    assert n_l * (p.x_s - p.d * math.cos(phi)) + n_r * (p.x_s - p.d) == pytest.approx(weight * p.x_G, rel=1e-14)
+    c = Wheelchair(p).coefficients
+    rear_l, _, caster_l, caster_r = contact_resistances(c, phi, 0.0)
+    assert caster_l[0] == pytest.approx(p.mu_c * n_l, rel=1e-15) and caster_r[0] == pytest.approx(p.mu_c * n_r)
+    assert 2 * rear_l[0] == pytest.approx(p.mu_r * (weight - n_l - n_r), rel=1e-14)
+    # The caster's force along its heading, applied at the contact C = S − d(cos φ, sin φ), has the moment about O
+    # that its generalised direction a_ω gives (its line of action runs through S and C): the arm is unchanged.
+    x_c, y_c = p.x_s - p.d * math.cos(phi), p.y_s - p.d * math.sin(phi)
+    assert x_c * math.sin(phi) - y_c * math.cos(phi) == pytest.approx(caster_l[2], abs=1e-15)
+    # The split at the contact loads a leading caster (φ = π) least, a trailing one most.
+    assert static_loads(p)[1] / 2 >= n_l >= weight * p.x_G / (2 * (p.x_s + p.d))
+
+
+def test_a_swung_caster_drags_less_in_the_stepped_model():
+    # The split follows φ in the dynamics: coasting straight with both casters swung across (φ = ±π/2, rolling
+    # speed 0: no caster drag) the rear wheels carry m g x_G/x_s less, and the deceleration is μ_r N_r/m_v
+    # with N_r = m g (1 − x_G/x_s); trailing, it is (μ_r N_r + μ_c N_c)/m_v at the contact split.
+    p = ChairParams(CdA=0.0, y_s=0.0)
+    chair = Wheelchair(p)
+    m_v = chair.coefficients.m_v
+    across, _ = chair.step(chair.initial_state(v=1.0), ChairInputs(phi_L=math.pi / 2, phi_R=-math.pi / 2), 0.1)
+    assert (1.0 - across.v) / 0.1 == pytest.approx(p.mu_r * p.m * p.g * (1 - p.x_G / p.x_s) / m_v, rel=1e-12)
+    n_r, n_c = static_loads(p)
+    trailing, _ = chair.step(chair.initial_state(v=1.0), ChairInputs(), 0.1)
+    assert (1.0 - trailing.v) / 0.1 == pytest.approx((p.mu_r * n_r + p.mu_c * n_c) / m_v, rel=1e-12)
+
+
 def test_turning_pushes_an_asymmetric_chair_to_the_left():
     chair = Wheelchair()
     res = run(chair, 3.0, M_L=5.0, M_R=15.0)
@@ -227,8 +278,10 @@ def test_bad_parameters_are_named(field, value, unit):
 def test_model_selector_and_geometry_are_checked():
     with pytest.raises(ParameterError, match=r"model = 'XYZ'.*WSC, WSL, IRE"):
         ChairParams(model="XYZ")
-    with pytest.raises(ParameterError, match=r"x_G = 0\.5 m: must be <= x_s"):
-        ChairParams(x_G=0.5)
+    with pytest.raises(ParameterError, match=r"x_G = 0\.41 m: must be <= x_s - d = 0\.4 m"):
+        ChairParams(x_G=0.41)
+    with pytest.raises(ParameterError, match=r"d = 0\.45 m: must be < x_s = 0\.45 m"):
+        ChairParams(d=0.45)
 
 
 @pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])

@@ -71,10 +71,17 @@ class ChairParams(Parameters):
     psi0: float = param(0.0, "rad", "initial heading of body x from floor x, CCW")
 
     def check(self) -> None:
-        """Cross-field checks: the centre of mass between the rear axle and the casters; WSL does not turn."""
-        if self.x_G > self.x_s:
-            raise ParameterError(f"ChairParams.x_G = {self.x_G!r} m: must be <= x_s = {self.x_s!r} m "
-                                 "(centre of mass behind the casters, else the caster load exceeds the weight)")
+        """Cross-field checks: the casters' contacts ahead of O, the centre of mass between them and the rear axle.
+
+        WSL does not turn.
+        """
+        if self.d >= self.x_s:
+            raise ParameterError(f"ChairParams.d = {self.d!r} m: must be < x_s = {self.x_s!r} m "
+                                 "(the casters' contacts ahead of the rear axle)")
+        if self.x_G > self.x_s - self.d:
+            raise ParameterError(f"ChairParams.x_G = {self.x_G!r} m: must be <= x_s - d = {self.x_s - self.d!r} m "
+                                 "(centre of mass behind the trailing casters' contacts, else the caster load "
+                                 "exceeds the weight)")
         if self.model == "WSL" and self.omega0 != 0.0:
             raise ParameterError(f"ChairParams.omega0 = {self.omega0!r} rad/s: must be 0 with model = WSL "
                                  "(the straight-line model has no yaw)")
@@ -137,13 +144,27 @@ def turning_radius(v: float, omega: float) -> float:
 
 
 def static_loads(p: ChairParams) -> tuple[float, float]:
-    """Total normal loads [N] on the rear wheels and on the casters: N_c = N x_G/x_s, N_r = N − N_c (§0).
+    """Total normal loads [N] on the rear wheels and on the trailing casters: N_c = N x_G/(x_s − d), N_r = N − N_c.
 
-    N = m g cos β on a slope β.
+    The casters (φ = 0) touch the floor a trail d behind their swivel axes (models.md §0, static loads);
+    N = m g cos β on a slope β. WSL and IRE, whose casters always trail, use this split; WSC moves it with the
+    caster angles (:func:`caster_loads`).
     """
     weight = p.m * p.g * math.cos(p.slope)
-    n_c = weight * p.x_G / p.x_s
+    n_c = weight * p.x_G / (p.x_s - p.d)
     return weight - n_c, n_c
+
+
+def caster_loads(
+    half_moment: float, x_s: float, d: float, cos_L: FloatOrArray, cos_R: FloatOrArray,
+) -> tuple[FloatOrArray, FloatOrArray]:
+    """Normal loads [N] of the left and right casters at their contacts x_s − d cos φ ahead of O (models.md §0).
+
+    Each caster carries half of the weight's moment about the rear axle, ``half_moment`` = N x_G/2 [N.m]:
+    N_c,i = N x_G / (2 (x_s − d cos φ_i)), so that Σ N_c,i (x_s − d cos φ_i) = N x_G (pitch balance) and, with
+    both trailing, N_c = N x_G/(x_s − d) (:func:`static_loads`). ``cos_L``, ``cos_R`` are cos φ.
+    """
+    return half_moment / (x_s - d * cos_L), half_moment / (x_s - d * cos_R)
 
 
 Resistance = tuple[float, float, float]
@@ -155,8 +176,9 @@ class Coefficients(NamedTuple):
 
     ``m_v`` [kg] and ``m_w`` [kg.m2] are the generalised inertias of the (v, ω) equations: for WSC (W1, W2)
     m + 2 I_w/r² and J_O + 2 I_w b²/r² with J_O = J_G + m x_G²; for IRE m_eq and m_eq b² (the yaw inertia it
-    renders whatever the real one); for WSL ω ≡ 0 (m_w = inf). ``fixed`` are the resistances that do not depend
-    on the caster angles; ``f_c`` [N] is the drag of one caster (WSC only, else 0).
+    renders whatever the real one); for WSL ω ≡ 0 (m_w = inf). ``fixed`` are the resistances of IRE and WSL,
+    whose casters always trail; WSC's depend on the caster angles through the loads (:func:`contact_resistances`),
+    from ``weight`` [N] (m g cos β), ``half_moment`` [N.m] (weight × x_G/2), ``mu_r``, ``mu_c`` and ``c_s`` [m].
     """
 
     wsl: bool
@@ -168,29 +190,33 @@ class Coefficients(NamedTuple):
     m_xg: float
     drag: float
     f_slope: float
-    f_c: float
     x_s: float
     y_s: float
+    d: float
     v_eps: float
     fixed: tuple[Resistance, ...]
+    weight: float
+    half_moment: float
+    mu_r: float
+    mu_c: float
+    c_s: float
 
 
 def coefficients(p: ChairParams) -> Coefficients:
     """The coefficients of the chosen model (models.md §2).
 
     Resistances: WSC has the rear rolling resistance R_i = μ_r (N_r/2) s(v_i) with v_L,R = v ∓ b ω, the yaw
-    scrub torque c_s N_r s(ω) and the caster drag (:func:`caster_resistances`); IRE splits the rear and caster
-    resistance equally on the two wheels; WSL lumps them into one.
+    scrub torque c_s N_r s(ω) and the caster drag, with the loads where the casters touch the floor
+    (:func:`contact_resistances`); IRE splits the rear and caster resistance equally on the two wheels; WSL lumps
+    them into one (both with the trailing casters' split, :func:`static_loads`).
     """
     n_r, n_c = static_loads(p)
     m_v = p.m + 2.0 * p.I_w / p.r**2
     total = p.mu_r * n_r + p.mu_c * n_c
-    fixed: tuple[Resistance, ...]
+    weight = p.m * p.g * math.cos(p.slope)
+    fixed: tuple[Resistance, ...] = ()
     if p.model == "WSC":
         m_w = p.J_G + p.m * p.x_G**2 + 2.0 * p.I_w * p.b**2 / p.r**2
-        fixed = ((p.mu_r * n_r / 2, 1.0, -p.b), (p.mu_r * n_r / 2, 1.0, p.b))
-        if p.c_s > 0.0:
-            fixed += ((p.c_s * n_r, 0.0, 1.0),)
     elif p.model == "IRE":
         m_w, fixed = m_v * p.b**2, ((total / 2, 1.0, -p.b), (total / 2, 1.0, p.b))
     else:
@@ -198,22 +224,35 @@ def coefficients(p: ChairParams) -> Coefficients:
     wsc = p.model == "WSC"
     return Coefficients(
         wsl=p.model == "WSL", ire=p.model == "IRE", r=p.r, b=p.b, m_v=m_v, m_w=m_w, m_xg=p.m * p.x_G if wsc else 0.0,
-        drag=0.5 * p.rho * p.CdA, f_slope=p.m * p.g * math.sin(p.slope), f_c=p.mu_c * n_c / 2 if wsc else 0.0,
-        x_s=p.x_s, y_s=p.y_s, v_eps=p.v_eps, fixed=fixed,
+        drag=0.5 * p.rho * p.CdA, f_slope=p.m * p.g * math.sin(p.slope), x_s=p.x_s, y_s=p.y_s, d=p.d,
+        v_eps=p.v_eps, fixed=fixed, weight=weight, half_moment=weight * p.x_G / 2.0 if wsc else 0.0,
+        mu_r=p.mu_r, mu_c=p.mu_c if wsc else 0.0, c_s=p.c_s if wsc else 0.0,
     )
 
 
-def caster_resistances(c: Coefficients, phi_L: float, phi_R: float) -> tuple[Resistance, ...]:
-    """Caster drag of WSC: F_c = −μ_c (N_c/2) s(u_c) (cos φ, sin φ), u_c = v_sx cos φ + v_sy sin φ (§1, §2).
+def contact_resistances(c: Coefficients, phi_L: float, phi_R: float) -> tuple[Resistance, ...]:
+    """The resistances of the model at caster angles φ_L, φ_R (models.md §0, §1, §2); IRE and WSL: ``c.fixed``.
 
-    Its generalised direction follows from the swivel velocity (v − ω y, ω x_s) of the caster at y = ±y_s:
-    a = (cos φ, x_s sin φ − y cos φ). The force acts through the swivel axis and the contact point alike.
-    Empty for IRE and WSL, which have no casters.
+    WSC: the loads follow the casters' contacts (:func:`caster_loads`), N_r = N − N_c,L − N_c,R; the rear
+    wheels resist with μ_r N_r/2 along v ∓ b ω, the yaw scrub with c_s N_r along ω, and each caster with
+    F_c = −μ_c N_c,i s(u_c) (cos φ, sin φ), u_c = v_sx cos φ + v_sy sin φ, along its heading. Its generalised
+    direction follows from the swivel velocity (v − ω y, ω x_s) of the caster at y = ±y_s:
+    a = (cos φ, x_s sin φ − y cos φ). Applied at the contact C = S − d (cos φ, sin φ) the force has the same
+    moment about O, (x_s − d cos φ) sin φ − (y − d sin φ) cos φ: its line of action runs through both, so the
+    contact's trail moves the load and with it the force, not the arm. No caster drag where μ_c or x_G is 0.
     """
-    if c.f_c == 0.0:
-        return ()
+    if c.fixed:
+        return c.fixed
     c_l, s_l, c_r, s_r = math.cos(phi_L), math.sin(phi_L), math.cos(phi_R), math.sin(phi_R)
-    return ((c.f_c, c_l, c.x_s * s_l - c.y_s * c_l), (c.f_c, c_r, c.x_s * s_r + c.y_s * c_r))
+    n_l, n_r = caster_loads(c.half_moment, c.x_s, c.d, c_l, c_r)
+    rear = c.weight - n_l - n_r
+    f_r = c.mu_r * rear / 2
+    res: tuple[Resistance, ...] = ((f_r, 1.0, -c.b), (f_r, 1.0, c.b))
+    if c.c_s > 0.0:
+        res += ((c.c_s * rear, 0.0, 1.0),)
+    if c.mu_c * c.half_moment == 0.0:
+        return res
+    return (*res, (c.mu_c * n_l, c_l, c.x_s * s_l - c.y_s * c_l), (c.mu_c * n_r, c_r, c.x_s * s_r + c.y_s * c_r))
 
 
 def driving_forces(c: Coefficients, v: float, omega: float, M_L: float, M_R: float) -> tuple[float, float]:
@@ -270,7 +309,7 @@ def resistance_forces(
 def derivatives(c: Coefficients, v: float, omega: float, inputs: ChairInputs) -> tuple[float, float]:
     """(v̇ [m/s2], ω̇ [rad/s2]) of the continuous model: (W1), (W2), or the IRE / WSL forms."""
     q_v, q_w = driving_forces(c, v, omega, inputs.M_L, inputs.M_R)
-    res = c.fixed + caster_resistances(c, inputs.phi_L, inputs.phi_R)
+    res = contact_resistances(c, inputs.phi_L, inputs.phi_R)
     r_v, r_w, *_ = resistance_forces(v, omega, res, c.v_eps)
     return (q_v + r_v) / c.m_v, (0.0 if c.wsl else (q_w + r_w) / c.m_w)
 
@@ -285,7 +324,7 @@ def power_balance(c: Coefficients, v: float, omega: float, inputs: ChairInputs) 
     omega_L, omega_R = (v / c.r, v / c.r) if c.wsl else wheel_speeds(v, omega, c.r, c.b)
     speeds = (abs(v - c.b * omega), abs(v + c.b * omega)) if c.ire else (abs(v),)
     lost = c.drag * sum(s**3 for s in speeds) / len(speeds) + c.f_slope * v
-    for f, a_v, a_w in c.fixed + caster_resistances(c, inputs.phi_L, inputs.phi_R):
+    for f, a_v, a_w in contact_resistances(c, inputs.phi_L, inputs.phi_R):
         w = a_v * v + (0.0 if c.wsl else a_w * omega)
         lost += f * math.tanh(w / c.v_eps) * w
     return inputs.M_L * omega_L + inputs.M_R * omega_R, lost
@@ -322,7 +361,7 @@ class Wheelchair(Model[ChairParams, ChairState, ChairInputs, ChairOutputs]):
         self.coefficients = c = coefficients(self.params)
         self._h_max, self._r, self._b = self.params.h_max, c.r, c.b
         # Largest |a_ω| of any resistance: bounds how much a step (Δv, Δω) changes a contact speed.
-        self._reach = max([abs(a_w) for _, _, a_w in c.fixed] + [math.hypot(c.x_s, c.y_s)])
+        self._reach = max([abs(a_w) for _, _, a_w in contact_resistances(c, 0.0, 0.0)] + [math.hypot(c.x_s, c.y_s)])
 
     def initial_state(self, **values: float) -> ChairState:
         """The state at the parameters' initial speeds and pose (v0, omega0, x0, y0, psi0), wheel angles 0.
@@ -344,7 +383,7 @@ class Wheelchair(Model[ChairParams, ChairState, ChairInputs, ChairOutputs]):
         """
         c = self.coefficients
         M_L, M_R, phi_L, phi_R = inputs
-        res = c.fixed + caster_resistances(c, phi_L, phi_R)
+        res = contact_resistances(c, phi_L, phi_R)
         n = 1 if h <= self._h_max else math.ceil(h / self._h_max - 1e-9)
         hs = h / n
         v, w, x, y, psi, th_l, th_r = state

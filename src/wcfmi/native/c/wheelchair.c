@@ -15,9 +15,9 @@
 #include "wcfmi_kernel.h"
 #include "wcfmi_py.h"
 
-/* Fixed resistances (rear wheels, yaw scrub) plus the two casters. */
-#define MAX_FIXED 3
-#define MAX_RESISTANCES (MAX_FIXED + 2)
+/* Fixed resistances of IRE and WSL (at most two); WSC's rear wheels, yaw scrub and two casters. */
+#define MAX_FIXED 2
+#define MAX_RESISTANCES 5
 
 /* A Coulomb resistance F s(w) acting on the contact speed w = a_v v + a_w omega (Python's Resistance). */
 typedef struct {
@@ -29,18 +29,20 @@ typedef struct {
 /* What Coefficients holds (models.md §2), the Python model's _reach and h_max: derived once by setup. */
 typedef struct {
     int wsl, ire;
-    double r, b, m_v, m_w, m_xg, drag, f_slope, f_c, x_s, y_s, v_eps;
+    double r, b, m_v, m_w, m_xg, drag, f_slope, x_s, y_s, d, v_eps;
+    double weight, half_moment, mu_r, mu_c, c_s; /* WSC's loads at the contacts (contact_resistances) */
     double reach; /* largest |a_w| of any resistance [m] */
     double h_max; /* [s] */
     size_t n_fixed;
     resistance fixed[MAX_FIXED];
 } derived;
 
-/* static_loads (models.md §0): total normal loads on the rear wheels and on the casters, N = m g cos(slope). */
+/* static_loads (models.md §0): total normal loads on the rear wheels and on the trailing casters, whose contacts
+ * are at x_s - d: N_c = N x_G / (x_s - d), N = m g cos(slope). */
 static void static_loads(const wc_wheelchair_params *p, double *n_r, double *n_c)
 {
     double weight = p->m * p->g * cos(p->slope);
-    *n_c = weight * p->x_G / p->x_s;
+    *n_c = weight * p->x_G / (p->x_s - p->d);
     *n_r = weight - *n_c;
 }
 
@@ -53,22 +55,33 @@ static void add_fixed(derived *c, double f, double a_v, double a_w)
     k->a_w = a_w;
 }
 
-/* ChairParams.check (the centre of mass between the rear axle and the casters; WSL does not turn), then
+/* ChairParams.check (the casters' contacts ahead of O, the centre of mass behind them; WSL does not turn), then
  * coefficients (models.md §2: inertias m_v, m_w of (W1), (W2) or of the IRE / WSL forms, and the resistances)
  * and Wheelchair._reach. */
+static size_t resistances(const derived *c, double phi_L, double phi_R, resistance *res);
+
 static int setup(const double *params, void *out, char *msg, size_t len)
 {
     const wc_wheelchair_params *p = (const wc_wheelchair_params *)params;
     derived *c = (derived *)out;
-    double n_r, n_c, total, reach;
+    double n_r, n_c, total, weight, reach;
     int wsc = p->model == WC_WHEELCHAIR_MODEL_WSC;
-    size_t k;
-    if (p->x_G > p->x_s) {
-        char x_g[WC_REPR_LEN], x_s[WC_REPR_LEN];
-        wc_py_repr(p->x_G, x_g, sizeof x_g);
+    resistance res[MAX_RESISTANCES];
+    size_t k, n_res;
+    if (p->d >= p->x_s) {
+        char d[WC_REPR_LEN], x_s[WC_REPR_LEN];
+        wc_py_repr(p->d, d, sizeof d);
         wc_py_repr(p->x_s, x_s, sizeof x_s);
-        snprintf(msg, len, "ChairParams.x_G = %s m: must be <= x_s = %s m (centre of mass behind the casters, "
-                 "else the caster load exceeds the weight)", x_g, x_s);
+        snprintf(msg, len, "ChairParams.d = %s m: must be < x_s = %s m (the casters' contacts ahead of the rear "
+                 "axle)", d, x_s);
+        return WC_ERROR;
+    }
+    if (p->x_G > p->x_s - p->d) {
+        char x_g[WC_REPR_LEN], arm[WC_REPR_LEN];
+        wc_py_repr(p->x_G, x_g, sizeof x_g);
+        wc_py_repr(p->x_s - p->d, arm, sizeof arm);
+        snprintf(msg, len, "ChairParams.x_G = %s m: must be <= x_s - d = %s m (centre of mass behind the trailing "
+                 "casters' contacts, else the caster load exceeds the weight)", x_g, arm);
         return WC_ERROR;
     }
     if (p->model == WC_WHEELCHAIR_MODEL_WSL && p->omega0 != 0.0) {
@@ -84,12 +97,9 @@ static int setup(const double *params, void *out, char *msg, size_t len)
     c->ire = p->model == WC_WHEELCHAIR_MODEL_IRE;
     c->m_v = p->m + 2.0 * p->I_w / wc_py_pow(p->r, 2.0);
     total = p->mu_r * n_r + p->mu_c * n_c;
+    weight = p->m * p->g * cos(p->slope);
     if (wsc) {
         c->m_w = p->J_G + p->m * wc_py_pow(p->x_G, 2.0) + 2.0 * p->I_w * wc_py_pow(p->b, 2.0) / wc_py_pow(p->r, 2.0);
-        add_fixed(c, p->mu_r * n_r / 2, 1.0, -p->b);
-        add_fixed(c, p->mu_r * n_r / 2, 1.0, p->b);
-        if (p->c_s > 0.0)
-            add_fixed(c, p->c_s * n_r, 0.0, 1.0);
     } else if (c->ire) {
         c->m_w = c->m_v * wc_py_pow(p->b, 2.0);
         add_fixed(c, total / 2, 1.0, -p->b);
@@ -103,40 +113,66 @@ static int setup(const double *params, void *out, char *msg, size_t len)
     c->m_xg = wsc ? p->m * p->x_G : 0.0;
     c->drag = 0.5 * p->rho * p->CdA;
     c->f_slope = p->m * p->g * sin(p->slope);
-    c->f_c = wsc ? p->mu_c * n_c / 2 : 0.0;
     c->x_s = p->x_s;
     c->y_s = p->y_s;
+    c->d = p->d;
     c->v_eps = p->v_eps;
     c->h_max = p->h_max;
-    /* Python's max over [|a_w| of the fixed resistances] + [hypot(x_s, y_s)]: the first largest. */
-    reach = fabs(c->fixed[0].a_w);
-    for (k = 1; k < c->n_fixed; ++k)
-        if (fabs(c->fixed[k].a_w) > reach)
-            reach = fabs(c->fixed[k].a_w);
+    c->weight = weight;
+    c->half_moment = wsc ? weight * p->x_G / 2.0 : 0.0;
+    c->mu_r = p->mu_r;
+    c->mu_c = wsc ? p->mu_c : 0.0;
+    c->c_s = wsc ? p->c_s : 0.0;
+    /* Python's max over [|a_w| of the resistances at phi = 0] + [hypot(x_s, y_s)]: the first largest. */
+    n_res = resistances(c, 0.0, 0.0, res);
+    reach = fabs(res[0].a_w);
+    for (k = 1; k < n_res; ++k)
+        if (fabs(res[k].a_w) > reach)
+            reach = fabs(res[k].a_w);
     if (hypot(c->x_s, c->y_s) > reach)
         reach = hypot(c->x_s, c->y_s);
     c->reach = reach;
     return WC_OK;
 }
 
-/* caster_resistances (models.md §1, §2): the caster drag of WSC along each caster's heading, appended to the
- * fixed resistances in res; returns how many resistances res holds. */
+/* Appends a resistance to res[*n]. */
+static void add(resistance *res, size_t *n, double f, double a_v, double a_w)
+{
+    res[*n].f = f;
+    res[*n].a_v = a_v;
+    res[*n].a_w = a_w;
+    ++*n;
+}
+
+/* contact_resistances (models.md §0-§2): IRE and WSL, the fixed resistances; WSC, with the loads where the casters
+ * touch the floor (caster_loads: each carries half_moment / (x_s - d cos phi)), the rear wheels (mu_r N_r / 2),
+ * the yaw scrub (c_s N_r) and, unless mu_c or x_G is 0, the casters' drag along their headings. Returns how many
+ * resistances res holds. */
 static size_t resistances(const derived *c, double phi_L, double phi_R, resistance *res)
 {
-    size_t n = c->n_fixed;
-    memcpy(res, c->fixed, n * sizeof *res);
-    if (c->f_c == 0.0)
-        return n;
-    {
-        double c_l = cos(phi_L), s_l = sin(phi_L), c_r = cos(phi_R), s_r = sin(phi_R);
-        res[n].f = c->f_c;
-        res[n].a_v = c_l;
-        res[n].a_w = c->x_s * s_l - c->y_s * c_l;
-        res[n + 1].f = c->f_c;
-        res[n + 1].a_v = c_r;
-        res[n + 1].a_w = c->x_s * s_r + c->y_s * c_r;
+    size_t n = 0;
+    double c_l, s_l, c_r, s_r, n_l, n_r, rear, f_r;
+    if (c->n_fixed) {
+        memcpy(res, c->fixed, c->n_fixed * sizeof *res);
+        return c->n_fixed;
     }
-    return n + 2;
+    c_l = cos(phi_L);
+    s_l = sin(phi_L);
+    c_r = cos(phi_R);
+    s_r = sin(phi_R);
+    n_l = c->half_moment / (c->x_s - c->d * c_l);
+    n_r = c->half_moment / (c->x_s - c->d * c_r);
+    rear = c->weight - n_l - n_r;
+    f_r = c->mu_r * rear / 2;
+    add(res, &n, f_r, 1.0, -c->b);
+    add(res, &n, f_r, 1.0, c->b);
+    if (c->c_s > 0.0)
+        add(res, &n, c->c_s * rear, 0.0, 1.0);
+    if (c->mu_c * c->half_moment == 0.0)
+        return n;
+    add(res, &n, c->mu_c * n_l, c_l, c->x_s * s_l - c->y_s * c_l);
+    add(res, &n, c->mu_c * n_r, c_r, c->x_s * s_r + c->y_s * c_r);
+    return n;
 }
 
 /* driving_forces: the smooth right-hand sides of (W1), (W2): hand moments, gyroscopic terms m x_G omega^2 and
