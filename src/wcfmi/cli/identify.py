@@ -1,0 +1,82 @@
+"""``wcfmi identify RECORDING``: fit the chair models to a SmartWheel trial and print the velocity-estimation table.
+
+One instrumented wheel, symmetric pushing assumed (both wheels get its moment and speed). The trial is cut in
+two at ``--split``: every model is fitted (output error) on the first part and checked on the second; the
+equation-error fit of the first part is printed beside the output-error one, with its conditioning.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import math
+from typing import Any
+
+import numpy as np
+
+
+def add_verbs(verbs: Any) -> None:
+    """Add ``identify`` to the sub-parsers ``verbs``."""
+    p = verbs.add_parser("identify", help="fit WSL / IRE / WSC to a SmartWheel recording; velocity-estimation table")
+    p.add_argument("recording", metavar="RECORDING", help="SmartWheel CSV export or SD-card .txt (one wheel)")
+    p.add_argument("--baseline", metavar="FILE", help="baseline trial (nobody on the pushrims) whose angle-"
+                   "dependent offsets are removed from the recording first")
+    p.add_argument("--model", action="append", choices=("WSL", "IRE", "WSC"), help="models to fit "
+                   "(repeatable; default all three; the first one is written by --ssv)")
+    p.add_argument("--split", type=float, metavar="T", help="fit on t < T, check on t >= T [s] (default: the "
+                   "middle)")
+    p.add_argument("--starts", type=int, default=3, metavar="N", help="starts of the output-error search (default 3)")
+    p.add_argument("--decimate", type=int, default=4, metavar="K", help="keep every K-th sample (moments averaged; "
+                   "default 4: 60 Hz)")
+    p.add_argument("--ssv", metavar="FILE.ssv", help="write the fitted chair as a parameter set for the SSP's chair")
+    p.add_argument("--plot", metavar="FILE.png", help="draw measured vs predicted wheel speeds on the check part")
+    p.set_defaults(func=identify)
+
+
+def identify(args: argparse.Namespace) -> int:
+    """Run the fits and print the tables."""
+    from wcfmi.errors import InputError
+    from wcfmi.identify import velocity
+    from wcfmi.identify.equation_error import fit_equation_error
+    from wcfmi.identify.paramset import write_chair_ssv
+    from wcfmi.identify.trial import from_recording
+    from wcfmi.models.wheelchair import ChairParams
+    from wcfmi.recordings.smartwheel import read_smartwheel_csv, read_smartwheel_sd
+
+    def read(path: str) -> Any:
+        return read_smartwheel_sd(path) if path.lower().endswith(".txt") else read_smartwheel_csv(path)
+
+    recording = read(args.recording)
+    if args.baseline:
+        recording = recording.remove_offsets(baseline=read(args.baseline))
+    if args.decimate < 1 or args.starts < 1:
+        raise InputError(f"--decimate = {args.decimate}, --starts = {args.starts}: both must be >= 1")
+    trial = from_recording(recording).decimate(args.decimate)
+    split = args.split if args.split is not None else 0.5 * (trial.time[0] + trial.time[-1])
+    fit_on, check_on = trial.window(-math.inf, split, "fit part"), trial.window(split, math.inf, "check part")
+    models = args.model or ["WSL", "IRE", "WSC"]
+    start = ChairParams(model=models[0], h_max=1.0 / trial.rate)
+    print(f"{args.recording}: {len(trial)} samples at {trial.rate:g} Hz, one instrumented wheel, symmetric "
+          f"pushing assumed; fit on t < {split:g} s, check on t >= {split:g} s; held: r = {start.r} m, "
+          f"I_w = {start.I_w} kg.m2, mu_c = {start.mu_c} (WSL, IRE)")
+    logging.getLogger("wcfmi.identify").setLevel(logging.ERROR)  # the flags are printed below
+    fits, rows = velocity.held_out(fit_on, [fit_on, check_on], start, models=models, starts=args.starts)
+    print("\noutput error (wheel-speed least squares):")
+    for model, fit in fits.items():
+        values = ", ".join(f"{n} = {v:.4g} ± {s:.2g}" if np.isfinite(s) else f"{n} = {v:.4g} (not identifiable)"
+                           for n, v, s in zip(fit.names, fit.values, fit.stderr, strict=True))
+        print(f"  {model}: {values}; RMS error {fit.rms:.4f} m/s = {100 * fit.relative_rms:.2f} % of RMS speed")
+    eq = fit_equation_error(fit_on, start)
+    terms = ", ".join(f"{n} = {eq.value(n):.4g}" for n in eq.kept)
+    print(f"equation error (W1, zero-lag filtered v, v̇): {terms}; condition number {eq.condition:.3g}; "
+          f"v̇ noise without the filter {100 * eq.acceleration_noise:.0f} % of its RMS")
+    print("\nvelocity estimation (fitted on the fit part):")
+    print(velocity.format_table(rows))
+    if args.ssv:
+        path = write_chair_ssv(args.ssv, fits[models[0]].params,
+                               description=f"{models[0]} fitted to {args.recording} (wcfmi identify)")
+        print(f"\n{models[0]} fit written to {path} (wcfmi run ssp/Overground.ssd --parameter-set chair={path})")
+    if args.plot:
+        velocity.plot(fits, check_on, args.plot)
+        print(f"plot: {args.plot}")
+    return 0

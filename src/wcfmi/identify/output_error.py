@@ -1,0 +1,159 @@
+"""Output error: the chair's parameters that make its simulated wheel speeds match the measured ones (thesis 4.4).
+
+The model is simulated from the measured hand moments (:func:`~wcfmi.identify.predict.predict_wheel_speeds`)
+and the wheel-speed error minimised by ``scipy.optimize.least_squares`` within bounds, from several starts.
+Standard errors and correlations come from the Jacobian at the optimum, with the residual variance inflated by
+the residuals' correlation time (the filtered, simulated speeds are not white). A parameter whose Jacobian column is
+(nearly) zero or a combination of the others is *not identifiable from the trial*: it is flagged, logged as a
+warning, kept at its start value and given an infinite standard error (yaw inertia from a straight line).
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import OptimizeResult, least_squares
+
+from wcfmi.identify.predict import speed_error
+from wcfmi.identify.trial import Trial
+from wcfmi.models.wheelchair import ChairParams
+
+log = logging.getLogger(__name__)
+
+Array = NDArray[np.float64]
+
+FREE: dict[str, tuple[str, ...]] = {"WSL": ("m", "mu_r"), "IRE": ("m", "mu_r"), "WSC": ("m", "J_G", "mu_r", "mu_c")}
+"""Parameters fitted by default per model. WSL and IRE see the rear and caster resistance as one sum: μ_c is held
+(at its start value) and μ_r takes what the sum leaves."""
+
+BOUNDS: dict[str, tuple[float, float]] = {"m": (20.0, 300.0), "J_G": (0.3, 40.0), "mu_r": (0.0, 0.1),
+                                          "mu_c": (0.0, 0.2), "x_G": (0.0, 0.3), "CdA": (0.0, 2.0)}
+"""Search bounds [the parameter's unit]: wide around every real chair and user."""
+
+_IDENTIFIABLE = 1e-6
+"""A column whose share of the Jacobian's spectrum (singular value / largest, columns scaled) is below this."""
+
+
+@dataclass(frozen=True)
+class Fit:
+    """An output-error fit: values, standard errors, correlations, and how well the speeds match."""
+
+    params: ChairParams
+    names: tuple[str, ...]
+    values: Array
+    stderr: Array
+    correlation: Array
+    rms: float
+    rms_speed: float
+    unidentifiable: tuple[str, ...]
+    starts: int
+    cost: float
+    least_squares: OptimizeResult = field(repr=False, compare=False)
+
+    @property
+    def relative_rms(self) -> float:
+        """RMS(e)/RMS(measured ground speed) [1]."""
+        return self.rms / self.rms_speed
+
+
+def fit_output_error(trial: Trial, start: ChairParams, *, free: tuple[str, ...] | None = None, starts: int = 3,
+                     seed: int = 0) -> Fit:
+    """Fit ``free`` parameters of ``start`` (default :data:`FREE` of its model) to the trial's wheel speeds.
+
+    The first start is ``start`` itself, the others are drawn uniformly within :data:`BOUNDS` (seeded); the
+    lowest cost wins. Residuals are the speed errors r Δω [m/s] of the measured wheels at every sample.
+    """
+    names = tuple(free if free is not None else FREE[start.model])
+    low = np.array([BOUNDS[n][0] for n in names])
+    high = np.array([BOUNDS[n][1] for n in names])
+    scale = np.array([max(abs(getattr(start, n)), 0.1 * (BOUNDS[n][1] - BOUNDS[n][0])) for n in names])
+
+    def residuals(z: Array) -> Array:
+        return speed_error(start.replace(**dict(zip(names, (z * scale).tolist(), strict=True))), trial).ravel()
+
+    rng = np.random.default_rng(seed)
+    first = np.clip([getattr(start, n) for n in names], low, high)
+    guesses = [first] + [rng.uniform(low, high) for _ in range(starts - 1)]
+    best = None
+    for guess in guesses:
+        result = least_squares(residuals, guess / scale, bounds=(low / scale, high / scale), x_scale="jac",
+                               xtol=1e-10, ftol=1e-10, diff_step=1e-6)
+        if best is None or result.cost < best.cost:
+            best = result
+    assert best is not None
+    _, _, flagged = _uncertainty(best.jac / scale, best.fun, names)
+    if flagged:  # held at their start values, the others fitted again from where the search ended
+        for name in flagged:
+            log.warning("%s: %s is not identifiable from trial %s (its effect on the wheel speeds is nil or "
+                        "another parameter's); held at %g", start.model, name, trial.name, getattr(start, name))
+        kept = [i for i, n in enumerate(names) if n not in flagged]
+        held = start.replace(**{n: v for n, v in zip(names, (best.x * scale).tolist(), strict=True)
+                                if n not in flagged})
+        if kept:
+            inner = fit_output_error(trial, held, free=tuple(names[i] for i in kept), starts=1)
+            best = inner.least_squares
+        values = np.array([getattr(start, n) for n in names], dtype=float)
+        stderr, correlation = np.full(len(names), np.inf), np.full((len(names), len(names)), np.nan)
+        if kept:
+            values[kept] = inner.values
+            stderr[kept] = inner.stderr
+            correlation[np.ix_(kept, kept)] = inner.correlation
+    else:
+        values = best.x * scale
+        stderr, correlation, _ = _uncertainty(best.jac / scale, best.fun, names)
+    params = start.replace(**dict(zip(names, values.tolist(), strict=True)))
+    error = speed_error(params, trial)
+    speeds = params.r * trial.measured_speeds()
+    return Fit(params, names, values, stderr, correlation, float(np.sqrt(np.mean(error**2))),
+               float(np.sqrt(np.mean(speeds**2))), flagged, len(guesses), float(best.cost), best)
+
+
+def correlation_time(residual: Array) -> float:
+    """Integrated autocorrelation time τ = 1 + 2 Σ ρ_k [samples], summed while ρ_k > 0 (at least 1).
+
+    Residuals of a simulated speed are far from white (quantisation filtered by the velocity estimate, input
+    noise integrated by the model): treating them as independent would shrink the standard errors by √τ.
+    """
+    r = residual - residual.mean()
+    n = len(r)
+    spectrum = np.fft.rfft(r, 2 * n)
+    acf = np.fft.irfft(spectrum * np.conj(spectrum))[:n]
+    if acf[0] <= 0.0:
+        return 1.0
+    rho = acf[1:] / acf[0]
+    stop = int(np.argmax(rho <= 0.0)) if np.any(rho <= 0.0) else len(rho)
+    return max(1.0, 1.0 + 2.0 * float(np.sum(rho[:stop])))
+
+
+def _uncertainty(jac: Array, residual: Array, names: tuple[str, ...]) -> tuple[Array, Array, tuple[str, ...]]:
+    """Standard errors, correlations and the unidentifiable parameters from the Jacobian at the optimum.
+
+    cov = s² (JᵀJ)⁻¹ over the identifiable columns, s² = Σe²/(n − p) × τ with τ the residuals' integrated
+    correlation time in samples (:func:`correlation_time`): n/τ samples are independent.
+    """
+    n, p = jac.shape
+    norms = np.linalg.norm(jac, axis=0)
+    flagged = [i for i in range(p) if norms[i] <= _IDENTIFIABLE * max(norms.max(), 1e-300)]
+    keep = [i for i in range(p) if i not in flagged]
+    while keep:  # drop the column that the others explain best while the scaled Jacobian is rank-deficient
+        scaled = jac[:, keep] / norms[keep]
+        sv = np.linalg.svd(scaled, compute_uv=False)
+        if sv[-1] > _IDENTIFIABLE * 1e3 * sv[0]:
+            break
+        _, _, vt = np.linalg.svd(scaled)
+        null = np.abs(vt[-1])  # the combination that does nothing: of those in it, the last parameter yields
+        worst = keep[int(np.nonzero(null >= 0.5 * null.max())[0][-1])]
+        flagged.append(worst)
+        keep.remove(worst)
+    s2 = float(np.dot(residual, residual)) / max(n - len(keep), 1) * correlation_time(residual)
+    stderr = np.full(p, np.inf)
+    correlation = np.full((p, p), np.nan)
+    if keep:
+        cov = s2 * np.linalg.inv(jac[:, keep].T @ jac[:, keep])
+        se = np.sqrt(np.diag(cov))
+        stderr[keep] = se
+        correlation[np.ix_(keep, keep)] = cov / np.outer(se, se)
+    return stderr, correlation, tuple(names[i] for i in sorted(flagged))
