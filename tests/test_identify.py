@@ -222,3 +222,5 @@ def test_wcfmi_identify_prints_the_tables(tmp_path: Path, capsys):
     text = capsys.readouterr().out
     assert "symmetric pushing assumed" in text and "WSL: m = " in text and "condition number" in text
     assert "WSL   check part" in text and ssv.exists()
+    assert cli.main(["identify", str(tmp_path / "missing.csv")]) == 2
+    assert capsys.readouterr().err.strip() == f"wcfmi: error: {tmp_path / 'missing.csv'}: no such recording"

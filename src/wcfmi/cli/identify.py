@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import logging
 import math
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -35,7 +36,7 @@ def add_verbs(verbs: Any) -> None:
 
 def identify(args: argparse.Namespace) -> int:
     """Run the fits and print the tables."""
-    from wcfmi.errors import InputError
+    from wcfmi.errors import InputError, MissingFileError
     from wcfmi.identify import velocity
     from wcfmi.identify.equation_error import fit_equation_error
     from wcfmi.identify.paramset import write_chair_ssv
@@ -44,6 +45,8 @@ def identify(args: argparse.Namespace) -> int:
     from wcfmi.recordings.smartwheel import read_smartwheel_csv, read_smartwheel_sd
 
     def read(path: str) -> Any:
+        if not Path(path).is_file():
+            raise MissingFileError(f"{path}: no such recording")
         return read_smartwheel_sd(path) if path.lower().endswith(".txt") else read_smartwheel_csv(path)
 
     recording = read(args.recording)
