@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import OptimizeResult, least_squares
 
+from wcfmi.errors import InputError
 from wcfmi.identify.predict import speed_error
 from wcfmi.identify.trial import Trial
 from wcfmi.models.wheelchair import ChairParams
@@ -66,6 +67,8 @@ def fit_output_error(trial: Trial, start: ChairParams, *, free: tuple[str, ...] 
     The first start is ``start`` itself, the others are drawn uniformly within :data:`BOUNDS` (seeded); the
     lowest cost wins. Residuals are the speed errors r Δω [m/s] of the measured wheels at every sample.
     """
+    if starts < 1:
+        raise InputError(f"fit_output_error: starts = {starts!r}: must be >= 1")
     names = tuple(free if free is not None else FREE[start.model])
     low = np.array([BOUNDS[n][0] for n in names])
     high = np.array([BOUNDS[n][1] for n in names])
@@ -77,13 +80,9 @@ def fit_output_error(trial: Trial, start: ChairParams, *, free: tuple[str, ...] 
     rng = np.random.default_rng(seed)
     first = np.clip([getattr(start, n) for n in names], low, high)
     guesses = [first] + [rng.uniform(low, high) for _ in range(starts - 1)]
-    best = None
-    for guess in guesses:
-        result = least_squares(residuals, guess / scale, bounds=(low / scale, high / scale), x_scale="jac",
-                               xtol=1e-10, ftol=1e-10, diff_step=1e-6)
-        if best is None or result.cost < best.cost:
-            best = result
-    assert best is not None
+    results = [least_squares(residuals, guess / scale, bounds=(low / scale, high / scale), x_scale="jac",
+                             xtol=1e-10, ftol=1e-10, diff_step=1e-6) for guess in guesses]
+    best = min(results, key=lambda result: float(result.cost))
     _, _, flagged = _uncertainty(best.jac / scale, best.fun, names)
     if flagged:  # held at their start values, the others fitted again from where the search ended
         for name in flagged:
@@ -101,6 +100,7 @@ def fit_output_error(trial: Trial, start: ChairParams, *, free: tuple[str, ...] 
             values[kept] = inner.values
             stderr[kept] = inner.stderr
             correlation[np.ix_(kept, kept)] = inner.correlation
+            flagged = tuple(n for n in names if n in flagged or n in inner.unidentifiable)
     else:
         values = best.x * scale
         stderr, correlation, _ = _uncertainty(best.jac / scale, best.fun, names)
