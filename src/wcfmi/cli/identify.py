@@ -75,6 +75,8 @@ def identify(args: argparse.Namespace) -> int:
           f"v̇ noise without the filter {100 * eq.acceleration_noise:.0f} % of its RMS")
     print("\nvelocity estimation (fitted on the fit part):")
     print(velocity.format_table(rows))
+    if len(models) > 1:  # from_recording: one wheel, both sides alike
+        print("(one wheel, symmetric pushing: the chair goes straight, where WSL, IRE and WSC give the same speeds)")
     if args.ssv:
         path = write_chair_ssv(args.ssv, fits[models[0]].params,
                                description=f"{models[0]} fitted to {args.recording} (wcfmi identify)")
