@@ -255,6 +255,39 @@ def test_compensator_non_finite_state_is_an_error(compensator: Slave) -> None:
     compensator.unload()
 
 
+def test_kernel_refusals_discard_a_step_or_error_the_instance(unzipped: dict[str, Path]) -> None:
+    """Issue 12, item 3: "Discard for a NaN input with the state kept, fmi2Error with a logged message naming the
+    variable, value and unit for a bad parameter or a non-finite state, never Fatal" - also where the kernel
+    itself refuses a step: a step too long for the motor's sub-steps is a Discard (the next step runs as if it
+    had not been asked), a caster turning beyond any count of pieces an Error (every later step refused)."""
+    if "MotorPlant" not in unzipped or "CasterEstimator" not in unzipped:
+        pytest.skip("no native MotorPlant or CasterEstimator")
+    motor, reference = Slave(unzipped["MotorPlant"], "motor"), Slave(unzipped["MotorPlant"], "reference")
+    motor.start()
+    reference.start()
+    inputs = signals(motor, 20)
+    first = run(motor, inputs[:10])
+    with pytest.raises(FMICallException) as failed:
+        motor.step(0.01, 1e10, inputs[10])
+    assert failed.value.status == DISCARD
+    assert "needs more than 1e12 sub-steps of h_max = 0.001 s" in motor.log[-1][1]
+    assert np.array_equal(np.vstack([first, run(motor, inputs[10:], t0=0.01)]), run(reference, inputs))
+    caster = Slave(unzipped["CasterEstimator"], "caster")
+    caster.start()
+    good = caster.step(0.0, 1e-3, [1.0, 1.0, 0.0, 0.0])
+    with pytest.raises(FMICallException) as failed:
+        caster.step(1e-3, 1e-3, [1e200, 0.0, 0.0, 0.0])
+    assert failed.value.status == ERROR
+    assert "far outside the model's range" in caster.log[-1][1] and "omega = " in caster.log[-1][1]
+    assert caster.outputs() == good
+    with pytest.raises(FMICallException) as failed:
+        caster.step(1e-3, 1e-3, [1.0, 1.0, 0.0, 0.0])
+    assert failed.value.status == ERROR
+    assert FATAL not in statuses(caster) + statuses(motor)
+    for slave in (motor, reference, caster):
+        slave.unload()
+
+
 # --- FMU state, instances, libraries ------------------------------------------------------------------------
 
 @pytest.mark.parametrize("name", NAMES)

@@ -32,6 +32,8 @@ typedef struct instance {
     int failed;            /* a non-finite state or refused parameters: every step is refused until reset */
     double time;
     double *values;        /* every variable by value reference (Integer, Boolean and choices as doubles) */
+    size_t n_in, n_out;    /* the inputs and outputs by value reference, found once (doStep runs through them) */
+    size_t *in_vr, *out_vr;
     char **texts;          /* the value of every String variable (instance-owned copies), NULL for the others */
     double *params, *state, *next, *inputs, *outputs;
     void *derived;
@@ -120,6 +122,8 @@ static void free_instance(instance *c) {
     }
     release(c->texts);
     release(c->values);
+    release(c->in_vr);
+    release(c->out_vr);
     release(c->params);
     release(c->state);
     release(c->next);
@@ -191,6 +195,8 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     c->logging = loggingOn != fmi2False;
     c->name = copy_text(functions, name);
     c->values = doubles(functions, m->n_variables);
+    c->in_vr = allocate(functions, k->n_inputs * sizeof(size_t));
+    c->out_vr = allocate(functions, k->n_outputs * sizeof(size_t));
     c->texts = allocate(functions, m->n_variables * sizeof(char *));
     c->params = doubles(functions, k->n_params);
     c->state = doubles(functions, k->n_state);
@@ -201,7 +207,17 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     if (c->texts != NULL) {
         memset(c->texts, 0, m->n_variables * sizeof(char *));
     }
-    if (c->name == NULL || c->values == NULL || c->texts == NULL || c->params == NULL || c->state == NULL
+    if (c->in_vr != NULL && c->out_vr != NULL) {
+        size_t vr;
+        for (vr = 0; vr < m->n_variables; ++vr) {
+            if (m->variables[vr].causality == WC_INPUT && c->n_in < k->n_inputs) {
+                c->in_vr[c->n_in++] = vr;
+            } else if (m->variables[vr].causality == WC_OUTPUT && c->n_out < k->n_outputs) {
+                c->out_vr[c->n_out++] = vr;
+            }
+        }
+    }
+    if (c->name == NULL || c->values == NULL || c->in_vr == NULL || c->out_vr == NULL || c->texts == NULL || c->params == NULL || c->state == NULL
         || c->next == NULL || c->inputs == NULL || c->outputs == NULL || c->derived == NULL || !load_starts(c)) {
         free_instance(c);
         return NULL;
@@ -309,24 +325,26 @@ static int check_parameters(instance *c) {
     return c->k->setup(c->params, c->derived, c->kernel_msg, sizeof c->kernel_msg) == WC_OK;
 }
 
-static void read_inputs(instance *c) {
-    size_t vr;
-    for (vr = 0; vr < c->m->n_variables; ++vr) {
-        const wc_variable *v = &c->m->variables[vr];
-        if (v->causality == WC_INPUT) {
-            c->inputs[v->field] = c->values[vr];
+/* The inputs into the kernel's struct; the value reference of the first non-finite one, or n_variables. */
+static size_t read_inputs(instance *c) {
+    size_t i, bad = c->m->n_variables;
+    for (i = 0; i < c->n_in; ++i) {
+        const size_t vr = c->in_vr[i];
+        const double x = c->values[vr];
+        c->inputs[c->m->variables[vr].field] = x;
+        if (!isfinite(x) && bad == c->m->n_variables) {
+            bad = vr;
         }
     }
+    return bad;
 }
 
 static void write_outputs(instance *c) {
-    size_t vr;
+    size_t i;
     c->k->outputs(c->params, c->derived, c->state, c->outputs);
-    for (vr = 0; vr < c->m->n_variables; ++vr) {
-        const wc_variable *v = &c->m->variables[vr];
-        if (v->causality == WC_OUTPUT) {
-            c->values[vr] = c->outputs[v->field];
-        }
+    for (i = 0; i < c->n_out; ++i) {
+        const size_t vr = c->out_vr[i];
+        c->values[vr] = c->outputs[c->m->variables[vr].field];
     }
 }
 
@@ -346,7 +364,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component component) {
                c->kernel_msg);
         return fmi2Error;
     }
-    read_inputs(c);
+    (void)read_inputs(c); /* a non-finite input shows in the initial state, refused below */
     c->k->init(c->params, c->derived, c->inputs, c->state);
     for (i = 0; i < c->k->n_state; ++i) {
         if (!isfinite(c->state[i])) { /* as the Python model's initial_state refuses it (InputError) */
@@ -553,6 +571,7 @@ fmi2Status fmi2DoStep(fmi2Component component, fmi2Real t, fmi2Real h, fmi2Boole
     instance *c = component;
     char text[40];
     size_t vr, i;
+    int refused;
     (void)noSetFMUStatePriorToCurrentPoint;
     if (c == NULL) {
         return fmi2Error;
@@ -573,21 +592,26 @@ fmi2Status fmi2DoStep(fmi2Component component, fmi2Real t, fmi2Real h, fmi2Boole
                wc_py_repr(h, c->kernel_msg, sizeof c->kernel_msg));
         return fmi2Discard;
     }
-    read_inputs(c);
-    for (vr = 0; vr < c->m->n_variables; ++vr) {
+    vr = read_inputs(c);
+    if (vr < c->m->n_variables) {
         const wc_variable *v = &c->m->variables[vr];
-        if (v->causality == WC_INPUT && !isfinite(c->values[vr])) {
-            report(c, fmi2Discard, "%s '%s': step from t = %s s discarded, state kept: input %s = %s %s must be "
-                   "finite (%s)", c->k->name, c->name, wc_py_repr(t, text, sizeof text), v->name,
-                   wc_py_repr(c->values[vr], c->kernel_msg, sizeof c->kernel_msg), v->unit, v->note);
-            return fmi2Discard;
-        }
+        report(c, fmi2Discard, "%s '%s': step from t = %s s discarded, state kept: input %s = %s %s must be "
+               "finite (%s)", c->k->name, c->name, wc_py_repr(t, text, sizeof text), v->name,
+               wc_py_repr(c->values[vr], c->kernel_msg, sizeof c->kernel_msg), v->unit, v->note);
+        return fmi2Discard;
     }
     memcpy(c->next, c->state, c->k->n_state * sizeof(double));
-    if (c->k->advance(c->params, c->derived, c->next, c->inputs, h, c->kernel_msg, sizeof c->kernel_msg) != WC_OK) {
+    refused = c->k->advance(c->params, c->derived, c->next, c->inputs, h, c->kernel_msg, sizeof c->kernel_msg);
+    if (refused == WC_DISCARD) {
         report(c, fmi2Discard, "%s '%s': step from t = %s s discarded, state kept: %s", c->k->name, c->name,
                wc_py_repr(t, text, sizeof text), c->kernel_msg);
         return fmi2Discard;
+    }
+    if (refused != WC_OK) { /* as the Python FMU's error state after an exception in the model */
+        c->failed = 1;
+        report(c, fmi2Error, "%s '%s': step from t = %s s refused, state kept: %s. The instance refuses every "
+               "later step", c->k->name, c->name, wc_py_repr(t, text, sizeof text), c->kernel_msg);
+        return fmi2Error;
     }
     for (i = 0; i < c->k->n_state; ++i) {
         if (!isfinite(c->next[i])) {

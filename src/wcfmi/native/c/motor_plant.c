@@ -410,7 +410,7 @@ static int advance(const double *params, const void *derived, double *state, con
             char a[32], b[32];
             snprintf(msg, len, "MotorPlant: a step of h = %s s needs more than 1e12 sub-steps of h_max = %s s",
                      wc_py_repr(h, a, sizeof a), wc_py_repr(p->h_max, b, sizeof b));
-            return WC_ERROR;
+            return WC_DISCARD; /* the step's size is refused, as Python refuses h <= 0 */
         }
     }
     hs = h / n;

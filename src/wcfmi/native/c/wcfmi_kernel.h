@@ -9,7 +9,10 @@
  * The wrapper does what Model.step does in Python: it checks every parameter against its declared range and
  * choices, refuses a non-finite input or a step h <= 0 (fmi2Discard, state kept), advances a copy of the state,
  * refuses a non-finite new state (fmi2Error, state kept), then commits the copy and computes the outputs. A kernel
- * therefore only does the physics. Kernels hold no global state and allocate nothing: all they keep is in the
+ * therefore only does the physics; where advance itself refuses a step it says how: WC_DISCARD for a step the
+ * model refuses for its inputs or its size (Python's InputError: fmi2Discard, state kept), WC_ERROR for
+ * parameters that do not fit the step or a state far outside the model's range (fmi2Error, state kept, the
+ * instance refuses every later step). Kernels hold no global state and allocate nothing: all they keep is in the
  * state struct (saved and restored with the FMU state) and in the derived struct (recomputed from the parameters
  * by setup).
  */
@@ -18,9 +21,10 @@
 
 #include <stddef.h>
 
-/* Status of setup and advance: OK, or an error whose message (naming variable, value and unit) is in msg. */
+/* Status of setup and advance: OK, or a refusal whose message (naming variable, value and unit) is in msg. */
 #define WC_OK 0
-#define WC_ERROR 1
+#define WC_ERROR 1   /* bad parameters or a state out of range: fmi2Error */
+#define WC_DISCARD 2 /* advance only: the step refused for its inputs or size, the state kept: fmi2Discard */
 
 typedef struct wc_kernel {
     const char *name;        /* the FMU's model name, e.g. "Wheelchair" */
