@@ -4,7 +4,10 @@
   and with ``in_process=True`` (the FMUs' Python slaves called without pythonfmu's binary): on the installed
   wcfmi (compiled with mypyc, unless installed with WCFMI_PURE=1) where the FMUs embed its sources, as
   ``wcfmi run --in-process`` does, and on the FMUs' own pure sources, to separate the two gains;
-- libcosimpy: the same SSP through ``CosimExecution.from_ssp_file`` (C++ master, Jacobi), ``simulate_until``;
+- ours with the native (C) FMUs (``--native``): stepped in blocks by the C loop (:mod:`wcfmi.native.loop`, the
+  default for an all-native system) and, to separate the gains, one Python call per FMU and step;
+- libcosimpy: the same SSP through ``CosimExecution.from_ssp_file`` (C++ master, Jacobi), ``simulate_until``, on
+  the Python FMUs and on the native SSP (the same SSP with each FMU's native twin in its place);
 - plain fmpy: a straightforward loop of ``FMU2Slave.setReal / doStep / getReal`` with Python lists and dicts;
 - the models wired directly in Python (:func:`wcfmi.ergometer.run`), the floor below every FMU master.
 
@@ -19,6 +22,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import resource
+import shutil
 import statistics
 import subprocess
 import sys
@@ -31,13 +35,17 @@ from builds import installed_build
 
 H = 1e-3
 SSP = Path(__file__).resolve().parents[1] / "ssp"
+NATIVE = "wcfmi.master --native, recorded, C loop"
+NATIVE_PY = "wcfmi.master --native, recorded, Python loop"
+COSIM_NATIVE = "libcosimpy (the native SSP)"
 
 
 def ours(seconds: float, record: bool, in_process: bool = False, *, own_sources: bool = False,
-         native: bool = False) -> float:
+         native: bool = False, c_loop: bool = True) -> float:
     """Wall time of our master.
 
-    ``own_sources``: in-process slaves on the FMUs' own pure sources; ``native``: their native (C) twins instead.
+    ``own_sources``: in-process slaves on the FMUs' own pure sources; ``native``: their native (C) twins instead;
+    ``c_loop``: an all-native system stepped in C blocks (else one Python call per FMU and step).
     """
     from unittest import mock
 
@@ -49,6 +57,7 @@ def ours(seconds: float, record: bool, in_process: bool = False, *, own_sources:
     with shortcut or contextlib.nullcontext():
         execution, _ = open_system(SSP, in_process=in_process, native=native)
     with execution:
+        execution.native_loop = c_loop
         execution.initialize()
         observers = [Recorder()] if record else []
         started = time.perf_counter()
@@ -56,12 +65,27 @@ def ours(seconds: float, record: bool, in_process: bool = False, *, own_sources:
         return time.perf_counter() - started
 
 
-def libcosim(seconds: float) -> float:
+def native_ssp(folder: Path) -> Path:
+    """A copy of ``ssp/`` in ``folder`` with each FMU's native twin in its place (the twins ``--native`` runs)."""
+    from wcfmi.master.system import native_twins
+    from wcfmi.ssp import load
+
+    system = load(SSP)
+    twins = native_twins(system, SSP / "resources" / "native")
+    copy = folder / "ssp"
+    shutil.copytree(SSP, copy, ignore=shutil.ignore_patterns("native"))
+    for c in system.elements:
+        if c.name in twins:
+            shutil.copyfile(twins[c.name], copy / system.source_path(c).relative_to(SSP.resolve()))
+    return copy
+
+
+def libcosim(seconds: float, ssp: Path = SSP) -> float:
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
 
     log_output_level(CosimLogLevel.ERROR)
-    execution = CosimExecution.from_ssp_file(str(SSP))
+    execution = CosimExecution.from_ssp_file(str(ssp))
     execution.step()  # initialization and the first step, outside the timing
     started = time.perf_counter()
     execution.simulate_until(round((seconds + H) * 1e9))
@@ -184,6 +208,7 @@ def main() -> None:
 
     ensure_fmus(SSP)
     n = round(args.seconds / H)
+    native = native_ssp(Path(tempfile.mkdtemp(prefix="bench-native-ssp-")))
     build = installed_build()
     runs: dict[str, list[float]] = {}
     cases: list[tuple[str, Any]] = [
@@ -192,8 +217,10 @@ def main() -> None:
         (f"wcfmi.master --in-process, recorded, {build}", lambda: ours(args.seconds, True, True)),
         ("wcfmi.master --in-process, recorded, FMUs' pure sources",
          lambda: ours(args.seconds, True, True, own_sources=True)),
-        ("wcfmi.master --native, recorded (C FMUs)", lambda: ours(args.seconds, True, native=True)),
+        (NATIVE, lambda: ours(args.seconds, True, native=True)),
+        (NATIVE_PY, lambda: ours(args.seconds, True, native=True, c_loop=False)),
         ("libcosimpy (same SSP)", lambda: libcosim(args.seconds)),
+        (COSIM_NATIVE, lambda: libcosim(args.seconds, native)),
         ("plain fmpy loop", lambda: plain_fmpy(args.seconds)),
         ("FMU calls alone, no coupling (floor)", lambda: floor(args.seconds)),
         (f"models wired in Python (no FMI), {build}", lambda: direct(args.seconds)),
@@ -211,6 +238,13 @@ def main() -> None:
     for name, wall in rows:
         print(f"  {name:<58} {wall / n * 1e6:8.1f} us/step  {args.seconds / wall:6.1f}x real time  "
               f"{wall / best:5.2f}x ours")
+    walls = dict(rows)
+    if NATIVE in walls:
+        print(f"native FMUs + C loop: {walls[cases[1][0]] / walls[NATIVE]:.1f}x the Python FMUs (recorded), "
+              f"{walls[NATIVE_PY] / walls[NATIVE]:.1f}x the native FMUs stepped from Python, "
+              + (f"{walls[COSIM_NATIVE] / walls[NATIVE]:.1f}x libcosimpy on the same native SSP"
+                 if COSIM_NATIVE in walls else "libcosimpy not installed"))
+    shutil.rmtree(native.parent, ignore_errors=True)
     if not args.skip_memory:
         memory(10.0 if args.full else args.memory_minutes, f".{args.memory_format}")
     self_rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024

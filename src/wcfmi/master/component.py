@@ -345,15 +345,42 @@ class FmuComponent:
         if self._in_real:
             status = self._set_real(c, self._in_vr, len(self._in_vr), self._in_ptr)
             if status > 1:
-                raise self._error(time, status, "fmi2SetReal")
+                raise self.step_failure(time, status, "fmi2SetReal")
         else:
             self._send(time)
         status = self._do_step(c, time, step, 1)
         if status > 1:
-            if status == 2 and not self._python and self._terminated():
-                raise self._terminate(time)
-            raise self._error(time, status, "fmi2DoStep")
+            raise self.step_failure(time, status, "fmi2DoStep")
         self._read(time)
+
+    def step_failure(self, time: float, status: int, function: str) -> StepError | Terminated:
+        """What a step's call that returned ``status`` means: the FMU ended the run, or it failed.
+
+        A Discard of ``fmi2DoStep`` with ``fmi2Terminated`` true is the end (its outputs read); see the class
+        docstring.
+        """
+        if function == "fmi2DoStep" and status == 2 and not self._python and self._terminated():
+            return self._terminate(time)
+        return self._error(time, status, function)
+
+    def native_unit(self, offset: int) -> dict[str, Any] | None:
+        """What :class:`wcfmi.native.loop.Block` needs to step this FMU in C, or ``None``.
+
+        ``offset``: where its outputs start in the master's vector. ``None`` if it must be stepped from Python: a
+        pythonfmu binary (it needs the GIL and its interpreter), an input not Real, an output neither Real nor
+        Boolean.
+        """
+        kinds = {g.kind for g in self._out_groups}
+        if self._python or not self._in_real or not kinds <= {"Real", "Boolean"} or self._state != "initialized":
+            return None
+        groups = {g.kind: g for g in self._out_groups}
+        real, boolean = groups.get("Real"), groups.get("Boolean")
+        return {"instance": self._c, "set_real": self._set_real, "do_step": self._do_step, "get_real": self._get_real,
+                "get_boolean": self._f["fmi2GetBoolean"], "inputs": self._inputs, "in_vr": list(self._in_vr),
+                "real_vr": list(real.vr) if real else [],
+                "real_at": [offset + int(i) for i in real.positions] if real else [],
+                "bool_vr": list(boolean.vr) if boolean else [],
+                "bool_at": [offset + int(i) for i in boolean.positions] if boolean else []}
 
     def close(self) -> None:
         """Terminate (if initialized) and free the instance (unless Fatal), remove its temporary folder (idempotent).

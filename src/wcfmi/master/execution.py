@@ -14,6 +14,11 @@ step. A component that ends the run (:class:`~wcfmi.errors.Terminated`: FMI's Di
 ``fmi2Terminated``) ends it normally: the observers see one last point at its time, and
 :attr:`RunInfo.ended_by` names it.
 
+When every component is a native FMU (:meth:`FmuComponent.native_unit`), the steps run in blocks in C
+(:mod:`wcfmi.native.loop`: the same calls in the same order, the same numbers) and the observers see the points
+of a block after it; the loop steps in Python instead when :attr:`Execution.native_loop` is off, with a
+manipulator, a pacer that waits, or an observer that must be called between steps (``per_step = True``).
+
 Every FMI type travels in ``y`` as a float (:mod:`wcfmi.master.component`); a String is connected only to
 a String, numbers to any number.
 """
@@ -25,6 +30,7 @@ import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -36,6 +42,9 @@ from wcfmi.master.observers import Observer
 from wcfmi.master.ordering import dependency_order
 from wcfmi.pacing import AsFastAsPossible, Pacer
 from wcfmi.results import STRINGS
+
+if TYPE_CHECKING:
+    from wcfmi.native.loop import Block
 
 logger = logging.getLogger(__name__)
 
@@ -96,6 +105,8 @@ class Execution:
         if sorted(self.order) != sorted(self.components):
             raise MasterError(f"order {self.order} must name every component once: {sorted(self.components)}")
         self._layout()
+        self.native_loop = True
+        """Run an all-native system in C blocks (module docstring); off: one Python call per FMU and step."""
         self.k = 0
         self._initialized = False
         self.ended: Terminated | None = None
@@ -215,6 +226,9 @@ class Execution:
     def _loop(self, steps: int, observers: Sequence[Observer], manipulators: Sequence[Manipulator],
               overrides: list[tuple[Manipulator, dict[str, tuple[str, int]]]], pacer: Pacer,
               progress: Callable[[int, int], None] | None, stop: threading.Event) -> int:
+        block = self._native_block(observers, manipulators, pacer)
+        if block is not None:
+            return self._block_loop(block, steps, observers, progress, stop)
         h, t0, y, outputs = self.step, self.start_time, self.y, self.outputs
         jacobi = self.algorithm == "jacobi"
         source = self._previous if jacobi else y
@@ -259,6 +273,62 @@ class Execution:
                 progress(k, steps)
         return k
 
+    def _native_block(self, observers: Sequence[Observer], manipulators: Sequence[Manipulator],
+                      pacer: Pacer) -> Block | None:
+        """The C loop over every component, if they are all native and nothing needs Python between steps."""
+        if (not self.native_loop or manipulators or type(pacer) is not AsFastAsPossible
+                or any(getattr(o, "per_step", False) for o in observers)):
+            return None
+        units = []
+        for name in self.order:
+            unit_of = getattr(self.components[name], "native_unit", None)
+            unit = unit_of(self.offsets[name]) if unit_of is not None else None
+            if unit is None:
+                return None
+            unit["gather"] = self._index[name].tolist()
+            units.append(unit)
+        from wcfmi.native.loop import Block, library
+
+        lib = library()
+        return None if lib is None else Block(lib, units, self.y, self._previous, len(self.outputs),
+                                              self.algorithm == "jacobi")
+
+    def _block_loop(self, block: Block, steps: int, observers: Sequence[Observer],
+                    progress: Callable[[int, int], None] | None, stop: threading.Event) -> int:
+        """:meth:`_loop` in blocks of steps in C; the same points observed, the same errors raised."""
+        from wcfmi.native.loop import BLOCK
+
+        h, t0, outputs = self.step, self.start_time, self.outputs
+        tick = max(steps // 100, 1)
+        k = self.k
+        for observer in observers:
+            observer.observe(k, t0 + k * h, outputs)
+        while k < steps and not stop.is_set():
+            n = min(steps - k, BLOCK, tick - k % tick if progress is not None else BLOCK)
+            done, failed, status, function, nonfinite = block.run(t0, h, k, n)
+            seen = done - nonfinite  # a point with a non-finite output is not observed (as in _loop)
+            if seen:
+                times: NDArray[np.float64] = t0 + np.arange(k + 1, k + seen + 1, dtype=np.float64) * h
+                for observer in observers:
+                    _observe_rows(observer, k + 1, times, block.rows[:seen])
+            k += done
+            self.k = k
+            if failed is not None:
+                component = self.components[self.order[failed]]
+                failure = component.step_failure(t0 + k * h, status, function)  # type: ignore[attr-defined]
+                if not isinstance(failure, Terminated):
+                    raise failure
+                logger.info("%s", failure)
+                self.ended, self.k = failure, k + 1
+                for observer in observers:
+                    observer.observe(k + 1, failure.time, outputs, final=True)
+                return k + 1
+            if nonfinite:
+                self._check_outputs(k, t0 + (k - 1) * h)
+            if progress is not None and k % tick == 0:
+                progress(k, steps)
+        return k
+
     def _check_not_ended(self) -> None:
         """The component that ended the run takes no further step (FMI: only terminate and free it)."""
         if self.ended is not None:
@@ -287,6 +357,16 @@ class Execution:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def _observe_rows(observer: Observer, k: int, times: NDArray[np.float64], rows: NDArray[np.float64]) -> None:
+    """Points ``k, k + 1, ...`` at ``times`` (one row of outputs each): in one call if the observer takes blocks."""
+    block = getattr(observer, "observe_block", None)
+    if block is not None:
+        block(k, times, rows)
+        return
+    for i, t in enumerate(times.tolist()):
+        observer.observe(k + i, t, rows[i])
 
 
 def _types(component: Component, kind: str) -> tuple[str, ...]:

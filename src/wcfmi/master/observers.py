@@ -39,6 +39,10 @@ class Observer(Protocol):
         """The run has ended (or failed): write out what is left."""
 
 
+# An observer may also have ``observe_block(k, times, rows)``: the points k, k + 1, ... at once (Recorder), and
+# ``per_step = True`` if it must be called between two steps (the run then steps in Python: wcfmi.master.execution).
+
+
 class _Selecting:
     """Decimation and an optional selection of variables, shared by the recorders."""
 
@@ -86,6 +90,15 @@ class Recorder(_Selecting):
             row[0] = t
             row[1:] = values if self._take is None else values[self._take]
             self._count += 1
+
+    def observe_block(self, k: int, times: NDArray[np.float64], rows: NDArray[np.float64]) -> None:
+        """The points ``k, k + 1, ...`` at ``times`` (one row each), as :meth:`observe` of each."""
+        keep = np.arange(k, k + len(times)) % self.decimation == 0
+        picked = rows[keep] if self._take is None else rows[keep][:, self._take]
+        n = len(picked)
+        self._rows[self._count:self._count + n, 0] = times[keep]
+        self._rows[self._count:self._count + n, 1:] = picked
+        self._count += n
 
     def close(self) -> None:
         """Nothing to write."""
