@@ -20,7 +20,7 @@ from conftest import needs
 needs("fmpy")
 
 from wcfmi.errors import StepError  # noqa: E402
-from wcfmi.master import Execution, FileRecorder, RealTime, Recorder, Scenario, open_system  # noqa: E402
+from wcfmi.master import Execution, Fault, FileRecorder, RealTime, Recorder, Scenario, Table, open_system  # noqa: E402
 from wcfmi.master.component import FmuComponent  # noqa: E402
 from wcfmi.native import loop  # noqa: E402
 from wcfmi.native.build import build_all_native  # noqa: E402
@@ -76,21 +76,39 @@ def test_the_c_loop_equals_the_python_loop_bit_for_bit(native_ssp: Path, tmp_pat
     assert np.ptp(native[0][:, execution.names.index("chair.v") + 1]) > 0.05  # the user pushed
 
 
+class Steer:
+    """A manipulator that does not say its values depend only on the step and its time (no ``ahead``)."""
+
+    def names(self) -> list[str]:
+        return ["user.steer"]
+
+    def values(self, k: int, t: float) -> dict[str, float]:
+        return {"user.steer": 0.2}
+
+
+def test_manipulators_of_time_are_applied_in_the_c_loop_as_in_python(native_ssp: Path) -> None:
+    """A scenario and a table of user.steer (the later one wins), asked ahead for each block: the same run."""
+    steer = Scenario(lambda t: {"user.steer": 0.3} if 0.2 <= t < 0.9 else {}, ["user.steer"])
+    later = Table([0.0, 0.5, 0.6], {"user.steer": [0.0, -0.3, 0.0]})
+    python, _, _ = record(native_ssp, 1.5, c_loop=False, manipulators=[steer, later])
+    native, execution, blocks = record(native_ssp, 1.5, c_loop=True, manipulators=[steer, later])
+    assert blocks == 2 and np.array_equal(python[0], native[0])
+    psi = native[0][:, execution.names.index("chair.psi") + 1]
+    assert np.ptp(psi) > 1e-3  # it turned
+
+
 def test_what_needs_python_between_steps_steps_in_python(native_ssp: Path, ssp_dir: Path) -> None:
-    """A manipulator, a pacer that waits, an observer called between steps, a Python FMU: the per-step loop."""
-    steer = Scenario(lambda t: {"user.steer": 0.3 if t > 0.05 else 0.0}, ["user.steer"])
+    """A manipulator of more than time, a pacer that waits, an observer called between steps, a Python FMU:
+    the per-step loop."""
     per_step = Recorder()
     per_step.per_step = True  # type: ignore[attr-defined]
-    cases: list[dict[str, Any]] = [{"manipulators": [steer]}, {"pacer": RealTime(100.0)},
+    cases: list[dict[str, Any]] = [{"manipulators": [Steer()]}, {"pacer": RealTime(100.0)},
                                    {"observers": (per_step,)}]
     for case in cases:
         _, _, blocks = record(native_ssp, 0.1, c_loop=True, **case)
         assert blocks == 0, case
     _, _, blocks = record(ssp_dir, 0.01, c_loop=True)
     assert blocks == 0  # the Python FMUs
-    python, _, _ = record(native_ssp, 0.1, c_loop=False, manipulators=[steer])
-    manipulated, _, _ = record(native_ssp, 0.1, c_loop=True, manipulators=[steer])
-    assert np.array_equal(python[0], manipulated[0])
 
 
 def test_a_failed_step_in_the_c_loop_raises_as_the_python_loop(native_fmus: dict[str, Path],
@@ -113,6 +131,21 @@ def test_a_failed_step_in_the_c_loop_raises_as_the_python_loop(native_fmus: dict
     (message, k, rows, y), (c_message, c_k, c_rows, c_y) = outcomes
     assert c_message == message and "state became non-finite" in message
     assert c_k == k == 150 and np.array_equal(c_rows, rows) and np.array_equal(c_y, y)
+
+
+def test_a_fault_in_a_block_stops_it_where_the_python_loop_stops(native_ssp: Path) -> None:
+    """A NaN steer from t = 0.4 s (in the middle of a block): the same Discard, every point before it observed."""
+    outcomes = []
+    for c_loop in (False, True):
+        execution, _ = open_system(native_ssp)
+        execution.native_loop = c_loop
+        recorder = Recorder()
+        with execution, pytest.raises(StepError) as failed:
+            execution.run(1.0, observers=[recorder], manipulators=[Fault("user.steer", 0.4)])
+        outcomes.append((str(failed.value), execution.k, recorder.result()._rows()))
+    (message, k, rows), (c_message, c_k, c_rows) = outcomes
+    assert c_message == message and "steer = nan" in message and "Discard" in message
+    assert c_k == k == 400 and len(rows) == 401 and np.array_equal(c_rows, rows)
 
 
 @pytest.mark.xfail(strict=True, reason="the synthetic user's push clock: a push ends one step apart in libcosim from "

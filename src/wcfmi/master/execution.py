@@ -16,8 +16,9 @@ step. A component that ends the run (:class:`~wcfmi.errors.Terminated`: FMI's Di
 
 When every component is a native FMU (:meth:`FmuComponent.native_unit`), the steps run in blocks in C
 (:mod:`wcfmi.native.loop`: the same calls in the same order, the same numbers) and the observers see the points
-of a block after it; the loop steps in Python instead when :attr:`Execution.native_loop` is off, with a
-manipulator, a pacer that waits, or an observer that must be called between steps (``per_step = True``).
+of a block after it, the manipulators are asked ahead for its steps; the loop steps in Python instead when
+:attr:`Execution.native_loop` is off, with a manipulator whose values may depend on more than the step and its
+time (not ``ahead``), a pacer that waits, or an observer that must be called between steps (``per_step``).
 
 Every FMI type travels in ``y`` as a float (:mod:`wcfmi.master.component`); a String is connected only to
 a String, numbers to any number.
@@ -228,7 +229,7 @@ class Execution:
               progress: Callable[[int, int], None] | None, stop: threading.Event) -> int:
         block = self._native_block(observers, manipulators, pacer)
         if block is not None:
-            return self._block_loop(block, steps, observers, progress, stop)
+            return self._block_loop(block, steps, observers, overrides, progress, stop)
         h, t0, y, outputs = self.step, self.start_time, self.y, self.outputs
         jacobi = self.algorithm == "jacobi"
         source = self._previous if jacobi else y
@@ -276,8 +277,8 @@ class Execution:
     def _native_block(self, observers: Sequence[Observer], manipulators: Sequence[Manipulator],
                       pacer: Pacer) -> Block | None:
         """The C loop over every component, if they are all native and nothing needs Python between steps."""
-        if (not self.native_loop or manipulators or type(pacer) is not AsFastAsPossible
-                or any(getattr(o, "per_step", False) for o in observers)):
+        if (not self.native_loop or not all(getattr(m, "ahead", False) for m in manipulators)
+                or type(pacer) is not AsFastAsPossible or any(getattr(o, "per_step", False) for o in observers)):
             return None
         units = []
         for name in self.order:
@@ -294,18 +295,32 @@ class Execution:
                                               self.algorithm == "jacobi")
 
     def _block_loop(self, block: Block, steps: int, observers: Sequence[Observer],
+                    overrides: list[tuple[Manipulator, dict[str, tuple[str, int]]]],
                     progress: Callable[[int, int], None] | None, stop: threading.Event) -> int:
         """:meth:`_loop` in blocks of steps in C; the same points observed, the same errors raised."""
         from wcfmi.native.loop import BLOCK
 
         h, t0, outputs = self.step, self.start_time, self.outputs
+        unit = {name: i for i, name in enumerate(self.order)}
         tick = max(steps // 100, 1)
         k = self.k
         for observer in observers:
             observer.observe(k, t0 + k * h, outputs)
         while k < steps and not stop.is_set():
             n = min(steps - k, BLOCK, tick - k % tick if progress is not None else BLOCK)
-            done, failed, status, function, nonfinite = block.run(t0, h, k, n)
+            ahead: tuple[list[int], list[int], list[int], list[float]] | None = None
+            if overrides:  # the values of the block's steps, in the order _loop applies them
+                ahead = ([0], [], [], [])
+                for j in range(k, k + n):
+                    t = t0 + j * h
+                    for manipulator, slots in overrides:
+                        for key, value in manipulator.values(j, t).items():
+                            comp, index = slots[key]
+                            ahead[1].append(unit[comp])
+                            ahead[2].append(index)
+                            ahead[3].append(STRINGS.code(value) if isinstance(value, str) else value)
+                    ahead[0].append(len(ahead[1]))
+            done, failed, status, function, nonfinite = block.run(t0, h, k, n, ahead)
             seen = done - nonfinite  # a point with a non-finite output is not observed (as in _loop)
             if seen:
                 times: NDArray[np.float64] = t0 + np.arange(k + 1, k + seen + 1, dtype=np.float64) * h

@@ -6,6 +6,10 @@ A manipulator names inputs as ``component.input``; the execution resolves the na
 and, before each step ``k`` at time ``t``, asks :meth:`values` for the overriding values of that step (in
 the order of :meth:`names`; NaN would be passed on as NaN, so use :class:`Scenario` with a missing key to
 leave an input alone). Overrides apply after the connections, so a manipulated input ignores its source.
+
+A manipulator whose values depend only on ``(k, t)`` says so with ``ahead = True`` (all those here): a run in
+C blocks (:mod:`wcfmi.native.loop`) asks it for a whole block's steps before the block; any other manipulator
+makes the run step in Python.
 """
 
 from __future__ import annotations
@@ -49,6 +53,8 @@ class Scenario:
         Every name the function may return (checked against the system before the run).
     """
 
+    ahead = True
+
     def __init__(self, function: Callable[[float], Mapping[str, float]], names: Sequence[str]) -> None:
         self._function, self._names = function, tuple(names)
 
@@ -73,6 +79,8 @@ class Table:
     columns
         Values by ``component.input`` name, one per time.
     """
+
+    ahead = True
 
     def __init__(self, time: Sequence[float] | NDArray[np.float64], columns: Mapping[str, ArrayLike]) -> None:
         self.time = np.asarray(time, dtype=np.float64)
@@ -188,6 +196,8 @@ def _is_number(text: str) -> bool:
 
 class Fault:
     """Set ``component.input`` to ``value`` (NaN by default) from ``time`` [s] on (fault injection)."""
+
+    ahead = True
 
     def __init__(self, name: str, time: float, value: float = math.nan) -> None:
         self.name, self.time, self.value = name, float(time), float(value)

@@ -2,11 +2,12 @@
 
 :class:`wcfmi.master.execution.Execution` hands a run to :class:`Block` when every component is an FMU with a
 native binary (not pythonfmu's), every input is a Real and every output a Real or a Boolean, and nothing needs
-the Python side between two steps (no manipulator, no pacing but as fast as possible). One call then runs up to
-:data:`BLOCK` communication steps with the FMUs' own ``fmi2*`` functions on the components' buffers, the
-connections as index arrays, and writes the outputs after each step into a block of rows that the observers
-see afterwards, point by point. The calls and their order are those of the Python loop, so the results are bit
-for bit the same (``tests/test_native_loop.py``).
+the Python side between two steps: only manipulators whose values are functions of the step and its time
+(``ahead = True``: Scenario, Table, Fault; asked ahead for a block's steps), no pacing but as fast as possible.
+One call then runs up to :data:`BLOCK` communication steps with the FMUs' own ``fmi2*`` functions on the
+components' buffers, the connections as index arrays, and writes the outputs after each step into a block of
+rows that the observers see afterwards, point by point. The calls and their order are those of the Python
+loop, so the results are bit for bit the same (``tests/test_native_loop.py``).
 
 The library is compiled once per version of its source into the user's cache (``$XDG_CACHE_HOME/wcfmi``, else
 ``~/.cache/wcfmi``); without a C compiler there is no block loop and the execution steps in Python.
@@ -53,6 +54,10 @@ class _Unit(ctypes.Structure):
                 ("bools", ctypes.POINTER(ctypes.c_int))]
 
 
+class _Overrides(ctypes.Structure):
+    _fields_ = [("first", _INDEX_P), ("unit", _INDEX_P), ("input", _INDEX_P), ("value", _DOUBLE_P)]
+
+
 class _Stop(ctypes.Structure):
     _fields_ = [("unit", ctypes.c_long), ("status", ctypes.c_int), ("function", ctypes.c_int),
                 ("nonfinite", ctypes.c_int)]
@@ -87,7 +92,7 @@ def library() -> Any:
     lib.wc_run_block.restype = ctypes.c_long
     lib.wc_run_block.argtypes = [ctypes.POINTER(_Unit), ctypes.c_size_t, _DOUBLE_P, _DOUBLE_P, ctypes.c_size_t,
                                  ctypes.c_size_t, ctypes.c_int, ctypes.c_double, ctypes.c_double, ctypes.c_long,
-                                 ctypes.c_long, _DOUBLE_P, ctypes.POINTER(_Stop)]
+                                 ctypes.c_long, ctypes.POINTER(_Overrides), _DOUBLE_P, ctypes.POINTER(_Stop)]
     return lib
 
 
@@ -130,18 +135,26 @@ class Block:
         self.n_out, self.jacobi = n_out, int(jacobi)
         self.rows = np.empty((BLOCK, n_out))
         self._stop = _Stop()
+        self._none = _Overrides()
         self._pointers = (y.ctypes.data_as(_DOUBLE_P), previous.ctypes.data_as(_DOUBLE_P),
                           self.rows.ctypes.data_as(_DOUBLE_P))
 
-    def run(self, t0: float, h: float, k: int, n: int) -> tuple[int, int | None, int, str, bool]:
+    def run(self, t0: float, h: float, k: int, n: int,
+            overrides: tuple[list[int], list[int], list[int], list[float]] | None = None,
+            ) -> tuple[int, int | None, int, str, bool]:
         """Steps ``k .. k + n - 1`` (n <= BLOCK); the outputs after each step done are in :attr:`rows`.
 
+        ``overrides``: (for each step and one more, the offset of its first entry; then by entry: the unit, its
+        input's index, the value), the inputs that manipulators set after the connections, in their order.
         Returns (steps done, the failed unit or None, its status, the FMI function, whether the last step done
         left an output non-finite).
         """
         y, previous, rows = self._pointers
-        stop = self._stop
+        stop, over = self._stop, self._none
+        if overrides is not None:
+            arrays = (*(np.array(a, dtype=np.intp) for a in overrides[:3]), np.array(overrides[3], dtype=np.float64))
+            over = _Overrides(*(a.ctypes.data_as(_DOUBLE_P if a.dtype == np.float64 else _INDEX_P) for a in arrays))
         done = self._lib.wc_run_block(self._units, len(self._units), y, previous, self._y.size, self.n_out,
-                                      self.jacobi, t0, h, k, n, rows, ctypes.byref(stop))
+                                      self.jacobi, t0, h, k, n, ctypes.byref(over), rows, ctypes.byref(stop))
         failed = None if stop.unit < 0 else int(stop.unit)
         return int(done), failed, int(stop.status), FUNCTIONS[stop.function], bool(stop.nonfinite)

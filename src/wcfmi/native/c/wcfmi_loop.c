@@ -3,7 +3,8 @@
  * It makes the FMI calls that wcfmi.master.execution.Execution._loop and FmuComponent.do_step make, in their
  * order and on the same buffers: each communication step k at t = t0 + k h (k an integer, as in Python), every
  * FMU in the stepping order gathers its inputs from y (Gauss-Seidel) or from the copy of y taken at the start of
- * the step (Jacobi), then fmi2SetReal, fmi2DoStep, fmi2GetReal (and fmi2GetBoolean, as 1.0/0.0) into y. So the
+ * the step (Jacobi), overridden by the manipulators' values of the step (given ahead for the block, in the
+ * order the Python loop applies them), then fmi2SetReal, fmi2DoStep, fmi2GetReal (and fmi2GetBoolean, as 1.0/0.0) into y. So the
  * numbers are those of the Python loop, bit for bit. One call runs up to n steps and writes the outputs after
  * each into a block of rows for the Python side's observers; it stops early at a status above Warning (which it
  * names, for the Python side to raise as FmuComponent would) or after a step that left an output non-finite.
@@ -45,9 +46,17 @@ typedef struct wc_stop { /* why a block ended early */
     int nonfinite; /* the last step done left an output non-finite */
 } wc_stop;
 
+typedef struct wc_overrides { /* the manipulated inputs of each step of a block: entries first[j] .. first[j+1] */
+    const ptrdiff_t *first;     /* n + 1 offsets, or NULL: none */
+    const ptrdiff_t *unit;      /* the unit and its input, by entry */
+    const ptrdiff_t *input;
+    const double *value;
+} wc_overrides;
+
 /* Steps k .. k + n - 1; the number done (a failed step is not done). rows: n_out doubles per step done. */
 long wc_run_block(const wc_unit *units, size_t n_units, double *y, double *previous, size_t n_y, size_t n_out,
-                  int jacobi, double t0, double h, long k, long n, double *rows, wc_stop *stop)
+                  int jacobi, double t0, double h, long k, long n, const wc_overrides *over, double *rows,
+                  wc_stop *stop)
 {
     const double *source = jacobi ? previous : y;
     long done;
@@ -66,6 +75,14 @@ long wc_run_block(const wc_unit *units, size_t n_units, double *y, double *previ
             int status;
             for (i = 0; i < c->n_in; ++i) {
                 c->inputs[i] = source[c->gather[i]];
+            }
+            if (over->first != NULL) {
+                ptrdiff_t o;
+                for (o = over->first[done]; o < over->first[done + 1]; ++o) {
+                    if (over->unit[o] == (ptrdiff_t)u) {
+                        c->inputs[over->input[o]] = over->value[o];
+                    }
+                }
             }
             stop->function = 0;
             status = c->set_real(c->instance, c->in_vr, c->n_in, c->inputs);
