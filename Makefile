@@ -19,7 +19,7 @@ $(BIN)/.installed: pyproject.toml setup.py $(wildcard src/wcfmi/models/*.py src/
 	@echo "wcfmi: ssp/resources/native (about 15 s, a line each)"
 	touch $@
 
-# The demo runs the native (C) twins of the FMUs: the same numbers as the Python FMUs, about 5x faster
+# The demo runs the native (C) twins of the FMUs, stepped in C: the same numbers as the Python FMUs, about 100x faster
 # (bench/bench_master.py measures both side by side).
 demo: $(BIN)/.installed
 	@echo "wcfmi: the ergometer on the native (C) FMUs, the faster of the two kinds (wcfmi run without --native:"
