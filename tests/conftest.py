@@ -31,7 +31,7 @@ SMARTWHEEL = Path(__file__).resolve().parent / "data" / "smartwheel"
 PROPULSION_CSV = SMARTWHEEL / "pushrimkinetics_propulsion.csv"
 
 EXTRAS = {"fmpy": "fmi", "pythonfmu": "fmi", "lxml": "fmi", "can": "can", "canopen": "can", "matplotlib": "plot",
-          "libcosimpy": "test"}
+          "libcosimpy": "test", "aiohttp": "view", "playwright": "view"}
 """The extra of pyproject.toml that installs each optional dependency the tests import."""
 
 

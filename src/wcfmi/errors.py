@@ -70,6 +70,10 @@ class RecordingError(WcfmiError, ValueError):
     """A recorded file is malformed or truncated (names the file, line and column)."""
 
 
+class ViewError(WcfmiError, OSError):
+    """The live view cannot serve: its address cannot be listened on (names host, port and the reason)."""
+
+
 @dataclass(frozen=True)
 class Problem:
     """One problem found by a validator: the file, the line (``None`` where no line applies) and a message."""

@@ -131,6 +131,11 @@ class RealTime:
             self._t0 += (late // self.period) * self.period
         return late
 
+    @property
+    def misses(self) -> int:
+        """Cycles late beyond ``tolerance`` since :meth:`start` (cheap: read by the live view as the run goes)."""
+        return self._misses
+
     def stats(self) -> PacingStats:
         """Statistics over the cycles since :meth:`start`."""
         late = np.asarray(self._lateness) if self._lateness else np.zeros(1)

@@ -1,8 +1,8 @@
 """The ``wcfmi`` command line: ``wcfmi <verb> [PATH] --kebab-case-flags``.
 
 Verbs, one module each: ``run [SSP]`` (default: the ergometer demo; :mod:`wcfmi.cli.run`), ``validate SSP|FMU``
-and ``info SSP|FMU`` (:mod:`wcfmi.cli.ssp`), ``build`` (:mod:`wcfmi.cli.fmu`), and ``drive-sim`` (the simulated
-CiA 402 drive; :mod:`wcfmi.cli.drive`).
+and ``info SSP|FMU`` (:mod:`wcfmi.cli.ssp`), ``build`` (:mod:`wcfmi.cli.fmu`), ``drive-sim`` (the simulated
+CiA 402 drive; :mod:`wcfmi.cli.drive`), and ``view RESULT`` (replay in the browser; :mod:`wcfmi.cli.view`).
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ import sys
 from collections.abc import Sequence
 
 from wcfmi import __version__
-from wcfmi.cli import drive, fmu, run, ssp
+from wcfmi.cli import drive, fmu, run, ssp, view
 from wcfmi.errors import WcfmiError
 
 
@@ -23,7 +23,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"wcfmi {__version__}")
     parser.add_argument("-v", "--verbose", action="store_true", help="log at DEBUG level")
     verbs = parser.add_subparsers(dest="verb", required=True)
-    for group in (run, ssp, fmu, drive):
+    for group in (run, ssp, fmu, drive, view):
         group.add_verbs(verbs)
     return parser
 

@@ -29,6 +29,7 @@ from pathlib import Path
 from types import FrameType, TracebackType
 from typing import TYPE_CHECKING, Any
 
+from wcfmi.cli.view import add_run_arguments as add_view_arguments
 from wcfmi.errors import WcfmiError
 from wcfmi.results import Result
 
@@ -147,6 +148,7 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     drive.add_argument("--bitrate", type=int, metavar="B", help="bit rate [bit/s] where the interface takes one")
     drive.add_argument("--simulated-drive", action="store_true", help="start the simulated CiA 402 drive on an "
                        "in-process virtual bus instead of a real one (no hardware; no --can-* options)")
+    add_view_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -320,6 +322,14 @@ def _run(args: argparse.Namespace, path: Path, overrides: Overrides, signals: St
         if args.output:
             observers.append(FileRecorder(args.output, decimation=args.decimation))
         pacer = RealTime(args.real_time) if args.real_time else None
+        view = None
+        if args.view:  # wcfmi.cli.view: a stream observer, and the page's server that stops with the run
+            from wcfmi.cli.view import open_run_view
+
+            stream, view = open_run_view(args, execution.names, execution.units, title=system.variant_name,
+                                         parameters=parameter_values(system, overrides), pacer=pacer,
+                                         components=(substitutes or {}).values())
+            observers.append(stream)
         print(f"{system.variant_name}: {', '.join(execution.order)} ({execution.algorithm}, h = {execution.step:g} s, "
               f"{stop:g} s)", flush=True)
         if applied:  # `wcfmi run` and `wcfmi run ssp` differed silently here (issue 11)
@@ -337,6 +347,8 @@ def _run(args: argparse.Namespace, path: Path, overrides: Overrides, signals: St
         finally:
             if args.progress:
                 print(file=sys.stderr)
+            if view is not None:
+                view.close()
     if args.output:
         print(f"results: {args.output}")
     result = recorder.result()

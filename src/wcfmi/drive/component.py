@@ -22,6 +22,7 @@ from contextlib import contextmanager
 import numpy as np
 from numpy.typing import NDArray
 
+from wcfmi.drive.cia402 import state_of
 from wcfmi.drive.client import BusConfig, DriveClient
 from wcfmi.drive.plant import DrivePlant
 from wcfmi.drive.sim import SimulatedDrive
@@ -67,6 +68,12 @@ class DriveComponent:
             self.outputs[:] = self.client.step(self.inputs.tolist(), step)
         except DriveError as err:
             raise StepError(self.name, None, time, "Error", str(err)) from err
+
+    def live_status(self) -> dict[str, str | int]:
+        """The supervisor's view for the live view: each axis' CiA 402 state, deadline misses, clamped commands."""
+        words = (int(self.client.feedback.statusword_L), int(self.client.feedback.statusword_R))
+        states = [getattr(state_of(w), "name", f"0x{w:04x}") for w in words]
+        return {"drive": " / ".join(states), "deadline misses": self.client.misses, "clamped": self.client.clamped}
 
     def close(self) -> None:
         """Make the drives safe and release the bus (idempotent)."""

@@ -1,4 +1,4 @@
-"""Observers: what the execution records — in memory, or streamed to a CSV or MAT file as the run goes.
+"""Observers: what the execution records — in memory, streamed to a CSV or MAT file, or to a live view.
 
 An observer is told the names and units of every output (``component.variable``) once, then sees the whole
 output vector at every communication point ``k`` (time ``t_k``), and is closed at the end of the run, also
@@ -7,6 +7,7 @@ when the run fails — so a streamed file holds every sample up to the failure.
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Protocol
@@ -128,3 +129,49 @@ class FileRecorder(_Selecting):
         """Write the rest and close the file."""
         if self._writer is not None:
             self._writer.close()
+
+
+class Stream(_Selecting):
+    """Every point into a bounded ring that another thread drains (:meth:`take`): the live view's feed.
+
+    The stepping loop never waits: :meth:`observe` copies the selected values and appends them; a full ring
+    drops its oldest points (counted in :attr:`dropped`), so a reader that falls behind loses points of the
+    stream, never of the other observers. ``deque.append`` and ``popleft`` are atomic under the GIL, so no lock.
+    """
+
+    def __init__(self, variables: Sequence[str] | None = None, *, capacity: int = 1 << 16) -> None:
+        super().__init__(1, variables)
+        self._ring: deque[tuple[float, NDArray[np.float64]]] = deque(maxlen=capacity)
+        self.appended = 0
+        self.taken = 0
+        self.closed = False
+
+    def start(self, names: Sequence[str], units: Sequence[str], steps: int, *, types: Sequence[str] = ()) -> None:
+        """Select the variables (the names and units are then :attr:`names`, :attr:`units`)."""
+        self._select(names, units, types)
+
+    def observe(self, k: int, t: float, values: NDArray[np.float64], *, final: bool = False) -> None:
+        """Append a copy of the point."""
+        self._ring.append((t, values.copy() if self._take is None else values[self._take]))
+        self.appended += 1
+
+    def close(self) -> None:
+        """Mark the stream ended (what is in the ring stays there to be taken)."""
+        self.closed = True
+
+    def take(self) -> list[tuple[float, NDArray[np.float64]]]:
+        """Every point appended since the last call, oldest first (called from the reader's thread)."""
+        points = []
+        ring = self._ring
+        while True:
+            try:
+                points.append(ring.popleft())
+            except IndexError:
+                break
+        self.taken += len(points)
+        return points
+
+    @property
+    def dropped(self) -> int:
+        """Points the ring let go before they were taken."""
+        return max(0, self.appended - self.taken - len(self._ring))
