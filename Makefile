@@ -38,6 +38,7 @@ bench: $(BIN)/.installed
 	$(BIN)/python bench/bench_fmus.py
 	$(BIN)/python bench/bench_native.py
 	$(BIN)/python bench/bench_master.py
+	$(BIN)/python bench/bench_view.py
 	$(BIN)/python bench/bench_drive.py
 	$(BIN)/python bench/bench_startup.py
 

@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import REPO, needs
+from conftest import REPO, in_ci, needs
 from wcfmi.errors import InputError
 from wcfmi.master.observers import Recorder, Stream
 from wcfmi.results import Result
@@ -203,8 +203,9 @@ def test_a_client_that_stops_reading_loses_frames_never_a_recorded_sample() -> N
                       "Sec-WebSocket-Version: 13\r\n\r\n").encode())
         assert sock.recv(12) == b"HTTP/1.1 101"
         values = np.zeros(len(names))
+        digits = np.arange(len(names)) * 0.123456789  # long decimals: megabytes of JSON for the socket to hold
         for k in range(steps + 1):  # a run's loop: the observers, then a step (here: 50 µs of "work")
-            values[:] = k
+            values[:] = k + digits
             recorder.observe(k, k * 1e-3, values)
             stream.observe(k, k * 1e-3, values)
             until = time.perf_counter() + 50e-6
@@ -215,7 +216,8 @@ def test_a_client_that_stops_reading_loses_frames_never_a_recorded_sample() -> N
         server.close()
         closed = time.perf_counter() - closing
     result = recorder.result()
-    assert len(result) == steps + 1 and np.array_equal(result["chair.x"], np.arange(steps + 1.0))
+    assert len(result) == steps + 1 and np.array_equal(
+        result["chair.x"], np.arange(steps + 1.0) + digits[names.index("chair.x")])
     assert server.frames_dropped > 0  # the browser lost frames ...
     assert stream.dropped == 0  # ... the stream (drained by the server, not the browser) lost nothing
     assert closed < 5.0  # stopping does not wait for the browser
@@ -250,7 +252,7 @@ def _url(process: subprocess.Popen[str], lines: list[str]) -> str:
 def browser() -> Iterator[object]:
     needs("aiohttp", "playwright")
     if not CHROMIUM.is_file():
-        if os.environ.get("CI"):
+        if in_ci():
             pytest.fail(f"CI installs Debian's chromium (.ci/run), yet {CHROMIUM} is missing", pytrace=False)
         pytest.skip(f"no {CHROMIUM} (Debian: apt-get install chromium)")
     from playwright.sync_api import sync_playwright
@@ -338,26 +340,27 @@ def test_the_replay_plays_and_seeks_at_the_recorded_pose(browser: object, live_r
     """Issue 14: "... the same for replay" (1×, faster or slower, a time slider)."""
     out, folder = live_run
     recorded = Result.from_csv(out)
-    process = _wcfmi("view", str(out), "--speed", "2", cache=fmu_cache)
+    process = _wcfmi("view", str(out), "--speed", "0.5", cache=fmu_cache)
     lines: list[str] = []
     try:
         page = browser.new_page()  # type: ignore[attr-defined]
         page.goto(_url(process, lines))
-        page.wait_for_function("Number(document.querySelector('#pose').dataset.t) > 0.3", timeout=20_000)
+        page.wait_for_function("Number(document.querySelector('#pose').dataset.t) > 0.2", timeout=20_000)
         _matches(_pose(page), recorded)
-        assert page.evaluate(RATE) == pytest.approx(2.0, rel=0.25)  # at the speed asked
+        assert page.evaluate(RATE) == pytest.approx(0.5, rel=0.25)  # slower than real time, as asked
         _matches(_pose(page), recorded)
-        if page.inner_text("#play") == "pause":  # not yet at the end (where it pauses by itself)
-            page.click("#play")  # pause, then seek with the slider to row 1234
+        assert page.inner_text("#play") == "pause"  # playing (the end is 6 s of wall clock away)
+        page.click("#play")  # pause, then seek with the slider to row 1234
         page.eval_on_selector("#slider", "e => { e.value = '1234'; e.dispatchEvent(new Event('input')); }")
         at = repr(float(recorded["time"][1234]))  # JavaScript's String and Python's repr: the same shortest digits
         page.wait_for_function(f"document.querySelector('#pose').dataset.t === '{at}'", timeout=10_000)
         assert _matches(_pose(page), recorded) == 1234
         time.sleep(0.3)
         assert _pose(page)["t"] == float(at)  # paused
-        page.select_option("#speed", "0.5")
+        page.select_option("#speed", "2")
         page.click("#play")
-        assert page.evaluate(RATE) == pytest.approx(0.5, rel=0.25)  # slower
+        assert page.evaluate(RATE) == pytest.approx(2.0, rel=0.25)  # faster
+        _matches(_pose(page), recorded)
         page.screenshot(path=str(folder / "replay.png"))
         page.close()
         process.send_signal(signal.SIGINT)  # the replay serves until Ctrl-C
@@ -366,6 +369,26 @@ def test_the_replay_plays_and_seeks_at_the_recorded_pose(browser: object, live_r
         process.kill()
         process.wait()
     assert (folder / "replay.png").stat().st_size > 10_000
+
+
+def test_the_view_stops_with_a_run_ended_by_sigterm(ssp_dir: Path, fmu_cache: Path) -> None:
+    """Issue 14: "stops with the run" (here a run stopped by SIGTERM, between two steps)."""
+    needs("aiohttp")
+    process = _wcfmi("run", str(ssp_dir), "--in-process", "--stop-time", "60", "--real-time", "1", "--view",
+                     cache=fmu_cache)
+    lines: list[str] = []
+    try:
+        url = _url(process, lines)
+        port = int(url.rsplit(":", 1)[1].strip("/"))
+        assert _get(port, "/")[0] == 200
+        time.sleep(1.0)
+        process.send_signal(signal.SIGTERM)
+        assert process.wait(30) == 143, "".join(lines)
+    finally:
+        process.kill()
+        process.wait()
+    with pytest.raises(OSError):  # nothing listens there any more
+        socket.create_connection(("127.0.0.1", port), timeout=2).close()
 
 
 def test_run_view_errors_are_one_line(ssp_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

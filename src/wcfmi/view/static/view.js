@@ -5,11 +5,12 @@
 
 const WINDOW = 10;          // seconds of history in the strips
 const KEEP = 30;            // seconds of samples kept in a live run (the strips need WINDOW)
+const DRAW_PERIOD = 1000 / 30;  // ms: the scene's rate (30 Hz) whatever the frames' (the page's CPU is the run's)
 const COLORS = { L: "#1f77b4", R: "#ff7f0e" };
 
 const view = {
   hello: null, index: {}, t: [], cols: [], trail: [], tShow: null, row: -1,
-  frames: 0, state: {}, ended: false,
+  frames: 0, state: {}, ended: false, dirty: true, drawn: -Infinity,  // drawn only when something changed
   replay: { playing: true, speed: 1, time: 0, last: null },
   box: null,
 };
@@ -31,6 +32,7 @@ function badge(text, kind) {
 }
 
 function receive(msg) {
+  view.dirty = true;
   if (msg.type === "hello") hello(msg);
   else if (msg.type === "frame") frame(msg);
   else if (msg.type === "end") {
@@ -78,6 +80,7 @@ function frame(msg) {
   view.frames += 1;
   view.state = msg.state;
   view.row = view.t.length - 1;
+  view.dirty = true;
   const p = pose(view.row);
   if (p) view.trail.push([p.x, p.y]);
 }
@@ -113,11 +116,15 @@ function tick(now) {
     if (r.playing && r.last !== null) r.time = Math.min(end, r.time + (now - r.last) / 1000 * r.speed);
     if (r.time >= end) setPlaying(false);
     r.last = now;
-    view.row = Math.max(0, upper(view.t, r.time) - 1);
-    $("slider").value = String(view.row);
-    $("clock").textContent = `${view.t[view.row].toFixed(3)} s`;
+    const row = Math.max(0, upper(view.t, r.time) - 1);
+    if (row !== view.row) {
+      view.row = row;
+      view.dirty = true;
+      $("slider").value = String(row);
+      $("clock").textContent = `${view.t[row].toFixed(3)} s`;
+    }
   }
-  draw();
+  if (view.dirty && now - view.drawn >= DRAW_PERIOD) { view.dirty = false; view.drawn = now; draw(); }
   requestAnimationFrame(tick);
 }
 
@@ -281,7 +288,7 @@ function drawStrips() {
     if (t1 === null) continue;
     const t0 = t1 - WINDOW;
     const i0 = Math.max(0, upper(view.t, t0) - 1), i1 = Math.min(view.t.length, upper(view.t, t1));
-    const stride = Math.max(1, Math.floor((i1 - i0) / (2 * w)));
+    const stride = Math.max(1, Math.floor((i1 - i0) / w));  // a point per pixel
     let lo = Infinity, hi = -Infinity;
     for (const [role] of lines) {
       for (let i = i0; i < i1; i += stride) {
@@ -296,7 +303,7 @@ function drawStrips() {
     ctx.strokeStyle = "#ddd"; ctx.lineWidth = 1;
     if (lo < 0 && hi > 0) { ctx.beginPath(); ctx.moveTo(0, Y(0)); ctx.lineTo(w, Y(0)); ctx.stroke(); }
     ctx.fillStyle = "#999"; ctx.font = "11px sans-serif";
-    ctx.fillText(hi.toPrecision(3), w - 48, top + 10); ctx.fillText(lo.toPrecision(3), w - 48, h - 6);
+    ctx.fillText(hi.toPrecision(3), 4, top + 10); ctx.fillText(lo.toPrecision(3), 4, h - 6);
     for (const [role, side, dashed] of lines) {
       ctx.strokeStyle = COLORS[side]; ctx.lineWidth = 1.5; ctx.setLineDash(dashed ? [5, 4] : []);
       ctx.beginPath();
@@ -341,5 +348,6 @@ function drawState() {
 }
 
 controls();
+window.addEventListener("resize", () => { view.dirty = true; });
 connect();
 requestAnimationFrame(tick);
