@@ -3,7 +3,10 @@
 Side by side in one process, alternating: the run as fast as possible, recorded in memory, without a view; the
 same with the view's stream observer and server, a reader connected (a WebSocket client reading every message
 in a process of its own, or with ``--browser`` the page in headless chromium) from the first step to the last. The
-wall time of ``Execution.run`` only; medians of ``--repeat`` runs. Issue 14 asks for the view within 5 %.
+wall time of ``Execution.run`` only, and the CPU time of the stepping thread (the stream observer's cost, whatever
+else the machine runs) and of the process (the server's thread too); medians of ``--repeat`` runs. Issue 14 asks
+for the view within 5 %. On a machine with fewer free cores than the run, the server and the reader take theirs
+from the run, and the wall time shows it.
 
 Usage: ``python bench/bench_view.py [--seconds 10] [--repeat 5] [--browser]``
 """
@@ -73,8 +76,8 @@ def browser_reader(url: str, context: Any) -> Callable[[], int]:
     return stop
 
 
-def run(seconds: float, view: bool, context: Any = None) -> tuple[float, int]:
-    """Wall time of one run of the demo [s], and the messages (or page frames) the reader got."""
+def run(seconds: float, view: bool, context: Any = None) -> tuple[float, float, float, int]:
+    """One run of the demo: wall, stepping-thread CPU and process CPU time [s]; the messages (frames) read."""
     from wcfmi import view as live_view
     from wcfmi.master import Recorder, open_system
 
@@ -89,13 +92,14 @@ def run(seconds: float, view: bool, context: Any = None) -> tuple[float, int]:
             observers.append(stream)
             stop = browser_reader(server.url, context) if context is not None else websocket_reader(server.url)
         try:
-            started = time.perf_counter()
+            started, thread, process = time.perf_counter(), time.thread_time(), time.process_time()
             execution.run(seconds, observers=observers)
             wall = time.perf_counter() - started
+            thread, process = time.thread_time() - thread, time.process_time() - process
         finally:
             if server is not None:
                 server.close()
-        return wall, stop() if stop is not None else 0
+        return wall, thread, process, stop() if stop is not None else 0
 
 
 def main() -> None:
@@ -113,26 +117,32 @@ def main() -> None:
                                                           headless=True, args=CHROMIUM_ARGS,
                                                           bypass_csp=True)  # for its own scripts
     run(1.0, False)  # build the native twins where missing, warm the caches
-    walls: dict[bool, list[float]] = {False: [], True: []}
+    times: dict[bool, list[tuple[float, float, float]]] = {False: [], True: []}
     got = []
     try:
         for _ in range(args.repeat):
             for view in (False, True):
-                wall, read = run(args.seconds, view, context)
-                walls[view].append(wall)
+                wall, thread, process, read = run(args.seconds, view, context)
+                times[view].append((wall, thread, process))
                 if view:
                     got.append(read)
     finally:
         if context is not None and play is not None:
             context.close()
             play.stop()
-    plain, viewed = statistics.median(walls[False]), statistics.median(walls[True])
+    median = {view: [statistics.median(column) for column in zip(*rows, strict=True)] for view, rows in times.items()}
     reader = "chromium page" if args.browser else "WebSocket client"
-    print(f"demo on native twins, {args.seconds:g} s simulated, median of {args.repeat}, wcfmi {installed_build()}:")
-    print(f"  {'without view':28s} {plain:7.3f} s  {args.seconds / plain:5.1f}x real time")
-    print(f"  {'--view + ' + reader:28s} {viewed:7.3f} s  {args.seconds / viewed:5.1f}x real time  "
-          f"({100 * (viewed / plain - 1):+.1f} %; reader got {statistics.median(got):.0f} "
-          f"{'frames' if args.browser else 'messages'})")
+    print(f"demo on native twins, {args.seconds:g} s simulated, median of {args.repeat}, wcfmi {installed_build()}; "
+          "wall time, CPU time of the stepping thread, of the process:")
+    for view, label in ((False, "without view"), (True, f"--view + {reader}")):
+        wall, thread, process = median[view]
+        line = (f"  {label:28s} {wall:7.3f} s ({args.seconds / wall:4.1f}x real time)  stepping {thread:6.3f} s  "
+                f"process {process:6.3f} s")
+        if view:
+            ratios = [100 * (a / b - 1) for a, b in zip(median[True], median[False], strict=True)]
+            line += (f"   {ratios[0]:+.1f} % / {ratios[1]:+.1f} % / {ratios[2]:+.1f} %; the reader got "
+                     f"{statistics.median(got):.0f} {'frames' if args.browser else 'messages'}")
+        print(line)
 
 
 if __name__ == "__main__":

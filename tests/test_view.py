@@ -190,7 +190,7 @@ def test_a_client_that_stops_reading_loses_frames_never_a_recorded_sample() -> N
     stream, server = live(names, ["1"] * len(names))
     server.start()
     recorder = Recorder()
-    steps = 40_000
+    steps = 100_000
     recorder.start(names, ["1"] * len(names), steps)
     stream.start(names, ["1"] * len(names), steps)
     port = server.port
@@ -203,12 +203,12 @@ def test_a_client_that_stops_reading_loses_frames_never_a_recorded_sample() -> N
                       "Sec-WebSocket-Version: 13\r\n\r\n").encode())
         assert sock.recv(12) == b"HTTP/1.1 101"
         values = np.zeros(len(names))
-        digits = np.arange(len(names)) * 0.123456789  # long decimals: megabytes of JSON for the socket to hold
-        for k in range(steps + 1):  # a run's loop: the observers, then a step (here: 50 µs of "work")
+        digits = np.arange(len(names)) * 0.123456789
+        for k in range(steps + 1):  # a run's loop: the observers, then a step (here: 10 µs of "work")
             values[:] = k + digits
             recorder.observe(k, k * 1e-3, values)
             stream.observe(k, k * 1e-3, values)
-            until = time.perf_counter() + 50e-6
+            until = time.perf_counter() + 10e-6
             while time.perf_counter() < until:
                 pass
         stream.close()

@@ -5,9 +5,9 @@ The server runs its own asyncio loop in a daemon thread, so the stepping loop on
 (every point since the last frame, for the strips; the last one is the pose the scene draws) and puts it in
 each browser's bounded queue: a browser that does not keep up loses frames (counted), never the run's samples.
 
-Messages (JSON text): ``hello`` first (mode, columns and their names and units, the chair's geometry, the
-course, the trail so far; in replay the whole ``recording``), then ``frame`` (``t``, ``rows`` as columns,
-``state``) and ``end``.
+Messages: ``hello`` first (JSON: mode, columns and their names and units, the chair's geometry, the course, the
+trail so far; in replay the whole ``recording``), then binary frames (:func:`pack`: ``t``, ``state`` and the
+rows) and ``end`` (JSON).
 
 Safe by default: it listens on 127.0.0.1; a WebSocket whose ``Origin`` is not the page's own is refused (403);
 on a loopback address a request whose ``Host`` is not that address is refused too (DNS rebinding); it serves
@@ -22,6 +22,7 @@ import ipaddress
 import json
 import logging
 import math
+import struct
 import threading
 import time
 from collections import deque
@@ -30,6 +31,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from wcfmi.errors import ViewError
 from wcfmi.master.observers import Stream
@@ -50,6 +52,19 @@ TRAIL = 20_000
 
 Status = Callable[[], Mapping[str, Any]]
 """A source of run-state entries shown on the page (e.g. the pacer's overruns, the drive's state)."""
+
+
+def pack(header: Mapping[str, Any], rows: NDArray[np.float64]) -> bytes:
+    """A binary frame of ``header`` and ``rows`` (time, then one column per role).
+
+    The header's length (uint32, little-endian), the header as JSON padded with spaces to a multiple of 8
+    bytes, then the rows as little-endian float64, row by row. Binary, not JSON: formatting every sample as
+    decimal text cost the server's thread 0.4 s of CPU per 10 000 rows; the array's bytes cost next to nothing
+    and keep every value exact.
+    """
+    text = json.dumps(header).encode()
+    text += b" " * (-(4 + len(text)) % 8)
+    return struct.pack("<I", len(text)) + text + np.ascontiguousarray(rows, dtype="<f8").tobytes()
 
 
 def finite(values: list[Any]) -> list[Any]:
@@ -79,20 +94,23 @@ class LiveFeed:
         self._clock: deque[tuple[float, float]] = deque()
         self.ended = False
 
-    def frame(self) -> dict[str, Any] | None:
-        """The frame of every point since the last call, or ``None`` if none came."""
+    def frame(self) -> bytes | None:
+        """The frame of every point since the last call (:func:`pack`), or ``None`` if none came."""
         closed = self.stream.closed  # read first: a point appended after it is still taken below
         points = self.stream.take()
         if not points:
             self.ended = closed
             return None
-        t = [p[0] for p in points]
-        rows = np.array([p[1] for p in points]).reshape(len(points), -1)
-        columns = [finite(c) for c in rows.T.tolist()] if not np.isfinite(rows).all() else rows.T.tolist()
+        rows = np.empty((len(points), 1 + len(self.columns)))
+        rows[:, 0] = [p[0] for p in points]
+        if self.columns:
+            rows[:, 1:] = np.stack([p[1] for p in points])
+        last = rows[-1]
         ix, iy = self._pose
         if ix is not None and iy is not None:
-            self.trail.append((t[-1], float(rows[-1, ix]), float(rows[-1, iy])))
-        return {"type": "frame", "t": t[-1], "rows": {"t": t, "cols": columns}, "state": self.state(t[-1])}
+            self.trail.append((float(last[0]), float(last[1 + ix]), float(last[1 + iy])))
+        return pack({"type": "frame", "t": float(last[0]), "rows": len(points), "state": self.state(float(last[0]))},
+                    rows)
 
     def state(self, t: float) -> dict[str, Any]:
         """Simulated time, real-time factor over the last second, samples dropped, and the status sources."""
@@ -130,7 +148,7 @@ class ViewServer:
         self.feed = feed
         self.host, self.port, self.fps = host, int(port), float(fps)
         self.frames_dropped = 0
-        self._clients: dict[Any, asyncio.Queue[str | None]] = {}
+        self._clients: dict[Any, asyncio.Queue[str | bytes | None]] = {}
         self._loop: asyncio.AbstractEventLoop | None = None
         self._thread: threading.Thread | None = None
         self._runner: Any = None
@@ -255,7 +273,7 @@ class ViewServer:
         hello = dict(self.hello)
         if self.feed is not None:
             hello["trail"] = list(self.feed.trail)
-        queue: asyncio.Queue[str | None] = asyncio.Queue(maxsize=QUEUE_FRAMES)
+        queue: asyncio.Queue[str | bytes | None] = asyncio.Queue(maxsize=QUEUE_FRAMES)
         await ws.send_str(json.dumps(hello))
         self._clients[ws] = queue
         sender = asyncio.get_running_loop().create_task(self._send(ws, queue))
@@ -268,13 +286,13 @@ class ViewServer:
         return ws
 
     @staticmethod
-    async def _send(ws: Any, queue: asyncio.Queue[str | None]) -> None:
-        while (text := await queue.get()) is not None:
-            await ws.send_str(text)
+    async def _send(ws: Any, queue: asyncio.Queue[str | bytes | None]) -> None:
+        while (message := await queue.get()) is not None:
+            await (ws.send_bytes(message) if isinstance(message, bytes) else ws.send_str(message))
         await ws.close()
 
-    def _broadcast(self, message: Mapping[str, Any] | None) -> None:
-        text = None if message is None else json.dumps(message)
+    def _broadcast(self, message: Mapping[str, Any] | bytes | None) -> None:
+        text = message if message is None or isinstance(message, bytes) else json.dumps(message)
         for queue in self._clients.values():
             try:
                 queue.put_nowait(text)

@@ -19,10 +19,19 @@ const $ = (id) => document.getElementById(id);
 
 function connect() {
   const ws = new WebSocket(`ws://${location.host}/ws`);
-  ws.onmessage = (event) => receive(JSON.parse(event.data));
+  ws.binaryType = "arraybuffer";
+  ws.onmessage = (event) => receive(typeof event.data === "string" ? JSON.parse(event.data) : unpack(event.data));
   ws.onclose = () => {
     if (!view.ended && view.hello && view.hello.mode === "live") badge("connection lost", "lost");
   };
+}
+
+// a binary frame (wcfmi.view.server.pack): header length, JSON header padded to 8 bytes, float64 rows
+function unpack(buffer) {
+  const length = new DataView(buffer).getUint32(0, true);
+  const msg = JSON.parse(new TextDecoder().decode(new Uint8Array(buffer, 4, length)));
+  msg.values = new Float64Array(buffer, 4 + length);
+  return msg;
 }
 
 function badge(text, kind) {
@@ -69,9 +78,14 @@ function hello(msg) {
 }
 
 function frame(msg) {
-  const rows = msg.rows;
-  for (let i = 0; i < rows.t.length; i++) view.t.push(rows.t[i]);
-  rows.cols.forEach((c, j) => { for (const v of c) view.cols[j].push(v); });
+  const width = 1 + view.cols.length, values = msg.values;
+  for (let i = 0; i < msg.rows; i++) {
+    view.t.push(values[i * width]);
+    for (let j = 0; j < view.cols.length; j++) {
+      const v = values[i * width + 1 + j];
+      view.cols[j].push(Number.isFinite(v) ? v : null);
+    }
+  }
   const cut = upper(view.t, msg.t - KEEP) - 1;
   if (cut > view.t.length / 2) {  // trim in chunks, not at every frame
     view.t.splice(0, cut);
