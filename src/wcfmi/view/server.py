@@ -41,10 +41,10 @@ log = logging.getLogger(__name__)
 STATIC = Path(__file__).resolve().parent / "static"
 """The only folder the server serves files from."""
 
-FPS = 50.0
+FPS = 30.0
 """Frames per second sent to the page (the scene's rate; the strips get every point, in batches)."""
 
-QUEUE_FRAMES = 50
+QUEUE_FRAMES = 30
 """Frames a browser may be behind before its newest ones are dropped (1 s at :data:`FPS`)."""
 
 TRAIL = 20_000
