@@ -51,15 +51,26 @@ def test_stream_keeps_every_point_in_order_and_counts_what_a_full_ring_drops() -
     for k in range(3):
         values[:] = (k, 10 * k)
         stream.observe(k, 0.1 * k, values)  # the array is reused by the master: the stream must copy
-    assert [(t, v.tolist()) for t, v in stream.take()] == [(0.0, [0.0]), (0.1, [10.0]), (0.2, [20.0])]
+    assert stream.take().tolist() == [[0.0, 0.0], [0.1, 10.0], [0.2, 20.0]]
     for k in range(3, 10):
         values[:] = (k, 10 * k)
         stream.observe(k, 0.1 * k, values)
-    taken = stream.take()
-    assert [v[0] for _, v in taken] == [60.0, 70.0, 80.0, 90.0]  # the newest four
-    assert stream.dropped == 3 and stream.take() == []
+    assert stream.take()[:, 1].tolist() == [60.0, 70.0, 80.0, 90.0]  # the newest four
+    assert stream.dropped == 3 and stream.take().shape == (0, 2)
     stream.close()
     assert stream.closed
+
+
+def test_stream_takes_a_c_loops_blocks_between_single_points_in_order() -> None:
+    stream = Stream(["b"])
+    stream.start(["a", "b"], ["1", "m"], 10)
+    stream.observe(0, 0.0, np.array([0.0, 0.5]))
+    block = np.array([[1.0, 1.5], [2.0, 2.5], [3.0, 3.5]])
+    stream.observe_block(1, np.array([0.1, 0.2, 0.3]), block)
+    block[:] = -1  # the C loop reuses its rows: the stream must copy
+    stream.observe(4, 0.4, np.array([4.0, 4.5]))
+    assert stream.take().tolist() == [[0.0, 0.5], [0.1, 1.5], [0.2, 2.5], [0.3, 3.5], [0.4, 4.5]]
+    assert stream.appended == stream.taken == 5 and stream.dropped == 0
 
 
 def test_roles_find_the_ergometer_variables_whatever_else_is_there() -> None:
@@ -190,7 +201,7 @@ def test_a_client_that_stops_reading_loses_frames_never_a_recorded_sample() -> N
     stream, server = live(names, ["1"] * len(names))
     server.start()
     recorder = Recorder()
-    steps = 100_000
+    steps = 400_000  # at most: the loop goes on until the browser has lost frames (a full socket, a full queue)
     recorder.start(names, ["1"] * len(names), steps)
     stream.start(names, ["1"] * len(names), steps)
     port = server.port
@@ -204,20 +215,21 @@ def test_a_client_that_stops_reading_loses_frames_never_a_recorded_sample() -> N
         assert sock.recv(12) == b"HTTP/1.1 101"
         values = np.zeros(len(names))
         digits = np.arange(len(names)) * 0.123456789
-        for k in range(steps + 1):  # a run's loop: the observers, then a step (here: 10 µs of "work")
-            values[:] = k + digits
+        k = 0
+        while k <= steps and not (k > 50_000 and server.frames_dropped > 0):
+            values[:] = k + digits  # a run's loop: the observers, then a step (here: 20 µs of "work")
             recorder.observe(k, k * 1e-3, values)
             stream.observe(k, k * 1e-3, values)
-            until = time.perf_counter() + 10e-6
+            until = time.perf_counter() + 20e-6
             while time.perf_counter() < until:
                 pass
+            k += 1
         stream.close()
         closing = time.perf_counter()
         server.close()
         closed = time.perf_counter() - closing
     result = recorder.result()
-    assert len(result) == steps + 1 and np.array_equal(
-        result["chair.x"], np.arange(steps + 1.0) + digits[names.index("chair.x")])
+    assert len(result) == k and np.array_equal(result["chair.x"], np.arange(float(k)) + digits[names.index("chair.x")])
     assert server.frames_dropped > 0  # the browser lost frames ...
     assert stream.dropped == 0  # ... the stream (drained by the server, not the browser) lost nothing
     assert closed < 5.0  # stopping does not wait for the browser

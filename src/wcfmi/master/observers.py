@@ -134,14 +134,15 @@ class FileRecorder(_Selecting):
 class Stream(_Selecting):
     """Every point into a bounded ring that another thread drains (:meth:`take`): the live view's feed.
 
-    The stepping loop never waits: :meth:`observe` copies the selected values and appends them; a full ring
-    drops its oldest points (counted in :attr:`dropped`), so a reader that falls behind loses points of the
-    stream, never of the other observers. ``deque.append`` and ``popleft`` are atomic under the GIL, so no lock.
+    The stepping loop never waits: :meth:`observe` copies the selected values and appends them (a C loop's
+    block at once: :meth:`observe_block`); a full ring drops its oldest entries (:attr:`dropped`), so a reader
+    that falls behind loses points of the stream, never of the other observers. ``deque.append`` and
+    ``popleft`` are atomic under the GIL, so no lock.
     """
 
     def __init__(self, variables: Sequence[str] | None = None, *, capacity: int = 1 << 16) -> None:
         super().__init__(1, variables)
-        self._ring: deque[tuple[float, NDArray[np.float64]]] = deque(maxlen=capacity)
+        self._ring: deque[tuple[float | NDArray[np.float64], NDArray[np.float64]]] = deque(maxlen=capacity)
         self.appended = 0
         self.taken = 0
         self.closed = False
@@ -155,23 +156,49 @@ class Stream(_Selecting):
         self._ring.append((t, values.copy() if self._take is None else values[self._take]))
         self.appended += 1
 
+    def observe_block(self, k: int, times: NDArray[np.float64], rows: NDArray[np.float64]) -> None:
+        """Append a copy of the points ``k``, ``k + 1``, ... (one row each) at once."""
+        self._ring.append((times.copy(), rows.copy() if self._take is None else rows[:, self._take]))
+        self.appended += len(times)
+
     def close(self) -> None:
         """Mark the stream ended (what is in the ring stays there to be taken)."""
         self.closed = True
 
-    def take(self) -> list[tuple[float, NDArray[np.float64]]]:
-        """Every point appended since the last call, oldest first (called from the reader's thread)."""
-        points = []
+    def take(self) -> NDArray[np.float64]:
+        """Every point appended since the last call, oldest first, one row each: time, then the variables.
+
+        Called from the reader's thread.
+        """
+        parts: list[NDArray[np.float64]] = []
+        single: list[tuple[float, NDArray[np.float64]]] = []
         ring = self._ring
         while True:
             try:
-                points.append(ring.popleft())
+                t, values = ring.popleft()
             except IndexError:
                 break
-        self.taken += len(points)
-        return points
+            if values.ndim == 1:
+                single.append((float(t), values))
+                continue
+            if single:
+                parts.append(_rows(single))
+                single = []
+            parts.append(np.column_stack((t, values)))
+        if single:
+            parts.append(_rows(single))
+        rows = np.concatenate(parts) if parts else np.empty((0, 1 + len(self.names)))
+        self.taken += len(rows)
+        return rows
 
     @property
     def dropped(self) -> int:
-        """Points the ring let go before they were taken."""
+        """Points the ring let go before they were taken (entries still in the ring counted as one point)."""
         return max(0, self.appended - self.taken - len(self._ring))
+
+
+def _rows(points: list[tuple[float, NDArray[np.float64]]]) -> NDArray[np.float64]:
+    rows = np.empty((len(points), 1 + len(points[0][1])))
+    rows[:, 0] = [t for t, _ in points]
+    rows[:, 1:] = np.stack([v for _, v in points])
+    return rows

@@ -97,19 +97,15 @@ class LiveFeed:
     def frame(self) -> bytes | None:
         """The frame of every point since the last call (:func:`pack`), or ``None`` if none came."""
         closed = self.stream.closed  # read first: a point appended after it is still taken below
-        points = self.stream.take()
-        if not points:
+        rows = self.stream.take()
+        if not len(rows):
             self.ended = closed
             return None
-        rows = np.empty((len(points), 1 + len(self.columns)))
-        rows[:, 0] = [p[0] for p in points]
-        if self.columns:
-            rows[:, 1:] = np.stack([p[1] for p in points])
         last = rows[-1]
         ix, iy = self._pose
         if ix is not None and iy is not None:
             self.trail.append((float(last[0]), float(last[1 + ix]), float(last[1 + iy])))
-        return pack({"type": "frame", "t": float(last[0]), "rows": len(points), "state": self.state(float(last[0]))},
+        return pack({"type": "frame", "t": float(last[0]), "rows": len(rows), "state": self.state(float(last[0]))},
                     rows)
 
     def state(self, t: float) -> dict[str, Any]:
