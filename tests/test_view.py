@@ -417,3 +417,15 @@ def test_run_view_errors_are_one_line(ssp_dir: Path, tmp_path: Path, capsys: pyt
     assert not out.exists()  # nothing written
     assert cli.main(["view", str(tmp_path / "missing.csv")]) == 2
     assert "missing.csv: no such file" in capsys.readouterr().err
+
+
+def test_the_drive_supervisor_state_the_page_shows() -> None:
+    needs("can", "canopen")
+    from types import SimpleNamespace
+
+    from wcfmi.drive.component import DriveComponent
+    from wcfmi.drive.feedback import DriveOutputs
+
+    client = SimpleNamespace(feedback=DriveOutputs(statusword_L=0x0027, statusword_R=0x0008), misses=3, clamped=1)
+    status = DriveComponent("plant", client).live_status()  # type: ignore[arg-type]
+    assert status == {"drive": "OPERATION_ENABLED / FAULT", "deadline misses": 3, "clamped": 1}
