@@ -87,7 +87,7 @@ def test_open_loop_matches_motor_plant(bus: BusConfig, sim: SimulatedDrive) -> N
     state = plant.initial_state()
     with client(bus) as drive:
         for w, m in zip(command, moment, strict=True):
-            state, ref = plant.step(state, (w, -w, 0.1, 0.0, m, -m), H)
+            state, ref = plant.step(state, (w, -w, 0.1, 0.0, m, -m) + (0.0,) * 6, H)
             got = drive.step((w, -w, 0.1, 0.0, m, -m), H)
             assert got.omega_L == pytest.approx(ref.omega_L, abs=2e-3)
             assert got.omega_R == pytest.approx(ref.omega_R, abs=2e-3)

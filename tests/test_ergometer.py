@@ -46,13 +46,17 @@ def test_jacobi_adds_a_delay_per_link():
     assert np.max(np.abs(a - b)) < 0.02 * np.max(np.abs(a))
 
 
-def test_jacobi_delays_destabilise_the_stiff_hand_loop(demo_run):
-    # With the hand coupled to the rim, the loop user -> compensator -> plant -> user has three steps of delay
-    # under Jacobi instead of one: the hand-rim loop oscillates (models.md §3: delay injects energy).
-    # Measured as the step-to-step change of the hand moment (≈ 60 N.m against ≈ 1 N.m RMS): the peak moment
-    # no longer isolates it, the cruising user's start-up pushes reaching 3 M_peak in either run.
+def test_the_plant_applies_the_hand_so_jacobi_renders_as_gauss_seidel(demo_run):
+    # The hand's affine form M_free − K_h θ − B_h ω − I_h ω̇ applied by the plant with its own wheel (models.md §3,
+    # (P4)): the stiff hand-rim loop no longer runs through the master, whose Jacobi coupling made it oscillate
+    # (before: 11 % tracking error, hand moments past 130 N.m). Jacobi renders as well and moves the chair as far.
     jacobi = ergometer.run(stop_time=8.0, scenario=ergometer.turning_scenario(8.0), algorithm="jacobi")
-    assert np.std(np.diff(jacobi.result["user.M_L"])) > 10 * np.std(np.diff(demo_run.result["user.M_L"]))
+    assert max(errors(jacobi)) < 0.009
+    assert np.std(np.diff(jacobi.result["user.M_L"])) < 1.5 * np.std(np.diff(demo_run.result["user.M_L"]))
+    assert jacobi.result["chair.x"][-1] == pytest.approx(demo_run.result["chair.x"][-1], rel=0.01)
+    explicit = [c for c in ergometer.CONNECTIONS if c[0] == "plant" and c[2] == "user"]
+    assert sorted(c[3] for c in explicit) == ["B_h_L", "B_h_R", "I_h_L", "I_h_R", "K_h_L", "K_h_R", "M_free_L",
+                                              "M_free_R"]
 
 
 def test_the_user_feels_the_virtual_chair_not_the_rollers(demo_run):

@@ -212,8 +212,8 @@ def test_playback_interpolates_and_is_zero_outside_the_recording() -> None:
     play = RecordingPlayback(PlaybackParams(t_offset=0.05), right=track)
     state = play.initial_state()
     values = []
-    for _ in range(30):
-        state, y = play.step(state, UserInputs(), 0.01)
+    for k in range(30):
+        state, y = play.step(state, UserInputs(), 0.01, k * 0.01)
         values.append((y.M_L, y.M_R, y.Fx_R, y.contact_R))
     assert values[4] == pytest.approx((0.0, 0.0, 0.0, 0.0))  # t = 0.05 s: the recording starts
     assert values[9][1] == pytest.approx(2.0) and values[9][3] == 1.0  # t = 0.10 s

@@ -238,3 +238,31 @@ def test_cost_per_step() -> None:
     cost = min(timeit.repeat(lambda: plant.step(state, inputs, 1e-3), number=5000, repeat=5)) / 5000
     print(f"\nMotorPlant.step (1 ms, both sides, moving): {cost * 1e6:.2f} µs")
     assert cost < 50e-6      # generous: shared machine; the figure is printed
+
+
+def test_hand_inertia_and_damping_are_the_wheels_own():
+    # (P4): a hand of inertia I_h and damping B_h gripping the rim, applied by the plant with its own state, is a
+    # wheel of inertia I + I_h and viscous friction b_v + B_h (the same loop, other parameters). Its stiffness
+    # K_h with the free moment M_free = K_h θ_0 holds the wheel's spring at θ_0: at θ_0 it adds nothing.
+    p = MotorParams()
+    I_h, B_h, K_h = 0.109, 1.46, 21.9
+    hand, heavier = MotorPlant(p), MotorPlant(p.replace(I_w=p.I_w + I_h, b_v=p.b_v + B_h))
+    a, b = hand.initial_state(), heavier.initial_state()
+    for k in range(2000):
+        cmd = 3.0 * math.sin(4.0 * k * 1e-3)
+        a, _ = hand.step(a, (cmd, cmd, 0.0, 0.0, 5.0, -5.0, 0.0, 0.0, B_h, B_h, I_h, I_h), 1e-3)
+        b, _ = heavier.step(b, (cmd, cmd, 0.0, 0.0, 5.0, -5.0) + (0.0,) * 6, 1e-3)
+    np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-9)
+    spring = MotorPlant(p)
+    held = spring.initial_state(theta_L=0.7, theta_R=0.7)
+    free = spring.initial_state(theta_L=0.7, theta_R=0.7)
+    for _ in range(50):
+        held, _ = spring.step(held, (0.0,) * 4 + (K_h * 0.7, K_h * 0.7, K_h, K_h) + (0.0,) * 4, 1e-3)
+        free, _ = spring.step(free, (0.0,) * 12, 1e-3)
+    assert held == free
+
+
+def test_negative_hand_impedance_is_refused():
+    plant = MotorPlant()
+    with pytest.raises(InputError, match=r"input I_h = -0\.1 kg\.m2 must be >= 0"):
+        plant.step(plant.initial_state(), (0.0,) * 10 + (-0.1, 0.0), 1e-3)

@@ -138,15 +138,24 @@ def _gains(draw: dict[str, Any]) -> dict[str, Any]:
 
 _level = st.one_of(st.just(0.0), st.floats(-1.0, 1.0), st.floats(-40.0, 40.0))
 _moment = st.one_of(st.just(0.0), st.floats(-3.0, 3.0), st.floats(-120.0, 120.0))
-_segment = st.one_of(st.tuples(st.integers(1, 400), _level, _level, _moment, _moment, _moment, _moment),
-                     st.tuples(st.integers(1, 400), *[st.just(0.0)] * 6))     # standstill: all commands off
+# A hand on the rim (P4): its stiffness, damping and inertia about the axle (K_h, B_h, I_h), each side's own.
+_hand = st.one_of(st.just((0.0,) * 6), st.tuples(*[st.one_of(st.just(0.0), st.floats(0.0, 40.0))] * 2,
+                                                 *[st.one_of(st.just(0.0), st.floats(0.0, 3.0))] * 2,
+                                                 *[st.one_of(st.just(0.0), st.floats(0.0, 0.3))] * 2))
+_segment = st.one_of(st.tuples(st.integers(1, 400), _level, _level, _moment, _moment, _moment, _moment, _hand),
+                     st.tuples(st.integers(1, 400), *[st.just(0.0)] * 6, st.just((0.0,) * 6)))  # standstill
 
 
-def _inputs(segments: list[tuple[int, float, float, float, float, float, float]], steps: int) -> list[list[float]]:
-    """Piecewise-constant inputs (ω_c L/R, τ_ff L/R, M L/R) over ``steps`` steps, the last segment held."""
+def full(u: Sequence[float]) -> list[float]:
+    """The plant's inputs (ω_c, τ_ff, M, K_h, B_h, I_h, each L/R) from the first six, no hand impedance."""
+    return [*u, *[0.0] * (12 - len(u))]
+
+
+def _inputs(segments: list[tuple[Any, ...]], steps: int) -> list[list[float]]:
+    """Piecewise-constant inputs (ω_c L/R, τ_ff L/R, M L/R, K_h, B_h, I_h L/R) over ``steps`` steps, the last held."""
     rows: list[list[float]] = []
-    for length, *u in segments:
-        rows += [list(u)] * length
+    for length, *u, hand in segments:
+        rows += [[*u, *hand]] * length
     return (rows + [rows[-1]] * steps)[:steps]
 
 
@@ -169,7 +178,7 @@ def _sub_steps(draw: st.DrawFn) -> tuple[float, float]:
 @settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(values=_loop_params(), segments=st.lists(_segment, min_size=1, max_size=8), steps=_sub_steps())
 def test_kernel_equals_python_model(kernel: KernelLibrary, values: dict[str, Any],
-                                    segments: list[tuple[int, float, float, float, float, float, float]],
+                                    segments: list[tuple[Any, ...]],
                                     steps: tuple[float, float]) -> None:
     # 1000 steps: saturation in and out (commands of tens of rad/s, moments beyond τ_lim), reversals, rest.
     h, values["h_max"] = steps
@@ -187,8 +196,9 @@ def test_kernel_equals_python_model(kernel: KernelLibrary, values: dict[str, Any
 def test_saturation_and_reversal_are_exercised(kernel: KernelLibrary) -> None:
     # What the randomized runs must reach, shown on one of them: the torque clips (flag up, integrator held),
     # then leaves the clip, and the wheel reverses.
-    segments = [(300, 30.0, -30.0, 0.0, 0.0, 0.0, 0.0), (300, -5.0, 5.0, 0.0, 0.0, 20.0, -20.0),
-                (400, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)]
+    hand, none = (21.9, 21.9, 1.46, 1.46, 0.109, 0.109), (0.0,) * 6
+    segments = [(300, 30.0, -30.0, 0.0, 0.0, 0.0, 0.0, none), (300, -5.0, 5.0, 0.0, 0.0, 20.0, -20.0, hand),
+                (400, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, none)]
     py, c = run_both(kernel, {}, _inputs(segments, 1000), 1e-3)
     assert_equal_runs(py, c, names(kernel.layout))
     layout = kernel.layout
@@ -205,6 +215,7 @@ def test_saturation_and_reversal_are_exercised(kernel: KernelLibrary) -> None:
 def kernel_run(kernel: KernelLibrary, values: dict[str, Any], u: Sequence[float], h: float, n: int,
                state: Sequence[float] | None = None) -> list[tuple[float, ...]]:
     kernel.set_params(kernel_params(kernel.layout, values))
+    u = full(u)
     x = tuple(state) if state is not None else kernel.initial_state(u)
     rows = []
     for _ in range(n):
@@ -277,9 +288,10 @@ def test_equal_bits_on_jittered_steps(kernel: KernelLibrary) -> None:
     steps += [2e-3, ulps(2e-3, 1), 3e-3, ulps(1e-3, -4), 1e-3 * (1 + 1e-10), 0.0123]
     model = python_model({})
     kernel.set_params(kernel_params(kernel.layout, {}))
-    state, native = model.initial_state(), kernel.initial_state([0.0] * 6)
+    state, native = model.initial_state(), kernel.initial_state([0.0] * 12)
     for k, h in enumerate(steps * 4):
-        u = (10.0 * math.sin(k), -3.0, 0.5, 0.0, 2.0 * math.cos(k), 60.0 * (k % 2))
+        hand = (21.9, 0.0, 1.46, 0.0, 0.109, 0.0) if k % 3 else (0.0,) * 6   # on and off the left rim
+        u = (10.0 * math.sin(k), -3.0, 0.5, 0.0, 2.0 * math.cos(k), 60.0 * (k % 2), *hand)
         state, out = model.step(state, u, h)
         native, native_out = kernel.step(native, u, h)
         assert native == tuple(state) and native_out == tuple(out), f"step {k}, h = {h!r}"
@@ -301,7 +313,7 @@ def test_refused_step(kernel: KernelLibrary) -> None:
     # A loop whose wheel speed responds negatively to a torque over 20 ms but not over h_max = 30 ms (the
     # response oscillates): it is set up, then a step of 20 ms is refused by both, naming the sub-step.
     values = {"K_p": 10.0, "K_i": 1e4, "h_max": 0.03}
-    py, c = run_both(kernel, values, [[1.0, 1.0, 0.0, 0.0, 0.0, 0.0]], 0.02)
+    py, c = run_both(kernel, values, [full([1.0, 1.0, 0.0, 0.0, 0.0, 0.0])], 0.02)
     assert len(py) == len(c) == 0
     with pytest.raises(NativeBuildError, match=r"sub-step of 0\.02 s"):
-        kernel.step((0.5,) * len(kernel.layout.state), [0.0] * 6, 0.02)
+        kernel.step((0.5,) * len(kernel.layout.state), [0.0] * 12, 0.02)

@@ -288,14 +288,16 @@ def run_both(kernel: KernelLibrary, run: Run) -> tuple[np.ndarray, np.ndarray]:
     rows_in: list[float] = []  # flat, one array each at the end (a list of tuples converts slowly)
     py_rows: list[float] = []
     c_rows: list[float] = []
+    t = 0.0  # the time as a master that adds the steps gives it (both twins get the same)
     for k, h in enumerate(steps):
         if driven is not None:
             inputs = (*driven.theta, *driven.omega, steer_k[k])
             driven.advance((py_state[0], py_state[1]), h)
         else:
             inputs = table[k]
-        py_state, py_out = model.step(py_state, inputs, h)
-        c_state, c_out = kernel.step(c_state, inputs, h)
+        py_state, py_out = model.step(py_state, inputs, h, t)
+        c_state, c_out = kernel.step(c_state, inputs, h, t)
+        t += h
         rows_in += inputs
         py_rows += py_state
         py_rows += py_out
@@ -307,7 +309,7 @@ def run_both(kernel: KernelLibrary, run: Run) -> tuple[np.ndarray, np.ndarray]:
     return np.array(rows_in).reshape(-1, len(inputs)), python[:, :len(STATE)]
 
 
-def regimes(values: Mapping[str, Any], inputs: np.ndarray, states: np.ndarray) -> set[str]:
+def regimes(values: Mapping[str, Any], steps: Sequence[float], inputs: np.ndarray, states: np.ndarray) -> set[str]:
     """What a run went through: push onsets, the regulator's clips and learning, the hand impedance, reversals."""
     x = dict(zip(STATE, states.T, strict=True))
     onsets = int(np.sum(np.diff(x["contact_L"]) > 0.5))
@@ -325,7 +327,7 @@ def regimes(values: Mapping[str, Any], inputs: np.ndarray, states: np.ndarray) -
         seen.add("scale within its range")
     if np.any(np.diff(x["s_int"]) != 0.0):
         seen.add("integral learns")
-    if np.any(x["t_base"] > 0.0):
+    if len(set(steps)) > 1:
         seen.add("step size changed")
     if np.any(np.diff(np.sign(inputs[:, 2])) != 0.0):
         seen.add("wheel reverses")
@@ -344,7 +346,7 @@ def test_equals_the_python_model_at_every_step(kernel):
     @settings(max_examples=200, deadline=None)
     @given(run=user_runs())
     def check(run: Run) -> None:
-        seen.update(regimes(run.values, *run_both(kernel, run)))
+        seen.update(regimes(run.values, run.steps.values(), *run_both(kernel, run)))
 
     check()
     # The runs reach every branch of the step. Hypothesis draws afresh each time; the rarest regimes (the scale
@@ -388,7 +390,7 @@ def kernel_run(kernel: KernelLibrary, seconds: float, h: float,
     rows = []
     for k in range(round(seconds / h)):
         theta, omega = motion((k + 1) * h)
-        state, out = kernel.step(state, (theta, theta, omega, omega, 0.0), h)
+        state, out = kernel.step(state, (theta, theta, omega, omega, 0.0), h, k * h)
         rows.append(out)
     return np.array(rows)
 

@@ -13,6 +13,7 @@ from wcfmi.models.propulsion.synthetic import (
     SyntheticUser,
     SyntheticUserParams,
     UserInputs,
+    UserOutputs,
     push_scale,
     time_in_push,
 )
@@ -49,7 +50,7 @@ def couple(user: SyntheticUser, inertia: float, seconds: float, *, M_ext: float 
         rows[k] = y.M_L, y.Fx_L, y.Fy_L, y.Fz_L, theta, omega
         if k == n:
             break
-        state, y_next = user.step(state, UserInputs(theta, theta, omega, omega), H)
+        state, y_next = user.step(state, UserInputs(theta, theta, omega, omega), H, k * H)
         accel = (y.M_L + M_ext) / inertia
         theta += omega * H + 0.5 * accel * H * H
         omega += accel * H
@@ -75,8 +76,8 @@ def test_pure_source_follows_the_half_sine_schedule():
 
 @pytest.mark.parametrize(("cadence", "t_start"), [(1.1, 0.3), (1.25, 0.2)])
 def test_onsets_do_not_drift_over_a_long_run(cadence, t_start):
-    # Time is t_base + n h, not a running sum: after 60 s of 1 ms steps the onsets are still on their
-    # samples, also where (n h − t_start) f rounds just below a whole cycle (1.25 Hz: n = 3400, 8200, ...).
+    # Time is the t the caller gives (here arange's), switches within 1e-6 h: after 60 s of 1 ms steps the onsets
+    # are on their samples, also where (n h − t_start) f rounds just below a whole cycle (1.25 Hz: n = 3400, 8200, ...).
     p = SyntheticUserParams(cadence=cadence, duty=0.4, t_start=t_start)
     t = np.arange(0.0, 60.0, H)
     contact = SyntheticUser(p).simulate(t)["contact_L"]
@@ -84,7 +85,7 @@ def test_onsets_do_not_drift_over_a_long_run(cadence, t_start):
     expected = np.ceil((p.t_start + np.arange(len(onsets)) / p.cadence) / H - 1e-6)
     assert len(onsets) == math.floor((60.0 - p.t_start) * p.cadence) + 1
     assert np.array_equal(onsets, expected)
-    assert time_in_push(p.t_start - 1e-6, p.t_start, p.cadence, p.duty) == -1.0
+    assert time_in_push(p.t_start - 1e-6, 1e-9, p.t_start, p.cadence, p.duty) == -1.0
 
 
 def test_force_split_gives_a_realistic_mef():
@@ -197,9 +198,10 @@ def drive_chair(user: SyntheticUser, chair_params, seconds: float, steer: float 
     u_state, c_state = user.initial_state(), chair.initial_state()
     y, c = user.outputs(u_state), chair.outputs(c_state)
     rows = []
-    for _ in range(round(seconds / H)):
+    for k in range(round(seconds / H)):
         rows.append((*y, c.omega_L, c.omega_R, c.v, c.omega))
-        u_state, y_next = user.step(u_state, UserInputs(c.theta_L, c.theta_R, c.omega_L, c.omega_R, steer), H)
+        u_state, y_next = user.step(u_state, UserInputs(c.theta_L, c.theta_R, c.omega_L, c.omega_R, steer), H,
+                                    k * H)
         c_state, c = chair.step(c_state, ChairInputs(M_L=y.M_L, M_R=y.M_R), H)
         y = y_next
     rows.append((*y, c.omega_L, c.omega_R, c.v, c.omega))
@@ -211,7 +213,7 @@ def test_user_with_hand_impedance_drives_the_virtual_wheelchair():
     # work of both hands, ∫ (M_L ω_L + M_R ω_R) dt, summed over the pushes.
     chair = ChairParams(model="WSL", mu_r=0.0, mu_c=0.0, CdA=0.0)
     t, rows = drive_chair(SyntheticUser(P, hand=HandImpedance()), chair, P.t_start + 2.9 / P.cadence)
-    M_L, M_R, Fx_L, Fx_R, Fy_L, Fy_R, Fz_L, Fz_R, _, _, w_L, w_R, v, _ = rows.T
+    M_L, M_R, Fx_L, Fx_R, Fy_L, Fy_R, Fz_L, Fz_R, *_, w_L, w_R, v, _ = rows.T
     work = sum(push_metrics(t, M, Fx=Fx, Fy=Fy, Fz=Fz, omega=w)["work"].sum()
                for M, Fx, Fy, Fz, w in ((M_L, Fx_L, Fy_L, Fz_L, w_L), (M_R, Fx_R, Fy_R, Fz_R, w_R)))
     m_v = chair.m + 2.0 * chair.I_w / chair.r**2
@@ -284,3 +286,78 @@ def test_push_scale_corrects_a_fraction_of_the_error_and_does_not_wind_up():
     assert scale == pytest.approx(0.7 + 0.8 * 0.2 / 0.16) and s_int == pytest.approx(0.7 + 0.1 * 0.1 / 0.16)
     assert push_scale(0.0, 0.0, 1.2, 0.0, 0.16, 0.8, 0.1, 3.0) == (3.0, 0.0)  # clipped: integral held
     assert push_scale(2.0, 2.0, 1.2, 0.2, 0.16, 0.8, 0.1, 3.0) == (0.0, 0.2)  # too fast: the hands rest
+
+
+# --- the master's time (issue 11, item 3) ------------------------------------------------------------------------
+
+def master_times(kind: str, n: int, h: float) -> list[float]:
+    """The communication points t_k a master gives: k h (ours), a running sum t += h (OMSimulator), or integer
+    nanoseconds k round(h 1e9) 1e-9 (libcosim)."""
+    if kind == "k h":
+        return [k * h for k in range(n)]
+    if kind == "sum":
+        t, times = 0.0, []
+        for _ in range(n):
+            times.append(t)
+            t += h
+        return times
+    return [k * round(h * 1e9) * 1e-9 for k in range(n)]
+
+
+@pytest.mark.parametrize("h", [1e-3, 1.25e-3, 2e-3])
+def test_every_master_switches_on_the_same_step(h):
+    # Issue 11: "a master that accumulates t += h and one that computes n h switch on the same step": the push
+    # clock reads the master's t and an event at t_e fires on the step whose end is within 1e-6 h of/after it.
+    # 20 s of a user on a driven wheel, pushes starting and ending on step ends (t_start, 1/f, duty/f whole steps).
+    p = SyntheticUserParams(cadence=1.0 / (400 * h), duty=0.35, t_start=200 * h)
+    n = round(20.0 / h)
+    runs = []
+    for kind in ("k h", "sum", "ns"):
+        user = SyntheticUser(p, hand=HandImpedance())
+        state, rows = user.initial_state(), []
+        for k, t in enumerate(master_times(kind, n, h)):
+            w = 2.0 + math.sin(k * h)
+            state, y = user.step(state, UserInputs(2.0 * k * h, 2.0 * k * h, w, w), h, t)
+            rows.append(y)
+        runs.append(np.array(rows))
+    contact = [r[:, UserOutputs._fields.index("contact_L")] for r in runs]
+    assert np.sum(np.diff(contact[0]) > 0.5) == round(20.0 * p.cadence)  # every push (none lost at the end)
+    for other in runs[1:]:
+        assert np.array_equal(other[:, 8:10], runs[0][:, 8:10])  # contact, step by step
+    # libcosim's t is k h to an ulp; the running sum drifts from k h by up to 3e-11 s over 20 s, and the moments
+    # and forces differ by that drift times their rates (< 1e-6), never by a step.
+    np.testing.assert_allclose(runs[2], runs[0], rtol=0.0, atol=1e-9)
+    np.testing.assert_allclose(runs[1], runs[0], rtol=0.0, atol=1e-6)
+
+
+def test_an_event_on_a_step_end_fires_there_whatever_the_rounding():
+    # t_e = t_start + duty/f lies on a step's end; times an ulp or 1e-7 h either side of it reach it (the
+    # tolerance), a time 1e-5 h short does not.
+    p = SyntheticUserParams()
+    end = p.t_start + p.duty / p.cadence
+    for t in (end, np.nextafter(end, 0.0), np.nextafter(end, 1.0), end - 1e-7 * H):
+        assert time_in_push(t, 1e-6 * H, p.t_start, p.cadence, p.duty) == -1.0
+    assert time_in_push(end - 1e-5 * H, 1e-6 * H, p.t_start, p.cadence, p.duty) > 0.0
+    onset = p.t_start + 3.0 / p.cadence
+    assert time_in_push(onset - 1e-7 * H, 1e-6 * H, p.t_start, p.cadence, p.duty) == 0.0
+
+
+def test_affine_form_evaluated_at_the_wheel_read_is_the_hand_moment():
+    # M = M_free − K_h θ − B_h ω − I_h ω̇ at the wheel motion the user read: the affine form the plant applies
+    # with its own state is the user's own moment (docs/models.md §3, (P4)).
+    user = SyntheticUser(P, hand=HandImpedance())
+    state, prev = user.initial_state(), 0.0
+    seen = 0
+    for k in range(800):
+        theta, omega = 0.3 * k * H, 1.0 + 0.5 * math.sin(8.0 * k * H)
+        state, y = user.step(state, UserInputs(theta, theta, omega, omega), H, k * H)
+        if y.contact_L:
+            seen += 1
+            affine = y.M_free_L - y.K_h_L * theta - y.B_h_L * omega - y.I_h_L * (omega - prev) / H
+            assert affine == pytest.approx(y.M_L, abs=1e-9)
+            r2 = P.r_h**2
+            assert (y.K_h_L, y.B_h_L, y.I_h_L) == (300.0 * r2, 20.0 * r2, 1.5 * r2)
+        else:
+            assert (y.M_free_L, y.K_h_L, y.B_h_L, y.I_h_L) == (0.0, 0.0, 0.0, 0.0)
+        prev = omega
+    assert seen > 100

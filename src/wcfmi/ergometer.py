@@ -47,7 +47,8 @@ CONNECTIONS: tuple[tuple[str, str, str, str], ...] = tuple(
         ("caster", "omega", "chair", "omega"),
         ("compensator", "omega_ref", "chair", "omega"), ("compensator", "M", "user", "M"),
         ("plant", "omega_cmd", "compensator", "omega_cmd"), ("plant", "tau_ff", "compensator", "tau_ff"),
-        ("plant", "M", "user", "M"),
+        ("plant", "M", "user", "M_free"), ("plant", "K_h", "user", "K_h"), ("plant", "B_h", "user", "B_h"),
+        ("plant", "I_h", "user", "I_h"),
     ))
 
 
@@ -72,8 +73,8 @@ class Stepper(Protocol):
     def outputs(self, state: Any) -> Any:
         """The outputs of ``state`` (a tuple in the order of ``OUTPUTS``)."""
 
-    def step(self, state: Any, inputs: tuple[float, ...], h: float) -> tuple[Any, Any]:
-        """Advance by ``h`` [s] with ``inputs`` held: the new state and its outputs."""
+    def step(self, state: Any, inputs: tuple[float, ...], h: float, t: float) -> tuple[Any, Any]:
+        """Advance from ``t`` [s] by ``h`` [s] with ``inputs`` held: the new state and its outputs."""
 
 
 @dataclass(frozen=True)
@@ -170,6 +171,6 @@ def run(setup: ErgometerSetup | None = None, *, stop_time: float = 20.0, step: f
                 comp, _, inp = key.partition(".")
                 if comp == name:
                     values[model.Inputs._fields.index(inp)] = value
-            states[name], outputs[name] = model.step(states[name], tuple(values), step)
+            states[name], outputs[name] = model.step(states[name], tuple(values), step, k * step)
     wall = time.perf_counter() - started
     return Run(Result.from_rows(np.arange(n + 1) * step, names, rows, units), wall)

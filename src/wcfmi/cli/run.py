@@ -48,6 +48,11 @@ DRIVE_LOG = "run.blf"
 STABLE_STEP = 1.2e-3
 """Largest step [s] at which the synthetic user's hand impedance renders well (README: "Keep the step at 1 ms")."""
 
+COUPLING_LIMITS = {"user.M_L": 100.0, "user.M_R": 100.0}
+"""Hand moments [N.m] no user reaches (the default's start-up pushes reach 45): past them a coupling diverges."""
+TRACKING_LIMIT = 0.009
+"""Largest tracking error [1] of a sound ergometer run: the 0.9 % the thesis' ergometer renders (models.md §3)."""
+
 RECORDER_MEMORY = 0.5
 """Share of the machine's available memory the in-memory recording of a run may take."""
 
@@ -291,7 +296,7 @@ def _probe_bus(config: BusConfig) -> None:
 def _run(args: argparse.Namespace, path: Path, overrides: Overrides, signals: StopSignals,
          substitutes: dict[str, Any] | None = None) -> int:
     """Open the system (``substitutes`` in place of FMUs), run it, print the summary; the exit code."""
-    from wcfmi.master import FileRecorder, RealTime, Recorder, Scenario, Table, open_system
+    from wcfmi.master import CouplingWatch, FileRecorder, RealTime, Recorder, Scenario, Table, open_system
     from wcfmi.master.system import REPO_SSP
 
     scenario = Table.read(args.scenario) if args.scenario else None
@@ -316,7 +321,9 @@ def _run(args: argparse.Namespace, path: Path, overrides: Overrides, signals: St
         _check_step(execution.step, system, overrides)
         _check_memory(execution, stop, args.decimation)
         recorder = Recorder(args.decimation)
-        observers: list[Any] = [recorder]
+        watch = CouplingWatch(COUPLING_LIMITS, {(f"plant.omega_{s}", f"chair.omega_{s}"): TRACKING_LIMIT
+                                                for s in ("L", "R")})
+        observers: list[Any] = [recorder, watch]
         if args.output:
             observers.append(FileRecorder(args.output, decimation=args.decimation))
         pacer = RealTime(args.real_time) if args.real_time else None

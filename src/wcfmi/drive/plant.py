@@ -43,7 +43,7 @@ class DrivePlant:
         """The drive's feedback at the end of start-up (the drive has the state: it cannot be set from here)."""
         return self.client.feedback
 
-    def step(self, state: DriveOutputs, inputs: MotorInputs | tuple[float, ...], h: float,
+    def step(self, state: DriveOutputs, inputs: MotorInputs | tuple[float, ...], h: float, t: float = 0.0,
              ) -> tuple[DriveOutputs, DriveOutputs]:
         """One exchange with the drive; the new "state" is the feedback."""
         feedback = self.client.step(inputs, h)

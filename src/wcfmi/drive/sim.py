@@ -89,6 +89,8 @@ PRE_OPERATIONAL, OPERATIONAL, STOPPED, INITIALISING = 127, 5, 4, 0
 _STOPPING = (State.QUICK_STOP_ACTIVE, State.FAULT_REACTION_ACTIVE)
 _VOLTAGE = (State.SWITCHED_ON, State.OPERATION_ENABLED, State.QUICK_STOP_ACTIVE, State.FAULT_REACTION_ACTIVE)
 _TARGET, _OFFSET, _CONTROL, _HAND = (0x60FF, 0), (0x60B2, 0), (0x6040, 0), (0x2100, 0)
+_NO_HAND = (0.0,) * 6
+"""The plant's hand impedance inputs K_h, B_h, I_h: the hand moment reaches the drive evaluated (its client)."""
 
 
 @dataclass(eq=False)
@@ -498,7 +500,7 @@ class SimulatedDrive:
         """Advance the physics by ``h`` [s] with each axis' command; finish the stop ramps that reached zero."""
         (v_L, f_L), (v_R, f_R) = (self._command(axis, h) for axis in self._axes)
         hands = [float(axis.rx.get(_HAND, 0.0)) for axis in self._axes]
-        self._pstate, self._out = self._plant.step(self._pstate, (v_L, v_R, f_L, f_R, *hands), h)
+        self._pstate, self._out = self._plant.step(self._pstate, (v_L, v_R, f_L, f_R, *hands, *_NO_HAND), h)
         self._last_physics = time.monotonic()
         for axis in self._axes:
             if axis.state in _STOPPING and axis.ramp == 0.0:

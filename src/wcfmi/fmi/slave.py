@@ -48,7 +48,7 @@ from pythonfmu.variables import ScalarVariable
 from wcfmi import __version__
 from wcfmi.errors import DefinitionError, FmuError, FmuTypeError, InputError, UnknownVariableError, WcfmiError
 from wcfmi.fmi.description import Value, Variable, complete, default_display_unit, guid
-from wcfmi.models.base import Model, Parameters
+from wcfmi.models.base import Model, Parameters, grid_step
 
 STATE_FORMAT: Final = 1
 """Version of the layout of a saved FMU state (a JSON object once serialized)."""
@@ -328,7 +328,7 @@ class ModelSlave(Fmi2Slave):  # type: ignore[misc]
                 self._report(Fmi2Status.error, "step refused: initialization has not ended")
                 return False
             inputs = _new_tuple(model.Inputs, self._values[self._inputs.start:self._inputs.stop])
-            state, outputs = model.step(self._state, inputs, step_size)
+            state, outputs = model.step(self._state, inputs, grid_step(step_size), current_time)
         except InputError as err:
             self._report(Fmi2Status.discard, f"step from t = {current_time!r} s discarded, state kept: {err}")
             return False

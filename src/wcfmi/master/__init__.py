@@ -15,7 +15,7 @@ from wcfmi.errors import MasterError, StepError
 from wcfmi.master.component import Component, FmuComponent, ModelComponent, Stateful, is_stateful
 from wcfmi.master.execution import ALGORITHMS, Execution, RunInfo
 from wcfmi.master.manipulators import Fault, Manipulator, Scenario, Table
-from wcfmi.master.observers import FileRecorder, Observer, Recorder
+from wcfmi.master.observers import CouplingWatch, FileRecorder, Observer, Recorder
 from wcfmi.master.ordering import delayed, dependency_order
 from wcfmi.master.system import Overrides, ensure_fmus, open_system, read_parameter_set
 from wcfmi.pacing import AsFastAsPossible, Pacer, RealTime
@@ -24,6 +24,7 @@ __all__ = [
     "ALGORITHMS",
     "AsFastAsPossible",
     "Component",
+    "CouplingWatch",
     "Execution",
     "Fault",
     "FileRecorder",

@@ -600,7 +600,7 @@ class ModelComponent:
         from wcfmi.errors import InputError
 
         try:
-            self._state, outputs = self.model.step(self._state, tuple(self.inputs.tolist()), step)
+            self._state, outputs = self.model.step(self._state, tuple(self.inputs.tolist()), step, time)
         except InputError as err:
             raise StepError(self.name, nonfinite(self.input_names, self.inputs.tolist()), time, "Discard",
                             str(err)) from err

@@ -7,7 +7,9 @@ when the run fails — so a streamed file holds every sample up to the failure.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import logging
+import math
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Protocol
 
@@ -128,3 +130,68 @@ class FileRecorder(_Selecting):
         """Write the rest and close the file."""
         if self._writer is not None:
             self._writer.close()
+
+
+class CouplingWatch:
+    """Warn, one line each, when a coupling diverges instead of letting the run end quietly.
+
+    Parameters
+    ----------
+    limits
+        ``component.variable`` -> largest magnitude [its unit] a sound run reaches; the first time one is passed,
+        a warning names the variable, its value, unit and time, and the limit.
+    tracking
+        ``(follower, reference)`` -> largest tracking error RMS(follower − reference)/RMS(reference) [1] over the
+        run (models.md §3); checked when the run ends.
+
+    Variables the system does not have are left out, so one watch serves every variant. :attr:`warnings` keeps
+    the lines (also logged at WARNING).
+    """
+
+    def __init__(self, limits: Mapping[str, float] | None = None,
+                 tracking: Mapping[tuple[str, str], float] | None = None) -> None:
+        self.limits = dict(limits or {})
+        self.tracking = dict(tracking or {})
+        self.warnings: list[str] = []
+
+    def start(self, names: Sequence[str], units: Sequence[str], steps: int, *, types: Sequence[str] = ()) -> None:
+        """Index the watched variables among the system's outputs."""
+        index = {n: i for i, n in enumerate(names)}
+        self._units = {n: units[index[n]] for n in self.limits if n in index}
+        watched = [n for n in self.limits if n in index]
+        self._names = watched
+        self._at = np.array([index[n] for n in watched], dtype=np.intp)
+        self._bound = np.array([self.limits[n] for n in watched])
+        self._pairs = [(a, b, index[a], index[b], limit) for (a, b), limit in self.tracking.items()
+                       if a in index and b in index]
+        self._sums = np.zeros((len(self._pairs), 2))
+        self._span = [0.0, 0.0]
+
+    def observe(self, k: int, t: float, values: NDArray[np.float64], *, final: bool = False) -> None:
+        """Check the limits; add to the tracking sums."""
+        if k == 0:
+            self._span[0] = t
+        self._span[1] = t
+        if len(self._at):
+            past = np.flatnonzero(np.abs(values[self._at]) > self._bound)
+            for i in past.tolist():
+                name = self._names[i]
+                self._warn(f"coupling: {name} = {values[self._at[i]]:.6g} {self._units[name]} at t = {t:.6g} s is "
+                           f"past its limit {self._bound[i]:g} {self._units[name]}: the coupling diverges")
+                self._bound[i] = np.inf  # once per variable
+        for row, (_, _, a, b, _) in enumerate(self._pairs):
+            self._sums[row, 0] += (values[a] - values[b]) ** 2
+            self._sums[row, 1] += values[b] ** 2
+
+    def close(self) -> None:
+        """Warn of every tracking error past its limit."""
+        for (a, b, _, _, limit), (error, reference) in zip(self._pairs, self._sums.tolist(), strict=True):
+            ratio = math.sqrt(error / reference) if reference > 0.0 else 0.0
+            if ratio > limit:
+                self._warn(f"coupling: {a} follows {b} with a tracking error of {ratio:.3%} over t = "
+                           f"{self._span[0]:g}-{self._span[1]:g} s, past its limit {limit:.3%}: the coupling "
+                           "diverges (a step too long for it?)")
+
+    def _warn(self, line: str) -> None:
+        self.warnings.append(line)
+        logging.getLogger(__name__).warning("%s", line)

@@ -2,13 +2,17 @@
 
 A model is bound to a frozen dataclass of parameters (validated on construction). Its step is a pure map::
 
-    state, outputs = model.step(state, inputs, h)
+    state, outputs = model.step(state, inputs, h, t)
 
 with ``state``, ``inputs`` and ``outputs`` small ``NamedTuple`` s, inputs held constant over ``[t, t + h)``
-(zero-order hold, as a co-simulation master gives them). FMUs are thin wrappers of that call;
-:meth:`Model.simulate` runs it over time series. Every signal and parameter is declared once, with its unit
-(from :mod:`wcfmi.units`) and a description (:func:`signal`, :func:`param`), so that FMU variables can be
-generated from the same table.
+(zero-order hold, as a co-simulation master gives them) and ``t`` [s] the communication point the master gives.
+Most models do not depend on time and implement :meth:`Model.advance` ``(state, inputs, h)``; the time-driven ones
+(pushes, recordings) implement :meth:`Model.advance_at` ``(state, inputs, t, h)`` and decide their switches on
+the master's ``t`` (:data:`EVENT_TOLERANCE`), so masters whose times differ by rounding switch on the same step.
+FMUs are thin wrappers of that call (their doStep takes the step on the nanosecond grid, :func:`grid_step`);
+:meth:`Model.simulate` runs it over time series. Every signal and parameter is declared once, with its unit (from
+:mod:`wcfmi.units`) and a description (:func:`signal`, :func:`param`), so that FMU variables can be generated
+from the same table.
 """
 
 from __future__ import annotations
@@ -32,6 +36,46 @@ except ImportError:  # a pure-Python copy (as inside an FMU) needs no compiler h
 from wcfmi.errors import DefinitionError, InputError, ParameterError
 from wcfmi.results import Result
 from wcfmi.units import check_unit
+
+EVENT_TOLERANCE = 1e-6
+"""Fraction of a step [1] by which a step's end may fall short of an event time and still reach it: an event at
+t_e fires on the step whose end t + h >= t_e − 1e-6 h, whether a master computes t as k h or adds h repeatedly."""
+
+
+STEP_GRID_TOLERANCE = 1e-9
+"""Fraction of a step [1] within which a communication step is taken as its whole number of nanoseconds."""
+
+
+def grid_step(h: float) -> float:
+    """The step h [s] a master gives, as its whole number of nanoseconds when within 1e-9 h of it, else as is.
+
+    SSP and libcosim count steps in nanoseconds and libcosim passes t_(k+1) − t_k in double, which carries the
+    rounding of t; on the grid every master's step has the same bits (FMUs apply this at doStep).
+
+    Examples
+    --------
+    >>> grid_step(0.010000000000000009 - 0.009000000000000008), grid_step(1.0e-3 + 1e-10)
+    (0.001, 0.0010000001)
+    """
+    grid = round(h * 1e9) / 1e9
+    return grid if abs(h - grid) <= STEP_GRID_TOLERANCE * h else h
+
+
+def step_end(t: float, h: float) -> float:
+    """The end t + h [s] of the step a master gives from ``t`` [s], on the step's grid when near it.
+
+    Taken on the grid n h when within EVENT_TOLERANCE h of it, the grid counted in whole nanoseconds
+    (n round(h 1e9) / 1e9, libcosim's clock): k h, a running sum of h and integer nanoseconds then give the same
+    bits, whatever the last bits of h.
+
+    Examples
+    --------
+    >>> step_end(0.0, 1e-3) == step_end(0.001 - 1e-14, 1e-3 + 2e-19) == 0.002, step_end(0.0005, 1e-3)
+    (True, 0.0015)
+    """
+    end = t + h
+    grid = round(end / h) * round(h * 1e9) / 1e9
+    return grid if abs(end - grid) <= EVENT_TOLERANCE * h else end
 
 
 def _nonfinite(values: tuple[float, ...]) -> bool:
@@ -174,12 +218,13 @@ Y = TypeVar("Y", bound=tuple[Any, ...])
 
 @mypyc_attr(allow_interpreted_subclasses=True)
 class Model(ABC, Generic[P, S, U, Y]):
-    """A model bound to its parameters: ``step(state, inputs, h) -> (state, outputs)``.
+    """A model bound to its parameters: ``step(state, inputs, h, t) -> (state, outputs)``.
 
     Subclasses set ``State``, ``Inputs`` and ``Outputs`` (NamedTuple classes with defaults; the fields of
     ``Inputs`` and ``Outputs`` declared with :func:`signal`) and implement :meth:`advance` (the physics of one
-    step, inputs already checked) and :meth:`outputs`. The signal tables ``INPUTS`` and ``OUTPUTS`` (tuples
-    of :class:`Signal`, in field order) are derived from them when the class is defined.
+    step, inputs already checked) or, if the step depends on time, :meth:`advance_at`, and :meth:`outputs`. The
+    signal tables ``INPUTS`` and ``OUTPUTS`` (tuples of :class:`Signal`, in field order) are derived from them
+    when the class is defined.
     """
 
     State: ClassVar[type[Any]]
@@ -192,6 +237,9 @@ class Model(ABC, Generic[P, S, U, Y]):
         super().__init_subclass__(**kwargs)
         if getattr(cls, "__abstractmethods__", None):
             return
+        if cls.advance is Model.advance and cls.advance_at is Model.advance_at:
+            raise DefinitionError(f"{cls.__name__}: implement advance(state, inputs, h) or "
+                                  "advance_at(state, inputs, t, h)")
         cls.INPUTS, cls.OUTPUTS = signals(cls.Inputs), signals(cls.Outputs)
 
     def __init__(self, params: P) -> None:
@@ -210,18 +258,18 @@ class Model(ABC, Generic[P, S, U, Y]):
                 raise InputError(f"{type(self).__name__}: initial {name} = {value!r} must be finite")
         return state
 
-    def step(self, state: S, inputs: U | tuple[float, ...], h: float) -> tuple[S, Y]:
-        """Advance ``state`` by ``h`` [s] with ``inputs`` held constant; return the new state and outputs.
+    def step(self, state: S, inputs: U | tuple[float, ...], h: float, t: float = 0.0) -> tuple[S, Y]:
+        """Advance ``state`` from time ``t`` [s] by ``h`` [s] with ``inputs`` held; return the new state and outputs.
 
         ``inputs`` is an ``Inputs`` or any tuple in the order of ``INPUTS`` (a plain tuple is cheaper in a
-        hot loop).
+        hot loop). ``t`` is the communication point a master gives (only time-driven models read it).
         """
         if not h > 0.0 or math.isinf(h):
             raise InputError(f"{type(self).__name__}: step h = {h!r} s must be finite and > 0 "
                              "(time cannot go backwards or stand still)")
         if _nonfinite(inputs):
             self._raise_bad_input(inputs)
-        new = self.advance(state, inputs, h)  # type: ignore[arg-type]  # any tuple in INPUTS order
+        new = self.advance_at(state, inputs, t, h)  # type: ignore[arg-type]  # any tuple in INPUTS order
         if _nonfinite(new):
             raise InputError(f"{type(self).__name__}: state became non-finite ({new}) after a step of {h} s "
                              f"with inputs {inputs}; inputs or step are far outside the model's range")
@@ -233,9 +281,13 @@ class Model(ABC, Generic[P, S, U, Y]):
                 raise InputError(f"{type(self).__name__}: input {signal.name} = {value!r} {signal.unit} "
                                  f"must be finite ({signal.description})")
 
-    @abstractmethod
     def advance(self, state: S, inputs: U, h: float) -> S:
-        """The physics of one step (inputs and step already checked)."""
+        """The physics of one step (inputs and step already checked), in a model that does not depend on time."""
+        raise DefinitionError(f"{type(self).__name__}: its step depends on time; call advance_at(state, inputs, t, h)")
+
+    def advance_at(self, state: S, inputs: U, t: float, h: float) -> S:
+        """The physics of the step from ``t`` [s] to ``t + h``: :meth:`advance` unless the model reads the time."""
+        return self.advance(state, inputs, h)
 
     @abstractmethod
     def outputs(self, state: S) -> Y:
@@ -269,10 +321,10 @@ class Model(ABC, Generic[P, S, U, Y]):
         rows_in = list(zip(*columns, strict=True))
         state = self.initial_state() if state0 is None else state0
         rows = [self.outputs(state)]
-        step, make_inputs = self.step, self.Inputs
+        step, make_inputs, starts = self.step, self.Inputs, time.tolist()
         try:
             for k, h in enumerate(steps.tolist()):
-                state, y = step(state, make_inputs(*rows_in[k]), h)
+                state, y = step(state, make_inputs(*rows_in[k]), h, starts[k])
                 rows.append(y)
         except InputError as err:
             partial = self._result(time[: len(rows)], rows)

@@ -15,6 +15,14 @@ with s(u) = tanh(u/ω_ε) the smooth sign (as in models.md §2), M the user's ha
 the integrator holds (conditional-integration anti-windup, the AKD's own rule: "if the current command
 saturates, the integrator will hold and stop integrating", AKD2G VL.KI reference).
 
+A user's hand on the rim (docs/models.md §3, "Hand coupling across FMUs") comes as its affine form
+
+    M = M_free − K_h θ − B_h ω − I_h ω̇                                                    (P4)
+
+(inputs ``M``, ``K_h``, ``B_h``, ``I_h``, all but M zero without a hand impedance), applied with the wheel's own
+state: I_h and B_h join the wheel's inertia and viscous friction in the exact update, K_h θ is held over each
+sub-step at its start. The stiff hand-wheel loop is closed here, not through the master.
+
 Transport delay: the command given at step k acts over step k + 1 (``delay_cycles = 1``), as a CiA 402
 drive in cyclic synchronous velocity mode applies the target received before SYNC k at SYNC k + 1 — the real
 drive behind the same connectors (DESIGN.md) has that delay, one communication step whatever the step.
@@ -49,7 +57,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from wcfmi.errors import ParameterError
+from wcfmi.errors import InputError, ParameterError
 from wcfmi.models.base import Model, Parameters, param, signal
 
 # --- defaults and where they come from -----------------------------------------------------------------------
@@ -156,6 +164,16 @@ def wheel_acceleration(p: MotorParams, omega: float, tau: float, M: float) -> fl
     return (tau + M - friction_torque(omega, p.T_c, p.b_v, p.omega_eps)) / p.inertia
 
 
+def hand_moment(M_free: float, K_h: float, B_h: float, I_h: float, theta: float, omega: float,
+                alpha: float) -> float:
+    """The hand's affine form M = M_free − K_h θ − B_h ω − I_h ω̇ [N.m] at the wheel's θ, ω, ω̇ (P4).
+
+    The plant applies it with its own state, implicitly; this is the explicit evaluation, for a plant that
+    cannot (the simulated drive behind CAN, fed from the last feedback).
+    """
+    return M_free - K_h * theta - B_h * omega - I_h * alpha
+
+
 def encoder_angle(theta: float, quantum: float) -> float:
     """Angle [rad] an incremental count of step ``quantum`` [rad] reports for the true angle θ [rad]."""
     return quantum * math.floor(theta / quantum)
@@ -170,7 +188,8 @@ def encoder_speed(theta: float, omega: float, quantum: float, T_vel: float) -> f
     return quantum * counts / T_vel
 
 
-def loop_matrices(p: MotorParams, *, extra_inertia: float = 0.0) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def loop_matrices(p: MotorParams, *, extra_inertia: float = 0.0, extra_damping: float = 0.0,
+                  ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Continuous linear velocity loop (P1)-(P3), unsaturated, Coulomb term left out (models.md §3).
 
     States x = (θ, ω, τ, z), inputs u = (ω_c, τ_ff, d) with d the torque on the wheel other than the motor's
@@ -180,13 +199,14 @@ def loop_matrices(p: MotorParams, *, extra_inertia: float = 0.0) -> tuple[NDArra
     ----------
     p
         Plant parameters.
-    extra_inertia
-        Inertia [kg.m2] rigidly added to the wheel (e.g. a hand m_h r_h² gripping the rim).
+    extra_inertia, extra_damping
+        Inertia [kg.m2] and damping [N.m.s/rad] added to the wheel (the hand gripping the rim, I_h and B_h of
+        (P4)).
     """
     inertia = p.inertia + extra_inertia
     A = np.array([
         [0.0, 1.0, 0.0, 0.0],
-        [0.0, -p.b_v / inertia, 1.0 / inertia, 0.0],
+        [0.0, -(p.b_v + extra_damping) / inertia, 1.0 / inertia, 0.0],
         [0.0, -p.K_p / p.tau_c, -1.0 / p.tau_c, 1.0 / p.tau_c],
         [0.0, -p.K_i, 0.0, 0.0],
     ])
@@ -199,12 +219,13 @@ def loop_matrices(p: MotorParams, *, extra_inertia: float = 0.0) -> tuple[NDArra
     return A, B
 
 
-def saturated_matrices(p: MotorParams) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def saturated_matrices(p: MotorParams, *, extra_inertia: float = 0.0, extra_damping: float = 0.0,
+                       ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """The loop while the torque command clips (integrator held): states (θ, ω, τ), inputs (τ_lim·sign, d)."""
-    inertia = p.inertia
+    inertia = p.inertia + extra_inertia
     A = np.array([
         [0.0, 1.0, 0.0],
-        [0.0, -p.b_v / inertia, 1.0 / inertia],
+        [0.0, -(p.b_v + extra_damping) / inertia, 1.0 / inertia],
         [0.0, 0.0, -1.0 / p.tau_c],
     ])
     B = np.array([[0.0, 0.0], [0.0, 1.0 / inertia], [1.0 / p.tau_c, 0.0]])
@@ -366,8 +387,16 @@ class MotorInputs(NamedTuple):
     omega_cmd_R: float = signal(0.0, "rad/s", "right wheel speed command, > 0 rolling forward")
     tau_ff_L: float = signal(0.0, "N.m", "left torque feed-forward, at the wheel axle")
     tau_ff_R: float = signal(0.0, "N.m", "right torque feed-forward, at the wheel axle")
-    M_L: float = signal(0.0, "N.m", "user's hand moment on the real left wheel, > 0 pushing forward")
-    M_R: float = signal(0.0, "N.m", "user's hand moment on the real right wheel, > 0 pushing forward")
+    M_L: float = signal(0.0, "N.m", "user's hand moment on the real left wheel, > 0 pushing forward (with a hand "
+                        "impedance its affine form's free term M_free, (P4))")
+    M_R: float = signal(0.0, "N.m", "user's hand moment on the real right wheel, > 0 pushing forward (with a hand "
+                        "impedance its affine form's free term M_free, (P4))")
+    K_h_L: float = signal(0.0, "N.m/rad", "hand stiffness about the left axle, applied with the wheel's angle (P4)")
+    K_h_R: float = signal(0.0, "N.m/rad", "hand stiffness about the right axle, applied with the wheel's angle (P4)")
+    B_h_L: float = signal(0.0, "N.m.s/rad", "hand damping about the left axle, applied with the wheel's speed (P4)")
+    B_h_R: float = signal(0.0, "N.m.s/rad", "hand damping about the right axle, applied with the wheel's speed (P4)")
+    I_h_L: float = signal(0.0, "kg.m2", "hand inertia about the left axle, moving with the wheel (P4)")
+    I_h_R: float = signal(0.0, "kg.m2", "hand inertia about the right axle, moving with the wheel (P4)")
 
 
 class MotorOutputs(NamedTuple):
@@ -399,12 +428,13 @@ def _clip(delta: float, friction: float, T_c: float) -> float:
 _Side = Callable[[float, float, float, float, float, float, float], tuple[float, float, float, float, float]]
 
 
-def _side_stepper(co: _Coeffs, n: int) -> _Side:
-    """One side over n sub-steps of (P1)-(P3), coefficients ``co`` of :meth:`MotorPlant._coefficients` bound.
+def _side_stepper(co: _Coeffs, n: int, K: float) -> _Side:
+    """One side over n sub-steps of (P1)-(P4), coefficients ``co`` of :meth:`MotorPlant._coefficients` bound.
 
     Linear mode: exact update of the deviations from the held inputs' equilibrium, then the linearly implicit
     Coulomb correction δ (bounded by :func:`_clip`). Saturated mode (|τ_cmd| > τ_lim at the sub-step's start):
-    torque loop driven by ±τ_lim, integrator held. Returns (ω, θ, τ, z, saturated).
+    torque loop driven by ±τ_lim, integrator held. The hand's spring K θ [N.m] is held over each sub-step at its
+    start (the hand's inertia and damping are in ``co``). Returns (ω, θ, τ, z, saturated).
     """
     (a11, a12, a13, g1, a21, a22, a23, g2, a31, a32, a33, g3, a41, a42, a43, g4,
      s11, s12, e11, h1, s22, e21, s31, s32, e31, h3, hs, b_v, K_p, T_c, eps, lim) = co
@@ -415,12 +445,13 @@ def _side_stepper(co: _Coeffs, n: int) -> _Side:
         sat = 0.0
         dth = w_c * hs
         for _ in steps:
+            m = M - K * th
             u = w / eps
             if -19.0 < u < 19.0:
                 s = tanh(u)
-                d, slope = M - T_c * s, T_c * (1.0 - s * s) / eps
+                d, slope = m - T_c * s, T_c * (1.0 - s * s) / eps
             else:
-                d, slope = (M - T_c if u > 0.0 else M + T_c), 0.0
+                d, slope = (m - T_c if u > 0.0 else m + T_c), 0.0
             xw = w_c - w
             cmd = K_p * xw + z + t_ff
             if -lim <= cmd <= lim:
@@ -432,7 +463,7 @@ def _side_stepper(co: _Coeffs, n: int) -> _Side:
                 z1 = te - t_ff - a31 * xw + a32 * xt + a33 * xz
                 th1 = th + dth - a41 * xw + a42 * xt + a43 * xz
                 if slope:
-                    delta = _clip(-slope * (w1 - w) / (1.0 + g1 * slope), M - d, T_c)
+                    delta = _clip(-slope * (w1 - w) / (1.0 + g1 * slope), m - d, T_c)
                     w1 += g1 * delta
                     tq1 += g2 * delta
                     z1 += g3 * delta
@@ -445,7 +476,7 @@ def _side_stepper(co: _Coeffs, n: int) -> _Side:
                 th1 = th + s31 * w + s32 * tq + e31 * target + h3 * d
                 z1 = z
                 if slope:
-                    delta = _clip(-slope * (w1 - w) / (1.0 + h1 * slope), M - d, T_c)
+                    delta = _clip(-slope * (w1 - w) / (1.0 + h1 * slope), m - d, T_c)
                     w1 += h1 * delta
                     th1 += h3 * delta
             w, tq, z, th = w1, tq1, z1, th1
@@ -474,15 +505,13 @@ class MotorPlant(Model[MotorParams, MotorState, MotorInputs, MotorOutputs]):
     def __init__(self, params: MotorParams | None = None) -> None:
         super().__init__(params or MotorParams())
         p = self.params
-        self._linear = loop_matrices(p)
-        self._saturated = saturated_matrices(p)
-        self._cache: dict[float, _Coeffs] = {}
+        self._cache: dict[tuple[float, float, float], _Coeffs] = {}
         self._h_max = p.h_max
         q = p.angle_quantum
         self._encoder = (q, 1.0 / q, p.T_vel, q / p.T_vel)
         self._delay = bool(p.delay_cycles)
-        self._last_h = math.nan
-        self._side = _side_stepper(self._coefficients(self._h_max), 1)
+        self._sides: dict[tuple[float, float, float, float], _Side] = {}
+        self._coefficients(self._h_max)
 
     def steady_state(self, omega_L: float = 0.0, omega_R: float = 0.0, *, M_L: float = 0.0, M_R: float = 0.0,
                      tau_ff_L: float = 0.0, tau_ff_R: float = 0.0) -> MotorState:
@@ -498,50 +527,59 @@ class MotorPlant(Model[MotorParams, MotorState, MotorInputs, MotorOutputs]):
                                   z_L=tau_L - tau_ff_L, z_R=tau_R - tau_ff_R, cmd_L=omega_L, cmd_R=omega_R,
                                   ff_L=tau_ff_L, ff_R=tau_ff_R)
 
-    def _coefficients(self, hs: float) -> _Coeffs:
-        """Sub-step coefficients (cached by sub-step length).
+    def _coefficients(self, hs: float, I_h: float = 0.0, B_h: float = 0.0) -> _Coeffs:
+        """Sub-step coefficients (cached by sub-step length and the hand's inertia and damping, (P4)).
 
-        Linear-mode (Φ, Γ) rows for (ω, τ, z, θ), saturated-mode rows, then h_s, b_v, K_p, T_c, ω_ε, τ_lim.
+        Linear-mode (Φ, Γ) rows for (ω, τ, z, θ), saturated-mode rows, then h_s, b_v + B_h, K_p, T_c, ω_ε, τ_lim.
         """
         key = round(hs, 15)
-        found = self._cache.get(key)
+        found = self._cache.get((key, I_h, B_h))
         if found is not None:
             return found
-        phi, gam = discretise(*self._linear, key)
-        phs, gas = discretise(*self._saturated, key)
+        p = self.params
+        phi, gam = discretise(*loop_matrices(p, extra_inertia=I_h, extra_damping=B_h), key)
+        phs, gas = discretise(*saturated_matrices(p, extra_inertia=I_h, extra_damping=B_h), key)
         # Linear mode, about the equilibrium of the held inputs (ω = ω_c, τ = z + τ_ff = b_v ω_c − d): rows ω, τ,
         # z, θ of Φ over the deviations of (ω, τ, z + τ_ff), each followed by Γ's column for d (the friction
         # correction). θ's own column is (0, 0, 0, 1).
         rows = [float(v) for i in (1, 2, 3, 0) for v in (*phi[i, 1:], gam[i, 2])]
         # Saturated mode: row ω: Φ[ω, τ], Γ[τ_lim, d]; row τ: Φ[τ, τ], Γ[τ_lim] (the others are 0); row θ as ω.
         rows += [float(v) for v in (*phs[1, 1:], *gas[1], phs[2, 2], gas[2, 0], *phs[0, 1:], *gas[0])]
-        p = self.params
-        rows += [key, p.b_v, p.K_p, p.T_c, p.omega_eps, p.tau_lim]
+        rows += [key, p.b_v + B_h, p.K_p, p.T_c, p.omega_eps, p.tau_lim]
         if not (rows[3] > 0.0 and rows[19] > 0.0):
             raise ParameterError(f"MotorParams: the wheel speed's response to a torque over a sub-step of {hs!r} s "
                                  "is not positive; the velocity loop is too fast for h_max (reduce h_max)")
         coeffs = tuple(rows)
         if len(self._cache) > 64:
             self._cache.clear()
-        self._cache[key] = coeffs
+        self._cache[key, I_h, B_h] = coeffs
         return coeffs
+
+    def _stepper(self, h: float, K_h: float, B_h: float, I_h: float) -> _Side:
+        """One side's step of h [s] under a hand of impedance K_h, B_h, I_h (cached; refused if negative)."""
+        found = self._sides.get((h, K_h, B_h, I_h))
+        if found is not None:
+            return found
+        for name, value, unit in (("K_h", K_h, "N.m/rad"), ("B_h", B_h, "N.m.s/rad"), ("I_h", I_h, "kg.m2")):
+            if value < 0.0:
+                raise InputError(f"MotorPlant: input {name} = {value!r} {unit} must be >= 0 (the hand's impedance)")
+        n = 1 if h <= self._h_max else math.ceil(h / self._h_max - 1e-9)
+        side = _side_stepper(self._coefficients(h / n, I_h, B_h), n, K_h)
+        if len(self._sides) > 64:
+            self._sides.clear()
+        self._sides[h, K_h, B_h, I_h] = side
+        return side
 
     def advance(self, state: MotorState, inputs: MotorInputs, h: float) -> MotorState:
         """Advance both sides by h [s] in sub-steps of at most ``h_max`` (see the module docstring)."""
-        if h == self._last_h:
-            side = self._side
-        else:
-            n = 1 if h <= self._h_max else math.ceil(h / self._h_max - 1e-9)
-            side = self._side = _side_stepper(self._coefficients(h / n), n)
-            self._last_h = h
         (w_L, w_R, th_L, th_R, tq_L, tq_R, z_L, z_R, c_L, c_R, f_L, f_R, _, _) = state
-        oc_L, oc_R, ff_L, ff_R, M_L, M_R = inputs
+        oc_L, oc_R, ff_L, ff_R, M_L, M_R, K_L, K_R, B_L, B_R, I_L, I_R = inputs
         if self._delay:
             c_L, c_R, f_L, f_R, oc_L, oc_R, ff_L, ff_R = oc_L, oc_R, ff_L, ff_R, c_L, c_R, f_L, f_R
         else:
             c_L, c_R, f_L, f_R = oc_L, oc_R, ff_L, ff_R
-        w_L, th_L, tq_L, z_L, s_L = side(w_L, th_L, tq_L, z_L, oc_L, ff_L, M_L)
-        w_R, th_R, tq_R, z_R, s_R = side(w_R, th_R, tq_R, z_R, oc_R, ff_R, M_R)
+        w_L, th_L, tq_L, z_L, s_L = self._stepper(h, K_L, B_L, I_L)(w_L, th_L, tq_L, z_L, oc_L, ff_L, M_L)
+        w_R, th_R, tq_R, z_R, s_R = self._stepper(h, K_R, B_R, I_R)(w_R, th_R, tq_R, z_R, oc_R, ff_R, M_R)
         return _new(MotorState, (w_L, w_R, th_L, th_R, tq_L, tq_R, z_L, z_R, c_L, c_R, f_L, f_R, s_L, s_R))
 
     def outputs(self, state: MotorState) -> MotorOutputs:

@@ -16,6 +16,7 @@ import subprocess
 import tempfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 from wcfmi.fmi.description import Value
 from wcfmi.native import C_SOURCES
@@ -35,7 +36,9 @@ class _Kernel(ctypes.Structure):
                 ("init", ctypes.CFUNCTYPE(None, _D, ctypes.c_void_p, _D, _D)),
                 ("advance", ctypes.CFUNCTYPE(ctypes.c_int, _D, ctypes.c_void_p, _D, _D, ctypes.c_double,
                                              ctypes.c_char_p, ctypes.c_size_t)),
-                ("outputs", ctypes.CFUNCTYPE(None, _D, ctypes.c_void_p, _D, _D))]
+                ("outputs", ctypes.CFUNCTYPE(None, _D, ctypes.c_void_p, _D, _D)),
+                ("advance_at", ctypes.CFUNCTYPE(ctypes.c_int, _D, ctypes.c_void_p, _D, _D, ctypes.c_double,
+                                                ctypes.c_double, ctypes.c_char_p, ctypes.c_size_t))]
 
 
 def kernel_sources(layout: Layout) -> list[Path]:
@@ -82,7 +85,7 @@ def param_vector(layout: Layout, values: Mapping[str, Value]) -> list[float]:
 
 
 class KernelLibrary:
-    """One kernel, compiled, with its parameters set: ``state, outputs = lib.step(state, inputs, h)``.
+    """One kernel, compiled, with its parameters set: ``state, outputs = lib.step(state, inputs, h, t)``.
 
     Parameters
     ----------
@@ -106,7 +109,6 @@ class KernelLibrary:
             raise NativeBuildError(f"{layout.name}: the kernel's sizes {got} are not the layout's {expected}")
         self._p = (ctypes.c_double * len(layout.params))()
         self._derived = ctypes.create_string_buffer(max(1, self._k.derived_size))
-        self._advance, self._outputs = self._k.advance, self._k.outputs   # bound once: a field read costs µs
         self._msg = ctypes.create_string_buffer(512)
         self.set_params(params)
         self._x = (ctypes.c_double * max(1, len(layout.state)))()
@@ -114,7 +116,10 @@ class KernelLibrary:
         self._y = (ctypes.c_double * max(1, len(layout.outputs)))()
         # The calls of a step with their arguments bound once, as pointers: ctypes converts nothing per step.
         p, x, u, y = (ctypes.cast(a, _D) for a in (self._p, self._x, self._u, self._y))
-        self._advance = functools.partial(self._k.advance, p, self._derived, x, u)
+        # A kernel that schedules on time takes the communication point t (advance_at); the others ignore it.
+        timed = bool(ctypes.cast(self._k.advance_at, ctypes.c_void_p).value)
+        advance = self._k.advance_at if timed else self._untimed(self._k.advance)
+        self._advance_at = functools.partial(advance, p, self._derived, x, u)
         self._outputs = functools.partial(self._k.outputs, p, self._derived, x, y)
         self._sizes = (len(layout.state), len(layout.inputs), len(layout.outputs))
 
@@ -136,9 +141,14 @@ class KernelLibrary:
         self._k.init(self._p, self._derived, self._u, self._x)
         return tuple(self._x[:len(self.layout.state)])
 
-    def step(self, state: Sequence[float], inputs: Sequence[float], h: float) -> tuple[tuple[float, ...],
-                                                                                     tuple[float, ...]]:
-        """Advance ``state`` by ``h`` with ``inputs`` held: the new state and its outputs (``advance``, as is).
+    @staticmethod
+    def _untimed(advance: Any) -> Any:
+        """``advance`` of a kernel that does not read the time, called as ``advance_at`` (t dropped)."""
+        return lambda p, derived, x, u, t, h, msg, size: advance(p, derived, x, u, h, msg, size)
+
+    def step(self, state: Sequence[float], inputs: Sequence[float], h: float, t: float = 0.0,
+             ) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """Advance ``state`` from ``t`` by ``h`` with ``inputs`` held: the new state and its outputs (as is).
 
         A refusal of the kernel raises :class:`NativeBuildError` with its message; the wrapper's checks (finite
         inputs, h > 0, finite state) are not made here.
@@ -146,7 +156,7 @@ class KernelLibrary:
         n, m, k = self._sizes
         self._x[:n] = list(state)
         self._u[:m] = list(inputs)
-        if self._advance(h, self._msg, len(self._msg)):
+        if self._advance_at(t, h, self._msg, len(self._msg)):
             raise NativeBuildError(f"{self.layout.name}: step refused: {self._msg.value.decode()}")
         self._outputs()
         new = tuple(self._x[:n])

@@ -15,7 +15,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from wcfmi.models.base import Model, Parameters, param
+from wcfmi.models.base import Model, Parameters, param, step_end
 from wcfmi.models.propulsion.synthetic import UserInputs, UserOutputs
 
 _new = tuple.__new__
@@ -38,11 +38,8 @@ class Track(NamedTuple):
 
 
 class PlaybackState(NamedTuple):
-    """The time counter (``t_base + n h_last``, never a running sum) and the outputs at the current time."""
+    """The outputs at the current time (time is the master's ``t``): a pure source, M_free = M, no impedance."""
 
-    t_base: float = 0.0
-    n: float = 0.0
-    h_last: float = 0.0
     M_L: float = 0.0
     M_R: float = 0.0
     Fx_L: float = 0.0
@@ -53,6 +50,14 @@ class PlaybackState(NamedTuple):
     Fz_R: float = 0.0
     contact_L: float = 0.0
     contact_R: float = 0.0
+    M_free_L: float = 0.0
+    M_free_R: float = 0.0
+    K_h_L: float = 0.0
+    K_h_R: float = 0.0
+    B_h_L: float = 0.0
+    B_h_R: float = 0.0
+    I_h_L: float = 0.0
+    I_h_R: float = 0.0
 
 
 class RecordingPlayback(Model[PlaybackParams, PlaybackState, UserInputs, UserOutputs]):
@@ -98,27 +103,23 @@ class RecordingPlayback(Model[PlaybackParams, PlaybackState, UserInputs, UserOut
         values[4] = float(columns[k if w < 0.5 else k + 1, 4])
         return tuple(values)
 
-    def advance(self, state: PlaybackState, inputs: UserInputs, h: float) -> PlaybackState:
-        """Count the step and sample both recordings at its end."""
-        t_base, n, h_last = state[0], state[1], state[2]
-        if h == h_last:
-            n += 1.0
-        else:
-            t_base, n = t_base + n * h_last, 1.0
-        t = t_base + n * h - self.params.t_offset
+    def advance_at(self, state: PlaybackState, inputs: UserInputs, t: float, h: float) -> PlaybackState:
+        """Sample both recordings at the step's end (:func:`~wcfmi.models.base.step_end` of the master's t)."""
+        t = step_end(t, h) - self.params.t_offset
         m_l, fx_l, fy_l, fz_l, c_l = self._sample(self.tracks[0], t)
         m_r, fx_r, fy_r, fz_r, c_r = self._sample(self.tracks[1], t)
-        return _new(PlaybackState, (t_base, n, h, m_l, m_r, fx_l, fx_r, fy_l, fy_r, fz_l, fz_r, c_l, c_r))
+        return _new(PlaybackState, (m_l, m_r, fx_l, fx_r, fy_l, fy_r, fz_l, fz_r, c_l, c_r, m_l, m_r,
+                                    0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
 
     def outputs(self, state: PlaybackState) -> UserOutputs:
         """The sampled values kept in the state."""
-        return _new(UserOutputs, state[3:])
+        return _new(UserOutputs, state)
 
     def initial_state(self, **values: float) -> PlaybackState:
         """At the start: the recordings sampled at t = 0 (unless overridden by keyword)."""
         m_l, fx_l, fy_l, fz_l, c_l = self._sample(self.tracks[0], -self.params.t_offset)
         m_r, fx_r, fy_r, fz_r, c_r = self._sample(self.tracks[1], -self.params.t_offset)
         start = {"M_L": m_l, "M_R": m_r, "Fx_L": fx_l, "Fx_R": fx_r, "Fy_L": fy_l, "Fy_R": fy_r,
-                 "Fz_L": fz_l, "Fz_R": fz_r, "contact_L": c_l, "contact_R": c_r}
+                 "Fz_L": fz_l, "Fz_R": fz_r, "contact_L": c_l, "contact_R": c_r, "M_free_L": m_l, "M_free_R": m_r}
         state: PlaybackState = super().initial_state(**{**start, **values})
         return state

@@ -60,29 +60,30 @@ from dataclasses import dataclass
 from math import cos, sin
 from typing import NamedTuple
 
-from wcfmi.models.base import Model, Parameters, param, signal
+from wcfmi.models.base import EVENT_TOLERANCE, Model, Parameters, param, signal, step_end
 from wcfmi.models.hand import HandImpedance
 
 # --- pure functions -------------------------------------------------------------------------------------
 
-ONSET_TOLERANCE = 1e-9
-"""Cycles [1] by which a time may fall short of a push onset and still count as it (guards t = t0 + k h)."""
-
-
-def time_in_push(t: float, t_start: float, cadence: float, duty: float) -> float:
+def time_in_push(t: float, tol: float, t_start: float, cadence: float, duty: float) -> float:
     """Time τ [s] since the onset of the push under way at ``t`` [s], or −1.0 in recovery (or before start).
 
-    Pushes start at ``t_start + k / cadence`` [s] (k = 0, 1, ...) and last ``duty / cadence``.
+    Pushes start at ``t_start + k / cadence`` [s] (k = 0, 1, ...) and last ``duty / cadence``. A time within
+    ``tol`` [s] before an onset or a push's end counts as that event (``tol`` = EVENT_TOLERANCE h at a step's
+    end, :mod:`wcfmi.models.base`): both switches fall on the same step whether the master's t is k h or a sum.
 
     Examples
     --------
-    >>> round(time_in_push(2.35, 0.25, 1.0, 0.35), 9), time_in_push(2.65, 0.25, 1.0, 0.35)
+    >>> round(time_in_push(2.35, 1e-9, 0.25, 1.0, 0.35), 9), time_in_push(2.65, 1e-9, 0.25, 1.0, 0.35)
     (0.1, -1.0)
+    >>> time_in_push(0.6 - 1e-12, 1e-9, 0.25, 1.0, 0.35)
+    -1.0
     """
+    margin = tol * cadence
     cycles = (t - t_start) * cadence
-    k = math.floor(cycles + ONSET_TOLERANCE)
+    k = math.floor(cycles + margin)
     phase = cycles - k
-    if k < 0 or phase >= duty:
+    if k < 0 or phase >= duty - margin:
         return -1.0
     return phase / cadence if phase > 0.0 else 0.0
 
@@ -109,7 +110,7 @@ class HandConstants(NamedTuple):
 def hand_on_rim(
     tau: float, M_peak: float, theta: float, omega: float, alpha: float, touching: float, theta_on: float,
     omega_on: float, c: HandConstants,
-) -> tuple[float, float, float, float, float, float]:
+) -> tuple[float, float, float, float, float, float, float]:
     """One hand τ [s] into a push: its moment, force components and push memory (module docstring).
 
     With M_ff = M_peak sin(π τ / T_p) and the planned motion of a wheel of inertia I_plan driven by it,
@@ -138,7 +139,8 @@ def hand_on_rim(
     Returns
     -------
     tuple
-        (M [N.m], Fx [N], Fy [N], Fz [N], θ_on [rad], ω_on [rad/s]).
+        (M [N.m], M_free [N.m], Fx [N], Fy [N], Fz [N], θ_on [rad], ω_on [rad/s]); M_free = M_ff + K θ_ref
+        + B ω_ref + I_h α_ref is the affine form's free term, M = M_free − K θ − B ω − I_h α (module docstring).
     """
     w_p, r_h, phi_on, F_grip, kappa_n, cos_b, sin_b, K, B, I_h, I_plan = c
     if touching < 0.5:
@@ -147,14 +149,18 @@ def hand_on_rim(
     s = sin(x)
     a = M_peak / I_plan
     a_T = a / w_p
-    M = (M_peak * s + K * (theta_on + omega_on * tau + a_T * (tau - s / w_p) - theta)
-         + B * (omega_on + a_T * (1.0 - cos(x)) - omega) + I_h * (a * s - alpha))
+    M_ff = M_peak * s
+    theta_ref = theta_on + omega_on * tau + a_T * (tau - s / w_p)
+    omega_ref = omega_on + a_T * (1.0 - cos(x))
+    alpha_ref = a * s
+    M = M_ff + K * (theta_ref - theta) + B * (omega_ref - omega) + I_h * (alpha_ref - alpha)
+    M_free = M_ff + K * theta_ref + B * omega_ref + I_h * alpha_ref
     F_t = M / r_h
     F_r = -(F_grip + kappa_n * abs(F_t))
     phi_h = phi_on + theta - theta_on
     cos_h, sin_h = cos(phi_h), sin(phi_h)
     F_in = F_r * cos_b
-    return (M, F_t * cos_h + F_in * sin_h, F_in * cos_h - F_t * sin_h, -F_r * sin_b, theta_on, omega_on)
+    return (M, M_free, F_t * cos_h + F_in * sin_h, F_in * cos_h - F_t * sin_h, -F_r * sin_b, theta_on, omega_on)
 
 
 def push_scale(
@@ -249,12 +255,21 @@ class UserOutputs(NamedTuple):
     Fz_R: float = signal(0.0, "N", "hand force on the pushrim along the axle, > 0 outward, right")
     contact_L: float = signal(0.0, "1", "hand on the pushrim: 1 in contact, 0 in recovery, left")
     contact_R: float = signal(0.0, "1", "hand on the pushrim: 1 in contact, 0 in recovery, right")
+    M_free_L: float = signal(0.0, "N.m", "free term of the hand moment's affine form M = M_free − K_h θ − B_h ω − "
+                             "I_h ω̇ on the wheel (M itself without a hand impedance), left")
+    M_free_R: float = signal(0.0, "N.m", "free term of the hand moment's affine form M = M_free − K_h θ − B_h ω − "
+                             "I_h ω̇ on the wheel (M itself without a hand impedance), right")
+    K_h_L: float = signal(0.0, "N.m/rad", "hand stiffness about the axle, k_h r_h², in contact (else 0), left")
+    K_h_R: float = signal(0.0, "N.m/rad", "hand stiffness about the axle, k_h r_h², in contact (else 0), right")
+    B_h_L: float = signal(0.0, "N.m.s/rad", "hand damping about the axle, b_h r_h², in contact (else 0), left")
+    B_h_R: float = signal(0.0, "N.m.s/rad", "hand damping about the axle, b_h r_h², in contact (else 0), right")
+    I_h_L: float = signal(0.0, "kg.m2", "hand inertia about the axle, m_h r_h², in contact (else 0), left")
+    I_h_R: float = signal(0.0, "kg.m2", "hand inertia about the axle, m_h r_h², in contact (else 0), right")
 
 
 class UserState(NamedTuple):
-    """The outputs at the current time, the time counter, and the memory of each hand's push.
+    """The outputs at the current time and the memory of each hand's push (time is the master's ``t``).
 
-    Time is ``t_base + n h_last`` (n whole steps of the current step size), never a running sum.
     ``theta_on`` is the wheel angle at the push's onset time, ``omega_on`` its speed then; ``omega_prev`` the
     previous speed input (for ω̇). The regulator keeps the mean wheel angle at the last onset
     (``theta_cycle``), how many onsets it saw (``cycles``, counted to 1), its integral part ``s_int`` and the
@@ -271,9 +286,14 @@ class UserState(NamedTuple):
     Fz_R: float = 0.0
     contact_L: float = 0.0
     contact_R: float = 0.0
-    t_base: float = 0.0
-    n: float = 0.0
-    h_last: float = 0.0
+    M_free_L: float = 0.0
+    M_free_R: float = 0.0
+    K_h_L: float = 0.0
+    K_h_R: float = 0.0
+    B_h_L: float = 0.0
+    B_h_R: float = 0.0
+    I_h_L: float = 0.0
+    I_h_R: float = 0.0
     theta_on_L: float = 0.0
     theta_on_R: float = 0.0
     omega_on_L: float = 0.0
@@ -329,19 +349,15 @@ class SyntheticUser(Model[SyntheticUserParams, UserState, UserInputs, UserOutput
         gain = p.r * 0.5 * (p.M_peak_L + p.M_peak_R) * (p.duty / p.cadence) * (2.0 / math.pi) / p.I_plan
         self._regulator = (p.v_target if gain > 0.0 else 0.0, gain, p.r * p.cadence, p.r, p.k_p, p.k_i, p.s_max)
 
-    def advance(self, state: UserState, inputs: UserInputs, h: float) -> UserState:
-        """Count the step, then evaluate both hands at its end from the inputs held over it."""
-        (_, _, _, _, _, _, _, _, on_l, on_r, t_base, n, h_last, th0_l, th0_r, w0_l, w0_r, w_prev_l, w_prev_r,
+    def advance_at(self, state: UserState, inputs: UserInputs, t: float, h: float) -> UserState:
+        """Both hands at the step's end (:func:`~wcfmi.models.base.step_end` of the master's t), inputs held."""
+        (_, _, _, _, _, _, _, _, on_l, on_r, _, _, _, _, _, _, _, _, th0_l, th0_r, w0_l, w0_r, w_prev_l, w_prev_r,
          th_cycle, cycles, s_int, scale) = state
-        if h == h_last:
-            n += 1.0
-        else:
-            t_base, n = t_base + n * h_last, 1.0
         th_l, th_r, w_l, w_r, steer = inputs
-        tau = time_in_push(t_base + n * h, *self._clock)
+        tau = time_in_push(step_end(t, h), EVENT_TOLERANCE * h, *self._clock)
         if tau < 0.0:
-            return _new(UserState, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, t_base, n, h,
-                                    0.0, 0.0, 0.0, 0.0, w_l, w_r, th_cycle, cycles, s_int, scale))
+            return _new(UserState, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                                    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, w_l, w_r, th_cycle, cycles, s_int, scale))
         v_target, gain, r_cadence, r, k_p, k_i, s_max = self._regulator
         if on_l < 0.5 and v_target > 0.0:  # a push starts: its effort from the mean speed of the cycle ended
             th_onset = 0.5 * (th_l + th_r - (w_l + w_r) * tau)
@@ -352,13 +368,14 @@ class SyntheticUser(Model[SyntheticUserParams, UserState, UserInputs, UserOutput
         steer = 1.0 if steer > 1.0 else -1.0 if steer < -1.0 else steer
         M_pk_l, M_pk_r = self._M_peak
         c = self.constants
-        M_l, Fx_l, Fy_l, Fz_l, th0_l, w0_l = hand_on_rim(
+        M_l, F0_l, Fx_l, Fy_l, Fz_l, th0_l, w0_l = hand_on_rim(
             tau, scale * M_pk_l * (1.0 - steer), th_l, w_l, (w_l - w_prev_l) / h, on_l, th0_l, w0_l, c)
-        M_r, Fx_r, Fy_r, Fz_r, th0_r, w0_r = hand_on_rim(
+        M_r, F0_r, Fx_r, Fy_r, Fz_r, th0_r, w0_r = hand_on_rim(
             tau, scale * M_pk_r * (1.0 + steer), th_r, w_r, (w_r - w_prev_r) / h, on_r, th0_r, w0_r, c)
-        return _new(UserState, (M_l, M_r, Fx_l, Fx_r, Fy_l, Fy_r, Fz_l, Fz_r, 1.0, 1.0, t_base, n, h,
-                                th0_l, th0_r, w0_l, w0_r, w_l, w_r, th_cycle, cycles, s_int, scale))
+        K, B, I_h = c.K, c.B, c.I_h
+        return _new(UserState, (M_l, M_r, Fx_l, Fx_r, Fy_l, Fy_r, Fz_l, Fz_r, 1.0, 1.0, F0_l, F0_r, K, K, B, B,
+                                I_h, I_h, th0_l, th0_r, w0_l, w0_r, w_l, w_r, th_cycle, cycles, s_int, scale))
 
     def outputs(self, state: UserState) -> UserOutputs:
         """Return the outputs kept in the state."""
-        return _new(UserOutputs, state[:10])
+        return _new(UserOutputs, state[:18])

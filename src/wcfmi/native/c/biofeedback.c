@@ -177,4 +177,5 @@ const wc_kernel wc_biofeedback_kernel = {
     init,
     advance,
     outputs,
+    NULL, /* advance_at: the step does not depend on time */
 };

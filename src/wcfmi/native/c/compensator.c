@@ -128,4 +128,5 @@ const wc_kernel wc_compensator_kernel = {
     init,
     advance,
     outputs,
+    NULL, /* advance_at: the step does not depend on time */
 };

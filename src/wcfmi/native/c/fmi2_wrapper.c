@@ -549,6 +549,13 @@ fmi2Status fmi2SetString(fmi2Component component, const fmi2ValueReference vr[],
 
 /* ---- the step: Model.step's contract (models.md, "The step contract") ------------------------------------ */
 
+/* The step h as its whole number of nanoseconds when within 1e-9 h of it (models.base.grid_step): libcosim passes
+ * t_(k+1) − t_k, which carries t's rounding; on the grid every master's step has the same bits. */
+static double grid_step(double h) {
+    const double grid = round(h * 1e9) / 1e9;
+    return fabs(h - grid) <= 1e-9 * h ? grid : h;
+}
+
 fmi2Status fmi2DoStep(fmi2Component component, fmi2Real t, fmi2Real h, fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
     instance *c = component;
     char text[40];
@@ -584,7 +591,12 @@ fmi2Status fmi2DoStep(fmi2Component component, fmi2Real t, fmi2Real h, fmi2Boole
         }
     }
     memcpy(c->next, c->state, c->k->n_state * sizeof(double));
-    if (c->k->advance(c->params, c->derived, c->next, c->inputs, h, c->kernel_msg, sizeof c->kernel_msg) != WC_OK) {
+    if ((c->k->advance_at != NULL
+             ? c->k->advance_at(c->params, c->derived, c->next, c->inputs, t, grid_step(h), c->kernel_msg,
+                                sizeof c->kernel_msg)
+             : c->k->advance(c->params, c->derived, c->next, c->inputs, grid_step(h), c->kernel_msg,
+                             sizeof c->kernel_msg))
+        != WC_OK) {
         report(c, fmi2Discard, "%s '%s': step from t = %s s discarded, state kept: %s", c->k->name, c->name,
                wc_py_repr(t, text, sizeof text), c->kernel_msg);
         return fmi2Discard;

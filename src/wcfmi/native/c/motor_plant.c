@@ -8,7 +8,10 @@
  *
  * What Python caches per sub-step length (its coefficients) this kernel cannot keep (no state beyond the model's),
  * so setup computes them once for sub-steps of h_max (the usual case) and advance recomputes them, on the stack,
- * for any other sub-step.
+ * for any other sub-step. A hand on the rim (inputs K_h, B_h, I_h, the affine form of (P4)) changes the wheel's
+ * inertia and damping: those coefficients are memoised per side in the derived data, a pure function of the
+ * sub-step and the impedance (recomputed whenever they change, so no state: a restored FMU state gives the same
+ * numbers).
  */
 #include <math.h>
 #include <stdio.h>
@@ -28,6 +31,8 @@ typedef struct {
     double q, inv_q, T_vel, rate; /* encoder: angle quantum [rad], its inverse, velocity sample [s], q/T_vel */
     double key;                   /* round(h_max, 15): the sub-step the coefficients below are for [s] */
     double co[NCOEFFS];           /* coefficients for sub-steps of h_max */
+    double memo_key[2], memo_I[2], memo_B[2]; /* per side: the sub-step key and hand impedance of memo_co */
+    double memo_co[2][NCOEFFS];   /* coefficients under a hand (I_h or B_h > 0), memoised by advance */
 } wc_motor_plant_derived;
 
 /* Coefficients b_0 ... b_13 of the [13/13] Padé approximant of e^x (Higham 2005, eq. 2.1), as motor._PADE13. */
@@ -232,13 +237,15 @@ static void discretise(int n, int m, const double *a, const double *b, double h,
 /* I = I_w + n² I_m, n = r / r_roll (MotorParams.inertia, models.md §3). */
 static double inertia(const wc_motor_plant_params *p) { return p->I_w + wc_py_pow(p->r / p->r_roll, 2.0) * p->I_m; }
 
-/* The coefficients of a sub-step hs (MotorPlant._coefficients): linear-mode rows of (Φ, Γ) of (P1)-(P3) (the
- * unsaturated loop, motor.loop_matrices) for ω, τ, z, θ, saturated-mode rows (motor.saturated_matrices), then
- * round(hs, 15), b_v, K_p, T_c, ω_ε, τ_lim. WC_ERROR if the wheel speed's response to a torque is not positive. */
-static int coefficients(const wc_motor_plant_params *p, double hs, double *co, char *msg, size_t len) {
-    const double in = inertia(p), key = round15(hs);
+/* The coefficients of a sub-step hs (MotorPlant._coefficients) under a hand of inertia I_h and damping B_h
+ * (P4): linear-mode rows of (Φ, Γ) of (P1)-(P3) (the unsaturated loop, motor.loop_matrices) for ω, τ, z, θ,
+ * saturated-mode rows (motor.saturated_matrices), then round(hs, 15), b_v + B_h, K_p, T_c, ω_ε, τ_lim. WC_ERROR if
+ * the wheel speed's response to a torque is not positive. */
+static int coefficients(const wc_motor_plant_params *p, double hs, double I_h, double B_h, double *co, char *msg,
+                        size_t len) {
+    const double in = inertia(p) + I_h, key = round15(hs);
     const double lin_a[16] = {0.0, 1.0, 0.0, 0.0,
-                              0.0, -p->b_v / in, 1.0 / in, 0.0,
+                              0.0, -(p->b_v + B_h) / in, 1.0 / in, 0.0,
                               0.0, -p->K_p / p->tau_c, -1.0 / p->tau_c, 1.0 / p->tau_c,
                               0.0, -p->K_i, 0.0, 0.0};
     const double lin_b[12] = {0.0, 0.0, 0.0,
@@ -246,7 +253,7 @@ static int coefficients(const wc_motor_plant_params *p, double hs, double *co, c
                               p->K_p / p->tau_c, 1.0 / p->tau_c, 0.0,
                               p->K_i, 0.0, 0.0};
     const double sat_a[9] = {0.0, 1.0, 0.0,
-                             0.0, -p->b_v / in, 1.0 / in,
+                             0.0, -(p->b_v + B_h) / in, 1.0 / in,
                              0.0, 0.0, -1.0 / p->tau_c};
     const double sat_b[6] = {0.0, 0.0, 0.0, 1.0 / in, 1.0 / p->tau_c, 0.0};
     static const int rows[4] = {1, 2, 3, 0};
@@ -271,7 +278,7 @@ static int coefficients(const wc_motor_plant_params *p, double hs, double *co, c
     co[k++] = e[0][3];
     co[k++] = e[0][4];
     co[k++] = key;
-    co[k++] = p->b_v;
+    co[k++] = p->b_v + B_h;
     co[k++] = p->K_p;
     co[k++] = p->T_c;
     co[k++] = p->omega_eps;
@@ -298,11 +305,12 @@ static double clip(double delta, double friction, double T_c) {
     return delta;
 }
 
-/* One side over n sub-steps of (P1)-(P3) with the commands w_c, t_ff and hand moment M held (the stepper of
+/* One side over n sub-steps of (P1)-(P4) with the commands w_c, t_ff and hand moment M held (the stepper of
  * motor._side_stepper): linear mode, the exact update of the deviations from the held inputs' equilibrium and the
  * linearly implicit Coulomb correction; saturated mode (|τ_cmd| > τ_lim at the sub-step's start), the torque lag
- * driven by ±τ_lim with the integrator held. *sat is 1 if any sub-step saturated. */
-static void side(const double *co, double n, double *w_io, double *th_io, double *tq_io, double *z_io, double w_c,
+ * driven by ±τ_lim with the integrator held. The hand's spring K θ is held over each sub-step at its start (its
+ * inertia and damping are in co). *sat is 1 if any sub-step saturated. */
+static void side(const double *co, double n, double K, double *w_io, double *th_io, double *tq_io, double *z_io, double w_c,
                  double t_ff, double M, double *sat) {
     const double a11 = co[0], a12 = co[1], a13 = co[2], g1 = co[3], a21 = co[4], a22 = co[5], a23 = co[6],
                  g2 = co[7], a31 = co[8], a32 = co[9], a33 = co[10], g3 = co[11], a41 = co[12], a42 = co[13],
@@ -314,14 +322,14 @@ static void side(const double *co, double n, double *w_io, double *th_io, double
     double k;
     *sat = 0.0;
     for (k = 0.0; k < n; k += 1.0) {
-        const double u = w / eps;
+        const double m = M - K * th, u = w / eps;
         double d, slope, xw, cmd, w1, tq1, z1, th1, delta;
         if (-19.0 < u && u < 19.0) {
             const double s = tanh(u);
-            d = M - T_c * s;
+            d = m - T_c * s;
             slope = T_c * (1.0 - s * s) / eps;
         } else {
-            d = u > 0.0 ? M - T_c : M + T_c;
+            d = u > 0.0 ? m - T_c : m + T_c;
             slope = 0.0;
         }
         xw = w_c - w;
@@ -333,7 +341,7 @@ static void side(const double *co, double n, double *w_io, double *th_io, double
             z1 = te - t_ff - a31 * xw + a32 * xt + a33 * xz;
             th1 = th + dth - a41 * xw + a42 * xt + a43 * xz;
             if (slope != 0.0) {
-                delta = clip(-slope * (w1 - w) / (1.0 + g1 * slope), M - d, T_c);
+                delta = clip(-slope * (w1 - w) / (1.0 + g1 * slope), m - d, T_c);
                 w1 += g1 * delta;
                 tq1 += g2 * delta;
                 z1 += g3 * delta;
@@ -347,7 +355,7 @@ static void side(const double *co, double n, double *w_io, double *th_io, double
             th1 = th + s31 * w + s32 * tq + e31 * target + h3 * d;
             z1 = z;
             if (slope != 0.0) {
-                delta = clip(-slope * (w1 - w) / (1.0 + h1 * slope), M - d, T_c);
+                delta = clip(-slope * (w1 - w) / (1.0 + h1 * slope), m - d, T_c);
                 w1 += h1 * delta;
                 th1 += h3 * delta;
             }
@@ -379,7 +387,8 @@ static int setup(const double *params, void *derived, char *msg, size_t len) {
     d->T_vel = p->T_vel;
     d->rate = d->q / p->T_vel;
     d->key = round15(p->h_max);
-    return coefficients(p, p->h_max, d->co, msg, len);
+    d->memo_key[0] = d->memo_key[1] = -1.0; /* no sub-step has this key: the memo is empty */
+    return coefficients(p, p->h_max, 0.0, 0.0, d->co, msg, len);
 }
 
 /* At rest: the FMU's initial state whatever the inputs (ModelSlave.initial_state). */
@@ -393,6 +402,41 @@ static void init(const double *params, const void *derived, const double *inputs
     }
 }
 
+/* One side's hand impedance (MotorPlant._stepper): refused if negative; *co the memoised coefficients of a
+ * sub-step hs under its inertia and damping, or NULL without them (the hand-free coefficients serve). */
+static int hand_coefficients(const wc_motor_plant_params *p, const void *derived, int i, double hs, double K,
+                             double B, double I, const double **co, char *msg, size_t len) {
+    /* The memo is the derived data's own cache, not state: a pure function of (hs, I, B), hence the cast. */
+    wc_motor_plant_derived *d = (wc_motor_plant_derived *)derived;
+    const char *names[3] = {"K_h", "B_h", "I_h"}, *units[3] = {"N.m/rad", "N.m.s/rad", "kg.m2"};
+    const double values[3] = {K, B, I};
+    const double key = round15(hs);
+    int k;
+    for (k = 0; k < 3; k++) {
+        if (values[k] < 0.0) {
+            char a[32];
+            snprintf(msg, len, "MotorPlant: input %s = %s %s must be >= 0 (the hand's impedance)", names[k],
+                     wc_py_repr(values[k], a, sizeof a), units[k]);
+            return WC_ERROR;
+        }
+    }
+    if (I == 0.0 && B == 0.0) {
+        *co = NULL;
+        return WC_OK;
+    }
+    if (!(d->memo_key[i] == key && d->memo_I[i] == I && d->memo_B[i] == B)) {
+        d->memo_key[i] = -1.0;
+        if (coefficients(p, hs, I, B, d->memo_co[i], msg, len) != WC_OK) {
+            return WC_ERROR;
+        }
+        d->memo_key[i] = key;
+        d->memo_I[i] = I;
+        d->memo_B[i] = B;
+    }
+    *co = d->memo_co[i];
+    return WC_OK;
+}
+
 /* Both sides over h in n sub-steps of h/n ≤ h_max (MotorPlant.advance), the commands through the transport delay
  * (the state keeps those of the last step, acting now when delay_cycles = 1). */
 static int advance(const double *params, const void *derived, double *state, const double *inputs, double h,
@@ -402,7 +446,7 @@ static int advance(const double *params, const void *derived, double *state, con
     const wc_motor_plant_inputs *u = (const wc_motor_plant_inputs *)inputs;
     wc_motor_plant_state *x = (wc_motor_plant_state *)state;
     double n = 1.0, hs, local[NCOEFFS];
-    const double *co = d->co;
+    const double *co = d->co, *co_L = NULL, *co_R = NULL;
     double oc_L = u->omega_cmd_L, oc_R = u->omega_cmd_R, ff_L = u->tau_ff_L, ff_R = u->tau_ff_R;
     if (!(h <= p->h_max)) {
         n = ceil(h / p->h_max - 1e-9);
@@ -415,7 +459,7 @@ static int advance(const double *params, const void *derived, double *state, con
     }
     hs = h / n;
     if (hs != p->h_max && round15(hs) != d->key) {
-        if (coefficients(p, hs, local, msg, len) != WC_OK) {
+        if (coefficients(p, hs, 0.0, 0.0, local, msg, len) != WC_OK) {
             return WC_ERROR;
         }
         co = local;
@@ -436,8 +480,14 @@ static int advance(const double *params, const void *derived, double *state, con
         x->ff_L = ff_L;
         x->ff_R = ff_R;
     }
-    side(co, n, &x->omega_L, &x->theta_L, &x->tau_L, &x->z_L, oc_L, ff_L, u->M_L, &x->sat_L);
-    side(co, n, &x->omega_R, &x->theta_R, &x->tau_R, &x->z_R, oc_R, ff_R, u->M_R, &x->sat_R);
+    if (hand_coefficients(p, derived, 0, hs, u->K_h_L, u->B_h_L, u->I_h_L, &co_L, msg, len) != WC_OK
+        || hand_coefficients(p, derived, 1, hs, u->K_h_R, u->B_h_R, u->I_h_R, &co_R, msg, len) != WC_OK) {
+        return WC_ERROR;
+    }
+    side(co_L != NULL ? co_L : co, n, u->K_h_L, &x->omega_L, &x->theta_L, &x->tau_L, &x->z_L, oc_L, ff_L, u->M_L,
+         &x->sat_L);
+    side(co_R != NULL ? co_R : co, n, u->K_h_R, &x->omega_R, &x->theta_R, &x->tau_R, &x->z_R, oc_R, ff_R, u->M_R,
+         &x->sat_R);
     return WC_OK;
 }
 
@@ -471,4 +521,5 @@ const wc_kernel wc_motor_plant_kernel = {
     init,
     advance,
     outputs,
+    NULL, /* advance_at: the step does not depend on time */
 };

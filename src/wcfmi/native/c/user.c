@@ -13,8 +13,8 @@
 /* Python's math.pi, the double nearest to π (C99 has no M_PI). */
 #define WC_PI 3.141592653589793
 
-/* Cycles by which a time may fall short of a push onset and still count as it (synthetic.ONSET_TOLERANCE). */
-#define ONSET_TOLERANCE 1e-9
+/* Fraction of a step by which a step's end may fall short of an event and still reach it (base.EVENT_TOLERANCE). */
+#define EVENT_TOLERANCE 1e-6
 
 /* What SyntheticUser.__init__ derives once: the HandConstants it keeps and its regulator tuple. */
 typedef struct {
@@ -58,37 +58,51 @@ static int setup(const double *params, void *derived, char *msg, size_t len) {
     return WC_OK;
 }
 
-/* The state at rest (UserState(): hands off, time 0, no onset seen, scale 1). */
+/* The state at rest (UserState(): hands off, no onset seen, scale 1). */
 static void init(const double *params, const void *derived, const double *inputs, double *state) {
     wc_user_state *x = (wc_user_state *)state;
-    const wc_user_state rest = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
-                                0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0};
+    size_t i;
     (void)params;
     (void)derived;
     (void)inputs;
-    *x = rest;
+    for (i = 0; i < sizeof(wc_user_state) / sizeof(double); i++) {
+        state[i] = 0.0;
+    }
+    x->scale = 1.0;
 }
 
-/* τ since the onset of the push under way at t, or −1 in recovery: onsets at t_start + k/f, pushes of duty/f
- * (time_in_push, models.md §4). Python's math.floor gives an int k; as a double it is the same whole number. */
-static double time_in_push(double t, double t_start, double cadence, double duty) {
+/* τ since the onset of the push under way at t, or −1 in recovery: onsets at t_start + k/f, pushes of duty/f,
+ * a time within tol [s] before an onset or a push's end counting as that event (time_in_push, models.md §4).
+ * Python's math.floor gives an int k; as a double it is the same whole number. */
+static double time_in_push(double t, double tol, double t_start, double cadence, double duty) {
+    const double margin = tol * cadence;
     const double cycles = (t - t_start) * cadence;
-    const double k = floor(cycles + ONSET_TOLERANCE);
+    const double k = floor(cycles + margin);
     const double phase = cycles - k;
-    if (k < 0.0 || phase >= duty) {
+    if (k < 0.0 || phase >= duty - margin) {
         return -1.0;
     }
     return phase > 0.0 ? phase / cadence : 0.0;
 }
 
+/* The step's end t + h, on the step's grid n h counted in whole nanoseconds when within EVENT_TOLERANCE h of it
+ * (base.step_end): k h, a running sum and integer nanoseconds give the same bits. n round(h 1e9) is a whole
+ * double (exact below 2^53, as Python's int product), divided once. Python's round halves to even, C's away from
+ * zero: they differ only half a step (or half a nanosecond) off the grid, where the grid is not taken. */
+static double step_end(double t, double h) {
+    const double end = t + h, grid = round(end / h) * round(h * 1e9) / 1e9;
+    return fabs(end - grid) <= EVENT_TOLERANCE * h ? grid : end;
+}
+
 /* One hand τ into a push (hand_on_rim, models.md §3 and §4): M = M_ff + K (θ_ref − θ) + B (ω_ref − ω)
  * + I_h (α_ref − α) about the planned motion of a wheel of inertia I_plan, then F_t = M/r_h, F_n = F_grip
  * + κ_n |F_t| split radially and axially by β, and (Fx, Fy) at the hand angle φ_on + θ − θ_on. A hand not yet
- * touching starts its push now: θ_on, ω_on from the wheel. out = (M, Fx, Fy, Fz). */
+ * touching starts its push now: θ_on, ω_on from the wheel. out = (M, Fx, Fy, Fz, M_free), M_free = M_ff + K θ_ref
+ * + B ω_ref + I_h α_ref the free term of the affine form M = M_free − K θ − B ω − I_h α. */
 static void hand_on_rim(const wc_user_params *p, const user_derived *d, double tau, double M_peak, double theta,
                         double omega, double alpha, double touching, double *theta_on, double *omega_on,
-                        double out[4]) {
-    double x, s, a, a_T, M, F_t, F_r, phi_h, cos_h, sin_h, F_in;
+                        double out[5]) {
+    double x, s, a, a_T, M_ff, theta_ref, omega_ref, alpha_ref, M, F_t, F_r, phi_h, cos_h, sin_h, F_in;
     if (touching < 0.5) {
         *omega_on = omega;
         *theta_on = theta - omega * tau;
@@ -97,8 +111,11 @@ static void hand_on_rim(const wc_user_params *p, const user_derived *d, double t
     s = sin(x);
     a = M_peak / p->I_plan;
     a_T = a / d->w_p;
-    M = M_peak * s + d->K * (*theta_on + *omega_on * tau + a_T * (tau - s / d->w_p) - theta)
-        + d->B * (*omega_on + a_T * (1.0 - cos(x)) - omega) + d->I_h * (a * s - alpha);
+    M_ff = M_peak * s;
+    theta_ref = *theta_on + *omega_on * tau + a_T * (tau - s / d->w_p);
+    omega_ref = *omega_on + a_T * (1.0 - cos(x));
+    alpha_ref = a * s;
+    M = M_ff + d->K * (theta_ref - theta) + d->B * (omega_ref - omega) + d->I_h * (alpha_ref - alpha);
     F_t = M / p->r_h;
     F_r = -(p->F_grip + p->kappa_n * fabs(F_t));
     phi_h = p->phi_on + theta - *theta_on;
@@ -109,6 +126,7 @@ static void hand_on_rim(const wc_user_params *p, const user_derived *d, double t
     out[1] = F_t * cos_h + F_in * sin_h;
     out[2] = F_in * cos_h - F_t * sin_h;
     out[3] = -F_r * d->sin_beta;
+    out[4] = M_ff + d->K * theta_ref + d->B * omega_ref + d->I_h * alpha_ref;
 }
 
 /* The cruising regulator (push_scale, models.md §4): scale = clip(s_int + k_p (v_target − v_now)/g, 0, s_max),
@@ -130,28 +148,22 @@ static void push_scale(const wc_user_params *p, const user_derived *d, double v_
     *s_int = learnt > 0.0 ? learnt : 0.0; /* Python's max(0.0, x): x only if x > 0 */
 }
 
-/* SyntheticUser.advance (models.md §4): count the step (time t_base + n h, never a running sum), then both hands
- * at its end from the inputs held over it; a push's onset first sets its scale from the regulator. */
-static int advance(const double *params, const void *derived, double *state, const double *inputs, double h,
-                   char *msg, size_t len) {
+/* SyntheticUser.advance_at (models.md §4): both hands at the step's end (step_end of the master's t) from the inputs
+ * held over it; a push's onset first sets its scale from the regulator. */
+static int advance_at(const double *params, const void *derived, double *state, const double *inputs, double t,
+                      double h, char *msg, size_t len) {
     const wc_user_params *p = (const wc_user_params *)params;
     const user_derived *d = (const user_derived *)derived;
     const wc_user_inputs *u = (const wc_user_inputs *)inputs;
     wc_user_state *x = (wc_user_state *)state;
-    double tau, steer, hand_L[4], hand_R[4];
+    double tau, steer, hand_L[5], hand_R[5];
     (void)msg;
     (void)len;
-    if (h == x->h_last) {
-        x->n += 1.0;
-    } else {
-        x->t_base = x->t_base + x->n * x->h_last;
-        x->n = 1.0;
-    }
-    x->h_last = h;
-    tau = time_in_push(x->t_base + x->n * h, p->t_start, p->cadence, p->duty);
+    tau = time_in_push(step_end(t, h), EVENT_TOLERANCE * h, p->t_start, p->cadence, p->duty);
     if (tau < 0.0) { /* recovery: hands off, no push memory; the speeds kept for the next onset's ω̇ */
         x->M_L = x->M_R = x->Fx_L = x->Fx_R = x->Fy_L = x->Fy_R = x->Fz_L = x->Fz_R = 0.0;
         x->contact_L = x->contact_R = 0.0;
+        x->M_free_L = x->M_free_R = x->K_h_L = x->K_h_R = x->B_h_L = x->B_h_R = x->I_h_L = x->I_h_R = 0.0;
         x->theta_on_L = x->theta_on_R = x->omega_on_L = x->omega_on_R = 0.0;
         x->omega_prev_L = u->omega_L;
         x->omega_prev_R = u->omega_R;
@@ -179,12 +191,17 @@ static int advance(const double *params, const void *derived, double *state, con
     x->Fz_L = hand_L[3];
     x->Fz_R = hand_R[3];
     x->contact_L = x->contact_R = 1.0;
+    x->M_free_L = hand_L[4];
+    x->M_free_R = hand_R[4];
+    x->K_h_L = x->K_h_R = d->K;
+    x->B_h_L = x->B_h_R = d->B;
+    x->I_h_L = x->I_h_R = d->I_h;
     x->omega_prev_L = u->omega_L;
     x->omega_prev_R = u->omega_R;
     return WC_OK;
 }
 
-/* SyntheticUser.outputs: the outputs kept in the state (its first ten fields). */
+/* SyntheticUser.outputs: the outputs kept in the state (its first eighteen fields). */
 static void outputs(const double *params, const void *derived, const double *state, double *out) {
     const wc_user_state *x = (const wc_user_state *)state;
     wc_user_outputs *y = (wc_user_outputs *)out;
@@ -200,6 +217,14 @@ static void outputs(const double *params, const void *derived, const double *sta
     y->Fz_R = x->Fz_R;
     y->contact_L = x->contact_L;
     y->contact_R = x->contact_R;
+    y->M_free_L = x->M_free_L;
+    y->M_free_R = x->M_free_R;
+    y->K_h_L = x->K_h_L;
+    y->K_h_R = x->K_h_R;
+    y->B_h_L = x->B_h_L;
+    y->B_h_R = x->B_h_R;
+    y->I_h_L = x->I_h_L;
+    y->I_h_R = x->I_h_R;
 }
 
 const wc_kernel wc_user_kernel = {
@@ -211,6 +236,7 @@ const wc_kernel wc_user_kernel = {
     sizeof(user_derived),
     setup,
     init,
-    advance,
+    NULL,
     outputs,
+    advance_at,
 };

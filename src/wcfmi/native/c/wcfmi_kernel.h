@@ -33,11 +33,16 @@ typedef struct wc_kernel {
     int (*setup)(const double *params, void *derived, char *msg, size_t len);
     /* The state at the start of the run (the Python model's initial state for these params and inputs). */
     void (*init)(const double *params, const void *derived, const double *inputs, double *state);
-    /* One step of h [s] with the inputs held: the Python model's advance(state, inputs, h). */
+    /* One step of h [s] with the inputs held: the Python model's advance(state, inputs, h). NULL in a kernel
+     * whose step depends on time (it has advance_at). */
     int (*advance)(const double *params, const void *derived, double *state, const double *inputs, double h,
                    char *msg, size_t len);
     /* The outputs of a state (the Python model's outputs(state)). */
     void (*outputs)(const double *params, const void *derived, const double *state, double *outputs);
+    /* The step from the communication point t [s] by h: the Python model's advance_at(state, inputs, t, h), in
+     * the kernels that schedule on time (pushes); the others leave it out (NULL) and the wrapper calls advance. */
+    int (*advance_at)(const double *params, const void *derived, double *state, const double *inputs, double t,
+                      double h, char *msg, size_t len);
 } wc_kernel;
 
 #endif

@@ -351,4 +351,5 @@ const wc_kernel wc_wheelchair_kernel = {
     init,
     advance,
     outputs,
+    NULL, /* advance_at: the step does not depend on time */
 };

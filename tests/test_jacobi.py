@@ -1,0 +1,142 @@
+"""The default ergometer SSP in every master (issue 11, items 3 and 4): the same physics in Jacobi as in
+Gauss-Seidel, and our master in Jacobi equal to libcosim over the whole 20 s run.
+
+The user's hand impedance reaches the motor plant as its affine form M = M_free − K_h θ − B_h ω − I_h ω̇
+(docs/models.md §3, (P4)), applied by the plant with its own wheel's state, so the stiff hand-wheel loop is
+closed inside one FMU whatever the master's coupling; the push clock reads the master's time and switches
+within 1e-6 h of an event (models.base.EVENT_TOLERANCE), so libcosim's steps from integer nanoseconds switch on
+our master's steps. One run per (algorithm, step) on the native twins, shared by the module.
+"""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import needs
+
+needs("lxml", "fmpy", "pythonfmu")
+
+from wcfmi import ergometer  # noqa: E402
+from wcfmi.master import Recorder, Scenario, open_system  # noqa: E402
+from wcfmi.models.merit import tracking_error  # noqa: E402
+from wcfmi.results import Result  # noqa: E402
+
+STOP = 20.0
+SCENARIO = ergometer.turning_scenario(STOP)
+
+
+@pytest.fixture(scope="module")
+def folder(ssp_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """This module's copy of the SSP (its native twins are built beside its FMUs)."""
+    copy = tmp_path_factory.mktemp("jacobi") / "ssp"
+    shutil.copytree(ssp_dir, copy)
+    return copy
+
+
+_RUNS: dict[tuple[str, float], Result] = {}
+
+
+def run(folder: Path, algorithm: str, step: float) -> Result:
+    """The 20 s turning demo on the native twins through our master, recorded at every step (once per module)."""
+    if (algorithm, step) not in _RUNS:
+        execution, _ = open_system(folder, algorithm=algorithm, step=step, native=True)
+        recorder = Recorder()
+        with execution:
+            execution.run(STOP, observers=[recorder], manipulators=[Scenario(SCENARIO, ["user.steer"])])
+        _RUNS[algorithm, step] = recorder.result()
+    return _RUNS[algorithm, step]
+
+
+def errors(result: Result) -> list[float]:
+    """Tracking error RMS(ω_wheel − ω*)/RMS(ω*) of each side [%] (models.md §3)."""
+    return [100.0 * tracking_error(result[f"plant.omega_{s}"], result[f"chair.omega_{s}"]) for s in "LR"]
+
+
+@pytest.mark.parametrize("step", [1e-3, 2e-3])
+def test_gauss_seidel_and_jacobi_give_the_same_physics(folder: Path, step: float) -> None:
+    # Issue 11: "Gauss-Seidel and Jacobi differ by less than 1 % in distance and tracking error; tracking error
+    # <= 0.9 % under both" (at 1 ms and at 2 ms). Before the affine form Jacobi gave 11 % at 1 ms.
+    gs, jacobi = run(folder, "gauss-seidel", step), run(folder, "jacobi", step)
+    for result in (gs, jacobi):
+        assert max(errors(result)) <= 0.9
+        assert np.max(np.abs(result["user.M_L"])) < 60.0  # no hand-moment blow-up (it was > 130 N.m)
+    distance = [float(r["chair.x"][-1] - r["chair.x"][0]) for r in (gs, jacobi)]
+    assert distance[0] > 15.0  # it rolled: 20 s of cruising at 1.2 m/s with a turn
+    assert abs(distance[1] - distance[0]) < 0.01 * distance[0]
+    assert np.all(np.abs(np.subtract(errors(jacobi), errors(gs))) < 1.0)  # percentage points
+
+
+def test_jacobi_equals_libcosimpy_at_every_step_of_the_whole_run(folder: Path, tmp_path: Path) -> None:
+    # Issue 11: "our master in Jacobi equals libcosimpy to 1e-9 at every step of the whole run" (it held only
+    # until t = 4.6 s, where a push end fell one step apart). The same native FMUs in libcosim.
+    needs("libcosimpy")
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimManipulator import CosimManipulator
+    from libcosimpy.CosimObserver import CosimObserver
+
+    ours = run(folder, "jacobi", 1e-3)
+    native = tmp_path / "ssp"
+    shutil.copytree(folder, native, ignore=shutil.ignore_patterns("native"))
+    twins = sorted((folder / "resources" / "native").glob("*.fmu"))
+    assert len(twins) == 6
+    for twin in twins:
+        shutil.copyfile(twin, native / "resources" / twin.name)
+    log_output_level(CosimLogLevel.ERROR)
+    cosim = CosimExecution.from_ssp_file(str(native))
+    observer, manipulator = CosimObserver.create_last_value(), CosimManipulator.create_override()
+    cosim.add_observer(observer)
+    cosim.add_manipulator(manipulator)
+    plan = []
+    for name in ergometer.ORDER:
+        index = cosim.slave_index_from_instance_name(name)
+        variables = {v.name.decode(): v for v in cosim.slave_variables(index)}
+        outputs = [n.partition(".")[2] for n in ours.names if n.startswith(f"{name}.")]
+        reals = [o for o in outputs if variables[o].type == 0]
+        bools = [o for o in outputs if variables[o].type == 3]
+        plan.append((name, index, reals, [variables[o].reference for o in reals], bools,
+                     [variables[o].reference for o in bools]))
+    user = cosim.slave_index_from_instance_name("user")
+    steer = {v.name.decode(): v for v in cosim.slave_variables(user)}["steer"].reference
+    n = round(STOP / 1e-3)
+    got = {name: np.empty(n) for name in ours.names[1:]}
+    for k in range(n):
+        manipulator.slave_real_values(user, [steer], [SCENARIO(k * 1e-3)["user.steer"]])
+        assert cosim.step()
+        for name, index, reals, real_refs, bools, bool_refs in plan:
+            for o, v in zip(reals, observer.last_real_values(index, real_refs), strict=True):
+                got[f"{name}.{o}"][k] = v
+            if bools:
+                for o, b in zip(bools, observer.last_boolean_values(index, bool_refs), strict=True):
+                    got[f"{name}.{o}"][k] = float(b)
+    assert cosim.status().current_time == round(STOP * 1e9)
+    assert np.array_equal(got["user.contact_L"], ours["user.contact_L"][1:])  # every switch on the same step
+    worst = {name: float(np.max(np.abs(v - ours[name][1:]))) for name, v in got.items()}
+    assert max(worst.values()) <= 1e-9, sorted(worst.items(), key=lambda kv: -kv[1])[:3]
+    assert np.sum(np.diff(ours["user.contact_L"]) > 0.5) == 20  # the whole run pushed, at 1 Hz
+
+
+def test_coupling_watch_warns_once_per_variable_and_of_a_tracking_error(caplog: pytest.LogCaptureFixture) -> None:
+    # Issue 11: the run warns when a coupling diverges instead of exiting 0 quietly: one line naming the variable,
+    # value, unit and time (the first time it passes its limit), and one per tracking error past its limit.
+    from wcfmi.master import CouplingWatch
+
+    watch = CouplingWatch({"user.M_L": 100.0, "absent.x": 1.0}, {("plant.omega_L", "chair.omega_L"): 0.009})
+    watch.start(["user.M_L", "plant.omega_L", "chair.omega_L"], ["N.m", "rad/s", "rad/s"], 4)
+    for k, row in enumerate([(0.0, 1.0, 1.0), (135.25, 1.1, 1.0), (150.0, 1.0, 1.0), (-20.0, 1.0, 1.0)]):
+        watch.observe(k, k * 1e-3, np.array(row))
+    watch.close()
+    assert watch.warnings == [
+        "coupling: user.M_L = 135.25 N.m at t = 0.001 s is past its limit 100 N.m: the coupling diverges",
+        "coupling: plant.omega_L follows chair.omega_L with a tracking error of 5.000% over t = 0-0.003 s, past "
+        "its limit 0.900%: the coupling diverges (a step too long for it?)"]
+    assert [r.getMessage() for r in caplog.records if r.levelname == "WARNING"] == watch.warnings
+    quiet = CouplingWatch({"user.M_L": 100.0}, {("plant.omega_L", "chair.omega_L"): 0.009})
+    quiet.start(["user.M_L", "plant.omega_L", "chair.omega_L"], ["N.m", "rad/s", "rad/s"], 1)
+    quiet.observe(0, 0.0, np.array([99.0, 1.0, 1.0]))
+    quiet.close()
+    assert quiet.warnings == []
