@@ -67,8 +67,8 @@ def direct(model: Any, rows: list[tuple[float, ...]]) -> float:
     """Seconds per step of the model called directly."""
     step, state = model.step, model.initial_state()
     started = time.perf_counter()
-    for row in rows:
-        state, _ = step(state, row, H)
+    for k, row in enumerate(rows):  # t = k h, as the master gives it (the user's pushes read it)
+        state, _ = step(state, row, H, k * H)
     return (time.perf_counter() - started) / len(rows)
 
 

@@ -104,12 +104,13 @@ def per_step_costs() -> list[tuple[str, float]]:
         ("Compensator", Compensator(), Compensator().initial_state(), CompensatorInputs(4.0, 4.4, 12.0, 14.0)),
         ("Biofeedback", Biofeedback(), Biofeedback().initial_state(),
          BiofeedbackInputs(8.0, 8.0, 20.0, 20.0, -30.0, -30.0, 10.0, 10.0, 1.0, 1.0, 3.0, 3.0, 1.0, 1.0)),
-        ("SyntheticUser (hand impedance)", user, user.initial_state(t_base=0.4), UserInputs(1.0, 1.0, 3.0, 3.0, 0.0)),
+        ("SyntheticUser (hand impedance)", user, user.initial_state(), UserInputs(1.0, 1.0, 3.0, 3.0, 0.0)),
     ]
     costs = []
     for name, model, state, inputs in cases:
         step = model.step
-        runs = timeit.repeat(lambda step=step, state=state, inputs=inputs: step(state, inputs, H),
+        # from t = 0.4 s: the user mid-push (the others do not read t)
+        runs = timeit.repeat(lambda step=step, state=state, inputs=inputs: step(state, inputs, H, 0.4),
                              number=2000, repeat=15)
         costs.append((name, statistics.median(runs) / 2000 * 1e6))
     return costs

@@ -164,10 +164,10 @@ def test_stop_time_zero_records_the_initial_point_only(ssp_dir: Path, tmp_path: 
 
 
 def test_a_step_past_the_stability_limit_is_warned_of(ssp_dir: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    assert cli.main(["run", str(ssp_dir), "--stop-time", "0.01", "--step", "0.002"]) == 0
+    assert cli.main(["run", str(ssp_dir), "--stop-time", "0.06", "--step", "0.006"]) == 0
     err = capsys.readouterr().err
-    assert err.startswith("wcfmi: warning: step 2 ms is past the 1.2 ms at which the hand impedance of user")
-    assert cli.main(["run", str(ssp_dir), "--stop-time", "0.01", "--step", "0.001"]) == 0
+    assert err.startswith("wcfmi: warning: step 6 ms is past the 5 ms up to which the hand impedance of user")
+    assert cli.main(["run", str(ssp_dir), "--stop-time", "0.01", "--step", "0.002"]) == 0  # stable since (P4)
     assert capsys.readouterr().err == ""
 
 

@@ -133,10 +133,40 @@ def test_coupling_watch_warns_once_per_variable_and_of_a_tracking_error(caplog: 
     assert watch.warnings == [
         "coupling: user.M_L = 135.25 N.m at t = 0.001 s is past its limit 100 N.m: the coupling diverges",
         "coupling: plant.omega_L follows chair.omega_L with a tracking error of 5.000% over t = 0-0.003 s, past "
-        "its limit 0.900%: the coupling diverges (a step too long for it?)"]
+        "its limit 0.900%: the coupling diverges (the step or the coupling does not suit it)"]
     assert [r.getMessage() for r in caplog.records if r.levelname == "WARNING"] == watch.warnings
-    quiet = CouplingWatch({"user.M_L": 100.0}, {("plant.omega_L", "chair.omega_L"): 0.009})
-    quiet.start(["user.M_L", "plant.omega_L", "chair.omega_L"], ["N.m", "rad/s", "rad/s"], 1)
-    quiet.observe(0, 0.0, np.array([99.0, 1.0, 1.0]))
+    quiet = CouplingWatch({"user.M_L": 100.0}, {("plant.omega_L", "chair.omega_L"): 0.009}, floor=1.0)
+    quiet.start(["user.M_L", "plant.omega_L", "chair.omega_L"], ["N.m", "rad/s", "rad/s"], 2)
+    quiet.observe(0, 0.0, np.array([99.0, 0.0, 0.0]))
+    quiet.observe(1, 1e-3, np.array([99.0, 0.5, 0.1]))  # 400 % but below the floor: a start-up transient
     quiet.close()
     assert quiet.warnings == []
+
+
+def test_a_run_on_the_explicit_hand_coupling_warns_that_it_diverges(ssp_copy: Path,
+                                                                     caplog: pytest.LogCaptureFixture) -> None:
+    # The ergometer wired as before (P4): the plant reads the user's evaluated M, the hand impedance goes through
+    # the master. In Jacobi it diverges (11 % tracking error at 1 ms): the run says so in one line per side, with
+    # the variable, its value and the limit, and still exits 0 (the results are the user's to judge).
+    from wcfmi.cli import main
+
+    ssd = ssp_copy / "SystemStructure.ssd"
+    text = ssd.read_text(encoding="utf-8")
+    for side in "LR":
+        text = text.replace(f'startConnector="M_free_{side}" endElement="plant"', f'startConnector="M_{side}" '
+                            'endElement="plant"')
+        for name in ("K_h", "B_h", "I_h"):
+            line = (f'      <ssd:Connection startElement="user" startConnector="{name}_{side}" endElement="plant" '
+                    f'endConnector="{name}_{side}"/>\n')
+            assert line in text
+            text = text.replace(line, "")
+    ssd.write_text(text, encoding="utf-8")
+    assert main(["run", str(ssp_copy), "--native", "--algorithm", "jacobi", "--stop-time", "6"]) == 0
+    warned = [r.getMessage() for r in caplog.records if r.levelname == "WARNING" and "coupling:" in r.getMessage()]
+    assert len(warned) == 4, warned
+    for side, line in zip("LR", warned[:2], strict=True):  # the first time, with its value, unit and time
+        assert line.startswith(f"coupling: user.M_{side} = 10") and " N.m at t = 0.3" in line
+        assert line.endswith("s is past its limit 100 N.m: the coupling diverges")
+    for side, line in zip("LR", warned[2:], strict=True):
+        assert line.startswith(f"coupling: plant.omega_{side} follows chair.omega_{side} with a tracking error of 11.")
+        assert "over t = 0-6 s, past its limit 2.000%: the coupling diverges" in line

@@ -45,13 +45,16 @@ DEMO_STOP_TIME = 20.0
 DRIVE_LOG = "run.blf"
 """File name of the drive's BLF log, in the folder of ``--output`` (else ``out/``)."""
 
-STABLE_STEP = 1.2e-3
-"""Largest step [s] at which the synthetic user's hand impedance renders well (README: "Keep the step at 1 ms")."""
+STABLE_STEP = 5e-3
+"""Largest step [s] up to which the ergometer with the synthetic user's hand impedance renders within 0.9 % in
+both couplings (README, "The step and the coupling"; Jacobi passes 1.0 % at 10 ms)."""
 
 COUPLING_LIMITS = {"user.M_L": 100.0, "user.M_R": 100.0}
 """Hand moments [N.m] no user reaches (the default's start-up pushes reach 45): past them a coupling diverges."""
-TRACKING_LIMIT = 0.009
-"""Largest tracking error [1] of a sound ergometer run: the 0.9 % the thesis' ergometer renders (models.md §3)."""
+TRACKING_LIMIT = 0.02
+"""Tracking error [1] past which an ergometer run's coupling diverges: twice the worst sound figure measured (1.0 %,
+Jacobi at 10 ms), half the least of the explicit hand loop's (4 % at 1.25 ms; README, "The step and the coupling");
+judged once the wheel speed's RMS reaches 1 rad/s (a run past its start-up transient)."""
 
 RECORDER_MEMORY = 0.5
 """Share of the machine's available memory the in-memory recording of a run may take."""
@@ -322,7 +325,7 @@ def _run(args: argparse.Namespace, path: Path, overrides: Overrides, signals: St
         _check_memory(execution, stop, args.decimation)
         recorder = Recorder(args.decimation)
         watch = CouplingWatch(COUPLING_LIMITS, {(f"plant.omega_{s}", f"chair.omega_{s}"): TRACKING_LIMIT
-                                                for s in ("L", "R")})
+                                                for s in ("L", "R")}, floor=1.0)
         observers: list[Any] = [recorder, watch]
         if args.output:
             observers.append(FileRecorder(args.output, decimation=args.decimation))
@@ -383,9 +386,9 @@ def _check_step(step: float, system: System, overrides: Overrides) -> None:
     coupled = [name for name, values in parameter_values(system, overrides).items()
                if str(values.get("hand_impedance", "")).lower() in ("true", "1")]
     if coupled:
-        print(f"wcfmi: warning: step {step * 1e3:g} ms is past the {STABLE_STEP * 1e3:g} ms at which the hand "
-              f"impedance of {', '.join(coupled)} stays stable (tracking error 20 % at 1.25 ms, 44 % at 2 ms); "
-              "keep --step 0.001", file=sys.stderr)
+        print(f"wcfmi: warning: step {step * 1e3:g} ms is past the {STABLE_STEP * 1e3:g} ms up to which the hand "
+              f"impedance of {', '.join(coupled)} renders within 0.9 % (tracking error 1.0 % in Jacobi at 10 ms); "
+              "keep --step 0.001 (the compensator is tuned for it)", file=sys.stderr)
 
 
 def _check_memory(execution: Any, stop: float, decimation: int) -> None:

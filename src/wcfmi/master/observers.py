@@ -142,15 +142,19 @@ class CouplingWatch:
         a warning names the variable, its value, unit and time, and the limit.
     tracking
         ``(follower, reference)`` -> largest tracking error RMS(follower − reference)/RMS(reference) [1] over the
-        run (models.md §3); checked when the run ends.
+        run (models.md §3); checked when the run ends, if RMS(reference) reached ``floor``.
+    floor
+        RMS of a reference [its unit] below which its tracking error is not judged (a run too short to have
+        left its start-up transient).
 
     Variables the system does not have are left out, so one watch serves every variant. :attr:`warnings` keeps
     the lines (also logged at WARNING).
     """
 
     def __init__(self, limits: Mapping[str, float] | None = None,
-                 tracking: Mapping[tuple[str, str], float] | None = None) -> None:
+                 tracking: Mapping[tuple[str, str], float] | None = None, *, floor: float = 0.0) -> None:
         self.limits = dict(limits or {})
+        self.floor = floor
         self.tracking = dict(tracking or {})
         self.warnings: list[str] = []
 
@@ -165,6 +169,7 @@ class CouplingWatch:
         self._pairs = [(a, b, index[a], index[b], limit) for (a, b), limit in self.tracking.items()
                        if a in index and b in index]
         self._sums = np.zeros((len(self._pairs), 2))
+        self._count = 0
         self._span = [0.0, 0.0]
 
     def observe(self, k: int, t: float, values: NDArray[np.float64], *, final: bool = False) -> None:
@@ -179,6 +184,7 @@ class CouplingWatch:
                 self._warn(f"coupling: {name} = {values[self._at[i]]:.6g} {self._units[name]} at t = {t:.6g} s is "
                            f"past its limit {self._bound[i]:g} {self._units[name]}: the coupling diverges")
                 self._bound[i] = np.inf  # once per variable
+        self._count += 1
         for row, (_, _, a, b, _) in enumerate(self._pairs):
             self._sums[row, 0] += (values[a] - values[b]) ** 2
             self._sums[row, 1] += values[b] ** 2
@@ -186,11 +192,13 @@ class CouplingWatch:
     def close(self) -> None:
         """Warn of every tracking error past its limit."""
         for (a, b, _, _, limit), (error, reference) in zip(self._pairs, self._sums.tolist(), strict=True):
-            ratio = math.sqrt(error / reference) if reference > 0.0 else 0.0
+            if reference <= 0.0 or math.sqrt(reference / self._count) < self.floor:
+                continue
+            ratio = math.sqrt(error / reference)
             if ratio > limit:
                 self._warn(f"coupling: {a} follows {b} with a tracking error of {ratio:.3%} over t = "
                            f"{self._span[0]:g}-{self._span[1]:g} s, past its limit {limit:.3%}: the coupling "
-                           "diverges (a step too long for it?)")
+                           "diverges (the step or the coupling does not suit it)")
 
     def _warn(self, line: str) -> None:
         self.warnings.append(line)
