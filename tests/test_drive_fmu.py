@@ -59,7 +59,8 @@ class Host(FmuHost):
         self.freed = False
 
     def step(self, k: int, inputs: list[float]) -> list[float]:
-        """Set the inputs, step from k h, return (omega_L, omega_R)."""
+        """Set the inputs (the hand impedance's 0 if left out), step from k h, return (omega_L, omega_R)."""
+        inputs = [*inputs, *[0.0] * (len(self.inputs) - len(inputs))]
         self.fmu.setReal([v.valueReference for v in self.inputs], inputs)
         self.fmu.doStep(currentCommunicationPoint=k * H, communicationStepSize=H)
         return list(self.fmu.getReal(self.speeds))

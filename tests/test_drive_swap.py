@@ -102,7 +102,7 @@ def test_master_component_interface() -> None:
         assert plant.output_names[:2] == ("omega_L", "omega_R")
         plant.enter_initialization(0.0)
         plant.exit_initialization()
-        plant.inputs[:] = (1.0, 1.0, 0.0, 0.0, 0.0, 0.0)
+        plant.inputs[:6] = (1.0, 1.0, 0.0, 0.0, 0.0, 0.0)
         started = time.perf_counter()
         for k in range(200):
             plant.do_step(k * H, H)
