@@ -189,6 +189,8 @@ def signal(name: str, unit: str, t: float, k: int) -> float:
         return 1.0 if math.sin(2 * math.pi * 0.7 * t + phase) > 0 else 0.0
     if name.startswith("theta"):
         return 2.0 * t + 0.3 * math.sin(2 * math.pi * freq * t + phase)
+    if name[:3] in ("K_h", "B_h", "I_h"):  # a hand impedance (>= 0), on and off the rim
+        return {"K_h": 21.9, "B_h": 1.46, "I_h": 0.109}[name[:3]] if math.sin(2 * math.pi * 0.7 * t) > 0 else 0.0
     amplitude = {"N.m": 8.0, "N": 30.0, "rad": 0.8, "rad/s": 3.0, "1": 0.5}.get(unit, 1.0)
     return amplitude * math.sin(2 * math.pi * freq * t + phase) + 0.2 * amplitude
 
@@ -205,7 +207,7 @@ def reference(name: str, n: int) -> tuple[list[list[float]], np.ndarray]:
     state = initial(model, model.Inputs())
     out = []
     for k in range(n):
-        state, y = model.step(state, model.Inputs._make(rows[k]), H)
+        state, y = model.step(state, model.Inputs._make(rows[k]), H, k * H)
         out.append([float(v) for v in y])
     return rows, np.array(out)
 

@@ -172,7 +172,6 @@ class DriveClient:
         self.identity: dict[int, tuple[int, int, int, int]] = {}
         self.scaling = DriveScaling(ratio=self.params.ratio)
         self.feedback = DriveOutputs()
-        self._omega_prev = (0.0, 0.0)
         self._max_feed_forward = self.safety.max_feed_forward or 2.0 * self.params.tau_lim
         self.clamped = 0
         self._link = _Link()
@@ -504,7 +503,7 @@ class DriveClient:
                 self.pacer.wait()
             self._supervise(h)
             velocity, feed_forward = self._commands(inputs)
-            hands = self._hands(inputs, h)
+            hands = self._hands(inputs)
             feedback = self._cycle(Command.ENABLE_OPERATION, velocity, feed_forward, hands)
             self._command = velocity
             self._last_cycle = time.perf_counter()
@@ -521,16 +520,17 @@ class DriveClient:
             self._fail(err)
             raise
 
-    def _hands(self, inputs: Sequence[float], h: float) -> tuple[float, float]:
-        """The hand moments for the simulated drive: a hand impedance's affine form (P4) at the last feedback."""
-        fb = self.feedback
-        alpha = ((fb.omega_L - self._omega_prev[0]) / h, (fb.omega_R - self._omega_prev[1]) / h)
-        self._omega_prev = (fb.omega_L, fb.omega_R)
+    def _hands(self, inputs: Sequence[float]) -> tuple[float, float]:
+        """The hand moments for the simulated drive: a hand impedance's affine form (P4) at the last feedback.
+
+        Its inertia term is left out: read explicitly, one step late, a hand heavier than the wheel diverges (the
+        loop the MotorPlant closes inside itself); the stiffness and damping are slow enough to be read late.
+        """
         if len(inputs) < 12:
             return float(inputs[4]), float(inputs[5])
-        u = [float(v) for v in inputs]
-        return (hand_moment(u[4], u[6], u[8], u[10], fb.theta_L, fb.omega_L, alpha[0]),
-                hand_moment(u[5], u[7], u[9], u[11], fb.theta_R, fb.omega_R, alpha[1]))
+        fb, u = self.feedback, [float(v) for v in inputs]
+        return (hand_moment(u[4], u[6], u[8], 0.0, fb.theta_L, fb.omega_L, 0.0),
+                hand_moment(u[5], u[7], u[9], 0.0, fb.theta_R, fb.omega_R, 0.0))
 
     def _supervise(self, h: float) -> None:
         """The checks before each cycle: step, bus health, EMCY, heartbeats, the master's own stall."""
