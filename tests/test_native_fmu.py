@@ -68,11 +68,16 @@ def unzipped(native_fmus: dict[str, Path], native_twins: dict[str, Path],
     return found
 
 
+IMPEDANCE = ("K_h_", "B_h_", "I_h_")
+"""The plant's hand impedance inputs, which are >= 0 (docs/models.md §3, (P4)): tests drive them by magnitude."""
+
+
 def signals(slave: Slave, steps: int, h: float = 1e-3) -> np.ndarray[Any, Any]:
-    """Smooth inputs of every step: input i is 0.5 sin(2 (i + 1) t) (the C host's)."""
+    """Smooth inputs of every step: input i is 0.5 sin(2 (i + 1) t) (the C host's), its magnitude for an impedance."""
     t = h * np.arange(steps)
-    return np.column_stack([0.5 * np.sin(2.0 * (i + 1) * t) for i in range(len(slave.inputs))] or
-                           [np.zeros(steps)])[:, :len(slave.inputs)]
+    names = [v.name for v in slave.md.modelVariables if v.causality == "input"]
+    return np.column_stack([(np.abs if n.startswith(IMPEDANCE) else np.asarray)(0.5 * np.sin(2.0 * (i + 1) * t))
+                            for i, n in enumerate(names)] or [np.zeros(steps)])[:, :len(slave.inputs)]
 
 
 def run(slave: Slave, inputs: np.ndarray[Any, Any], t0: float = 0.0, h: float = 1e-3) -> np.ndarray[Any, Any]:
@@ -133,6 +138,8 @@ def test_simulate_equals_the_python_fmu(native_fmus: dict[str, Path], native_twi
     signal["time"] = t
     for i, n in enumerate(inputs):
         signal[n] = 0.5 * np.sin(2.0 * (i + 1) * t) + (i % 3) * np.sign(np.sin(7.0 * t))
+        if n.startswith(IMPEDANCE):
+            signal[n] = np.abs(signal[n])
     results = [simulate_fmu(str(fmu), input=signal, output=outputs, step_size=1e-3, stop_time=1.0)
                for fmu in (native_fmus[name], native_twins[name])]
     assert len(results[0]) == len(results[1]) == len(t) + 1
@@ -288,10 +295,10 @@ def test_two_instances_at_once(unzipped: dict[str, Path], name: str) -> None:
     a.start()
     b.start()
     inputs = signals(a, 50)
-    together = [(a.step(1e-3 * k, 1e-3, u), b.step(1e-3 * k, 1e-3, -u)) for k, u in enumerate(inputs)]
+    together = [(a.step(1e-3 * k, 1e-3, u), b.step(1e-3 * k, 1e-3, 1.5 * u)) for k, u in enumerate(inputs)]
     a.fmu.reset()
     a.start()
-    alone = run(a, -inputs)
+    alone = run(a, 1.5 * inputs)  # other inputs (of the same signs: the hand impedance's are >= 0)
     assert np.array_equal(np.array([y for _, y in together]), alone)
     a.free()
     b.unload()

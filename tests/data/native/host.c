@@ -126,7 +126,7 @@ static int step(const fmu *f, fmi2Component a, fmi2Component b, int k) {
     double u[MAX_VRS], ya[MAX_VRS], yb[MAX_VRS], t = 1e-3 * k;
     size_t i;
     for (i = 0; i < f->n_in; ++i) {
-        u[i] = 0.5 * sin(2.0 * t * (double)(i + 1));
+        u[i] = fabs(0.5 * sin(2.0 * t * (double)(i + 1))); /* >= 0: the plant's hand impedance inputs are */
     }
     if (f->set_real(a, f->in, f->n_in, u) != fmi2OK || f->set_real(b, f->in, f->n_in, u) != fmi2OK
         || f->do_step(a, t, 1e-3, fmi2True) != fmi2OK || f->do_step(b, t, 1e-3, fmi2True) != fmi2OK
