@@ -148,8 +148,6 @@ def test_a_fault_in_a_block_stops_it_where_the_python_loop_stops(native_ssp: Pat
     assert c_k == k == 400 and len(rows) == 401 and np.array_equal(c_rows, rows)
 
 
-@pytest.mark.xfail(strict=True, reason="the synthetic user's push clock: a push ends one step apart in libcosim from "
-                   "t = 4.6 s (fixed on H1's branch; remove this mark when it is merged)")
 def test_libcosimpy_runs_the_native_ssp_and_equals_our_jacobi_over_20_s(native_ssp: Path) -> None:
     needs("libcosimpy")
     from libcosimpy.CosimEnums import CosimVariableType

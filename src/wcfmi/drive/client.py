@@ -82,7 +82,7 @@ from wcfmi.errors import (
     DriveStateError,
     DriveTimeoutError,
 )
-from wcfmi.models.motor import MotorParams
+from wcfmi.models.motor import MotorParams, hand_moment
 from wcfmi.pacing import Pacer
 
 __all__ = ["BusConfig", "DriveClient", "SafetyConfig", "bus_load", "stop_on_signals"]
@@ -503,7 +503,7 @@ class DriveClient:
                 self.pacer.wait()
             self._supervise(h)
             velocity, feed_forward = self._commands(inputs)
-            hands = (float(inputs[4]), float(inputs[5]))
+            hands = self._hands(inputs)
             feedback = self._cycle(Command.ENABLE_OPERATION, velocity, feed_forward, hands)
             self._command = velocity
             self._last_cycle = time.perf_counter()
@@ -519,6 +519,18 @@ class DriveClient:
         except DriveError as err:
             self._fail(err)
             raise
+
+    def _hands(self, inputs: Sequence[float]) -> tuple[float, float]:
+        """The hand moments for the simulated drive: a hand impedance's affine form (P4) at the last feedback.
+
+        Its inertia term is left out: read explicitly, one step late, a hand heavier than the wheel diverges (the
+        loop the MotorPlant closes inside itself); the stiffness and damping are slow enough to be read late.
+        """
+        if len(inputs) < 12:
+            return float(inputs[4]), float(inputs[5])
+        fb, u = self.feedback, [float(v) for v in inputs]
+        return (hand_moment(u[4], u[6], u[8], 0.0, fb.theta_L, fb.omega_L, 0.0),
+                hand_moment(u[5], u[7], u[9], 0.0, fb.theta_R, fb.omega_R, 0.0))
 
     def _supervise(self, h: float) -> None:
         """The checks before each cycle: step, bus health, EMCY, heartbeats, the master's own stall."""
