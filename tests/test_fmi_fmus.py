@@ -156,8 +156,10 @@ class Host:
 
     def set(self, name: str, value: Any) -> None:
         v = self.vars[name]
+        if v.type == "Enumeration" and isinstance(value, str):  # by its item's name
+            value = next(int(i.value) for i in v.declaredType.items if i.name == value)
         setter = {"Real": self.fmu.setReal, "Integer": self.fmu.setInteger, "Boolean": self.fmu.setBoolean,
-                  "String": self.fmu.setString}[v.type]
+                  "String": self.fmu.setString, "Enumeration": self.fmu.setInteger}[v.type]
         setter([v.valueReference], [value])
 
     def read(self) -> list[float]:
@@ -189,6 +191,8 @@ def signal(name: str, unit: str, t: float, k: int) -> float:
         return 1.0 if math.sin(2 * math.pi * 0.7 * t + phase) > 0 else 0.0
     if name.startswith("theta"):
         return 2.0 * t + 0.3 * math.sin(2 * math.pi * freq * t + phase)
+    if name[:3] in ("K_h", "B_h", "I_h"):  # a hand impedance (>= 0), on and off the rim
+        return {"K_h": 21.9, "B_h": 1.46, "I_h": 0.109}[name[:3]] if math.sin(2 * math.pi * 0.7 * t) > 0 else 0.0
     amplitude = {"N.m": 8.0, "N": 30.0, "rad": 0.8, "rad/s": 3.0, "1": 0.5}.get(unit, 1.0)
     return amplitude * math.sin(2 * math.pi * freq * t + phase) + 0.2 * amplitude
 
@@ -205,7 +209,7 @@ def reference(name: str, n: int) -> tuple[list[list[float]], np.ndarray]:
     state = initial(model, model.Inputs())
     out = []
     for k in range(n):
-        state, y = model.step(state, model.Inputs._make(rows[k]), H)
+        state, y = model.step(state, model.Inputs._make(rows[k]), H, k * H)
         out.append([float(v) for v in y])
     return rows, np.array(out)
 
@@ -252,7 +256,9 @@ def test_display_units_and_booleans(built: dict[str, Path]) -> None:
     assert motor["omega_L"].displayUnit == "rpm" and motor["theta_L"].displayUnit == "deg"
     assert motor["sat_L"].type == "Boolean" and motor["sat_L"].variability == "discrete"
     chair = {v.name: v for v in read_model_description(str(built["Wheelchair"])).modelVariables}
-    assert chair["m"].unit == "kg" and chair["m"].min == "0.0" and chair["model"].type == "String"
+    assert chair["m"].unit == "kg" and chair["m"].min == "0.0" and chair["dynamics"].type == "Enumeration"
+    assert [(i.name, i.value) for i in chair["dynamics"].declaredType.items] == [("WSC", "1"), ("WSL", "2"),
+                                                                                  ("IRE", "3")]
     units = {u.name: u for u in read_model_description(str(built["Wheelchair"])).unitDefinitions}
     assert (units["N.m"].baseUnit.kg, units["N.m"].baseUnit.m, units["N.m"].baseUnit.s) == (1, 2, -2)
 
@@ -357,8 +363,8 @@ def test_nan_input_is_a_discard_naming_the_variable(unzipped: dict[str, Path]) -
 
 @pytest.mark.parametrize(("name", "start", "expected"), [
     ("Wheelchair", {"m": -1.0}, "ChairParams.m = -1.0 kg: must be > 0"),
-    ("Wheelchair", {"model": "XYZ"}, "ChairParams.model = 'XYZ': must be one of WSC, WSL, IRE"),
-    ("CasterEstimator", {"feed": "nope"}, "CasterParams.feed = 'nope'"),
+    ("Wheelchair", {"dynamics": 4}, "ChairParams.dynamics = 4: must be one of 1 (WSC), 2 (WSL), 3 (IRE)"),
+    ("CasterEstimator", {"feed": 0}, "CasterParams.feed = 0: must be one of 1 (speed), 2 (angle)"),
     ("User", {"source": "playback", "recording_L": "/no/such/file.csv"}, "/no/such/file.csv: no such recording"),
     ("User", {"source": "playback", "recording_L": str(PROPULSION_CSV.with_name("README.md"))}, "RecordingError"),
 ])
@@ -420,8 +426,8 @@ def test_exception_in_a_model_is_an_error_and_the_host_survives(unzipped: dict[s
 
 def test_two_instances_of_one_fmu_are_independent(unzipped: dict[str, Path]) -> None:
     rows, expected = reference("Wheelchair", 600)
-    a, b = Host(unzipped["Wheelchair"], "a"), Host(unzipped["Wheelchair"], "b", start={"model": "IRE"})
-    ire = Wheelchair(ChairParams(model="IRE"))
+    a, b = Host(unzipped["Wheelchair"], "a"), Host(unzipped["Wheelchair"], "b", start={"dynamics": "IRE"})
+    ire = Wheelchair(ChairParams(dynamics="IRE"))
     state = ire.initial_state()
     try:
         for k, row in enumerate(rows):

@@ -68,11 +68,16 @@ def unzipped(native_fmus: dict[str, Path], native_twins: dict[str, Path],
     return found
 
 
+IMPEDANCE = ("K_h_", "B_h_", "I_h_")
+"""The plant's hand impedance inputs, which are >= 0 (docs/models.md §3, (P4)): tests drive them by magnitude."""
+
+
 def signals(slave: Slave, steps: int, h: float = 1e-3) -> np.ndarray[Any, Any]:
-    """Smooth inputs of every step: input i is 0.5 sin(2 (i + 1) t) (the C host's)."""
+    """Smooth inputs of every step: input i is 0.5 sin(2 (i + 1) t) (the C host's), its magnitude for an impedance."""
     t = h * np.arange(steps)
-    return np.column_stack([0.5 * np.sin(2.0 * (i + 1) * t) for i in range(len(slave.inputs))] or
-                           [np.zeros(steps)])[:, :len(slave.inputs)]
+    names = [v.name for v in slave.md.modelVariables if v.causality == "input"]
+    return np.column_stack([(np.abs if n.startswith(IMPEDANCE) else np.asarray)(0.5 * np.sin(2.0 * (i + 1) * t))
+                            for i, n in enumerate(names)] or [np.zeros(steps)])[:, :len(slave.inputs)]
 
 
 def run(slave: Slave, inputs: np.ndarray[Any, Any], t0: float = 0.0, h: float = 1e-3) -> np.ndarray[Any, Any]:
@@ -133,6 +138,8 @@ def test_simulate_equals_the_python_fmu(native_fmus: dict[str, Path], native_twi
     signal["time"] = t
     for i, n in enumerate(inputs):
         signal[n] = 0.5 * np.sin(2.0 * (i + 1) * t) + (i % 3) * np.sign(np.sin(7.0 * t))
+        if n.startswith(IMPEDANCE):
+            signal[n] = np.abs(signal[n])
     results = [simulate_fmu(str(fmu), input=signal, output=outputs, step_size=1e-3, stop_time=1.0)
                for fmu in (native_fmus[name], native_twins[name])]
     assert len(results[0]) == len(results[1]) == len(t) + 1
@@ -196,16 +203,18 @@ def test_bad_parameter_is_an_error_naming_it(unzipped: dict[str, Path], name: st
 
 
 @pytest.mark.parametrize("name", NAMES)
-def test_unknown_choice_is_an_error_naming_it(unzipped: dict[str, Path], name: str) -> None:
+def test_unknown_item_is_an_error_naming_the_items(unzipped: dict[str, Path], name: str) -> None:
+    # An Enumeration's value that names no item: an Error listing them, as the Python FMU words it.
     slave = Slave(unzipped[name])
-    choice = next((v for v in slave.md.modelVariables if v.causality == "parameter" and v.type == "String"
-                   and "(one of: " in (v.description or "")), None)
+    choice = next((v for v in slave.md.modelVariables if v.causality == "parameter" and v.type == "Enumeration"),
+                  None)
     if choice is None:
-        pytest.skip(f"{name} has no String parameter with choices")
+        pytest.skip(f"{name} has no Enumeration parameter")
+    items = ", ".join(f"{i.value} ({i.name})" for i in choice.declaredType.items)
     with pytest.raises(FMICallException) as failed:
-        slave.start({choice.name: "no such choice"})
+        slave.start({choice.name: len(choice.declaredType.items) + 1})
     assert failed.value.status == ERROR
-    assert f"{choice.name} = 'no such choice': must be one of " in slave.log[0][1]
+    assert f"{choice.name} = {len(choice.declaredType.items) + 1}: must be one of {items} (" in slave.log[0][1]
     slave.unload()
 
 
@@ -255,6 +264,39 @@ def test_compensator_non_finite_state_is_an_error(compensator: Slave) -> None:
     compensator.unload()
 
 
+def test_kernel_refusals_discard_a_step_or_error_the_instance(unzipped: dict[str, Path]) -> None:
+    """Issue 12, item 3: "Discard for a NaN input with the state kept, fmi2Error with a logged message naming the
+    variable, value and unit for a bad parameter or a non-finite state, never Fatal" - also where the kernel
+    itself refuses a step: a step too long for the motor's sub-steps is a Discard (the next step runs as if it
+    had not been asked), a caster turning beyond any count of pieces an Error (every later step refused)."""
+    if "MotorPlant" not in unzipped or "CasterEstimator" not in unzipped:
+        pytest.skip("no native MotorPlant or CasterEstimator")
+    motor, reference = Slave(unzipped["MotorPlant"], "motor"), Slave(unzipped["MotorPlant"], "reference")
+    motor.start()
+    reference.start()
+    inputs = signals(motor, 20)
+    first = run(motor, inputs[:10])
+    with pytest.raises(FMICallException) as failed:
+        motor.step(0.01, 1e10, inputs[10])
+    assert failed.value.status == DISCARD
+    assert "needs more than 1e12 sub-steps of h_max = 0.001 s" in motor.log[-1][1]
+    assert np.array_equal(np.vstack([first, run(motor, inputs[10:], t0=0.01)]), run(reference, inputs))
+    caster = Slave(unzipped["CasterEstimator"], "caster")
+    caster.start()
+    good = caster.step(0.0, 1e-3, [1.0, 1.0, 0.0, 0.0])
+    with pytest.raises(FMICallException) as failed:
+        caster.step(1e-3, 1e-3, [1e200, 0.0, 0.0, 0.0])
+    assert failed.value.status == ERROR
+    assert "far outside the model's range" in caster.log[-1][1] and "omega = " in caster.log[-1][1]
+    assert caster.outputs() == good
+    with pytest.raises(FMICallException) as failed:
+        caster.step(1e-3, 1e-3, [1.0, 1.0, 0.0, 0.0])
+    assert failed.value.status == ERROR
+    assert FATAL not in statuses(caster) + statuses(motor)
+    for slave in (motor, reference, caster):
+        slave.unload()
+
+
 # --- FMU state, instances, libraries ------------------------------------------------------------------------
 
 @pytest.mark.parametrize("name", NAMES)
@@ -288,10 +330,10 @@ def test_two_instances_at_once(unzipped: dict[str, Path], name: str) -> None:
     a.start()
     b.start()
     inputs = signals(a, 50)
-    together = [(a.step(1e-3 * k, 1e-3, u), b.step(1e-3 * k, 1e-3, -u)) for k, u in enumerate(inputs)]
+    together = [(a.step(1e-3 * k, 1e-3, u), b.step(1e-3 * k, 1e-3, 1.5 * u)) for k, u in enumerate(inputs)]
     a.fmu.reset()
     a.start()
-    alone = run(a, -inputs)
+    alone = run(a, 1.5 * inputs)  # other inputs (of the same signs: the hand impedance's are >= 0)
     assert np.array_equal(np.array([y for _, y in together]), alone)
     a.free()
     b.unload()

@@ -42,9 +42,11 @@ OUTPUTS = tuple(v.name for v in LAYOUT.outputs)
 
 
 def param_vector(values: Mapping[str, Any]) -> list[float]:
-    """The params struct for parameter values by name (defaults for the rest; a choice as its index)."""
+    """The params struct for parameter values by name (defaults for the rest; an item, named or by its value
+    from 1, as its index from 0)."""
     merged = {**DEFAULTS, **values}
-    return [float(LAYOUT.choices[v.name].index(merged[v.name])) if v.name in LAYOUT.choices
+    return [float(LAYOUT.choices[v.name].index(merged[v.name]) if isinstance(merged[v.name], str)
+                  else merged[v.name] - 1) if v.name in LAYOUT.choices
             else float(merged[v.name]) for v in LAYOUT.params]
 
 
@@ -53,8 +55,9 @@ def python_model(values: Mapping[str, Any]) -> SyntheticUser:
     for name, value in {**DEFAULTS, **values}.items():
         vr, var = TABLE[name]
         setter: Callable[[list[int], list[Any]], None] = {
-            "Real": SLAVE.set_real, "Boolean": SLAVE.set_boolean, "String": SLAVE.set_string}[var.type]
-        setter([vr], [value])
+            "Real": SLAVE.set_real, "Boolean": SLAVE.set_boolean, "String": SLAVE.set_string,
+            "Enumeration": SLAVE.set_integer}[var.type]
+        setter([vr], [var.items.index(value) + 1 if var.type == "Enumeration" and isinstance(value, str) else value])
     model = SLAVE.make_model(FMU.parameters(**SLAVE.parameter_values()))
     assert isinstance(model, SyntheticUser)
     return model
@@ -288,14 +291,16 @@ def run_both(kernel: KernelLibrary, run: Run) -> tuple[np.ndarray, np.ndarray]:
     rows_in: list[float] = []  # flat, one array each at the end (a list of tuples converts slowly)
     py_rows: list[float] = []
     c_rows: list[float] = []
+    t = 0.0  # the time as a master that adds the steps gives it (both twins get the same)
     for k, h in enumerate(steps):
         if driven is not None:
             inputs = (*driven.theta, *driven.omega, steer_k[k])
             driven.advance((py_state[0], py_state[1]), h)
         else:
             inputs = table[k]
-        py_state, py_out = model.step(py_state, inputs, h)
-        c_state, c_out = kernel.step(c_state, inputs, h)
+        py_state, py_out = model.step(py_state, inputs, h, t)
+        c_state, c_out = kernel.step(c_state, inputs, h, t)
+        t += h
         rows_in += inputs
         py_rows += py_state
         py_rows += py_out
@@ -307,7 +312,7 @@ def run_both(kernel: KernelLibrary, run: Run) -> tuple[np.ndarray, np.ndarray]:
     return np.array(rows_in).reshape(-1, len(inputs)), python[:, :len(STATE)]
 
 
-def regimes(values: Mapping[str, Any], inputs: np.ndarray, states: np.ndarray) -> set[str]:
+def regimes(values: Mapping[str, Any], steps: Sequence[float], inputs: np.ndarray, states: np.ndarray) -> set[str]:
     """What a run went through: push onsets, the regulator's clips and learning, the hand impedance, reversals."""
     x = dict(zip(STATE, states.T, strict=True))
     onsets = int(np.sum(np.diff(x["contact_L"]) > 0.5))
@@ -325,7 +330,7 @@ def regimes(values: Mapping[str, Any], inputs: np.ndarray, states: np.ndarray) -
         seen.add("scale within its range")
     if np.any(np.diff(x["s_int"]) != 0.0):
         seen.add("integral learns")
-    if np.any(x["t_base"] > 0.0):
+    if len(set(steps)) > 1:
         seen.add("step size changed")
     if np.any(np.diff(np.sign(inputs[:, 2])) != 0.0):
         seen.add("wheel reverses")
@@ -344,7 +349,7 @@ def test_equals_the_python_model_at_every_step(kernel):
     @settings(max_examples=200, deadline=None)
     @given(run=user_runs())
     def check(run: Run) -> None:
-        seen.update(regimes(run.values, *run_both(kernel, run)))
+        seen.update(regimes(run.values, run.steps.values(), *run_both(kernel, run)))
 
     check()
     # The runs reach every branch of the step. Hypothesis draws afresh each time; the rarest regimes (the scale
@@ -355,14 +360,14 @@ def test_equals_the_python_model_at_every_step(kernel):
 
 def test_every_parameter_is_drawn():
     # A parameter added to the FMU must be drawn too: all but the source (synthetic: the kernel's one) and the
-    # recordings (no field in the layout).
-    assert {*PARAMS, "cadence", "t_start", "source", "recording_L", "recording_R"} == set(DEFAULTS)
+    # recordings (the native FMU plays none; the paths have no field in the layout).
+    assert {*PARAMS, "cadence", "t_start", "source", "recording", "recording_L", "recording_R"} == set(DEFAULTS)
 
 
 # --- the interface and the refusals ----------------------------------------------------------------------------
 
 def test_layout_has_the_source_choice_and_no_recording_fields():
-    # The User FMU declares the choices of source (extra_choices): any layout of it, a native build's too, has them.
+    # The User FMU declares the items of its Enumeration source: any layout of it, a native build's too, has them.
     names = [v.name for v in LAYOUT.params]
     assert "source" in names and "hand_impedance" in names
     assert "recording_L" not in names and "recording_R" not in names
@@ -388,7 +393,7 @@ def kernel_run(kernel: KernelLibrary, seconds: float, h: float,
     rows = []
     for k in range(round(seconds / h)):
         theta, omega = motion((k + 1) * h)
-        state, out = kernel.step(state, (theta, theta, omega, omega, 0.0), h)
+        state, out = kernel.step(state, (theta, theta, omega, omega, 0.0), h, k * h)
         rows.append(out)
     return np.array(rows)
 

@@ -74,7 +74,7 @@ def kernel_params(layout: Layout, values: dict[str, Any]) -> list[float]:
 # The declared ranges are open above (m > 0 kg, ...): each field is drawn over a span of real chairs and users and
 # beyond, inside its declared range (checked by test_spans_lie_in_the_declared_ranges), the closed lower bounds
 # themselves included (x_G = 0, I_w = 0, mu_r = 0, CdA = 0, c_s = 0, ...: hypothesis draws the ends often).
-# "log" spans are drawn log-uniform. x_G is drawn as a fraction of x_s (ChairParams.check: x_G <= x_s), h_max
+# "log" spans are drawn log-uniform. x_G is drawn as a fraction of x_s - d (ChairParams.check: x_G <= x_s - d), h_max
 # from the step (below).
 SPANS: dict[str, tuple[float, float, bool]] = {
     "m": (20.0, 300.0, False), "J_G": (0.5, 30.0, False), "I_w": (0.0, 0.5, False), "r": (0.1, 0.45, False),
@@ -106,7 +106,7 @@ def _log_between(draw: st.DrawFn, lo: float, hi: float) -> float:
 # Strategies are built once: hypothesis spends more on a strategy made anew for each draw than on the draw.
 UNIT = st.floats(0.0, 1.0)
 SPAN_DRAWS = {name: _log_uniform(lo, hi) if log else st.floats(lo, hi) for name, (lo, hi, log) in SPANS.items()}
-MODEL_DRAW = st.sampled_from(FIELDS["model"].metadata["choices"])
+MODEL_DRAW = st.sampled_from(FIELDS["dynamics"].metadata["choices"])
 X_G_FRACTION = st.one_of(st.just(0.0), st.just(1.0), UNIT)
 SLOPE_DRAW = st.one_of(st.just(0.0), st.floats(-0.3, 0.3),
                        st.floats(-math.pi / 2, math.pi / 2, exclude_min=True, exclude_max=True))
@@ -117,12 +117,13 @@ H_MAX_KIND = st.sampled_from(("h", "shorter", "longer"))
 def chair_values(draw: st.DrawFn, h: float) -> dict[str, Any]:
     """A dict of every ChairParams field, for a run of steps h."""
     values: dict[str, Any] = {name: draw(strategy) for name, strategy in SPAN_DRAWS.items()}
-    values["model"] = draw(MODEL_DRAW)
-    values["x_G"] = values["x_s"] * draw(X_G_FRACTION)
+    values["dynamics"] = draw(MODEL_DRAW)
+    values["d"] = min(values["d"], 0.5 * values["x_s"])  # ChairParams.check: the contacts ahead of O, d < x_s
+    values["x_G"] = (values["x_s"] - values["d"]) * draw(X_G_FRACTION)
     values["slope"] = draw(SLOPE_DRAW)
     if draw(st.booleans()):  # half the runs start at rest
         values.update(v0=0.0, omega0=0.0)
-    if values["model"] == "WSL":  # ChairParams.check: the straight-line model has no yaw
+    if values["dynamics"] == "WSL":  # ChairParams.check: the straight-line model has no yaw
         values["omega0"] = 0.0
     kind, shortest = draw(H_MAX_KIND), max(H_MAX_SPAN[0], h / 4)
     values["h_max"] = (h if kind == "h" else _log_between(draw, shortest, max(shortest, h)) if kind == "shorter"
@@ -236,7 +237,7 @@ def runs(draw: st.DrawFn) -> tuple[dict[str, Any], float, str, Series]:
     """(parameters, h, scenario, inputs per step)."""
     scenario, h = draw(SCENARIO_DRAW), draw(H_DRAW)
     values = draw(chair_values(h))
-    if values["model"] == "WSC":  # a yaw scrub resistance in about half the runs of the model that has one
+    if values["dynamics"] == "WSC":  # a yaw scrub resistance in about half the runs of the model that has one
         values["c_s"] = draw(SCRUB_DRAW)
     if scenario == "coast":  # on the level, with some rolling resistance to stop the chair
         values.update(slope=0.0, mu_r=max(values["mu_r"], 0.005), mu_c=max(values["mu_c"], 0.005))
@@ -298,8 +299,8 @@ class Branches:
 
 
 def configurations(values: dict[str, Any], h: float) -> Iterator[str]:
-    """The branches of coefficients, driving_forces, caster_resistances and advance that a run's parameters take."""
-    model = values["model"]
+    """The branches of coefficients, driving_forces, contact_resistances and advance that a run's parameters take."""
+    model = values["dynamics"]
     yield f"model {model}"
     yield "air drag" if values["CdA"] * values["rho"] else "no air drag"
     if model == "WSC":
@@ -325,7 +326,7 @@ def regimes(values: dict[str, Any], inputs: Series, states: list[Any]) -> Iterat
             yield "turning"
         if max(abs(m_l), abs(m_r)) > 100.0:
             yield "large moment"
-        if values["model"] == "WSC" and values["mu_c"] > 0.0 and (math.cos(phi_l) < 0.0 or math.cos(phi_r) < 0.0):
+        if values["dynamics"] == "WSC" and values["mu_c"] > 0.0 and (math.cos(phi_l) < 0.0 or math.cos(phi_r) < 0.0):
             yield "caster leading"
 
 
@@ -334,7 +335,7 @@ def close(a: tuple[float, ...], b: tuple[float, ...]) -> bool:
 
 
 def test_spans_lie_in_the_declared_ranges() -> None:
-    assert set(SPANS) | {"model", "x_G", "slope", "h_max"} == set(FIELDS)
+    assert set(SPANS) | {"dynamics", "x_G", "slope", "h_max"} == set(FIELDS)
     for name, (lo, hi, _) in SPANS.items():
         assert lo < hi and _in_declared_range(name, lo, hi), name
     assert _in_declared_range("h_max", H_MAX_SPAN[0], H_MAX_SPAN[1])
@@ -422,7 +423,7 @@ def set_params(kernel: KernelLibrary, layout: Layout, **values: Any) -> Callable
 @pytest.mark.parametrize("model", MODELS)
 def test_k5_coast_down_stops_in_finite_time(layout: Layout, kernel: KernelLibrary, model: str) -> None:
     # K5: m_eq = 92.222 kg, a = 0.1436 m/s², from 1.5 m/s stops after 10.445 s and 7.834 m (models.md §6).
-    param = set_params(kernel, layout, model=model, v0=1.5, **COULOMB)
+    param = set_params(kernel, layout, dynamics=model, v0=1.5, **COULOMB)
     states = run_kernel(kernel, 12.0)
     assert states[0] == (1.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0), "the initial state from v0"
     v = [s[0] for s in states]
@@ -437,7 +438,7 @@ def test_k5_coast_down_stops_in_finite_time(layout: Layout, kernel: KernelLibrar
 @pytest.mark.parametrize("model", MODELS)
 def test_k6_push_from_rest(layout: Layout, kernel: KernelLibrary, model: str) -> None:
     # K6: both wheels 10 N·m for 0.5 s from rest, resistance 13.24 N -> v = 0.2896 m/s (WSC = WSL = IRE).
-    set_params(kernel, layout, model=model, **COULOMB)
+    set_params(kernel, layout, dynamics=model, **COULOMB)
     states = run_kernel(kernel, 0.5, (10.0, 10.0, 0.0, 0.0))
     assert states[-1][0] == pytest.approx(0.2896, abs=5e-5)
     assert all(s[1] == 0.0 for s in states), "symmetric pushing does not turn"
@@ -449,7 +450,7 @@ def test_k7_one_wheel_push_wsc_and_ire(layout: Layout, kernel: KernelLibrary) ->
     frictionless = {"mu_r": 0.0, "mu_c": 0.0, "CdA": 0.0, "x_G": 0.0, "J_G": 6.0}
     for model, v_dot, omega_dot, left, right in (("WSC", 0.3614, 1.5117, -0.0618, None),
                                                  ("IRE", None, None, 0.0, 0.7229)):
-        param = set_params(kernel, layout, model=model, **frictionless)
+        param = set_params(kernel, layout, dynamics=model, **frictionless)
         state, out = kernel.step(kernel.initial_state((0.0, 10.0, 0.0, 0.0)), (0.0, 10.0, 0.0, 0.0), H)
         if v_dot is not None:
             assert state[0] / H == pytest.approx(v_dot, abs=5e-5)
@@ -464,7 +465,7 @@ def test_at_rest_no_creep_and_held_below_breakaway(layout: Layout, kernel: Kerne
     # Coulomb stiction: zero moments leave the chair exactly at rest; moments of 70 % of the breakaway moment
     # (13.2435 N x r on both wheels) move it less than v_eps h per step; 150 % roll it off at the Coulomb rate
     # 0.5 x 13.2435 N / m_eq (m_eq = 92.222 kg, K5): 0.0718 m/s after 1 s.
-    param = set_params(kernel, layout, model=model, **COULOMB)
+    param = set_params(kernel, layout, dynamics=model, **COULOMB)
     assert all(s == (0.0,) * 7 for s in run_kernel(kernel, 10.0))
     moment = 0.5 * 0.015 * param("m") * param("g") * param("r")
     held = run_kernel(kernel, 5.0, (0.7 * moment, 0.7 * moment, 0.0, 0.0))
@@ -474,14 +475,16 @@ def test_at_rest_no_creep_and_held_below_breakaway(layout: Layout, kernel: Kerne
 
 
 @pytest.mark.parametrize(("fine", "bad"), [
-    ({"x_s": 0.45}, {"x_G": 0.5}), ({"x_s": 1e-5, "x_G": 0.0}, {"x_G": 1e-5 + 1e-5}),
-    ({"x_s": 3.0}, {"x_G": 100.0}), ({"x_s": 1e16}, {"x_G": 2.5e16}),
-    ({"model": "WSL"}, {"omega0": 0.1}), ({"model": "WSL"}, {"omega0": -1e-300}),
+    ({"x_s": 0.45}, {"x_G": 0.5}), ({"x_s": 0.45}, {"x_G": 0.41}),
+    ({"x_s": 1e-5, "d": 1e-6, "x_G": 0.0}, {"x_G": 1e-5}),
+    ({"x_s": 3.0}, {"x_G": 100.0}), ({"x_s": 1e16}, {"x_G": 2.5e16}), ({"x_s": 0.45}, {"d": 0.45}),
+    ({"x_s": 0.06, "x_G": 0.0}, {"d": 0.07}),
+    ({"dynamics": "WSL"}, {"omega0": 0.1}), ({"dynamics": "WSL"}, {"omega0": -1e-300}),
 ])
 def test_setup_refuses_what_chair_params_check_refuses(layout: Layout, kernel: KernelLibrary, fine: dict[str, Any],
                                                        bad: dict[str, float]) -> None:
-    # ChairParams.check: the centre of mass behind the casters, WSL without yaw; the same message as the Python
-    # model's, naming the parameter, its value and unit.
+    # ChairParams.check: the casters' contacts ahead of O, the centre of mass behind them, WSL without yaw; the same
+    # message as the Python model's, naming the parameter, its value and unit.
     with pytest.raises(ParameterError) as python:
         PURE.ChairParams(**{**fine, **bad})
     values = kernel_params(layout, fine)
@@ -494,12 +497,12 @@ def test_setup_refuses_what_chair_params_check_refuses(layout: Layout, kernel: K
 
 
 def test_kernel_state_turns_non_finite_where_the_model_refuses_it(layout: Layout, kernel: KernelLibrary) -> None:
-    # Far outside the model's range: frictionless WSC on a 1 rad slope with the centre of mass at the casters and
-    # a yaw rate at the start; rolling backward, its yaw grows until the step overflows (explicit gyroscopic
-    # terms). The model refuses that step (InputError); the kernel gives the same non-finite state, which the
+    # Far outside the model's range: frictionless WSC on a 1 rad slope with the centre of mass over the casters'
+    # contacts and a yaw rate at the start; rolling backward, its yaw grows until the step overflows (explicit
+    # gyroscopic terms). The model refuses that step (InputError); the kernel gives the same non-finite state, which the
     # FMI wrapper refuses (fmi2Error).
-    values = {"model": "WSC", "m": 20.0, "J_G": 0.5, "I_w": 0.0, "x_G": 0.5, "x_s": 0.5, "y_s": 0.0, "mu_r": 0.0,
-              "mu_c": 0.0, "CdA": 0.0, "slope": 1.0, "omega0": 1.0, "h_max": 0.02}
+    values = {"dynamics": "WSC", "m": 20.0, "J_G": 0.5, "I_w": 0.0, "x_G": 0.25, "x_s": 0.5, "d": 0.25, "y_s": 0.0,
+              "mu_r": 0.0, "mu_c": 0.0, "CdA": 0.0, "slope": 1.0, "omega0": 1.0, "h_max": 0.02}
     model = PURE.Wheelchair(PURE.ChairParams(**values))
     kernel.set_params(kernel_params(layout, values))
     state, native, u = model.initial_state(), kernel.initial_state((0.0,) * 4), (0.0,) * 4
@@ -514,4 +517,4 @@ def test_kernel_state_turns_non_finite_where_the_model_refuses_it(layout: Layout
         pytest.fail("the model did not overflow: the case no longer shows the refusal")
     with pytest.raises(NativeBuildError, match="non-finite"):
         kernel.step(native, u, 0.02)
-    assert k > 700 and max(abs(x) for x in native) > 1e100
+    assert k > 500 and max(abs(x) for x in native) > 1e100

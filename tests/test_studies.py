@@ -97,7 +97,7 @@ def pushes(t: np.ndarray, peak: float = 15.0, cadence: float = 1.0, duty: float 
 
 
 def test_prediction_sensitivity_on_a_straight_synthetic_trial() -> None:
-    # Both hands alike on a straight line: the yaw parameters do nothing (S = 0 exactly); the error is 0 at the
+    # Both hands alike on a straight line: the yaw parameters do nothing (S = 0 to rounding); the error is 0 at the
     # truth, and the mass's sensitivity says which way the truth lies (m = 80 kg, base 90 kg).
     t = np.arange(0.0, 6.0, 1.0 / 240.0)
     M = pushes(t)
@@ -110,7 +110,7 @@ def test_prediction_sensitivity_on_a_straight_synthetic_trial() -> None:
     base = {n: float(getattr(c, n.removeprefix("chair."))) for n in names}
     result = sensitivity.sensitivities(sweep(error, sensitivity.runs(base, names)), ["rms_error"]).set_index(
         "parameter")
-    assert result.loc["chair.J_G", "S"] == 0.0 and result.loc["chair.y_s", "S"] == 0.0
+    assert abs(result.loc["chair.J_G", "S"]) < 1e-9 and abs(result.loc["chair.y_s", "S"]) < 1e-9
     m = result.loc["chair.m"]
     assert m["e_minus"] < m["e0"] < m["e_plus"] and m["S_minus"] > 0 and m["S"] > 0
     assert np.isfinite(result.loc["chair.mu_r", ["S_minus", "S_plus"]].to_numpy(dtype=float)).all()

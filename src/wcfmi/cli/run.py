@@ -29,6 +29,7 @@ from pathlib import Path
 from types import FrameType, TracebackType
 from typing import TYPE_CHECKING, Any
 
+from wcfmi.cli.view import add_run_arguments as add_view_arguments
 from wcfmi.errors import WcfmiError
 from wcfmi.results import Result
 
@@ -45,8 +46,16 @@ DEMO_STOP_TIME = 20.0
 DRIVE_LOG = "run.blf"
 """File name of the drive's BLF log, in the folder of ``--output`` (else ``out/``)."""
 
-STABLE_STEP = 1.2e-3
-"""Largest step [s] at which the synthetic user's hand impedance renders well (README: "Keep the step at 1 ms")."""
+STABLE_STEP = 5e-3
+"""Largest step [s] up to which the ergometer with the synthetic user's hand impedance renders within 0.9 % in
+both couplings (README, "The step and the coupling"; Jacobi passes 1.0 % at 10 ms)."""
+
+COUPLING_LIMITS = {"user.M_L": 100.0, "user.M_R": 100.0}
+"""Hand moments [N.m] no user reaches (the default's start-up pushes reach 45): past them a coupling diverges."""
+TRACKING_LIMIT = 0.02
+"""Tracking error [1] past which an ergometer run's coupling diverges: twice the worst sound figure measured (1.0 %,
+Jacobi at 10 ms), half the least of the explicit hand loop's (4 % at 1.25 ms; README, "The step and the coupling");
+judged once the wheel speed's RMS reaches 1 rad/s (a run past its start-up transient)."""
 
 RECORDER_MEMORY = 0.5
 """Share of the machine's available memory the in-memory recording of a run may take."""
@@ -147,6 +156,7 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     drive.add_argument("--bitrate", type=int, metavar="B", help="bit rate [bit/s] where the interface takes one")
     drive.add_argument("--simulated-drive", action="store_true", help="start the simulated CiA 402 drive on an "
                        "in-process virtual bus instead of a real one (no hardware; no --can-* options)")
+    add_view_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -291,7 +301,7 @@ def _probe_bus(config: BusConfig) -> None:
 def _run(args: argparse.Namespace, path: Path, overrides: Overrides, signals: StopSignals,
          substitutes: dict[str, Any] | None = None) -> int:
     """Open the system (``substitutes`` in place of FMUs), run it, print the summary; the exit code."""
-    from wcfmi.master import FileRecorder, RealTime, Recorder, Scenario, Table, open_system
+    from wcfmi.master import CouplingWatch, FileRecorder, RealTime, Recorder, Scenario, Table, open_system
     from wcfmi.master.system import REPO_SSP
 
     scenario = Table.read(args.scenario) if args.scenario else None
@@ -316,10 +326,20 @@ def _run(args: argparse.Namespace, path: Path, overrides: Overrides, signals: St
         _check_step(execution.step, system, overrides)
         _check_memory(execution, stop, args.decimation)
         recorder = Recorder(args.decimation)
-        observers: list[Any] = [recorder]
+        watch = CouplingWatch(COUPLING_LIMITS, {(f"plant.omega_{s}", f"chair.omega_{s}"): TRACKING_LIMIT
+                                                for s in ("L", "R")}, floor=1.0)
+        observers: list[Any] = [recorder, watch]
         if args.output:
             observers.append(FileRecorder(args.output, decimation=args.decimation))
         pacer = RealTime(args.real_time) if args.real_time else None
+        view = None
+        if args.view:  # wcfmi.cli.view: a stream observer, and the page's server that stops with the run
+            from wcfmi.cli.view import open_run_view
+
+            stream, view = open_run_view(args, execution.names, execution.units, title=system.variant_name,
+                                         parameters=parameter_values(system, overrides), pacer=pacer,
+                                         components=(substitutes or {}).values())
+            observers.append(stream)
         print(f"{system.variant_name}: {', '.join(execution.order)} ({execution.algorithm}, h = {execution.step:g} s, "
               f"{stop:g} s)", flush=True)
         if applied:  # `wcfmi run` and `wcfmi run ssp` differed silently here (issue 11)
@@ -337,6 +357,8 @@ def _run(args: argparse.Namespace, path: Path, overrides: Overrides, signals: St
         finally:
             if args.progress:
                 print(file=sys.stderr)
+            if view is not None:
+                view.close()
     if args.output:
         print(f"results: {args.output}")
     result = recorder.result()
@@ -376,9 +398,9 @@ def _check_step(step: float, system: System, overrides: Overrides) -> None:
     coupled = [name for name, values in parameter_values(system, overrides).items()
                if str(values.get("hand_impedance", "")).lower() in ("true", "1")]
     if coupled:
-        print(f"wcfmi: warning: step {step * 1e3:g} ms is past the {STABLE_STEP * 1e3:g} ms at which the hand "
-              f"impedance of {', '.join(coupled)} stays stable (tracking error 20 % at 1.25 ms, 44 % at 2 ms); "
-              "keep --step 0.001", file=sys.stderr)
+        print(f"wcfmi: warning: step {step * 1e3:g} ms is past the {STABLE_STEP * 1e3:g} ms up to which the hand "
+              f"impedance of {', '.join(coupled)} renders within 0.9 % (tracking error 1.0 % in Jacobi at 10 ms); "
+              "keep --step 0.001 (the compensator is tuned for it)", file=sys.stderr)
 
 
 def _check_memory(execution: Any, stop: float, decimation: int) -> None:

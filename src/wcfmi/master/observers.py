@@ -1,4 +1,4 @@
-"""Observers: what the execution records — in memory, or streamed to a CSV or MAT file as the run goes.
+"""Observers: what the execution records — in memory, streamed to a CSV or MAT file, or to a live view.
 
 An observer is told the names and units of every output (``component.variable``) once, then sees the whole
 output vector at every communication point ``k`` (time ``t_k``), and is closed at the end of the run, also
@@ -7,7 +7,10 @@ when the run fails — so a streamed file holds every sample up to the failure.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import logging
+import math
+from collections import deque
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Protocol
 
@@ -37,6 +40,10 @@ class Observer(Protocol):
 
     def close(self) -> None:
         """The run has ended (or failed): write out what is left."""
+
+
+# An observer may also have ``observe_block(k, times, rows)``: the points k, k + 1, ... at once (Recorder), and
+# ``per_step = True`` if it must be called between two steps (the run then steps in Python: wcfmi.master.execution).
 
 
 class _Selecting:
@@ -87,6 +94,15 @@ class Recorder(_Selecting):
             row[1:] = values if self._take is None else values[self._take]
             self._count += 1
 
+    def observe_block(self, k: int, times: NDArray[np.float64], rows: NDArray[np.float64]) -> None:
+        """The points ``k, k + 1, ...`` at ``times`` (one row each), as :meth:`observe` of each."""
+        keep = np.arange(k, k + len(times)) % self.decimation == 0
+        picked = rows[keep] if self._take is None else rows[keep][:, self._take]
+        n = len(picked)
+        self._rows[self._count:self._count + n, 0] = times[keep]
+        self._rows[self._count:self._count + n, 1:] = picked
+        self._count += n
+
     def close(self) -> None:
         """Nothing to write."""
 
@@ -128,3 +144,170 @@ class FileRecorder(_Selecting):
         """Write the rest and close the file."""
         if self._writer is not None:
             self._writer.close()
+
+
+class Stream(_Selecting):
+    """Every point into a bounded ring that another thread drains (:meth:`take`): the live view's feed.
+
+    The stepping loop never waits: :meth:`observe` copies the selected values and appends them (a C loop's
+    block at once: :meth:`observe_block`); a full ring drops its oldest entries (:attr:`dropped`), so a reader
+    that falls behind loses points of the stream, never of the other observers. ``deque.append`` and
+    ``popleft`` are atomic under the GIL, so no lock.
+    """
+
+    def __init__(self, variables: Sequence[str] | None = None, *, capacity: int = 1 << 16) -> None:
+        super().__init__(1, variables)
+        self._ring: deque[tuple[float | NDArray[np.float64], NDArray[np.float64]]] = deque(maxlen=capacity)
+        self.appended = 0
+        self.taken = 0
+        self.closed = False
+
+    def start(self, names: Sequence[str], units: Sequence[str], steps: int, *, types: Sequence[str] = ()) -> None:
+        """Select the variables (the names and units are then :attr:`names`, :attr:`units`)."""
+        self._select(names, units, types)
+
+    def observe(self, k: int, t: float, values: NDArray[np.float64], *, final: bool = False) -> None:
+        """Append a copy of the point."""
+        self._ring.append((t, values.copy() if self._take is None else values[self._take]))
+        self.appended += 1
+
+    def observe_block(self, k: int, times: NDArray[np.float64], rows: NDArray[np.float64]) -> None:
+        """Append a copy of the points ``k``, ``k + 1``, ... (one row each) at once."""
+        self._ring.append((times.copy(), rows.copy() if self._take is None else rows[:, self._take]))
+        self.appended += len(times)
+
+    def close(self) -> None:
+        """Mark the stream ended (what is in the ring stays there to be taken)."""
+        self.closed = True
+
+    def take(self) -> NDArray[np.float64]:
+        """Every point appended since the last call, oldest first, one row each: time, then the variables.
+
+        Called from the reader's thread.
+        """
+        parts: list[NDArray[np.float64]] = []
+        single: list[tuple[float, NDArray[np.float64]]] = []
+        ring = self._ring
+        while True:
+            try:
+                t, values = ring.popleft()
+            except IndexError:
+                break
+            if values.ndim == 1:
+                single.append((float(t), values))
+                continue
+            if single:
+                parts.append(_rows(single))
+                single = []
+            parts.append(np.column_stack((t, values)))
+        if single:
+            parts.append(_rows(single))
+        rows = np.concatenate(parts) if parts else np.empty((0, 1 + len(self.names)))
+        self.taken += len(rows)
+        return rows
+
+    @property
+    def dropped(self) -> int:
+        """Points the ring let go before they were taken (entries still in the ring counted as one point)."""
+        return max(0, self.appended - self.taken - len(self._ring))
+
+
+def _rows(points: list[tuple[float, NDArray[np.float64]]]) -> NDArray[np.float64]:
+    rows = np.empty((len(points), 1 + len(points[0][1])))
+    rows[:, 0] = [t for t, _ in points]
+    rows[:, 1:] = np.stack([v for _, v in points])
+    return rows
+
+
+class CouplingWatch:
+    """Warn, one line each, when a coupling diverges instead of letting the run end quietly.
+
+    Parameters
+    ----------
+    limits
+        ``component.variable`` -> largest magnitude [its unit] a sound run reaches; the first time one is passed,
+        a warning names the variable, its value, unit and time, and the limit.
+    tracking
+        ``(follower, reference)`` -> largest tracking error RMS(follower − reference)/RMS(reference) [1] over the
+        run (models.md §3); checked when the run ends, if RMS(reference) reached ``floor``.
+    floor
+        RMS of a reference [its unit] below which its tracking error is not judged (a run too short to have
+        left its start-up transient).
+
+    Variables the system does not have are left out, so one watch serves every variant. :attr:`warnings` keeps
+    the lines (also logged at WARNING).
+    """
+
+    def __init__(self, limits: Mapping[str, float] | None = None,
+                 tracking: Mapping[tuple[str, str], float] | None = None, *, floor: float = 0.0) -> None:
+        self.limits = dict(limits or {})
+        self.floor = floor
+        self.tracking = dict(tracking or {})
+        self.warnings: list[str] = []
+
+    def start(self, names: Sequence[str], units: Sequence[str], steps: int, *, types: Sequence[str] = ()) -> None:
+        """Index the watched variables among the system's outputs."""
+        index = {n: i for i, n in enumerate(names)}
+        self._units = {n: units[index[n]] for n in self.limits if n in index}
+        watched = [n for n in self.limits if n in index]
+        self._names = watched
+        self._at = np.array([index[n] for n in watched], dtype=np.intp)
+        self._bound = np.array([self.limits[n] for n in watched])
+        self._pairs = [(a, b, index[a], index[b], limit) for (a, b), limit in self.tracking.items()
+                       if a in index and b in index]
+        self._sums = np.zeros((len(self._pairs), 2))
+        self._count = 0
+        self._span = [0.0, 0.0]
+
+    def observe(self, k: int, t: float, values: NDArray[np.float64], *, final: bool = False) -> None:
+        """Check the limits; add to the tracking sums."""
+        if k == 0:
+            self._span[0] = t
+        self._span[1] = t
+        if len(self._at):
+            self._check_limits(t, values)
+        self._count += 1
+        for row, (_, _, a, b, _) in enumerate(self._pairs):
+            self._sums[row, 0] += (values[a] - values[b]) ** 2
+            self._sums[row, 1] += values[b] ** 2
+
+    def observe_block(self, k: int, times: NDArray[np.float64], rows: NDArray[np.float64]) -> None:
+        """The points ``k``, ``k + 1``, ... at once (the C loop's blocks), as :meth:`observe` one by one."""
+        if not len(times):
+            return
+        if k == 0:
+            self._span[0] = float(times[0])
+        self._span[1] = float(times[-1])
+        if len(self._at):
+            past = np.abs(rows[:, self._at]) > self._bound
+            for i in np.flatnonzero(past.any(axis=0)).tolist():
+                first = int(np.argmax(past[:, i]))
+                self._check_limits(float(times[first]), rows[first])
+        self._count += len(rows)
+        for row, (_, _, a, b, _) in enumerate(self._pairs):
+            self._sums[row, 0] += float(np.sum((rows[:, a] - rows[:, b]) ** 2))
+            self._sums[row, 1] += float(np.sum(rows[:, b] ** 2))
+
+    def close(self) -> None:
+        """Warn of every tracking error past its limit."""
+        for (a, b, _, _, limit), (error, reference) in zip(self._pairs, self._sums.tolist(), strict=True):
+            if reference <= 0.0 or math.sqrt(reference / self._count) < self.floor:
+                continue
+            ratio = math.sqrt(error / reference)
+            if ratio > limit:
+                self._warn(f"coupling: {a} follows {b} with a tracking error of {ratio:.3%} over t = "
+                           f"{self._span[0]:g}-{self._span[1]:g} s, past its limit {limit:.3%}: the coupling "
+                           "diverges (the step or the coupling does not suit it)")
+
+    def _check_limits(self, t: float, values: NDArray[np.float64]) -> None:
+        """Warn of each watched variable past its limit at ``t``, once per variable."""
+        past = np.flatnonzero(np.abs(values[self._at]) > self._bound)
+        for i in past.tolist():
+            name = self._names[i]
+            self._warn(f"coupling: {name} = {values[self._at[i]]:.6g} {self._units[name]} at t = {t:.6g} s is "
+                       f"past its limit {self._bound[i]:g} {self._units[name]}: the coupling diverges")
+            self._bound[i] = np.inf
+
+    def _warn(self, line: str) -> None:
+        self.warnings.append(line)
+        logging.getLogger(__name__).warning("%s", line)

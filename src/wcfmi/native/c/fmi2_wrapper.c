@@ -31,7 +31,9 @@ typedef struct instance {
     int phase;             /* enum phase */
     int failed;            /* a non-finite state or refused parameters: every step is refused until reset */
     double time;
-    double *values;        /* every variable by value reference (Integer, Boolean and choices as doubles) */
+    double *values;        /* every variable by value reference (Integer, Enumeration, Boolean as doubles) */
+    size_t n_in, n_out;    /* the inputs and outputs by value reference, found once (doStep runs through them) */
+    size_t *in_vr, *out_vr;
     char **texts;          /* the value of every String variable (instance-owned copies), NULL for the others */
     double *params, *state, *next, *inputs, *outputs;
     void *derived;
@@ -120,6 +122,8 @@ static void free_instance(instance *c) {
     }
     release(c->texts);
     release(c->values);
+    release(c->in_vr);
+    release(c->out_vr);
     release(c->params);
     release(c->state);
     release(c->next);
@@ -191,6 +195,8 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     c->logging = loggingOn != fmi2False;
     c->name = copy_text(functions, name);
     c->values = doubles(functions, m->n_variables);
+    c->in_vr = allocate(functions, k->n_inputs * sizeof(size_t));
+    c->out_vr = allocate(functions, k->n_outputs * sizeof(size_t));
     c->texts = allocate(functions, m->n_variables * sizeof(char *));
     c->params = doubles(functions, k->n_params);
     c->state = doubles(functions, k->n_state);
@@ -201,7 +207,17 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     if (c->texts != NULL) {
         memset(c->texts, 0, m->n_variables * sizeof(char *));
     }
-    if (c->name == NULL || c->values == NULL || c->texts == NULL || c->params == NULL || c->state == NULL
+    if (c->in_vr != NULL && c->out_vr != NULL) {
+        size_t vr;
+        for (vr = 0; vr < m->n_variables; ++vr) {
+            if (m->variables[vr].causality == WC_INPUT && c->n_in < k->n_inputs) {
+                c->in_vr[c->n_in++] = vr;
+            } else if (m->variables[vr].causality == WC_OUTPUT && c->n_out < k->n_outputs) {
+                c->out_vr[c->n_out++] = vr;
+            }
+        }
+    }
+    if (c->name == NULL || c->values == NULL || c->in_vr == NULL || c->out_vr == NULL || c->texts == NULL || c->params == NULL || c->state == NULL
         || c->next == NULL || c->inputs == NULL || c->outputs == NULL || c->derived == NULL || !load_starts(c)) {
         free_instance(c);
         return NULL;
@@ -273,22 +289,19 @@ static int check_parameters(instance *c) {
         if (v->causality != WC_PARAMETER || v->field < 0) {
             continue;
         }
-        if (v->type == WC_STRING) {
-            for (i = 0; i < v->n_choices && strcmp(c->texts[vr], v->choices[i]) != 0; ++i) {
-            }
-            if (i == v->n_choices) {
-                snprintf(c->kernel_msg, sizeof c->kernel_msg, "%s = '%s': must be one of", v->where,
-                         c->texts[vr]);
+        if (v->n_choices > 0) { /* an Enumeration: its item's value 1..n; the kernel takes the item's index */
+            if (!(x >= 1.0 && x <= (double)v->n_choices)) {
+                snprintf(c->kernel_msg, sizeof c->kernel_msg, "%s = %.0f: must be one of", v->where, x);
                 for (i = 0; i < v->n_choices; ++i) {
                     size_t used = strlen(c->kernel_msg);
-                    snprintf(c->kernel_msg + used, sizeof c->kernel_msg - used, "%s %s", i ? "," : "",
-                             v->choices[i]);
+                    snprintf(c->kernel_msg + used, sizeof c->kernel_msg - used, "%s %lu (%s)", i ? "," : "",
+                             (unsigned long)(i + 1), v->choices[i]);
                 }
                 i = strlen(c->kernel_msg);
                 snprintf(c->kernel_msg + i, sizeof c->kernel_msg - i, " (%s)", v->note);
                 return 0;
             }
-            x = (double)i;
+            x -= 1.0;
         } else if (!isfinite(x)) {
             snprintf(c->kernel_msg, sizeof c->kernel_msg, "%s = %s %s: must be a finite number (%s)", v->where,
                      wc_py_repr(x, text, sizeof text), v->unit, v->note);
@@ -309,24 +322,26 @@ static int check_parameters(instance *c) {
     return c->k->setup(c->params, c->derived, c->kernel_msg, sizeof c->kernel_msg) == WC_OK;
 }
 
-static void read_inputs(instance *c) {
-    size_t vr;
-    for (vr = 0; vr < c->m->n_variables; ++vr) {
-        const wc_variable *v = &c->m->variables[vr];
-        if (v->causality == WC_INPUT) {
-            c->inputs[v->field] = c->values[vr];
+/* The inputs into the kernel's struct; the value reference of the first non-finite one, or n_variables. */
+static size_t read_inputs(instance *c) {
+    size_t i, bad = c->m->n_variables;
+    for (i = 0; i < c->n_in; ++i) {
+        const size_t vr = c->in_vr[i];
+        const double x = c->values[vr];
+        c->inputs[c->m->variables[vr].field] = x;
+        if (!isfinite(x) && bad == c->m->n_variables) {
+            bad = vr;
         }
     }
+    return bad;
 }
 
 static void write_outputs(instance *c) {
-    size_t vr;
+    size_t i;
     c->k->outputs(c->params, c->derived, c->state, c->outputs);
-    for (vr = 0; vr < c->m->n_variables; ++vr) {
-        const wc_variable *v = &c->m->variables[vr];
-        if (v->causality == WC_OUTPUT) {
-            c->values[vr] = c->outputs[v->field];
-        }
+    for (i = 0; i < c->n_out; ++i) {
+        const size_t vr = c->out_vr[i];
+        c->values[vr] = c->outputs[c->m->variables[vr].field];
     }
 }
 
@@ -346,7 +361,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component component) {
                c->kernel_msg);
         return fmi2Error;
     }
-    read_inputs(c);
+    (void)read_inputs(c); /* a non-finite input shows in the initial state, refused below */
     c->k->init(c->params, c->derived, c->inputs, c->state);
     for (i = 0; i < c->k->n_state; ++i) {
         if (!isfinite(c->state[i])) { /* as the Python model's initial_state refuses it (InputError) */
@@ -526,7 +541,7 @@ fmi2Status fmi2SetBoolean(fmi2Component component, const fmi2ValueReference vr[]
     return fmi2OK;
 }
 
-/* A String is copied (the host's may not outlive the call); a choice is checked when initialization ends. */
+/* A String is copied (the host's may not outlive the call). */
 fmi2Status fmi2SetString(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
                          const fmi2String value[]) {
     instance *c = component;
@@ -549,10 +564,18 @@ fmi2Status fmi2SetString(fmi2Component component, const fmi2ValueReference vr[],
 
 /* ---- the step: Model.step's contract (models.md, "The step contract") ------------------------------------ */
 
+/* The step h as its whole number of nanoseconds when within 1e-9 h of it (models.base.grid_step): libcosim passes
+ * t_(k+1) − t_k, which carries t's rounding; on the grid every master's step has the same bits. */
+static double grid_step(double h) {
+    const double grid = round(h * 1e9) / 1e9;
+    return fabs(h - grid) <= 1e-9 * h ? grid : h;
+}
+
 fmi2Status fmi2DoStep(fmi2Component component, fmi2Real t, fmi2Real h, fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
     instance *c = component;
     char text[40];
     size_t vr, i;
+    int refused;
     (void)noSetFMUStatePriorToCurrentPoint;
     if (c == NULL) {
         return fmi2Error;
@@ -573,21 +596,30 @@ fmi2Status fmi2DoStep(fmi2Component component, fmi2Real t, fmi2Real h, fmi2Boole
                wc_py_repr(h, c->kernel_msg, sizeof c->kernel_msg));
         return fmi2Discard;
     }
-    read_inputs(c);
-    for (vr = 0; vr < c->m->n_variables; ++vr) {
+    vr = read_inputs(c);
+    if (vr < c->m->n_variables) {
         const wc_variable *v = &c->m->variables[vr];
-        if (v->causality == WC_INPUT && !isfinite(c->values[vr])) {
-            report(c, fmi2Discard, "%s '%s': step from t = %s s discarded, state kept: input %s = %s %s must be "
-                   "finite (%s)", c->k->name, c->name, wc_py_repr(t, text, sizeof text), v->name,
-                   wc_py_repr(c->values[vr], c->kernel_msg, sizeof c->kernel_msg), v->unit, v->note);
-            return fmi2Discard;
-        }
+        report(c, fmi2Discard, "%s '%s': step from t = %s s discarded, state kept: input %s = %s %s must be "
+               "finite (%s)", c->k->name, c->name, wc_py_repr(t, text, sizeof text), v->name,
+               wc_py_repr(c->values[vr], c->kernel_msg, sizeof c->kernel_msg), v->unit, v->note);
+        return fmi2Discard;
     }
     memcpy(c->next, c->state, c->k->n_state * sizeof(double));
-    if (c->k->advance(c->params, c->derived, c->next, c->inputs, h, c->kernel_msg, sizeof c->kernel_msg) != WC_OK) {
+    refused = c->k->advance_at != NULL
+                  ? c->k->advance_at(c->params, c->derived, c->next, c->inputs, t, grid_step(h), c->kernel_msg,
+                                     sizeof c->kernel_msg)
+                  : c->k->advance(c->params, c->derived, c->next, c->inputs, grid_step(h), c->kernel_msg,
+                                  sizeof c->kernel_msg);
+    if (refused == WC_DISCARD) {
         report(c, fmi2Discard, "%s '%s': step from t = %s s discarded, state kept: %s", c->k->name, c->name,
                wc_py_repr(t, text, sizeof text), c->kernel_msg);
         return fmi2Discard;
+    }
+    if (refused != WC_OK) { /* as the Python FMU's error state after an exception in the model */
+        c->failed = 1;
+        report(c, fmi2Error, "%s '%s': step from t = %s s refused, state kept: %s. The instance refuses every "
+               "later step", c->k->name, c->name, wc_py_repr(t, text, sizeof text), c->kernel_msg);
+        return fmi2Error;
     }
     for (i = 0; i < c->k->n_state; ++i) {
         if (!isfinite(c->next[i])) {
