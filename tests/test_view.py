@@ -73,6 +73,30 @@ def test_stream_takes_a_c_loops_blocks_between_single_points_in_order() -> None:
     assert stream.appended == stream.taken == 5 and stream.dropped == 0
 
 
+def test_a_frame_carries_every_point_up_to_its_cap_then_every_kth_and_the_newest() -> None:
+    import struct
+
+    from wcfmi.view.server import FRAME_ROWS, LiveFeed
+
+    def unpack(frame: bytes) -> tuple[dict[str, object], np.ndarray]:
+        (size,) = struct.unpack("<I", frame[:4])
+        return json.loads(frame[4:4 + size]), np.frombuffer(frame[4 + size:]).reshape(-1, 2)
+
+    stream = Stream(["b"])
+    stream.start(["a", "b"], ["1", "m"], 10)
+    feed = LiveFeed(stream, ["x"])
+    for n in (FRAME_ROWS, 3 * FRAME_ROWS + 7):
+        t = np.arange(n) * 1e-3
+        stream.observe_block(0, t, np.column_stack([t, 10 * t]))
+        frame = feed.frame()
+        assert frame is not None
+        header, rows = unpack(frame)
+        assert header["points"] == n and header["rows"] == len(rows) <= FRAME_ROWS
+        assert rows[-1].tolist() == [t[-1], 10 * t[-1]]  # the newest point always
+        stride = -(-n // FRAME_ROWS)
+        assert rows[:, 0].tolist() == t[::-1][::stride][::-1].tolist()  # every point at real time, else every k-th
+
+
 def test_roles_find_the_ergometer_variables_whatever_else_is_there() -> None:
     found = roles([*ERGOMETER_NAMES, "compensator.omega_cmd_L", "chair.v"])
     assert found["x"] == "chair.x" and found["psi"] == "chair.psi"

@@ -47,6 +47,10 @@ FPS = 30.0
 QUEUE_FRAMES = 30
 """Frames a browser may be behind before its newest ones are dropped (1 s at :data:`FPS`)."""
 
+FRAME_ROWS = 1000
+"""Points a frame carries at most: up to 30× real time at 1 kHz every point reaches the strips; a faster run
+sends every k-th one (its newest always), which is all a strip of 10 s can draw (the results keep them all)."""
+
 TRAIL = 20_000
 """Points of the path kept for a browser that connects during the run (one per frame)."""
 
@@ -101,12 +105,15 @@ class LiveFeed:
         if not len(rows):
             self.ended = closed
             return None
+        points = len(rows)
+        if points > FRAME_ROWS:
+            rows = rows[::-1][:: -(-points // FRAME_ROWS)][::-1]
         last = rows[-1]
         ix, iy = self._pose
         if ix is not None and iy is not None:
             self.trail.append((float(last[0]), float(last[1 + ix]), float(last[1 + iy])))
-        return pack({"type": "frame", "t": float(last[0]), "rows": len(rows), "state": self.state(float(last[0]))},
-                    rows)
+        return pack({"type": "frame", "t": float(last[0]), "rows": len(rows), "points": points,
+                     "state": self.state(float(last[0]))}, rows)
 
     def state(self, t: float) -> dict[str, Any]:
         """Simulated time, real-time factor over the last second, samples dropped, and the status sources."""
