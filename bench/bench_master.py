@@ -117,7 +117,7 @@ def plain_fmpy(seconds: float) -> float:
         variables = {v.name: v for v in md.modelVariables}
         for key, value in params[c.name].items():
             v = variables[key]
-            {"Real": fmu.setReal, "Integer": fmu.setInteger, "Boolean": fmu.setBoolean,
+            {"Real": fmu.setReal, "Integer": fmu.setInteger, "Enumeration": fmu.setInteger, "Boolean": fmu.setBoolean,
              "String": fmu.setString}[v.type]([v.valueReference], [value])
         fmu.enterInitializationMode()
         fmu.exitInitializationMode()
