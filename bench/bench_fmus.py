@@ -46,6 +46,10 @@ SOURCES = {"Wheelchair": "wheelchair", "CasterEstimator": "caster", "PushrimComp
 """The module of each model, for its pure copy."""
 
 
+IMPEDANCE = {"N.m/rad": 27.0, "N.m.s/rad": 1.8, "kg.m2": 0.14}
+"""Scale of the plant's hand impedance inputs by unit: about the default hand's K_h, B_h, I_h at the axle."""
+
+
 def inputs_of(model: Any) -> list[tuple[float, ...]]:
     """Varied inputs: sines scaled by unit, contact as a square wave, angles growing."""
     rows = []
@@ -57,6 +61,8 @@ def inputs_of(model: Any) -> list[tuple[float, ...]]:
                 row.append(1.0 if wave > 0 else 0.0)
             elif s.name.startswith("theta"):
                 row.append(2.0 * t + 0.3 * wave)
+            elif s.unit in IMPEDANCE:  # the hand's impedance (P4): on the rim or off it, as a contact switches
+                row.append(IMPEDANCE[s.unit] if wave > 0 else 0.0)
             else:
                 row.append({"N.m": 8.0, "N": 30.0, "rad": 0.8, "rad/s": 3.0, "1": 0.5}.get(s.unit, 1.0) * wave)
         rows.append(tuple(row))
