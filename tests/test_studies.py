@@ -170,3 +170,32 @@ def test_stability_map_cli_draws_it(tmp_path: Path, capsys: pytest.CaptureFixtur
     with pytest.raises(InputError, match="unstable at the largest"):
         stability.minimal_inertias(unstable)
     assert math.isfinite(unstable["radius"].max())
+
+
+# --- identification over many trials and starts -----------------------------------------------------------------
+
+def test_identification_sweep_fits_each_start_as_the_direct_fit_and_reports_a_missing_trial(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from wcfmi.identify.output_error import fit_output_error
+    from wcfmi.studies import identification
+
+    missing = tmp_path / "missing.csv"
+    table = sweep(identification.fit_run, identification.runs([PROPULSION_CSV, missing], ["WSL"], 2, decimate=8),
+                  seed=3)
+    assert table["error"].tolist()[:2] == ["", ""] and all("missing.csv: no such recording" in e
+                                                           for e in table["error"].tolist()[2:])
+    # Start 0 is the default chair: the same numbers as the identification's own fit from it.
+    direct = fit_output_error(identification.trial_of(str(PROPULSION_CSV), 8), ChairParams(dynamics="WSL"), starts=1)
+    first = table.iloc[0]
+    assert [first["m"], first["mu_r"], first["cost"]] == [*direct.values.tolist(), direct.cost]
+    best = identification.best_fits(table)
+    assert len(best) == 1 and best["cost"].iloc[0] == table["cost"].iloc[:2].min()
+    assert 60.0 < best["m"].iloc[0] < 160.0 and best["m_stderr"].iloc[0] < 10.0  # a person and a chair
+    # The verb: the best of each recording printed; a recording that cannot be read fails the run (exit 1).
+    assert main(["study", "identify", str(PROPULSION_CSV), "--starts", "2", "--decimate", "8", "--seed", "3",
+                 "--in-process", "--output", str(tmp_path / "best.csv")]) == 0
+    out = capsys.readouterr().out
+    assert f"m = {best['m'].iloc[0]:.4g} ±" in out and "symmetric pushing assumed" in out
+    assert pd.read_csv(tmp_path / "best.csv")["m"].iloc[0] == pytest.approx(best["m"].iloc[0], rel=1e-12)
+    assert main(["study", "identify", str(missing), "--starts", "1", "--in-process"]) == 1
+    assert "no such recording" in capsys.readouterr().err

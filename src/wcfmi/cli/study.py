@@ -1,6 +1,6 @@
-"""The ``study`` verbs of the ``wcfmi`` command line: ``study sensitivity`` and ``study stability-map``.
+"""The ``study`` verbs of the ``wcfmi`` command line: ``sensitivity``, ``stability-map`` and ``identify``.
 
-Both run their sweep (:mod:`wcfmi.studies`) on a Dask LocalCluster of ``--workers`` processes (default 2), on an
+Each runs its sweep (:mod:`wcfmi.studies`) on a Dask LocalCluster of ``--workers`` processes (default 2), on an
 existing scheduler (``--scheduler tcp://host:port``), or in this process (``--in-process``), with a progress bar
 on stderr; the results are the same table either way.
 """
@@ -134,6 +134,29 @@ def sensitivity(args: argparse.Namespace) -> int:
     return 0
 
 
+def identify_trials(args: argparse.Namespace) -> int:
+    """``wcfmi study identify``: output-error fits of many recordings from many starts, the best of each printed."""
+    from wcfmi.studies import identification
+
+    if args.starts < 1 or args.decimate < 1:
+        raise InputError(f"--starts = {args.starts}, --decimate = {args.decimate}: both must be >= 1")
+    models = args.model or ["WSL"]
+    table = run_sweep(args, identification.fit_run,
+                      identification.runs(args.recordings, models, args.starts, decimate=args.decimate))
+    best = identification.best_fits(table)
+    if args.output:
+        write_csv(best, args.output)
+    print(f"output-error fits: {len(args.recordings)} recording(s) × {len(models)} model(s) × {args.starts} "
+          f"start(s) ({len(table)} runs; one instrumented wheel, symmetric pushing assumed); the best start of each:")
+    units = {"m": "kg", "J_G": "kg.m2", "mu_r": "1", "mu_c": "1"}
+    for _, row in best.iterrows():
+        values = ", ".join(f"{n} = {row[n]:.4g} ± {row[f'{n}_stderr']:.2g} {units[n]}" for n in units
+                           if n in row and not math.isnan(row[n]))
+        print(f"  {Path(row['recording']).name} {row['dynamics']}: {values}; wheel-speed error "
+              f"{row['rms_pct']:.2f} % of the RMS speed")
+    return 0 if len(best) == len(args.recordings) * len(models) else 1
+
+
 def sensitivity_lines(result: pd.DataFrame, names: Sequence[str], outputs: Sequence[str]) -> list[str]:
     """The table as printed: a column group per output (S₋, S₊, S), a row per parameter with its base value."""
     groups = [f"{o} (base {result[result.output == o].e0.iloc[0]:.4g})" for o in outputs]
@@ -180,8 +203,9 @@ def stability_map(args: argparse.Namespace) -> int:
 
 
 def add_verbs(verbs: Any) -> None:
-    """Add ``study`` with its two sub-verbs to the sub-parsers ``verbs``."""
-    p_study = verbs.add_parser("study", help="parameter studies: sensitivity, stability map (on Dask)")
+    """Add ``study`` with its three sub-verbs to the sub-parsers ``verbs``."""
+    p_study = verbs.add_parser("study", help="parameter studies: sensitivity, stability map, identification (on "
+                               "Dask)")
     studies = p_study.add_subparsers(dest="study", required=True)
     common = argparse.ArgumentParser(add_help=False)
     where = common.add_mutually_exclusive_group()
@@ -209,6 +233,18 @@ def add_verbs(verbs: Any) -> None:
                         "(prediction, default all)")
     p_sens.add_argument("--recording", metavar="FILE.csv", help="SmartWheel CSV of the trial (prediction)")
     p_sens.set_defaults(func=sensitivity)
+
+    p_id = studies.add_parser("identify", parents=[common], help="output-error fits of many recordings from many "
+                              "starts (each fit one run)")
+    p_id.add_argument("recordings", nargs="+", metavar="RECORDING", help="SmartWheel CSV exports or SD .txt files "
+                      "(one wheel each)")
+    p_id.add_argument("--model", action="append", choices=("WSL", "IRE", "WSC"), help="models to fit (repeatable; "
+                      "default WSL)")
+    p_id.add_argument("--starts", type=int, default=4, metavar="N", help="starts per recording and model: the "
+                      "default chair, then drawn within the bounds from --seed (default 4)")
+    p_id.add_argument("--decimate", type=int, default=4, metavar="K", help="keep every K-th sample (default 4: "
+                      "60 Hz)")
+    p_id.set_defaults(func=identify_trials)
 
     p_map = studies.add_parser("stability-map", parents=[common], help="stability of the loop with the user over "
                                "virtual mass × yaw inertia")
