@@ -247,19 +247,27 @@ def compensator(unzipped: dict[str, Path]) -> Slave:
     return Slave(unzipped["Compensator"])
 
 
+def error_state_after(slave: Slave, good: list[float], bad: list[float]) -> str:
+    """Step on ``good``, then on ``bad``: an fmi2Error with the last good outputs kept, then every step refused
+    with an Error (the instance's error state); the logged message of the refusal."""
+    kept = slave.step(0.0, 1e-3, good)
+    with pytest.raises(FMICallException) as failed:
+        slave.step(1e-3, 1e-3, bad)
+    assert failed.value.status == ERROR
+    message = slave.log[-1][1]
+    assert slave.outputs() == kept
+    with pytest.raises(FMICallException) as failed:
+        slave.step(1e-3, 1e-3, good)
+    assert failed.value.status == ERROR
+    return message
+
+
 def test_compensator_non_finite_state_is_an_error(compensator: Slave) -> None:
     """An input of 1e308 overflows the lead filter's state (the command is clipped, the filter state is not):
     fmi2Error naming the step, the outputs of the last good step kept, then every step refused with an Error."""
     compensator.start()
-    good = compensator.step(0.0, 1e-3, [1.0, 1.0, 0.0, 0.0])
-    with pytest.raises(FMICallException) as failed:
-        compensator.step(1e-3, 1e-3, [1e308, 0.0, 0.0, 0.0])
-    assert failed.value.status == ERROR
-    assert "state became non-finite" in compensator.log[-1][1] and "(y_L = inf)" in compensator.log[-1][1]
-    assert compensator.outputs() == good
-    with pytest.raises(FMICallException) as failed:
-        compensator.step(1e-3, 1e-3, [1.0, 1.0, 0.0, 0.0])
-    assert failed.value.status == ERROR
+    message = error_state_after(compensator, [1.0, 1.0, 0.0, 0.0], [1e308, 0.0, 0.0, 0.0])
+    assert "state became non-finite" in message and "(y_L = inf)" in message
     assert FATAL not in statuses(compensator)
     compensator.unload()
 
@@ -283,15 +291,8 @@ def test_kernel_refusals_discard_a_step_or_error_the_instance(unzipped: dict[str
     assert np.array_equal(np.vstack([first, run(motor, inputs[10:], t0=0.01)]), run(reference, inputs))
     caster = Slave(unzipped["CasterEstimator"], "caster")
     caster.start()
-    good = caster.step(0.0, 1e-3, [1.0, 1.0, 0.0, 0.0])
-    with pytest.raises(FMICallException) as failed:
-        caster.step(1e-3, 1e-3, [1e200, 0.0, 0.0, 0.0])
-    assert failed.value.status == ERROR
-    assert "far outside the model's range" in caster.log[-1][1] and "omega = " in caster.log[-1][1]
-    assert caster.outputs() == good
-    with pytest.raises(FMICallException) as failed:
-        caster.step(1e-3, 1e-3, [1.0, 1.0, 0.0, 0.0])
-    assert failed.value.status == ERROR
+    message = error_state_after(caster, [1.0, 1.0, 0.0, 0.0], [1e200, 0.0, 0.0, 0.0])
+    assert "far outside the model's range" in message and "omega = " in message
     assert FATAL not in statuses(caster) + statuses(motor)
     for slave in (motor, reference, caster):
         slave.unload()
