@@ -202,14 +202,19 @@ def test_bad_parameter_is_an_error_naming_it(unzipped: dict[str, Path], name: st
     slave.unload()
 
 
+SELECTORS = ("CasterEstimator", "PushrimCompensator", "User", "Wheelchair")
+"""The native FMUs with an Enumeration parameter (a model selector: feed, rate_conversion, source, dynamics)."""
+
+
 @pytest.mark.parametrize("name", NAMES)
 def test_unknown_item_is_an_error_naming_the_items(unzipped: dict[str, Path], name: str) -> None:
     # An Enumeration's value that names no item: an Error listing them, as the Python FMU words it.
     slave = Slave(unzipped[name])
     choice = next((v for v in slave.md.modelVariables if v.causality == "parameter" and v.type == "Enumeration"),
                   None)
+    assert (choice is not None) == (name in SELECTORS), f"{name}: its Enumeration parameters changed"
     if choice is None:
-        pytest.skip(f"{name} has no Enumeration parameter")
+        return
     items = ", ".join(f"{i.value} ({i.name})" for i in choice.declaredType.items)
     with pytest.raises(FMICallException) as failed:
         slave.start({choice.name: len(choice.declaredType.items) + 1})
