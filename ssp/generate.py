@@ -15,8 +15,8 @@ Run ``python ssp/generate.py`` after changing an FMU's variables or a parameter 
   the angle-fed sets also carry the casters' angles at the recording's start, ``phi_L0``, ``phi_R0``), two
   floors (tile, carpet) for the chair, and the biofeedback's tables node by node.
 
-Connectors, their types and units come from the built FMUs (``resources/*.fmu``, built here when missing),
-so the files stay consistent with the FMUs' variable names.
+Connectors, their types and units come from the built FMUs (``resources/*.fmu``, built here when missing or
+built from other sources than this checkout's), so the files stay consistent with the FMUs' variable names.
 """
 
 from __future__ import annotations
@@ -120,9 +120,11 @@ def connectors(fmu: FmuInterface, inputs: set[str] | None = None) -> tuple[Conne
 
 
 def interfaces() -> dict[str, FmuInterface]:
-    """The interface of each FMU of :data:`FMUS` by model name, built into ``resources/`` when missing."""
-    missing = [name for name in FMUS.values() if not (RESOURCES / f"{name}.fmu").is_file()]
-    if missing:
+    """The interface of each FMU of :data:`FMUS` by model name, built into ``resources/`` when missing or stale."""
+    from wcfmi.master.system import out_of_date
+
+    fmus = [RESOURCES / f"{name}.fmu" for name in FMUS.values()]
+    if any(not fmu.is_file() or out_of_date(fmu) for fmu in fmus):
         from wcfmi.fmi.builder import build_all
 
         build_all(RESOURCES)

@@ -108,7 +108,7 @@ def _build_missing(folder: Path, variant: str | None, progress: BuildProgress | 
             for c in system.elements if system else ():
                 member = member_name(c.source)
                 if member and member.endswith(".fmu") and (not (folder / member).is_file()
-                                                           or _out_of_date(folder / member)):
+                                                           or out_of_date(folder / member)):
                     missing.add(folder / member)
     if not missing:
         return []
@@ -152,7 +152,7 @@ def _module_prefix(script: Path) -> str:
     return f"wcfmi_fmu_{re.sub(r'[^0-9A-Za-z_]', '_', script.stem)}_"
 
 
-def _out_of_date(fmu: Path) -> bool:
+def out_of_date(fmu: Path) -> bool:
     """Whether ``fmu`` was built from a script of ``fmus/`` whose current build would differ (see ensure_fmus)."""
     from wcfmi.fmi.builder import script_text
 
