@@ -170,3 +170,28 @@ def test_a_run_on_the_explicit_hand_coupling_warns_that_it_diverges(ssp_copy: Pa
     for side, line in zip("LR", warned[2:], strict=True):
         assert line.startswith(f"coupling: plant.omega_{side} follows chair.omega_{side} with a tracking error of 11.")
         assert "over t = 0-6 s, past its limit 2.000%: the coupling diverges" in line
+
+
+def test_coupling_watch_warns_alike_point_by_point_and_in_the_c_loops_blocks() -> None:
+    from wcfmi.master import CouplingWatch
+
+    names, units = ["user.M_L", "plant.omega_L", "chair.omega_L"], ["N.m", "rad/s", "rad/s"]
+    t = np.arange(3000) * 1e-3
+    reference = 2.0 + np.sin(t)
+    rows = np.column_stack([150.0 * np.sin(3 * t), reference * 1.05, reference])  # M past 100 N.m; 5 % tracking
+    warned = []
+    for blocks in (False, True):
+        watch = CouplingWatch({"user.M_L": 100.0}, {("plant.omega_L", "chair.omega_L"): 0.02}, floor=1.0)
+        watch.start(names, units, len(t))
+        if blocks:
+            for k in range(0, len(t), 1024):
+                watch.observe_block(k, t[k:k + 1024], rows[k:k + 1024])
+        else:
+            for k in range(len(t)):
+                watch.observe(k, float(t[k]), rows[k])
+        watch.close()
+        warned.append(watch.warnings)
+    first = int(np.argmax(np.abs(rows[:, 0]) > 100.0))
+    assert warned[0] == warned[1] and len(warned[0]) == 2
+    assert f"user.M_L = {rows[first, 0]:.6g} N.m at t = {t[first]:.6g} s is past its limit 100 N.m" in warned[0][0]
+    assert "tracking error of 5.000%" in warned[0][1]

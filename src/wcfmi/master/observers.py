@@ -251,25 +251,27 @@ class CouplingWatch:
         self._units = {n: units[index[n]] for n in self.limits if n in index}
         watched = [n for n in self.limits if n in index]
         self._names = watched
-        self._at = np.array([index[n] for n in watched], dtype=np.intp)
-        self._bound = np.array([self.limits[n] for n in watched])
+        self._at = [index[n] for n in watched]
+        self._bound = [self.limits[n] for n in watched]  # inf once warned: each variable warns once
         self._pairs = [(a, b, index[a], index[b], limit) for (a, b), limit in self.tracking.items()
                        if a in index and b in index]
-        self._sums = np.zeros((len(self._pairs), 2))
+        self._sums = [[0.0, 0.0] for _ in self._pairs]
         self._count = 0
         self._span = [0.0, 0.0]
 
     def observe(self, k: int, t: float, values: NDArray[np.float64], *, final: bool = False) -> None:
-        """Check the limits; add to the tracking sums."""
+        """Check the limits; add to the tracking sums (in Python floats: a few array elements, every step)."""
         if k == 0:
             self._span[0] = t
         self._span[1] = t
-        if len(self._at):
-            self._check_limits(t, values)
+        for i, at in enumerate(self._at):
+            if abs(values.item(at)) > self._bound[i]:
+                self._past_limit(i, t, values.item(at))
         self._count += 1
-        for row, (_, _, a, b, _) in enumerate(self._pairs):
-            self._sums[row, 0] += (values[a] - values[b]) ** 2
-            self._sums[row, 1] += values[b] ** 2
+        for sums, (_, _, a, b, _) in zip(self._sums, self._pairs, strict=True):
+            follower, reference = values.item(a), values.item(b)
+            sums[0] += (follower - reference) ** 2
+            sums[1] += reference**2
 
     def observe_block(self, k: int, times: NDArray[np.float64], rows: NDArray[np.float64]) -> None:
         """The points ``k``, ``k + 1``, ... at once (the C loop's blocks), as :meth:`observe` one by one."""
@@ -278,19 +280,19 @@ class CouplingWatch:
         if k == 0:
             self._span[0] = float(times[0])
         self._span[1] = float(times[-1])
-        if len(self._at):
-            past = np.abs(rows[:, self._at]) > self._bound
+        if self._at:
+            past = np.abs(rows[:, self._at]) > np.array(self._bound)
             for i in np.flatnonzero(past.any(axis=0)).tolist():
                 first = int(np.argmax(past[:, i]))
-                self._check_limits(float(times[first]), rows[first])
+                self._past_limit(i, float(times[first]), float(rows[first, self._at[i]]))
         self._count += len(rows)
-        for row, (_, _, a, b, _) in enumerate(self._pairs):
-            self._sums[row, 0] += float(np.sum((rows[:, a] - rows[:, b]) ** 2))
-            self._sums[row, 1] += float(np.sum(rows[:, b] ** 2))
+        for sums, (_, _, a, b, _) in zip(self._sums, self._pairs, strict=True):
+            sums[0] += float(np.sum((rows[:, a] - rows[:, b]) ** 2))
+            sums[1] += float(np.sum(rows[:, b] ** 2))
 
     def close(self) -> None:
         """Warn of every tracking error past its limit."""
-        for (a, b, _, _, limit), (error, reference) in zip(self._pairs, self._sums.tolist(), strict=True):
+        for (a, b, _, _, limit), (error, reference) in zip(self._pairs, self._sums, strict=True):
             if reference <= 0.0 or math.sqrt(reference / self._count) < self.floor:
                 continue
             ratio = math.sqrt(error / reference)
@@ -299,14 +301,12 @@ class CouplingWatch:
                            f"{self._span[0]:g}-{self._span[1]:g} s, past its limit {limit:.3%}: the coupling "
                            "diverges (the step or the coupling does not suit it)")
 
-    def _check_limits(self, t: float, values: NDArray[np.float64]) -> None:
-        """Warn of each watched variable past its limit at ``t``, once per variable."""
-        past = np.flatnonzero(np.abs(values[self._at]) > self._bound)
-        for i in past.tolist():
-            name = self._names[i]
-            self._warn(f"coupling: {name} = {values[self._at[i]]:.6g} {self._units[name]} at t = {t:.6g} s is "
-                       f"past its limit {self._bound[i]:g} {self._units[name]}: the coupling diverges")
-            self._bound[i] = np.inf
+    def _past_limit(self, i: int, t: float, value: float) -> None:
+        """Warn that watched variable ``i`` is past its limit at ``t``; it warns no more."""
+        name, unit = self._names[i], self._units[self._names[i]]
+        self._warn(f"coupling: {name} = {value:.6g} {unit} at t = {t:.6g} s is past its limit "
+                   f"{self._bound[i]:g} {unit}: the coupling diverges")
+        self._bound[i] = math.inf
 
     def _warn(self, line: str) -> None:
         self.warnings.append(line)
