@@ -83,17 +83,22 @@ def runs(draw: st.DrawFn) -> tuple[CompensatorParams, np.ndarray[Any, Any], np.n
     return p, np.column_stack(columns), steps
 
 
+def trajectory(step: Any, state: Any, inputs: np.ndarray[Any, Any],
+               steps: np.ndarray[Any, Any]) -> tuple[np.ndarray[Any, Any], np.ndarray[Any, Any]]:
+    """States and outputs after every step of ``step(state, u, h) -> (state, y)`` from ``state``."""
+    states, outputs = [], []
+    for u, h in zip(inputs, steps, strict=True):
+        state, y = step(state, tuple(map(float, u)), float(h))
+        states.append(state)
+        outputs.append(y)
+    return np.array(states), np.array(outputs)
+
+
 def python_run(p: CompensatorParams, inputs: np.ndarray[Any, Any],
                steps: np.ndarray[Any, Any]) -> tuple[np.ndarray[Any, Any], np.ndarray[Any, Any]]:
     """States and outputs of the Python model at every step, from its initial state."""
     model = Compensator(p)
-    state = model.initial_state()
-    states, outputs = [], []
-    for u, h in zip(inputs, steps, strict=True):
-        state, y = model.step(state, tuple(map(float, u)), float(h))
-        states.append(state)
-        outputs.append(y)
-    return np.array(states), np.array(outputs)
+    return trajectory(model.step, model.initial_state(), inputs, steps)
 
 
 def kernel_run(lib: KernelLibrary, p: CompensatorParams, inputs: np.ndarray[Any, Any],
@@ -102,12 +107,7 @@ def kernel_run(lib: KernelLibrary, p: CompensatorParams, inputs: np.ndarray[Any,
     lib.set_params(vars_of(p))
     state = lib.initial_state(tuple(map(float, inputs[0])))
     assert state == Compensator(p).initial_state()
-    states, outputs = [], []
-    for u, h in zip(inputs, steps, strict=True):
-        state, y = lib.step(state, tuple(map(float, u)), float(h))
-        states.append(state)
-        outputs.append(y)
-    return np.array(states), np.array(outputs)
+    return trajectory(lib.step, state, inputs, steps)
 
 
 @settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
