@@ -62,12 +62,12 @@ class CoastDown:
         return s
 
 
-def _rolling(t: Array, theta: Array) -> Array:
-    """The samples before the wheel stops (angle still increasing by more than a tick's worth)."""
+def _rolling(theta: Array) -> int:
+    """How many samples come before the wheel stops (angle still increasing by more than a tick's worth)."""
     moving = np.nonzero(np.diff(theta) > 1e-9)[0]
     if len(moving) < 3:
         raise InputError("coast-down: the wheel angle does not increase over 3 samples (no rolling)")
-    return np.arange(moving[-1] + 1)
+    return int(moving[-1]) + 1
 
 
 def digiovine(t: Array, theta: Array, r: float) -> CoastDown:
@@ -75,8 +75,8 @@ def digiovine(t: Array, theta: Array, r: float) -> CoastDown:
 
     ``t`` [s] from the start of the coast, ``theta`` the wheel angle [rad], ``r`` the wheel radius [m].
     """
-    keep = _rolling(t, theta)
-    c2, c1, _ = np.polyfit(t[keep], theta[keep], 2)
+    n = _rolling(theta)
+    c2, c1, _ = np.polyfit(t[:n], theta[:n], 2)
     return CoastDown(v0=float(c1 * r), a0=float(-2.0 * c2 * r))
 
 
