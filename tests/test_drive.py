@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from time import sleep
 
 import numpy as np
 import pytest
@@ -17,6 +18,7 @@ import can  # noqa: E402
 
 from wcfmi.drive.cia402 import MODE_BITS, MODE_CSV, MODE_PV, State  # noqa: E402
 from wcfmi.drive.client import BusConfig, DriveClient, SafetyConfig  # noqa: E402
+from wcfmi.drive.component import DriveComponent  # noqa: E402
 from wcfmi.drive.feedback import read_log  # noqa: E402
 from wcfmi.drive.sim import SimulatedDrive  # noqa: E402
 from wcfmi.errors import (  # noqa: E402
@@ -27,8 +29,11 @@ from wcfmi.errors import (  # noqa: E402
     DriveFaultError,
     DriveStateError,
     DriveTimeoutError,
+    StepError,
 )
+from wcfmi.master import Execution, Recorder  # noqa: E402
 from wcfmi.models.motor import MotorParams, MotorPlant  # noqa: E402
+from wcfmi.pacing import SUMMARY_RE, RealTime  # noqa: E402
 
 H = 2e-3
 SAFETY = SafetyConfig(feedback_timeout=0.05, drive_heartbeat_timeout=0.3, master_heartbeat_timeout=0.3)
@@ -143,6 +148,61 @@ def test_master_stall_stops_the_drive_by_itself(bus: BusConfig, sim: SimulatedDr
         err = run_until_error(drive, cycles=1)
         assert isinstance(err, DriveTimeoutError) and "stalled" in str(err)
         assert_stopped(sim, err, drive)
+
+
+class Stalling:
+    """A master component whose step ``at`` takes ``pause`` [s] of wall-clock time (an injected stall)."""
+
+    name = "stalling"
+    input_names: tuple[str, ...] = ()
+    input_units: tuple[str, ...] = ()
+    output_names = ("k",)
+    output_units = ("1",)
+
+    def __init__(self, at: int, pause: float) -> None:
+        self.at, self.pause = at, pause
+        self.inputs, self.outputs = np.zeros(0), np.zeros(1)
+
+    def enter_initialization(self, start_time: float) -> None:
+        pass
+
+    def exit_initialization(self) -> None:
+        pass
+
+    def do_step(self, time: float, step: float) -> None:
+        if self.outputs[0] == self.at:
+            sleep(self.pause)
+        self.outputs[0] += 1
+
+    def close(self) -> None:
+        pass
+
+
+def test_an_injected_stall_is_counted_reported_and_stops_the_drive(bus: BusConfig, sim: SimulatedDrive) -> None:
+    """150 ms without a step in a paced run: the pacer counts and reports it, the supervisor stops the drive (its
+    heartbeat consumer 100 ms, as a real drive's), every point up to the failure is kept."""
+    pacer, recorder = RealTime(tolerance=2e-4), Recorder()
+    drive = client(bus, safety=relaxed(master_heartbeat_timeout=0.1))
+    plant = DriveComponent("plant", drive)
+    plant.inputs[:2] = MOVE[:2]  # unconnected: their start values
+    execution = Execution([plant, Stalling(at=100, pause=0.15)], [], step=H)
+    try:
+        with pytest.raises(StepError, match=r"the master stalled 1[5-9][0-9] ms between steps") as info:
+            execution.run(1.0, pacer=pacer, observers=[recorder])
+    finally:
+        plant.close()
+    stats = pacer.lateness
+    assert stats.stalls >= 1 and stats.longest_stall >= 0.148 and stats.dropped >= 70
+    line = stats.summary_line()
+    match = SUMMARY_RE.match(line)
+    assert match is not None and float(match["stall"]) >= 148.0, line
+    assert "deadline(s) dropped" in pacer.summary_lines()[1]
+    result = recorder.result()
+    assert len(result["stalling.k"]) == 102 and result["stalling.k"][-1] == 101  # every point kept
+    assert abs(result["plant.omega_L"][100]) > 1.5  # the drive was moving before the stall
+    cause = info.value.__cause__
+    assert isinstance(cause, DriveTimeoutError)
+    assert_stopped(sim, cause, drive)
 
 
 def test_emcy_from_the_drive(bus: BusConfig, sim: SimulatedDrive) -> None:

@@ -26,6 +26,7 @@ from wcfmi.drive.feedback import read_log  # noqa: E402
 from wcfmi.errors import WcfmiError  # noqa: E402
 from wcfmi.master import Overrides, Recorder, open_system  # noqa: E402
 from wcfmi.models.motor import MotorParams  # noqa: E402
+from wcfmi.pacing import RealTime  # noqa: E402
 from wcfmi.results import Result  # noqa: E402
 from wcfmi.ssp import load, validate  # noqa: E402
 from wcfmi.ssp.vendor import is_can_drive  # noqa: E402
@@ -83,13 +84,14 @@ def test_the_drive_needs_a_bus(ssp_dir: Path, tmp_path: Path, capsys: pytest.Cap
     assert not (tmp_path / "run.blf").exists()
 
 
-def run_master(ssp_dir: Path, client: DriveClient | None = None) -> tuple[Result, int]:
-    """The ergometer SSP for :data:`STOP` s, on ``client`` if given; the results and the run's deadline misses."""
+def run_master(ssp_dir: Path, client: DriveClient | None = None, component: type[DriveComponent] = DriveComponent,
+               stop: float = STOP, pacer: RealTime | None = None) -> tuple[Result, int]:
+    """The ergometer SSP for ``stop`` s, on ``client`` if given; the results and the run's deadline misses."""
     execution, _ = open_system(ssp_dir, in_process=True,
-                               substitutes={"plant": DriveComponent("plant", client)} if client else None)
+                               substitutes={"plant": component("plant", client)} if client else None)
     recorder = Recorder()
     with execution:
-        execution.run(STOP, observers=[recorder])
+        execution.run(stop, observers=[recorder], pacer=pacer)
         misses = client.misses if client else 0  # before the stop ramp on close (which waits 2 h per cycle)
     return recorder.result(), misses
 
@@ -100,6 +102,30 @@ def test_master_on_the_simulated_drive_gives_the_fmu_speeds(ssp_dir: Path) -> No
         result, misses = run_master(ssp_dir, DriveClient(config, step=H, safety=SAFETY, physics_input=True))
     assert misses == 0
     assert_same_speeds(reference, result)
+
+
+class Lockstep(DriveComponent):
+    """The drive component in lockstep: each step waits for its own feedback (the exchange before issue 18)."""
+
+    def do_step(self, time: float, step: float) -> None:
+        super().do_step(time, step)
+        super().collect()
+
+
+@pytest.mark.parametrize("pacer", [None, RealTime()], ids=["unpaced", "paced"])
+def test_the_split_exchange_gives_the_lockstep_results_to_the_bit(ssp_dir: Path, pacer: RealTime | None) -> None:
+    """Sent in the plant's step, collected after the pacer's wait (docs/models.md, "The CAN exchange and the
+    plant's delay"): the plant is last in the order, so every component reads what lockstep gives it."""
+    runs = []
+    for component in (Lockstep, DriveComponent):
+        with simulated_rig(MotorParams()) as config:
+            client = DriveClient(config, step=H, safety=SAFETY, physics_input=True)
+            runs.append(run_master(ssp_dir, client, component, stop=0.5, pacer=pacer if component is not Lockstep
+                                   else None))
+    (lockstep, lockstep_misses), (split, split_misses) = runs
+    assert lockstep_misses == split_misses == 0
+    assert np.max(np.abs(np.asarray(split["plant.omega_L"]))) > 0.5  # the wheels moved
+    assert np.array_equal(lockstep.array, split.array)
 
 
 def test_the_drive_gets_the_plant_parameters(ssp_dir: Path) -> None:

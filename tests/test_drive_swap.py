@@ -105,7 +105,8 @@ def test_master_component_interface() -> None:
         plant.inputs[:6] = (1.0, 1.0, 0.0, 0.0, 0.0, 0.0)
         started = time.perf_counter()
         for k in range(200):
-            plant.do_step(k * H, H)
+            plant.do_step(k * H, H)  # the commands out: the outputs are the previous step's until collect()
+            plant.collect()
         assert time.perf_counter() - started < 10.0
         assert plant.outputs[0] == pytest.approx(1.0, abs=2e-3)
         plant.close()

@@ -100,14 +100,14 @@ def test_pacer_keeps_absolute_deadlines() -> None:
     assert stats.lateness_max < 3e-4  # does not accumulate over 50 cycles
 
 
-def test_pacer_counts_misses_and_reanchors() -> None:
+def test_pacer_counts_misses_and_drops_the_passed_deadlines() -> None:
     now = [0.0]
     pacer = RealTime(spin=1.0, clock=lambda: now[0])
     pacer.start(1e-3)
     now[0] = 5.5e-3  # the loop stalled for five periods
     assert pacer.wait() == pytest.approx(4.5e-3)
     now[0] = 6.0e-3
-    late = pacer.wait()  # re-anchored: the next deadline is one period after the stalled cycle's
+    late = pacer.wait()  # the deadlines it passed were dropped: the next one is 6 ms, on the grid
     assert late == pytest.approx(0.0, abs=1e-9)
     assert pacer.stats().misses == 1 and pacer.stats().miss_rate == pytest.approx(1 / 2)
 

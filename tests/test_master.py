@@ -33,6 +33,7 @@ from wcfmi.master import (  # noqa: E402
     open_system,
     read_parameter_set,
 )
+from wcfmi.pacing import SUMMARY_RE  # noqa: E402
 from wcfmi.results import Result, units_path  # noqa: E402
 from wcfmi.ssp import validate  # noqa: E402
 
@@ -370,7 +371,8 @@ def test_wcfmi_run_with_options_and_a_failure_exits_2(ssp_dir: Path, tmp_path: P
     assert cli.main(args) == 0
     text = capsys.readouterr().out
     assert "overground: user, biofeedback, chair, caster (jacobi, h = 0.002 s, 1 s)" in text
-    assert "overrun(s) of 500 steps" in text
+    summary = [m for m in map(SUMMARY_RE.match, text.splitlines()) if m]
+    assert len(summary) == 1 and summary[0]["steps"] == "500"  # the paced run's line, in its exact form
     assert len(Result.from_mat(tmp_path / "o.mat")) == 501
     assert cli.main(["run", str(ssp_dir), "--stop-time", "1", "--param", "chair.m=-1"]) == 2
     assert "chair" in capsys.readouterr().err

@@ -3,7 +3,8 @@
 Verbs, one module each: ``run [SSP]`` (default: the ergometer demo; :mod:`wcfmi.cli.run`), ``validate SSP|FMU``
 and ``info SSP|FMU`` (:mod:`wcfmi.cli.ssp`), ``build`` (:mod:`wcfmi.cli.fmu`), ``drive-sim`` (the simulated
 CiA 402 drive; :mod:`wcfmi.cli.drive`), ``identify RECORDING`` (fit the chair models; :mod:`wcfmi.cli.identify`),
-``view RESULT`` (replay in the browser; :mod:`wcfmi.cli.view`), and ``study sensitivity`` / ``study stability-map``
+``view RESULT`` (replay in the browser; :mod:`wcfmi.cli.view`), ``rt-check`` (the machine's wake-up latency;
+:mod:`wcfmi.cli.rtcheck`), and ``study sensitivity`` / ``study stability-map``
 (parameter studies, on Dask; :mod:`wcfmi.cli.study`).
 """
 
@@ -15,7 +16,7 @@ import sys
 from collections.abc import Sequence
 
 from wcfmi import __version__
-from wcfmi.cli import drive, fmu, identify, run, ssp, study, view
+from wcfmi.cli import drive, fmu, identify, rtcheck, run, ssp, study, view
 from wcfmi.errors import WcfmiError
 
 
@@ -25,7 +26,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"wcfmi {__version__}")
     parser.add_argument("-v", "--verbose", action="store_true", help="log at DEBUG level")
     verbs = parser.add_subparsers(dest="verb", required=True)
-    for group in (run, ssp, fmu, drive, identify, view, study):
+    for group in (run, ssp, fmu, drive, identify, view, study, rtcheck):
         group.add_verbs(verbs)
     return parser
 

@@ -29,6 +29,7 @@ from pathlib import Path
 from types import FrameType, TracebackType
 from typing import TYPE_CHECKING, Any
 
+from wcfmi.cli.rtcheck import add_pacing_arguments, make_pacer, report_lines
 from wcfmi.cli.view import add_run_arguments as add_view_arguments
 from wcfmi.errors import WcfmiError
 from wcfmi.results import Result
@@ -141,6 +142,7 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
                         "chair's path and speed, then every variable")
     parser.add_argument("--real-time", nargs="?", type=float, const=1.0, metavar="FACTOR",
                         help="pace the run to the wall clock (FACTOR times real time, default 1)")
+    add_pacing_arguments(parser)
     parser.add_argument("--progress", action="store_true", help="show a progress bar on stderr")
     parser.add_argument("--in-process", action="store_true", help="run pythonfmu FMUs' Python slaves in-process, "
                         "without their binary (same results, faster; wcfmi.master.pyslave)")
@@ -301,7 +303,7 @@ def _probe_bus(config: BusConfig) -> None:
 def _run(args: argparse.Namespace, path: Path, overrides: Overrides, signals: StopSignals,
          substitutes: dict[str, Any] | None = None) -> int:
     """Open the system (``substitutes`` in place of FMUs), run it, print the summary; the exit code."""
-    from wcfmi.master import CouplingWatch, FileRecorder, RealTime, Recorder, Scenario, Table, open_system
+    from wcfmi.master import CouplingWatch, FileRecorder, Recorder, Scenario, Table, open_system
     from wcfmi.master.system import REPO_SSP
 
     scenario = Table.read(args.scenario) if args.scenario else None
@@ -331,7 +333,7 @@ def _run(args: argparse.Namespace, path: Path, overrides: Overrides, signals: St
         observers: list[Any] = [recorder, watch]
         if args.output:
             observers.append(FileRecorder(args.output, decimation=args.decimation))
-        pacer = RealTime(args.real_time) if args.real_time else None
+        pacer = make_pacer(args)
         view = None
         if args.view:  # wcfmi.cli.view: a stream observer, and the page's server that stops with the run
             from wcfmi.cli.view import open_run_view
@@ -353,8 +355,12 @@ def _run(args: argparse.Namespace, path: Path, overrides: Overrides, signals: St
                 _remove(written)
             elif args.output:
                 print(f"results up to the failure: {args.output}", file=sys.stderr)
+            for line in report_lines(pacer, args.output) if pacer is not None and execution.k else ():
+                print(line, file=sys.stderr)  # a failed paced run too: a stall may be why it failed
             raise
         finally:
+            if pacer is not None:
+                pacer.finish()
             if args.progress:
                 print(file=sys.stderr)
             if view is not None:
@@ -370,12 +376,10 @@ def _run(args: argparse.Namespace, path: Path, overrides: Overrides, signals: St
         print(f"{info.ended_by} ended the run at t = {info.end_time:.9g} s (fmi2Terminated)")
     for line in summary_lines(result, info.wall_time):
         print(line)
+    for line in report_lines(pacer, args.output) if pacer is not None else ():
+        print(line)
     if stopped:  # the user asked to stop: no plot of a run cut short
         return signals.exit_code
-    if pacer is not None:
-        stats = pacer.stats()
-        print(f"real time x{args.real_time:g}: {stats.misses} overrun(s) of {info.steps} steps, "
-              f"worst {stats.lateness_max * 1e3:.2f} ms late")
     if args.plot:
         from wcfmi.plot import RunMetadata, plot_run
 

@@ -1,10 +1,20 @@
 """The CAN drive component: a CiA 402 drive pair in the motor plant's place, under a safety supervisor.
 
 Layering (DESIGN.md, "The real drive over CAN"): a python-can bus from an explicit :class:`BusConfig` →
-canopen for NMT, SDO configuration with read-back, PDO maps, EMCY and heartbeats → our own lockstep exchange
-(per step: the command RPDO of each axis, one SYNC, then wait for both axes' TPDOs to a deadline, the wait
-armed before anything is sent) and safety supervisor → the connectors of
-:class:`~wcfmi.models.motor.MotorPlant`.
+canopen for NMT, SDO configuration with read-back, PDO maps, EMCY and heartbeats → our own cyclic exchange
+and safety supervisor → the connectors of :class:`~wcfmi.models.motor.MotorPlant`.
+
+The cyclic exchange (docs/models.md, "The CAN exchange and the plant's delay"): per step the command RPDO of
+each axis, one SYNC, then both axes' TPDOs, the wait for them armed before anything is sent. The drive latches
+the commands at SYNC k and reports its state at SYNC k: exactly ``MotorPlant`` with ``delay_cycles=1``. A step
+is two halves, :meth:`DriveClient.send` (checks, commands, SYNC out) and :meth:`DriveClient.collect` (the
+TPDOs of that SYNC); :meth:`DriveClient.step` is both at once (lockstep: it waits a bus round trip). The
+master's :class:`~wcfmi.drive.component.DriveComponent` sends in its step and collects after the pacer's wait,
+before any component reads its outputs: the same numbers, and the round trip is hidden in the wait.
+
+The hot path packs into pre-built frames (``struct.pack_into`` on each frame's own bytearray, no canopen
+object walk), and the record of the cycles is a flat ``array`` of floats (no object per cycle that lives on
+for the garbage collector's full collections to walk: their pauses grew with the run, to 100 ms).
 
 Start-up interlocks: boot-up of both nodes, identity 0x1018 and device profile 402, mode chosen from 0x6502
 (CSV, else PV), every configuration object written and read back, limits included, then both axes taken to
@@ -37,8 +47,10 @@ import json
 import logging
 import math
 import signal
+import struct
 import threading
 import time
+from array import array
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -108,6 +120,7 @@ class _Link:
     heartbeat: dict[int, tuple[float, int]] = field(default_factory=dict)
     emcy: list[tuple[int, Any]] = field(default_factory=list)
     error_frames: int = 0
+    arrived: float = 0.0
 
 
 class _Health(can.Listener):
@@ -179,7 +192,14 @@ class DriveClient:
         self._nodes: list[Any] = []
         self._rpdos: list[list[PdoLayout]] = []
         self._decoder: FeedbackDecoder | None = None
-        self._samples: list[tuple[float, ...]] = []
+        self._samples = array("d")
+        self._frames: list[tuple[can.Message, struct.Struct, can.Message | None, struct.Struct | None]] = []
+        self._sync = can.Message(arbitration_id=SYNC_COB_ID, data=b"", is_extended_id=False)
+        self._heartbeat = can.Message(arbitration_id=HEARTBEAT_BASE + bus.master_id, data=bytes([5]),
+                                      is_extended_id=False)
+        self._pending: tuple[int, float] | None = None  # (SYNC number, when sent) of the exchange out
+        self._cob_ids: frozenset[int] = frozenset()
+        self.waits = 0
         self._syncs = 0
         self._misses = 0
         self._total_misses = 0
@@ -215,6 +235,8 @@ class DriveClient:
             for side, node in enumerate(self._nodes):
                 self._configure(side, node)
             self._decoder = FeedbackDecoder([self._tpdo_layouts(node) for node in self._nodes], self.scaling)
+            self._frames = [_frames(layouts) for layouts in self._rpdos]
+            self._cob_ids = self._decoder.cob_ids
             for cob_id in self._decoder.cob_ids:
                 self._network.subscribe(cob_id, self._on_tpdo)
             self._write_sidecar()
@@ -429,9 +451,12 @@ class DriveClient:
 
     def _send(self, cob_id: int, payload: bytes) -> None:
         """Send one frame (not through canopen's ``send_message``, which raises once the Notifier died)."""
+        self._transmit(can.Message(arbitration_id=cob_id, data=payload, is_extended_id=False))
+
+    def _transmit(self, message: can.Message) -> None:
         network = self._network
         with network.send_lock:
-            network.bus.send(can.Message(arbitration_id=cob_id, data=payload, is_extended_id=False))
+            network.bus.send(message)
 
     def _on_tpdo(self, can_id: int, data: bytearray, timestamp: float) -> None:
         link = self._link
@@ -440,46 +465,72 @@ class DriveClient:
             link.rx[can_id] = bytes(data)
             waiting.discard(can_id)
             if not waiting:
+                link.arrived = time.perf_counter()
                 link.event.set()
+
+    def _send_cycle(self, controlword: int, velocity: tuple[float, float], feed_forward: tuple[float, float],
+                    hands: tuple[float, float]) -> None:
+        """Arm the feedback, pack and send the RPDOs of both axes and one SYNC; the exchange is then pending.
+
+        An exchange still pending (sent, never collected) is collected first: every SYNC gets its record.
+        """
+        if self._pending is not None:
+            self._collect_cycle(min(self.safety.feedback_timeout, 2 * self.h))
+        link = self._link
+        now = time.perf_counter()
+        if now >= self._next_heartbeat:
+            self._transmit(self._heartbeat)
+            self._next_heartbeat = now + self.safety.heartbeat_period
+        s = self.scaling
+        link.waiting.clear()  # first: a TPDO of an earlier SYNC arriving now is not this one's
+        link.event.clear()
+        link.rx.clear()
+        link.waiting.update(self._cob_ids)  # armed before anything is sent
+        started = time.perf_counter()
+        for side, (command, codec, hand, hand_codec) in enumerate(self._frames):
+            codec.pack_into(command.data, 0, controlword, s.wheel_to_velocity(velocity[side]),
+                            s.wheel_to_torque(feed_forward[side]))
+            self._transmit(command)
+            if hand is not None and hand_codec is not None:
+                hand_codec.pack_into(hand.data, 0, hands[side])
+                self._transmit(hand)
+        self._transmit(self._sync)
+        self._pending = (self._syncs, started)
+        self._syncs += 1
+
+    def _collect_cycle(self, timeout: float | None = None) -> DriveOutputs | None:
+        """The feedback of the pending SYNC (``None`` on a miss, or with nothing pending), recorded either way.
+
+        It waits at most ``timeout`` (default: the feedback deadline) for TPDOs not yet in, and counts the wait.
+        """
+        if self._pending is None:
+            return None
+        (sync, started), self._pending = self._pending, None
+        link = self._link
+        answered = link.event.is_set()
+        if not answered:
+            self.waits += 1
+            answered = link.event.wait(self.safety.feedback_timeout if timeout is None else timeout)
+        if not answered:
+            self._total_misses += 1
+            self._samples.extend((sync, *self.feedback, 1, time.perf_counter() - started))
+            return None
+        if self._decoder is None:
+            raise DriveStateError("no exchange before the start-up has configured the feedback PDOs (start() first)")
+        self.feedback = self._decoder.decode(link.rx)
+        self._samples.extend((sync, *self.feedback, 0, link.arrived - started))
+        return self.feedback
 
     def _cycle(self, controlword: int, velocity: tuple[float, float], feed_forward: tuple[float, float],
                hands: tuple[float, float], timeout: float | None = None) -> DriveOutputs | None:
         """One lockstep exchange: RPDOs of both axes, one SYNC, wait for every TPDO; ``None`` on a miss."""
-        link, decoder = self._link, self._decoder
-        if decoder is None:
+        if self._decoder is None:
             raise DriveStateError("no exchange before the start-up has configured the feedback PDOs (start() first)")
-        now = time.perf_counter()
-        if now >= self._next_heartbeat:
-            self._send(HEARTBEAT_BASE + self.config.master_id, bytes([5]))
-            self._next_heartbeat = now + self.safety.heartbeat_period
-        s = self.scaling
-        frames = []
-        for side, layouts in enumerate(self._rpdos):
-            values = (controlword, s.wheel_to_velocity(velocity[side]), s.wheel_to_torque(feed_forward[side]))
-            frames.append((layouts[0].cob_id, layouts[0].codec.pack(*values)))
-            if len(layouts) > 1:
-                frames.append((layouts[1].cob_id, layouts[1].codec.pack(hands[side])))
-        link.event.clear()
-        link.rx = {}
-        link.waiting = set(decoder.cob_ids)  # armed before anything is sent
-        started = time.perf_counter()
-        for cob_id, payload in frames:
-            self._send(cob_id, payload)
-        self._send(SYNC_COB_ID, b"")
-        sync = self._syncs
-        self._syncs += 1
-        answered = link.event.wait(self.safety.feedback_timeout if timeout is None else timeout)
-        round_trip = time.perf_counter() - started
-        if not answered:
-            self._total_misses += 1
-            self._samples.append((sync, *self.feedback, 1, round_trip))
-            return None
-        self.feedback = decoder.decode(link.rx)
-        self._samples.append((sync, *self.feedback, 0, round_trip))
-        return self.feedback
+        self._send_cycle(controlword, velocity, feed_forward, hands)
+        return self._collect_cycle(timeout)
 
     def step(self, inputs: Sequence[float], h: float) -> DriveOutputs:
-        """One communication step: commands out, one SYNC, feedback in (the ``MotorPlant`` connectors).
+        """One communication step, lockstep: :meth:`send`, then :meth:`collect` (the ``MotorPlant`` connectors).
 
         Parameters
         ----------
@@ -493,6 +544,21 @@ class DriveClient:
         DriveError
             After a quick stop, for every failure the supervisor detects; ``err.samples`` keeps the record.
         """
+        self.send(inputs, h)
+        return self.collect()
+
+    def send(self, inputs: Sequence[float], h: float) -> None:
+        """The first half of a step: the supervisor's checks, then the commands and the SYNC out (no wait).
+
+        The drive latches the commands at this SYNC and samples its feedback there (one cycle of delay): the
+        TPDOs come back while the master does the rest of the step and waits for the next deadline, and
+        :meth:`collect` takes them.
+
+        Raises
+        ------
+        DriveError
+            As :meth:`step`.
+        """
         if self._failure is not None:
             raise DriveStateError(f"the drive was stopped ({self._failure}); it is not re-enabled automatically"
                                   ": close this client and start a new one")
@@ -503,10 +569,28 @@ class DriveClient:
                 self.pacer.wait()
             self._supervise(h)
             velocity, feed_forward = self._commands(inputs)
-            hands = self._hands(inputs)
-            feedback = self._cycle(Command.ENABLE_OPERATION, velocity, feed_forward, hands)
+            self._send_cycle(Command.ENABLE_OPERATION, velocity, feed_forward, self._hands(inputs))
             self._command = velocity
             self._last_cycle = time.perf_counter()
+        except DriveError as err:
+            self._fail(err)
+            raise
+
+    def collect(self) -> DriveOutputs:
+        """The second half of a step: the feedback of the SYNC :meth:`send` sent (else the last feedback).
+
+        It waits for TPDOs not yet in at most the feedback deadline. A miss holds the last feedback;
+        ``max_misses`` in a row stop the drive.
+
+        Raises
+        ------
+        DriveError
+            As :meth:`step`.
+        """
+        if self._pending is None or self._failure is not None:
+            return self.feedback
+        try:
+            feedback = self._collect_cycle()
             if feedback is None:
                 self._misses += 1
                 if self._misses >= self.safety.max_misses:
@@ -670,12 +754,22 @@ class DriveClient:
 
     def samples(self) -> NDArray[np.void]:
         """Every cycle so far (start-up and stop included): SYNC number, feedback, missed flag, round trip [s]."""
-        return np.array(self._samples, dtype=_SAMPLE_DTYPE)
+        flat = np.frombuffer(self._samples, dtype=np.float64).reshape(-1, len(_SAMPLE_DTYPE.names or ()))
+        return np.array([tuple(row) for row in flat.tolist()], dtype=_SAMPLE_DTYPE)
 
     @property
     def misses(self) -> int:
         """Feedback deadlines missed in total."""
         return self._total_misses
+
+
+def _frames(layouts: Sequence[PdoLayout]) -> tuple[can.Message, struct.Struct, can.Message | None,
+                                                  struct.Struct | None]:
+    """One axis' pre-built command frame and its codec, and the hand-moment frame's (``None`` if unmapped)."""
+    built = [(can.Message(arbitration_id=layout.cob_id, data=bytearray(layout.codec.size), is_extended_id=False),
+              layout.codec) for layout in layouts[:2]]
+    command, hand = built[0], (built[1] if len(built) > 1 else (None, None))
+    return command[0], command[1], hand[0], hand[1]
 
 
 @contextmanager

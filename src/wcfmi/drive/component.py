@@ -50,6 +50,7 @@ class DriveComponent:
         self.output_units = tuple(s.unit for s in DrivePlant.OUTPUTS)
         self.inputs: NDArray[np.float64] = np.zeros(len(self.input_names))
         self.outputs: NDArray[np.float64] = np.zeros(len(self.output_names))
+        self._time = 0.0
 
     def enter_initialization(self, start_time: float) -> None:
         """Start the drives: configure, read back, enable at zero command."""
@@ -63,11 +64,26 @@ class DriveComponent:
         self.outputs[:] = self.client.feedback
 
     def do_step(self, time: float, step: float) -> None:
-        """One lockstep exchange with ``inputs`` (``M_L``/``M_R`` go to the simulated drive only)."""
+        """The step's first half: ``inputs`` out to the drive with a SYNC; the outputs change at :meth:`collect`.
+
+        ``M_L``/``M_R`` go to the simulated drive only.
+        """
+        self._time = time
         try:
-            self.outputs[:] = self.client.step(self.inputs.tolist(), step)
+            self.client.send(self.inputs.tolist(), step)
         except DriveError as err:
             raise StepError(self.name, None, time, "Error", str(err)) from err
+
+    def collect(self) -> None:
+        """The step's second half: the outputs from the feedback of the SYNC :meth:`do_step` sent.
+
+        The execution calls it before any component reads the outputs (after the pacer's wait when the
+        consumers step first, as the plant's do in the ergometer): the drive's round trip is hidden in the wait.
+        """
+        try:
+            self.outputs[:] = self.client.collect()
+        except DriveError as err:
+            raise StepError(self.name, None, self._time, "Error", str(err)) from err
 
     def live_status(self) -> dict[str, str | int]:
         """The supervisor's view for the live view: each axis' CiA 402 state, deadline misses, clamped commands."""

@@ -122,6 +122,19 @@ class Stateful(Protocol):
         """Go back to a snapshot of :meth:`save_state`."""
 
 
+@runtime_checkable
+class Split(Protocol):
+    """The optional part of a component whose step is split in two (the CAN drive's exchange).
+
+    :meth:`Component.do_step` sends and returns at once, ``collect`` fills ``outputs``. The execution calls
+    ``collect`` after the pacer's wait, and before a component stepped later in the same
+    step gathers inputs from it (:meth:`wcfmi.master.execution.Execution.run`).
+    """
+
+    def collect(self) -> None:
+        """Fill ``outputs`` with the result of the step :meth:`Component.do_step` started (or raise StepError)."""
+
+
 def is_stateful(component: object) -> bool:
     """Whether ``component`` can save and restore its state."""
     return isinstance(component, Stateful)

@@ -37,7 +37,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from wcfmi.errors import MasterError, StepError, Terminated
-from wcfmi.master.component import Component, nonfinite
+from wcfmi.master.component import Component, Split, nonfinite
 from wcfmi.master.manipulators import Manipulator
 from wcfmi.master.observers import Observer
 from wcfmi.master.ordering import dependency_order
@@ -234,6 +234,7 @@ class Execution:
         jacobi = self.algorithm == "jacobi"
         source = self._previous if jacobi else y
         plan = [(self.components[n], self._index[n], n) for n in self.order]
+        collect, before = self._collectors()
         take, isfinite, copyto = source.take, np.isfinite, np.copyto  # the method: no numpy dispatch per call
         stopped = stop.is_set
         tick = max(steps // 100, 1)
@@ -253,6 +254,8 @@ class Execution:
                 copyto(source, y)
             try:
                 for component, gather, name in plan:
+                    for early in before.get(name, ()):
+                        early()
                     take(gather, out=component.inputs)
                     if pending and name in pending:
                         inputs = component.inputs
@@ -261,18 +264,36 @@ class Execution:
                     component.do_step(t, h)
             except Terminated as end:  # the normal end: its point is the last one
                 logger.info("%s", end)
+                for late in collect:
+                    late()
                 self.ended, self.k = end, k + 1
                 for observer in observers:
                     observer.observe(k + 1, end.time, outputs, final=True)
                 return k + 1
             k += 1
             self.k = k
+            pacer.wait()
+            for late in collect:  # the split steps' second halves: their round trips were in the wait
+                late()
             if not isfinite(outputs.sum()):
                 self._check_outputs(k, t)
-            pacer.wait()
             if progress is not None and k % tick == 0:
                 progress(k, steps)
         return k
+
+    def _collectors(self) -> tuple[list[Callable[[], None]], dict[str, list[Callable[[], None]]]]:
+        """The ``collect`` of the components whose step is split in two (:class:`~wcfmi.master.component.Split`).
+
+        All of them, called after the pacer's wait; and by name, those of a component's sources stepped before it
+        in the same step, called before it gathers its inputs (it reads what a whole step would have given).
+        """
+        split = {n: c.collect for n, c in self.components.items() if isinstance(c, Split)}
+        rank = {n: i for i, n in enumerate(self.order)}
+        before: dict[str, list[Callable[[], None]]] = {}
+        for src, _, dst, _ in self.connections:
+            if src in split and rank[src] < rank[dst] and split[src] not in before.setdefault(dst, []):
+                before[dst].append(split[src])
+        return [split[n] for n in self.order if n in split], {n: fs for n, fs in before.items() if fs}
 
     def _native_block(self, observers: Sequence[Observer], manipulators: Sequence[Manipulator],
                       pacer: Pacer) -> Block | None:
