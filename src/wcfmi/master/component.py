@@ -15,8 +15,9 @@ which. It needs, and only needs:
     their integer values, Boolean as 0.0/1.0, String as its code in :data:`STRINGS`.
 ``inputs``, ``outputs``
     1-D ``float64`` arrays of those lengths. The master writes ``inputs`` before each call and reads
-    ``outputs`` after it. ``inputs`` holds the inputs' start values when the component is created. The master
-    may replace either array by another of the same length and dtype (a view of its own buffer) before
+    ``outputs`` after it. ``inputs`` holds the inputs' start values when the component is created (the value
+    given for an input before initialization in its place: the master holds it on an unconnected input). The
+    master may replace either array by another of the same length and dtype (a view of its own buffer) before
     :meth:`~Component.enter_initialization`; the component must then use the array the attribute holds.
 ``enter_initialization(start_time)``
     Parameters are applied (given to the constructor); ``outputs`` holds the initial guesses.
@@ -146,16 +147,24 @@ TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration")
 """The FMI 2.0 variable types; every one travels in the master's float vectors (module docstring)."""
 
 
-def start_value(variable: Any) -> float:
-    """The start value of an fmpy model variable as the master's float (0 where it has none)."""
-    start = variable.start
-    if start is None:
-        return 0.0
-    if variable.type == "String":
-        return STRINGS.code(str(start))
-    if variable.type == "Boolean":
-        return 1.0 if str(start).lower() in ("true", "1") else 0.0
-    return float(start)
+def as_float(value: Value, kind: str) -> float:
+    """A value of the FMI type ``kind`` as the master's float (module docstring); text as a model description has it."""
+    if kind == "String":
+        return STRINGS.code(str(value))
+    if kind == "Boolean":
+        return 1.0 if (str(value).lower() in ("true", "1") if isinstance(value, str) else bool(value)) else 0.0
+    return float(value)
+
+
+def input_starts(variables: list[Any], given: Mapping[str, Value]) -> NDArray[np.float64]:
+    """The inputs' values before the first step: the value given (set before initialization), else the start.
+
+    An unconnected input holds this value for the whole run (until a manipulator overrides it), as in fmpy,
+    OMSimulator and libcosim; 0 where there is neither.
+    """
+    values = [given.get(v.name, v.start) for v in variables]
+    return np.array([0.0 if x is None else as_float(x, v.type) for v, x in zip(variables, values, strict=True)],
+                    dtype=np.float64)
 
 
 class _Group:
@@ -192,8 +201,8 @@ class FmuComponent:
 
     Every input and output of every FMI 2.0 type is in :attr:`inputs` and :attr:`outputs` (their types in
     :attr:`input_types` and :attr:`output_types`): Integers and Enumerations as their integer values,
-    Booleans as 0.0/1.0, Strings as their codes in :data:`STRINGS`. Inputs hold their start values until
-    something sets them.
+    Booleans as 0.0/1.0, Strings as their codes in :data:`STRINGS`. Inputs hold their start values (or the
+    values given for them in ``parameters``) until something sets them.
 
     The instance makes only the calls the standard allows in its state: ``fmi2Terminate`` only once it is
     initialized, ``fmi2FreeInstance`` always except after a Fatal status (after which the standard allows
@@ -257,9 +266,9 @@ class FmuComponent:
         self._out_real = len(real_out) == len(outputs)
         self._real_vr = (ctypes.c_uint * len(real_out))(*(outputs[i].valueReference for i in real_out))
         self._in_vr = (ctypes.c_uint * len(inputs))(*(v.valueReference for v in inputs))
-        self.inputs = np.array([start_value(v) for v in inputs])
-        self.outputs = np.zeros(len(outputs))
         self.parameters = dict(parameters or {})
+        self.inputs = input_starts(inputs, self.parameters)
+        self.outputs = np.zeros(len(outputs))
         self._callbacks = self._make_callbacks()
         self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=str(folder),
                               modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)

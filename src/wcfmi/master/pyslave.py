@@ -32,7 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from wcfmi.errors import MasterError, StepError
-from wcfmi.master.component import STATUS_NAMES, Value, extract_fmu, nonfinite, start_value
+from wcfmi.master.component import STATUS_NAMES, Value, extract_fmu, input_starts, nonfinite
 from wcfmi.results import STRINGS
 
 _LEVELS = {0: logging.DEBUG, 1: logging.WARNING, 2: logging.WARNING, 3: logging.ERROR, 4: logging.CRITICAL}
@@ -90,9 +90,9 @@ class PythonSlaveComponent:
         self._bool = [i for i, v in enumerate(outputs) if v.type == "Boolean"]
         self._in_real = all(t == "Real" for t in self.input_types)
         self._all_real = len(self._real) == len(outputs)
-        self.inputs: NDArray[np.float64] = np.array([start_value(v) for v in inputs])
-        self.outputs: NDArray[np.float64] = np.zeros(len(outputs))
         self.parameters = dict(parameters or {})
+        self.inputs: NDArray[np.float64] = input_starts(inputs, self.parameters)
+        self.outputs: NDArray[np.float64] = np.zeros(len(outputs))
         self._slave = _instantiate(folder, name)
         self._queue: list[Any] = self._slave.log_queue
         # A wcfmi slave whose inputs and outputs are exactly the model's takes all three calls of a step in one.

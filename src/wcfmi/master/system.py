@@ -460,10 +460,11 @@ def _typed(component: str, values: Mapping[str, Value | str], fmu: Path) -> dict
 
 
 def _parameter_names(fmu: Path) -> list[str]:
+    """The variables of ``fmu`` a parameter set may give: its parameters and inputs (their start values)."""
     from fmpy import read_model_description
 
     md: Any = read_model_description(str(fmu))
-    return [v.name for v in md.modelVariables if v.causality == "parameter"]
+    return [v.name for v in md.modelVariables if v.causality in ("parameter", "input")]
 
 
 def convert(value: Value | str, kind: str, name: str) -> Value:

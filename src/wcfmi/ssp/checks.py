@@ -335,6 +335,9 @@ def _parameter_problem(system: System, parameter: Parameter, name: str, fmu: Fmu
     if variable.type != parameter.type and (parameter.type, variable.type) != ("Integer", "Enumeration"):
         # An Integer sets an Enumeration to its item's value: the binding that libcosim and OMSimulator read.
         return f"the value is {parameter.type} but the FMU's variable is {variable.type}"
+    names = [name for name, _ in variable.items]
+    if parameter.type == "Enumeration" and names and parameter.value not in names:
+        return f"{parameter.value!r} is none of the items of the FMU's Enumeration ({', '.join(names)})"
     set_units = {u.name: u.dimension for u in binding.parameter_set.units}
     mismatch = _unit_mismatch(parameter.unit, (set_units, _ssd_units(system), fmu.units),
                               variable.unit, (fmu.units, _ssd_units(system)))

@@ -91,7 +91,11 @@ class Connector:
 
 @dataclass(frozen=True)
 class Parameter:
-    """One parameter value (``ssv:Parameter``); ``type`` is ``Real``, ``Integer``, ``Boolean`` or ``String``."""
+    """One parameter value (``ssv:Parameter``).
+
+    ``type`` is ``Real``, ``Integer``, ``Boolean``, ``String`` or ``Enumeration``; an Enumeration's value is
+    the name of its item (``str``), as ``ssv:Enumeration`` holds it.
+    """
 
     name: str
     value: Value

@@ -1,9 +1,10 @@
 """SSD and SSV documents (already parsed and schema-valid) into the data model of :mod:`wcfmi.ssp.model`.
 
 What wcfmi does not run (nested systems, signal dictionaries, parameter mappings, transformations,
-Enumeration/Binary types, ``inout`` connectors, non-FMU components) is reported as a problem at its line
-rather than silently dropped. Geometry, top-level metadata and annotations, and connection annotations are
-dropped: they do not change a simulation.
+Binary types, ``inout`` connectors, non-FMU components) is reported as a problem at its line rather than
+silently dropped. Geometry, top-level metadata and annotations, and connection annotations are dropped: they
+do not change a simulation. Every type that :mod:`wcfmi.ssp.write` writes is read back equal: Enumeration
+connectors with the name of their enumeration type, ``ssv:Enumeration`` values as their item's name.
 """
 
 from __future__ import annotations
@@ -157,11 +158,13 @@ class _Reader:
         kind = element.get("kind", "")
         if kind == "inout":
             self.unsupported(element, "connector kind 'inout'")
-        type_name, unit = None, None
+        type_name, unit, enumeration = None, None, None
         for child in element:
             if child.tag in _TYPE_TAGS:
                 type_name, unit = _TYPE_TAGS[child.tag], child.get("unit")
-                if type_name in ("Enumeration", "Binary"):
+                if type_name == "Enumeration":
+                    enumeration = child.get("name")
+                elif type_name == "Binary":
                     self.unsupported(child, f"connector type {type_name}")
         return Connector(
             name=element.get("name", ""),
@@ -170,6 +173,7 @@ class _Reader:
             unit=unit,
             description=element.get("description"),
             line=element.sourceline,
+            enumeration=enumeration,
         )
 
     def connections(self, system: etree._Element) -> tuple[Connection, ...]:
@@ -256,7 +260,7 @@ class _Reader:
     def parameter(self, element: etree._Element) -> Parameter | None:
         value = next(child for child in element if child.tag in _VALUE_TAGS)  # one is required by the schema
         type_name = _VALUE_TAGS[value.tag]
-        if type_name in ("Enumeration", "Binary"):
+        if type_name == "Binary":
             self.unsupported(value, f"parameter type {type_name}")
             return None
         return Parameter(
@@ -318,6 +322,7 @@ class _Reader:
 
 
 def _value(type_name: str, text: str) -> Value:
+    """An ``ssv`` value as the model holds it (a String and an Enumeration's item name as the text)."""
     if type_name == "Real":
         return float(text)
     if type_name == "Integer":

@@ -53,7 +53,8 @@ def ssd_bytes(system: System) -> bytes:
     KeyError
         A unit is used that is neither in ``system.units`` nor in :data:`wcfmi.units.UNITS`.
     SspError
-        An Enumeration connector without the name of its enumeration type.
+        An Enumeration connector without the name of its enumeration type, or an Enumeration value that is
+        not its item's name.
     """
     system = system.with_declared_units()
     root = etree.Element(q("ssd", "SystemStructureDescription"), nsmap=PREFIXES)
@@ -66,7 +67,13 @@ def ssd_bytes(system: System) -> bytes:
 
 
 def ssv_bytes(parameter_set: ParameterSet) -> bytes:
-    """Return the SSV document of ``parameter_set``, its units completed from :data:`wcfmi.units.UNITS`."""
+    """Return the SSV document of ``parameter_set``, its units completed from :data:`wcfmi.units.UNITS`.
+
+    Raises
+    ------
+    SspError
+        An Enumeration value that is not its item's name (a ``str``).
+    """
     root = etree.Element(q("ssv", "ParameterSet"), nsmap=PREFIXES)
     _parameter_set(root, complete_parameter_units(parameter_set))
     return _serialize(root)
@@ -227,6 +234,9 @@ def _parameter_set(element: etree._Element, parameter_set: ParameterSet) -> None
 
 
 def _parameter(element: etree._Element, parameter: Parameter) -> None:
+    if parameter.type == "Enumeration" and not isinstance(parameter.value, str):  # SSP: the item's name
+        raise SspError([Problem(parameter.name, parameter.line, f"an Enumeration value is the name of its item, "
+                                f"got {parameter.value!r}; bind the item's value as an Integer instead")])
     element.set("name", parameter.name)
     value = etree.SubElement(element, q("ssv", parameter.type))
     _attributes(value, value=_text(parameter.value), unit=parameter.unit if parameter.type == "Real" else None)
