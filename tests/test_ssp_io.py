@@ -1,6 +1,7 @@
 """wcfmi.ssp on a tiny valid system (a gain and an integrator in a loop): validate, round trip, libcosimpy,
 and the semantic refusals of broken variants of it, each naming its file and line."""
 
+import math
 import zipfile
 from dataclasses import replace
 from pathlib import Path
@@ -407,7 +408,7 @@ def test_connectors_of_every_type_are_valid_ssp():
 
     connectors = tuple(Connector(f"u_{kind}", "input", kind, "rad" if kind == "Real" else None,
                                  enumeration="Colors" if kind == "Enumeration" else None)
-                       for kind in ("Real", "Integer", "Boolean", "String", "Enumeration", "Binary"))
+                       for kind in ("Real", "Integer", "Boolean", "String", "Enumeration"))
     system = System("types", elements=(Component("types", "resources/Types.fmu", connectors=connectors),))
     document = etree.ElementTree(etree.fromstring(ssd_bytes(system)))
     assert schema_problems(document, "SystemStructure.ssd") == []
@@ -416,3 +417,52 @@ def test_connectors_of_every_type_are_valid_ssp():
                                                    connectors=(Connector("u_e", "input", "Enumeration"),)),))
     with pytest.raises(SspError, match="enumeration type"):
         ssd_bytes(nameless)
+    binary = replace(system, elements=(Component("types", "resources/Types.fmu",
+                                                 connectors=(Connector("u_x", "input", "Binary"),)),))
+    with pytest.raises(SspError, match=r"connector type 'Binary': wcfmi writes the FMI 2\.0 types"):
+        ssd_bytes(binary)  # the reader refuses it: what the writer writes, the reader reads
+
+
+def every_type() -> System:
+    """A system with a connector and a parameter (inline and in an .ssv) of every type the writer writes."""
+    kinds = ("Real", "Integer", "Boolean", "String", "Enumeration")
+    connectors = (*(Connector(f"u_{k}", "input", k, "rad" if k == "Real" else None,
+                              enumeration="Colors" if k == "Enumeration" else None) for k in kinds),
+                  Connector("y", "output", None, description="typed by the FMU"))
+    values = (Parameter("p_Real", 1.5, "Real", "rad"), Parameter("p_inf", -math.inf, "Real"),
+              Parameter("p_tiny", 5e-324, "Real"), Parameter("p_Integer", -2147483648, "Integer"),
+              Parameter("p_Boolean", True, "Boolean"), Parameter("p_false", False, "Boolean"),
+              Parameter("p_String", "x < y & \"z\" ü", "String"), Parameter("p_empty", "", "String"),
+              Parameter("p_Enumeration", "blue", "Enumeration"))
+    component = Component("types", "resources/Types.fmu", connectors=connectors, parameter_bindings=(
+        ParameterBinding(ParameterSet("inline", values)),
+        ParameterBinding(ParameterSet("file", values, description="every type"), source="resources/types.ssv")))
+    return System("types", elements=(component,), connectors=connectors[:1],
+                  parameter_bindings=(ParameterBinding(ParameterSet("system", values), prefix="types."),),
+                  default_experiment=DefaultExperiment(0.0, 1.0, 0.1))
+
+
+def test_every_type_the_writer_writes_is_read_back_equal(tmp_path):
+    """SSD connectors and SSV values of every type, inline and in a file: read back equal (issue 22, item 5)."""
+    from wcfmi.ssp.package import open_package
+    from wcfmi.ssp.read import read_system
+
+    system = every_type()
+    for destination in (tmp_path / "pkg", tmp_path / "pkg.ssp"):
+        write_ssp(destination, [system])
+        with open_package(destination) as package:
+            read, problems = read_system(package, "SystemStructure.ssd")
+        assert problems == []
+        assert read == system.with_declared_units()
+        component = read.component("types")
+        assert component.connector("u_Enumeration").enumeration == "Colors"
+        assert [p.value for p in component.parameter_bindings[1].parameter_set.parameters] == [
+            p.value for p in system.elements[0].parameter_bindings[1].parameter_set.parameters]
+        assert ssd_bytes(read) == ssd_bytes(system)
+
+
+def test_an_enumeration_value_is_its_item_name():
+    with pytest.raises(SspError, match="an Enumeration value is the name of its item, got 3"):
+        ssv_bytes(ParameterSet("s", (Parameter("e", 3, "Enumeration"),)))
+    with pytest.raises(SspError, match="parameter type 'Binary'"):
+        ssv_bytes(ParameterSet("s", (Parameter("b", "00ff", "Binary"),)))

@@ -43,6 +43,8 @@ StrPath = str | PathLike[str]
 
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 _EXPONENTS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+_TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration")
+"""The types written: FMI 2.0's, which :mod:`wcfmi.ssp.read` reads back (not SSP's Binary, which it refuses)."""
 
 
 def ssd_bytes(system: System) -> bytes:
@@ -53,8 +55,8 @@ def ssd_bytes(system: System) -> bytes:
     KeyError
         A unit is used that is neither in ``system.units`` nor in :data:`wcfmi.units.UNITS`.
     SspError
-        An Enumeration connector without the name of its enumeration type, or an Enumeration value that is
-        not its item's name.
+        A connector or value of a type not in FMI 2.0 (Binary), an Enumeration connector without the name of
+        its enumeration type, or an Enumeration value that is not its item's name.
     """
     system = system.with_declared_units()
     root = etree.Element(q("ssd", "SystemStructureDescription"), nsmap=PREFIXES)
@@ -72,7 +74,7 @@ def ssv_bytes(parameter_set: ParameterSet) -> bytes:
     Raises
     ------
     SspError
-        An Enumeration value that is not its item's name (a ``str``).
+        A value of a type not in FMI 2.0 (Binary), or an Enumeration value that is not its item's name (a ``str``).
     """
     root = etree.Element(q("ssv", "ParameterSet"), nsmap=PREFIXES)
     _parameter_set(root, complete_parameter_units(parameter_set))
@@ -198,6 +200,9 @@ def _connectors(parent: etree._Element, connectors: tuple[Connector, ...]) -> No
     for connector in connectors:
         element = etree.SubElement(container, q("ssd", "Connector"))
         _attributes(element, name=connector.name, kind=connector.kind, description=connector.description)
+        if connector.type not in (None, *_TYPES):
+            raise SspError([Problem(connector.name, connector.line, f"connector type {connector.type!r}: wcfmi "
+                                    f"writes the FMI 2.0 types {', '.join(_TYPES)} (what it reads and runs)")])
         if connector.type == "Enumeration":
             if not connector.enumeration:  # SSP 1.0 requires the enumeration type's name
                 raise SspError([Problem(connector.name, connector.line, "an Enumeration connector needs the name of "
@@ -234,6 +239,9 @@ def _parameter_set(element: etree._Element, parameter_set: ParameterSet) -> None
 
 
 def _parameter(element: etree._Element, parameter: Parameter) -> None:
+    if parameter.type not in _TYPES:
+        raise SspError([Problem(parameter.name, parameter.line, f"parameter type {parameter.type!r}: wcfmi "
+                                f"writes the FMI 2.0 types {', '.join(_TYPES)} (what it reads and runs)")])
     if parameter.type == "Enumeration" and not isinstance(parameter.value, str):  # SSP: the item's name
         raise SspError([Problem(parameter.name, parameter.line, f"an Enumeration value is the name of its item, "
                                 f"got {parameter.value!r}; bind the item's value as an Integer instead")])
