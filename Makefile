@@ -37,15 +37,10 @@ lint: $(BIN)/.installed
 test: lint
 	$(BIN)/pytest
 
+# Every benchmark, its output written into docs/performance.md beside its command (bench/report.py; `python
+# bench/report.py NAME` reruns one).
 bench: $(BIN)/.installed
-	$(BIN)/python bench/bench_models.py
-	$(BIN)/python bench/bench_fmus.py
-	$(BIN)/python bench/bench_native.py
-	$(BIN)/python bench/bench_master.py
-	$(BIN)/python bench/bench_sweep.py
-	$(BIN)/python bench/bench_view.py
-	$(BIN)/python bench/bench_drive.py
-	$(BIN)/python bench/bench_startup.py
+	$(BIN)/python bench/report.py
 
 # After a deliberate upgrade: re-pin the runtime and test packages to what this venv has now (the build's pip,
 # setuptools and wheel lines are kept as they are; edit them by hand), then run make test and commit constraints.txt.

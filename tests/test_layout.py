@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import ast
 import builtins
+import re
 from collections.abc import Iterator
 from functools import cache
 from pathlib import Path
@@ -191,3 +192,42 @@ def test_the_errors_that_replaced_built_ins_are_both(tmp_path: Path) -> None:
     with pytest.raises(RecordingError, match=r"bad\.csv: the first column must be 'time'") as result:
         Result.from_csv(bad)
     assert isinstance(result.value, ValueError)
+
+
+ROOT = SRC.parent
+DOC_REFERENCE = re.compile(r"(?P<file>[\w/.-]*\b[\w-]+\.md)\b"
+                           r"(?:[,;]? ?(?:\"(?P<section>[^\"]+)\"|§ ?(?P<number>\d+)))?")
+"""A document cited in the code: ``docs/models.md``, ``models.md §3``, ``(architecture.md, "The real drive ...")``."""
+
+
+def cited_documents() -> Iterator[tuple[str, re.Match[str]]]:
+    for path in [*sources(), *sorted((ROOT / "fmus").glob("*.py")), *sorted((ROOT / "bench").glob("*.py"))]:
+        for number, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
+            for match in DOC_REFERENCE.finditer(line):
+                yield f"{path.relative_to(ROOT)}:{number}", match
+
+
+def document(name: str) -> Path | None:
+    """The repository's file a citation names: as written from the root, else under docs/."""
+    for candidate in (ROOT / name, ROOT / "docs" / Path(name).name):
+        if candidate.is_file():
+            return candidate
+    return None
+
+
+def test_every_document_the_code_cites_exists_with_its_section() -> None:
+    """A docstring's reference resolves: the file is in the repository, a quoted section or § one of its headings."""
+    unresolved = []
+    for where, match in cited_documents():
+        found = document(match["file"])
+        if found is None:
+            unresolved.append(f"{where}: {match['file']} is not in the repository")
+            continue
+        lines = found.read_text(encoding="utf-8").splitlines()
+        headings = [line.lstrip("#").strip() for line in lines if line.startswith("#")]
+        # a section is a heading or a paragraph that begins with its name (models.md's "Time across masters **[E]**")
+        if match["section"] and not any(line.lstrip("# ").startswith(match["section"]) for line in lines):
+            unresolved.append(f"{where}: {match['file']} has no section {match['section']!r}")
+        if match["number"] and not any(h.startswith(f"{match['number']}.") for h in headings):
+            unresolved.append(f"{where}: {match['file']} has no section §{match['number']}")
+    assert unresolved == []

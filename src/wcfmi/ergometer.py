@@ -1,6 +1,6 @@
 """The haptic ergometer wired together directly in Python: the reference every co-simulation is checked against.
 
-The loop (DESIGN.md; models.md §3): the user's hand moments act on the real wheels (motor plant) and, through
+The loop (models.md §3): the user's hand moments act on the real wheels (motor plant) and, through
 the biofeedback, on the virtual chair; the chair's wheel speeds ω* go through the compensator to the drive
 whose wheels the user feels. The caster estimator closes the chair's loop on its casters.
 

@@ -3,7 +3,7 @@
 One policy for the master and the CAN drive. Deadlines are absolute, ``t_k = t0 + k h / factor`` from an integer
 counter (never "sleep h after each step", which drifts). Sleeping straight to a deadline wakes ≈ 0.1 ms late
 here; :class:`RealTime` sleeps to ``spin`` (200 µs) before it and spins the rest (the hybrid wait), ≈ 0.1 µs
-late at the median (DESIGN.md, "The real drive over CAN"). The spin holds the GIL, so the CAN receive threads
+late at the median (architecture.md, "The real drive over CAN"). The spin holds the GIL, so the CAN receive threads
 (and an in-process simulated drive) wait at most ``spin`` for it.
 
 Statistics (:class:`Lateness`) are incremental: a fixed-bin histogram of each cycle's lateness after its

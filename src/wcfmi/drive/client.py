@@ -1,6 +1,6 @@
 """The CAN drive component: a CiA 402 drive pair in the motor plant's place, under a safety supervisor.
 
-Layering (DESIGN.md, "The real drive over CAN"): a python-can bus from an explicit :class:`BusConfig` →
+Layering (architecture.md, "The real drive over CAN"): a python-can bus from an explicit :class:`BusConfig` →
 canopen for NMT, SDO configuration with read-back, PDO maps, EMCY and heartbeats → our own cyclic exchange
 and safety supervisor → the connectors of :class:`~wcfmi.models.motor.MotorPlant`.
 

@@ -4,7 +4,7 @@ A thin FMU script names the model and its parameter class; everything else follo
 (:attr:`~wcfmi.models.base.Model.INPUTS`, :attr:`~wcfmi.models.base.Model.OUTPUTS`, the parameter fields and
 their metadata), so a variable is declared once, with unit, description, start and bounds.
 
-How pythonfmu 0.7.0 behaves and what this class does about it (``docs``: DESIGN.md, "Choices already measured"):
+How pythonfmu 0.7.0 behaves and what this class does about it (docs/architecture.md, "Choices already measured"):
 
 - A Python exception that escapes any method the binary calls becomes ``fmi2Fatal``, and the binary has then
   already released the instance, so a later ``fmi2FreeInstance`` releases it again and corrupts the host's heap.

@@ -25,7 +25,8 @@ sub-step at its start. The stiff hand-wheel loop is closed here, not through the
 
 Transport delay: the command given at step k acts over step k + 1 (``delay_cycles = 1``), as a CiA 402
 drive in cyclic synchronous velocity mode applies the target received before SYNC k at SYNC k + 1 — the real
-drive behind the same connectors (DESIGN.md) has that delay, one communication step whatever the step.
+drive behind the same connectors has that delay, one communication step whatever the step
+(docs/architecture.md, "The real drive over CAN").
 
 Measurement: the encoder counts N_enc per motor revolution, q = 2π/(N_enc n) rad at the wheel; the reported
 angle is q·⌊θ/q⌋ and the reported speed the count difference over the drive's velocity sample T_vel, i.e.
