@@ -5,9 +5,10 @@ Run ``python ssp/generate.py`` after changing an FMU's variables or a parameter 
 - ``SystemStructure.ssd``: the haptic ergometer with the simulated motor plant, wired exactly as
   :data:`wcfmi.ergometer.CONNECTIONS` (so the master can be checked against the direct-wired reference);
 - ``Overground.ssd``: user → biofeedback → wheelchair ⇄ caster estimator, the user reading the chair's wheels;
-- ``RealDrive.ssd``: the ergometer with the real drive over CAN in the plant's place: the same system, its
-  ``plant`` component annotated ``<wcfmi:Substitute kind="can-drive"/>`` (:mod:`wcfmi.cli.run` puts the
-  drive there; the ``MotorPlant`` FMU stays its source, as SSP wants an FMU);
+- ``RealDrive.ssd``: the ergometer with the real drive over CAN in the plant's place: the same system,
+  annotated ``<wcfmi:Substitute component="plant" kind="can-drive"/>`` in the system's annotations (where
+  OMSimulator accepts it; :mod:`wcfmi.cli.run` puts the drive there; the ``MotorPlant`` FMU stays the plant's
+  source, as SSP wants an FMU);
 - ``Estimator.ssd``: recorded pushes (the ``User`` FMU in playback) → wheelchair → caster estimator on the
   wheel angles (``feed = angle``);
 - ``resources/*.ssv``: component-level parameter sets (libcosim applies those only): the default adult user,
@@ -192,9 +193,7 @@ def ergometer_system(fmus: dict[str, FmuInterface], found: dict[str, ParameterSe
 def real_drive_system(fmus: dict[str, FmuInterface], found: dict[str, ParameterSet]) -> System:
     """The ergometer with the CAN drive in the plant's place (RealDrive.ssd); nothing else changes."""
     simulated = ergometer_system(fmus, found)
-    elements = tuple(dataclasses.replace(c, annotations=(can_drive_annotation(),)) if c.name == "plant" else c
-                     for c in simulated.elements)
-    return dataclasses.replace(simulated, elements=elements, variant="RealDrive.ssd",
+    return dataclasses.replace(simulated, annotations=(can_drive_annotation("plant"),), variant="RealDrive.ssd",
                                description="Haptic wheelchair ergometer on the real drives: the motor plant is "
                                            "the CiA 402 drive pair over CAN (wcfmi run --variant RealDrive)",
                                structure_name="ergometer_real_drive")

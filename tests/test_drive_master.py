@@ -28,7 +28,7 @@ from wcfmi.master import Overrides, Recorder, open_system  # noqa: E402
 from wcfmi.models.motor import MotorParams  # noqa: E402
 from wcfmi.results import Result  # noqa: E402
 from wcfmi.ssp import load, validate  # noqa: E402
-from wcfmi.ssp.vendor import is_can_drive  # noqa: E402
+from wcfmi.ssp.vendor import can_drive_components  # noqa: E402
 
 STOP, H = 2.0, 1e-3
 REPLAYED = ("omega_L", "omega_R", "theta_L", "theta_R", "tau_m_L", "tau_m_R")
@@ -67,8 +67,8 @@ def test_real_drive_variant_validates_and_runs_on_the_drive(ssp_dir: Path, tmp_p
                                                             capsys: pytest.CaptureFixture[str]) -> None:
     assert validate(ssp_dir, "RealDrive") == []
     system = load(ssp_dir, "RealDrive")
-    assert [c.name for c in system.elements if is_can_drive(c.annotations)] == ["plant"]
-    assert not any(is_can_drive(c.annotations) for c in load(ssp_dir).elements)
+    assert can_drive_components(system.annotations) == ["plant"]
+    assert can_drive_components(load(ssp_dir).annotations) == []
     assert run_cli(ssp_dir, tmp_path, "--variant", "RealDrive", "--simulated-drive") == 0
     printed = capsys.readouterr().out
     assert "ergometer_real_drive" in printed

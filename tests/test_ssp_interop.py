@@ -12,6 +12,10 @@ the issue reports. libcosim runs through libcosimpy.
 
 from __future__ import annotations
 
+import dataclasses
+import re
+import subprocess
+import sys
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -23,9 +27,15 @@ from conftest import needs
 
 needs("fmpy")
 
+from wcfmi.errors import SspError  # noqa: E402
 from wcfmi.ssp import (  # noqa: E402
+    Annotation,
     Component,
+    Connection,
     Connector,
+    DefaultExperiment,
+    FmuInterface,
+    FmuVariable,
     Parameter,
     ParameterBinding,
     ParameterSet,
@@ -34,15 +44,17 @@ from wcfmi.ssp import (  # noqa: E402
     load,
     omsimulator_problems,
     read_fmu_interface,
+    ssd_bytes,
     ssv_bytes,
     variants,
 )
-from wcfmi.ssp.xmlsafe import schema_problems  # noqa: E402
+from wcfmi.ssp.vendor import OSP_TYPE, WCFMI_TYPE, can_drive_annotation, can_drive_components  # noqa: E402
+from wcfmi.ssp.xmlsafe import OSP, WCFMI, schema_problems  # noqa: E402
 
 VARIANTS = ("SystemStructure", "Overground", "RealDrive", "Estimator")
 
 
-def interfaces(folder: Path, system: System) -> dict[str, object]:
+def interfaces(folder: Path, system: System) -> dict[str, FmuInterface]:
     found = {}
     for component in system.elements:
         with (folder / component.source).open("rb") as stream:
@@ -74,13 +86,232 @@ def test_omsimulator_problems_are_the_three_the_issue_met() -> None:
                       parameter_bindings=(ParameterBinding(ParameterSet("chair", (
                           Parameter("model", "WSC", "String"), Parameter("m", 90.0, "Real", "kg"),
                           Parameter("dynamics", 1, "Integer"))), source="resources/chair.ssv"),))
-    system = System("ergometer", elements=(chair,), structure_name="ergometer-simulated-plant")
+    system = System("ergometer", elements=(chair,), structure_name="ergometer-simulated-plant",
+                    default_experiment=DefaultExperiment(0.0, 1.0, 1e-3))
     assert [p.message for p in omsimulator_problems(system)] == [
         "OMSimulator needs identifiers: SSD name 'ergometer-simulated-plant' is not one",
         "OMSimulator needs identifiers: connector of 'chair' name 'v-x' is not one",
         "OMSimulator takes parameter name 'model' for a path element: rename it",
         "OMSimulator binds no String parameter ('model'): use Real, Integer or Boolean",
     ]
+
+
+# --- issue 21 item 3: one small system per rule of OMSimulator's and libcosim's importers --------------------
+
+OLD_SUBSTITUTE = Annotation(WCFMI_TYPE, f'<wcfmi:Substitute xmlns:wcfmi="{WCFMI}" kind="can-drive"/>')
+"""RealDrive's substitution as it was: inside the plant component, where OMSimulator aborts on it."""
+
+
+def clean(*components: Component, connections: tuple[Connection, ...] = (),
+          annotations: tuple[Annotation, ...] = ()) -> System:
+    """A system that both tools accept, but for what its parts add: a step size, components bound and typed."""
+    return System("ergometer", elements=components or (Component("chair", "resources/Wheelchair.fmu",
+                                                                  connectors=(Connector("v", "output"),)),),
+                  connections=connections, annotations=annotations,
+                  default_experiment=DefaultExperiment(0.0, 1.0, 1e-3))
+
+
+def chair(*connectors: Connector, bindings: tuple[ParameterBinding, ...] = (),
+          annotations: tuple[Annotation, ...] = ()) -> Component:
+    return Component("chair", "resources/Wheelchair.fmu", connectors=connectors, parameter_bindings=bindings,
+                     annotations=annotations)
+
+
+def bound(*parameters: Parameter, prefix: str = "") -> ParameterBinding:
+    return ParameterBinding(ParameterSet("chair", parameters), prefix=prefix)  # inline: the SSD is all there is
+
+
+def with_experiment_annotation(system: System, annotation: Annotation) -> System:
+    experiment = system.default_experiment
+    assert experiment is not None
+    return dataclasses.replace(system, default_experiment=dataclasses.replace(experiment, annotations=(annotation,)))
+
+
+def with_old_substitute(system: System) -> System:
+    """``system`` with the CAN drive's substitution inside the plant component, as RealDrive.ssd had it."""
+    elements = tuple(dataclasses.replace(c, annotations=(OLD_SUBSTITUTE,)) if c.name == "plant" else c
+                     for c in system.elements)
+    return dataclasses.replace(system, elements=elements, annotations=())
+
+
+USER = Component("user", "resources/User.fmu", connectors=(Connector("M_L", "output", "Real", "N.m"),
+                                                           Connector("source", "output", "Integer")))
+OMSIMULATOR_RULES = {
+    "component annotation": (clean(chair(Connector("v", "output"), annotations=(OLD_SUBSTITUTE,))),
+                             "OMSimulator aborts on annotations inside a component ('chair', type 'org.wcfmi')"),
+    "String connector": (clean(chair(Connector("label", "output", "String"))),
+                         "OMSimulator 3.0 aborts on String connectors (connector of 'chair' 'label')"),
+    "Binary connector": (clean(chair(Connector("blob", "output", "Binary"))),
+                         "OMSimulator 3.0 aborts on Binary connectors (connector of 'chair' 'blob')"),
+    "Enumeration connector": (clean(chair(Connector("dynamics", "input", "Enumeration", enumeration="Dynamics"))),
+                              "OMSimulator connects Real, Integer and Boolean values only"),
+    "untyped connector": (clean(chair(Connector("v", "output", None))),
+                          "OMSimulator needs the type of connector of 'chair' 'v'"),
+    "inout connector": (clean(chair(Connector("v", "inout"))), "OMSimulator imports no inout connector"),
+    "types differ across a connection": (
+        clean(USER, chair(Connector("M_L", "input", "Real", "N.m"), Connector("feed", "input", "Real")),
+              connections=(Connection("user", "M_L", "chair", "M_L"), Connection("user", "source", "chair", "feed"))),
+        "OMSimulator refuses a connection between types Integer and Real"),
+    "String binding": (clean(chair(Connector("v", "output"), bindings=(bound(Parameter("label", "x", "String")),))),
+                       "OMSimulator binds no String parameter ('label')"),
+    "Enumeration binding": (clean(chair(Connector("v", "output"),
+                                        bindings=(bound(Parameter("dynamics", "WSC", "Enumeration")),))),
+                            "OMSimulator binds no Enumeration parameter ('dynamics')"),
+    "no step size": (System("ergometer", elements=(chair(Connector("v", "output")),)),
+                     "OMSimulator types the system from the oms:FixedStepMaster of its first annotation"),
+}
+
+
+def test_the_clean_system_of_the_rules_is_clean_for_both_tools() -> None:
+    # The base every rule below breaks: without it, a rule's test could pass on another rule's problem.
+    system = clean(USER, chair(Connector("M_L", "input", "Real", "N.m"), Connector("feed", "input", "Integer"),
+                               bindings=(bound(Parameter("dynamics", 1, "Integer")),)),
+                   connections=(Connection("user", "M_L", "chair", "M_L"),
+                                Connection("user", "source", "chair", "feed")),
+                   annotations=(can_drive_annotation("chair"),))
+    assert omsimulator_problems(system) == [] and libcosim_problems(system) == []
+
+
+@pytest.mark.parametrize("rule", OMSIMULATOR_RULES)
+def test_each_omsimulator_rule_catches_exactly_what_breaks_it(rule: str) -> None:
+    system, expected = OMSIMULATOR_RULES[rule]
+    messages = [p.message for p in omsimulator_problems(system)]
+    assert len(messages) == 1 and messages[0].startswith(expected), messages
+
+
+def test_integer_to_enumeration_is_the_one_mixed_connection_omsimulator_takes() -> None:
+    # System::addConnection allows Integer <-> Enumeration; the Enumeration connector itself is still reported.
+    system = clean(USER, chair(Connector("feed", "input", "Enumeration", enumeration="Feed")),
+                   connections=(Connection("user", "source", "chair", "feed"),))
+    assert [p.message.split(" (")[0] for p in omsimulator_problems(system)] == [
+        "OMSimulator connects Real, Integer and Boolean values only in its 3.0 co-simulation master"]
+
+
+def enumeration_fmu() -> dict[str, FmuInterface]:
+    return {"chair": FmuInterface("Wheelchair.fmu", {
+        "dynamics": FmuVariable("dynamics", "input", "discrete", "Enumeration", items=(("WSL", 0), ("WSC", 1))),
+        "M_L": FmuVariable("M_L", "input", "continuous", "Real", "N.m")})}
+
+
+LIBCOSIM_RULES = {
+    "no components": (System("ergometer", default_experiment=DefaultExperiment(0.0, 1.0, 1e-3)), None,
+                      "libcosim needs at least one component (ssd:Elements)"),
+    "untyped connector": (clean(chair(Connector("v", "output", None))), None,
+                          "libcosim needs the type of connector chair.v"),
+    "Enumeration connector": (clean(chair(Connector("dynamics", "input", "Enumeration", enumeration="Dynamics"))),
+                              None, "libcosim aborts on Enumeration connectors (connector chair.dynamics)"),
+    "Binary connector": (clean(chair(Connector("blob", "output", "Binary"))), None,
+                         "libcosim aborts on Binary connectors"),
+    "Enumeration value in a later binding": (
+        clean(chair(Connector("v", "output"), bindings=(bound(Parameter("m", 90.0, "Real", "kg")),
+                                                        bound(Parameter("dynamics", "WSC", "Enumeration"))))),
+        None, ("libcosim applies only the first parameter binding of 'chair'",  # and parses every one
+               "libcosim aborts on Enumeration values (chair.dynamics)")),
+    "prefixed binding": (clean(chair(Connector("v", "output"), bindings=(bound(Parameter("m", 90.0, "Real"),
+                                                                               prefix="chair."),))),
+                         None, "libcosim ignores the binding's prefix 'chair.' of 'chair'"),
+    "OSP annotation not a fixed-step algorithm": (
+        with_experiment_annotation(clean(), Annotation(OSP_TYPE, f'<osp:Algorithm xmlns:osp="{OSP}">'
+                                                                 "<osp:VariableStepAlgorithm/></osp:Algorithm>")),
+        None, "libcosim reads a com.opensimulationplatform annotation of the DefaultExperiment"),
+    "connection to an Enumeration variable": (
+        clean(USER, chair(Connector("dynamics", "input", "Integer")),
+              connections=(Connection("user", "source", "chair", "dynamics"),)),
+        enumeration_fmu(), "libcosim drops Enumeration variables: the connection to chair.dynamics fails to load"),
+}
+
+
+@pytest.mark.parametrize("rule", LIBCOSIM_RULES)
+def test_each_libcosim_rule_catches_exactly_what_breaks_it(rule: str) -> None:
+    system, fmus, expected = LIBCOSIM_RULES[rule]
+    messages = [p.message for p in libcosim_problems(system, fmus)]
+    starts = (expected,) if isinstance(expected, str) else expected
+    assert len(messages) == len(starts) and all(m.startswith(e) for m, e in zip(messages, starts, strict=True)), \
+        messages
+
+
+# What libcosim itself does with each refused system, written by our writer beside an FMU that is not there: its
+# parser reads the whole SSD before it looks for an FMU, so "no such FMU" means the SSD passed.
+LIBCOSIM_LOAD = """
+import sys
+from libcosimpy.CosimExecution import CosimExecution
+from libcosimpy._internal import get_last_error_message
+try:
+    CosimExecution.from_ssp_file(sys.argv[1])
+except AssertionError:
+    print("refused:", get_last_error_message())
+"""
+LIBCOSIM_DOES = {
+    "untyped connector": "refused: A valid connector type was not found!",
+    "Enumeration connector": "aborted: ssp_parser.cpp: Internal error: Don't know how to handle Enumeration type!",
+    "Binary connector": "aborted: ssp_parser.cpp: Internal error: Don't know how to handle Binary type!",
+    "Enumeration value in a later binding": "aborted: ssp_parser.cpp: Internal error",
+    "OSP annotation not a fixed-step algorithm": "refused: Unknown algorithm: osp:VariableStepAlgorithm",
+    "no components": "refused: No such node (ssd:Elements)",
+}
+
+
+def libcosim_does(system: System, folder: Path) -> str:
+    """Load ``system`` in libcosim (its own process: it may abort); what happened, in one line."""
+    ssd = folder / "SystemStructure.ssd"
+    ssd.write_bytes(ssd_bytes(system))
+    done = subprocess.run([sys.executable, "-c", LIBCOSIM_LOAD, str(ssd)], capture_output=True, text=True,
+                          timeout=60, check=False)
+    if done.returncode != 0:
+        panic = re.search(r"(ssp_parser\.cpp):\d+: (.*)", done.stderr)
+        return f"aborted: {panic[1]}: {panic[2]}" if panic else f"aborted ({done.returncode}): {done.stderr[-300:]}"
+    return done.stdout.strip().splitlines()[-1]  # after libcosim's own log lines
+
+
+@pytest.mark.parametrize("rule", LIBCOSIM_DOES)
+def test_libcosimpy_refuses_or_aborts_on_what_each_libcosim_rule_reports(rule: str, tmp_path: Path) -> None:
+    needs("libcosimpy")
+    system, _, _ = LIBCOSIM_RULES[rule]
+    assert libcosim_does(system, tmp_path) == LIBCOSIM_DOES[rule]
+
+
+def test_libcosimpy_passes_the_clean_system_to_its_fmu_lookup(tmp_path: Path) -> None:
+    needs("libcosimpy")
+    outcome = libcosim_does(clean(chair(Connector("v", "output"), bindings=(bound(Parameter("m", 90.0, "Real")),))),
+                            tmp_path)
+    assert outcome.startswith("refused: ZIP file error") and "Wheelchair.fmu" in outcome, outcome
+
+
+def test_realdrive_substitutes_from_the_system_where_omsimulator_ignores_it(ssp_dir: Path) -> None:
+    # Issue 21: the plant's component-level <wcfmi:Substitute> aborted OMSimulator 3.0 (exit 134) while
+    # omsimulator_problems returned [] for it. Now the system's annotations name the plant, after OMSimulator's
+    # own (it reads the first only), and the old form is caught.
+    system = load(ssp_dir, "RealDrive.ssd")
+    assert can_drive_components(system.annotations) == ["plant"]
+    assert all(not c.annotations for c in system.elements)
+    text = (ssp_dir / "RealDrive.ssd").read_text(encoding="utf-8")
+    system_annotations = text[text.index("</ssd:Connections>"):text.index("</ssd:System>")]
+    assert system_annotations.index('type="org.openmodelica"') < system_annotations.index('type="org.wcfmi"')
+    assert omsimulator_problems(system) == []
+    old = with_old_substitute(system)
+    assert [p.message.split(":")[0] for p in omsimulator_problems(old)] == [
+        "OMSimulator aborts on annotations inside a component ('plant', type 'org.wcfmi')"]
+
+
+def test_the_old_component_level_substitute_is_one_clear_line_when_read(ssp_copy: Path) -> None:
+    (ssp_copy / "RealDrive.ssd").write_bytes(ssd_bytes(with_old_substitute(load(ssp_copy, "RealDrive.ssd"))))
+    with pytest.raises(SspError) as raised:
+        load(ssp_copy, "RealDrive.ssd")
+    assert [p.message for p in raised.value.problems] == [
+        "a component's org.wcfmi annotation belongs in the system's ssd:Annotations, naming the component "
+        "(<wcfmi:Substitute component='NAME' kind='can-drive'/>): OMSimulator aborts on annotations inside a "
+        "component"]
+
+
+def test_a_substitute_naming_no_component_is_refused(ssp_copy: Path) -> None:
+    path = ssp_copy / "RealDrive.ssd"
+    path.write_text(path.read_text(encoding="utf-8").replace('component="plant"', 'component="motor"'),
+                    encoding="utf-8")
+    with pytest.raises(SspError) as raised:
+        load(ssp_copy, "RealDrive.ssd")
+    assert [p.message for p in raised.value.problems] == [
+        'the org.wcfmi system annotation must be one <wcfmi:Substitute component="NAME" kind="can-drive"/> '
+        "naming a component of the system"]
 
 
 def test_selectors_are_bound_as_the_integer_value_of_their_item(ssp_dir: Path) -> None:

@@ -5,7 +5,7 @@ parsed arguments returning the exit code; errors derived from :class:`wcfmi.erro
 the caller (``wcfmi.cli.main`` prints them and exits 2).
 
 The real drive: ``run --plant can --can-interface I --can-channel C [--bitrate B]`` (or ``--variant RealDrive``,
-whose ``plant`` carries :func:`wcfmi.ssp.vendor.can_drive_annotation`) puts a
+whose system annotation :func:`wcfmi.ssp.vendor.can_drive_annotation` names the ``plant``) puts a
 :class:`~wcfmi.drive.component.DriveComponent` in the ``plant`` FMU's place through
 ``open_system(substitutes=...)``; nothing else in the system changes.
 ``--simulated-drive`` starts the simulated CiA 402 drive on an in-process ``virtual`` bus instead (the hand
@@ -175,14 +175,14 @@ def _run_system(args: argparse.Namespace, signals: StopSignals) -> int:
     from wcfmi.cli.ssp import load_system
     from wcfmi.master import Overrides
     from wcfmi.master.system import REPO_SSP, fmu_system, read_parameter_set
-    from wcfmi.ssp.vendor import is_can_drive
+    from wcfmi.ssp.vendor import can_drive_components
 
     path = Path(args.ssp) if args.ssp else REPO_SSP
     overrides = Overrides([(comp, read_parameter_set(file)) for comp, file in args.parameter_set],
                           dict(args.param))
     system = fmu_system(path) if path.suffix.lower() == ".fmu" else load_system(path, args.variant,
                                                                                    native=args.native)
-    plants = [c.name for c in system.elements if is_can_drive(c.annotations)]
+    plants = can_drive_components(system.annotations)
     if args.plant == "can" or (plants and args.plant != "fmu"):
         return _run_on_drive(args, path, overrides, system, plants or ["plant"], signals)
     if args.simulated_drive or args.can_interface or args.can_channel:

@@ -74,7 +74,7 @@ def describe_ssp(path: Path, variant: str | None = None) -> Iterator[str]:
     """Lines of ``wcfmi info SSP``: per variant, its experiment, components and bindings, connections, order."""
     from wcfmi.master.ordering import delayed, dependency_order
     from wcfmi.ssp import load, variants
-    from wcfmi.ssp.vendor import is_can_drive
+    from wcfmi.ssp.vendor import can_drive_components
 
     chosen = [variant] if variant else (variants(path) if path.suffix != ".ssd" else [path.name])
     for name in chosen:
@@ -84,9 +84,10 @@ def describe_ssp(path: Path, variant: str | None = None) -> Iterator[str]:
         if e is not None:
             yield (f"  experiment: {e.start_time:g} to {e.stop_time if e.stop_time is not None else '?'} s, "
                    f"step {e.step_size} s ({e.step_size_ns} ns), {e.algorithm}")
+        on_drive = can_drive_components(system.annotations)
         for c in system.elements:
             sets = ", ".join(b.source or f"inline {b.parameter_set.name!r}" for b in c.parameter_bindings)
-            drive = "  (run on the CAN drive: --plant can)" if is_can_drive(c.annotations) else ""
+            drive = "  (run on the CAN drive: --plant can)" if c.name in on_drive else ""
             yield f"  {c.name:<12} {c.source}" + (f"  parameters: {sets}" if sets else "") + drive
         edges = [(c.start_element or "", c.end_element or "") for c in system.connections]
         order = dependency_order([c.name for c in system.elements], edges)

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 
 from wcfmi.errors import Problem
 from wcfmi.ssp.model import Component, Connection, Connector, Parameter, ParameterBinding, System, Unit
+from wcfmi.ssp.vendor import OSP_TYPE
 from wcfmi.units import UNITS
 
 Dimension = tuple[float, ...]
@@ -73,75 +74,207 @@ def check_system(system: System, fmus: Mapping[str, FmuInterface]) -> list[Probl
 
 
 def libcosim_problems(system: System, fmus: Mapping[str, FmuInterface] | None = None) -> list[Problem]:
-    """Return what libcosim (as in libcosimpy 0.0.6) would refuse or silently ignore in a valid ``system``.
+    """Return what libcosim (as in libcosimpy 0.0.6) would refuse, abort on or silently ignore in a valid ``system``.
 
-    libcosim refuses connections to system connectors (it requires ``startElement`` and ``endElement``) and a
-    DefaultExperiment without its step-size annotation; it ignores system-level parameter bindings and every
-    binding of a component after the first; it takes a connection's start as the output. Given the FMUs'
-    interfaces by component (``fmus``), also that it drops every Enumeration variable of an FMU ("FMI 2.0
-    Enumeration variable type not supported"), so a binding of one leaves the FMU's start value.
+    The rules, from libcosim's ``src/cosim/ssp/ssp_parser.cpp`` (``ssp_parser``, ``parse_connector_type``,
+    ``parse_parameter_set``) and ``src/cosim/ssp/ssp_loader.cpp`` (``ssp_loader::load``, ``add_parameter_set``):
+
+    - a system without components is refused (``get_child("ssd:Elements")`` throws);
+    - a connector needs its type: without one, "A valid connector type was not found!"; an Enumeration or
+      Binary connector aborts the process (``COSIM_PANIC_M("Don't know how to handle Enumeration type!")``);
+    - every component binding is parsed, and an Enumeration or Binary value in any of them aborts the
+      process (``COSIM_PANIC``): bind a selector as the Integer of its item;
+    - connections to system connectors are refused (``startElement`` and ``endElement`` are required), and
+      the start is taken as the output;
+    - system-level bindings are never read, only the first binding of a component is applied, and a
+      binding's ``prefix`` is ignored (names are looked up as written, a miss only logged);
+    - the DefaultExperiment needs the step-size annotation, and a ``com.opensimulationplatform`` annotation
+      there must be ``osp:Algorithm/osp:FixedStepAlgorithm`` ("Unknown algorithm" otherwise).
+
+    Given the FMUs' interfaces by component (``fmus``), also that it drops every Enumeration variable of an FMU
+    ("FMI 2.0 Enumeration variable type not supported"): a binding of one leaves the FMU's start value, and a
+    connection to one fails to load.
     """
     file = system.file or system.variant
     outer = [c for c in system.connections if c.start_element is None or c.end_element is None]
     found = [Problem(file, c.line, "libcosim refuses connections to system connectors") for c in outer]
+    if not system.elements:
+        found.append(Problem(file, system.line, "libcosim needs at least one component (ssd:Elements)"))
     found += [Problem(file, c.line, "libcosim takes the start as the output: write this connection output first")
               for c in system.connections
               if c not in outer and _kind(system, c.start_element, c.start_connector) == "input"]
     found += [Problem(file, b.line, "libcosim ignores system-level parameter bindings: bind at component level")
               for b in system.parameter_bindings]
-    found += [Problem(file, b.line, f"libcosim applies only the first parameter binding of {c.name!r}")
-              for c in system.elements for b in c.parameter_bindings[1:]]
-    if system.default_experiment is None or system.default_experiment.step_size is None:
-        found.append(Problem(file, system.line, "libcosim needs a step size (or one given to from_ssp_file)"))
-    for c in system.elements:
-        fmu = (fmus or {}).get(c.name)
-        if fmu is None or not c.parameter_bindings:
-            continue
-        first = c.parameter_bindings[0].parameter_set
-        found += [Problem(first.file or file, p.line, f"libcosim drops Enumeration variables: {c.name}.{p.name} "
-                                                      "keeps the FMU's start value")
+    for component in system.elements:
+        found += _libcosim_component(component, file, (fmus or {}).get(component.name))
+    found += _libcosim_experiment(system, file)
+    if fmus:
+        found += [Problem(file, c.line, f"libcosim drops Enumeration variables: the connection to "
+                                        f"{element}.{name} fails to load")
+                  for c in system.connections if c not in outer
+                  for element, name in ((c.start_element, c.start_connector), (c.end_element, c.end_connector))
+                  if _fmu_type(fmus, element, name) == "Enumeration"]
+    return found
+
+
+def _libcosim_component(component: Component, file: str, fmu: FmuInterface | None) -> list[Problem]:
+    where = f"connector {component.name}.{{}}"
+    found = [Problem(file, c.line, f"libcosim needs the type of {where.format(c.name)} (ssc:Real, ssc:Integer, "
+                                   "ssc:Boolean or ssc:String)") for c in component.connectors if c.type is None]
+    found += [Problem(file, c.line, f"libcosim aborts on {c.type} connectors ({where.format(c.name)}): "
+                                    "leave the variable unconnected")
+              for c in component.connectors if c.type in ("Enumeration", "Binary")]
+    found += [Problem(file, b.line, f"libcosim applies only the first parameter binding of {component.name!r}")
+              for b in component.parameter_bindings[1:]]
+    found += [Problem(file, b.line, f"libcosim ignores the binding's prefix {b.prefix!r} of {component.name!r}: "
+                                    "write the full variable names")
+              for b in component.parameter_bindings if b.prefix]
+    for binding in component.parameter_bindings:
+        parameters = binding.parameter_set.parameters
+        where_set = binding.parameter_set.file or file
+        found += [Problem(where_set, p.line, f"libcosim aborts on {p.type} values ({component.name}.{p.name}): "
+                                             "bind it as the Integer of its item")
+                  for p in parameters if p.type in ("Enumeration", "Binary")]
+    if fmu is not None and component.parameter_bindings:
+        first = component.parameter_bindings[0].parameter_set
+        found += [Problem(first.file or file, p.line,
+                          f"libcosim drops Enumeration variables: {component.name}.{p.name} keeps the FMU's "
+                          "start value")
                   for p in first.parameters if p.name in fmu.variables and fmu.variables[p.name].type == "Enumeration"]
     return found
+
+
+def _libcosim_experiment(system: System, file: str) -> list[Problem]:
+    experiment = system.default_experiment
+    if experiment is None or experiment.step_size is None:
+        return [Problem(file, system.line, "libcosim needs a step size (or one given to from_ssp_file)")]
+    return [Problem(file, a.line, "libcosim reads a com.opensimulationplatform annotation of the DefaultExperiment "
+                                  "as osp:Algorithm/osp:FixedStepAlgorithm only (it refuses this one)")
+            for a in experiment.annotations if a.type == OSP_TYPE]
+
+
+def _fmu_type(fmus: Mapping[str, FmuInterface], element: str | None, name: str) -> str | None:
+    fmu = None if element is None else fmus.get(element)
+    variable = None if fmu is None else fmu.variables.get(name)
+    return None if variable is None else variable.type
 
 
 _IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 OMSIMULATOR_PATH_ELEMENTS = frozenset({"model"})
 """Names that OMSimulator 3.0's path resolution takes for a path element: a parameter named ``model`` makes it
 look for ``model.root.<component>.`` and crash."""
+_OMS_KINDS = ("input", "output", "parameter", "calculatedParameter")
+_OMS_VALUES = ("Real", "Integer", "Boolean")
 
 
 def omsimulator_problems(system: System) -> list[Problem]:
-    """Return what OMSimulator 3.0 would refuse in a valid ``system`` (as built from its public source).
+    """Return what OMSimulator 3.0 would refuse or abort on in a valid ``system``.
 
-    Its names must be identifiers (``[A-Za-z_][A-Za-z0-9_]*``: the SSD's name, the system's, every component's,
-    connector's and bound parameter's), its parameter importer binds Real, Integer and Boolean values only (no
-    String, no Enumeration: bind an Enumeration as the Integer of its item's value, which it sets, as its
-    variables count an Enumeration as an Integer), and no parameter or connector may be named like one of its
-    path elements (:data:`OMSIMULATOR_PATH_ELEMENTS`).
+    The rules, from OMSimulator's ``src/OMSimulatorLib`` (the 3.0 the issue ran, and the sources read):
+
+    - names must be identifiers (``[A-Za-z_][A-Za-z0-9_]*``: the SSD's, the system's, every component's,
+      connector's and bound parameter's): ``ComRef::isValidIdent`` in ``ComponentFMUCS::NewComponent``,
+      ``SystemWC::NewSystem`` and ``Model::addSystem``;
+    - no parameter or connector named like a path element (:data:`OMSIMULATOR_PATH_ELEMENTS`);
+    - a component holds only ``ssd:Connectors``, ``ssd:ElementGeometry`` and ``ssd:ParameterBindings``: any
+      ``ssd:Annotations`` there is "Wrong xml schema detected", and the component is dropped, which ends in
+      ``std::logic_error`` (``ComponentFMUCS.cpp``, ``NewComponent(const pugi::xml_node&, ...)``, the same in
+      ``ComponentFMUME.cpp``); wcfmi's own annotations go in the system's ``ssd:Annotations`` instead;
+    - a connector needs its type (``Connector::getTypeString``: "Failed to import ssd:Connector:type");
+      the 3.0 importer takes Real, Integer, Boolean and Enumeration connectors and kinds input, output,
+      parameter and calculatedParameter (``Connector::NewConnector``): a String connector is "Failed to
+      import connector ... with type String" and aborts the load (the Connector.cpp read here adds String:
+      a later version may take it), Binary and ``inout`` are refused;
+    - an Enumeration connector is looked up in ``ssd:Enumerations`` (``ComponentFMUCS.cpp``), and
+      ``SystemWC::updateInputs`` of the versions without its Enumeration case moves Real, Integer and
+      Boolean values only (an internal error at the first step): leave selectors unconnected and bind them;
+    - the two ends of a connection have one type, or Integer and Enumeration (``System::addConnection``:
+      "Type mismatch in connection");
+    - a parameter value is Real, Integer or Boolean (``Values::importStartValuesHelper``: "Unknown
+      ParameterBinding-type"; 3.0 binds no String, later sources do): bind an Enumeration as the Integer of
+      its item's value, which it sets, as its ``Variable`` counts an Enumeration as an Integer;
+    - the system is typed from its first ``ssc:Annotation``, which must be ``org.openmodelica`` with an
+      ``oms:FixedStepMaster`` (``Model::getSystemType``, and ``System::importFromSnapshot`` reads no other
+      annotation of the system): the writer puts it first when the system has a step size. The SSD's own
+      top level may hold only ``ssd:System``, ``ssd:Units``, ``ssd:Enumerations`` and
+      ``ssd:DefaultExperiment`` (``Model::importFromSnapshot``: "wrong xml schema detected"); the reader
+      keeps no top-level annotation, so the writer writes none.
     """
     file = system.file or system.variant
     named: list[tuple[str, int | None, str]] = [("SSD", system.line, system.variant_name), ("system", system.line,
                                                                                           system.name)]
-    named += [("system connector", c.line, c.name) for c in system.connectors]
-    for component in system.elements:
-        named.append(("component", component.line, component.name))
-        named += [(f"connector of {component.name!r}", c.line, c.name) for c in component.connectors]
+    connectors = _connectors_of(system)
+    named += [("component", c.line, c.name) for c in system.elements]
+    named += [(what, c.line, c.name) for what, c in connectors]
     found = [Problem(file, line, f"OMSimulator needs identifiers: {what} name {name!r} is not one")
              for what, line, name in named if not _IDENTIFIER.fullmatch(name)]
     found += [Problem(file, line, f"OMSimulator takes {what} name {name!r} for a path element: rename it")
               for what, line, name in named if name in OMSIMULATOR_PATH_ELEMENTS and "connector" in what]
+    found += [Problem(file, a.line, f"OMSimulator aborts on annotations inside a component ({c.name!r}, type "
+                                    f"{a.type!r}): it takes only Connectors, ElementGeometry and ParameterBindings "
+                                    "there; put the annotation in the system's ssd:Annotations")
+              for c in system.elements for a in c.annotations]
+    found += [Problem(file, c.line, message) for what, c in connectors
+              if (message := _oms_connector(what, c)) is not None]
+    found += _oms_connection_types(system, file)
+    if system.default_experiment is None or system.default_experiment.step_size is None:
+        found.append(Problem(file, system.line, "OMSimulator types the system from the oms:FixedStepMaster of its "
+                                                "first annotation: give the system a step size"))
     for binding in _all_bindings(system):
-        where = binding.parameter_set.file or file
-        for parameter in binding.parameter_set.parameters:
-            if not _IDENTIFIER.fullmatch(parameter.name):
-                found.append(Problem(where, parameter.line, f"OMSimulator needs identifiers: parameter name "
-                                                            f"{parameter.name!r} is not one"))
-            if parameter.name in OMSIMULATOR_PATH_ELEMENTS:
-                found.append(Problem(where, parameter.line, f"OMSimulator takes parameter name {parameter.name!r} "
-                                                            "for a path element: rename it"))
-            if parameter.type not in ("Real", "Integer", "Boolean"):
-                found.append(Problem(where, parameter.line, f"OMSimulator binds no {parameter.type} parameter "
-                                                            f"({parameter.name!r}): use Real, Integer or Boolean"))
+        found += _oms_binding(binding, file)
+    return found
+
+
+def _connectors_of(system: System) -> list[tuple[str, Connector]]:
+    """Every connector with what it is, for messages: the system's own, then each component's."""
+    return [*(("system connector", c) for c in system.connectors),
+            *((f"connector of {e.name!r}", c) for e in system.elements for c in e.connectors)]
+
+
+def _oms_connector(what: str, connector: Connector) -> str | None:
+    named = f"{what} {connector.name!r}"
+    if connector.kind not in _OMS_KINDS:
+        return f"OMSimulator imports no {connector.kind} connector ({named})"
+    if connector.type is None:
+        return f"OMSimulator needs the type of {named} (ssc:Real, ssc:Integer or ssc:Boolean)"
+    if connector.type in ("String", "Binary"):
+        return f"OMSimulator 3.0 aborts on {connector.type} connectors ({named}): leave the variable unconnected"
+    if connector.type == "Enumeration":
+        return (f"OMSimulator connects Real, Integer and Boolean values only in its 3.0 co-simulation master "
+                f"({named} is an Enumeration): leave selectors unconnected and bind them as Integer")
+    return None
+
+
+def _oms_connection_types(system: System, file: str) -> list[Problem]:
+    found = []
+    for connection in system.connections:
+        types = {_declared_type(system, connection.start_element, connection.start_connector),
+                 _declared_type(system, connection.end_element, connection.end_connector)}
+        if None not in types and len(types) == 2 and types != {"Integer", "Enumeration"}:
+            found.append(Problem(file, connection.line, "OMSimulator refuses a connection between types "
+                                                        f"{' and '.join(sorted(str(t) for t in types))}"))
+    return found
+
+
+def _declared_type(system: System, element: str | None, name: str) -> str | None:
+    owner = system if element is None else system.component(element)
+    connector = None if owner is None else owner.connector(name)
+    return None if connector is None else connector.type
+
+
+def _oms_binding(binding: ParameterBinding, file: str) -> list[Problem]:
+    where = binding.parameter_set.file or file
+    found = []
+    for parameter in binding.parameter_set.parameters:
+        if not _IDENTIFIER.fullmatch(parameter.name):
+            found.append(Problem(where, parameter.line, f"OMSimulator needs identifiers: parameter name "
+                                                        f"{parameter.name!r} is not one"))
+        if parameter.name in OMSIMULATOR_PATH_ELEMENTS:
+            found.append(Problem(where, parameter.line, f"OMSimulator takes parameter name {parameter.name!r} "
+                                                        "for a path element: rename it"))
+        if parameter.type not in _OMS_VALUES:
+            found.append(Problem(where, parameter.line, f"OMSimulator binds no {parameter.type} parameter "
+                                                        f"({parameter.name!r}): use Real, Integer or Boolean"))
     return found
 
 

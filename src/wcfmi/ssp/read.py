@@ -30,11 +30,13 @@ from wcfmi.ssp.model import (
 )
 from wcfmi.ssp.package import Package, member_name
 from wcfmi.ssp.vendor import (
+    SUBSTITUTE_EXPECTED,
     WCFMI_TYPE,
     StepSize,
     read_experiment_annotation,
     read_system_annotation,
     step_size_problems,
+    substitute_of,
 )
 from wcfmi.ssp.xmlsafe import parse, q, schema_problems, tag_name
 
@@ -45,6 +47,10 @@ _VALUE_TAGS = {q("ssv", name): name for name in ("Real", "Integer", "Boolean", "
 _WCFMI_EXPECTED = (
     f"the {WCFMI_TYPE} annotation must be one <wcfmi:FixedStepMaster algorithm='gauss-seidel'|'jacobi' "
     "stepSizeNanoseconds='N'/>"
+)
+_WCFMI_IN_COMPONENT = (
+    f"a component's {WCFMI_TYPE} annotation belongs in the system's ssd:Annotations, naming the component "
+    "(<wcfmi:Substitute component='NAME' kind='can-drive'/>): OMSimulator aborts on annotations inside a component"
 )
 _TRANSFORMATIONS = {q("ssc", f"{kind}Transformation") for kind in ("Linear", "BooleanMapping", "IntegerMapping",
                                                                     "EnumerationMapping")}
@@ -105,9 +111,13 @@ class _Reader:
         experiment = self.default_experiment(experiment_element, oms_step)
         name = element.get("name", "")
         structure_name = root.get("name", "")
+        elements = self.elements(element)
+        names = {c.name for c in elements}
+        self.problems += [Problem(self.file, a.line, SUBSTITUTE_EXPECTED) for a in system_annotations
+                          if a.type == WCFMI_TYPE and substitute_of(a) not in names]
         return System(
             name=name,
-            elements=self.elements(element),
+            elements=elements,
             connectors=self.connectors(element),
             connections=self.connections(element),
             parameter_bindings=self.bindings(element),
@@ -140,12 +150,14 @@ class _Reader:
         source = element.get("source", "")
         if member_name(source) is None:
             self.problem(element, f"component source {source!r} must be a relative path inside the package")
+        annotations = self.annotations(element.find(q("ssd", "Annotations")))
+        self.problems += [Problem(self.file, a.line, _WCFMI_IN_COMPONENT) for a in annotations if a.type == WCFMI_TYPE]
         return Component(
             name=element.get("name", ""),
             source=source,
             connectors=self.connectors(element),
             parameter_bindings=self.bindings(element),
-            annotations=self.annotations(element.find(q("ssd", "Annotations"))),
+            annotations=annotations,
             description=element.get("description"),
             line=element.sourceline,
         )

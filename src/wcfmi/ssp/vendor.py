@@ -14,9 +14,12 @@ Three tools, three places, one step size:
 The reader consumes exactly these forms (so that writing what was read does not duplicate them) and keeps
 any other annotation verbatim.
 
-One component annotation of wcfmi's own, ``wcfmi:Substitute kind="can-drive"`` (:func:`can_drive_annotation`,
-:func:`is_can_drive`), puts the CAN drive in that component's place when the wcfmi master runs the system
-(``ssp/RealDrive.ssd``); other tools keep the FMU.
+One system annotation of wcfmi's own, ``wcfmi:Substitute component="plant" kind="can-drive"``
+(:func:`can_drive_annotation`, :func:`can_drive_components`), puts the CAN drive in that component's place when
+the wcfmi master runs the system (``ssp/RealDrive.ssd``); other tools keep the FMU. It names its component from
+the system's ``ssd:Annotations`` because OMSimulator aborts on any annotation inside a component and refuses one at
+the SSD's top level, while at system level it reads the first annotation only (its own, which the writer puts
+first) and ignores the rest (see :func:`wcfmi.ssp.checks.omsimulator_problems`).
 """
 
 from __future__ import annotations
@@ -37,7 +40,9 @@ WCFMI_TYPE = "org.wcfmi"
 """The annotation type of wcfmi's own annotations (reverse-domain style, as SSP asks; a placeholder name)."""
 
 CAN_DRIVE_KIND = "can-drive"
-"""``kind`` of the ``wcfmi:Substitute`` component annotation that puts the CAN drive in a component's place."""
+"""``kind`` of the ``wcfmi:Substitute`` system annotation that puts the CAN drive in a component's place."""
+SUBSTITUTE_EXPECTED = (f'the {WCFMI_TYPE} system annotation must be one <wcfmi:Substitute component="NAME" '
+                       f'kind="{CAN_DRIVE_KIND}"/> naming a component of the system')
 
 _OMS_MASTER = "oms-ma"
 _OMS_ATTRIBUTES = {"description", "stepSize", "absoluteTolerance", "relativeTolerance"}
@@ -132,18 +137,25 @@ def step_size_problems(steps: list[StepSize]) -> list[tuple[int | None, str]]:
     return found
 
 
-def can_drive_annotation() -> Annotation:
-    """The component annotation that puts the CAN drive in that component's place (written by ssp/generate.py)."""
-    return Annotation(WCFMI_TYPE, f'<wcfmi:Substitute xmlns:wcfmi="{WCFMI}" kind="{CAN_DRIVE_KIND}"/>')
+def can_drive_annotation(component: str) -> Annotation:
+    """The system annotation that puts the CAN drive in ``component``'s place (written by ssp/generate.py)."""
+    element = etree.Element(q("wcfmi", "Substitute"), nsmap={"wcfmi": WCFMI}, component=component,
+                            kind=CAN_DRIVE_KIND)
+    return Annotation(WCFMI_TYPE, etree.tostring(element, encoding="unicode"))
 
 
-def is_can_drive(annotations: Sequence[Annotation]) -> bool:
-    """Whether a component's annotations ask for the CAN drive in its place (see :func:`can_drive_annotation`)."""
-    for annotation in annotations:
-        content = _content(annotation) if annotation.type == WCFMI_TYPE else None
-        if content is not None and content.tag == q("wcfmi", "Substitute") and content.get("kind") == CAN_DRIVE_KIND:
-            return True
-    return False
+def substitute_of(annotation: Annotation) -> str | None:
+    """The component that a system annotation puts the CAN drive in place of, or ``None`` if it is no such one."""
+    content = _content(annotation) if annotation.type == WCFMI_TYPE else None
+    if content is None or content.tag != q("wcfmi", "Substitute") or len(content) or \
+            set(content.attrib) != {"component", "kind"} or content.get("kind") != CAN_DRIVE_KIND:
+        return None
+    return str(content.get("component"))
+
+
+def can_drive_components(annotations: Sequence[Annotation]) -> list[str]:
+    """The components that a system's annotations put the CAN drive in place of (see :func:`can_drive_annotation`)."""
+    return [name for name in map(substitute_of, annotations) if name is not None]
 
 
 def _annotation(kind: str) -> etree._Element:
