@@ -140,11 +140,11 @@ OMSIMULATOR_RULES = {
     "component annotation": (clean(chair(Connector("v", "output"), annotations=(OLD_SUBSTITUTE,))),
                              "OMSimulator aborts on annotations inside a component ('chair', type 'org.wcfmi')"),
     "String connector": (clean(chair(Connector("label", "output", "String"))),
-                         "OMSimulator 3.0 aborts on String connectors (connector of 'chair' 'label')"),
+                         "OMSimulator 3.0 imports no String connector (connector of 'chair' 'label')"),
     "Binary connector": (clean(chair(Connector("blob", "output", "Binary"))),
-                         "OMSimulator 3.0 aborts on Binary connectors (connector of 'chair' 'blob')"),
+                         "OMSimulator 3.0 imports no Binary connector (connector of 'chair' 'blob')"),
     "Enumeration connector": (clean(chair(Connector("dynamics", "input", "Enumeration", enumeration="Dynamics"))),
-                              "OMSimulator connects Real, Integer and Boolean values only"),
+                              "OMSimulator moves Enumeration values (connector of 'chair' 'dynamics') only where"),
     "untyped connector": (clean(chair(Connector("v", "output", None))),
                           "OMSimulator needs the type of connector of 'chair' 'v'"),
     "inout connector": (clean(chair(Connector("v", "inout"))), "OMSimulator imports no inout connector"),
@@ -154,6 +154,9 @@ OMSIMULATOR_RULES = {
         "OMSimulator refuses a connection between types Integer and Real"),
     "String binding": (clean(chair(Connector("v", "output"), bindings=(bound(Parameter("label", "x", "String")),))),
                        "OMSimulator binds no String parameter ('label')"),
+    "prefixed binding": (clean(chair(Connector("v", "output"), bindings=(bound(Parameter("m", 90.0, "Real"),
+                                                                               prefix="chair."),))),
+                         "OMSimulator ignores the binding's prefix 'chair.'"),
     "Enumeration binding": (clean(chair(Connector("v", "output"),
                                         bindings=(bound(Parameter("dynamics", "WSC", "Enumeration")),))),
                             "OMSimulator binds no Enumeration parameter ('dynamics')"),
@@ -183,8 +186,7 @@ def test_integer_to_enumeration_is_the_one_mixed_connection_omsimulator_takes() 
     # System::addConnection allows Integer <-> Enumeration; the Enumeration connector itself is still reported.
     system = clean(USER, chair(Connector("feed", "input", "Enumeration", enumeration="Feed")),
                    connections=(Connection("user", "source", "chair", "feed"),))
-    assert [p.message.split(" (")[0] for p in omsimulator_problems(system)] == [
-        "OMSimulator connects Real, Integer and Boolean values only in its 3.0 co-simulation master"]
+    assert [p.message.split(" (")[0] for p in omsimulator_problems(system)] == ["OMSimulator moves Enumeration values"]
 
 
 def enumeration_fmu() -> dict[str, FmuInterface]:

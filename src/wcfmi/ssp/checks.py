@@ -184,12 +184,15 @@ def omsimulator_problems(system: System) -> list[Problem]:
       the 3.0 importer takes Real, Integer, Boolean and Enumeration connectors and kinds input, output,
       parameter and calculatedParameter (``Connector::NewConnector``): a String connector is "Failed to
       import connector ... with type String" and aborts the load (the Connector.cpp read here adds String:
-      a later version may take it), Binary and ``inout`` are refused;
-    - an Enumeration connector is looked up in ``ssd:Enumerations`` (``ComponentFMUCS.cpp``), and
-      ``SystemWC::updateInputs`` of the versions without its Enumeration case moves Real, Integer and
-      Boolean values only (an internal error at the first step): leave selectors unconnected and bind them;
+      a later version may take it); Binary (a TODO there) and ``inout`` are refused in every version read;
+    - an Enumeration connector is imported (its type looked up in ``ssd:Enumerations``, ``ComponentFMUCS.cpp``),
+      but ``SystemWC::updateInputs`` of the versions without its Enumeration case moves Real, Integer and
+      Boolean values only (``logError_InternalError`` at the first step): leave selectors unconnected and
+      bind them;
     - the two ends of a connection have one type, or Integer and Enumeration (``System::addConnection``:
       "Type mismatch in connection");
+    - a binding's ``prefix`` is ignored (``Values::importFromSnapshot`` reads ``source``, ``ParameterValues``
+      and ``ParameterMapping`` only): names are taken as written;
     - a parameter value is Real, Integer or Boolean (``Values::importStartValuesHelper``: "Unknown
       ParameterBinding-type"; 3.0 binds no String, later sources do): bind an Enumeration as the Integer of
       its item's value, which it sets, as its ``Variable`` counts an Enumeration as an Integer;
@@ -238,10 +241,10 @@ def _oms_connector(what: str, connector: Connector) -> str | None:
     if connector.type is None:
         return f"OMSimulator needs the type of {named} (ssc:Real, ssc:Integer or ssc:Boolean)"
     if connector.type in ("String", "Binary"):
-        return f"OMSimulator 3.0 aborts on {connector.type} connectors ({named}): leave the variable unconnected"
+        return f"OMSimulator 3.0 imports no {connector.type} connector ({named}): leave the variable unconnected"
     if connector.type == "Enumeration":
-        return (f"OMSimulator connects Real, Integer and Boolean values only in its 3.0 co-simulation master "
-                f"({named} is an Enumeration): leave selectors unconnected and bind them as Integer")
+        return (f"OMSimulator moves Enumeration values ({named}) only where SystemWC::updateInputs has that case "
+                "(older versions fail the first step): leave selectors unconnected and bind them as Integer")
     return None
 
 
@@ -264,7 +267,8 @@ def _declared_type(system: System, element: str | None, name: str) -> str | None
 
 def _oms_binding(binding: ParameterBinding, file: str) -> list[Problem]:
     where = binding.parameter_set.file or file
-    found = []
+    found = [Problem(file, binding.line, f"OMSimulator ignores the binding's prefix {binding.prefix!r}: write the "
+                                         "full variable names")] if binding.prefix else []
     for parameter in binding.parameter_set.parameters:
         if not _IDENTIFIER.fullmatch(parameter.name):
             found.append(Problem(where, parameter.line, f"OMSimulator needs identifiers: parameter name "
