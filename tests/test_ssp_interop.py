@@ -5,9 +5,14 @@ or Enumeration does (a model selector is an enumeration); no parameter named lik
 recordings where no tool mistakes them for result tables (inside the FMU that plays them, for instance). Keep the
 writer's output valid against the SSP 1.0 XSDs for every type."
 
+Issue 21 item 3: "interop checks that catch what the tools refuse: component-level annotations, String and
+Enumeration connectors, String bindings, and whatever else OMSimulator's and libcosim's importers reject (read
+their source for the rules); a test per rule; RealDrive's substitution carried where OMSimulator accepts it."
+
 OMSimulator is not installable here (its PyPI package downloads its binary from build.openmodelica.org at install
-time): what its 3.0 importer refuses is checked by :func:`wcfmi.ssp.omsimulator_problems`, held against the cases
-the issue reports. libcosim runs through libcosimpy.
+time): what its importer refuses is checked by :func:`wcfmi.ssp.omsimulator_problems`, held against the cases
+the issues report and the rules its source gives. libcosim runs through libcosimpy, and every libcosim rule that
+refuses or aborts is also checked against it.
 """
 
 from __future__ import annotations
@@ -242,6 +247,8 @@ try:
     CosimExecution.from_ssp_file(sys.argv[1])
 except AssertionError:
     print("refused:", get_last_error_message())
+else:
+    print("loaded")
 """
 LIBCOSIM_DOES = {
     "untyped connector": "refused: A valid connector type was not found!",

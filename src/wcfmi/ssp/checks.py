@@ -180,7 +180,8 @@ def omsimulator_problems(system: System) -> list[Problem]:
       ``ssd:Annotations`` there is "Wrong xml schema detected", and the component is dropped, which ends in
       ``std::logic_error`` (``ComponentFMUCS.cpp``, ``NewComponent(const pugi::xml_node&, ...)``, the same in
       ``ComponentFMUME.cpp``); wcfmi's own annotations go in the system's ``ssd:Annotations`` instead;
-    - a connector needs its type (``Connector::getTypeString``: "Failed to import ssd:Connector:type");
+    - a connector needs its type (``Connector::getTypeString``: "Failed to import ssd:Connector:type
+      Version-1.0");
       the 3.0 importer takes Real, Integer, Boolean and Enumeration connectors and kinds input, output,
       parameter and calculatedParameter (``Connector::NewConnector``): a String connector is "Failed to
       import connector ... with type String" and aborts the load (the Connector.cpp read here adds String:
