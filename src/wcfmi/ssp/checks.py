@@ -94,6 +94,11 @@ def libcosim_problems(system: System, fmus: Mapping[str, FmuInterface] | None = 
     Given the FMUs' interfaces by component (``fmus``), also that it drops every Enumeration variable of an FMU
     ("FMI 2.0 Enumeration variable type not supported"): a binding of one leaves the FMU's start value, and a
     connection to one fails to load.
+
+    Both tools match element names with their prefixes (boost's property tree and pugixml know no namespaces):
+    an SSD that binds the SSP namespaces to other prefixes than ``ssd``, ``ssc``, ``ssv`` (and ``osp``) is
+    "No such node (ssd:SystemStructureDescription)" to libcosim. The model keeps no prefix; wcfmi's writer
+    always writes these, so the checks hold for what it writes.
     """
     file = system.file or system.variant
     outer = [c for c in system.connections if c.start_element is None or c.end_element is None]
