@@ -146,8 +146,6 @@ OMSIMULATOR_RULES = {
                              "OMSimulator aborts on annotations inside a component ('chair', type 'org.wcfmi')"),
     "String connector": (clean(chair(Connector("label", "output", "String"))),
                          "OMSimulator 3.0 imports no String connector (connector of 'chair' 'label')"),
-    "Binary connector": (clean(chair(Connector("blob", "output", "Binary"))),
-                         "OMSimulator 3.0 imports no Binary connector (connector of 'chair' 'blob')"),
     "Enumeration connector": (clean(chair(Connector("dynamics", "input", "Enumeration", enumeration="Dynamics"))),
                               "OMSimulator moves Enumeration values (connector of 'chair' 'dynamics') only where"),
     "untyped connector": (clean(chair(Connector("v", "output", None))),
@@ -207,8 +205,6 @@ LIBCOSIM_RULES = {
                           "libcosim needs the type of connector chair.v"),
     "Enumeration connector": (clean(chair(Connector("dynamics", "input", "Enumeration", enumeration="Dynamics"))),
                               None, "libcosim aborts on Enumeration connectors (connector chair.dynamics)"),
-    "Binary connector": (clean(chair(Connector("blob", "output", "Binary"))), None,
-                         "libcosim aborts on Binary connectors"),
     "Enumeration value in a later binding": (
         clean(chair(Connector("v", "output"), bindings=(bound(Parameter("m", 90.0, "Real", "kg")),
                                                         bound(Parameter("dynamics", "WSC", "Enumeration"))))),
@@ -253,7 +249,6 @@ else:
 LIBCOSIM_DOES = {
     "untyped connector": "refused: A valid connector type was not found!",
     "Enumeration connector": "aborted: ssp_parser.cpp: Internal error: Don't know how to handle Enumeration type!",
-    "Binary connector": "aborted: ssp_parser.cpp: Internal error: Don't know how to handle Binary type!",
     "Enumeration value in a later binding": "aborted: ssp_parser.cpp: Internal error",
     "OSP annotation not a fixed-step algorithm": "refused: Unknown algorithm: osp:VariableStepAlgorithm",
     "no components": "refused: No such node (ssd:Elements)",

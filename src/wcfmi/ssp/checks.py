@@ -80,10 +80,11 @@ def libcosim_problems(system: System, fmus: Mapping[str, FmuInterface] | None = 
     ``parse_parameter_set``) and ``src/cosim/ssp/ssp_loader.cpp`` (``ssp_loader::load``, ``add_parameter_set``):
 
     - a system without components is refused (``get_child("ssd:Elements")`` throws);
-    - a connector needs its type: without one, "A valid connector type was not found!"; an Enumeration or
-      Binary connector aborts the process (``COSIM_PANIC_M("Don't know how to handle Enumeration type!")``);
-    - every component binding is parsed, and an Enumeration or Binary value in any of them aborts the
-      process (``COSIM_PANIC``): bind a selector as the Integer of its item;
+    - a connector needs its type: without one, "A valid connector type was not found!"; an Enumeration
+      connector aborts the process (``COSIM_PANIC_M("Don't know how to handle Enumeration type!")``, Binary
+      too, which wcfmi neither reads nor writes);
+    - every component binding is parsed, and an Enumeration value in any of them aborts the process
+      (``COSIM_PANIC``): bind a selector as the Integer of its item;
     - connections to system connectors are refused (``startElement`` and ``endElement`` are required), and
       the start is taken as the output;
     - system-level bindings are never read, only the first binding of a component is applied, and a
@@ -126,9 +127,9 @@ def _libcosim_component(component: Component, file: str, fmu: FmuInterface | Non
     where = f"connector {component.name}.{{}}"
     found = [Problem(file, c.line, f"libcosim needs the type of {where.format(c.name)} (ssc:Real, ssc:Integer, "
                                    "ssc:Boolean or ssc:String)") for c in component.connectors if c.type is None]
-    found += [Problem(file, c.line, f"libcosim aborts on {c.type} connectors ({where.format(c.name)}): "
+    found += [Problem(file, c.line, f"libcosim aborts on Enumeration connectors ({where.format(c.name)}): "
                                     "leave the variable unconnected")
-              for c in component.connectors if c.type in ("Enumeration", "Binary")]
+              for c in component.connectors if c.type == "Enumeration"]
     found += [Problem(file, b.line, f"libcosim applies only the first parameter binding of {component.name!r}")
               for b in component.parameter_bindings[1:]]
     found += [Problem(file, b.line, f"libcosim ignores the binding's prefix {b.prefix!r} of {component.name!r}: "
@@ -137,9 +138,9 @@ def _libcosim_component(component: Component, file: str, fmu: FmuInterface | Non
     for binding in component.parameter_bindings:
         parameters = binding.parameter_set.parameters
         where_set = binding.parameter_set.file or file
-        found += [Problem(where_set, p.line, f"libcosim aborts on {p.type} values ({component.name}.{p.name}): "
+        found += [Problem(where_set, p.line, f"libcosim aborts on Enumeration values ({component.name}.{p.name}): "
                                              "bind it as the Integer of its item")
-                  for p in parameters if p.type in ("Enumeration", "Binary")]
+                  for p in parameters if p.type == "Enumeration"]
     if fmu is not None and component.parameter_bindings:
         first = component.parameter_bindings[0].parameter_set
         found += [Problem(first.file or file, p.line,
@@ -190,7 +191,8 @@ def omsimulator_problems(system: System) -> list[Problem]:
       the 3.0 importer takes Real, Integer, Boolean and Enumeration connectors and kinds input, output,
       parameter and calculatedParameter (``Connector::NewConnector``): a String connector is "Failed to
       import connector ... with type String" and aborts the load (the Connector.cpp read here adds String:
-      a later version may take it); Binary (a TODO there) and ``inout`` are refused in every version read;
+      a later version may take it); Binary (a TODO there; wcfmi neither reads nor writes it) and ``inout``
+      are refused in every version read;
     - an Enumeration connector is imported (its type looked up in ``ssd:Enumerations``, ``ComponentFMUCS.cpp``),
       but ``SystemWC::updateInputs`` of the versions without its Enumeration case moves Real, Integer and
       Boolean values only (``logError_InternalError`` at the first step): leave selectors unconnected and
@@ -246,8 +248,8 @@ def _oms_connector(what: str, connector: Connector) -> str | None:
         return f"OMSimulator imports no {connector.kind} connector ({named})"
     if connector.type is None:
         return f"OMSimulator needs the type of {named} (ssc:Real, ssc:Integer or ssc:Boolean)"
-    if connector.type in ("String", "Binary"):
-        return f"OMSimulator 3.0 imports no {connector.type} connector ({named}): leave the variable unconnected"
+    if connector.type == "String":
+        return f"OMSimulator 3.0 imports no String connector ({named}): leave the variable unconnected"
     if connector.type == "Enumeration":
         return (f"OMSimulator moves Enumeration values ({named}) only where SystemWC::updateInputs has that case "
                 "(older versions fail the first step): leave selectors unconnected and bind them as Integer")
