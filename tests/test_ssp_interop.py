@@ -32,6 +32,7 @@ from conftest import needs
 
 needs("fmpy")
 
+from wcfmi.cli.ssp import describe_ssp  # noqa: E402
 from wcfmi.errors import SspError  # noqa: E402
 from wcfmi.ssp import (  # noqa: E402
     Annotation,
@@ -295,6 +296,8 @@ def test_realdrive_substitutes_from_the_system_where_omsimulator_ignores_it(ssp_
     old = with_old_substitute(system)
     assert [p.message.split(":")[0] for p in omsimulator_problems(old)] == [
         "OMSimulator aborts on annotations inside a component ('plant', type 'org.wcfmi')"]
+    marked = [line.split()[0] for line in describe_ssp(ssp_dir, "RealDrive.ssd") if "run on the CAN drive" in line]
+    assert marked == ["plant"]  # wcfmi info reads the substitute where the master does
 
 
 def test_the_old_component_level_substitute_is_one_clear_line_when_read(ssp_copy: Path) -> None:
