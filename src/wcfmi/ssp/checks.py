@@ -184,13 +184,13 @@ def omsimulator_problems(system: System) -> list[Problem]:
     - no parameter or connector named like a path element (:data:`OMSIMULATOR_PATH_ELEMENTS`);
     - a component holds only ``ssd:Connectors``, ``ssd:ElementGeometry`` and ``ssd:ParameterBindings``: any
       ``ssd:Annotations`` there is "Wrong xml schema detected", and the component is dropped, which ends in
-      ``std::logic_error`` (``ComponentFMUCS.cpp``, ``NewComponent(const pugi::xml_node&, ...)``, the same in
-      ``ComponentFMUME.cpp``); wcfmi's own annotations go in the system's ``ssd:Annotations`` instead;
+      the ``std::logic_error`` abort the issue met (``ComponentFMUCS.cpp``, ``NewComponent(const
+      pugi::xml_node&, ...)``, the same in ``ComponentFMUME.cpp``); wcfmi's own annotations go in the
+      system's ``ssd:Annotations`` instead;
     - a connector needs its type (``Connector::getTypeString``: "Failed to import ssd:Connector:type
-      Version-1.0");
-      the 3.0 importer takes Real, Integer, Boolean and Enumeration connectors and kinds input, output,
-      parameter and calculatedParameter (``Connector::NewConnector``): a String connector is "Failed to
-      import connector ... with type String" and aborts the load (the Connector.cpp read here adds String:
+      Version-1.0"); the 3.0 importer takes Real, Integer, Boolean and Enumeration connectors of kinds input,
+      output, parameter and calculatedParameter (``Connector::NewConnector``): a String connector is "Failed
+      to import connector ... with type String" and aborts the load (the Connector.cpp read here adds String:
       a later version may take it); Binary (a TODO there; wcfmi neither reads nor writes it) and ``inout``
       are refused in every version read;
     - an Enumeration connector is imported (its type looked up in ``ssd:Enumerations``, ``ComponentFMUCS.cpp``),
