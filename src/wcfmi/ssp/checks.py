@@ -76,7 +76,10 @@ def check_system(system: System, fmus: Mapping[str, FmuInterface]) -> list[Probl
 def libcosim_problems(system: System, fmus: Mapping[str, FmuInterface] | None = None) -> list[Problem]:
     """Return what libcosim (as in libcosimpy 0.0.6) would refuse, abort on or silently ignore in a valid ``system``.
 
-    The rules, from libcosim's ``src/cosim/ssp/ssp_parser.cpp`` (``ssp_parser``, ``parse_connector_type``,
+    On top of :func:`check_system` (directions, one driver per input, the FMUs' variables), which libcosim
+    also enforces (``system_structure::connect_variables`` in ``src/cosim/system_structure.cpp`` throws on an
+    invalid connection and on a second one to a target), the rules, from libcosim's
+    ``src/cosim/ssp/ssp_parser.cpp`` (``ssp_parser``, ``parse_connector_type``,
     ``parse_parameter_set``) and ``src/cosim/ssp/ssp_loader.cpp`` (``ssp_loader::load``, ``add_parameter_set``):
 
     - a system without components is refused (``get_child("ssd:Elements")`` throws);
@@ -176,7 +179,9 @@ _OMS_VALUES = ("Real", "Integer", "Boolean")
 def omsimulator_problems(system: System) -> list[Problem]:
     """Return what OMSimulator 3.0 would refuse or abort on in a valid ``system``.
 
-    The rules, from OMSimulator's ``src/OMSimulatorLib`` (the 3.0 the issue ran, and the sources read):
+    On top of :func:`check_system` (connection directions, one driver per input, units), which
+    ``System::addConnection`` also enforces ("Causality mismatch", "is already connected", "Unit mismatch"),
+    the rules, from OMSimulator's ``src/OMSimulatorLib`` (the 3.0 the issue ran, and the sources read):
 
     - names must be identifiers (``[A-Za-z_][A-Za-z0-9_]*``: the SSD's, the system's, every component's,
       connector's and bound parameter's): ``ComRef::isValidIdent`` in ``ComponentFMUCS::NewComponent``,
