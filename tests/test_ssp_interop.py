@@ -282,6 +282,28 @@ def test_libcosimpy_passes_the_clean_system_to_its_fmu_lookup(tmp_path: Path) ->
     assert outcome.startswith("refused: ZIP file error") and "Wheelchair.fmu" in outcome, outcome
 
 
+def test_libcosimpy_applies_a_prefixed_binding_as_if_it_had_no_prefix(ssp_copy: Path) -> None:
+    # The prefixed-binding rule, held against libcosim: with prefix "seat_" the set's "m" names seat_m, which the
+    # chair has not, yet libcosim sets the chair's m.
+    needs("libcosimpy")
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimObserver import CosimObserver
+
+    ssd, ssv = ssp_copy / "SystemStructure.ssd", ssp_copy / "resources" / "everyday_chair.ssv"
+    ssd.write_text(ssd.read_text(encoding="utf-8").replace('source="resources/everyday_chair.ssv"/>',
+                                                           'source="resources/everyday_chair.ssv" prefix="seat_"/>'),
+                   encoding="utf-8")
+    ssv.write_text(ssv.read_text(encoding="utf-8").replace('<ssv:Real value="90.0" unit="kg"/>',
+                                                           '<ssv:Real value="71.5" unit="kg"/>'), encoding="utf-8")
+    execution = CosimExecution.from_ssp_file(str(ssd))
+    observer = CosimObserver.create_last_value()
+    execution.add_observer(observer)
+    assert execution.step(1)
+    chair = execution.slave_index_from_instance_name("chair")
+    names = {v.name: v.reference for v in execution.slave_variables(chair)}
+    assert observer.last_real_values(chair, [names[b"m"]]) == [71.5]
+
+
 def test_realdrive_substitutes_from_the_system_where_omsimulator_ignores_it(ssp_dir: Path) -> None:
     # Issue 21: the plant's component-level <wcfmi:Substitute> aborted OMSimulator 3.0 (exit 134) while
     # omsimulator_problems returned [] for it. Now the system's annotations name the plant, after OMSimulator's
