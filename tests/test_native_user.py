@@ -25,10 +25,12 @@ from conftest import needs
 
 needs("pythonfmu")  # the FMU class, whose table the layout is generated from
 
+from wcfmi.models.propulsion.playback import PlaybackState, RecordingPlayback  # noqa: E402
 from wcfmi.models.propulsion.synthetic import SyntheticUser  # noqa: E402
 from wcfmi.native.kernel import KernelLibrary  # noqa: E402
 from wcfmi.native.layout import NativeBuildError, fmu_class, layout_of_fmu  # noqa: E402
-from wcfmi.recordings.playback import SOURCES  # noqa: E402
+from wcfmi.native.recording import TABLE_MAGIC, resource_files  # noqa: E402
+from wcfmi.recordings.playback import BUNDLED, SOURCES, bundled_recording, read_track  # noqa: E402
 
 FMU = fmu_class(Path(__file__).resolve().parents[1] / "fmus" / "user.py")
 LAYOUT = layout_of_fmu(FMU)
@@ -51,6 +53,13 @@ def param_vector(values: Mapping[str, Any]) -> list[float]:
 
 
 def python_model(values: Mapping[str, Any]) -> SyntheticUser:
+    """The synthetic user the Python FMU makes of these parameter values (defaults for the rest)."""
+    model = slave_model(values)
+    assert isinstance(model, SyntheticUser)
+    return model
+
+
+def slave_model(values: Mapping[str, Any]) -> SyntheticUser | RecordingPlayback:
     """The model the Python FMU makes of these parameter values (defaults for the rest), set as a host sets them."""
     for name, value in {**DEFAULTS, **values}.items():
         vr, var = TABLE[name]
@@ -59,7 +68,7 @@ def python_model(values: Mapping[str, Any]) -> SyntheticUser:
             "Enumeration": SLAVE.set_integer}[var.type]
         setter([vr], [var.items.index(value) + 1 if var.type == "Enumeration" and isinstance(value, str) else value])
     model = SLAVE.make_model(FMU.parameters(**SLAVE.parameter_values()))
-    assert isinstance(model, SyntheticUser)
+    assert isinstance(model, SyntheticUser | RecordingPlayback)
     return model
 
 
@@ -359,8 +368,8 @@ def test_equals_the_python_model_at_every_step(kernel):
 
 
 def test_every_parameter_is_drawn():
-    # A parameter added to the FMU must be drawn too: all but the source (synthetic: the kernel's one) and the
-    # recordings (the native FMU plays none; the paths have no field in the layout).
+    # A parameter added to the FMU must be drawn too: all but the source (synthetic: the kernel's one; playback has
+    # tests of its own below) and the recordings (the paths have no field in the layout).
     assert {*PARAMS, "cadence", "t_start", "source", "recording", "recording_L", "recording_R"} == set(DEFAULTS)
 
 
@@ -369,17 +378,107 @@ def test_every_parameter_is_drawn():
 def test_layout_has_the_source_choice_and_no_recording_fields():
     # The User FMU declares the items of its Enumeration source: any layout of it, a native build's too, has them.
     names = [v.name for v in LAYOUT.params]
-    assert "source" in names and "hand_impedance" in names
+    assert "source" in names and "hand_impedance" in names and "recording" in names
     assert "recording_L" not in names and "recording_R" not in names
     assert LAYOUT.choices["source"] == SOURCES
     assert layout_of_fmu(FMU, choices={"source": SOURCES}) == LAYOUT
 
 
-def test_playback_is_refused_with_a_message(kernel):
-    with pytest.raises(NativeBuildError, match="source = playback: the native User FMU plays no recordings; "
-                                               "use the Python FMU"):
-        kernel.set_params(param_vector({"source": "playback"}))
+def test_playback_of_files_is_refused_with_a_message(kernel):
+    with pytest.raises(NativeBuildError, match="recording = files: the native User FMU plays only the recordings "
+                                               "it carries \\(propulsion\\); use the Python FMU"):
+        kernel.set_params(param_vector({"source": "playback", "recording": "files"}))
     kernel.set_params(param_vector({}))
+
+
+# --- playback: the recordings the FMU carries -----------------------------------------------------------------
+
+PLAYBACK = {"source": "playback", "recording": "propulsion"}
+
+
+@pytest.fixture(scope="module")
+def resources(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The ``resources/`` folder of a native User FMU, as the build writes it."""
+    root = tmp_path_factory.mktemp("user_fmu")
+    for name, data in resource_files(FMU).items():
+        (root / name).parent.mkdir(parents=True, exist_ok=True)
+        (root / name).write_bytes(data)
+    return root / "resources"
+
+
+@pytest.fixture(scope="module")
+def player(resources: Path) -> Iterator[KernelLibrary]:
+    """A kernel reading the recordings from ``resources`` (a file URI, as hosts pass fmuResourceLocation)."""
+    lib = KernelLibrary(LAYOUT, param_vector(PLAYBACK), resources=resources.as_uri())
+    yield lib
+    lib.close()
+
+
+def test_the_fmu_carries_each_bundled_recording_as_its_table(resources: Path):
+    # The table holds the recording's samples as Python reads them, to the bit: time, Mz, Fx, Fy, Fz, |F|.
+    for name, csv in BUNDLED.items():
+        data = (resources / f"{name}.wctable").read_bytes()
+        rows, columns = np.frombuffer(data[8:24], "<u8")
+        table = np.frombuffer(data[24:], "<f8").reshape(int(rows), int(columns))
+        track = read_track(bundled_recording(csv), 5.0)
+        assert data[:8] == TABLE_MAGIC and columns == 6 and rows == len(track.time) > 1000
+        assert np.array_equal(table[:, 0], track.time) and np.array_equal(table[:, 1:5], track.columns[:, :4])
+        assert np.array_equal(table[:, 5] > 5.0, track.columns[:, 4] > 0.5)
+    assert (resources / "LICENSE.txt").is_file() and (resources / "NOTICE.txt").is_file()
+
+
+def play_both(player: KernelLibrary, values: Mapping[str, Any], steps: Sequence[float]) -> tuple[np.ndarray, ...]:
+    """The Python playback and the kernel over ``steps`` (t summed as a master adds them): the rows of the
+    playback's state (its outputs) from each, the initial one first."""
+    model = slave_model({**PLAYBACK, **values})
+    assert isinstance(model, RecordingPlayback)
+    player.set_params(param_vector({**PLAYBACK, **values}))
+    idle = (0.0,) * 5
+    py_state: tuple[float, ...] = model.initial_state()
+    c_state = player.initial_state(idle)
+    fields = [STATE.index(name) for name in PlaybackState._fields]
+    py_rows, c_rows = [py_state], [tuple(c_state[i] for i in fields)]
+    t = 0.0
+    for h in steps:
+        py_state, _ = model.step(py_state, idle, h, t)
+        c_state, c_out = player.step(c_state, idle, h, t)
+        t += h
+        py_rows.append(py_state)
+        c_rows.append(tuple(c_state[i] for i in fields))
+        assert c_out == py_state[:len(c_out)]  # the outputs are the state's first fields
+    return np.array(py_rows), np.array(c_rows)
+
+
+@pytest.mark.parametrize(("values", "h"), [
+    ({}, 1e-3),
+    ({"F_contact": 30.0, "t_offset": 1.25}, 1e-3),  # starts late: hands off until then
+    ({"t_offset": -2.0}, 7e-4),  # starts inside the recording
+    ({"F_contact": 0.0, "t_offset": 0.3}, None),  # steps of their own, past the recording's end
+])
+def test_playback_equals_the_python_playback_to_the_bit(player: KernelLibrary, values: dict[str, Any],
+                                                          h: float | None):
+    duration = 34.0  # the recording's 32.4 s and beyond (all zero after it)
+    steps = ([h] * round(duration / h) if h is not None
+             else np.random.default_rng(7).uniform(1e-4, 2e-3, round(duration / 1e-3)).tolist())
+    python, native = play_both(player, values, steps)
+    assert np.array_equal(native, python), np.argwhere(native != python)[:3]
+    moment, contact = python[:, 0], python[:, 8]
+    assert np.ptp(moment) > 10.0 and 0.0 < np.mean(contact) < 1.0  # it played pushes and recoveries
+    assert np.all(python[-200:] == 0.0)  # and ended, hands off the rim
+    assert np.array_equal(python[:, 0], python[:, 1]) and np.array_equal(python[:, 0], python[:, 10])
+
+
+def test_a_missing_table_is_an_error_naming_the_file(tmp_path: Path):
+    lib = KernelLibrary(LAYOUT, param_vector({}), resources=tmp_path.as_uri())
+    try:
+        with pytest.raises(NativeBuildError, match=f"RecordingError: {tmp_path}/propulsion.wctable: cannot open "
+                                                   "the recording the FMU carries"):
+            lib.set_params(param_vector(PLAYBACK))
+        (tmp_path / "propulsion.wctable").write_bytes(TABLE_MAGIC + bytes(16))
+        with pytest.raises(NativeBuildError, match=r"propulsion\.wctable: not a recording table of 1 to"):
+            lib.set_params(param_vector(PLAYBACK))
+    finally:
+        lib.close()
 
 
 # --- physics through the kernel alone ---------------------------------------------------------------------------

@@ -322,13 +322,22 @@ class FmuComponent:
 
     def exit_initialization(self) -> None:
         """Send the inputs, exit initialization mode, read the outputs at the start time."""
+        from fmpy.fmi1 import FMICallException
+
         self._send(0.0)
         self.last_message = ""
-        self._call("exiting initialization", self._fmu.exitInitializationMode, 0.0)
-        self._state = "initialized"
-        if self.last_message:  # pythonfmu returns OK here whatever happened: an Error logged is the failure
-            raise StepError(self.name, self._named_variable(), 0.0, "Error",
-                            f"exiting initialization: {self.last_message}")
+        status = "Error"  # pythonfmu returns OK here whatever happened: an Error logged is the failure
+        try:
+            self._fmu.exitInitializationMode()
+            self._state = "initialized"
+        except FMICallException as err:
+            self._failed(err.status)
+            status = STATUS_NAMES.get(err.status, "?")
+        if self._state != "initialized" or self.last_message:
+            # wcfmi FMUs, Python or native, say "initialization failed" themselves: once in the message
+            raise StepError(self.name, self._named_variable(), 0.0, status,
+                            f"exiting initialization: {self.last_message}" if self.last_message
+                            else "exiting initialization failed")
         self._read(0.0)
 
     def do_step(self, time: float, step: float) -> None:

@@ -11,6 +11,7 @@ from the parameter class's metadata (which bounds are strict). The archive holds
   generated ``<Name>_fmu.c`` and ``<Name>_layout.h``, and the wcfmi headers. The FMI 2.0 headers are not
   copied: a tool that compiles the sources brings its own (fmpy's build does, from ``fmpy/c-code``), as this
   build does;
+- ``resources/``: the recordings the User plays, as tables (:mod:`wcfmi.native.recording`);
 - ``binaries/linux64/<Name>.so`` compiled with the system C compiler (strict C99, warnings as errors, IEEE
   arithmetic as Python's, only the ``fmi2*`` functions exported), and ``binaries/win64/<Name>.dll`` when the
   MinGW-w64 cross compiler ``x86_64-w64-mingw32-gcc`` is on PATH (Debian: ``gcc-mingw-w64-x86-64``).
@@ -41,6 +42,7 @@ from wcfmi.fmi.slave import ModelSlave
 from wcfmi.native import C_SOURCES
 from wcfmi.native.kernel import CFLAGS, kernel_sources
 from wcfmi.native.layout import Layout, NativeBuildError, fmu_class, header, layout_of_fmu
+from wcfmi.native.recording import resource_files
 
 FMU_CFLAGS = (*CFLAGS, "-fvisibility=hidden")
 """The kernel's flags, and only the ``fmi2*`` functions exported (FMI2_Export), so that two native FMUs in one
@@ -257,7 +259,7 @@ def build_native_fmu(script: str | Path, out_dir: str | Path = DEFAULT_NATIVE_OU
     c_files = sorted([WRAPPER, *(p.name for p in kernel), f"{layout.name}_fmu.c"])
     root = native_description(cls, c_files)
     generated[f"{layout.name}_fmu.c"] = fmu_source(layout, cls, root)
-    files = {"modelDescription.xml": description_bytes(root)}
+    files = {"modelDescription.xml": description_bytes(root), **resource_files(cls)}
     for path in (C_SOURCES / WRAPPER, *kernel, *(C_SOURCES / h for h in HEADERS)):
         files[f"sources/{path.name}"] = path.read_bytes()
     for name, text in generated.items():

@@ -38,7 +38,9 @@ class _Kernel(ctypes.Structure):
                                              ctypes.c_char_p, ctypes.c_size_t)),
                 ("outputs", ctypes.CFUNCTYPE(None, _D, ctypes.c_void_p, _D, _D)),
                 ("advance_at", ctypes.CFUNCTYPE(ctypes.c_int, _D, ctypes.c_void_p, _D, _D, ctypes.c_double,
-                                                ctypes.c_double, ctypes.c_char_p, ctypes.c_size_t))]
+                                                ctypes.c_double, ctypes.c_char_p, ctypes.c_size_t)),
+                ("load", ctypes.CFUNCTYPE(ctypes.c_int, _D, ctypes.c_void_p, ctypes.c_char_p, ctypes.c_char_p,
+                                          ctypes.c_size_t))]
 
 
 def kernel_sources(layout: Layout) -> list[Path]:
@@ -95,10 +97,14 @@ class KernelLibrary:
         A value for every field of the params struct, in its order (choices as their index).
     folder
         Where to compile (default: a temporary folder, removed by :meth:`close`).
+    resources
+        The resources folder the kernel's ``load`` reads (an FMU's ``fmuResourceLocation``: a file URI), or None.
     """
 
-    def __init__(self, layout: Layout, params: Sequence[float], folder: Path | None = None) -> None:
+    def __init__(self, layout: Layout, params: Sequence[float], folder: Path | None = None,
+                 resources: str | None = None) -> None:
         self.layout = layout
+        self.resources = resources
         self._tmp = None if folder is not None else Path(tempfile.mkdtemp(prefix="wcfmi_kernel_"))
         build = folder if folder is not None else Path(self._tmp or ".")
         self._dll = ctypes.CDLL(str(compile_kernel(layout, build)))
@@ -134,6 +140,9 @@ class KernelLibrary:
         self._p[:] = list(params)
         if self._k.setup(self._p, self._derived, self._msg, len(self._msg)):
             raise NativeBuildError(f"{self.layout.name}: parameters refused: {self._msg.value.decode()}")
+        uri = None if self.resources is None else self.resources.encode("utf-8")
+        if self._k.load and self._k.load(self._p, self._derived, uri, self._msg, len(self._msg)):
+            raise NativeBuildError(f"{self.layout.name}: resources refused: {self._msg.value.decode()}")
 
     def initial_state(self, inputs: Sequence[float]) -> tuple[float, ...]:
         """The kernel's initial state for these inputs."""

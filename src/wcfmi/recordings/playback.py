@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import NDArray
 
 from wcfmi.errors import ParameterError, RecordingError
 from wcfmi.models.hand import HandImpedance
@@ -35,6 +36,17 @@ def read_track(path: str | Path, F_contact: float) -> Track:
     RecordingError
         The file is missing, malformed, or holds raw channels only (naming the file).
     """
+    time, kinetics = read_kinetics(path)
+    contact = (kinetics[:, 4] > F_contact).astype(np.float64)
+    return Track(time, np.column_stack([kinetics[:, :4], contact]))
+
+
+def read_kinetics(path: str | Path) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """A SmartWheel recording's sample times [s] and columns Mz [N.m], Fx, Fy, Fz [N] and |F| [N].
+
+    What :func:`read_track` thresholds by F_contact (the native User FMU carries this table, and compares |F|
+    with its parameter F_contact as read_track does). Raises as read_track.
+    """
     source = Path(path)
     if not source.is_file():
         raise RecordingError(f"{source}: no such recording file")
@@ -43,11 +55,10 @@ def read_track(path: str | Path, F_contact: float) -> Track:
         raise RecordingError(f"{source}: the recording holds raw channels only (no forces and moments); export "
                              "it as CSV or compute them with calculate_forces_and_moments(calibration)")
     forces, mz = np.asarray(recording.forces), np.asarray(recording.moments)[:, 2]
-    contact = (np.sqrt(np.sum(forces * forces, axis=1)) > F_contact).astype(np.float64)
-    columns = np.column_stack([mz, forces, contact])
+    columns = np.column_stack([mz, forces, np.sqrt(np.sum(forces * forces, axis=1))])
     if not np.all(np.isfinite(columns)):
         raise RecordingError(f"{source}: the recording holds NaN or infinite forces or moments")
-    return Track(np.asarray(recording.time, dtype=np.float64), columns)
+    return np.asarray(recording.time, dtype=np.float64), columns
 
 
 SOURCES = ("synthetic", "playback")

@@ -160,4 +160,5 @@ const wc_kernel wc_caster_estimator_kernel = {
     caster_advance,
     caster_outputs,
     NULL, /* advance_at: the step does not depend on time */
+    NULL, /* load: no table in the resources */
 };

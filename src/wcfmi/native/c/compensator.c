@@ -129,4 +129,5 @@ const wc_kernel wc_compensator_kernel = {
     advance,
     outputs,
     NULL, /* advance_at: the step does not depend on time */
+    NULL, /* load: no table in the resources */
 };

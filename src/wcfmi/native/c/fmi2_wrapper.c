@@ -27,6 +27,7 @@ typedef struct instance {
     const wc_kernel *k;
     fmi2CallbackFunctions cb;
     char *name;
+    char *resources;       /* fmuResourceLocation as the host gave it (a file URI), for the kernel's load */
     int logging;           /* fmi2SetDebugLogging: also log OK messages */
     int phase;             /* enum phase */
     int failed;            /* a non-finite state or refused parameters: every step is refused until reset */
@@ -131,6 +132,7 @@ static void free_instance(instance *c) {
     release(c->outputs);
     release(c->derived);
     release(c->name);
+    release(c->resources);
     release(c);
 }
 
@@ -163,7 +165,6 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     const wc_kernel *k = m->kernel;
     const char *name = instanceName != NULL ? instanceName : "";
     instance *c;
-    (void)fmuResourceLocation;
     (void)visible;
     if (functions == NULL || functions->allocateMemory == NULL || functions->freeMemory == NULL) {
         return NULL;
@@ -194,6 +195,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     c->cb = *functions;
     c->logging = loggingOn != fmi2False;
     c->name = copy_text(functions, name);
+    c->resources = fmuResourceLocation != NULL ? copy_text(functions, fmuResourceLocation) : NULL;
     c->values = doubles(functions, m->n_variables);
     c->in_vr = allocate(functions, k->n_inputs * sizeof(size_t));
     c->out_vr = allocate(functions, k->n_outputs * sizeof(size_t));
@@ -217,7 +219,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
             }
         }
     }
-    if (c->name == NULL || c->values == NULL || c->in_vr == NULL || c->out_vr == NULL || c->texts == NULL || c->params == NULL || c->state == NULL
+    if (c->name == NULL || (fmuResourceLocation != NULL && c->resources == NULL) || c->values == NULL || c->in_vr == NULL || c->out_vr == NULL || c->texts == NULL || c->params == NULL || c->state == NULL
         || c->next == NULL || c->inputs == NULL || c->outputs == NULL || c->derived == NULL || !load_starts(c)) {
         free_instance(c);
         return NULL;
@@ -322,6 +324,12 @@ static int check_parameters(instance *c) {
     return c->k->setup(c->params, c->derived, c->kernel_msg, sizeof c->kernel_msg) == WC_OK;
 }
 
+/* What the parameters need of the FMU's resources, into the kernel's derived data (its message names the file). */
+static int load_resources(instance *c) {
+    return c->k->load == NULL
+           || c->k->load(c->params, c->derived, c->resources, c->kernel_msg, sizeof c->kernel_msg) == WC_OK;
+}
+
 /* The inputs into the kernel's struct; the value reference of the first non-finite one, or n_variables. */
 static size_t read_inputs(instance *c) {
     size_t i, bad = c->m->n_variables;
@@ -359,6 +367,11 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component component) {
         c->failed = 1;
         report(c, fmi2Error, "%s '%s': initialization failed: ParameterError: %s", c->k->name, c->name,
                c->kernel_msg);
+        return fmi2Error;
+    }
+    if (!load_resources(c)) {
+        c->failed = 1;
+        report(c, fmi2Error, "%s '%s': initialization failed: %s", c->k->name, c->name, c->kernel_msg);
         return fmi2Error;
     }
     (void)read_inputs(c); /* a non-finite input shows in the initial state, refused below */
@@ -864,7 +877,7 @@ fmi2Status fmi2SetFMUstate(fmi2Component component, fmi2FMUstate FMUstate) {
     c->time = flags[0];
     c->phase = (int)flags[1];
     c->failed = (int)flags[2];
-    if (c->phase == STEPPING && !c->failed && !check_parameters(c)) {
+    if (c->phase == STEPPING && !c->failed && !(check_parameters(c) && load_resources(c))) {
         c->failed = 1;
         report(c, fmi2Error, "fmi2SetFMUstate: the state's parameters are refused: %s", c->kernel_msg);
         return fmi2Error;

@@ -522,4 +522,5 @@ const wc_kernel wc_motor_plant_kernel = {
     advance,
     outputs,
     NULL, /* advance_at: the step does not depend on time */
+    NULL, /* load: no table in the resources */
 };

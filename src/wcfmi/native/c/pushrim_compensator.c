@@ -128,4 +128,5 @@ const wc_kernel wc_pushrim_compensator_kernel = {
     pushrim_advance,
     pushrim_outputs,
     NULL, /* advance_at: the step does not depend on time */
+    NULL, /* load: no table in the resources */
 };

@@ -1,11 +1,15 @@
-/* The User kernel: the C twin of the User FMU with source = "synthetic", wcfmi.models.propulsion.synthetic
+/* The User kernel: the C twin of the User FMU. With source = "synthetic", wcfmi.models.propulsion.synthetic
  * (models.md §4, "Synthetic user"): the push clock, half-sine pushes scaled at each onset by the cruising PI
  * regulator, and the hand impedance Z_h = m_h s + b_h + k_h/s of wcfmi.models.hand (models.md §3, "Passivity and
  * minimal virtual mass") when hand_impedance is set. Without it the impedance is zero, as the Python model makes
  * it (HandImpedance(0, 0, 0)), so that both do the same operations on the same doubles. Every expression is the
- * Python one, operation for operation. */
+ * Python one, operation for operation. With source = "playback", wcfmi.models.propulsion.playback: a recording
+ * the FMU carries (resources/<name>.wctable, written by wcfmi.native.recording) sampled at each step's end, as
+ * RecordingPlayback._sample does it, on both hands. */
+#include <errno.h>
 #include <math.h>
 #include <stdio.h>
+#include <string.h>
 
 #include "User_layout.h"
 #include "wcfmi_kernel.h"
@@ -16,7 +20,14 @@
 /* Fraction of a step by which a step's end may fall short of an event and still reach it (base.EVENT_TOLERANCE). */
 #define EVENT_TOLERANCE 1e-6
 
-/* What SyntheticUser.__init__ derives once: the HandConstants it keeps and its regulator tuple. */
+/* The rows a recording's table may hold (the one the FMU carries has 7776), and its columns: time [s], Mz [N.m],
+ * Fx, Fy, Fz [N] and |F| [N] (the contact threshold is a parameter, F_contact, compared with |F| here). */
+#define TABLE_ROWS 10000
+#define TABLE_COLUMNS 6
+#define TABLE_MAGIC "WCTABLE1"
+
+/* What SyntheticUser.__init__ derives once: the HandConstants it keeps and its regulator tuple; for playback, the
+ * table read from the FMU's resources (kept over setups: read once per instance and recording). */
 typedef struct {
     double w_p;       /* π / T_p = π f / duty [rad/s], the rate of the half-sine */
     double cos_beta;  /* cos β, sin β of the non-tangential force's angle out of the wheel plane */
@@ -27,18 +38,39 @@ typedef struct {
     double v_target;  /* the target speed, 0 (no regulation) when a push adds no speed (gain 0) [m/s] */
     double gain;      /* r M̄_peak T_p (2/π) / I_plan: the speed a push at scale 1 adds, as planned [m/s] */
     double r_cadence; /* r f: the mean speed over a cycle per radian of mean wheel angle turned [m/s/rad] */
+    int playback;     /* source = playback */
+    double loaded;    /* the recording whose table is in table (its index), or 0 (files: none) */
+    size_t rows;
+    double table[TABLE_ROWS][TABLE_COLUMNS];
 } user_derived;
 
-/* user_model and SyntheticUser.__init__: the synthetic source only, its constants and regulator (models.md §4). */
+/* The table the FMU carries for this index of the recording parameter (resources/<name>.wctable, one per item of
+ * Python's BUNDLED, by the item's name), NULL for files or an index out of range. */
+static const char *recording_name(double recording) {
+    return recording == WC_USER_RECORDING_PROPULSION ? "propulsion" : NULL;
+}
+
+/* user_model and SyntheticUser.__init__: the synthetic constants and regulator (models.md §4); for playback, the
+ * recording checked (its table is read by load). */
 static int setup(const double *params, void *derived, char *msg, size_t len) {
     const wc_user_params *p = (const wc_user_params *)params;
     user_derived *d = (user_derived *)derived;
     const double r2 = p->r_h * p->r_h;
     const int hand = p->hand_impedance != 0.0;
     double gain;
-    if (p->source == WC_USER_SOURCE_PLAYBACK) {
-        snprintf(msg, len, "source = playback: the native User FMU plays no recordings; use the Python FMU");
+    d->playback = p->source == WC_USER_SOURCE_PLAYBACK;
+    if (d->playback && p->recording == WC_USER_RECORDING_FILES) {
+        snprintf(msg, len, "recording = files: the native User FMU plays only the recordings it carries "
+                 "(propulsion); use the Python FMU to play the files recording_L and recording_R");
         return WC_ERROR;
+    }
+    if (d->playback && recording_name(p->recording) == NULL) {
+        snprintf(msg, len, "recording = %.17g: not the index of one of files, propulsion (what the user plays)",
+                 p->recording);
+        return WC_ERROR;
+    }
+    if (d->playback) {
+        return WC_OK;
     }
     if (p->source != WC_USER_SOURCE_SYNTHETIC) {
         snprintf(msg, len, "source = %.17g: not the index of one of synthetic, playback (what drives the user)",
@@ -58,15 +90,195 @@ static int setup(const double *params, void *derived, char *msg, size_t len) {
     return WC_OK;
 }
 
-/* The state at rest (UserState(): hands off, no onset seen, scale 1). */
+/* The folder of fmuResourceLocation as a path ending in '/', into buf: a file URI (file:///p, file://localhost/p
+ * or file:/p, %XX decoded, file:///C:/p as C:/p on Windows) or a plain path. 0 for another scheme or host, or
+ * a path longer than len. */
+static int resource_folder(const char *uri, char *buf, size_t len) {
+    const char *s = uri;
+    size_t n = 0;
+    if (strncmp(s, "file:", 5) == 0) {
+        s += 5;
+        if (strncmp(s, "//", 2) == 0) {
+            s += 2;
+            if (strncmp(s, "localhost", 9) == 0) {
+                s += 9;
+            }
+            if (*s != '/') {
+                return 0; /* a file on another host */
+            }
+        }
+#ifdef _WIN32
+        if (s[0] == '/' && s[1] != '\0' && s[2] == ':') {
+            s++;
+        }
+#endif
+    } else if (strstr(s, "://") != NULL) {
+        return 0;
+    }
+    for (; *s != '\0' && n + 1 < len; ++s) {
+        unsigned int byte;
+        if (s[0] == '%' && strlen(s) >= 3 && sscanf(s + 1, "%2x", &byte) == 1) {
+            buf[n++] = (char)byte;
+            s += 2;
+        } else {
+            buf[n++] = *s;
+        }
+    }
+    if (*s != '\0' || n + 2 > len) {
+        return 0;
+    }
+    if (n == 0 || buf[n - 1] != '/') {
+        buf[n++] = '/';
+    }
+    buf[n] = '\0';
+    return 1;
+}
+
+/* A little-endian double of a table file (the byte order every target of the native build has in memory too,
+ * decoded here so that the file means the same everywhere). */
+static double le_double(const unsigned char *b) {
+    unsigned long long bits = 0;
+    double x;
+    int i;
+    for (i = 7; i >= 0; --i) {
+        bits = bits << 8 | b[i];
+    }
+    memcpy(&x, &bits, sizeof x);
+    return x;
+}
+
+/* Read the table of `file`: "WCTABLE1", rows and columns as little-endian 64-bit integers, then the rows of
+ * doubles, nothing after; times finite and increasing, values finite. */
+static int read_table(const char *file, user_derived *d, char *msg, size_t len) {
+    unsigned char head[24], cell[8];
+    unsigned long long rows = 0, columns = 0;
+    size_t i, j;
+    int k;
+    FILE *f = fopen(file, "rb");
+    if (f == NULL) {
+        snprintf(msg, len, "RecordingError: %s: cannot open the recording the FMU carries (%s)", file,
+                 strerror(errno));
+        return WC_ERROR;
+    }
+    if (fread(head, 1, sizeof head, f) == sizeof head && memcmp(head, TABLE_MAGIC, 8) == 0) {
+        for (k = 7; k >= 0; --k) {
+            rows = rows << 8 | head[8 + k];
+            columns = columns << 8 | head[16 + k];
+        }
+    }
+    if (rows < 1 || rows > TABLE_ROWS || columns != TABLE_COLUMNS) {
+        fclose(f);
+        snprintf(msg, len, "RecordingError: %s: not a recording table of 1 to %d rows of %d columns (corrupt "
+                 "FMU: rebuild it)", file, TABLE_ROWS, TABLE_COLUMNS);
+        return WC_ERROR;
+    }
+    for (i = 0; i < rows; ++i) {
+        for (j = 0; j < TABLE_COLUMNS; ++j) {
+            const double x = fread(cell, 1, sizeof cell, f) == sizeof cell ? le_double(cell) : NAN;
+            if (!isfinite(x) || (j == 0 && i > 0 && !(x > d->table[i - 1][0]))) {
+                fclose(f);
+                snprintf(msg, len, "RecordingError: %s: row %lu of %llu is cut short, not finite or not later "
+                         "than the one before (corrupt FMU: rebuild it)", file, (unsigned long)i + 1, rows);
+                return WC_ERROR;
+            }
+            d->table[i][j] = x;
+        }
+    }
+    k = fgetc(f);
+    fclose(f);
+    if (k != EOF) {
+        snprintf(msg, len, "RecordingError: %s: bytes after its %llu rows (corrupt FMU: rebuild it)", file, rows);
+        return WC_ERROR;
+    }
+    d->rows = (size_t)rows;
+    return WC_OK;
+}
+
+/* For playback, the recording's table from the FMU's resources (once per instance and recording). */
+static int load(const double *params, void *derived, const char *resources, char *msg, size_t len) {
+    const wc_user_params *p = (const wc_user_params *)params;
+    user_derived *d = (user_derived *)derived;
+    char file[4096];
+    const size_t room = sizeof file - 32;
+    if (!d->playback || d->loaded == p->recording) {
+        return WC_OK;
+    }
+    d->loaded = 0.0;
+    d->rows = 0;
+    if (resources == NULL || !resource_folder(resources, file, room)) {
+        snprintf(msg, len, "RecordingError: fmuResourceLocation = '%s': not a file URI of this machine, so the "
+                 "recording %s.wctable the FMU carries cannot be read", resources != NULL ? resources : "(none)",
+                 recording_name(p->recording));
+        return WC_ERROR;
+    }
+    strcat(strcat(file, recording_name(p->recording)), ".wctable");
+    if (read_table(file, d, msg, len) != WC_OK) {
+        d->rows = 0;
+        return WC_ERROR;
+    }
+    d->loaded = p->recording;
+    return WC_OK;
+}
+
+/* RecordingPlayback._sample: (Mz, Fx, Fy, Fz, contact) at recording time t, linear in time between the samples
+ * around t (k = numpy's searchsorted(time, t, side="right") − 1, clipped to [0, rows − 2]), the contact
+ * (|F| > F_contact) of the nearest one; all zero outside the recording. */
+static void sample(const wc_user_params *p, const user_derived *d, double t, double out[5]) {
+    const size_t n = d->rows;
+    size_t lo = 0, hi = n, k, j;
+    double w;
+    if (n == 0 || !(d->table[0][0] <= t && t <= d->table[n - 1][0])) {
+        out[0] = out[1] = out[2] = out[3] = out[4] = 0.0;
+        return;
+    }
+    if (n == 1) {
+        for (j = 0; j < 4; ++j) {
+            out[j] = d->table[0][j + 1];
+        }
+        out[4] = d->table[0][5] > p->F_contact ? 1.0 : 0.0;
+        return;
+    }
+    while (lo < hi) { /* the first sample later than t */
+        const size_t mid = lo + (hi - lo) / 2;
+        if (d->table[mid][0] <= t) {
+            lo = mid + 1;
+        } else {
+            hi = mid;
+        }
+    }
+    k = lo - 1 < n - 2 ? lo - 1 : n - 2;
+    w = (t - d->table[k][0]) / (d->table[k + 1][0] - d->table[k][0]);
+    for (j = 0; j < 4; ++j) {
+        out[j] = d->table[k][j + 1] + w * (d->table[k + 1][j + 1] - d->table[k][j + 1]);
+    }
+    out[4] = d->table[w < 0.5 ? k : k + 1][5] > p->F_contact ? 1.0 : 0.0;
+}
+
+/* RecordingPlayback's state: the sample on both hands, M_free = M, no impedance (the rest of the state 0). */
+static void play(const wc_user_params *p, const user_derived *d, double t, wc_user_state *x) {
+    double y[5];
+    sample(p, d, t, y);
+    x->M_L = x->M_R = x->M_free_L = x->M_free_R = y[0];
+    x->Fx_L = x->Fx_R = y[1];
+    x->Fy_L = x->Fy_R = y[2];
+    x->Fz_L = x->Fz_R = y[3];
+    x->contact_L = x->contact_R = y[4];
+    x->K_h_L = x->K_h_R = x->B_h_L = x->B_h_R = x->I_h_L = x->I_h_R = 0.0;
+}
+
+/* The state at rest (UserState(): hands off, no onset seen, scale 1); for playback the recording at t = 0. */
 static void init(const double *params, const void *derived, const double *inputs, double *state) {
+    const wc_user_params *p = (const wc_user_params *)params;
+    const user_derived *d = (const user_derived *)derived;
     wc_user_state *x = (wc_user_state *)state;
     size_t i;
-    (void)params;
-    (void)derived;
     (void)inputs;
     for (i = 0; i < sizeof(wc_user_state) / sizeof(double); i++) {
         state[i] = 0.0;
+    }
+    if (d->playback) {
+        play(p, d, -p->t_offset, x);
+        return;
     }
     x->scale = 1.0;
 }
@@ -159,6 +371,10 @@ static int advance_at(const double *params, const void *derived, double *state, 
     double tau, steer, hand_L[5], hand_R[5];
     (void)msg;
     (void)len;
+    if (d->playback) { /* RecordingPlayback.advance_at: the recording at the step's end */
+        play(p, d, step_end(t, h) - p->t_offset, x);
+        return WC_OK;
+    }
     tau = time_in_push(step_end(t, h), EVENT_TOLERANCE * h, p->t_start, p->cadence, p->duty);
     if (tau < 0.0) { /* recovery: hands off, no push memory; the speeds kept for the next onset's ω̇ */
         x->M_L = x->M_R = x->Fx_L = x->Fx_R = x->Fy_L = x->Fy_R = x->Fz_L = x->Fz_R = 0.0;
@@ -239,4 +455,5 @@ const wc_kernel wc_user_kernel = {
     NULL,
     outputs,
     advance_at,
+    load,
 };

@@ -14,7 +14,7 @@
  * parameters that do not fit the step or a state far outside the model's range (fmi2Error, state kept, the
  * instance refuses every later step). Kernels hold no global state and allocate nothing: all they keep is in the
  * state struct (saved and restored with the FMU state) and in the derived struct (recomputed from the parameters
- * by setup).
+ * by setup, and filled by load with what the parameters need of the FMU's resources).
  */
 #ifndef WCFMI_KERNEL_H
 #define WCFMI_KERNEL_H
@@ -47,6 +47,10 @@ typedef struct wc_kernel {
      * the kernels that schedule on time (pushes); the others leave it out (NULL) and the wrapper calls advance. */
     int (*advance_at)(const double *params, const void *derived, double *state, const double *inputs, double t,
                       double h, char *msg, size_t len);
+    /* After setup, read what these params need of the FMU's resources folder into the derived data (resources:
+     * fmi2Instantiate's fmuResourceLocation, a file URI, or NULL); WC_ERROR with a message naming the file. NULL in
+     * a kernel that reads none. */
+    int (*load)(const double *params, void *derived, const char *resources, char *msg, size_t len);
 } wc_kernel;
 
 #endif

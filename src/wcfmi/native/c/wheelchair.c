@@ -388,4 +388,5 @@ const wc_kernel wc_wheelchair_kernel = {
     advance,
     outputs,
     NULL, /* advance_at: the step does not depend on time */
+    NULL, /* load: no table in the resources */
 };
