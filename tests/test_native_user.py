@@ -10,6 +10,7 @@ Physical checks run through the kernel alone, so that a kernel bug shows as phys
 from __future__ import annotations
 
 import math
+import re
 from collections import Counter
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
@@ -466,6 +467,34 @@ def test_playback_equals_the_python_playback_to_the_bit(player: KernelLibrary, v
     assert np.ptp(moment) > 10.0 and 0.0 < np.mean(contact) < 1.0  # it played pushes and recoveries
     assert np.all(python[-200:] == 0.0)  # and ended, hands off the rim
     assert np.array_equal(python[:, 0], python[:, 1]) and np.array_equal(python[:, 0], python[:, 10])
+
+
+@pytest.mark.parametrize("form", ["uri", "localhost", "path", "path/"])
+def test_the_resources_are_found_however_the_host_names_them(resources: Path, tmp_path: Path, form: str):
+    # fmuResourceLocation: a file URI (%-encoded: a space, a '%', non-ASCII), with or without a host, or a
+    # plain path as some hosts pass it.
+    folder = tmp_path / "an FMU 100% ünzipped" / "resources"
+    folder.mkdir(parents=True)
+    (folder / "propulsion.wctable").write_bytes((resources / "propulsion.wctable").read_bytes())
+    location = {"uri": folder.as_uri(), "localhost": folder.as_uri().replace("file://", "file://localhost"),
+                "path": str(folder), "path/": f"{folder}/"}[form]
+    assert "%20" in folder.as_uri() and "%25" in folder.as_uri()
+    lib = KernelLibrary(LAYOUT, param_vector(PLAYBACK), resources=location)
+    try:
+        state = lib.initial_state((0.0,) * 5)
+        for k in range(3000):
+            state, out = lib.step(state, (0.0,) * 5, 1e-3, k * 1e-3)
+        assert out[0] != 0.0  # a push of the recording
+    finally:
+        lib.close()
+
+
+@pytest.mark.parametrize("location", ["http://example.org/resources/", "file://otherhost/resources/", None])
+def test_resources_that_are_not_a_local_folder_are_an_error_naming_them(location: str | None):
+    said = f"RecordingError: fmuResourceLocation = '{location or '(none)'}': not a file URI of this machine"
+    with pytest.raises(NativeBuildError, match=re.escape(said)):
+        KernelLibrary(LAYOUT, param_vector(PLAYBACK), resources=location)
+    KernelLibrary(LAYOUT, param_vector({}), resources=location).close()  # the synthetic user reads none
 
 
 def test_a_missing_table_is_an_error_naming_the_file(tmp_path: Path):
