@@ -329,6 +329,26 @@ def test_state_restores_also_into_a_fresh_instance(unzipped: dict[str, Path], na
     fresh.unload()
 
 
+def test_a_playback_state_restores_into_a_fresh_instance(unzipped: dict[str, Path]) -> None:
+    """The User's recording is no part of its state: a fresh instance reads it from its resources."""
+    slave = Slave(unzipped["User"], "original")
+    slave.start({"source": "playback", "recording": "propulsion"})
+    idle = np.zeros((6000, len(slave.inputs)))
+    run(slave, idle[:3000])
+    saved = slave.fmu.getFMUstate()
+    data = slave.fmu.serializeFMUstate(saved)
+    slave.fmu.freeFMUstate(saved)
+    expected = run(slave, idle[3000:], t0=3.0)
+    assert np.ptp(expected, axis=0).max() > 10.0  # pushes of the recording
+    fresh = Slave(unzipped["User"], "fresh")
+    state = fresh.fmu.deSerializeFMUstate(data)
+    fresh.fmu.setFMUstate(state)
+    fresh.fmu.freeFMUstate(state)
+    assert np.array_equal(run(fresh, idle[3000:], t0=3.0), expected)
+    slave.free()
+    fresh.unload()
+
+
 @pytest.mark.parametrize("name", NAMES)
 def test_two_instances_at_once(unzipped: dict[str, Path], name: str) -> None:
     """Two instances stepped in turn with different inputs each give what it gives alone."""
