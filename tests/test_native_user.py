@@ -473,7 +473,7 @@ def test_playback_equals_the_python_playback_to_the_bit(player: KernelLibrary, v
 def test_the_resources_are_found_however_the_host_names_them(resources: Path, tmp_path: Path, form: str):
     # fmuResourceLocation: a file URI (%-encoded: a space, a '%', non-ASCII), with or without a host, or a
     # plain path as some hosts pass it.
-    folder = tmp_path / "an FMU 100% ünzipped" / "resources"
+    folder = tmp_path / "an FMU 100% ünzipped, %41 as is" / "resources"
     folder.mkdir(parents=True)
     (folder / "propulsion.wctable").write_bytes((resources / "propulsion.wctable").read_bytes())
     location = {"uri": folder.as_uri(), "localhost": folder.as_uri().replace("file://", "file://localhost"),

@@ -90,13 +90,25 @@ static int setup(const double *params, void *derived, char *msg, size_t len) {
     return WC_OK;
 }
 
+/* The value of a hex digit, or -1. */
+static int hex_digit(char c) {
+    if (c >= '0' && c <= '9') {
+        return c - '0';
+    }
+    if (c >= 'a' && c <= 'f') {
+        return c - 'a' + 10;
+    }
+    return c >= 'A' && c <= 'F' ? c - 'A' + 10 : -1;
+}
+
 /* The folder of fmuResourceLocation as a path ending in '/', into buf: a file URI (file:///p, file://localhost/p
- * or file:/p, %XX decoded, file:///C:/p as C:/p on Windows) or a plain path. 0 for another scheme or host, or
- * a path longer than len. */
+ * or file:/p, %XX decoded, file:///C:/p as C:/p on Windows) or a plain path (taken as is). 0 for another scheme
+ * or host, or a path longer than len. */
 static int resource_folder(const char *uri, char *buf, size_t len) {
     const char *s = uri;
+    const int is_uri = strncmp(s, "file:", 5) == 0;
     size_t n = 0;
-    if (strncmp(s, "file:", 5) == 0) {
+    if (is_uri) {
         s += 5;
         if (strncmp(s, "//", 2) == 0) {
             s += 2;
@@ -116,9 +128,8 @@ static int resource_folder(const char *uri, char *buf, size_t len) {
         return 0;
     }
     for (; *s != '\0' && n + 1 < len; ++s) {
-        unsigned int byte;
-        if (s[0] == '%' && strlen(s) >= 3 && sscanf(s + 1, "%2x", &byte) == 1) {
-            buf[n++] = (char)byte;
+        if (is_uri && s[0] == '%' && hex_digit(s[1]) >= 0 && hex_digit(s[2]) >= 0) {
+            buf[n++] = (char)(hex_digit(s[1]) * 16 + hex_digit(s[2]));
             s += 2;
         } else {
             buf[n++] = *s;
