@@ -302,14 +302,15 @@ def build_all_native(out_dir: str | Path = DEFAULT_NATIVE_OUT, progress: BuildPr
 
 
 def _inputs_digest(script: Path) -> str:
-    """A hash of everything a native FMU is built from: the C sources, the script and the wcfmi it imports."""
+    """A hash of everything a native FMU is built from: C sources, script, the wcfmi it imports, recordings."""
     import hashlib
 
     import wcfmi
 
     digest = hashlib.sha256()
     root = Path(wcfmi.__file__).parent
-    for path in sorted([*C_SOURCES.glob("*.[ch]"), script, *root.rglob("*.py")]):
+    recordings = (root / "recordings" / "data").glob("*")
+    for path in sorted([*C_SOURCES.glob("*.[ch]"), script, *root.rglob("*.py"), *recordings]):
         digest.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
     return digest.hexdigest()
 
