@@ -42,6 +42,7 @@ from wcfmi.native.layout import fmu_class  # noqa: E402
 
 NAMES = [fmu_class(script).__name__ for script in native_scripts()]
 HOST = Path(__file__).parent / "data" / "native" / "host.c"
+PLAYBACK_HOST = HOST.with_name("playback_host.c")
 DISCARD, ERROR, FATAL = 2, 3, 4
 
 
@@ -487,8 +488,8 @@ def host_arguments(folder: Path) -> list[str]:
     return args
 
 
-def compile_host(target: Path, flags: list[str]) -> Path:
-    subprocess.run(["cc", "-std=c99", "-Wall", "-Wextra", "-Werror", *flags, f"-I{fmi_headers()}", str(HOST),
+def compile_host(target: Path, flags: list[str], source: Path = HOST) -> Path:
+    subprocess.run(["cc", "-std=c99", "-Wall", "-Wextra", "-Werror", *flags, f"-I{fmi_headers()}", str(source),
                     "-o", str(target), "-ldl", "-lm"], check=True, capture_output=True, text=True)
     return target
 
@@ -505,7 +506,8 @@ def test_plain_c_host(unzipped: dict[str, Path], tmp_path: Path) -> None:
 
 
 def test_sanitizers(tmp_path: Path) -> None:
-    """The FMUs and the C host built with AddressSanitizer and UndefinedBehaviorSanitizer: no finding."""
+    """The FMUs and the C hosts built with AddressSanitizer and UndefinedBehaviorSanitizer: no finding (the
+    User playing its recording too, from its resources)."""
     built = build_all_native(tmp_path / "fmus", flags=(*FMU_CFLAGS, *SANITIZE), windows=False)
     for fmu in built:
         extract(str(fmu), unzipdir=str(tmp_path / fmu.stem))
@@ -513,6 +515,15 @@ def test_sanitizers(tmp_path: Path) -> None:
     assert "libasan" in subprocess.run(["ldd", str(host)], capture_output=True, text=True).stdout
     done = subprocess.run([str(host), "1000", *host_arguments(tmp_path)], capture_output=True, text=True,
                           timeout=120)
+    assert (done.returncode, done.stderr) == (0, "")
+    # the User's recording read from its resources and played over its whole length and past it
+    player = compile_host(tmp_path / "playback_host", list(SANITIZE), PLAYBACK_HOST)
+    user = tmp_path / "User"
+    md = read_model_description(str(user))
+    vr = {v.name: str(v.valueReference) for v in md.modelVariables}
+    done = subprocess.run([str(player), str(user / "binaries" / "linux64" / "User.so"), md.guid,
+                           (user / "resources").as_uri(), vr["source"], vr["recording"], vr["M_L"], "34000"],
+                          capture_output=True, text=True, timeout=120)
     assert (done.returncode, done.stderr) == (0, "")
 
 
