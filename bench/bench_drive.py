@@ -1,7 +1,7 @@
 """Benchmark of the CAN drive link against the simulated CiA 402 drive, printed as one table.
 
 1. Lockstep cycle (RPDOs of both axes + SYNC → all four TPDOs), as fast as possible: median and p99 round trip,
-   with the drive in this process (``virtual`` bus) and in another process (``udp_multicast``, hop limit 0).
+   with the drive in this process (``virtual`` bus) and in another process (``loopback`` bus on 127.0.0.1).
    Aims (issue 6): ≤ 0.3 ms median and ≤ 0.7 ms p99 in-process.
 2. Paced runs at 500 Hz and 1 kHz, in-process and in another process (sleep to 200 µs before each absolute
    deadline, then spin): deadline-miss rate (a cycle starting more than a tenth of a period late; aim
@@ -42,18 +42,16 @@ def in_process() -> Iterator[BusConfig]:
 @contextmanager
 def other_process() -> Iterator[BusConfig]:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
-        sock.bind(("", 0))
-        port = sock.getsockname()[1]
-    group = "239.74.163.3"
-    proc = subprocess.Popen([sys.executable, "-m", "wcfmi.cli", "drive-sim", "--interface", "udp_multicast",
-                             "--channel", group, "--port", str(port)], stdout=subprocess.PIPE, text=True,
-                            env={**os.environ, "PYTHONUNBUFFERED": "1"})
+        sock.bind(("127.0.0.1", 0))
+        channel = str(sock.getsockname()[1])
+    proc = subprocess.Popen([sys.executable, "-m", "wcfmi.cli", "drive-sim", "--channel", channel],
+                            stdout=subprocess.PIPE, text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
     try:
         assert proc.stdout is not None
         ready, _, _ = select.select([proc.stdout], [], [], 20.0)
         if not ready or proc.stdout.readline().strip() != "ready":
             raise RuntimeError("the simulated drive process did not start")
-        yield BusConfig("udp_multicast", group, options={"port": port, "hop_limit": 0})
+        yield BusConfig("loopback", channel)
     finally:
         proc.terminate()
         proc.wait(timeout=10)
@@ -108,7 +106,7 @@ def main() -> None:
     with in_process() as config:
         rows.append(("lockstep, in-process (virtual)", measure(config, 2e-3, args.cycles, paced=False)))
     with other_process() as config:
-        rows.append(("lockstep, other process (udp_multicast)", measure(config, 2e-3, args.cycles, paced=False)))
+        rows.append(("lockstep, other process (loopback)", measure(config, 2e-3, args.cycles, paced=False)))
     for rate in (500, 1000):
         rows.append((f"pacer alone {rate} Hz, {seconds:g} s (no CAN)", pacer_alone(1.0 / rate, round(seconds * rate))))
         for where, rig in (("in-process", in_process), ("other process", other_process)):

@@ -4,17 +4,24 @@ Optional dependencies: a test module that needs an extra calls :func:`needs` bef
 test calls it in its body), ``from conftest import needs``. Without the extra the module (or the test) is
 skipped, saying which extra to install; in CI (``CI`` set), which installs every extra, it fails instead: a
 skip there would hide a broken install.
+
+Sockets: every test runs under a guard that fails it when the test process binds, connects or sends a socket to
+an address outside 127.0.0.0/8 and ::1 (a multicast group, a wildcard bind and a multicast join included):
+tests stay on this machine's loopback. Processes a test starts are not watched: their defaults are loopback
+(``test_drive_sim_defaults_to_loopback``).
 """
 
 from __future__ import annotations
 
 import importlib
+import ipaddress
 import os
 import shutil
+import socket
 import uuid
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import pytest
 
@@ -66,6 +73,92 @@ def needs(*modules: str) -> None:
     if in_ci():
         pytest.fail(f"CI installs every extra, yet: {reason}", pytrace=False)
     pytest.skip(reason, allow_module_level=True)
+
+
+# --- the loopback guard -----------------------------------------------------------------------------------------
+
+
+class OffLoopbackError(OSError):
+    """A socket of a test addressed something outside this machine's loopback."""
+
+
+OFF_LOOPBACK: list[str] = []
+"""What the guard refused since the last test's check (appended from any thread)."""
+
+
+def is_loopback(address: Any) -> bool:
+    """Whether a socket address stays on loopback: 127.0.0.0/8, ::1, a Unix socket; never a wildcard."""
+    if not isinstance(address, tuple):
+        return True  # AF_UNIX paths, abstract names
+    host = address[0]
+    if isinstance(host, bytes):
+        host = host.decode()
+    if host in ("", "<broadcast>"):  # every interface; the LAN
+        return False
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host.split("%")[0]).is_loopback
+    except ValueError:  # a host name: where it resolves to
+        try:
+            return all(is_loopback(info[4]) for info in socket.getaddrinfo(host, None))
+        except socket.gaierror:
+            return True  # resolves nowhere: nothing can be sent there
+
+
+def _refuse(what: str) -> None:
+    OFF_LOOPBACK.append(what)
+    raise OffLoopbackError(f"tests stay on loopback: {what} refused")
+
+
+_ADDRESSED: dict[str, Callable[[tuple[Any, ...]], Any]] = {
+    "bind": lambda args: args[0],
+    "connect": lambda args: args[0],
+    "connect_ex": lambda args: args[0],
+    "sendto": lambda args: args[-1],  # sendto(data, address) or sendto(data, flags, address)
+    "sendmsg": lambda args: args[3] if len(args) > 3 else None,  # sendmsg(buffers, ancdata, flags, address)
+}
+"""The socket methods the guard watches, and where their address is among the arguments."""
+_JOINS = {(socket.IPPROTO_IP, socket.IP_ADD_MEMBERSHIP), (socket.IPPROTO_IPV6, socket.IPV6_JOIN_GROUP)}
+
+
+def _guarded(name: str) -> Callable[..., Any]:
+    original, address_of = getattr(socket.socket, name), _ADDRESSED[name]
+
+    def call(self: socket.socket, *args: Any) -> Any:
+        address = address_of(args)
+        if self.family in (socket.AF_INET, socket.AF_INET6) and address is not None and not is_loopback(address):
+            _refuse(f"socket.{name} to {address!r}")
+        return original(self, *args)
+
+    return call
+
+
+def _guarded_setsockopt(self: socket.socket, level: int, option: int, *args: Any) -> Any:
+    if (level, option) in _JOINS:
+        _refuse("joining a multicast group")
+    return _SETSOCKOPT(self, level, option, *args)
+
+
+_SETSOCKOPT = socket.socket.setsockopt
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """Install the loopback guard on ``socket.socket`` before any test module is imported."""
+    for name in _ADDRESSED:
+        setattr(socket.socket, name, _guarded(name))
+    socket.socket.setsockopt = _guarded_setsockopt  # type: ignore[method-assign]
+
+
+@pytest.fixture(autouse=True)
+def loopback_only() -> Iterator[None]:
+    """Fail the test if its process addressed a socket outside loopback (even where the error was caught)."""
+    OFF_LOOPBACK.clear()
+    yield
+    if OFF_LOOPBACK:
+        refused = sorted(set(OFF_LOOPBACK))
+        OFF_LOOPBACK.clear()
+        pytest.fail(f"the test left loopback: {'; '.join(refused)}", pytrace=False)
 
 
 # --- recordings -------------------------------------------------------------------------------------------------
@@ -152,6 +245,19 @@ def drive_fmus(tmp_path_factory: pytest.TempPathFactory, built_fmus: dict[str, P
 
 
 # --- CAN --------------------------------------------------------------------------------------------------------
+
+
+def free_channel() -> int:
+    """A first port for a ``loopback`` CAN bus no other test shares (a port the system gives as free; a bus
+    skips the slots after it that are taken)."""
+    from wcfmi.drive.loopback import HOST, SLOTS
+
+    while True:
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+            sock.bind((HOST, 0))
+            port = int(sock.getsockname()[1])
+        if port <= 65536 - SLOTS:
+            return port
 
 
 @pytest.fixture

@@ -40,11 +40,11 @@ def run_cli(ssp_dir: Path, out: Path, *options: str) -> int:
 
 
 def assert_drive_run(out: Path, printed: str) -> None:
-    """The summary has the drive's statistics; the BLF log beside the results replays to the plant outputs."""
+    """The summary has the drive's statistics; the BLF log named after the results replays to the plant outputs."""
     assert "feedback deadline miss(es)" in printed and "drive round trip: median" in printed
-    assert f"CAN log: {out / 'run.blf'}" in printed
+    assert f"CAN log: {out / 'res.blf'}" in printed
     recorded = Result.from_csv(out / "res.csv")
-    replay = read_log(out / "run.blf")
+    replay = read_log(out / "res.blf")
     assert len(replay) >= len(recorded) - 2  # start-up and shutdown cycles on top; the misses printed are few
     rows = {tuple(row[name] for name in REPLAYED) for row in replay}
     held = [tuple(recorded[f"plant.{name}"][k] for name in REPLAYED) for k in range(len(recorded))]
@@ -80,7 +80,7 @@ def test_the_drive_needs_a_bus(ssp_dir: Path, tmp_path: Path, capsys: pytest.Cap
     assert "--can-interface and --can-channel" in capsys.readouterr().err
     assert run_cli(ssp_dir, tmp_path, "--simulated-drive") == 2
     assert "--plant can" in capsys.readouterr().err
-    assert not (tmp_path / "run.blf").exists()
+    assert not (tmp_path / "res.blf").exists()
 
 
 def run_master(ssp_dir: Path, client: DriveClient | None = None) -> tuple[Result, int]:

@@ -6,14 +6,15 @@ impedance, biofeedback, compensator) amplifies into its own step-to-step chatter
 tolerance over a 2 s run at 1 kHz (peak wheel speed ≈ 3.5 rad/s, the cruising user's start-up pushes reaching
 3 M_peak): max |Δω| ≤ 0.05 rad/s, RMS ≤ 0.015 rad/s (measured: RMS 0.0101 rad/s; 0.0076 with the unregulated
 user's 1.1 rad/s peak; the exchange is deterministic, so these do not vary from run to run as long as no
-feedback deadline is missed, which the test asserts).
+feedback deadline is missed, which the test asserts). The drive in its own process (``wcfmi drive-sim`` on the
+``loopback`` bus) gives the in-process drive's results to the bit: the exchange is deterministic, and deadlines
+no loaded machine misses keep it so.
 """
 
 from __future__ import annotations
 
 import os
 import select
-import socket
 import subprocess
 import sys
 import time
@@ -23,7 +24,7 @@ from collections.abc import Iterator
 import numpy as np
 import pytest
 
-from conftest import needs
+from conftest import free_channel, needs
 
 needs("lxml", "can", "canopen")
 
@@ -37,6 +38,8 @@ from wcfmi.results import Result  # noqa: E402
 STOP, H = 2.0, 1e-3
 MAX_ABS, MAX_RMS = 0.05, 0.015
 SAFETY = SafetyConfig(feedback_timeout=0.05, drive_heartbeat_timeout=0.3, master_heartbeat_timeout=0.3)
+SLACK = SafetyConfig(feedback_timeout=2.0, drive_heartbeat_timeout=5.0, master_heartbeat_timeout=5.0)
+"""Deadlines no loaded machine misses: a missed one holds the last feedback, and the results would differ."""
 
 
 @pytest.fixture(scope="module")
@@ -54,45 +57,51 @@ def assert_same_speeds(reference: Result, result: Result) -> None:
         assert np.sqrt(np.mean(diff**2)) <= MAX_RMS, name
 
 
-def run_over_can(config: BusConfig) -> Result:
+def run_over_can(config: BusConfig, safety: SafetyConfig = SLACK) -> Result:
     setup = ergometer.ErgometerSetup()
-    with DriveClient(config, params=setup.plant, step=H, safety=SAFETY, physics_input=True) as drive:
+    with DriveClient(config, params=setup.plant, step=H, safety=safety, physics_input=True) as drive:
         result = ergometer.run(DriveErgometerSetup(drive=drive), stop_time=STOP, step=H).result
         assert drive.misses == 0
     return result
 
 
-def test_swap_in_process(reference: Result) -> None:
+@pytest.fixture(scope="module")
+def in_process() -> Result:
+    """The run with the simulated drive in this process (``virtual`` bus)."""
     config = BusConfig("virtual", f"swap-{uuid.uuid4().hex}")
     with SimulatedDrive(config.open(), params=ergometer.ErgometerSetup().plant):
-        assert_same_speeds(reference, run_over_can(config))
+        return run_over_can(config)
 
 
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
-        sock.bind(("", 0))
-        return int(sock.getsockname()[1])
+def test_swap_in_process(reference: Result, in_process: Result) -> None:
+    assert_same_speeds(reference, in_process)
 
 
 @pytest.fixture
 def drive_process() -> Iterator[BusConfig]:
-    """The simulated drive in its own process on udp_multicast (hop limit 0, a port of its own)."""
-    group, port = "239.74.163.2", free_udp_port()
-    proc = subprocess.Popen([sys.executable, "-m", "wcfmi.cli", "drive-sim", "--interface", "udp_multicast",
-                             "--channel", group, "--port", str(port), "--duration", "120"],
+    """The simulated drive in its own process (``wcfmi drive-sim``) on a ``loopback`` bus of its own."""
+    channel = str(free_channel())
+    proc = subprocess.Popen([sys.executable, "-m", "wcfmi.cli", "drive-sim", "--channel", channel,
+                             "--duration", "300"],
                             stdout=subprocess.PIPE, text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
     try:
         assert proc.stdout is not None
-        ready, _, _ = select.select([proc.stdout], [], [], 20.0)
+        ready, _, _ = select.select([proc.stdout], [], [], 60.0)  # a loaded machine imports slowly
         assert ready and proc.stdout.readline().strip() == "ready"
-        yield BusConfig("udp_multicast", group, options={"port": port, "hop_limit": 0})
+        yield BusConfig("loopback", channel, options={"join_timeout": 1.0})
     finally:
         proc.terminate()
-        assert proc.wait(timeout=10) == 0  # SIGTERM: a clean shutdown
+        assert proc.wait(timeout=20) == 0  # SIGTERM: a clean shutdown
 
 
-def test_swap_in_another_process(reference: Result, drive_process: BusConfig) -> None:
-    assert_same_speeds(reference, run_over_can(drive_process))
+def test_swap_in_another_process(reference: Result, in_process: Result, drive_process: BusConfig) -> None:
+    """The CiA 402 exchange (boot-up, SDO configuration, enable, PDOs at every SYNC) between two processes over
+    the loopback bus; unpaced, the same results as the drive in this process, to the bit."""
+    there = run_over_can(drive_process)
+    assert_same_speeds(reference, there)
+    assert in_process.names == there.names
+    for name in ("time", *there.names):
+        assert np.array_equal(np.asarray(in_process[name]), np.asarray(there[name])), name
 
 
 def test_master_component_interface() -> None:

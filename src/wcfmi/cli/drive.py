@@ -2,7 +2,8 @@
 
 The options are the drive's own (``wcfmi drive-sim --help``): :func:`wcfmi.cli.main` hands every argument after
 the verb to :func:`drive_sim`. The drive is :class:`wcfmi.drive.sim.SimulatedDrive`; python-can is imported only
-when the verb runs.
+when the verb runs. The default bus is ``loopback`` on 127.0.0.1 (a client joins it with ``--can-interface
+loopback --can-channel 43113``); a bad interface, channel or node id is one line (exit 2).
 """
 
 from __future__ import annotations
@@ -15,23 +16,55 @@ from collections.abc import Sequence
 from types import FrameType
 from typing import TYPE_CHECKING, Any
 
+from wcfmi.errors import DriveConfigError
+
 if TYPE_CHECKING:
-    import can
+    from wcfmi.drive.config import BusConfig
 
 DESCRIPTION = "A simulated CiA 402 drive: the MotorPlant physics behind CANopen."
 """What ``wcfmi drive-sim --help`` says it runs."""
+DEFAULT_CHANNEL = "43113"
+"""The default bus: ``loopback`` from UDP port 43113 of 127.0.0.1 (:mod:`wcfmi.drive.loopback`)."""
 
 
-def bus_from_args(args: argparse.Namespace) -> can.BusABC:
-    """A python-can bus from ``--interface/--channel/--bitrate/--port/--hop-limit`` (no config files read)."""
-    import can
+def bus_config(args: argparse.Namespace) -> BusConfig:
+    """The bus of ``--interface/--channel/--bitrate/--port/--hop-limit/--node-ids`` (no config files read)."""
+    from wcfmi.drive.config import BusConfig
 
     options: dict[str, Any] = {}
     if args.interface == "udp_multicast":
         options = {"port": args.port, "hop_limit": args.hop_limit}
-    elif args.bitrate:
-        options = {"bitrate": args.bitrate}
-    return can.Bus(interface=args.interface, channel=args.channel, ignore_config=True, **options)
+    return BusConfig(args.interface, args.channel, bitrate=args.bitrate, node_ids=node_ids(args.node_ids),
+                     options=options)
+
+
+def node_ids(text: str) -> tuple[int, int]:
+    """``--node-ids L,R``: two distinct CANopen node ids (1..127) of the left and right axes."""
+    parts = [part.strip() for part in text.split(",")]
+    if len(parts) == 2 and all(part.isdigit() for part in parts):
+        left, right = int(parts[0]), int(parts[1])
+        if left != right and all(1 <= n <= 127 for n in (left, right)):
+            return left, right
+    raise DriveConfigError(f"--node-ids {text!r}: not two node ids; give the left and right axes' CANopen node ids, "
+                           "two different integers from 1 to 127 (e.g. --node-ids 1,2)")
+
+
+def parser() -> argparse.ArgumentParser:
+    """The options of ``wcfmi drive-sim``."""
+    options = argparse.ArgumentParser(prog="wcfmi drive-sim", description=DESCRIPTION)
+    options.add_argument("--interface", default="loopback",
+                         help="python-can interface (default loopback: UDP on 127.0.0.1, wcfmi.drive.loopback)")
+    options.add_argument("--channel", default=DEFAULT_CHANNEL,
+                         help=f"channel (loopback: the bus' first UDP port, default {DEFAULT_CHANNEL}; "
+                         "udp_multicast: its group)")
+    options.add_argument("--port", type=int, default=43113, help="UDP port (udp_multicast)")
+    options.add_argument("--hop-limit", type=int, default=0, help="multicast hop limit (0: this machine only)")
+    options.add_argument("--bitrate", type=int, default=None, help="bit rate [bit/s] (hardware interfaces)")
+    options.add_argument("--node-ids", default="1,2", help="node ids of the left and right axes")
+    options.add_argument("--pv-only", action="store_true", help="advertise PV only in 0x6502 (no CSV)")
+    options.add_argument("--duration", type=float, default=None, help="exit after this many seconds")
+    options.add_argument("--log-level", default="WARNING")
+    return options
 
 
 def drive_sim(argv: Sequence[str] | None = None) -> int:
@@ -39,18 +72,10 @@ def drive_sim(argv: Sequence[str] | None = None) -> int:
     from wcfmi.drive.cia402 import MODE_BITS, MODE_CSV, MODE_PV
     from wcfmi.drive.sim import SimulatedDrive
 
-    parser = argparse.ArgumentParser(prog="wcfmi drive-sim", description=DESCRIPTION)
-    parser.add_argument("--interface", default="udp_multicast", help="python-can interface (default udp_multicast)")
-    parser.add_argument("--channel", default="239.74.163.2", help="channel (multicast group for udp_multicast)")
-    parser.add_argument("--port", type=int, default=43113, help="UDP port (udp_multicast)")
-    parser.add_argument("--hop-limit", type=int, default=0, help="multicast hop limit (0: this machine only)")
-    parser.add_argument("--bitrate", type=int, default=None, help="bit rate [bit/s] (hardware interfaces)")
-    parser.add_argument("--node-ids", default="1,2", help="node ids of the left and right axes")
-    parser.add_argument("--pv-only", action="store_true", help="advertise PV only in 0x6502 (no CSV)")
-    parser.add_argument("--duration", type=float, default=None, help="exit after this many seconds")
-    parser.add_argument("--log-level", default="WARNING")
-    args = parser.parse_args(argv)
+    args = parser().parse_args(argv)
     logging.basicConfig(level=args.log_level.upper(), format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    config = bus_config(args)
+    bus = config.open()  # a bad interface or channel is one line, before any signal handler is installed
     stop = threading.Event()
 
     def on_signal(signum: int, frame: FrameType | None) -> None:
@@ -59,8 +84,7 @@ def drive_sim(argv: Sequence[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
     modes = MODE_BITS[MODE_PV] | (0 if args.pv_only else MODE_BITS[MODE_CSV])
-    node_ids = [int(n) for n in args.node_ids.split(",")]
-    with SimulatedDrive(bus_from_args(args), node_ids=node_ids, supported_modes=modes):
+    with SimulatedDrive(bus, node_ids=config.node_ids, supported_modes=modes):
         print("ready", flush=True)
         stop.wait(args.duration)
     return 0

@@ -43,8 +43,6 @@ if TYPE_CHECKING:
 DEMO_STOP_TIME = 20.0
 """Simulated time of ``wcfmi run`` without an SSP [s] (the demo of :mod:`wcfmi.demo`)."""
 
-DRIVE_LOG = "run.blf"
-"""File name of the drive's BLF log, in the folder of ``--output`` (else ``out/``)."""
 
 STABLE_STEP = 5e-3
 """Largest step [s] up to which the ergometer with the synthetic user's hand impedance renders within 0.9 % in
@@ -151,11 +149,12 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     drive.add_argument("--plant", choices=("fmu", "can"), help="the motor plant: the MotorPlant FMU, or the drive "
                        "over CAN (default: can for a variant whose plant is annotated so, e.g. RealDrive, else fmu)")
     drive.add_argument("--can-interface", metavar="I", help="python-can interface (socketcan, pcan, kvaser, "
-                       "vector, ...)")
+                       "vector, loopback for wcfmi drive-sim on this machine, ...)")
     drive.add_argument("--can-channel", metavar="C", help="python-can channel (can0, PCAN_USBBUS1, ...)")
     drive.add_argument("--bitrate", type=int, metavar="B", help="bit rate [bit/s] where the interface takes one")
     drive.add_argument("--simulated-drive", action="store_true", help="start the simulated CiA 402 drive on an "
-                       "in-process virtual bus instead of a real one (no hardware; no --can-* options)")
+                       "in-process virtual bus instead of a real one (no hardware); with --can-*, the simulated "
+                       "drive runs there already (wcfmi drive-sim; the hand moments go to it too)")
     add_view_arguments(parser)
 
 
@@ -248,6 +247,7 @@ def _run_on_drive(args: argparse.Namespace, path: Path, overrides: Overrides, sy
 
     from wcfmi.drive.client import BusConfig, DriveClient, SafetyConfig
     from wcfmi.drive.component import DriveComponent, simulated_rig
+    from wcfmi.drive.feedback import log_path_for
 
     if len(plants) != 1 or system.component(plants[0]) is None:
         raise WcfmiError(f"{system.variant}: the CAN drive takes the place of one component (the one annotated "
@@ -258,11 +258,11 @@ def _run_on_drive(args: argparse.Namespace, path: Path, overrides: Overrides, sy
     if h is None:
         raise WcfmiError(f"{system.variant}: no step size in the DefaultExperiment; give one (--step)")
     params = plant_params(system, overrides, name)
-    log = (Path(args.output).parent if args.output else Path("out")) / DRIVE_LOG
+    log = log_path_for(args.output)
+    replaces = log.exists()
     with ExitStack() as stack:
-        if args.simulated_drive:
-            if args.can_interface or args.can_channel:
-                raise WcfmiError("--simulated-drive starts its own virtual bus: leave out --can-interface/-channel")
+        in_process = args.simulated_drive and not (args.can_interface or args.can_channel)
+        if in_process:
             config = stack.enter_context(simulated_rig(params))
         elif args.can_interface and args.can_channel:
             config = BusConfig(args.can_interface, args.can_channel, bitrate=args.bitrate)
@@ -272,7 +272,7 @@ def _run_on_drive(args: argparse.Namespace, path: Path, overrides: Overrides, sy
         # the simulated drive shares this process (and its GIL) with the FMUs: deadlines relaxed as in
         # tests/test_drive_swap.py; a real drive keeps the defaults
         safety = (SafetyConfig(feedback_timeout=0.05, drive_heartbeat_timeout=0.3, master_heartbeat_timeout=0.3)
-                  if args.simulated_drive else SafetyConfig())
+                  if in_process else SafetyConfig())
         client = DriveClient(config, params=params, step=h, safety=safety, physics_input=args.simulated_drive,
                              log_path=log)
         try:
@@ -281,7 +281,7 @@ def _run_on_drive(args: argparse.Namespace, path: Path, overrides: Overrides, sy
             for line in drive_summary_lines(client):
                 print(line)
             if log.is_file():
-                print(f"CAN log: {log}")
+                print(f"CAN log: {log}{' (replaced)' if replaces else ''}")
 
 
 def _probe_bus(config: BusConfig) -> None:

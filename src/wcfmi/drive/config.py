@@ -10,13 +10,14 @@ Examples
 
 from __future__ import annotations
 
+import errno
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import can
 
-from wcfmi.errors import DriveBusError, DriveConfigError
+from wcfmi.errors import DriveBusError, DriveConfigError, WcfmiError
 
 
 @dataclass(frozen=True)
@@ -26,8 +27,8 @@ class BusConfig:
     Parameters
     ----------
     interface, channel
-        python-can interface (``socketcan``, ``pcan``, ``kvaser``, ``vector``, ``virtual``, ``udp_multicast``…)
-        and channel.
+        python-can interface (``socketcan``, ``pcan``, ``kvaser``, ``vector``, ``virtual``, ``loopback``,
+        ``udp_multicast``…) and channel (``loopback``: the bus' first UDP port on 127.0.0.1).
     bitrate
         Bit rate [bit/s] where the interface takes one (two axes at 1 kHz need ≈ 55 % of 1 Mbit/s).
     node_ids
@@ -54,11 +55,26 @@ class BusConfig:
             kwargs["receive_own_messages"] = True
         try:
             return can.Bus(interface=self.interface, channel=self.channel, ignore_config=True, **kwargs)
-        except (can.CanError, OSError, ImportError, ValueError) as err:  # a driver missing, a channel absent
-            raise DriveBusError(f"CAN interface {self.interface!r}, channel {self.channel!r}: cannot open the bus "
-                                f"({str(err).rstrip('.')}); install the interface's driver library (python-can's "
-                                "documentation of the interface names it) and check --can-interface and "
-                                "--can-channel") from err
+        except (can.CanError, NotImplementedError, OSError, ImportError, ValueError) as err:
+            raise DriveBusError(open_failure(self.interface, self.channel, err)) from err
+
+
+def open_failure(interface: str, channel: str, err: BaseException) -> str:
+    """One line on why a bus did not open, and what to do: an unknown interface, no SocketCAN, a driver missing."""
+    where = f"CAN interface {interface!r}, channel {channel!r}: cannot open the bus"
+    if interface not in can.VALID_INTERFACES:
+        return (f"CAN interface {interface!r}: python-can has no interface of that name; give one of "
+                f"{', '.join(sorted(can.VALID_INTERFACES))} (loopback: this machine, 127.0.0.1)")
+    if isinstance(err, WcfmiError):  # wcfmi's own loopback interface: its message says what to do
+        return f"{where}: {err}"
+    why = str(err).rstrip(".")
+    if isinstance(err, OSError) and err.errno == errno.EAFNOSUPPORT:
+        return (f"{where} ({why}): this system has no SocketCAN (Linux with the can and can_raw kernel modules); "
+                "load them (modprobe can_raw) or give another interface (loopback for the simulated drive)")
+    if isinstance(err, OSError) and err.errno == errno.ENODEV:
+        return f"{where} ({why}): no such network device; give an existing one (ip link show type can)"
+    return (f"{where} ({why}); install the interface's driver library (python-can's documentation of the "
+            "interface names it) and check the interface and channel given")
 
 
 def bus_load(payloads: Sequence[int], step: float, bitrate: int) -> float:

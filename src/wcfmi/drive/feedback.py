@@ -2,7 +2,8 @@
 
 :class:`FeedbackDecoder` turns the TPDO payloads of one cycle into :class:`DriveOutputs`; the client uses it on
 every cycle and :func:`read_log` replays a BLF log through the same decoder, so both give the same numbers.
-The log's layout and scaling are in a JSON sidecar beside it (``run.blf`` → ``run.blf.json``).
+The log's layout and scaling are in a JSON sidecar beside it (``run.blf`` → ``run.blf.json``); a run's log is
+named after its results file (:func:`log_path_for`).
 
 Examples
 --------
@@ -94,6 +95,19 @@ class FeedbackDecoder:
         """Inverse of :meth:`to_json` (a fresh decoder: no position history)."""
         tpdos = [[PdoLayout.from_json(layout) for layout in side] for side in data["tpdos"]]
         return cls(tpdos, DriveScaling(**data["scaling"]))
+
+
+DEFAULT_LOG = Path("out") / "run.blf"
+"""The CAN log of a run without ``--output``."""
+
+
+def log_path_for(output: str | Path | None) -> Path:
+    """The CAN log of a run: named after its results file (``run.csv`` → ``run.blf``), else :data:`DEFAULT_LOG`.
+
+    Two runs with different outputs in one folder keep their own logs; a run that replaces a results file
+    replaces its log with it (the results' policy), and says so (``CAN log: ... (replaced)``).
+    """
+    return Path(output).with_suffix(".blf") if output else DEFAULT_LOG
 
 
 def sidecar(log_path: Path) -> Path:

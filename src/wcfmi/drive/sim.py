@@ -23,8 +23,8 @@ model. Object dictionary: ``wcfmi_drive.eds`` beside this module. What it does, 
 Disabled axes hold their wheel at zero command (as a holding brake would); the physics has one torque limit
 for both axes, from the lower of the two 0x6072.
 
-Run it in its own process with ``wcfmi drive-sim --interface udp_multicast --channel 239.74.163.2 --port 43113``
-(:mod:`wcfmi.cli.drive`).
+Run it in its own process with ``wcfmi drive-sim`` (:mod:`wcfmi.cli.drive`; by default on the ``loopback`` bus
+from port 43113 of 127.0.0.1, :mod:`wcfmi.drive.loopback`).
 """
 
 from __future__ import annotations
