@@ -10,9 +10,12 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import signal
+import sys
 import threading
 from collections.abc import Sequence
+from contextlib import ExitStack
 from types import FrameType
 from typing import TYPE_CHECKING, Any
 
@@ -63,6 +66,9 @@ def parser() -> argparse.ArgumentParser:
     options.add_argument("--node-ids", default="1,2", help="node ids of the left and right axes")
     options.add_argument("--pv-only", action="store_true", help="advertise PV only in 0x6502 (no CSV)")
     options.add_argument("--duration", type=float, default=None, help="exit after this many seconds")
+    options.add_argument("--no-rt-hygiene", action="store_true", help="leave the process as it is (by default its "
+                         "threads run SCHED_FIFO on the first CPU, memory locked, gc frozen, where the OS permits: "
+                         "the drive's own hardware, as wcfmi run takes the last CPU)")
     options.add_argument("--log-level", default="WARNING")
     return options
 
@@ -71,22 +77,29 @@ def drive_sim(argv: Sequence[str] | None = None) -> int:
     """Run the simulated drive until SIGINT/SIGTERM (or ``--duration``); prints ``ready`` once it listens."""
     from wcfmi.drive.cia402 import MODE_BITS, MODE_CSV, MODE_PV
     from wcfmi.drive.sim import SimulatedDrive
+    from wcfmi.pacing import apply_hygiene
 
     args = parser().parse_args(argv)
     logging.basicConfig(level=args.log_level.upper(), format="%(asctime)s %(name)s %(levelname)s %(message)s")
     config = bus_config(args)
-    bus = config.open()  # a bad interface or channel is one line, before any signal handler is installed
-    stop = threading.Event()
+    with ExitStack() as stack:
+        bus = stack.enter_context(config.open())  # a bad interface or channel: one line, nothing changed yet
+        if not args.no_rt_hygiene:  # before the drive's threads start: they inherit the policy and the CPU
+            first = min(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None
+            hygiene = apply_hygiene(cpu=first)
+            stack.callback(hygiene.undo)  # drive_sim called in a process that goes on gets it back as it was
+            print(f"wcfmi drive-sim: {hygiene.line}", file=sys.stderr, flush=True)
+        stop = threading.Event()
 
-    def on_signal(signum: int, frame: FrameType | None) -> None:
-        stop.set()
+        def on_signal(signum: int, frame: FrameType | None) -> None:
+            stop.set()
 
-    signal.signal(signal.SIGTERM, on_signal)
-    signal.signal(signal.SIGINT, on_signal)
-    modes = MODE_BITS[MODE_PV] | (0 if args.pv_only else MODE_BITS[MODE_CSV])
-    with SimulatedDrive(bus, node_ids=config.node_ids, supported_modes=modes):
-        print("ready", flush=True)
-        stop.wait(args.duration)
+        signal.signal(signal.SIGTERM, on_signal)
+        signal.signal(signal.SIGINT, on_signal)
+        modes = MODE_BITS[MODE_PV] | (0 if args.pv_only else MODE_BITS[MODE_CSV])
+        with SimulatedDrive(bus, node_ids=config.node_ids, supported_modes=modes):
+            print("ready", flush=True)
+            stop.wait(args.duration)
     return 0
 
 
