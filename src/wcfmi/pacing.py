@@ -16,9 +16,10 @@ the next cycle waits for the next deadline on it, and the dropped deadlines are 
 ``dropped · h`` behind the wall clock and the summary says so (:meth:`Lateness.stall_line`). Catching up would
 send a drive its SYNCs back to back; its velocity loop would see a burst of cycles of zero length.
 
-Real-time hygiene (:func:`apply_hygiene`, ``RealTime(hygiene=True)``): SCHED_FIFO priority, memory locked
-(mlockall), the cycle's thread pinned to one CPU, garbage collection frozen and disabled for the run, a short
-GIL switch interval; each applied where the OS permits, and :attr:`Hygiene.line` says what was and why not.
+Real-time hygiene (:func:`apply_hygiene`, ``RealTime(hygiene=True)``): SCHED_FIFO priority (the CAN receive threads
+one below), memory locked (mlockall), the cycle's thread pinned to one CPU, garbage collection frozen and disabled
+for the run, a short GIL switch interval; each applied where the OS permits, and :attr:`Hygiene.line` says what was
+and why not.
 
 Examples
 --------
@@ -34,6 +35,7 @@ True
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import ctypes.util
 import gc
@@ -42,9 +44,10 @@ import math
 import os
 import re
 import sys
+import threading
 import time
 from array import array
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
@@ -242,8 +245,29 @@ def _libc() -> ctypes.CDLL | None:
     return ctypes.CDLL(name, use_errno=True) if name else None
 
 
+def _receiver_priority(done: Hygiene, tid: int, priority: int) -> None:
+    try:
+        policy, param = os.sched_getscheduler(tid), os.sched_getparam(tid)
+        os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+    except OSError as err:
+        done.refused.append(f"SCHED_FIFO {priority} for receive thread {tid} ({err.strerror})")
+        return
+    done.applied.append(f"SCHED_FIFO {priority} for receive thread {tid}")
+
+    def undo() -> None:
+        with contextlib.suppress(ProcessLookupError):  # the thread has ended
+            os.sched_setscheduler(tid, policy, param)
+    done._undo.append(undo)
+
+
+def receive_threads() -> list[int]:
+    """Native ids of python-can's receive threads in this process (:class:`can.Notifier`'s, by their name)."""
+    return [t.native_id for t in threading.enumerate() if t.name.startswith("Notifier for bus") and t.native_id]
+
+
 def apply_hygiene(*, priority: int = RT_PRIORITY, cpu: int | None = -1, lock_memory: bool = True,
-                  freeze_gc: bool = True, switch_interval: float = SWITCH_INTERVAL) -> Hygiene:
+                  freeze_gc: bool = True, switch_interval: float = SWITCH_INTERVAL,
+                  receivers: Sequence[int] = ()) -> Hygiene:
     """Prepare the calling thread for a paced loop, as far as the OS permits; report what was done.
 
     Parameters
@@ -255,9 +279,14 @@ def apply_hygiene(*, priority: int = RT_PRIORITY, cpu: int | None = -1, lock_mem
     lock_memory
         ``mlockall(MCL_CURRENT | MCL_FUTURE)``: no page fault in the loop.
     freeze_gc
-        ``gc.freeze()`` then ``gc.disable()``: no collection pause (a full one walked every object: 10-100 ms).
+        ``gc.freeze()`` then ``gc.disable()``: no collection pause (a full one walks every object: 50 ms measured
+        on a loaded 2-core machine). A paced drive run leaves no cyclic garbage (0 objects after 5 s), so
+        nothing piles up while it is off.
     switch_interval
         GIL switch interval [s] for the run (:data:`SWITCH_INTERVAL`).
+    receivers
+        Native ids of the threads the cycle waits for (the CAN receive threads): SCHED_FIFO ``priority - 1``,
+        so that a loaded machine does not keep the drive's feedback from the cycle (their CPU is left free).
     """
     done = Hygiene()
     linux = sys.platform.startswith("linux")
@@ -270,6 +299,8 @@ def apply_hygiene(*, priority: int = RT_PRIORITY, cpu: int | None = -1, lock_mem
                 done._undo.append(lambda: os.sched_setscheduler(0, policy, param))
             except OSError as err:
                 done.refused.append(f"SCHED_FIFO {priority} ({err.strerror}: needs CAP_SYS_NICE or an rtprio limit)")
+            for tid in receivers:
+                _receiver_priority(done, tid, priority - 1)
         else:
             done.refused.append(f"SCHED_FIFO (not on {sys.platform})")
     if lock_memory:
@@ -358,7 +389,7 @@ class RealTime:
         self.lateness = Lateness(self.tolerance, self.period)
         if self._hygiene:
             self.finish()
-            self.applied = apply_hygiene()
+            self.applied = apply_hygiene(receivers=receive_threads())
             if self.spin > 0:
                 self.applied.applied.append(f"hybrid wait (sleep, then spin {self.spin * 1e3:g} ms)")
             logger.info("%s", self.applied.line)
