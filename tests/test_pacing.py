@@ -101,3 +101,16 @@ def test_without_hygiene_the_pacer_leaves_the_process_alone() -> None:
     pacer.start(PERIOD)
     pacer.finish()
     assert pacer.applied is None
+
+
+def test_rt_check_prints_the_machines_latency_as_a_summary_line(capsys: pytest.CaptureFixture[str],
+                                                                tmp_path: Path) -> None:
+    from wcfmi.cli import main
+
+    assert main(["rt-check", "--cycles", "20", "--no-rt-hygiene", "--histogram", str(tmp_path / "m")]) == 0
+    out = capsys.readouterr().out
+    lines = [m for m in map(SUMMARY_RE.match, out.splitlines()) if m]
+    assert [m["steps"] for m in lines] == ["20", "20"]  # sleeping to each deadline, then the hybrid wait
+    assert "real-time hygiene: off" in out and (tmp_path / "m.lateness.csv").is_file()
+    assert main(["rt-check", "--period", "0"]) == 2
+    assert "--period 0 s: must be a finite time > 0 s" in capsys.readouterr().err
