@@ -10,11 +10,14 @@ Examples
 
 from __future__ import annotations
 
+import queue
+import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import can
+from can.interfaces.virtual import VirtualBus
 
 from wcfmi.errors import DriveBusError, DriveConfigError
 
@@ -53,12 +56,44 @@ class BusConfig:
         if receive_own_messages and self.interface != "udp_multicast":
             kwargs["receive_own_messages"] = True
         try:
+            if self.interface == "virtual":  # python-can's own, its frames copied without deepcopy's machinery
+                return QuickVirtualBus(channel=self.channel, **kwargs)
             return can.Bus(interface=self.interface, channel=self.channel, ignore_config=True, **kwargs)
         except (can.CanError, OSError, ImportError, ValueError) as err:  # a driver missing, a channel absent
             raise DriveBusError(f"CAN interface {self.interface!r}, channel {self.channel!r}: cannot open the bus "
                                 f"({str(err).rstrip('.')}); install the interface's driver library (python-can's "
                                 "documentation of the interface names it) and check --can-interface and "
                                 "--can-channel") from err
+
+
+class QuickVirtualBus(VirtualBus):
+    """python-can's in-process ``virtual`` bus, each frame copied by one constructor call.
+
+    ``VirtualBus.send`` deep-copies a frame for every receiver: 20-40 µs each (``copy.deepcopy`` of the
+    message, its channel and its bytearray), about 0.5 ms of each 1 ms cycle with the simulated drive in
+    process. The copy here holds the same fields (its own data), and the bus shares the channels of
+    ``virtual``: the two kinds talk to each other.
+    """
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        """Put a copy of ``msg`` in every other bus's queue on the channel (and in its own, if it asked)."""
+        self._check_if_open()
+        timestamp = msg.timestamp if self.preserve_timestamps else time.time()
+        all_sent = True
+        for bus_queue in self.channel:
+            if bus_queue is self.queue and not self.receive_own_messages:
+                continue
+            copy = can.Message(timestamp=timestamp, arbitration_id=msg.arbitration_id,
+                               is_extended_id=msg.is_extended_id, is_remote_frame=msg.is_remote_frame,
+                               is_error_frame=msg.is_error_frame, channel=self.channel_id, dlc=msg.dlc,
+                               data=bytearray(msg.data), is_fd=msg.is_fd, is_rx=bus_queue is not self.queue,
+                               bitrate_switch=msg.bitrate_switch, error_state_indicator=msg.error_state_indicator)
+            try:
+                bus_queue.put(copy, block=True, timeout=timeout)
+            except queue.Full:
+                all_sent = False
+        if not all_sent:
+            raise can.CanOperationError("Could not send message to one or more recipients")
 
 
 def bus_load(payloads: Sequence[int], step: float, bitrate: int) -> float:
