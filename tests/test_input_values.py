@@ -7,6 +7,7 @@ an SSD; every recorded row equals ``fmpy.simulate_fmu`` with the same ``start_va
 
 from __future__ import annotations
 
+import json
 import shutil
 import sys
 from pathlib import Path
@@ -95,3 +96,58 @@ def test_an_ssd_binding_on_an_unconnected_input_holds_for_the_whole_run(tmp_path
     system = System("inputs", elements=(component,), default_experiment=DefaultExperiment(0.0, 1.0, 0.1))
     package = write_ssp(tmp_path / "inputs.ssp", [system], resources={"resources/Types.fmu": types_fmu})
     run_and_compare(tmp_path, types_fmu, run=package)
+
+
+# --- scenarios of every type, from the first row -------------------------------------------------------------
+
+STEPS = {"u_r": (1.25, -0.5), "u_i": (5, -2), "u_b": (False, True), "u_e": (3, 2), "u_s": ("007", "world")}
+"""Each input's value from t = 0 and from t = 0.5 s (a String that looks like a number stays text)."""
+
+
+def scenario_file(folder: Path, form: str) -> Path:
+    """:data:`STEPS` as a scenario file, CSV (Booleans as true/false) or JSON."""
+    path = folder / f"steps.{form}"
+    if form == "json":
+        path.write_text(json.dumps({f"Types.{n}": [[0, a], [0.5, b]] for n, (a, b) in STEPS.items()}))
+    else:
+        cell = {True: "true", False: "false"}
+        rows = [",".join(["time", *(f"Types.{n}" for n in STEPS)])]
+        rows += [",".join([t, *(cell.get(v, str(v)) if isinstance(v, bool) else str(v) for v in values)])
+                 for t, values in (("0", [a for a, _ in STEPS.values()]), ("0.5", [b for _, b in STEPS.values()]))]
+        path.write_text("\n".join(rows) + "\n")
+    return path
+
+
+@pytest.mark.parametrize("form", ["csv", "json"])
+def test_a_scenario_of_every_type_equals_fmpy_from_the_first_row(tmp_path, types_fmu, form):
+    """The scenario's values at t = 0 are in the t = 0 row, as fmpy's input; the String column as text."""
+    out = tmp_path / "out.csv"
+    done = wcfmi_run(types_fmu, "--stop-time", "1", "--step", "0.1", "--output", out,
+                     "--scenario", scenario_file(tmp_path, form))
+    assert done.returncode == 0, done.stderr
+    numbers = [n for n in STEPS if n != "u_s"]
+    dtype = [("time", np.float64), *((n, {"u_b": np.bool_, "u_r": np.float64}.get(n, np.int32)) for n in numbers)]
+    signals = np.array([(t, *(STEPS[n][i] for n in numbers)) for t, i in ((0.0, 0), (0.5, 0), (0.5, 1), (1.0, 1))],
+                       dtype=dtype)  # a step at 0.5 s (fmpy interpolates a continuous Real between two times)
+    reference = fmpy.simulate_fmu(str(types_fmu), stop_time=1.0, output_interval=0.1, input=signals)
+    result = Result.from_csv(out)
+    assert np.array_equal(result["time"], reference["time"])
+    for name in ("y_r", "y_i", "y_b", "y_e"):
+        assert np.array_equal(result[f"Types.{name}"], reference[name]), name
+    assert result["Types.y_i"][0] == 5 and result["Types.y_e"][0] == 1 + (3 + 2) % 3  # the t = 0 row
+    held = [STEPS["u_s"][int(t > 0.5 - 1e-9)] for t in np.concatenate(([0.0], result["time"][:-1]))]
+    assert list(result.array["Types.y_s"]) == [f"p{u}{n}" for n, u in enumerate(held)]  # y_s = p_s u_s n
+
+
+@pytest.mark.parametrize(("data", "expected"), [
+    ("time,Types.u_i\n0,2.5\n", "steps.csv:2: Types.u_i = '2.5' is not a whole number (the input is an Integer)"),
+    ("time,Types.u_b\n0,1\n1,maybe\n", "steps.csv:3: Types.u_b = 'maybe' is not a Boolean (true, false, 1 or 0)"),
+    ("time,Types.u_r\n0,hello\n", "steps.csv:2: Types.u_r = 'hello' is not a number"),
+])
+def test_a_scenario_value_its_input_cannot_take_is_one_line(tmp_path, types_fmu, data, expected):
+    scenario = tmp_path / "steps.csv"
+    scenario.write_text(data)
+    done = wcfmi_run(types_fmu, "--output", tmp_path / "out.csv", "--scenario", scenario)
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    assert done.stderr.splitlines() == [f"wcfmi: error: {tmp_path / expected}"]
+    assert not (tmp_path / "out.csv").exists()

@@ -298,17 +298,24 @@ def _probe_bus(config: BusConfig) -> None:
         can_logger.setLevel(level)
 
 
+def _input_types(execution: Any) -> dict[str, str]:
+    """The FMI type of every input of the system by ``component.input`` (Real where a component gives none)."""
+    return {f"{c.name}.{name}": kind for c in execution.components.values()
+            for name, kind in zip(c.input_names, getattr(c, "input_types", ("Real",) * len(c.input_names)),
+                                  strict=True)}
+
+
 def _run(args: argparse.Namespace, path: Path, overrides: Overrides, signals: StopSignals,
          substitutes: dict[str, Any] | None = None) -> int:
     """Open the system (``substitutes`` in place of FMUs), run it, print the summary; the exit code."""
     from wcfmi.master import CouplingWatch, FileRecorder, RealTime, Recorder, Scenario, Table, open_system
     from wcfmi.master.system import REPO_SSP
 
-    scenario = Table.read(args.scenario) if args.scenario else None
     execution, system = open_system(path, args.variant, overrides=overrides, step=args.step, algorithm=args.algorithm,
                                     in_process=args.in_process, native=args.native, substitutes=substitutes,
                                     build_missing=False)  # load_system built them
     with execution:
+        scenario = Table.read(args.scenario, _input_types(execution)) if args.scenario else None
         experiment = system.default_experiment
         stop = args.stop_time if args.stop_time is not None else (
             experiment.stop_time if experiment and experiment.stop_time else DEMO_STOP_TIME)

@@ -170,13 +170,24 @@ class Execution:
 
     # --- initialization and stepping -----------------------------------------------------------------------
 
-    def initialize(self) -> None:
-        """Enter initialization everywhere, propagate start values to the inputs in order, exit in order."""
+    def initialize(self, manipulators: Sequence[Manipulator] = ()) -> None:
+        """Enter initialization everywhere, propagate start values to the inputs in order, exit in order.
+
+        The manipulators' values at the start time override the inputs before each component exits
+        initialization, so that the first point has them (fmpy applies its input there too).
+        """
+        start: dict[str, list[tuple[int, float | str]]] = {}
+        for manipulator, slots in self._bind(manipulators):
+            for key, value in manipulator.values(0, self.start_time).items():
+                comp, index = slots[key]
+                start.setdefault(comp, []).append((index, value))
         for c in self.components.values():
             c.enter_initialization(self.start_time)
         for name in self.order:
             c = self.components[name]
             np.take(self.y, self._index[name], out=c.inputs)
+            for i, value in start.get(name, ()):
+                c.inputs[i] = STRINGS.code(value) if isinstance(value, str) else value
             c.exit_initialization()
         self.k = 0
         self._initialized = True
@@ -209,7 +220,7 @@ class Execution:
                 observer.start(self.names, self.units, steps, types=self.types)
                 opened.append(observer)
             if not self._initialized:
-                self.initialize()
+                self.initialize(manipulators)
             self._check_outputs(0, self.start_time)
             pacer.start(self.step)
             if progress is not None:

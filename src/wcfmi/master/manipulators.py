@@ -4,8 +4,9 @@ Scenarios give ``comp.var`` against time, from a function or a CSV/JSON file; fa
 
 A manipulator names inputs as ``component.input``; the execution resolves the names once (:meth:`names`)
 and, before each step ``k`` at time ``t``, asks :meth:`values` for the overriding values of that step (in
-the order of :meth:`names`; NaN would be passed on as NaN, so use :class:`Scenario` with a missing key to
-leave an input alone). Overrides apply after the connections, so a manipulated input ignores its source.
+the order of :meth:`names`; NaN would be passed on as NaN, so leave a key out to leave an input alone).
+Overrides apply after the connections, so a manipulated input ignores its source. The values at the start
+time also apply before initialization ends, so that the first recorded point has them (as in fmpy).
 
 A manipulator whose values depend only on ``(k, t)`` says so with ``ahead = True`` (all those here): a run in
 C blocks (:mod:`wcfmi.native.loop`) asks it for a whole block's steps before the block; any other manipulator
@@ -67,55 +68,64 @@ class Scenario:
         return self._function(t)
 
 
+Cell = float | str | None
+"""A scenario table's value: a number, a String input's text, or ``None`` (the input left alone)."""
+
+
 class Table:
     """Inputs from a table of times and values, held from each time to the next (zero-order hold).
 
-    Before the first time an input is left alone; after the last it keeps the last value.
+    Before the first time an input is left alone; after the last it keeps the last value. A value is a number
+    (an Integer, Enumeration or Boolean input takes its integer value) or, for a String input, a ``str``;
+    ``None`` leaves the input alone at that time.
 
     Parameters
     ----------
     time
-        Increasing times [s].
+        Increasing times [s] (a time given twice is a step: the later row holds from it).
     columns
         Values by ``component.input`` name, one per time.
     """
 
     ahead = True
 
-    def __init__(self, time: Sequence[float] | NDArray[np.float64], columns: Mapping[str, ArrayLike]) -> None:
+    def __init__(self, time: Sequence[float] | NDArray[np.float64], columns: Mapping[str, Sequence[Cell] | ArrayLike]
+                 ) -> None:
         self.time = np.asarray(time, dtype=np.float64)
         if self.time.ndim != 1 or np.any(np.diff(self.time) < 0):
             raise MasterError("scenario: times must be a 1-D increasing sequence [s]")
-        self.columns: dict[str, NDArray[np.float64]] = {name: np.asarray(v, dtype=np.float64)
-                                                        for name, v in columns.items()}
+        self.columns: dict[str, list[Cell]] = {name: [_cell(x) for x in np.asarray(v, dtype=object).ravel()]
+                                               for name, v in columns.items()}
         for name, column in self.columns.items():
-            if column.shape != self.time.shape:
-                raise MasterError(f"scenario: {name} has {column.size} values for {self.time.size} times")
+            if len(column) != self.time.size:
+                raise MasterError(f"scenario: {name} has {len(column)} values for {self.time.size} times")
         self._names = tuple(self.columns)
-        self._rows = np.column_stack([self.columns[n] for n in self._names]) if self._names else np.zeros((0, 0))
+        self._rows = [_row(self.columns, i) for i in range(self.time.size)]
 
     def names(self) -> Sequence[str]:
         """The column names."""
         return self._names
 
-    def values(self, k: int, t: float) -> Mapping[str, float]:
+    def values(self, k: int, t: float) -> Mapping[str, float | str]:
         """The values of the last row at or before ``t`` (tolerating rounding of ``t`` by 1e-9 s)."""
         i = int(np.searchsorted(self.time, t + 1e-9, side="right")) - 1
-        if i < 0:
-            return {}
-        return dict(zip(self._names, self._rows[i].tolist(), strict=True))
+        return self._rows[i] if i >= 0 else {}
 
     @classmethod
-    def read(cls, path: str | Path) -> Table:
+    def read(cls, path: str | Path, types: Mapping[str, str] | None = None) -> Table:
         """Read a CSV (``time`` then ``component.input`` columns, units in brackets ignored) or JSON file.
 
-        The JSON form is ``{"component.input": [[t, value], ...], ...}``; its times are merged.
+        The JSON form is ``{"component.input": [[t, value], ...], ...}``; its times are merged. ``types``
+        gives the FMI type of each input (``Real``, ``Integer``, ``Enumeration``, ``Boolean``, ``String``), so
+        that each value is read as its input takes it: a String's text as written (``007`` stays text), a
+        Boolean as ``true``/``false``/``1``/``0``, an Integer or Enumeration as a whole number. An input it
+        does not name takes a number, or else the text (a String).
 
         Raises
         ------
         MasterError
             The file is missing, not UTF-8, not valid JSON, empty, or has a row of the wrong length or a value
-            that is not a number: one line naming the file, the line and what is wrong.
+            its input cannot take: one line naming the file, the line and what is wrong.
         """
         path = Path(path)
         if not path.is_file():
@@ -128,11 +138,11 @@ class Table:
             raise MasterError(f"{path}:{line}: not UTF-8 text (byte 0x{data[err.start]:02x}); save the scenario "
                               "as UTF-8") from err
         if path.suffix.lower() == ".json":
-            return cls._from_json(path, text)
-        return cls._from_csv(path, text)
+            return cls._from_json(path, text, types or {})
+        return cls._from_csv(path, text, types or {})
 
     @classmethod
-    def _from_json(cls, path: Path, text: str) -> Table:
+    def _from_json(cls, path: Path, text: str, types: Mapping[str, str]) -> Table:
         try:
             data = json.loads(text)
         except json.JSONDecodeError as err:
@@ -140,21 +150,29 @@ class Table:
         expected = 'expected {"component.input": [[time, value], ...], ...}'
         if not isinstance(data, dict) or not data:
             raise MasterError(f"{path}: {expected}")
-        pairs_of: dict[str, list[tuple[float, float]]] = {}
+        pairs_of: dict[str, list[tuple[float, Cell]]] = {}
         for name, pairs in data.items():
             try:
-                pairs_of[name] = [(float(t), float(v)) for t, v in pairs]
+                given = [(float(t), v) for t, v in pairs]
             except (TypeError, ValueError) as err:
                 raise MasterError(f"{path}: {name!r}: {expected} ({err})") from err
+            kind = types.get(name) or ("String" if any(isinstance(v, str) for _, v in given) else None)
+            pairs_of[name] = []
+            for t, v in given:
+                written = _json_text(v)
+                value = _Refused("is not a number or a text") if written is None else _parse(written, kind)
+                if isinstance(value, _Refused):
+                    raise MasterError(f"{path}: {name} = {v!r} at t = {t:g} s {value.why}")
+                pairs_of[name].append((t, value))
         times = sorted({t for pairs in pairs_of.values() for t, _ in pairs})
         columns = {}
         for name, pairs in pairs_of.items():
             table = cls._checked(path, name, [t for t, _ in pairs], {name: [v for _, v in pairs]})
-            columns[name] = [table.values(0, t).get(name, math.nan) for t in times]
+            columns[name] = [table.values(0, t).get(name) for t in times]
         return cls._checked(path, "", times, columns)
 
     @classmethod
-    def _from_csv(cls, path: Path, text: str) -> Table:
+    def _from_csv(cls, path: Path, text: str, types: Mapping[str, str]) -> Table:
         reader = csv.reader(text.splitlines())
         rows = [(reader.line_num, row) for row in reader if row and not row[0].lstrip().startswith("#")]
         if not rows:
@@ -162,28 +180,84 @@ class Table:
         header = [h.split("[")[0].strip() for h in rows[0][1]]
         if header[0] != "time":
             raise MasterError(f"{path}:{rows[0][0]}: the first column must be 'time' [s], got {header[0]!r}")
-        values = []
-        for line, row in rows[1:]:
+        body = rows[1:]
+        for line, row in body:
             if len(row) != len(header):
                 raise MasterError(f"{path}:{line}: {len(row)} values for the {len(header)} columns of the header")
-            try:
-                values.append([float(x) for x in row])
-            except ValueError:
-                column = next(j for j, x in enumerate(row) if not _is_number(x))
-                raise MasterError(f"{path}:{line}: {header[column]} = {row[column]!r} is not a number") from None
-        if not values:
+        # an input of no known type with a word in its column is a String
+        kinds = [types.get(name) or ("String" if any(not _is_number(row[j]) for _, row in body) else None)
+                 for j, name in enumerate(header)]
+        times: list[float] = []
+        columns: dict[str, list[Cell]] = {name: [] for name in header[1:]}
+        for line, row in body:
+            if not _is_number(row[0]):
+                raise MasterError(f"{path}:{line}: time = {row[0]!r} is not a number [s]")
+            times.append(float(row[0]))
+            for name, cell, kind in zip(header[1:], row[1:], kinds[1:], strict=True):
+                value = _parse(cell, kind)
+                if isinstance(value, _Refused):
+                    raise MasterError(f"{path}:{line}: {name} = {cell!r} {value.why}")
+                columns[name].append(value)
+        if not times:
             raise MasterError(f"{path}: a header but no rows; add rows 'time,value,...'")
-        array = np.array(values, dtype=np.float64)
-        return cls._checked(path, "", array[:, 0], {name: array[:, j] for j, name in enumerate(header) if j})
+        return cls._checked(path, "", times, columns)
 
     @classmethod
     def _checked(cls, path: Path, name: str, time: Sequence[float] | NDArray[np.float64],
-                 columns: Mapping[str, ArrayLike]) -> Table:
+                 columns: Mapping[str, Sequence[Cell]]) -> Table:
         """The table, its MasterError prefixed by the file (and column)."""
         try:
             return cls(time, columns)
         except MasterError as err:
             raise MasterError(f"{path}: {name + ': ' if name else ''}{err}") from err
+
+
+class _Refused:
+    """Why a scenario's text is no value of its input's type."""
+
+    def __init__(self, why: str) -> None:
+        self.why = why
+
+
+def _parse(text: str, kind: str | None) -> Cell | _Refused:
+    """A scenario's cell as the input of FMI type ``kind`` takes it (``None``: a number, else a String's text)."""
+    if kind == "String":
+        return text
+    if kind == "Boolean":
+        word = text.strip().lower()
+        if word in ("true", "false", "1", "0"):
+            return 1.0 if word in ("true", "1") else 0.0
+        return _Refused("is not a Boolean (true, false, 1 or 0)")
+    if not _is_number(text):
+        return _Refused("is not a number")
+    value = float(text)
+    if kind in ("Integer", "Enumeration") and not value.is_integer():
+        return _Refused(f"is not a whole number (the input is an {kind})")
+    return value
+
+
+def _json_text(value: object) -> str | None:
+    """A JSON value as the text a CSV cell would hold (``true``, ``1.5``); ``None`` for a list or ``null``."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int | float):
+        return repr(value)
+    return value if isinstance(value, str) else None
+
+
+def _row(columns: Mapping[str, list[Cell]], i: int) -> dict[str, float | str]:
+    """The values of row ``i`` by name, those left alone (``None``) left out."""
+    found = {}
+    for name, column in columns.items():
+        value = column[i]
+        if value is not None:
+            found[name] = value
+    return found
+
+
+def _cell(value: object) -> Cell:
+    """A table's value as it is kept: a ``str`` or ``None`` as given, anything else as a float."""
+    return value if value is None or isinstance(value, str) else float(value)  # type: ignore[arg-type]
 
 
 def _is_number(text: str) -> bool:
