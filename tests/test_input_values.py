@@ -98,6 +98,35 @@ def test_an_ssd_binding_on_an_unconnected_input_holds_for_the_whole_run(tmp_path
     run_and_compare(tmp_path, types_fmu, run=package)
 
 
+def test_an_ssv_enumeration_names_an_item_of_the_fmu(tmp_path, types_fmu):
+    from wcfmi.ssp import validate
+
+    bad = ParameterSet("inputs", (Parameter("u_e", "purple", "Enumeration"), Parameter("u_i", "blue", "Enumeration")))
+    component = Component("Types", "resources/Types.fmu", parameter_bindings=(ParameterBinding(bad),))
+    system = System("inputs", elements=(component,), default_experiment=DefaultExperiment(0.0, 1.0, 0.1))
+    package = write_ssp(tmp_path / "inputs", [system], resources={"resources/Types.fmu": types_fmu})
+    assert [p.message for p in validate(package)] == [
+        "parameter 'u_e' of component 'Types': 'purple' is none of the items of the FMU's Enumeration "
+        "(red, green, blue)",
+        "parameter 'u_i' of component 'Types': the value is Enumeration but the FMU's variable is Integer"]
+
+
+def test_a_pythonfmu_input_takes_its_value_with_and_without_the_binary(tmp_path):
+    """The same through the pythonfmu slave in-process (PythonSlaveComponent) and through its binary."""
+    pytest.importorskip("pythonfmu")
+    from pythonfmu.builder import FmuBuilder
+
+    fmu = Path(FmuBuilder.build_FMU(DATA / "py_types.py", dest=tmp_path))
+    given = {"u_r": 1.25, "u_i": 5, "u_b": False, "u_s": "zz"}
+    reference, texts = fmpy_run(fmu, 1.0, 0.1, **given)
+    params = [a for n in given for a in ("--param", f"PyTypes.{n}={TEXT[n]}")]
+    for flags in ((), ("--in-process",)):
+        out = tmp_path / f"out{len(flags)}.csv"
+        done = wcfmi_run(fmu, "--stop-time", "1", "--step", "0.1", "--output", out, *params, *flags)
+        assert done.returncode == 0, done.stderr
+        assert_equal_to_fmpy(Result.from_csv(out), "PyTypes", reference, texts)
+
+
 # --- scenarios of every type, from the first row -------------------------------------------------------------
 
 STEPS = {"u_r": (1.25, -0.5), "u_i": (5, -2), "u_b": (False, True), "u_e": (3, 2), "u_s": ("007", "world")}
