@@ -168,6 +168,21 @@ def test_a_scenario_of_every_type_equals_fmpy_from_the_first_row(tmp_path, types
     assert list(result.array["Types.y_s"]) == [f"p{u}{n}" for n, u in enumerate(held)]  # y_s = p_s u_s n
 
 
+def test_a_given_value_holds_until_a_scenario_changes_it(tmp_path, types_fmu):
+    scenario = tmp_path / "later.csv"
+    scenario.write_text("time,Types.u_r,Types.u_s\n0.5,-0.5,later\n")
+    out = tmp_path / "out.csv"
+    done = wcfmi_run(types_fmu, "--stop-time", "1", "--step", "0.1", "--output", out, "--scenario", scenario,
+                     "--param", "Types.u_r=1.25", "--param", "Types.u_s=zz")
+    assert done.returncode == 0, done.stderr
+    result = Result.from_csv(out)
+    t_last = np.concatenate(([0.0], result["time"][:-1]))  # the start of the step that made each row
+    u = np.where(t_last < 0.5 - 1e-9, 1.25, -0.5)
+    assert np.array_equal(result["Types.y_r"], 2 * u + t_last)  # y_r = p_r u_r + t
+    assert list(result.array["Types.y_s"]) == [f"p{'zz' if t < 0.5 - 1e-9 else 'later'}{n}"
+                                               for n, t in enumerate(t_last)]
+
+
 @pytest.mark.parametrize(("data", "expected"), [
     ("time,Types.u_i\n0,2.5\n", "steps.csv:2: Types.u_i = '2.5' is not a whole number (the input is an Integer)"),
     ("time,Types.u_b\n0,1\n1,maybe\n", "steps.csv:3: Types.u_b = 'maybe' is not a Boolean (true, false, 1 or 0)"),

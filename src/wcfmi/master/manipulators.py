@@ -56,14 +56,14 @@ class Scenario:
 
     ahead = True
 
-    def __init__(self, function: Callable[[float], Mapping[str, float]], names: Sequence[str]) -> None:
+    def __init__(self, function: Callable[[float], Mapping[str, float | str]], names: Sequence[str]) -> None:
         self._function, self._names = function, tuple(names)
 
     def names(self) -> Sequence[str]:
         """The names given."""
         return self._names
 
-    def values(self, k: int, t: float) -> Mapping[str, float]:
+    def values(self, k: int, t: float) -> Mapping[str, float | str]:
         """The function's values at ``t``."""
         return self._function(t)
 
