@@ -131,19 +131,23 @@ def test_a_pythonfmu_input_takes_its_value_with_and_without_the_binary(tmp_path)
 
 STEPS = {"u_r": (1.25, -0.5), "u_i": (5, -2), "u_b": (False, True), "u_e": (3, 2), "u_s": ("007", "world")}
 """Each input's value from t = 0 and from t = 0.5 s (a String that looks like a number stays text)."""
+ITEMS = {3: "blue", 2: "green"}
+"""The Enumeration's items by value (Types.xml), as the CSV scenario names them."""
 
 
 def scenario_file(folder: Path, form: str) -> Path:
-    """:data:`STEPS` as a scenario file, CSV (Booleans as true/false) or JSON."""
+    """:data:`STEPS` as a scenario file: JSON, or CSV with Booleans as true/false and the Enumeration's items."""
     path = folder / f"steps.{form}"
     if form == "json":
         path.write_text(json.dumps({f"Types.{n}": [[0, a], [0.5, b]] for n, (a, b) in STEPS.items()}))
-    else:
-        cell = {True: "true", False: "false"}
-        rows = [",".join(["time", *(f"Types.{n}" for n in STEPS)])]
-        rows += [",".join([t, *(cell.get(v, str(v)) if isinstance(v, bool) else str(v) for v in values)])
-                 for t, values in (("0", [a for a, _ in STEPS.values()]), ("0.5", [b for _, b in STEPS.values()]))]
-        path.write_text("\n".join(rows) + "\n")
+        return path
+
+    def cell(name: str, value: object) -> str:
+        return ITEMS[value] if name == "u_e" else str(value).lower() if isinstance(value, bool) else str(value)
+
+    rows = [["time", *(f"Types.{n}" for n in STEPS)]]
+    rows += [[t, *(cell(n, values[i]) for n, values in STEPS.items())] for i, t in enumerate(("0", "0.5"))]
+    path.write_text("".join(",".join(row) + "\n" for row in rows))
     return path
 
 
@@ -183,13 +187,19 @@ def test_a_given_value_holds_until_a_scenario_changes_it(tmp_path, types_fmu):
                                                for n, t in enumerate(t_last)]
 
 
-@pytest.mark.parametrize(("data", "expected"), [
-    ("time,Types.u_i\n0,2.5\n", "steps.csv:2: Types.u_i = '2.5' is not a whole number (the input is an Integer)"),
-    ("time,Types.u_b\n0,1\n1,maybe\n", "steps.csv:3: Types.u_b = 'maybe' is not a Boolean (true, false, 1 or 0)"),
-    ("time,Types.u_r\n0,hello\n", "steps.csv:2: Types.u_r = 'hello' is not a number"),
+@pytest.mark.parametrize(("name", "data", "expected"), [
+    ("steps.csv", "time,Types.u_i\n0,2.5\n",
+     "steps.csv:2: Types.u_i = '2.5' is not a whole number (the input is an Integer)"),
+    ("steps.csv", "time,Types.u_b\n0,1\n1,maybe\n",
+     "steps.csv:3: Types.u_b = 'maybe' is not a Boolean (true, false, 1 or 0)"),
+    ("steps.csv", "time,Types.u_r\n0,hello\n", "steps.csv:2: Types.u_r = 'hello' is not a number"),
+    ("steps.json", '{"Types.u_b": [[0, true], [1, null]]}',
+     "steps.json: Types.u_b = None at t = 1 s is not a number or a text"),
+    ("steps.json", '{"Types.u_e": [[0, "purple"]]}',
+     "steps.json: Types.u_e = 'purple' at t = 0 s is not a number nor an item (red, green, blue)"),
 ])
-def test_a_scenario_value_its_input_cannot_take_is_one_line(tmp_path, types_fmu, data, expected):
-    scenario = tmp_path / "steps.csv"
+def test_a_scenario_value_its_input_cannot_take_is_one_line(tmp_path, types_fmu, name, data, expected):
+    scenario = tmp_path / name
     scenario.write_text(data)
     done = wcfmi_run(types_fmu, "--output", tmp_path / "out.csv", "--scenario", scenario)
     assert done.returncode == 2 and "Traceback" not in done.stderr

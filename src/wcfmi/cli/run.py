@@ -307,6 +307,13 @@ def _input_types(execution: Any) -> dict[str, str]:
                                   strict=True)}
 
 
+def _enumeration_items(execution: Any) -> dict[str, dict[str, int]]:
+    """The items (name → value) of every Enumeration input of the FMUs by ``component.input``."""
+    return {f"{c.name}.{v.name}": {i.name: int(i.value) for i in v.declaredType.items}
+            for c in execution.components.values() for v in getattr(c, "variables", {}).values()
+            if v.causality == "input" and v.type == "Enumeration" and v.declaredType is not None}
+
+
 def _run(args: argparse.Namespace, path: Path, overrides: Overrides, signals: StopSignals,
          substitutes: dict[str, Any] | None = None) -> int:
     """Open the system (``substitutes`` in place of FMUs), run it, print the summary; the exit code."""
@@ -317,7 +324,8 @@ def _run(args: argparse.Namespace, path: Path, overrides: Overrides, signals: St
                                     in_process=args.in_process, native=args.native, substitutes=substitutes,
                                     build_missing=False)  # load_system built them
     with execution:
-        scenario = Table.read(args.scenario, _input_types(execution)) if args.scenario else None
+        scenario = Table.read(args.scenario, _input_types(execution), _enumeration_items(execution)) \
+            if args.scenario else None
         experiment = system.default_experiment
         stop = args.stop_time if args.stop_time is not None else (
             experiment.stop_time if experiment and experiment.stop_time else DEMO_STOP_TIME)

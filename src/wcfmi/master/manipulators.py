@@ -112,14 +112,16 @@ class Table:
         return self._rows[i] if i >= 0 else {}
 
     @classmethod
-    def read(cls, path: str | Path, types: Mapping[str, str] | None = None) -> Table:
+    def read(cls, path: str | Path, types: Mapping[str, str] | None = None,
+             items: Mapping[str, Mapping[str, int]] | None = None) -> Table:
         """Read a CSV (``time`` then ``component.input`` columns, units in brackets ignored) or JSON file.
 
         The JSON form is ``{"component.input": [[t, value], ...], ...}``; its times are merged. ``types``
         gives the FMI type of each input (``Real``, ``Integer``, ``Enumeration``, ``Boolean``, ``String``), so
         that each value is read as its input takes it: a String's text as written (``007`` stays text), a
-        Boolean as ``true``/``false``/``1``/``0``, an Integer or Enumeration as a whole number. An input it
-        does not name takes a number, or else the text (a String).
+        Boolean as ``true``/``false``/``1``/``0``, an Integer or Enumeration as a whole number, or an
+        Enumeration as the name of one of its ``items`` (name → value, by input). An input ``types`` does not
+        name takes a number, or else the text (a String).
 
         Raises
         ------
@@ -137,12 +139,13 @@ class Table:
             line = data.count(b"\n", 0, err.start) + 1
             raise MasterError(f"{path}:{line}: not UTF-8 text (byte 0x{data[err.start]:02x}); save the scenario "
                               "as UTF-8") from err
+        kinds = {name: (kind, (items or {}).get(name, {})) for name, kind in (types or {}).items()}
         if path.suffix.lower() == ".json":
-            return cls._from_json(path, text, types or {})
-        return cls._from_csv(path, text, types or {})
+            return cls._from_json(path, text, kinds)
+        return cls._from_csv(path, text, kinds)
 
     @classmethod
-    def _from_json(cls, path: Path, text: str, types: Mapping[str, str]) -> Table:
+    def _from_json(cls, path: Path, text: str, types: Mapping[str, _Kind]) -> Table:
         try:
             data = json.loads(text)
         except json.JSONDecodeError as err:
@@ -156,14 +159,13 @@ class Table:
                 given = [(float(t), v) for t, v in pairs]
             except (TypeError, ValueError) as err:
                 raise MasterError(f"{path}: {name!r}: {expected} ({err})") from err
-            kind = types.get(name) or ("String" if any(isinstance(v, str) for _, v in given) else None)
+            kind = types.get(name) or _untyped(any(isinstance(v, str) for _, v in given))
             pairs_of[name] = []
             for t, v in given:
-                written = _json_text(v)
-                value = _Refused("is not a number or a text") if written is None else _parse(written, kind)
-                if isinstance(value, _Refused):
-                    raise MasterError(f"{path}: {name} = {v!r} at t = {t:g} s {value.why}")
-                pairs_of[name].append((t, value))
+                try:
+                    pairs_of[name].append((t, _parse(_json_text(v), kind)))
+                except ValueError as err:
+                    raise MasterError(f"{path}: {name} = {v!r} at t = {t:g} s {err}") from None
         times = sorted({t for pairs in pairs_of.values() for t, _ in pairs})
         columns = {}
         for name, pairs in pairs_of.items():
@@ -172,7 +174,7 @@ class Table:
         return cls._checked(path, "", times, columns)
 
     @classmethod
-    def _from_csv(cls, path: Path, text: str, types: Mapping[str, str]) -> Table:
+    def _from_csv(cls, path: Path, text: str, types: Mapping[str, _Kind]) -> Table:
         reader = csv.reader(text.splitlines())
         rows = [(reader.line_num, row) for row in reader if row and not row[0].lstrip().startswith("#")]
         if not rows:
@@ -185,7 +187,7 @@ class Table:
             if len(row) != len(header):
                 raise MasterError(f"{path}:{line}: {len(row)} values for the {len(header)} columns of the header")
         # an input of no known type with a word in its column is a String
-        kinds = [types.get(name) or ("String" if any(not _is_number(row[j]) for _, row in body) else None)
+        kinds = [types.get(name) or _untyped(any(not _is_number(row[j]) for _, row in body))
                  for j, name in enumerate(header)]
         times: list[float] = []
         columns: dict[str, list[Cell]] = {name: [] for name in header[1:]}
@@ -194,10 +196,10 @@ class Table:
                 raise MasterError(f"{path}:{line}: time = {row[0]!r} is not a number [s]")
             times.append(float(row[0]))
             for name, cell, kind in zip(header[1:], row[1:], kinds[1:], strict=True):
-                value = _parse(cell, kind)
-                if isinstance(value, _Refused):
-                    raise MasterError(f"{path}:{line}: {name} = {cell!r} {value.why}")
-                columns[name].append(value)
+                try:
+                    columns[name].append(_parse(cell, kind))
+                except ValueError as err:
+                    raise MasterError(f"{path}:{line}: {name} = {cell!r} {err}") from None
         if not times:
             raise MasterError(f"{path}: a header but no rows; add rows 'time,value,...'")
         return cls._checked(path, "", times, columns)
@@ -212,37 +214,45 @@ class Table:
             raise MasterError(f"{path}: {name + ': ' if name else ''}{err}") from err
 
 
-class _Refused:
-    """Why a scenario's text is no value of its input's type."""
-
-    def __init__(self, why: str) -> None:
-        self.why = why
+_Kind = tuple[str | None, Mapping[str, int]]
+"""An input's FMI type (``None``: unknown) and, for an Enumeration, its items (name → value)."""
 
 
-def _parse(text: str, kind: str | None) -> Cell | _Refused:
-    """A scenario's cell as the input of FMI type ``kind`` takes it (``None``: a number, else a String's text)."""
+def _untyped(has_text: bool) -> _Kind:
+    """The kind of an input of unknown type: a String if its column holds text, else a number."""
+    return ("String" if has_text else None), {}
+
+
+def _parse(text: str, of: _Kind) -> float | str:
+    """A scenario's cell as an input of this kind takes it; ValueError: why not."""
+    kind, items = of
+    if kind == "Enumeration" and text.strip() in items:
+        return float(items[text.strip()])
     if kind == "String":
         return text
     if kind == "Boolean":
         word = text.strip().lower()
-        if word in ("true", "false", "1", "0"):
-            return 1.0 if word in ("true", "1") else 0.0
-        return _Refused("is not a Boolean (true, false, 1 or 0)")
+        if word not in ("true", "false", "1", "0"):
+            raise ValueError("is not a Boolean (true, false, 1 or 0)")
+        return 1.0 if word in ("true", "1") else 0.0
     if not _is_number(text):
-        return _Refused("is not a number")
+        named = f" nor an item ({', '.join(items)})" if items else ""
+        raise ValueError(f"is not a number{named}")
     value = float(text)
     if kind in ("Integer", "Enumeration") and not value.is_integer():
-        return _Refused(f"is not a whole number (the input is an {kind})")
+        raise ValueError(f"is not a whole number (the input is an {kind})")
     return value
 
 
-def _json_text(value: object) -> str | None:
-    """A JSON value as the text a CSV cell would hold (``true``, ``1.5``); ``None`` for a list or ``null``."""
+def _json_text(value: object) -> str:
+    """A JSON value as the text a CSV cell would hold (``true``, ``1.5``); ValueError for a list or ``null``."""
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, int | float):
         return repr(value)
-    return value if isinstance(value, str) else None
+    if not isinstance(value, str):
+        raise ValueError("is not a number or a text")
+    return value
 
 
 def _row(columns: Mapping[str, list[Cell]], i: int) -> dict[str, float | str]:
