@@ -1,4 +1,5 @@
-"""Everyday bad input to the command line: one line ``wcfmi: error: ...`` on stderr, exit 2, no traceback.
+"""Everyday bad input to the command line: one line ``wcfmi: error: ...`` on stderr, exit 2 (``validate``: 1), no
+traceback.
 
 Each case of issue 11 that ended in a raw traceback, a silent surprise or a message naming the wrong component:
 bad FMU files, unwritable outputs (checked before the run), malformed scenario files, a missing CAN driver,
@@ -8,6 +9,7 @@ where the run could not start. Cases that depend on logging run the CLI in a sub
 
 from __future__ import annotations
 
+import logging
 import os
 import subprocess
 import sys
@@ -15,15 +17,16 @@ from pathlib import Path
 
 import pytest
 
+from conftest import PROPULSION_CSV
 from wcfmi import cli
 from wcfmi.results import Result
 
 REPO = Path(__file__).resolve().parents[1]
 
 
-def one_error(capsys: pytest.CaptureFixture[str], argv: list[str]) -> str:
-    """Run ``wcfmi argv`` in-process: exit 2 and exactly one line on stderr, returned."""
-    assert cli.main(argv) == 2
+def one_error(capsys: pytest.CaptureFixture[str], argv: list[str], code: int = 2) -> str:
+    """Run ``wcfmi argv`` in-process: exit ``code`` and exactly one line on stderr, returned."""
+    assert cli.main(argv) == code
     err = capsys.readouterr().err
     lines = err.splitlines()
     assert len(lines) == 1 and lines[0].startswith("wcfmi: error: "), err
@@ -55,7 +58,7 @@ def test_a_broken_fmu_file_is_one_line(ssp_dir: Path, tmp_path: Path, capsys: py
         fmu.write_bytes((ssp_dir / "resources" / "User.fmu").read_bytes()[:5000])
     else:
         fmu.write_text("not an archive\n")
-    line = one_error(capsys, [verb, str(fmu)])
+    line = one_error(capsys, [verb, str(fmu)], 1 if verb == "validate" else 2)  # README: validate exits 1
     assert str(fmu) in line and "not a zip archive" in line and "again" in line
 
 
@@ -197,7 +200,123 @@ def test_wcfmi_run_and_wcfmi_run_of_the_same_folder_run_the_same(ssp_dir: Path, 
 
     monkeypatch.setattr(system, "REPO_SSP", ssp_dir)
     monkeypatch.chdir(ssp_dir.parent)
-    said = "scenario: the demo's left turn (user.steer 0.3 from 0.01 to 0.02 s; --scenario FILE for another)"
+    said = "scenario: the demo's left turn (user.steer 0.3 from 6.667 to 13.33 s; --scenario FILE for another)"
     for argv in (["run"], ["run", "ssp"], ["run", str(ssp_dir / "SystemStructure.ssd")]):
         assert cli.main([*argv, "--stop-time", "0.03"]) == 0
         assert said in capsys.readouterr().out.splitlines()
+
+
+# --- every verb: each mistake one line, the exit code README lists, no traceback --------------------------------
+
+def a_mistake(capsys: pytest.CaptureFixture[str], caplog: pytest.LogCaptureFixture, argv: list[str],
+              code: int) -> str:
+    """Run ``wcfmi argv`` in-process: exit ``code``, one line ``wcfmi: error: ...`` on stderr, nothing logged."""
+    caplog.set_level(logging.WARNING)
+    try:
+        returned = cli.main(argv)
+    except SystemExit as exit_:  # argparse's own mistakes
+        returned = exit_.code
+    out, err = capsys.readouterr()
+    assert returned == code, err
+    lines = err.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("wcfmi: error: "), err
+    assert "Traceback" not in out + err and not caplog.records, caplog.text
+    return lines[0]
+
+
+MISTAKES = [  # (argv, exit code, words of the line); {tmp} holds the files of bad_files, {ssp} the built ssp/
+    # run
+    (["run", "{tmp}/nosuch.ssd"], 2, "nosuch.ssd"),
+    (["run", "{tmp}/notes.txt"], 2, "notes.txt"),
+    (["run", "--param", "chair.m"], 2, "argument --param: 'chair.m': expected component.variable=value"),
+    (["run", "--stop-time", "abc"], 2, "argument --stop-time: invalid float value: 'abc' (see wcfmi run --help)"),
+    (["run", "--decimation", "2.5"], 2, "argument --decimation: invalid int value: '2.5'"),
+    (["run", "--algorithm", "euler"], 2, "argument --algorithm: invalid choice: 'euler'"),
+    (["run", "--bogus"], 2, "unrecognized arguments: --bogus"),
+    (["run", "--view"], 2, "--view without --real-time: the run goes as fast as it can"),
+    (["run", "{ssp}", "--parameter-set", "chair={tmp}/nosuch.ssv"], 2, "nosuch.ssv"),
+    (["run", "{ssp}", "--variant", "Nosuch", "--stop-time", "0.01"], 2, "Nosuch"),
+    # view
+    (["view", "{recording}"], 2, "pushrimkinetics_propulsion.csv: not a results file of wcfmi run (ValueError: "
+                                 "could not convert string to float"),
+    (["view", "{tmp}/nosuch.csv"], 2, "nosuch.csv: no such file"),
+    (["view", "{tmp}/notes.txt"], 2, "notes.txt: a recorded run is a .csv or .mat file"),
+    (["view", "{tmp}/header.csv"], 2, "header.csv: no rows to replay"),
+    (["view", "{tmp}/broken.mat"], 2, "broken.mat: not a results file of wcfmi run"),
+    (["view", "{tmp}/header.csv", "--speed", "fast"], 2, "argument --speed: invalid float value: 'fast'"),
+    (["view", "{tmp}/header.csv", "--speed", "0"], 2, "--speed 0: must be a finite factor > 0"),
+    (["view", "{tmp}/header.csv", "--view-port", "70000"], 2, "argument --view-port: 70000: a TCP port is 0"),
+    # validate: 1 for what is not valid, readable or not (README)
+    (["validate", "{tmp}/broken.fmu"], 1, "broken.fmu: not an FMU: not a zip archive"),
+    (["validate", "{tmp}/nosuch.fmu"], 1, "nosuch.fmu: no such SSP archive, folder, .ssd or .fmu file"),
+    (["validate", "{tmp}/nosuch.ssd"], 1, "nosuch.ssd"),
+    (["validate", "{tmp}", "--bogus"], 2, "unrecognized arguments: --bogus"),
+    # info
+    (["info", "{tmp}/broken.fmu"], 2, "broken.fmu: not an FMU: not a zip archive"),
+    (["info", "{tmp}/nosuch.fmu"], 2, "nosuch.fmu: no such file"),
+    (["info", "{tmp}/nosuch.ssd"], 2, "nosuch.ssd"),
+    (["info", "{tmp}/notes.txt"], 2, "notes.txt"),
+    (["info", "{ssp}", "--variant", "Nosuch"], 2, "Nosuch"),
+    # build
+    (["build", "{tmp}/nosuch.py"], 2, "nosuch.py: no such FMU script"),
+    (["build", "{tmp}/notes.txt"], 2, "notes.txt: an FMU script is a .py file"),
+    (["build", "{tmp}/notes.py"], 2, "notes.py:1: not valid Python (invalid syntax)"),
+    # identify
+    (["identify", "{tmp}/nosuch.csv"], 2, "nosuch.csv: no such recording"),
+    (["identify", "{tmp}/header.csv"], 2, "header.csv"),
+    (["identify", "{recording}", "--starts", "0"], 2, "--starts = 0: both must be >= 1"),
+    (["identify", "{recording}", "--starts", "many"], 2, "argument --starts: invalid int value: 'many'"),
+    (["identify", "{recording}", "--model", "XYZ"], 2, "argument --model: invalid choice: 'XYZ'"),
+    (["identify", "{recording}", "--split", "1e9", "--starts", "1"], 2, "check part"),
+    # study
+    (["study"], 2, "the following arguments are required: study"),
+    (["study", "sensitivity", "--in-process", "--set", "chair.m"], 2, "--set 'chair.m': expected "
+                                                                     "component.field=number"),
+    (["study", "sensitivity", "--in-process", "--param", "chair.nosuch"], 2, "--param 'chair.nosuch': no such "
+                                                                            "ergometer parameter"),
+    (["study", "sensitivity", "--in-process", "--error", "prediction"], 2, "needs --recording FILE.csv"),
+    (["study", "sensitivity", "--in-process", "--step", "abc"], 2, "argument --step: invalid float value"),
+    (["study", "stability-map", "--in-process", "--masses", "1:2"], 2, "--masses"),
+    (["study", "identify", "{tmp}/nosuch.csv", "--in-process"], 2, "nosuch.csv: no such recording"),
+    (["study", "identify", "{recording}", "--in-process", "--starts", "0"], 2, "--starts = 0"),
+]
+
+
+@pytest.fixture
+def bad_files(tmp_path: Path, ssp_dir: Path) -> dict[str, str]:
+    """The files of :data:`MISTAKES`: a truncated FMU, a note, a header-only results file, a MAT file cut short."""
+    (tmp_path / "broken.fmu").write_bytes((ssp_dir / "resources" / "User.fmu").read_bytes()[:5000])
+    (tmp_path / "notes.txt").write_text("not a system\n")
+    (tmp_path / "notes.py").write_text("not a system\n")
+    (tmp_path / "header.csv").write_text("time,chair.x,chair.y,chair.psi\n")
+    (tmp_path / "broken.mat").write_bytes(b"MATLAB 5.0 MAT-file" + b"\0" * 40)
+    return {"tmp": str(tmp_path), "ssp": str(ssp_dir), "recording": str(PROPULSION_CSV)}
+
+
+@pytest.mark.parametrize(("argv", "code", "words"), MISTAKES, ids=[" ".join(m[0]) for m in MISTAKES])
+def test_every_verb_says_each_mistake_in_one_line(bad_files: dict[str, str], capsys: pytest.CaptureFixture[str],
+                                                  caplog: pytest.LogCaptureFixture, argv: list[str], code: int,
+                                                  words: str) -> None:
+    line = a_mistake(capsys, caplog, [a.format(**bad_files) for a in argv], code)
+    assert words.format(**bad_files) in line
+
+
+def test_the_reported_mistakes_are_one_line_in_a_terminal_too(ssp_dir: Path, tmp_path: Path) -> None:
+    """As a user types them (logging as the console script sets it up): was a traceback, or exit 2 for 1."""
+    broken = tmp_path / "broken.fmu"
+    broken.write_bytes((ssp_dir / "resources" / "User.fmu").read_bytes()[:5000])
+    for argv, code in ((["view", str(PROPULSION_CSV)], 2), (["validate", str(broken)], 1),
+                       (["run", str(ssp_dir), "--view", "--stop-time", "0.01"], 2)):
+        process = wcfmi(*argv)
+        assert process.returncode == code, process.stderr
+        assert len(process.stderr.splitlines()) == 1 and process.stderr.startswith("wcfmi: error: "), process.stderr
+
+
+def test_validate_reports_a_file_that_is_no_package_and_exits_1(tmp_path: Path,
+                                                                capsys: pytest.CaptureFixture[str]) -> None:
+    notes = tmp_path / "notes.txt"
+    notes.write_text("not a system\n")
+    assert cli.main(["validate", str(notes)]) == 1
+    out, err = capsys.readouterr()
+    assert out == f"{notes}: 1 problem(s)\n  - {notes}: not a readable zip archive: File is not a zip file\n"
+    assert err == ""

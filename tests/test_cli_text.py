@@ -2,12 +2,17 @@
 
 from __future__ import annotations
 
+import math
+import os
 import re
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 
+from conftest import PROPULSION_CSV, REPO
 from wcfmi import cli
 from wcfmi.fmi.builder import fmu_scripts
 
@@ -44,3 +49,87 @@ def test_the_first_run_says_which_fmu_it_builds_and_how_long_it_took(ssp_dir: Pa
     assert "building" not in out  # progress goes to stderr: stdout stays the run's summary
     assert cli.main(argv) == 0
     assert "building" not in capsys.readouterr().err  # built once, reused after
+
+
+# --- one convention per quantity and option, across verbs (issue 22) -------------------------------------------
+
+def test_warnings_have_one_format_whoever_gives_them(tmp_path: Path) -> None:
+    """A logged warning (the coupling watch's) came as ``WARNING wcfmi.master.observers: ...``; the CLI's own as
+    ``wcfmi: warning: ...``."""
+    code = ("import logging, sys\nfrom wcfmi import cli\nfrom wcfmi.cli import ssp\n"
+            "ssp.info = lambda args: logging.getLogger('wcfmi.master.observers').warning('coupling: %s', 'x') or 0\n"
+            "sys.exit(cli.main(sys.argv[1:]))\n")
+    for argv, expected in ((["info"], "wcfmi: warning: coupling: x\n"),
+                           (["info", "-v"], "wcfmi: warning: [wcfmi.master.observers] coupling: x\n")):
+        process = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True, text=True, timeout=120,
+                                 check=False, env={**os.environ, "PYTHONPATH": str(REPO / "src")})
+        assert process.returncode == 0 and process.stderr == expected, process.stderr
+
+
+def test_options_are_taken_before_or_after_the_verb(ssp_dir: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    fmu = str(ssp_dir / "resources" / "User.fmu")
+    for argv in (["-v", "info", fmu], ["info", "-v", fmu], ["info", fmu, "--verbose"]):
+        assert cli.main(argv) == 0, capsys.readouterr().err
+    assert cli.build_parser().parse_args(["study", "sensitivity", "-v"]).verbose
+    assert not cli.build_parser().parse_args(["study", "sensitivity"]).verbose
+
+
+def test_info_and_validate_take_ssp_as_run_does(ssp_dir: Path, monkeypatch: pytest.MonkeyPatch,
+                                                capsys: pytest.CaptureFixture[str]) -> None:
+    from wcfmi.master import system
+
+    monkeypatch.setattr(system, "REPO_SSP", ssp_dir)
+    assert cli.main(["validate"]) == 0
+    assert capsys.readouterr().out.startswith(f"{ssp_dir}: valid (")
+    assert cli.main(["info"]) == 0
+    assert "Gauss-Seidel order" in capsys.readouterr().out
+
+
+def test_identify_and_study_identify_start_alike() -> None:
+    parser = cli.build_parser()
+    one, many = (parser.parse_args(argv).starts for argv in (["identify", "r.csv"], ["study", "identify", "r.csv"]))
+    assert one == many
+
+
+def test_a_parameter_the_trial_cannot_identify_reads_alike_in_both_verbs(monkeypatch: pytest.MonkeyPatch,
+                                                                          capsys: pytest.CaptureFixture[str]) -> None:
+    """``study identify`` printed ``± inf`` where ``identify`` prints "(not identifiable)"."""
+    import pandas as pd
+
+    from wcfmi.cli import identify, study
+    from wcfmi.studies import identification
+
+    row = {"recording": "trial.csv", "dynamics": "WSL", "m": 81.25, "m_stderr": math.inf, "mu_r": 0.0125,
+           "mu_r_stderr": 0.001, "rms_pct": 7.5, "error": ""}
+    monkeypatch.setattr(study, "run_sweep", lambda args, fn, runs: pd.DataFrame([row]))
+    monkeypatch.setattr(identification, "best_fits", lambda table: table)
+    assert cli.main(["study", "identify", str(PROPULSION_CSV), "--in-process", "--starts", "1"]) == 0
+    out = capsys.readouterr().out
+    assert f"{identify.estimate('m', 81.25, math.inf)}, {identify.estimate('mu_r', 0.0125, 0.001)};" in out
+    assert "m = 81.25 kg (not identifiable), mu_r = 0.0125 ± 0.001;" in out and "inf" not in out
+
+
+def test_a_run_too_short_for_a_push_says_so_and_prints_no_nan(ssp_dir: Path,
+                                                              capsys: pytest.CaptureFixture[str]) -> None:
+    """Was ``push time nan s, cycle nan s, ... MEF mean nan %``."""
+    assert cli.main(["run", str(ssp_dir), "--native", "--stop-time", "0.3"]) == 0
+    out = capsys.readouterr().out
+    assert "left pushes: none complete in 0.3 s" in out and "right pushes: none complete in 0.3 s" in out
+    assert "nan" not in out.lower()
+
+
+def test_the_demo_turns_at_its_own_times_whatever_the_stop_time(ssp_dir: Path, tmp_path: Path,
+                                                                monkeypatch: pytest.MonkeyPatch,
+                                                                capsys: pytest.CaptureFixture[str]) -> None:
+    """The turn was the middle third of --stop-time (0.033 to 0.067 s of a 0.1 s run), silently."""
+    from wcfmi.master import system
+    from wcfmi.results import Result
+
+    monkeypatch.setattr(system, "REPO_SSP", ssp_dir)  # the demo's scenario is the repository's ssp/'s
+    out = tmp_path / "run.csv"
+    assert cli.main(["run", str(ssp_dir), "--native", "--stop-time", "8", "--output", str(out)]) == 0
+    assert ("scenario: the demo's left turn (user.steer 0.3 from 6.667 to 13.33 s; --scenario FILE for another)"
+            in capsys.readouterr().out.splitlines())
+    result = Result.from_csv(out)
+    t, omega = result["time"], result["chair.omega"]  # the yaw rate: none before the turn, the chair turns in it
+    assert abs(omega[t < 6.6]).max() < 1e-9 and omega[t > 6.7].max() > 0.01

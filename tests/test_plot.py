@@ -151,3 +151,15 @@ def test_a_result_without_variables_still_draws(tmp_path: Path) -> None:
 
     empty = Result.from_rows([0.0, 0.1], [], np.zeros((2, 0)), [])
     assert plot_result(empty, tmp_path / "empty.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_the_yaw_rate_is_drawn_in_the_results_unit_in_both_figures(turning_run: Result) -> None:
+    """The demo's figure drew it in deg/s, Overground's (the generic figure) in rad/s, as the CSV has it."""
+    r = turning_run
+    drawn = []
+    for fig in (ergometer_figure(r, METADATA), result_figure(r)):
+        [ax] = [a for a in fig.axes if "yaw rate" in a.get_title()]
+        [line] = ax.lines
+        drawn.append((ax.get_ylabel(), np.asarray(line.get_ydata())))
+    assert drawn[0][0] == drawn[1][0] == f"yaw rate [{r.units['chair.omega']}]" == "yaw rate [rad/s]"
+    assert np.array_equal(drawn[0][1], r["chair.omega"]) and np.array_equal(drawn[1][1], r["chair.omega"])

@@ -197,5 +197,9 @@ def test_identification_sweep_fits_each_start_as_the_direct_fit_and_reports_a_mi
     out = capsys.readouterr().out
     assert f"m = {best['m'].iloc[0]:.4g} ±" in out and "symmetric pushing assumed" in out
     assert pd.read_csv(tmp_path / "best.csv")["m"].iloc[0] == pytest.approx(best["m"].iloc[0], rel=1e-12)
-    assert main(["study", "identify", str(missing), "--starts", "1", "--in-process"]) == 1
-    assert "no such recording" in capsys.readouterr().err
+    bad = tmp_path / "bad.csv"  # there, but no recording: its runs fail (a missing file is a mistake: exit 2)
+    bad.write_text("not a recording\n")
+    assert main(["study", "identify", str(bad), "--starts", "1", "--in-process"]) == 1
+    assert "bad.csv" in capsys.readouterr().err
+    assert main(["study", "identify", str(missing), "--starts", "1", "--in-process"]) == 2
+    assert capsys.readouterr().err == f"wcfmi: error: {missing}: no such recording\n"

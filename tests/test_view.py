@@ -12,9 +12,11 @@ from __future__ import annotations
 
 import base64
 import json
+import logging
 import os
 import signal
 import socket
+import struct
 import subprocess
 import sys
 import tempfile
@@ -74,8 +76,6 @@ def test_stream_takes_a_c_loops_blocks_between_single_points_in_order() -> None:
 
 
 def test_a_frame_carries_every_point_up_to_its_cap_then_every_kth_and_the_newest() -> None:
-    import struct
-
     from wcfmi.view.server import FRAME_ROWS, LiveFeed
 
     def unpack(frame: bytes) -> tuple[dict[str, object], np.ndarray]:
@@ -434,8 +434,8 @@ def test_run_view_errors_are_one_line(ssp_dir: Path, tmp_path: Path, capsys: pyt
     bad = tmp_path / "course.json"
     bad.write_text(json.dumps({"format": "wcfmi-course/1", "path": [[0, 1, 2]]}))
     out = tmp_path / "run.csv"
-    assert cli.main(["run", str(ssp_dir), "--in-process", "--stop-time", "0.01", "--view", "--course", str(bad),
-                     "--output", str(out)]) == 2
+    assert cli.main(["run", str(ssp_dir), "--in-process", "--stop-time", "0.01", "--real-time", "--view", "--course",
+                     str(bad), "--output", str(out)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "course.json: 'path' must be a list of [x, y] points" in err[0]
     assert not out.exists()  # nothing written
@@ -453,3 +453,48 @@ def test_the_drive_supervisor_state_the_page_shows() -> None:
     client = SimpleNamespace(feedback=DriveOutputs(statusword_L=0x0027, statusword_R=0x0008), misses=3, clamped=1)
     status = DriveComponent("plant", client).live_status()  # type: ignore[arg-type]
     assert status == {"drive": "OPERATION_ENABLED / FAULT", "deadline misses": 3, "clamped": 1}
+
+
+def test_a_page_that_leaves_while_connecting_is_no_error(caplog: pytest.LogCaptureFixture) -> None:
+    """Was ``ERROR aiohttp.server: Error handling request ... ClientConnectionResetError: Cannot write to closing
+    transport`` in the terminal whenever a page disconnected while connecting (a reload, a closed tab)."""
+    needs("aiohttp")
+    t = np.arange(0.0, 200.0, 0.001)  # a long replay: its hello takes a while to write
+    big = Result.from_rows(t, ["chair.x", "chair.y", "chair.psi"], np.column_stack([t, 0 * t, 0.1 * t]),
+                           ["m", "m", "rad"])
+    caplog.set_level(logging.DEBUG)
+    with replay(big, title="big") as served:
+        port = served.port
+        for _ in range(20):
+            sock = socket.create_connection(("127.0.0.1", port), timeout=5)
+            key = base64.b64encode(os.urandom(16)).decode()
+            sock.sendall((f"GET /ws HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nOrigin: http://127.0.0.1:{port}\r\n"
+                          f"Upgrade: websocket\r\nConnection: Upgrade\r\nSec-WebSocket-Key: {key}\r\n"
+                          "Sec-WebSocket-Version: 13\r\n\r\n").encode())
+            sock.recv(12)  # the upgrade answered: the hello is being written
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))
+            sock.close()  # a reset, as a browser leaving
+        time.sleep(0.5)
+        assert _get(port, "/")[0] == 200  # it serves on
+    loud = [f"{r.name}: {r.getMessage()}" for r in caplog.records if r.levelno >= logging.WARNING]
+    assert not loud, loud
+
+
+def test_the_page_draws_the_tracking_error_with_the_sign_and_name_of_the_plot() -> None:
+    """ω_wheel − ω* in the plot, the summary and the study; the page drew ω* − ω."""
+    import re
+    import shutil
+
+    from wcfmi.view.server import STATIC
+
+    assert 'data-title="tracking error ω_wheel − ω* [rad/s]"' in (STATIC / "index.html").read_text(encoding="utf-8")
+    node = shutil.which("node")
+    if node is None:
+        pytest.skip("the page's script is run by node, which is not installed")
+    source = (STATIC / "view.js").read_text(encoding="utf-8")
+    functions = [re.search(rf"^function {name}\(.*?^}}$", source, re.M | re.S) for name in ("value", "series")]
+    script = ("const view = {index: {omega_ref_L: 0, omega_L: 1}, cols: [[2.0, 3.0], [2.25, 2.5]]};\n"
+              + "\n".join(f[0] for f in functions if f)
+              + "\nconsole.log(JSON.stringify([series('error_L', 0), series('error_L', 1), series('error_R', 0)]));")
+    out = subprocess.run([node, "-e", script], capture_output=True, text=True, timeout=30, check=True).stdout
+    assert json.loads(out) == [2.25 - 2.0, 2.5 - 3.0, None]  # the plant's ω (omega_L) minus the chair's ω*

@@ -116,8 +116,9 @@ def ergometer_figure(result: Result, metadata: RunMetadata | None = None) -> Any
     Rows of the two wheel columns (left blue, right orange, each row sharing its y axis): wheel speed of the
     virtual chair ω* (solid) and as the ergometer rendered it (plant, dashed); hand and biofeedback moments;
     the tracking error ω_wheel − ω*; the estimated caster angle. The chair column: its path (start and end
-    marked, axes equal), speed and yaw rate. ``result`` needs the ``user``, ``biofeedback``, ``chair``,
-    ``caster`` and ``plant`` outputs of ``ssp/SystemStructure.ssd``; ``metadata`` goes in the title.
+    marked, axes equal), speed and yaw rate (in the results' unit, as :func:`result_figure` draws it).
+    ``result`` needs the ``user``, ``biofeedback``, ``chair``, ``caster`` and ``plant`` outputs of
+    ``ssp/SystemStructure.ssd``; ``metadata`` goes in the title.
     """
     t = result["time"]
     fig = _figure((17, 13), metadata)
@@ -156,8 +157,9 @@ def ergometer_figure(result: Result, metadata: RunMetadata | None = None) -> Any
     ax.plot(t, result["chair.v"], color=CHAIR, label="speed v")
     ax.set(xlabel=time_label, ylabel="speed [m/s]", title="Virtual chair: speed")
     ax = fig.add_subplot(grid[3, 2], sharex=first)
-    ax.plot(t, np.degrees(result["chair.omega"]), color=CHAIR, label="yaw rate ω (+ to the left)")
-    ax.set(xlabel=time_label, ylabel="yaw rate [deg/s]", title="Virtual chair: yaw rate")
+    ax.plot(t, result["chair.omega"], color=CHAIR, label="yaw rate ω (+ to the left)")
+    ax.set(xlabel=time_label, ylabel=f"yaw rate [{result.units.get('chair.omega', '')}]",
+           title="Virtual chair: yaw rate")  # in the results' unit, as result_figure draws it
     for ax in fig.axes[-2:]:
         ax.grid(alpha=0.3)
         ax.legend(fontsize="small", loc="upper left")

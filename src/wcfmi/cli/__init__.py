@@ -12,22 +12,50 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from typing import NoReturn
 
 from wcfmi import __version__
 from wcfmi.cli import drive, fmu, identify, run, ssp, study, view
-from wcfmi.errors import WcfmiError
+from wcfmi.errors import SspError, WcfmiError
+
+USAGE_ERROR = 2
+"""Exit code of a mistake in the command line or its input (one line ``wcfmi: error: ...`` on stderr)."""
+
+INVALID = 1
+"""Exit code of ``wcfmi validate`` when what it was given is not valid (unreadable included)."""
+
+
+class Parser(argparse.ArgumentParser):
+    """An argument parser whose mistakes are one line: what was wrong, and where the help is."""
+
+    def error(self, message: str) -> NoReturn:
+        """Print ``wcfmi: error: MESSAGE (see wcfmi VERB --help)`` and exit 2 (argparse prints its usage too)."""
+        self.exit(USAGE_ERROR, f"wcfmi: error: {message} (see {self.prog} --help)\n")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of every verb."""
-    parser = argparse.ArgumentParser(prog="wcfmi", description="FMI co-simulation of a haptic wheelchair ergometer")
+    """The argument parser of every verb; ``-v`` is taken before or after the verb."""
+    parser = Parser(prog="wcfmi", description="FMI co-simulation of a haptic wheelchair ergometer")
     parser.add_argument("--version", action="version", version=f"wcfmi {__version__}")
     parser.add_argument("-v", "--verbose", action="store_true", help="log at DEBUG level")
     verbs = parser.add_subparsers(dest="verb", required=True)
     for group in (run, ssp, fmu, drive, identify, view, study):
         group.add_verbs(verbs)
+    for sub in _subparsers(parser):
+        if sub.add_help:  # drive-sim parses its own options (its -v, if any, is its own)
+            sub.add_argument("-v", "--verbose", action="store_true", default=argparse.SUPPRESS,
+                             help="log at DEBUG level")
     return parser
+
+
+def _subparsers(parser: argparse.ArgumentParser) -> Iterator[argparse.ArgumentParser]:
+    """Every parser below ``parser`` (the verbs, and ``study``'s own verbs), each once."""
+    for action in parser._actions:  # argparse has no public walk of its sub-parsers
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in dict.fromkeys(action.choices.values()):
+                yield sub
+                yield from _subparsers(sub)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -38,8 +66,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         args.drive_args = rest
     elif rest:
         parser.error(f"unrecognized arguments: {' '.join(rest)}")
-    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING,
-                        format="%(levelname)s %(name)s: %(message)s")
+    ours = logging.StreamHandler()  # a host that set up logging keeps its own (basicConfig leaves it alone)
+    ours.setFormatter(LineFormatter(verbose=args.verbose))
+    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING, handlers=[ours])
     # the master raises with an FMU's error message: the one line printed below says it (for this call only: a
     # host that calls main keeps its handlers as they were)
     quieted = [] if args.verbose else list(logging.getLogger().handlers)
@@ -50,8 +79,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         sys.stdout.flush()  # a reader gone shows here, not in the interpreter's own flush at exit
         return code
     except WcfmiError as err:
-        print(f"wcfmi: error: {err}", file=sys.stderr)
-        return 2
+        for line in _error_lines(err):
+            print(f"wcfmi: error: {line}", file=sys.stderr)
+        return INVALID if args.verb == "validate" else USAGE_ERROR
     except BrokenPipeError:  # the reader left early (wcfmi info ... | head -1): not an error of ours
         _silence_stdout()
         return 141
@@ -61,6 +91,26 @@ def main(argv: Sequence[str] | None = None) -> int:
     finally:
         for handler in quieted:
             handler.removeFilter(_fmu_errors_raised)
+
+
+def _error_lines(err: WcfmiError) -> list[str]:
+    """One line per mistake: an SSP system's every problem (file and line), else the error's message."""
+    if isinstance(err, SspError):
+        return [str(problem) for problem in err.problems]
+    return [str(err)]
+
+
+class LineFormatter(logging.Formatter):
+    """Log records as the command line's own lines: ``wcfmi: warning: ...`` (with ``-v``, the logger's name too)."""
+
+    def __init__(self, *, verbose: bool = False) -> None:
+        super().__init__()
+        self.verbose = verbose
+
+    def format(self, record: logging.LogRecord) -> str:
+        """``wcfmi: LEVEL: [logger] message`` (the logger's name with ``-v`` only)."""
+        where = f"[{record.name}] " if self.verbose else ""
+        return f"wcfmi: {record.levelname.lower()}: {where}{super().format(record)}"
 
 
 def _fmu_errors_raised(record: logging.LogRecord) -> bool:

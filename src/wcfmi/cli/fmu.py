@@ -30,6 +30,8 @@ def build(args: argparse.Namespace) -> int:
     from wcfmi.fmi.builder import DEFAULT_OUT, build_all
 
     scripts = args.scripts or None
+    for script in args.scripts:
+        check_script(Path(script))
     if args.native:
         from wcfmi.native.build import DEFAULT_NATIVE_OUT, build_all_native
 
@@ -39,6 +41,20 @@ def build(args: argparse.Namespace) -> int:
     for path in built:
         print(path)
     return 0
+
+
+def check_script(path: Path) -> None:
+    """Raise :class:`~wcfmi.fmi.builder.BuildError` unless ``path`` is a Python file that compiles."""
+    from wcfmi.fmi.builder import BuildError
+
+    if path.suffix != ".py":
+        raise BuildError(f"{path}: an FMU script is a .py file with a pythonfmu Fmi2Slave class (e.g. fmus/user.py)")
+    if not path.is_file():
+        raise BuildError(f"{path}: no such FMU script (wcfmi build without one builds every script of fmus/)")
+    try:
+        compile(path.read_bytes(), str(path), "exec")
+    except SyntaxError as err:
+        raise BuildError(f"{path}:{err.lineno}: not valid Python ({err.msg}); correct it and build again") from err
 
 
 def check_archive(path: str | Path) -> None:
@@ -104,12 +120,11 @@ def info(args: argparse.Namespace) -> int:
 def problems(path: str | Path) -> list[str]:
     """Every problem ``fmpy`` finds in an FMU (schema, names, model structure, start values, units).
 
-    A file that is not an FMU archive at all raises :class:`~wcfmi.errors.FmuError` (:func:`check_archive`).
+    A missing file, or one that is not an FMU archive at all, raises :class:`~wcfmi.errors.FmuError`
+    (:func:`check_archive`).
     """
     from fmpy.validation import validate_fmu
 
-    if not Path(path).is_file():
-        return [f"{path}: no such file"]
     check_archive(path)
     found: list[str] = validate_fmu(str(path))
     return found

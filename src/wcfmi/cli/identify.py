@@ -13,7 +13,19 @@ import math
 from pathlib import Path
 from typing import Any
 
-import numpy as np
+STARTS = 3
+"""Starts of the output-error search, the default of ``identify`` and ``study identify`` alike."""
+
+UNITS = {"m": "kg", "J_G": "kg.m2", "mu_r": "", "mu_c": "", "x_G": "m", "CdA": "m2"}
+"""Units of the fitted chair parameters, as printed."""
+
+
+def estimate(name: str, value: float, stderr: float) -> str:
+    """``m = 114.5 ± 4.1 kg``, or ``m = 114.5 kg (not identifiable)`` where the trial leaves it undetermined."""
+    unit = f" {UNITS[name]}" if UNITS.get(name) else ""
+    if math.isfinite(stderr):
+        return f"{name} = {value:.4g} ± {stderr:.2g}{unit}"
+    return f"{name} = {value:.4g}{unit} (not identifiable)"
 
 
 def add_verbs(verbs: Any) -> None:
@@ -26,7 +38,8 @@ def add_verbs(verbs: Any) -> None:
                    "(repeatable; default all three; the first one is written by --ssv)")
     p.add_argument("--split", type=float, metavar="T", help="fit on t < T, check on t >= T [s] (default: the "
                    "middle)")
-    p.add_argument("--starts", type=int, default=3, metavar="N", help="starts of the output-error search (default 3)")
+    p.add_argument("--starts", type=int, default=STARTS, metavar="N", help="starts of the output-error search "
+                   f"(default {STARTS})")
     p.add_argument("--decimate", type=int, default=4, metavar="K", help="keep every K-th sample (moments averaged; "
                    "default 4: 60 Hz)")
     p.add_argument("--ssv", metavar="FILE.ssv", help="write the fitted chair as a parameter set for the SSP's chair")
@@ -66,8 +79,8 @@ def identify(args: argparse.Namespace) -> int:
     fits, rows = velocity.held_out(fit_on, [fit_on, check_on], start, models=models, starts=args.starts)
     print("\noutput error (wheel-speed least squares):")
     for model, fit in fits.items():
-        values = ", ".join(f"{n} = {v:.4g} ± {s:.2g}" if np.isfinite(s) else f"{n} = {v:.4g} (not identifiable)"
-                           for n, v, s in zip(fit.names, fit.values, fit.stderr, strict=True))
+        values = ", ".join(estimate(n, float(v), float(s)) for n, v, s in zip(fit.names, fit.values, fit.stderr,
+                                                                               strict=True))
         print(f"  {model}: {values}; RMS error {fit.rms:.4f} m/s = {100 * fit.relative_rms:.2f} % of RMS speed")
     eq = fit_equation_error(fit_on, start)
     terms = ", ".join(f"{n} = {eq.value(n):.4g}" for n in eq.kept)

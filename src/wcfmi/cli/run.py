@@ -30,6 +30,7 @@ from types import FrameType, TracebackType
 from typing import TYPE_CHECKING, Any
 
 from wcfmi.cli.view import add_run_arguments as add_view_arguments
+from wcfmi.cli.view import check_run_flags as check_view_flags
 from wcfmi.errors import WcfmiError
 from wcfmi.results import Result
 
@@ -202,6 +203,7 @@ def check_flags(args: argparse.Namespace) -> None:
                          "leave the flag out to run as fast as possible)")
     if args.decimation < 1:
         raise WcfmiError(f"--decimation {args.decimation}: must be an integer >= 1")
+    check_view_flags(args)
     if args.output:
         check_writable(Path(args.output), "--output")
         if Path(args.output).suffix.lower() not in (".csv", ".mat"):
@@ -320,9 +322,10 @@ def _run(args: argparse.Namespace, path: Path, overrides: Overrides, signals: St
         elif _in_repo(path, REPO_SSP) and "steer" in getattr(execution.components.get("user"), "input_names", ()):
             from wcfmi import ergometer  # the repository's ergometer, with or without its path: the same run
 
-            manipulators.append(Scenario(ergometer.turning_scenario(stop), ["user.steer"]))
-            applied = (f"scenario: the demo's left turn (user.steer 0.3 from {stop / 3:g} to {2 * stop / 3:g} s; "
-                       "--scenario FILE for another)")
+            # the 20 s demo's turn at its own times, whatever --stop-time (it scaled with it, silently)
+            manipulators.append(Scenario(ergometer.turning_scenario(DEMO_STOP_TIME), ["user.steer"]))
+            applied = (f"scenario: the demo's left turn (user.steer 0.3 from {DEMO_STOP_TIME / 3:.4g} to "
+                       f"{2 * DEMO_STOP_TIME / 3:.4g} s; --scenario FILE for another)")
         _check_step(execution.step, system, overrides)
         _check_memory(execution, stop, args.decimation)
         recorder = Recorder(args.decimation)

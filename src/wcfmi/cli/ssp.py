@@ -1,4 +1,6 @@
-"""``wcfmi validate SSP|FMU`` and ``wcfmi info SSP|FMU``: an SSP package here, an FMU by :mod:`wcfmi.cli.fmu`.
+"""``wcfmi validate [SSP|FMU]`` and ``wcfmi info [SSP|FMU]``: an SSP package here, an FMU by :mod:`wcfmi.cli.fmu`.
+
+Without a path both take the repository's ``ssp/``, as ``wcfmi run`` does.
 
 :func:`wcfmi.cli.build_parser` adds them with :func:`add_verbs`; each verb sets ``func`` to a function of the
 parsed arguments returning the exit code (``validate``: 1 with every problem listed).
@@ -14,6 +16,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from wcfmi.cli import fmu
+from wcfmi.errors import WcfmiError
 
 if TYPE_CHECKING:
     from wcfmi.ssp import System
@@ -41,9 +44,18 @@ def load_system(path: Path, variant: str | None, *, native: bool = False) -> Sys
     return system
 
 
+def _path(args: argparse.Namespace) -> Path:
+    """The path given, else the repository's ``ssp/`` (as ``wcfmi run`` takes it)."""
+    from wcfmi.master.system import REPO_SSP
+
+    return Path(args.path) if args.path else REPO_SSP
+
+
 def validate(args: argparse.Namespace) -> int:
-    """``wcfmi validate SSP|FMU``: list every problem and exit 1, else exit 0."""
-    path = Path(args.path)
+    """``wcfmi validate [SSP|FMU]``: list every problem and exit 1, else exit 0."""
+    path = _path(args)
+    if not path.exists():
+        raise WcfmiError(f"{path}: no such SSP archive, folder, .ssd or .fmu file")
     if path.suffix.lower() == ".fmu":
         return fmu.validate(argparse.Namespace(fmu=str(path)))
     from wcfmi.ssp import validate as validate_ssp
@@ -61,8 +73,8 @@ def validate(args: argparse.Namespace) -> int:
 
 
 def info(args: argparse.Namespace) -> int:
-    """``wcfmi info SSP|FMU``: the FMU's variables, or each variant's components, connections and experiment."""
-    path = Path(args.path)
+    """``wcfmi info [SSP|FMU]``: the FMU's variables, or each variant's components, connections and experiment."""
+    path = _path(args)
     if path.suffix.lower() == ".fmu":
         return fmu.info(argparse.Namespace(fmu=str(path)))
     for line in describe_ssp(path, args.variant):
@@ -109,10 +121,12 @@ def _load_archive(path: Path, variant: str | None) -> Any:
 def add_verbs(verbs: Any) -> None:
     """Add ``validate`` and ``info`` (SSP or FMU) to the sub-parsers ``verbs`` of the ``wcfmi`` parser."""
     p_validate = verbs.add_parser("validate", help="validate an SSP package or an FMU; exit 1 listing every problem")
-    p_validate.add_argument("path", metavar="SSP|FMU", help=".ssp, SSP folder, .ssd or .fmu")
+    p_validate.add_argument("path", nargs="?", metavar="SSP|FMU", help=".ssp, SSP folder, .ssd or .fmu (default: the "
+                          "ergometer demo's, ssp/)")
     p_validate.add_argument("--variant", metavar="V", help="only this SSD of the package")
     p_validate.set_defaults(func=validate)
     p_info = verbs.add_parser("info", help="describe an SSP package (variants, components, order) or an FMU")
-    p_info.add_argument("path", metavar="SSP|FMU", help=".ssp, SSP folder, .ssd or .fmu")
+    p_info.add_argument("path", nargs="?", metavar="SSP|FMU", help=".ssp, SSP folder, .ssd or .fmu (default: the "
+                          "ergometer demo's, ssp/)")
     p_info.add_argument("--variant", metavar="V", help="only this SSD of the package")
     p_info.set_defaults(func=info)

@@ -17,6 +17,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from wcfmi.cli.identify import STARTS, UNITS, estimate
 from wcfmi.errors import InputError
 
 if TYPE_CHECKING:
@@ -140,6 +141,10 @@ def identify_trials(args: argparse.Namespace) -> int:
 
     if args.starts < 1 or args.decimate < 1:
         raise InputError(f"--starts = {args.starts}, --decimate = {args.decimate}: both must be >= 1")
+    missing = [path for path in args.recordings if not Path(path).is_file()]
+    if missing:  # a mistake in the command, not one run's failure (a malformed recording is that)
+        more = f" (nor {len(missing) - 1} more)" if missing[1:] else ""
+        raise InputError(f"{missing[0]}: no such recording{more}")
     models = args.model or ["WSL"]
     table = run_sweep(args, identification.fit_run,
                       identification.runs(args.recordings, models, args.starts, decimate=args.decimate))
@@ -148,9 +153,8 @@ def identify_trials(args: argparse.Namespace) -> int:
         write_csv(best, args.output)
     print(f"output-error fits: {len(args.recordings)} recording(s) × {len(models)} model(s) × {args.starts} "
           f"start(s) ({len(table)} runs; one instrumented wheel, symmetric pushing assumed); the best start of each:")
-    units = {"m": "kg", "J_G": "kg.m2", "mu_r": "1", "mu_c": "1"}
     for _, row in best.iterrows():
-        values = ", ".join(f"{n} = {row[n]:.4g} ± {row[f'{n}_stderr']:.2g} {units[n]}" for n in units
+        values = ", ".join(estimate(n, float(row[n]), float(row[f"{n}_stderr"])) for n in UNITS
                            if n in row and not math.isnan(row[n]))
         print(f"  {Path(row['recording']).name} {row['dynamics']}: {values}; wheel-speed error "
               f"{row['rms_pct']:.2f} % of the RMS speed")
@@ -240,8 +244,8 @@ def add_verbs(verbs: Any) -> None:
                       "(one wheel each)")
     p_id.add_argument("--model", action="append", choices=("WSL", "IRE", "WSC"), help="models to fit (repeatable; "
                       "default WSL)")
-    p_id.add_argument("--starts", type=int, default=4, metavar="N", help="starts per recording and model: the "
-                      "default chair, then drawn within the bounds from --seed (default 4)")
+    p_id.add_argument("--starts", type=int, default=STARTS, metavar="N", help="starts per recording and model: "
+                      f"the default chair, then drawn within the bounds from --seed (default {STARTS}, as identify)")
     p_id.add_argument("--decimate", type=int, default=4, metavar="K", help="keep every K-th sample (default 4: "
                       "60 Hz)")
     p_id.set_defaults(func=identify_trials)

@@ -1,13 +1,15 @@
 """The live view on the command line: ``wcfmi run --view`` (the flags and the run's hook) and ``wcfmi view RESULT``.
 
-``run --view`` serves the page (:mod:`wcfmi.view`) while the run goes and stops with it; ``view RESULT`` replays
-a recorded CSV or MAT file until Ctrl-C or SIGTERM. Both print the page's address.
+``run --view`` serves the page (:mod:`wcfmi.view`) while the run goes and stops with it, so it needs ``--real-time``
+(:func:`check_run_flags`); ``view RESULT`` replays a recorded CSV or MAT file until Ctrl-C or SIGTERM. Both print
+the page's address.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import textwrap
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -16,6 +18,7 @@ from wcfmi.errors import WcfmiError
 
 if TYPE_CHECKING:
     from wcfmi.master.observers import Stream
+    from wcfmi.results import Result
     from wcfmi.view.server import ViewServer
 
 INSTALL = "the live view needs aiohttp: pip install 'wcfmi[view]'"
@@ -41,9 +44,17 @@ def add_server_arguments(group: Any) -> None:
 def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     """The ``run`` flag group: ``--view`` and the server's flags."""
     group = parser.add_argument_group("live view", "the chair, strips and run state in a browser, as the run goes")
-    group.add_argument("--view", action="store_true", help="serve a live view of the run (give --real-time to "
-                       "watch it at the pace of the wall clock)")
+    group.add_argument("--view", action="store_true", help="serve a live view of the run, paced by --real-time "
+                       "(needed: a run as fast as it can ends before a page opens; wcfmi view replays a run)")
     add_server_arguments(group)
+
+
+def check_run_flags(args: argparse.Namespace) -> None:
+    """Refuse ``--view`` without ``--real-time``: the run would be over before a browser opened its address."""
+    if args.view and not args.real_time:
+        raise WcfmiError("--view without --real-time: the run goes as fast as it can (the 20 s demo in about 1 s) "
+                         "and its page closes with it, before a browser opens it; add --real-time [FACTOR], or "
+                         "record it (--output run.csv) and replay it with wcfmi view run.csv")
 
 
 def _course(args: argparse.Namespace) -> dict[str, Any] | None:
@@ -86,7 +97,6 @@ def open_run_view(args: argparse.Namespace, names: Sequence[str], units: Sequenc
 def view(args: argparse.Namespace) -> int:
     """``wcfmi view RESULT``: serve a page that replays a recorded run, until Ctrl-C or SIGTERM (exit code 0)."""
     from wcfmi.cli.run import StopSignals
-    from wcfmi.results import Result
 
     if not (math.isfinite(args.speed) and args.speed > 0):
         raise WcfmiError(f"--speed {args.speed:g}: must be a finite factor > 0 (1: real time)")
@@ -98,7 +108,9 @@ def view(args: argparse.Namespace) -> int:
     _check_installed()
     from wcfmi import view as live_view
 
-    result = Result.from_csv(path) if path.suffix.lower() == ".csv" else Result.from_mat(path)
+    result = read_result(path)
+    if not len(result):
+        raise WcfmiError(f"{path}: no rows to replay (a run that could not start, or a file cut short)")
     found = live_view.roles(result.names[1:])
     if not {"x", "y", "psi"} <= set(found):
         raise WcfmiError(f"{path}: no chair pose to draw (no component with x, y and psi among its columns)")
@@ -113,6 +125,20 @@ def view(args: argparse.Namespace) -> int:
         finally:
             server.close()
     return 0
+
+
+def read_result(path: Path) -> Result:
+    """The recorded run in ``path`` (.csv or .mat); a file wcfmi did not write is one line saying so."""
+    from wcfmi.results import Result
+
+    try:
+        return Result.from_csv(path) if path.suffix.lower() == ".csv" else Result.from_mat(path)
+    except WcfmiError:
+        raise
+    except (ValueError, KeyError, IndexError, TypeError, OSError) as err:  # csv, numpy and scipy.io say it so
+        reason = textwrap.shorten(str(err), 80, placeholder="...")
+        raise WcfmiError(f"{path}: not a results file of wcfmi run ({type(err).__name__}: {reason}); give the "
+                         "--output of a run (time, then one column per variable)") from err
 
 
 def add_verbs(verbs: Any) -> None:

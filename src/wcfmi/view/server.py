@@ -272,12 +272,16 @@ class ViewServer:
         if origin != f"http://{request.host}":
             raise web.HTTPForbidden(text=f"Origin {origin!r} is not this page's (http://{request.host}): refused\n")
         ws = web.WebSocketResponse(max_msg_size=1 << 16)
-        await ws.prepare(request)
         hello = dict(self.hello)
         if self.feed is not None:
             hello["trail"] = list(self.feed.trail)
         queue: asyncio.Queue[str | bytes | None] = asyncio.Queue(maxsize=QUEUE_FRAMES)
-        await ws.send_str(json.dumps(hello))
+        try:
+            await ws.prepare(request)
+            await ws.send_str(json.dumps(hello))
+        except ConnectionError:  # the page left while connecting (reloaded, closed): nothing to report
+            log.debug("live view: a page left while connecting")
+            return ws
         self._clients[ws] = queue
         sender = asyncio.get_running_loop().create_task(self._send(ws, queue))
         try:
@@ -290,9 +294,12 @@ class ViewServer:
 
     @staticmethod
     async def _send(ws: Any, queue: asyncio.Queue[str | bytes | None]) -> None:
-        while (message := await queue.get()) is not None:
-            await (ws.send_bytes(message) if isinstance(message, bytes) else ws.send_str(message))
-        await ws.close()
+        try:
+            while (message := await queue.get()) is not None:
+                await (ws.send_bytes(message) if isinstance(message, bytes) else ws.send_str(message))
+            await ws.close()
+        except ConnectionError:  # the page left: its reader in _websocket ends too
+            log.debug("live view: a page left")
 
     def _broadcast(self, message: Mapping[str, Any] | bytes | None) -> None:
         text = message if message is None or isinstance(message, bytes) else json.dumps(message)

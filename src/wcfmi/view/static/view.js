@@ -285,8 +285,8 @@ const STRIPS = {
 function series(role, i) {
   if (role.startsWith("error_")) {
     const side = role.slice(-1);
-    const a = value(`omega_ref_${side}`, i), b = value(`omega_${side}`, i);
-    return a === null || b === null || a === undefined || b === undefined ? null : a - b;
+    const ref = value(`omega_ref_${side}`, i), wheel = value(`omega_${side}`, i);  // ω_wheel − ω*, as the plot
+    return ref === null || wheel === null || ref === undefined || wheel === undefined ? null : wheel - ref;
   }
   const v = value(role, i);
   return v === undefined ? null : v;
