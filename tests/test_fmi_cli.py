@@ -58,4 +58,5 @@ def test_validate_lists_every_problem_and_fails(chair_fmu: Path, tmp_path: Path,
 
 def test_validate_a_missing_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["validate", str(tmp_path / "none.fmu")]) == 1
-    assert "no such file" in capsys.readouterr().out
+    err = capsys.readouterr().err
+    assert err == f"wcfmi: error: {tmp_path / 'none.fmu'}: no such SSP archive, folder, .ssd or .fmu file\n"
