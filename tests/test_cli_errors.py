@@ -268,6 +268,9 @@ MISTAKES = [  # (argv, exit code, words of the line); {tmp} holds the files of b
     (["identify", "{recording}", "--starts", "many"], 2, "argument --starts: invalid int value: 'many'"),
     (["identify", "{recording}", "--model", "XYZ"], 2, "argument --model: invalid choice: 'XYZ'"),
     (["identify", "{recording}", "--split", "1e9", "--starts", "1"], 2, "check part"),
+    # rt-check
+    (["rt-check", "--period", "0"], 2, "--period 0 s: must be a finite time > 0 s"),
+    (["rt-check", "--cycles", "ten"], 2, "argument --cycles: invalid int value: 'ten'"),
     # study
     (["study"], 2, "the following arguments are required: study"),
     (["study", "sensitivity", "--in-process", "--set", "chair.m"], 2, "--set 'chair.m': expected "
