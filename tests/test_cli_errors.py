@@ -232,10 +232,17 @@ MISTAKES = [  # (argv, exit code, words of the line); {tmp} holds the files of b
     (["run", "--stop-time", "abc"], 2, "argument --stop-time: invalid float value: 'abc' (see wcfmi run --help)"),
     (["run", "--decimation", "2.5"], 2, "argument --decimation: invalid int value: '2.5'"),
     (["run", "--algorithm", "euler"], 2, "argument --algorithm: invalid choice: 'euler'"),
-    (["run", "--bogus"], 2, "unrecognized arguments: --bogus"),
+    (["run", "--bogus"], 2, "unrecognized arguments: --bogus (see wcfmi run --help)"),
     (["run", "--view"], 2, "--view without --real-time: the run goes as fast as it can"),
     (["run", "{ssp}", "--parameter-set", "chair={tmp}/nosuch.ssv"], 2, "nosuch.ssv"),
     (["run", "{ssp}", "--variant", "Nosuch", "--stop-time", "0.01"], 2, "Nosuch"),
+    (["run", "{ssp}", "--stop-time", "0.01", "--param", "chair.m=heavy"], 2, "parameter chair.m is Real: could not "
+                                                                            "convert string to float: 'heavy'"),
+    (["run", "{ssp}", "--stop-time", "0.01", "--param", "chair.nosuch=1"], 2, "the FMU Wheelchair.fmu has no "
+                                                                             "variable 'nosuch'"),
+    (["run", "{ssp}", "--stop-time", "0.01", "--param", "seat.m=1"], 2, "parameter 'seat.m': expected "
+                                                                       "component.variable with a component of"),
+    (["run", "{ssp}", "--stop-time", "0.01", "--scenario", "{tmp}/nosuch.csv"], 2, "nosuch.csv"),
     # view
     (["view", "{recording}"], 2, "pushrimkinetics_propulsion.csv: not a results file of wcfmi run (ValueError: "
                                  "could not convert string to float"),
@@ -250,7 +257,8 @@ MISTAKES = [  # (argv, exit code, words of the line); {tmp} holds the files of b
     (["validate", "{tmp}/broken.fmu"], 1, "broken.fmu: not an FMU: not a zip archive"),
     (["validate", "{tmp}/nosuch.fmu"], 1, "nosuch.fmu: no such SSP archive, folder, .ssd or .fmu file"),
     (["validate", "{tmp}/nosuch.ssd"], 1, "nosuch.ssd"),
-    (["validate", "{tmp}", "--bogus"], 2, "unrecognized arguments: --bogus"),
+    (["validate", "{tmp}", "--bogus"], 2, "unrecognized arguments: --bogus (see wcfmi validate --help)"),
+    (["study", "sensitivity", "--bogus"], 2, "unrecognized arguments: --bogus (see wcfmi study sensitivity --help)"),
     # info
     (["info", "{tmp}/broken.fmu"], 2, "broken.fmu: not an FMU: not a zip archive"),
     (["info", "{tmp}/nosuch.fmu"], 2, "nosuch.fmu: no such file"),
@@ -267,7 +275,7 @@ MISTAKES = [  # (argv, exit code, words of the line); {tmp} holds the files of b
     (["identify", "{recording}", "--starts", "0"], 2, "--starts = 0: both must be >= 1"),
     (["identify", "{recording}", "--starts", "many"], 2, "argument --starts: invalid int value: 'many'"),
     (["identify", "{recording}", "--model", "XYZ"], 2, "argument --model: invalid choice: 'XYZ'"),
-    (["identify", "{recording}", "--split", "1e9", "--starts", "1"], 2, "check part"),
+    (["identify", "{recording}", "--split", "1e9"], 2, "--split 1e+09 s: must be inside the trial, 0 to"),
     # rt-check
     (["rt-check", "--period", "0"], 2, "--period 0 s: must be a finite time > 0 s"),
     (["rt-check", "--cycles", "ten"], 2, "argument --cycles: invalid int value: 'ten'"),

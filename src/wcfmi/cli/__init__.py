@@ -59,6 +59,14 @@ def _subparsers(parser: argparse.ArgumentParser) -> Iterator[argparse.ArgumentPa
                 yield from _subparsers(sub)
 
 
+def _verb_parser(parser: argparse.ArgumentParser, args: argparse.Namespace) -> argparse.ArgumentParser:
+    """The parser of the verb ``args`` are for (``study``'s own verb too), whose help lists its options."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction) and getattr(args, action.dest, None) in action.choices:
+            return _verb_parser(action.choices[getattr(args, action.dest)], args)
+    return parser
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``wcfmi`` console script."""
     parser = build_parser()
@@ -66,7 +74,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.verb == "drive-sim":  # its options are the drive's own (argparse.REMAINDER drops leading --flags)
         args.drive_args = rest
     elif rest:
-        parser.error(f"unrecognized arguments: {' '.join(rest)}")
+        _verb_parser(parser, args).error(f"unrecognized arguments: {' '.join(rest)}")
     ours = logging.StreamHandler()  # a host that set up logging keeps its own (basicConfig leaves it alone)
     ours.setFormatter(LineFormatter(verbose=args.verbose))
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING, handlers=[ours])

@@ -68,7 +68,11 @@ def identify(args: argparse.Namespace) -> int:
     if args.decimate < 1 or args.starts < 1:
         raise InputError(f"--decimate = {args.decimate}, --starts = {args.starts}: both must be >= 1")
     trial = from_recording(recording).decimate(args.decimate)
-    split = args.split if args.split is not None else 0.5 * (trial.time[0] + trial.time[-1])
+    first, last = float(trial.time[0]), float(trial.time[-1])
+    split = args.split if args.split is not None else 0.5 * (first + last)
+    if not first < split < last:
+        raise InputError(f"--split {split:g} s: must be inside the trial, {first:g} to {last:g} s, so that both "
+                         "parts have samples (default: the middle)")
     fit_on, check_on = trial.window(-math.inf, split, "fit part"), trial.window(split, math.inf, "check part")
     models = args.model or ["WSL", "IRE", "WSC"]
     start = ChairParams(dynamics=models[0], h_max=1.0 / trial.rate)
