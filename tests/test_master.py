@@ -316,7 +316,7 @@ def test_csv_and_mat_writers_round_trip(tmp_path: Path) -> None:
     from scipy.io import loadmat
 
     path = result.write_mat(tmp_path / "r.mat")
-    assert loadmat(path)["b_y"].ravel().tolist() == [2.0, 4.5]
+    assert loadmat(path)["data_2"][2].tolist() == [2.0, 4.5]  # dsres: one row per variable, time first
     again = Result.from_mat(path)
     assert again.units == result.units and np.array_equal(again.array, result.array)
 

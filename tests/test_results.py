@@ -47,11 +47,12 @@ def test_a_streamed_file_cut_short_keeps_its_whole_rows(tmp_path: Path) -> None:
     writer = CsvWriter(path, ["time", "a.x"], ["s", "m"], block=2)
     for k in range(5):
         writer.append([k * 0.5, float(k)])
-    # no close(): a run killed outright; the two flushed blocks are there
+    writer.flush()  # the five rows on the disk (the writer thread has written them)
+    writer.append([2.5, 5.0])  # buffered: a run killed outright now loses it
     text = path.read_text()
-    path.write_text(text + "2.0,4")  # and a last line cut in the middle
+    path.write_text(text + "3.0,6")  # and a last line cut in the middle
     back = Result.from_csv(path)
-    assert list(back["time"]) == [0.0, 0.5, 1.0, 1.5] and back.units["a.x"] == "m"
+    assert list(back["time"]) == [0.0, 0.5, 1.0, 1.5, 2.0] and back.units["a.x"] == "m"
     writer.close()
 
 
@@ -80,3 +81,57 @@ def test_every_fmi_type_round_trips_through_csv_and_mat(tmp_path):
     mat = Result.from_mat(result.write_mat(tmp_path / "r.mat"))
     assert mat.types == result.types
     assert all(np.array_equal(mat.array[n], result.array[n]) for n in result.names)
+
+
+def test_every_double_reads_back_bit_for_bit(tmp_path: Path) -> None:
+    """Random bit patterns (subnormals, huge and tiny exponents, -0.0) through the block formatter and a
+    block with inf and nan (formatted by repr): what is read back is what was recorded, bit for bit."""
+    from fmpy.util import read_csv
+
+    rng = np.random.default_rng(19)
+    bits = rng.integers(0, 2**63, size=(3000, 4), dtype=np.int64) * rng.choice([1, -1], size=(3000, 4))
+    values = bits.view(np.float64)
+    values[~np.isfinite(values)] = 1.5  # the first blocks: finite only
+    values[:8, 1] = [5e-324, -5e-324, 2.2250738585072014e-308, -0.0, 0.0, 1e16, 1e-5, 0.1 + 0.2]
+    values[2990:, 2] = [np.inf, -np.inf, np.nan, 1.0, -2.0, 3.0, np.inf, 0.5, -0.0, np.nan]  # the last block
+    t = np.arange(len(values)) * 1e-3
+    writer = CsvWriter(tmp_path / "bits.csv", ["time", "a.w", "a.x", "a.y", "a.z"], ["s", "", "", "", ""],
+                       block=1000)
+    with writer:
+        writer.append_rows(t, values)
+    read = read_csv(str(writer.path))
+    back = np.column_stack([read[n] for n in ("a.w", "a.x", "a.y", "a.z")])
+    numbers = ~np.isnan(values)
+    assert np.array_equal(np.isnan(back), ~numbers)
+    assert np.array_equal(back[numbers].view(np.int64), values[numbers].view(np.int64))
+    assert np.array_equal(read["time"], t)
+
+
+def test_integers_and_booleans_are_written_as_integers(tmp_path: Path) -> None:
+    """Issue 22: ``7.0`` and ``1.0`` for an Integer 7 and a Boolean true; a variable without a unit has none."""
+    result = Result.from_rows([0.0, 0.25], ["c.i", "c.b", "c.r"], [[7, 1, 7.0], [-2147483648, 0, 0.5]],
+                              ["", "", "m"], types=["Integer", "Boolean", "Real"])
+    path = result.write_csv(tmp_path / "ints.csv")
+    assert path.read_text().splitlines() == ["time,c.i,c.b,c.r", "0.0,7,1,7.0", "0.25,-2147483648,0,0.5"]
+    assert units_path(path).read_text().splitlines() == ["name,unit", "time,s", "c.i,", "c.b,", "c.r,m"]
+
+
+def test_the_dsres_mat_reads_with_dymat_equal_to_the_csv(tmp_path: Path) -> None:
+    """The .mat is in the dsres layout (OpenModelica, Dymola): DyMat reads every variable, as the CSV has it."""
+    import DyMat  # the test extra's
+    from fmpy.util import read_csv
+
+    t = np.arange(2500) * 1e-3
+    rows = np.column_stack([np.sin(t), -np.pi * t, (t > 1.0).astype(float), np.round(100 * np.cos(t))])
+    result = Result.from_rows(t, ["chair.v", "plant.omega_L", "user.contact_L", "c.n"], rows,
+                              ["m/s", "rad/s", "", ""], types=["Real", "Real", "Boolean", "Integer"])
+    csv = read_csv(str(result.write_csv(tmp_path / "run.csv")))
+    mat = DyMat.DyMatFile(str(result.write_mat(tmp_path / "run.mat")))
+    assert sorted(mat.names()) == sorted(result.names[1:])
+    assert np.array_equal(mat.abscissa(2)[0], csv["time"])
+    for name in result.names[1:]:
+        assert np.array_equal(mat.data(name), csv[name]), name
+    assert mat.description("plant.omega_L").endswith("[rad/s]")
+    back = Result.from_mat(tmp_path / "run.mat")
+    assert back.types == result.types and back.units == result.units
+    assert all(np.array_equal(back.array[n], result.array[n]) for n in result.names)

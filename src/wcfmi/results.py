@@ -14,14 +14,17 @@ arrays of char, and a ``types`` cell array beside ``names`` and ``units``.
 from __future__ import annotations
 
 import csv
-import shutil
-from collections.abc import Callable, Mapping, Sequence
+import math
+import queue
+import struct
+import threading
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from functools import partial
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import orjson
 from numpy.typing import ArrayLike, NDArray
 
 from wcfmi.errors import DefinitionError, RecordingError
@@ -151,17 +154,21 @@ class Result:
 
     def write_csv(self, path: str | Path) -> Path:
         """Write a CSV file that ``fmpy.util.read_csv`` reads by name, its units beside it (:class:`CsvWriter`)."""
-        writer = CsvWriter(path, self.names, [self.units.get(name, "") for name in self.names], block=len(self) or 1,
-                           types=self.types)
-        with writer:
-            for row in self._rows():
-                writer.append(row)
+        with CsvWriter(path, self.names, self._units(), block=len(self) or 1, types=self.types) as writer:
+            rows = self._rows()
+            writer.append_rows(rows[:, 0], rows[:, 1:])
         return writer.path
 
     def write_mat(self, path: str | Path) -> Path:
-        """Write a MATLAB file (:func:`write_mat`)."""
-        return write_mat(path, self.names, [self.units.get(n, "") for n in self.names],
-                         {name: self[name] for name in self.names}, types=self.types)
+        """Write a MATLAB file in the dsres layout (:class:`MatWriter`)."""
+        with MatWriter(path, self.names, self._units(), block=len(self) or 1, types=self.types,
+                       descriptions=[self.descriptions.get(n, "") for n in self.names]) as writer:
+            rows = self._rows()
+            writer.append_rows(rows[:, 0], rows[:, 1:])
+        return writer.path
+
+    def _units(self) -> list[str]:
+        return [self.units.get(name, "") for name in self.names]
 
     @classmethod
     def from_csv(cls, path: str | Path) -> Result:
@@ -186,10 +193,50 @@ class Result:
             units = [known.get(name, unit) for name, unit in zip(names, units, strict=True)]
         rows = [line.split(",") for line in lines]
         values = np.array([[float(x) for x in row] for row in rows if len(row) == len(names)], dtype=np.float64)
-        values = values.reshape(-1, len(names))
         if not names or names[0] != "time":
             raise RecordingError(f"{path}: the first column must be 'time', got {names[:1]}")
-        types = ["Real"] * (len(names) - 1)
+        return cls._with_strings(path, values.reshape(-1, len(names)), names, units, ["Real"] * len(names))
+
+    @classmethod
+    def from_mat(cls, path: str | Path) -> Result:
+        """Read a dsres MATLAB file (:class:`MatWriter`, Dymola's and OpenModelica's), or one of wcfmi 0.1.
+
+        dsres files of the ``binTrans`` and ``binNormal`` kinds are read; the unit from the end of each
+        description (``[rad/s]``), the FMI types from ``types`` where the file has them (else all Real). A file of
+        wcfmi 0.1 has one variable per field.
+        """
+        from scipy.io import loadmat
+
+        path = Path(path)
+        data = loadmat(path, chars_as_strings=False)
+        if "Aclass" not in data:
+            return cls._from_mat_01(path)
+        aclass = ["".join(row).rstrip() for row in np.asarray(data["Aclass"]).tolist()]
+        normal = len(aclass) > 3 and aclass[3] == "binNormal"
+
+        def matrix(key: str) -> NDArray[Any]:
+            return np.asarray(data[key]).T if normal else np.asarray(data[key])
+
+        names, notes = _v4_texts(matrix("name")), _v4_texts(matrix("description"))
+        info = matrix("dataInfo")
+        if not names or names[0] != "time":
+            raise RecordingError(f"{path}: the first variable must be 'time', got {names[:1]}")
+        trajectory = np.asarray(matrix("data_2"), dtype=np.float64)
+        columns = []
+        for i in range(len(names)):
+            block, at = int(info[0, i]), int(info[1, i])
+            source = trajectory if block in (0, 2) else np.asarray(matrix("data_1"), dtype=np.float64)
+            column = source[abs(at) - 1] * (1.0 if at > 0 else -1.0)
+            columns.append(column if block != 1 else np.full(trajectory.shape[1], column[0]))
+        units = [_unit_of(note) for note in notes]
+        types = _v4_texts(matrix("types")) if "types" in data else ["Real"] * len(names)
+        values = np.column_stack(columns) if columns else np.zeros((0, 0))
+        return cls._with_strings(path, values, names, units, types)
+
+    @classmethod
+    def _with_strings(cls, path: Path, values: NDArray[np.float64], names: list[str], units: list[str],
+                      types: list[str]) -> Result:
+        """The result of a file's numbers (``time`` first) and of the String columns beside it, if any."""
         texts = strings_path(path)
         if texts.is_file():
             with texts.open(newline="", encoding="utf-8") as stream:
@@ -197,16 +244,16 @@ class Result:
             count = min(len(values), len(table) - 1)  # a run killed while writing: the rows both files have
             values = np.column_stack([values[:count]] + [[STRINGS.code(row[j]) for row in table[1:count + 1]]
                                                           for j in range(1, len(table[0]))])
-            names, units = names + table[0][1:], units + ["1"] * (len(table[0]) - 1)
-            types += ["String"] * (len(table[0]) - 1)
-        return cls.from_rows(values[:, 0], names[1:], values[:, 1:], units[1:], types=types)
+            names, units = names + table[0][1:], units + [""] * (len(table[0]) - 1)
+            types = types + ["String"] * (len(table[0]) - 1)
+        return cls.from_rows(values[:, 0], names[1:], values[:, 1:], units[1:], types=types[1:])
 
     @classmethod
-    def from_mat(cls, path: str | Path) -> Result:
-        """Read a MATLAB file of :func:`write_mat` (:meth:`write_mat`, :class:`MatWriter`)."""
+    def _from_mat_01(cls, path: Path) -> Result:
+        """A MATLAB file of wcfmi 0.1: one column vector per field, ``names``, ``units`` and ``types`` beside."""
         from scipy.io import loadmat
 
-        data = loadmat(Path(path))
+        data = loadmat(path)
         names = [str(np.ravel(n)[0]) if np.size(n) else "" for n in data["names"].ravel()]
         units = [str(np.ravel(u)[0]) if np.size(u) else "" for u in data["units"].ravel()]
         if not names or names[0] != "time":
@@ -220,64 +267,15 @@ class Result:
         return cls.from_rows(columns[0], names[1:], rows, units[1:], types=types[1:])
 
 
+def _unit_of(description: str) -> str:
+    """The unit at the end of a dsres description, ``Angular velocity [rad/s]`` → ``rad/s`` (else empty)."""
+    text = description.rstrip()
+    return text[text.rindex("[") + 1:-1] if text.endswith("]") and "[" in text else ""
+
+
 def mat_name(name: str) -> str:
-    """A MATLAB variable name for a result field: ``chair.omega_L`` → ``chair_omega_L``."""
+    """The MATLAB variable of a field in files of wcfmi 0.1 (one variable per field): dots as underscores."""
     return name.replace(".", "_")
-
-
-def write_mat(path: str | Path, names: Sequence[str], units: Sequence[str],
-              columns: Mapping[str, ArrayLike | Callable[[], ArrayLike]], *, types: Sequence[str] = ()) -> Path:
-    """Write a MATLAB (v5) file with scipy.
-
-    One column vector per field (dots as underscores), plus ``names``, ``units`` and ``types``, cell arrays
-    giving each field's dotted name, unit and FMI type in order. A String field (``types``) is a cell array
-    of char, its column given as strings.
-
-    A column may be given as a function that returns it: it is then loaded, written and released one at a
-    time (scipy appends each variable to the open file), so a long table is never in memory at once.
-    """
-    from scipy.io import savemat
-
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with path.open("wb") as stream:
-        kinds = list(types) or ["Real"] * len(names)
-        savemat(stream, {"names": np.array(list(names), dtype=object), "units": np.array(list(units), dtype=object),
-                         "types": np.array(kinds, dtype=object)}, do_compression=False, oned_as="column")
-        for name, kind in zip(names, kinds, strict=True):
-            column = columns[name]
-            values = column() if callable(column) else column
-            array = (np.array([str(v) for v in np.ravel(values)], dtype=object) if kind == "String"
-                     else np.asarray(values, dtype=np.float64))
-            savemat(stream, {mat_name(name): array.reshape(-1, 1)}, do_compression=False, oned_as="column")
-            del values
-    return path
-
-
-class _BlockWriter:
-    """Rows appended one at a time and handed to :meth:`_write` in blocks of ``block`` rows."""
-
-    def __init__(self, columns: int, block: int) -> None:
-        self._buffer = np.empty((block, columns))
-        self._count = 0
-        self.rows = 0
-
-    def append(self, row: ArrayLike) -> None:
-        """Add one row (``time`` first)."""
-        self._buffer[self._count] = row
-        self._count += 1
-        if self._count == len(self._buffer):
-            self.flush()
-
-    def flush(self) -> None:
-        """Write the buffered rows out."""
-        if self._count:
-            self._write(self._buffer[: self._count])
-            self.rows += self._count
-            self._count = 0
-
-    def _write(self, block: NDArray[np.float64]) -> None:
-        raise NotImplementedError
 
 
 def units_path(csv: str | Path) -> Path:
@@ -287,9 +285,209 @@ def units_path(csv: str | Path) -> Path:
 
 
 def strings_path(path: str | Path) -> Path:
-    """The String columns beside a results CSV: ``run.csv`` → ``run.strings.csv`` (``time``, then quoted texts)."""
+    """The String columns beside a results file: ``run.csv`` → ``run.strings.csv`` (``time``, then quoted texts)."""
     path = Path(path)
     return path.with_name(f"{path.stem}.strings.csv")
+
+
+def written_files(path: str | Path) -> list[Path]:
+    """Every file a writer to ``path`` (:class:`CsvWriter`, :class:`MatWriter`) may create."""
+    path = Path(path)
+    return [path, units_path(path), strings_path(path)] if path.suffix.lower() == ".csv" else [path,
+                                                                                              strings_path(path)]
+
+
+# --- formatting --------------------------------------------------------------------------------------------------
+
+INTEGRAL = frozenset({"Integer", "Enumeration", "Boolean"})
+"""FMI types whose values are whole numbers: a CSV writes them as integers (``7``, not ``7.0``)."""
+
+_COMMA, _NEWLINE = ord(","), ord("\n")
+_WHOLE = 1e15
+"""Magnitude below which orjson writes a whole double as digits and ``.0`` (past it: exponent form)."""
+
+
+def format_rows(rows: NDArray[np.float64], integral: NDArray[np.bool_] | None = None) -> bytes:
+    """CSV lines of ``rows``: each value the shortest decimal that reads back to the same double, whole ones whole.
+
+    ``0.003``, not ``0.0030000000000000001``; the columns where ``integral`` is true as ``7``, not ``7.0``.
+    orjson formats a whole block in one call (the shortest round trip, in compiled code: some ten times faster
+    than ``repr`` value by value); every row's last comma becomes a newline, and the integral columns' values
+    lose their ``.0``, by index arithmetic on the bytes. A block that JSON cannot hold (inf, nan), or whose
+    integral columns hold something else than whole numbers, is formatted by ``repr``, value by value.
+    """
+    rows = np.ascontiguousarray(rows, dtype=np.float64)
+    if not len(rows):
+        return b""
+    whole = None if integral is None or not integral.any() else rows[:, integral]
+    if not np.isfinite(rows).all() or (whole is not None and not (
+            (np.abs(whole) < _WHOLE).all() and (whole == np.trunc(whole)).all())):
+        return _format_each(rows, integral)
+    n, m = rows.shape
+    text = orjson.dumps(rows.reshape(-1), option=orjson.OPT_SERIALIZE_NUMPY)  # [v,v,...,v]
+    out = np.frombuffer(text, dtype=np.uint8)[1:].copy()
+    ends = np.append(np.flatnonzero(out == _COMMA), len(out) - 1)  # the comma (or the "]") after each value
+    out[ends[m - 1::m]] = _NEWLINE  # after each row's last
+    if whole is None:
+        return bytes(out.tobytes())
+    keep = np.ones(len(out), dtype=np.bool_)
+    at = ends.reshape(n, m)[:, integral].ravel()
+    keep[at - 1] = keep[at - 2] = False  # "7.0" -> "7"
+    return bytes(out[keep].tobytes())
+
+
+def _format_each(rows: NDArray[np.float64], integral: NDArray[np.bool_] | None) -> bytes:
+    """:func:`format_rows` by ``repr``, value by value (``inf``, ``nan`` as Python writes them)."""
+    cells: list[list[float | int]] = rows.tolist()
+    at = [] if integral is None else np.flatnonzero(integral).tolist()
+    for row in cells:
+        for j in at:
+            value = row[j]
+            if isinstance(value, float) and value.is_integer():
+                row[j] = int(value)
+    return "".join(",".join(map(repr, row)) + "\n" for row in cells).encode()
+
+
+# --- writing -----------------------------------------------------------------------------------------------------
+
+class _Worker:
+    """A thread that hands each block it is given to ``write``: the stepping loop waits on no formatting nor disk.
+
+    The loop waits only when ``depth`` blocks are queued (the writer cannot keep up).
+
+    An error of ``write`` is kept and raised by the next :meth:`put`, :meth:`wait` or :meth:`close` (the blocks
+    after it are dropped); ``done`` gets every block once it is written, for reuse.
+    """
+
+    def __init__(self, write: Callable[[NDArray[np.float64]], None], done: Callable[[NDArray[np.float64]], None],
+                 *, name: str, depth: int = 8) -> None:
+        self._write, self._done = write, done
+        self._queue: queue.Queue[NDArray[np.float64] | None] = queue.Queue(maxsize=depth)
+        self.error: BaseException | None = None
+        self._thread = threading.Thread(target=self._drain, name=f"wcfmi writer {name}", daemon=True)
+        self._thread.start()
+
+    def _drain(self) -> None:
+        while True:
+            block = self._queue.get()
+            try:
+                if block is None:
+                    return
+                if self.error is None:
+                    self._write(block)
+                    self._done(block)
+            except BaseException as err:  # raised again on the caller's thread
+                self.error = err
+            finally:
+                self._queue.task_done()
+
+    def put(self, block: NDArray[np.float64]) -> None:
+        """Queue ``block`` to be written."""
+        self._check()
+        self._queue.put(block)
+
+    def wait(self) -> None:
+        """Return once every queued block is written."""
+        self._queue.join()
+        self._check()
+
+    def close(self) -> None:
+        """Write what is queued, end the thread (idempotent)."""
+        if self._thread.is_alive():
+            self._queue.put(None)
+            self._thread.join()
+        self._check()
+
+    def _check(self) -> None:
+        if self.error is not None:
+            raise RecordingError(f"writing the results failed: {self.error}") from self.error
+
+
+class _BlockWriter:
+    """Rows appended one at a time or in blocks, handed to :meth:`_write` in blocks of ``block`` rows.
+
+    :meth:`_write` runs on a writer thread (:class:`_Worker`); a few blocks are held, however long the run.
+    """
+
+    def __init__(self, columns: int, block: int, name: str) -> None:
+        self._size, self._columns = max(int(block), 1), columns
+        self._spare: queue.SimpleQueue[NDArray[np.float64]] = queue.SimpleQueue()
+        self._buffer = self._empty()
+        self._count = 0
+        self.rows = 0
+        self.first = self.last = math.nan  # the first and last time handed on
+        self._worker = _Worker(self._write, self._spare.put, name=name)
+
+    def _empty(self) -> NDArray[np.float64]:
+        try:
+            return self._spare.get_nowait()
+        except queue.Empty:
+            return np.empty((self._size, self._columns))
+
+    def append(self, row: ArrayLike) -> None:
+        """Add one row (``time`` first)."""
+        self._buffer[self._count] = row
+        self._count += 1
+        if self._count == self._size:
+            self._hand()
+
+    def append_rows(self, times: NDArray[np.float64], values: NDArray[np.float64]) -> None:
+        """Add several rows at once: the points at ``times``, one row of ``values`` each (without the time)."""
+        done = 0
+        while done < len(times):
+            n = min(len(times) - done, self._size - self._count)
+            self._buffer[self._count:self._count + n, 0] = times[done:done + n]
+            self._buffer[self._count:self._count + n, 1:] = values[done:done + n]
+            self._count += n
+            done += n
+            if self._count == self._size:
+                self._hand()
+
+    def _hand(self) -> None:
+        """Queue the buffered rows for writing (a full block whole: its buffer comes back when written)."""
+        if not self._count:
+            return
+        block = self._buffer if self._count == self._size else self._buffer[: self._count].copy()
+        if self.rows == 0:
+            self.first = float(block[0, 0])
+        self.last = float(block[-1, 0])
+        self.rows += self._count
+        self._worker.put(block)
+        if block is self._buffer:
+            self._buffer = self._empty()
+        self._count = 0
+
+    def flush(self) -> None:
+        """Write out every row appended so far, and return once it is on the disk."""
+        self._hand()
+        self._worker.wait()
+
+    def _finish(self) -> None:
+        """Write what is left and end the writer thread."""
+        try:
+            self._hand()
+        finally:
+            self._worker.close()
+
+    def _write(self, block: NDArray[np.float64]) -> None:
+        raise NotImplementedError
+
+
+class _Strings:
+    """The String columns of a results file, in their own CSV beside it (:func:`strings_path`)."""
+
+    def __init__(self, path: Path, names: Sequence[str], at: Sequence[int]) -> None:
+        self.at = list(at)
+        self._file = strings_path(path).open("w", newline="", encoding="utf-8")
+        self._csv = csv.writer(self._file, quoting=csv.QUOTE_NONNUMERIC)
+        self._csv.writerow([names[0], *(names[j] for j in self.at)])
+
+    def write(self, block: NDArray[np.float64]) -> None:
+        self._csv.writerows([row[0], *(STRINGS.text(code) for code in row[self.at].tolist())] for row in block)
+        self._file.flush()
+
+    def close(self) -> None:
+        self._file.close()
 
 
 class CsvWriter(_BlockWriter):
@@ -297,8 +495,9 @@ class CsvWriter(_BlockWriter):
 
     The header is the column names (``time`` first), so that ``fmpy.util.read_csv`` reads the file by name;
     every value is written as the shortest decimal that reads back to the same double (``0.003``, not
-    ``0.0030000000000000001``). The units go to :func:`units_path` (``name,unit`` per column), written first.
-    String columns (``types``) go to :func:`strings_path` instead, as quoted texts after the time.
+    ``0.0030000000000000001``), Integers, Enumerations and Booleans as integers (:func:`format_rows`). The units
+    go to :func:`units_path` (``name,unit`` per column, empty where a variable has none), written first. String
+    columns (``types``) go to :func:`strings_path` instead, as quoted texts after the time.
 
     Parameters
     ----------
@@ -309,8 +508,9 @@ class CsvWriter(_BlockWriter):
     types
         The FMI type of every column (all Real if empty); String values in the rows are codes of :data:`STRINGS`.
     block
-        Rows kept before they are formatted, written and flushed: a process killed outright loses at most
-        that many rows; :meth:`close` (also on an error) writes the rest.
+        Rows formatted and written at once, on a writer thread: a process killed outright loses the rows not yet
+        written (at most some ten blocks); :meth:`flush` waits until they are, :meth:`close` (also on an error)
+        writes the rest.
     """
 
     def __init__(self, path: str | Path, names: Sequence[str], units: Sequence[str], *, block: int = 1000,
@@ -318,37 +518,35 @@ class CsvWriter(_BlockWriter):
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         kinds = list(types) or ["Real"] * len(names)
-        self._numbers = [j for j, kind in enumerate(kinds) if kind != "String"]
-        self._texts = [j for j, kind in enumerate(kinds) if kind == "String"]
+        numbers = [j for j, kind in enumerate(kinds) if kind != "String"]
+        self._numbers = None if len(numbers) == len(kinds) else np.array(numbers, dtype=np.intp)
+        self._integral = np.array([kinds[j] in INTEGRAL for j in numbers], dtype=np.bool_)
         units_path(self.path).write_text("name,unit\n" + "".join(
-            f"{names[j]},{units[j]}\n" for j in self._numbers), encoding="utf-8")
-        self._file = self.path.open("w", encoding="utf-8")
-        self._file.write(",".join(names[j] for j in self._numbers) + "\n")
+            f"{names[j]},{units[j]}\n" for j in numbers), encoding="utf-8")
+        self._file = self.path.open("wb")
+        self._file.write((",".join(names[j] for j in numbers) + "\n").encode())
         self._file.flush()
-        self._strings: Any = None
-        if self._texts:
-            self._strings_file = strings_path(self.path).open("w", newline="", encoding="utf-8")
-            self._strings = csv.writer(self._strings_file, quoting=csv.QUOTE_NONNUMERIC)
-            self._strings.writerow([names[0], *(names[j] for j in self._texts)])
-        super().__init__(len(names), block)
-        self._format = ",".join(["%r"] * len(self._numbers)) + "\n"  # repr: the shortest exact decimal
+        texts = [j for j, kind in enumerate(kinds) if kind == "String"]
+        self._strings = _Strings(self.path, names, texts) if texts else None
+        super().__init__(len(names), block, self.path.name)
 
     def _write(self, block: NDArray[np.float64]) -> None:
-        numbers = block if self._strings is None else block[:, self._numbers]
-        self._file.write((self._format * len(numbers)) % tuple(numbers.ravel().tolist()))
+        numbers = block if self._numbers is None else block[:, self._numbers]
+        self._file.write(format_rows(numbers, self._integral))
         self._file.flush()
         if self._strings is not None:
-            self._strings.writerows([row[0], *(STRINGS.text(code) for code in row[self._texts].tolist())]
-                                    for row in block)
-            self._strings_file.flush()
+            self._strings.write(block)
 
     def close(self) -> None:
         """Write what is left and close the file(s) (idempotent)."""
-        if not self._file.closed:
-            self.flush()
+        if self._file.closed:
+            return
+        try:
+            self._finish()
+        finally:
             self._file.close()
             if self._strings is not None:
-                self._strings_file.close()
+                self._strings.close()
 
     def __enter__(self) -> CsvWriter:
         return self
@@ -357,46 +555,101 @@ class CsvWriter(_BlockWriter):
         self.close()
 
 
-class MatWriter(_BlockWriter):
-    """A MATLAB file written as the run goes.
+# --- dsres .mat ---------------------------------------------------------------------------------------------------
 
-    Each column is spooled to its own raw float64 file in the folder ``<path>.spool`` (appended and flushed in
-    blocks); :meth:`close` (also after an error) assembles the MAT file of :func:`write_mat` from them one column
-    at a time, so a long run never holds its table in memory. ``types`` as for :class:`CsvWriter`.
+_V4_DOUBLE, _V4_INT32, _V4_TEXT = 0, 20, 51
+"""MAT v4 type codes (little endian): float64 numbers, int32 numbers, uint8 text."""
+
+
+def _v4_header(name: str, kind: int, rows: int, columns: int) -> bytes:
+    return struct.pack("<5i", kind, rows, columns, 0, len(name) + 1) + name.encode("ascii") + b"\0"
+
+
+def _v4_text(name: str, texts: Sequence[str]) -> bytes:
+    """A MAT v4 char matrix holding one text per column (the dsres ``binTrans`` form), blank padded."""
+    data = [t.encode("utf-8") for t in texts]
+    width = max([len(d) for d in data] + [1])
+    return _v4_header(name, _V4_TEXT, width, len(data)) + b"".join(d.ljust(width) for d in data)
+
+
+class MatWriter(_BlockWriter):
+    """A MATLAB file in the dsres layout that Dymola, OpenModelica and OMSimulator write, written as the run goes.
+
+    A MAT v4 file of six matrices: ``Aclass`` (``Atrajectory``, ``1.1``, ``binTrans``), ``name`` and
+    ``description`` (one text per variable; the unit in brackets, ``[rad/s]``, as Dymola writes it),
+    ``dataInfo`` (where each variable is: ``time`` the abscissa, every other one a row of ``data_2``),
+    ``data_1`` (the first and last time) and ``data_2``, one column per point (time first), appended as the
+    blocks come, its column count set when the file is closed. ``types`` as for :class:`CsvWriter`: the FMI
+    types follow in a seventh matrix, ``types``, that dsres readers pass over; String columns go beside, as in
+    a CSV (:func:`strings_path`). A run killed outright leaves a file whose ``data_2`` counts no column.
     """
 
     def __init__(self, path: str | Path, names: Sequence[str], units: Sequence[str], *, block: int = 1000,
-                 types: Sequence[str] = ()) -> None:
+                 types: Sequence[str] = (), descriptions: Sequence[str] = ()) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.names, self.units = list(names), list(units)
-        self.types = list(types) or ["Real"] * len(self.names)
-        self.spool = self.path.with_name(self.path.name + ".spool")
-        self.spool.mkdir(exist_ok=True)
-        self._files = [(self.spool / f"{j}.f64").open("wb") for j in range(len(names))]
-        super().__init__(len(names), block)
+        kinds = list(types) or ["Real"] * len(names)
+        numbers = [j for j, kind in enumerate(kinds) if kind != "String"]
+        self._numbers = None if len(numbers) == len(kinds) else np.array(numbers, dtype=np.intp)
+        self._kinds = [kinds[j] for j in numbers]
+        described = list(descriptions) + [""] * (len(names) - len(descriptions))
+        notes = [f"{described[j]} [{units[j]}]".strip() if units[j] else described[j] for j in numbers]
+        info = np.zeros((len(numbers), 4), dtype="<i4")
+        info[:, 0], info[:, 1], info[:, 3] = 2, np.arange(1, len(numbers) + 1), -1
+        info[0, 0] = 0  # time: the abscissa
+        self._file = self.path.open("wb")
+        self._file.write(_aclass())
+        self._file.write(_v4_text("name", [names[j] for j in numbers]))
+        self._file.write(_v4_text("description", notes))
+        self._file.write(_v4_header("dataInfo", _V4_INT32, 4, len(numbers)) + info.tobytes())
+        self._file.write(_v4_header("data_1", _V4_DOUBLE, 1, 2))
+        self._span_at = self._file.tell()
+        self._file.write(np.zeros(2).tobytes())
+        self._columns_at = self._file.tell() + 8
+        self._file.write(_v4_header("data_2", _V4_DOUBLE, len(numbers), 0))
+        self._file.flush()
+        texts = [j for j, kind in enumerate(kinds) if kind == "String"]
+        self._strings = _Strings(self.path, names, texts) if texts else None
+        super().__init__(len(names), block, self.path.name)
 
     def _write(self, block: NDArray[np.float64]) -> None:
-        for j, file in enumerate(self._files):
-            file.write(block[:, j].tobytes())
-            file.flush()
+        numbers = block if self._numbers is None else block[:, self._numbers]
+        self._file.write(np.ascontiguousarray(numbers, dtype="<f8").tobytes())  # a row: one column of data_2
+        self._file.flush()
+        if self._strings is not None:
+            self._strings.write(block)
 
     def close(self) -> None:
-        """Write the MAT file from the column files, then remove them (idempotent)."""
-        if not self._files:
+        """Write what is left, the point count and time span, then the types (idempotent)."""
+        if self._file.closed:
             return
-        self.flush()
-        for file in self._files:
-            file.close()
-        self._files = []
-        paths = [self.spool / f"{j}.f64" for j in range(len(self.names))]
-        columns: dict[str, Callable[[], ArrayLike]] = {
-            n: partial(_texts, p) if kind == "String" else partial(np.fromfile, p, dtype=np.float64)
-            for n, p, kind in zip(self.names, paths, self.types, strict=True)}
-        write_mat(self.path, self.names, self.units, columns, types=self.types)
-        shutil.rmtree(self.spool, ignore_errors=True)
+        try:
+            self._finish()
+        finally:
+            end = self._file.tell()
+            self._file.seek(self._span_at)
+            self._file.write(np.array([self.first, self.last] if self.rows else [0.0, 0.0], dtype="<f8").tobytes())
+            self._file.seek(self._columns_at)
+            self._file.write(struct.pack("<i", self.rows))
+            self._file.seek(end)
+            self._file.write(_v4_text("types", self._kinds))
+            self._file.close()
+            if self._strings is not None:
+                self._strings.close()
+
+    def __enter__(self) -> MatWriter:
+        return self
+
+    def __exit__(self, *_: object) -> None:
+        self.close()
 
 
-def _texts(path: Path) -> list[str]:
-    """A spooled String column: its codes decoded."""
-    return [STRINGS.text(code) for code in np.fromfile(path, dtype=np.float64).tolist()]
+def _aclass() -> bytes:
+    """The dsres ``Aclass``: four texts as the rows of a char matrix (MAT v4 stores it column by column)."""
+    rows = [t.encode("ascii").ljust(11) for t in ("Atrajectory", "1.1", " ", "binTrans")]
+    return _v4_header("Aclass", _V4_TEXT, 4, 11) + bytes(rows[i][j] for j in range(11) for i in range(4))
+
+
+def _v4_texts(matrix: NDArray[Any]) -> list[str]:
+    """The texts of a dsres char matrix read by scipy (``binTrans``: one per column), blanks stripped."""
+    return ["".join(column).rstrip() for column in np.asarray(matrix).T.tolist()]

@@ -113,14 +113,15 @@ class Recorder(_Selecting):
 
 
 class FileRecorder(_Selecting):
-    """Stream every ``decimation``-th point to ``path`` (``.csv`` or ``.mat``) as the run goes.
+    """Stream every ``decimation``-th point to ``path`` (``.csv``, or ``.mat`` in the dsres layout) as the run goes.
 
-    CSV rows are flushed every ``block`` rows; a MAT file is assembled from a spool file when the recorder
-    is closed (:class:`wcfmi.results.MatWriter`).
+    The rows are formatted and written in blocks of ``block`` rows on a writer thread
+    (:class:`wcfmi.results.CsvWriter`, :class:`wcfmi.results.MatWriter`), so the stepping loop does no I/O and the
+    memory held does not grow with the run.
     """
 
     def __init__(self, path: str | Path, *, decimation: int = 1, variables: Sequence[str] | None = None,
-                 block: int = 1000) -> None:
+                 block: int = 256) -> None:
         super().__init__(decimation, variables)
         self.path = Path(path)
         if self.path.suffix.lower() not in (".csv", ".mat"):
@@ -139,6 +140,16 @@ class FileRecorder(_Selecting):
         """Append the row of a recorded point."""
         if (k % self.decimation == 0 or final) and self._writer is not None:
             self._writer.append(self._row(t, values))
+
+    def observe_block(self, k: int, times: NDArray[np.float64], rows: NDArray[np.float64]) -> None:
+        """The points ``k, k + 1, ...`` at ``times`` (one row each), as :meth:`observe` of each."""
+        if self._writer is None:
+            return
+        if self.decimation > 1:
+            keep = np.arange(k, k + len(times)) % self.decimation == 0
+            times, rows = times[keep], rows[keep]
+        picked = rows if self._take is None else rows[:, self._take]
+        self._writer.append_rows(times, picked)
 
     def close(self) -> None:
         """Write the rest and close the file."""
