@@ -149,6 +149,31 @@ def test_simulate_equals_the_python_fmu(native_fmus: dict[str, Path], native_twi
         assert np.all(np.abs(a - b) <= np.maximum(1e-12 * np.abs(b), 1e-12)), n
 
 
+@pytest.mark.parametrize("kind", ["native", "python"])
+@pytest.mark.parametrize("name", NAMES)
+def test_a_last_step_clipped_by_a_summed_time_gives_the_same_last_point(unzipped: dict[str, Path], name: str,
+                                                                        kind: str) -> None:
+    """Reported: OMSimulator sums its time and clips its last step to land on the stop time; after 20 s of 1 ms
+    steps that step is h = 1e-3 − 1.46e-12 s, outside the 1e-9 h snap, and only the last point differed from this
+    master's (2.6e-10 on compensator.tau_ff_L). The FMUs take it on the grid (models.base.grid_step): the point
+    after it equals, to the bit, the point after the grid's own step from t = 19.999 s."""
+    h, steps = 1e-3, 20_000
+    slave = Slave(unzipped[name if kind == "native" else f"python/{name}"])
+    slave.start()
+    inputs = signals(slave, steps, h)
+    run(slave, inputs[:-1], h=h)
+    summed = 0.0
+    for _ in range(steps - 1):
+        summed += h
+    clipped = 20.0 - summed
+    assert clipped == pytest.approx(h - 1.46e-12, abs=1e-14)  # the step OMSimulator gives
+    state = slave.fmu.getFMUState()
+    on_grid = slave.step(h * (steps - 1), h, inputs[-1])
+    slave.fmu.setFMUState(state)
+    assert slave.step(summed, clipped, inputs[-1]) == on_grid
+    assert slave.log == [] or all(status == 0 for status in statuses(slave))
+
+
 # --- status semantics ---------------------------------------------------------------------------------------
 
 @pytest.mark.parametrize("name", NAMES)

@@ -342,7 +342,7 @@ class ModelSlave(Fmi2Slave):  # type: ignore[misc]
                 self._report(Fmi2Status.error, "step refused: initialization has not ended")
                 return False
             inputs = _new_tuple(model.Inputs, self._values[self._inputs.start:self._inputs.stop])
-            state, outputs = model.step(self._state, inputs, grid_step(step_size), current_time)
+            state, outputs = model.step(self._state, inputs, grid_step(step_size, current_time), current_time)
         except InputError as err:
             self._report(Fmi2Status.discard, f"step from t = {current_time!r} s discarded, state kept: {err}")
             return False

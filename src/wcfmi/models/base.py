@@ -45,20 +45,32 @@ t_e fires on the step whose end t + h >= t_e − 1e-6 h, whether a master comput
 STEP_GRID_TOLERANCE = 1e-9
 """Fraction of a step [1] within which a communication step is taken as its whole number of nanoseconds."""
 
+DOUBLE_EPSILON = 2.220446049250313e-16
+"""Spacing of doubles relative to their magnitude [1] (2⁻⁵²): one addition rounds by at most half of it."""
 
-def grid_step(h: float) -> float:
-    """The step h [s] a master gives, as its whole number of nanoseconds when within 1e-9 h of it, else as is.
 
-    SSP and libcosim count steps in nanoseconds and libcosim passes t_(k+1) − t_k in double, which carries the
-    rounding of t; on the grid every master's step has the same bits (FMUs apply this at doStep).
+def grid_step(h: float, t: float = 0.0) -> float:
+    """The step h [s] from t [s], as its whole number of nanoseconds when only rounding keeps it off it.
+
+    SSP and libcosim count steps in nanoseconds, and libcosim passes t_(k+1) − t_k in double, which carries one
+    rounding of t: within 1e-9 h of the grid (up to t = 4.5e6 h). A master that sums its time step by step and
+    clips its last step to land on the stop time (OMSimulator: h = 1e-3 − 1.46e-12 s after 20 s of 1 ms steps)
+    carries one rounding per step, at most n ε (t + h) with n = (t + h) / h steps (at most 1e-6 h, as events):
+    the step is taken on the grid within the larger of the two. On the grid every master's step has the same
+    bits (FMUs apply this at doStep); a step no rounding explains (a stop time off the grid) is kept as given.
 
     Examples
     --------
     >>> grid_step(0.010000000000000009 - 0.009000000000000008), grid_step(1.0e-3 + 1e-10)
     (0.001, 0.0010000001)
+    >>> grid_step(1e-3 - 1.46e-12, t=19.999), grid_step(1e-3 - 1.46e-12, t=1.0)
+    (0.001, 0.00099999999854)
     """
+    if not h > 0.0:  # refused by the step itself, with its message
+        return h
     grid = round(h * 1e9) / 1e9
-    return grid if abs(h - grid) <= STEP_GRID_TOLERANCE * h else h
+    summed = (t + h) * (t + h) / h * DOUBLE_EPSILON
+    return grid if abs(h - grid) <= max(STEP_GRID_TOLERANCE * h, min(EVENT_TOLERANCE * h, summed)) else h
 
 
 def step_end(t: float, h: float) -> float:
@@ -70,7 +82,7 @@ def step_end(t: float, h: float) -> float:
 
     Examples
     --------
-    >>> step_end(0.0, 1e-3) == step_end(0.001 - 1e-14, 1e-3 + 2e-19) == 0.002, step_end(0.0005, 1e-3)
+    >>> step_end(0.001, 1e-3) == step_end(0.001 - 1e-14, 1e-3 + 2e-19) == 0.002, step_end(0.0005, 1e-3)
     (True, 0.0015)
     """
     end = t + h

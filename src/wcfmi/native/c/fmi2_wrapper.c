@@ -8,6 +8,7 @@
  * until reset). It never returns fmi2Fatal. An instance allocates all it needs when it is instantiated (through
  * the host's callbacks); doStep allocates nothing. There is no static mutable data: instances are independent.
  */
+#include <float.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -577,11 +578,13 @@ fmi2Status fmi2SetString(fmi2Component component, const fmi2ValueReference vr[],
 
 /* ---- the step: Model.step's contract (models.md, "The step contract") ------------------------------------ */
 
-/* The step h as its whole number of nanoseconds when within 1e-9 h of it (models.base.grid_step): libcosim passes
- * t_(k+1) − t_k, which carries t's rounding; on the grid every master's step has the same bits. */
-static double grid_step(double h) {
+/* The step h from t as its whole number of nanoseconds when only the rounding of the master's time keeps it off that
+ * number (models.base.grid_step): within 1e-9 h (libcosim's t_(k+1) − t_k, one rounding of t) or within the one
+ * rounding per step of a summed time, (t + h)² / h · 2⁻⁵², at most 1e-6 h (OMSimulator's clipped last step). */
+static double grid_step(double t, double h) {
     const double grid = round(h * 1e9) / 1e9;
-    return fabs(h - grid) <= 1e-9 * h ? grid : h;
+    const double summed = (t + h) * (t + h) / h * DBL_EPSILON;
+    return fabs(h - grid) <= fmax(1e-9 * h, fmin(1e-6 * h, summed)) ? grid : h;
 }
 
 fmi2Status fmi2DoStep(fmi2Component component, fmi2Real t, fmi2Real h, fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
@@ -619,9 +622,9 @@ fmi2Status fmi2DoStep(fmi2Component component, fmi2Real t, fmi2Real h, fmi2Boole
     }
     memcpy(c->next, c->state, c->k->n_state * sizeof(double));
     refused = c->k->advance_at != NULL
-                  ? c->k->advance_at(c->params, c->derived, c->next, c->inputs, t, grid_step(h), c->kernel_msg,
+                  ? c->k->advance_at(c->params, c->derived, c->next, c->inputs, t, grid_step(t, h), c->kernel_msg,
                                      sizeof c->kernel_msg)
-                  : c->k->advance(c->params, c->derived, c->next, c->inputs, grid_step(h), c->kernel_msg,
+                  : c->k->advance(c->params, c->derived, c->next, c->inputs, grid_step(t, h), c->kernel_msg,
                                   sizeof c->kernel_msg);
     if (refused == WC_DISCARD) {
         report(c, fmi2Discard, "%s '%s': step from t = %s s discarded, state kept: %s", c->k->name, c->name,
