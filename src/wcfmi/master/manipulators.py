@@ -25,7 +25,7 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from wcfmi.errors import MasterError
+from wcfmi.errors import InputError, MasterError
 
 
 class Manipulator(Protocol):
@@ -224,7 +224,7 @@ def _untyped(has_text: bool) -> _Kind:
 
 
 def _parse(text: str, of: _Kind) -> float | str:
-    """A scenario's cell as an input of this kind takes it; ValueError: why not."""
+    """A scenario's cell as an input of this kind takes it; InputError: why not."""
     kind, items = of
     if kind == "Enumeration" and text.strip() in items:
         return float(items[text.strip()])
@@ -233,25 +233,25 @@ def _parse(text: str, of: _Kind) -> float | str:
     if kind == "Boolean":
         word = text.strip().lower()
         if word not in ("true", "false", "1", "0"):
-            raise ValueError("is not a Boolean (true, false, 1 or 0)")
+            raise InputError("is not a Boolean (true, false, 1 or 0)")
         return 1.0 if word in ("true", "1") else 0.0
     if not _is_number(text):
         named = f" nor an item ({', '.join(items)})" if items else ""
-        raise ValueError(f"is not a number{named}")
+        raise InputError(f"is not a number{named}")
     value = float(text)
     if kind in ("Integer", "Enumeration") and not value.is_integer():
-        raise ValueError(f"is not a whole number (the input is an {kind})")
+        raise InputError(f"is not a whole number (the input is an {kind})")
     return value
 
 
 def _json_text(value: object) -> str:
-    """A JSON value as the text a CSV cell would hold (``true``, ``1.5``); ValueError for a list or ``null``."""
+    """A JSON value as the text a CSV cell would hold (``true``, ``1.5``); InputError for a list or ``null``."""
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, int | float):
         return repr(value)
     if not isinstance(value, str):
-        raise ValueError("is not a number or a text")
+        raise InputError("is not a number or a text")
     return value
 
 
