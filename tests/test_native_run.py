@@ -1,5 +1,6 @@
-"""``wcfmi run --native``: the ergometer SSP with the native twin of every FMU that has one, against the
-all-Python run (issue 12: the whole SSP all-native equals the all-Python run to 1e-9 over 20 s)."""
+"""``wcfmi run --native``: an SSP with the native twin of every FMU that has one, against the all-Python run
+(issue 12: the ergometer all-native equals the all-Python run to 1e-9 over 20 s; issue 21: every FMU that steps a
+model has a twin, and the Estimator, the recording played, equals it to the bit)."""
 
 from __future__ import annotations
 
@@ -14,10 +15,14 @@ from wcfmi.results import Result
 
 needs("fmpy", "pythonfmu")
 
+from wcfmi.drive.slave import DriveSlave  # noqa: E402
+from wcfmi.fmi.builder import fmu_scripts  # noqa: E402
+from wcfmi.fmi.slave import ModelSlave  # noqa: E402
+from wcfmi.native.build import native_scripts  # noqa: E402
+from wcfmi.native.layout import fmu_class  # noqa: E402
+
 
 def test_the_native_ergometer_equals_the_python_one_over_20_s(ssp_dir: Path, tmp_path: Path) -> None:
-    from wcfmi.native.build import native_scripts
-
     python, native = tmp_path / "python.csv", tmp_path / "native.csv"
     assert main(["run", str(ssp_dir), "--stop-time", "20", "--output", str(python)]) == 0
     assert main(["run", str(ssp_dir), "--stop-time", "20", "--output", str(native), "--native"]) == 0
@@ -30,6 +35,15 @@ def test_the_native_ergometer_equals_the_python_one_over_20_s(ssp_dir: Path, tmp
     for name in a.names:
         np.testing.assert_allclose(b[name], a[name], rtol=1e-9, atol=1e-9, err_msg=name)
     assert np.ptp(a["chair.v"]) > 1.0  # the chair moved: the comparison saw pushing, turning and cruising
+
+
+def test_every_fmu_with_a_model_has_a_native_twin() -> None:
+    """Issue 21: a complete native twin. The CAN drive FMU has none: its step is the bus exchange with a drive
+    (the MotorPlant's variables, the drive's dynamics), not a model's step."""
+    classes = {p: fmu_class(p) for p in fmu_scripts()}
+    stepping_a_model = [p for p, c in classes.items() if issubclass(c, ModelSlave) and not issubclass(c, DriveSlave)]
+    assert native_scripts() == stepping_a_model
+    assert [c.__name__ for p, c in classes.items() if p not in stepping_a_model] == ["CanDrive"]
 
 
 def test_the_native_estimator_plays_the_recording_as_the_python_one_to_the_bit(ssp_dir: Path, tmp_path: Path) -> None:
