@@ -8,11 +8,13 @@ parametrized over the models that have a kernel, so a kernel that lands is cover
 
 from __future__ import annotations
 
+import ctypes
 import math
 import re
 import shutil
 import subprocess
 import zipfile
+from functools import partial
 from pathlib import Path
 from typing import Any
 from xml.etree.ElementTree import Element, fromstring, tostring
@@ -327,6 +329,116 @@ def test_kernel_refusals_discard_a_step_or_error_the_instance(unzipped: dict[str
     assert FATAL not in statuses(caster) + statuses(motor)
     for slave in (motor, reference, caster):
         slave.unload()
+
+
+# --- the state machine: each function's legal states (FMI 2.0, 4.2.4) ------------------------------------------
+
+STATES = ("instantiated", "initialization mode", "step complete", "terminated", "error")
+GETTING = {"initialization mode", "step complete", "terminated", "error"}
+SETTING = {"instantiated", "initialization mode", "step complete"}
+LEGAL_IN: dict[str, set[str]] = {
+    "fmi2SetupExperiment": {"instantiated"},
+    "fmi2EnterInitializationMode": {"instantiated"},
+    "fmi2ExitInitializationMode": {"initialization mode"},
+    "fmi2Terminate": {"step complete"},
+    "fmi2DoStep": {"step complete"},
+    **{f"fmi2Get{kind}": GETTING for kind in ("Real", "Integer", "Boolean", "String")},
+    **{f"fmi2Set{kind}": SETTING for kind in ("Real", "Integer", "Boolean", "String")},
+    "fmi2SetRealInputDerivatives": SETTING,
+    "fmi2GetRealOutputDerivatives": {"step complete", "terminated", "error"},
+    "fmi2GetRealStatus": {"step complete", "terminated"},
+    "fmi2GetBooleanStatus": {"step complete", "terminated"},
+    "fmi2SetDebugLogging": set(STATES),
+    "fmi2GetFMUstate": set(STATES),
+    "fmi2Reset": set(STATES),
+}
+"""Where each function may be called on a Co-Simulation instance: the FMI 2.0 state machine as the Reference FMUs'
+masks (``MASK_fmi2*`` in their fmi2Functions.c) write it, their stepComplete, stepFailed and stepCanceled being the
+one "step complete" of an FMU whose doStep is synchronous and whose Discard keeps the state. Written out here, not
+read from the C, so the wrapper's masks are checked against the standard."""
+
+
+def in_state(unzipdir: Path, state: str) -> Slave:
+    """A fresh instance brought to ``state`` by the standard's calls (the error state: a parameter out of range)."""
+    slave = Slave(unzipdir, state)
+    if state in ("initialization mode", "error"):
+        slave.fmu.setupExperiment(startTime=0.0)
+        slave.fmu.enterInitializationMode()
+    if state == "error":
+        param = next(v for v in slave.md.modelVariables
+                     if v.causality == "parameter" and v.type == "Real" and v.min is not None)
+        slave.set({param.name: float(param.min) - 1.0})
+        with pytest.raises(FMICallException):
+            slave.fmu.exitInitializationMode()
+    elif state in ("step complete", "terminated"):
+        slave.start()
+    if state == "terminated":
+        slave.fmu.terminate()
+    slave.log.clear()
+    return slave
+
+
+def call(slave: Slave, function: str) -> int:
+    """``function`` on ``slave`` with arguments valid in a legal state (no variables: the state alone decides);
+    its status."""
+    fmu, c = slave.fmu, slave.fmu.component
+    calls = {
+        "fmi2SetupExperiment": lambda: fmu.fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0),
+        "fmi2EnterInitializationMode": lambda: fmu.fmi2EnterInitializationMode(c),
+        "fmi2ExitInitializationMode": lambda: fmu.fmi2ExitInitializationMode(c),
+        "fmi2Terminate": lambda: fmu.fmi2Terminate(c),
+        "fmi2DoStep": lambda: fmu.fmi2DoStep(c, 0.0, 1e-3, 1),
+        "fmi2SetRealInputDerivatives": lambda: fmu.fmi2SetRealInputDerivatives(c, None, 0, None, None),
+        "fmi2GetRealOutputDerivatives": lambda: fmu.fmi2GetRealOutputDerivatives(c, None, 0, None, None),
+        "fmi2GetRealStatus": lambda: fmu.fmi2GetRealStatus(c, 2, ctypes.byref(ctypes.c_double())),
+        "fmi2GetBooleanStatus": lambda: fmu.fmi2GetBooleanStatus(c, 3, ctypes.byref(ctypes.c_int())),
+        "fmi2SetDebugLogging": lambda: fmu.fmi2SetDebugLogging(c, 0, 0, None),
+        "fmi2GetFMUstate": lambda: fmu.fmi2GetFMUstate(c, ctypes.byref(ctypes.c_void_p())),
+        "fmi2Reset": lambda: fmu.fmi2Reset(c),
+    }
+    for kind in ("Real", "Integer", "Boolean", "String"):
+        calls[f"fmi2Get{kind}"] = partial(getattr(fmu, f"get{kind}"), [])
+        calls[f"fmi2Set{kind}"] = partial(getattr(fmu, f"set{kind}"), [], [])
+    try:
+        calls[function]()
+    except FMICallException as refused:
+        return int(refused.status)
+    return 0
+
+
+@pytest.mark.parametrize("state", STATES)
+def test_each_function_is_refused_outside_its_states(unzipped: dict[str, Path], state: str) -> None:
+    """Issue 19, item 5: a call in a state the standard does not allow it in is an fmi2Error logging the function
+    and the state (getters before initialization, a step before it ends or after an error, setters after
+    termination); every legal call is still OK."""
+    for function, legal in LEGAL_IN.items():
+        slave = in_state(unzipped[NAMES[0]], state)
+        status = call(slave, function)
+        if state in legal:
+            assert status == 0, f"{function} in {state}: {slave.log}"
+            assert slave.log == []
+        else:
+            assert status == ERROR, f"{function} in {state}: status {status}"
+            assert len(slave.log) == 1 and slave.log[0][0] == ERROR
+            assert f"{function} is not allowed in the state {state} (FMI 2.0: only in " in slave.log[0][1]
+        slave.free()
+
+
+def test_a_saved_error_state_is_restored_as_one_until_a_reset(unzipped: dict[str, Path]) -> None:
+    """The error state is part of a saved FMU state: restored into a stepping instance, its steps are refused
+    (naming the state) until a reset, after which it runs as a fresh instance does."""
+    failed, slave, fresh = (in_state(unzipped[NAMES[0]], s) for s in ("error", "step complete", "step complete"))
+    saved = failed.fmu.getFMUstate()
+    slave.fmu.setFMUstate(saved)
+    failed.fmu.freeFMUstate(saved)
+    assert call(slave, "fmi2DoStep") == ERROR
+    assert "fmi2DoStep is not allowed in the state error" in slave.log[-1][1]
+    slave.fmu.reset()
+    slave.start()
+    inputs = signals(slave, 5)
+    assert run(slave, inputs).tolist() == run(fresh, inputs).tolist()
+    for instance in (failed, slave, fresh):
+        instance.free()
 
 
 # --- FMU state, instances, libraries ------------------------------------------------------------------------

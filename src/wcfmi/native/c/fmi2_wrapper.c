@@ -21,7 +21,47 @@
 
 #define MSG_LEN 1024
 
-enum phase { INSTANTIATED, INITIALIZING, STEPPING, TERMINATED };
+/* The instance's states (FMI 2.0, 4.2.4, the Co-Simulation state machine), one bit each so that the states in
+ * which a function may be called are one mask. A Discard keeps STEPPING: the step is refused with the state kept and
+ * the next one runs (as the Python FMU does), so there is no separate stepFailed; doStep is synchronous, so there is
+ * no stepInProgress or stepCanceled. FAILED is the standard's error state: refused parameters, a non-finite or
+ * refused state; only getters, the FMU state, reset and free are left. */
+enum mode { INSTANTIATED = 1, INITIALIZING = 2, STEPPING = 4, TERMINATED = 8, FAILED = 16 };
+
+#define ANY_STATE (INSTANTIATED | INITIALIZING | STEPPING | TERMINATED | FAILED)
+
+/* Where each function may be called: the Reference FMUs' masks (src/fmi2Functions.c, MASK_fmi2*) for
+ * Co-Simulation, their stepComplete, stepFailed and stepCanceled being STEPPING and their modelError FAILED. */
+#define MASK_fmi2SetDebugLogging ANY_STATE
+#define MASK_fmi2SetupExperiment INSTANTIATED
+#define MASK_fmi2EnterInitializationMode INSTANTIATED
+#define MASK_fmi2ExitInitializationMode INITIALIZING
+#define MASK_fmi2Terminate STEPPING
+#define MASK_fmi2Reset ANY_STATE
+#define MASK_fmi2GetReal (INITIALIZING | STEPPING | TERMINATED | FAILED)
+#define MASK_fmi2GetInteger MASK_fmi2GetReal
+#define MASK_fmi2GetBoolean MASK_fmi2GetReal
+#define MASK_fmi2GetString MASK_fmi2GetReal
+#define MASK_fmi2SetReal (INSTANTIATED | INITIALIZING | STEPPING)
+#define MASK_fmi2SetInteger MASK_fmi2SetReal
+#define MASK_fmi2SetBoolean MASK_fmi2SetReal
+#define MASK_fmi2SetString MASK_fmi2SetReal
+#define MASK_fmi2GetFMUstate ANY_STATE
+#define MASK_fmi2SetFMUstate ANY_STATE
+#define MASK_fmi2FreeFMUstate ANY_STATE
+#define MASK_fmi2SerializedFMUstateSize ANY_STATE
+#define MASK_fmi2SerializeFMUstate ANY_STATE
+#define MASK_fmi2DeSerializeFMUstate ANY_STATE
+#define MASK_fmi2GetDirectionalDerivative (INITIALIZING | STEPPING | TERMINATED | FAILED)
+#define MASK_fmi2SetRealInputDerivatives (INSTANTIATED | INITIALIZING | STEPPING)
+#define MASK_fmi2GetRealOutputDerivatives (STEPPING | TERMINATED | FAILED)
+#define MASK_fmi2DoStep STEPPING
+#define MASK_fmi2CancelStep STEPPING /* the standard's stepInProgress: never, as doStep is synchronous */
+#define MASK_fmi2GetStatus (STEPPING | TERMINATED)
+#define MASK_fmi2GetRealStatus MASK_fmi2GetStatus
+#define MASK_fmi2GetIntegerStatus MASK_fmi2GetStatus
+#define MASK_fmi2GetBooleanStatus MASK_fmi2GetStatus
+#define MASK_fmi2GetStringStatus MASK_fmi2GetStatus
 
 typedef struct instance {
     const wc_model *m;
@@ -30,8 +70,7 @@ typedef struct instance {
     char *name;
     char *resources;       /* fmuResourceLocation as the host gave it (a file URI), for the kernel's load */
     int logging;           /* fmi2SetDebugLogging: also log OK messages */
-    int phase;             /* enum phase */
-    int failed;            /* a non-finite state or refused parameters: every step is refused until reset */
+    int mode;              /* the FMI state, one bit of enum mode (`state` is the model's) */
     double time;
     double *values;        /* every variable by value reference (Integer, Enumeration, Boolean as doubles) */
     size_t n_in, n_out;    /* the inputs and outputs by value reference, found once (doStep runs through them) */
@@ -77,6 +116,36 @@ static void report(instance *c, fmi2Status status, const char *fmt, ...) {
     c->escaped[j] = '\0';
     c->cb.logger(c->cb.componentEnvironment, c->name, status, category(status), c->escaped);
 }
+
+/* The names of the states, in bit order, for messages. */
+static const char *const state_names[] = {"instantiated", "initialization mode", "step complete", "terminated",
+                                          "error"};
+
+/* The one entry check of every function on an instance: whether its state is in the function's mask; if not, an
+ * fmi2Error is logged naming the function, the state and the states the function is allowed in. */
+static int legal(instance *c, const char *function, int mask) {
+    char allowed[128] = "";
+    size_t bit, used;
+    if (c == NULL) {
+        return 0;
+    }
+    if (c->mode & mask) {
+        return 1;
+    }
+    for (bit = 0; bit < sizeof state_names / sizeof *state_names; ++bit) {
+        if (mask & (1 << bit)) {
+            used = strlen(allowed);
+            snprintf(allowed + used, sizeof allowed - used, "%s%s", used ? ", " : "", state_names[bit]);
+        }
+    }
+    for (bit = 0; bit + 1 < sizeof state_names / sizeof *state_names && !(c->mode & (1 << bit)); ++bit) {
+    }
+    report(c, fmi2Error, "%s '%s': %s is not allowed in the state %s (FMI 2.0: only in %s)", c->k->name, c->name,
+           function, state_names[bit], allowed);
+    return 0;
+}
+
+#define LEGAL(c, function) legal((c), #function, MASK_##function)
 
 /* ---- memory: only through the host's callbacks, only outside doStep ------------------------------------- */
 
@@ -226,7 +295,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         return NULL;
     }
     memset(c->state, 0, k->n_state * sizeof(double));
-    c->phase = INSTANTIATED;
+    c->mode = INSTANTIATED;
     return c;
 }
 
@@ -241,7 +310,7 @@ fmi2Status fmi2SetDebugLogging(fmi2Component component, fmi2Boolean loggingOn, s
     instance *c = component;
     (void)nCategories;
     (void)categories;
-    if (c == NULL) {
+    if (!LEGAL(c, fmi2SetDebugLogging)) {
         return fmi2Error;
     }
     c->logging = loggingOn != fmi2False;
@@ -257,11 +326,7 @@ fmi2Status fmi2SetupExperiment(fmi2Component component, fmi2Boolean toleranceDef
     (void)tolerance;
     (void)stopTimeDefined;
     (void)stopTime;
-    if (c == NULL) {
-        return fmi2Error;
-    }
-    if (c->phase != INSTANTIATED) {
-        report(c, fmi2Error, "fmi2SetupExperiment: only after instantiation or a reset");
+    if (!LEGAL(c, fmi2SetupExperiment)) {
         return fmi2Error;
     }
     c->time = startTime;
@@ -270,14 +335,10 @@ fmi2Status fmi2SetupExperiment(fmi2Component component, fmi2Boolean toleranceDef
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component component) {
     instance *c = component;
-    if (c == NULL) {
+    if (!LEGAL(c, fmi2EnterInitializationMode)) {
         return fmi2Error;
     }
-    if (c->phase != INSTANTIATED) {
-        report(c, fmi2Error, "fmi2EnterInitializationMode: only after instantiation or a reset");
-        return fmi2Error;
-    }
-    c->phase = INITIALIZING;
+    c->mode = INITIALIZING;
     return fmi2OK;
 }
 
@@ -357,21 +418,17 @@ static void write_outputs(instance *c) {
 fmi2Status fmi2ExitInitializationMode(fmi2Component component) {
     instance *c = component;
     size_t i;
-    if (c == NULL) {
-        return fmi2Error;
-    }
-    if (c->phase != INITIALIZING) {
-        report(c, fmi2Error, "fmi2ExitInitializationMode: not in initialization mode");
+    if (!LEGAL(c, fmi2ExitInitializationMode)) {
         return fmi2Error;
     }
     if (!check_parameters(c)) {
-        c->failed = 1;
+        c->mode = FAILED;
         report(c, fmi2Error, "%s '%s': initialization failed: ParameterError: %s", c->k->name, c->name,
                c->kernel_msg);
         return fmi2Error;
     }
     if (!load_resources(c)) {
-        c->failed = 1;
+        c->mode = FAILED;
         report(c, fmi2Error, "%s '%s': initialization failed: %s", c->k->name, c->name, c->kernel_msg);
         return fmi2Error;
     }
@@ -380,7 +437,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component component) {
     for (i = 0; i < c->k->n_state; ++i) {
         if (!isfinite(c->state[i])) { /* as the Python model's initial_state refuses it (InputError) */
             char value[40];
-            c->failed = 1;
+            c->mode = FAILED;
             report(c, fmi2Error, "%s '%s': initialization failed: the initial state %s = %s must be finite (the "
                    "inputs set during initialization or the initial-state parameters)", c->k->name, c->name,
                    c->m->state_names[i], wc_py_repr(c->state[i], value, sizeof value));
@@ -388,30 +445,29 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component component) {
         }
     }
     write_outputs(c);
-    c->phase = STEPPING;
+    c->mode = STEPPING;
     return fmi2OK;
 }
 
 fmi2Status fmi2Terminate(fmi2Component component) {
     instance *c = component;
-    if (c == NULL) {
+    if (!LEGAL(c, fmi2Terminate)) {
         return fmi2Error;
     }
-    c->phase = TERMINATED;
+    c->mode = TERMINATED;
     return fmi2OK;
 }
 
 fmi2Status fmi2Reset(fmi2Component component) {
     instance *c = component;
-    if (c == NULL) {
+    if (!LEGAL(c, fmi2Reset)) {
         return fmi2Error;
     }
-    c->phase = INSTANTIATED;
-    c->failed = 0;
+    c->mode = INSTANTIATED;
     c->time = 0.0;
     memset(c->state, 0, c->k->n_state * sizeof(double));
     if (!load_starts(c)) {
-        c->failed = 1;
+        c->mode = FAILED;
         report(c, fmi2Error, "fmi2Reset: out of memory");
         return fmi2Error;
     }
@@ -451,7 +507,7 @@ static int settable(instance *c, const char *what, const fmi2ValueReference vr[]
             report(c, fmi2Error, "%s: variable %s is an output and cannot be set", what, v->name);
             return 0;
         }
-        if (v->causality == WC_PARAMETER && c->phase != INSTANTIATED && c->phase != INITIALIZING) {
+        if (v->causality == WC_PARAMETER && !(c->mode & (INSTANTIATED | INITIALIZING))) {
             report(c, fmi2Error, "%s: parameter %s is fixed: it cannot be set after initialization", what,
                    v->name);
             return 0;
@@ -463,7 +519,7 @@ static int settable(instance *c, const char *what, const fmi2ValueReference vr[]
 fmi2Status fmi2GetReal(fmi2Component component, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
     instance *c = component;
     size_t i;
-    if (c == NULL || (nvr > 0 && (vr == NULL || value == NULL)) || !typed(c, "fmi2GetReal", vr, nvr, WC_REAL)) {
+    if (!LEGAL(c, fmi2GetReal) || (nvr > 0 && (vr == NULL || value == NULL)) || !typed(c, "fmi2GetReal", vr, nvr, WC_REAL)) {
         return fmi2Error;
     }
     for (i = 0; i < nvr; ++i) {
@@ -476,7 +532,7 @@ fmi2Status fmi2GetInteger(fmi2Component component, const fmi2ValueReference vr[]
                           fmi2Integer value[]) {
     instance *c = component;
     size_t i;
-    if (c == NULL || (nvr > 0 && (vr == NULL || value == NULL))
+    if (!LEGAL(c, fmi2GetInteger) || (nvr > 0 && (vr == NULL || value == NULL))
         || !typed(c, "fmi2GetInteger", vr, nvr, WC_INTEGER)) {
         return fmi2Error;
     }
@@ -490,7 +546,7 @@ fmi2Status fmi2GetBoolean(fmi2Component component, const fmi2ValueReference vr[]
                           fmi2Boolean value[]) {
     instance *c = component;
     size_t i;
-    if (c == NULL || (nvr > 0 && (vr == NULL || value == NULL))
+    if (!LEGAL(c, fmi2GetBoolean) || (nvr > 0 && (vr == NULL || value == NULL))
         || !typed(c, "fmi2GetBoolean", vr, nvr, WC_BOOLEAN)) {
         return fmi2Error;
     }
@@ -504,7 +560,7 @@ fmi2Status fmi2GetString(fmi2Component component, const fmi2ValueReference vr[],
                          fmi2String value[]) {
     instance *c = component;
     size_t i;
-    if (c == NULL || (nvr > 0 && (vr == NULL || value == NULL)) || !typed(c, "fmi2GetString", vr, nvr, WC_STRING)) {
+    if (!LEGAL(c, fmi2GetString) || (nvr > 0 && (vr == NULL || value == NULL)) || !typed(c, "fmi2GetString", vr, nvr, WC_STRING)) {
         return fmi2Error;
     }
     for (i = 0; i < nvr; ++i) {
@@ -518,7 +574,7 @@ fmi2Status fmi2SetReal(fmi2Component component, const fmi2ValueReference vr[], s
                        const fmi2Real value[]) {
     instance *c = component;
     size_t i;
-    if (c == NULL || (nvr > 0 && (vr == NULL || value == NULL)) || !settable(c, "fmi2SetReal", vr, nvr, WC_REAL)) {
+    if (!LEGAL(c, fmi2SetReal) || (nvr > 0 && (vr == NULL || value == NULL)) || !settable(c, "fmi2SetReal", vr, nvr, WC_REAL)) {
         return fmi2Error;
     }
     for (i = 0; i < nvr; ++i) {
@@ -531,7 +587,7 @@ fmi2Status fmi2SetInteger(fmi2Component component, const fmi2ValueReference vr[]
                           const fmi2Integer value[]) {
     instance *c = component;
     size_t i;
-    if (c == NULL || (nvr > 0 && (vr == NULL || value == NULL))
+    if (!LEGAL(c, fmi2SetInteger) || (nvr > 0 && (vr == NULL || value == NULL))
         || !settable(c, "fmi2SetInteger", vr, nvr, WC_INTEGER)) {
         return fmi2Error;
     }
@@ -545,7 +601,7 @@ fmi2Status fmi2SetBoolean(fmi2Component component, const fmi2ValueReference vr[]
                           const fmi2Boolean value[]) {
     instance *c = component;
     size_t i;
-    if (c == NULL || (nvr > 0 && (vr == NULL || value == NULL))
+    if (!LEGAL(c, fmi2SetBoolean) || (nvr > 0 && (vr == NULL || value == NULL))
         || !settable(c, "fmi2SetBoolean", vr, nvr, WC_BOOLEAN)) {
         return fmi2Error;
     }
@@ -560,7 +616,7 @@ fmi2Status fmi2SetString(fmi2Component component, const fmi2ValueReference vr[],
                          const fmi2String value[]) {
     instance *c = component;
     size_t i;
-    if (c == NULL || (nvr > 0 && (vr == NULL || value == NULL))
+    if (!LEGAL(c, fmi2SetString) || (nvr > 0 && (vr == NULL || value == NULL))
         || !settable(c, "fmi2SetString", vr, nvr, WC_STRING)) {
         return fmi2Error;
     }
@@ -593,17 +649,7 @@ fmi2Status fmi2DoStep(fmi2Component component, fmi2Real t, fmi2Real h, fmi2Boole
     size_t vr, i;
     int refused;
     (void)noSetFMUStatePriorToCurrentPoint;
-    if (c == NULL) {
-        return fmi2Error;
-    }
-    if (c->failed) {
-        report(c, fmi2Error, "%s '%s': step refused at t = %s s: the instance is in the error state; free or "
-               "reset it", c->k->name, c->name, wc_py_repr(t, text, sizeof text));
-        return fmi2Error;
-    }
-    if (c->phase != STEPPING) {
-        report(c, fmi2Error, "%s '%s': step refused: initialization has not ended, or the instance is terminated",
-               c->k->name, c->name);
+    if (!LEGAL(c, fmi2DoStep)) {
         return fmi2Error;
     }
     if (!(h > 0.0) || isinf(h)) {
@@ -632,15 +678,15 @@ fmi2Status fmi2DoStep(fmi2Component component, fmi2Real t, fmi2Real h, fmi2Boole
         return fmi2Discard;
     }
     if (refused != WC_OK) { /* as the Python FMU's error state after an exception in the model */
-        c->failed = 1;
+        c->mode = FAILED;
         report(c, fmi2Error, "%s '%s': step from t = %s s refused, state kept: %s. The instance refuses every "
                "later step", c->k->name, c->name, wc_py_repr(t, text, sizeof text), c->kernel_msg);
         return fmi2Error;
     }
     for (i = 0; i < c->k->n_state; ++i) {
         if (!isfinite(c->next[i])) {
-            c->failed = 1;
             char value[40];
+            c->mode = FAILED;
             report(c, fmi2Error, "%s '%s': the state became non-finite in the step from t = %s s of h = %s s "
                    "(%s = %s); inputs or step are far outside the model's range. The state is kept; the "
                    "instance refuses every later step", c->k->name, c->name, wc_py_repr(t, text, sizeof text),
@@ -657,7 +703,7 @@ fmi2Status fmi2DoStep(fmi2Component component, fmi2Real t, fmi2Real h, fmi2Boole
 
 fmi2Status fmi2CancelStep(fmi2Component component) {
     instance *c = component;
-    if (c != NULL) {
+    if (LEGAL(c, fmi2CancelStep)) {
         report(c, fmi2Error, "fmi2CancelStep: doStep is synchronous, nothing to cancel");
     }
     return fmi2Error;
@@ -669,12 +715,15 @@ fmi2Status fmi2SetRealInputDerivatives(fmi2Component component, const fmi2ValueR
     (void)vr;
     (void)order;
     (void)value;
-    if (c != NULL && nvr > 0) {
+    if (!LEGAL(c, fmi2SetRealInputDerivatives)) {
+        return fmi2Error;
+    }
+    if (nvr > 0) {
         report(c, fmi2Error, "fmi2SetRealInputDerivatives: the inputs are held over the step "
                "(canInterpolateInputs=false)");
         return fmi2Error;
     }
-    return c != NULL ? fmi2OK : fmi2Error;
+    return fmi2OK;
 }
 
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
@@ -683,23 +732,29 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component component, const fmi2Value
     (void)vr;
     (void)order;
     (void)value;
-    if (c != NULL && nvr > 0) {
+    if (!LEGAL(c, fmi2GetRealOutputDerivatives)) {
+        return fmi2Error;
+    }
+    if (nvr > 0) {
         report(c, fmi2Error, "fmi2GetRealOutputDerivatives: no output derivatives (maxOutputDerivativeOrder=0)");
         return fmi2Error;
     }
-    return c != NULL ? fmi2OK : fmi2Error;
+    return fmi2OK;
 }
 
 fmi2Status fmi2GetStatus(fmi2Component component, const fmi2StatusKind s, fmi2Status *value) {
     (void)s;
     (void)value;
-    return component != NULL ? fmi2Discard : fmi2Error; /* doStep is never pending */
+    return LEGAL((instance *)component, fmi2GetStatus) ? fmi2Discard : fmi2Error; /* doStep is never pending */
 }
 
 fmi2Status fmi2GetRealStatus(fmi2Component component, const fmi2StatusKind s, fmi2Real *value) {
     instance *c = component;
-    if (c == NULL || value == NULL || s != fmi2LastSuccessfulTime) {
-        return c != NULL ? fmi2Discard : fmi2Error;
+    if (!LEGAL(c, fmi2GetRealStatus)) {
+        return fmi2Error;
+    }
+    if (value == NULL || s != fmi2LastSuccessfulTime) {
+        return fmi2Discard;
     }
     *value = c->time;
     return fmi2OK;
@@ -708,12 +763,15 @@ fmi2Status fmi2GetRealStatus(fmi2Component component, const fmi2StatusKind s, fm
 fmi2Status fmi2GetIntegerStatus(fmi2Component component, const fmi2StatusKind s, fmi2Integer *value) {
     (void)s;
     (void)value;
-    return component != NULL ? fmi2Discard : fmi2Error;
+    return LEGAL((instance *)component, fmi2GetIntegerStatus) ? fmi2Discard : fmi2Error;
 }
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component component, const fmi2StatusKind s, fmi2Boolean *value) {
-    if (component == NULL || value == NULL || s != fmi2Terminated) {
-        return component != NULL ? fmi2Discard : fmi2Error;
+    if (!LEGAL((instance *)component, fmi2GetBooleanStatus)) {
+        return fmi2Error;
+    }
+    if (value == NULL || s != fmi2Terminated) {
+        return fmi2Discard;
     }
     *value = fmi2False; /* the FMU never asks to end the simulation */
     return fmi2OK;
@@ -722,17 +780,17 @@ fmi2Status fmi2GetBooleanStatus(fmi2Component component, const fmi2StatusKind s,
 fmi2Status fmi2GetStringStatus(fmi2Component component, const fmi2StatusKind s, fmi2String *value) {
     (void)s;
     (void)value;
-    return component != NULL ? fmi2Discard : fmi2Error;
+    return LEGAL((instance *)component, fmi2GetStringStatus) ? fmi2Discard : fmi2Error;
 }
 
 /* ---- FMU state: one byte layout for get/set and serialize/deserialize ------------------------------------
  *
  * A saved state is its serialized form: a header (magic, the FMU's GUID, the counts and the total size), then
- * the time, phase, failure flag, every variable's value and the kernel state as doubles, then each String's
+ * the time, the FMI state (one bit of enum mode), an unused 0, every variable's value and the kernel state as doubles, then each String's
  * length and bytes. A state restores into any instance of the same FMU (the header is checked), also a fresh
  * one: the kernel's params and derived data are rebuilt from the restored parameters. */
 
-#define MAGIC "WCFMIST1"
+#define MAGIC "WCFMIST2" /* 1: the phase as 0..3 and a failure flag */
 #define GUID_LEN 40
 
 typedef struct header {
@@ -762,7 +820,7 @@ fmi2Status fmi2GetFMUstate(fmi2Component component, fmi2FMUstate *FMUstate) {
     double flags[3];
     size_t vr, n;
     char *data, *at;
-    if (c == NULL || FMUstate == NULL) {
+    if (!LEGAL(c, fmi2GetFMUstate) || FMUstate == NULL) {
         return fmi2Error;
     }
     n = state_size(c);
@@ -778,8 +836,8 @@ fmi2Status fmi2GetFMUstate(fmi2Component component, fmi2FMUstate *FMUstate) {
     h.n_variables = c->m->n_variables;
     h.n_state = c->k->n_state;
     flags[0] = c->time;
-    flags[1] = (double)c->phase;
-    flags[2] = (double)c->failed;
+    flags[1] = (double)c->mode;
+    flags[2] = 0.0; /* unused: once the failure flag, now the state FAILED */
     at = data;
     put(&at, &h, sizeof h);
     put(&at, flags, sizeof flags);
@@ -801,8 +859,9 @@ fmi2Status fmi2GetFMUstate(fmi2Component component, fmi2FMUstate *FMUstate) {
  * length within the data. */
 static int valid_state(instance *c, const char *data, size_t n) {
     header h;
+    double mode;
     size_t vr, at;
-    if (data == NULL || n < sizeof h) {
+    if (data == NULL || n < sizeof h + 2 * sizeof mode) {
         report(c, fmi2Error, "FMU state: %u bytes, not a state of this FMU", (unsigned)n);
         return 0;
     }
@@ -811,6 +870,11 @@ static int valid_state(instance *c, const char *data, size_t n) {
         || h.size != n || h.n_variables != c->m->n_variables || h.n_state != c->k->n_state) {
         report(c, fmi2Error, "FMU state: not a state of the native %s, GUID %s (another FMU, version or a "
                "corrupted copy)", c->k->name, c->m->guid);
+        return 0;
+    }
+    memcpy(&mode, data + sizeof h + sizeof mode, sizeof mode);
+    if (mode != INSTANTIATED && mode != INITIALIZING && mode != STEPPING && mode != TERMINATED && mode != FAILED) {
+        report(c, fmi2Error, "FMU state: not a state of the native %s: no FMI state %g", c->k->name, mode);
         return 0;
     }
     at = sizeof h + (3 + c->m->n_variables + c->k->n_state) * sizeof(double);
@@ -840,7 +904,7 @@ fmi2Status fmi2SetFMUstate(fmi2Component component, fmi2FMUstate FMUstate) {
     header h;
     double flags[3];
     size_t vr, at;
-    if (c == NULL) {
+    if (!LEGAL(c, fmi2SetFMUstate)) {
         return fmi2Error;
     }
     if (data == NULL) {
@@ -878,10 +942,9 @@ fmi2Status fmi2SetFMUstate(fmi2Component component, fmi2FMUstate FMUstate) {
         c->texts[vr] = copy;
     }
     c->time = flags[0];
-    c->phase = (int)flags[1];
-    c->failed = (int)flags[2];
-    if (c->phase == STEPPING && !c->failed && !(check_parameters(c) && load_resources(c))) {
-        c->failed = 1;
+    c->mode = (int)flags[1];
+    if (c->mode == STEPPING && !(check_parameters(c) && load_resources(c))) {
+        c->mode = FAILED;
         report(c, fmi2Error, "fmi2SetFMUstate: the state's parameters are refused: %s", c->kernel_msg);
         return fmi2Error;
     }
@@ -890,7 +953,7 @@ fmi2Status fmi2SetFMUstate(fmi2Component component, fmi2FMUstate FMUstate) {
 
 fmi2Status fmi2FreeFMUstate(fmi2Component component, fmi2FMUstate *FMUstate) {
     instance *c = component;
-    if (c == NULL || FMUstate == NULL) {
+    if (!LEGAL(c, fmi2FreeFMUstate) || FMUstate == NULL) {
         return fmi2Error;
     }
     c->cb.freeMemory(*FMUstate);
@@ -901,7 +964,7 @@ fmi2Status fmi2FreeFMUstate(fmi2Component component, fmi2FMUstate *FMUstate) {
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component component, fmi2FMUstate FMUstate, size_t *size) {
     instance *c = component;
     header h;
-    if (c == NULL || FMUstate == NULL || size == NULL) {
+    if (!LEGAL(c, fmi2SerializedFMUstateSize) || FMUstate == NULL || size == NULL) {
         return fmi2Error;
     }
     memcpy(&h, FMUstate, sizeof h);
@@ -913,7 +976,7 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component component, fmi2FMUstate FMUstate,
                                  size_t size) {
     instance *c = component;
     header h;
-    if (c == NULL || FMUstate == NULL || serializedState == NULL) {
+    if (!LEGAL(c, fmi2SerializeFMUstate) || FMUstate == NULL || serializedState == NULL) {
         return fmi2Error;
     }
     memcpy(&h, FMUstate, sizeof h);
@@ -930,7 +993,7 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component component, const fmi2Byte seria
                                    fmi2FMUstate *FMUstate) {
     instance *c = component;
     char *copy;
-    if (c == NULL || FMUstate == NULL) {
+    if (!LEGAL(c, fmi2DeSerializeFMUstate) || FMUstate == NULL) {
         return fmi2Error;
     }
     if (!valid_state(c, serializedState, size)) {
@@ -957,7 +1020,7 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component component, const fmi2Value
     (void)nKnown;
     (void)dvKnown;
     (void)dvUnknown;
-    if (c != NULL) {
+    if (LEGAL(c, fmi2GetDirectionalDerivative)) {
         report(c, fmi2Error, "fmi2GetDirectionalDerivative: not provided (providesDirectionalDerivative=false)");
     }
     return fmi2Error;
