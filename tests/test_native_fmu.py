@@ -40,7 +40,7 @@ from wcfmi.native.build import (  # noqa: E402
     fmi_headers,
     native_scripts,
 )
-from wcfmi.native.layout import fmu_class  # noqa: E402
+from wcfmi.native.layout import fmu_class, header, layout_of_fmu  # noqa: E402
 
 NAMES = [fmu_class(script).__name__ for script in native_scripts()]
 HOST = Path(__file__).parent / "data" / "native" / "host.c"
@@ -439,6 +439,22 @@ def test_a_saved_error_state_is_restored_as_one_until_a_reset(unzipped: dict[str
     assert run(slave, inputs).tolist() == run(fresh, inputs).tolist()
     for instance in (failed, slave, fresh):
         instance.free()
+
+
+def test_outputs_copied_from_the_state_only_where_every_output_is_a_state_field() -> None:
+    """The layout generates the copy of the outputs from the state for a model whose outputs are all its state's
+    fields of the same names (Biofeedback, User), and for no other: a computed output of a state field's name
+    (the motor's quantized omega_L) is never taken from that field."""
+    copying = []
+    for script in native_scripts():
+        layout = layout_of_fmu(fmu_class(script))
+        copies = re.findall(r"\(y\)->(\w+) = \(x\)->(\w+);", header(layout))
+        if all(v.name in layout.state for v in layout.outputs):
+            assert copies == [(v.name, v.name) for v in layout.outputs]
+            copying.append(layout.name)
+        else:
+            assert copies == [], layout.name
+    assert {"Biofeedback", "User"} <= set(copying) and "MotorPlant" not in copying
 
 
 # --- FMU state, instances, libraries ------------------------------------------------------------------------

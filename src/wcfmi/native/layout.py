@@ -9,7 +9,9 @@ wrapper (value reference order) and for ctypes:
   values are 1, 2, ...: the wrapper subtracts one); a String parameter (a file path) has no field: native FMUs
   take no files;
 - ``wc_<name>_state``: the fields of the Python model's ``State``;
-- ``wc_<name>_inputs``, ``wc_<name>_outputs``: the model's inputs and outputs.
+- ``wc_<name>_inputs``, ``wc_<name>_outputs``: the model's inputs and outputs;
+- ``WC_<NAME>_OUTPUTS_OF_STATE(y, x)``, when every output is the state field of its name (the model's outputs are
+  its state's): the outputs ``y`` copied from the state ``x``, so that such a kernel's ``outputs()`` is one line.
 """
 
 from __future__ import annotations
@@ -92,6 +94,19 @@ def _struct(prefix: str, kind: str, rows: Iterator[tuple[str, str]]) -> list[str
     return [*lines, f"}} {prefix}_{kind};", ""]
 
 
+def _copies(layout: Layout) -> list[str]:
+    """The macro that copies the outputs from the state, if every output is the state field of its name.
+
+    A kernel that computes any output writes them all itself: the motor's quantized ``omega_L`` is not its state's.
+    """
+    if not layout.outputs or any(v.name not in layout.state for v in layout.outputs):
+        return []
+    lines = ["/* The outputs: each the state field of its name. */",
+             f"#define {layout.prefix.upper()}_OUTPUTS_OF_STATE(y, x) \\", "    do { \\"]
+    lines += [f"        (y)->{v.name} = (x)->{v.name}; \\" for v in layout.outputs]
+    return [*lines, "    } while (0)", ""]
+
+
 def header(layout: Layout) -> str:
     """The text of ``<Name>_layout.h``."""
     guard = f"{layout.prefix.upper()}_LAYOUT_H"
@@ -106,6 +121,7 @@ def header(layout: Layout) -> str:
     lines += _struct(layout.prefix, "state", ((s, "") for s in layout.state))
     lines += _struct(layout.prefix, "inputs", ((v.name, _comment(v)) for v in layout.inputs))
     lines += _struct(layout.prefix, "outputs", ((v.name, _comment(v)) for v in layout.outputs))
+    lines += _copies(layout)
     return "\n".join([*lines, "#endif", ""])
 
 

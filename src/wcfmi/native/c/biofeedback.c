@@ -154,16 +154,7 @@ static void outputs(const double *params, const void *derived, const double *sta
     wc_biofeedback_outputs *y = (wc_biofeedback_outputs *)outputs;
     (void)params;
     (void)derived;
-    y->M_eff_L = x->M_eff_L;
-    y->M_eff_R = x->M_eff_R;
-    y->M_BF_L = x->M_BF_L;
-    y->M_BF_R = x->M_BF_R;
-    y->MEF_L = x->MEF_L;
-    y->MEF_R = x->MEF_R;
-    y->FEF_L = x->FEF_L;
-    y->FEF_R = x->FEF_R;
-    y->theta_p_L = x->theta_p_L;
-    y->theta_p_R = x->theta_p_R;
+    WC_BIOFEEDBACK_OUTPUTS_OF_STATE(y, x); /* every output is a state field */
 }
 
 const wc_kernel wc_biofeedback_kernel = {

@@ -516,121 +516,77 @@ static int settable(instance *c, const char *what, const fmi2ValueReference vr[]
     return 1;
 }
 
-fmi2Status fmi2GetReal(fmi2Component component, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
-    instance *c = component;
-    size_t i;
-    if (!LEGAL(c, fmi2GetReal) || (nvr > 0 && (vr == NULL || value == NULL)) || !typed(c, "fmi2GetReal", vr, nvr, WC_REAL)) {
-        return fmi2Error;
-    }
-    for (i = 0; i < nvr; ++i) {
-        value[i] = c->values[vr[i]];
-    }
-    return fmi2OK;
+/* The accessors: one body (ACCESSORS) over the type table below, a reader and a writer per FMI type. The values
+ * are kept as doubles by value reference: an Integer is exact in one, a Boolean is 1.0 or 0.0, and a String is an
+ * instance-owned copy (the host's may not outlive the call); a NaN or infinite input is kept as set, the next step
+ * discards it naming it (as the Python FMU does). A writer returns 0 only if out of memory. */
+
+static fmi2Real read_Real(const instance *c, size_t vr) { return c->values[vr]; }
+static fmi2Integer read_Integer(const instance *c, size_t vr) { return (fmi2Integer)c->values[vr]; }
+static fmi2Boolean read_Boolean(const instance *c, size_t vr) { return c->values[vr] != 0.0 ? fmi2True : fmi2False; }
+static fmi2String read_String(const instance *c, size_t vr) { return c->texts[vr]; }
+
+static int write_Real(instance *c, size_t vr, fmi2Real x) {
+    c->values[vr] = x;
+    return 1;
 }
 
-fmi2Status fmi2GetInteger(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
-                          fmi2Integer value[]) {
-    instance *c = component;
-    size_t i;
-    if (!LEGAL(c, fmi2GetInteger) || (nvr > 0 && (vr == NULL || value == NULL))
-        || !typed(c, "fmi2GetInteger", vr, nvr, WC_INTEGER)) {
-        return fmi2Error;
-    }
-    for (i = 0; i < nvr; ++i) {
-        value[i] = (fmi2Integer)c->values[vr[i]];
-    }
-    return fmi2OK;
+static int write_Integer(instance *c, size_t vr, fmi2Integer x) {
+    c->values[vr] = (double)x;
+    return 1;
 }
 
-fmi2Status fmi2GetBoolean(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
-                          fmi2Boolean value[]) {
-    instance *c = component;
-    size_t i;
-    if (!LEGAL(c, fmi2GetBoolean) || (nvr > 0 && (vr == NULL || value == NULL))
-        || !typed(c, "fmi2GetBoolean", vr, nvr, WC_BOOLEAN)) {
-        return fmi2Error;
-    }
-    for (i = 0; i < nvr; ++i) {
-        value[i] = c->values[vr[i]] != 0.0 ? fmi2True : fmi2False;
-    }
-    return fmi2OK;
+static int write_Boolean(instance *c, size_t vr, fmi2Boolean x) {
+    c->values[vr] = x != fmi2False ? 1.0 : 0.0;
+    return 1;
 }
 
-fmi2Status fmi2GetString(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
-                         fmi2String value[]) {
-    instance *c = component;
-    size_t i;
-    if (!LEGAL(c, fmi2GetString) || (nvr > 0 && (vr == NULL || value == NULL)) || !typed(c, "fmi2GetString", vr, nvr, WC_STRING)) {
-        return fmi2Error;
+static int write_String(instance *c, size_t vr, fmi2String x) {
+    char *copy = copy_text(&c->cb, x != NULL ? x : "");
+    if (copy == NULL) {
+        report(c, fmi2Error, "fmi2SetString: out of memory");
+        return 0;
     }
-    for (i = 0; i < nvr; ++i) {
-        value[i] = c->texts[vr[i]];
-    }
-    return fmi2OK;
+    c->cb.freeMemory(c->texts[vr]);
+    c->texts[vr] = copy;
+    return 1;
 }
 
-/* A NaN or infinite input is kept as set: the next step discards it, naming it (as the Python FMU does). */
-fmi2Status fmi2SetReal(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
-                       const fmi2Real value[]) {
-    instance *c = component;
-    size_t i;
-    if (!LEGAL(c, fmi2SetReal) || (nvr > 0 && (vr == NULL || value == NULL)) || !settable(c, "fmi2SetReal", vr, nvr, WC_REAL)) {
-        return fmi2Error;
+/* fmi2Get<T> and fmi2Set<T> of the FMI type T (C type C, wc_type WC): the state, the arguments, every reference's
+ * type (a setter: also whether it may be set now), then the reader or writer of T for each. */
+#define ACCESSORS(T, C, WC)                                                                                          \
+    fmi2Status fmi2Get##T(fmi2Component component, const fmi2ValueReference vr[], size_t nvr, C value[]) {          \
+        instance *c = component;                                                                                   \
+        size_t i;                                                                                                  \
+        if (!LEGAL(c, fmi2Get##T) || (nvr > 0 && (vr == NULL || value == NULL))                                    \
+            || !typed(c, "fmi2Get" #T, vr, nvr, WC)) {                                                             \
+            return fmi2Error;                                                                                      \
+        }                                                                                                          \
+        for (i = 0; i < nvr; ++i) {                                                                                \
+            value[i] = read_##T(c, vr[i]);                                                                         \
+        }                                                                                                          \
+        return fmi2OK;                                                                                             \
+    }                                                                                                              \
+                                                                                                                   \
+    fmi2Status fmi2Set##T(fmi2Component component, const fmi2ValueReference vr[], size_t nvr, const C value[]) {    \
+        instance *c = component;                                                                                   \
+        size_t i;                                                                                                  \
+        if (!LEGAL(c, fmi2Set##T) || (nvr > 0 && (vr == NULL || value == NULL))                                    \
+            || !settable(c, "fmi2Set" #T, vr, nvr, WC)) {                                                          \
+            return fmi2Error;                                                                                      \
+        }                                                                                                          \
+        for (i = 0; i < nvr; ++i) {                                                                                \
+            if (!write_##T(c, vr[i], value[i])) {                                                                  \
+                return fmi2Error;                                                                                  \
+            }                                                                                                      \
+        }                                                                                                          \
+        return fmi2OK;                                                                                             \
     }
-    for (i = 0; i < nvr; ++i) {
-        c->values[vr[i]] = value[i];
-    }
-    return fmi2OK;
-}
 
-fmi2Status fmi2SetInteger(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
-                          const fmi2Integer value[]) {
-    instance *c = component;
-    size_t i;
-    if (!LEGAL(c, fmi2SetInteger) || (nvr > 0 && (vr == NULL || value == NULL))
-        || !settable(c, "fmi2SetInteger", vr, nvr, WC_INTEGER)) {
-        return fmi2Error;
-    }
-    for (i = 0; i < nvr; ++i) {
-        c->values[vr[i]] = (double)value[i];
-    }
-    return fmi2OK;
-}
-
-fmi2Status fmi2SetBoolean(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
-                          const fmi2Boolean value[]) {
-    instance *c = component;
-    size_t i;
-    if (!LEGAL(c, fmi2SetBoolean) || (nvr > 0 && (vr == NULL || value == NULL))
-        || !settable(c, "fmi2SetBoolean", vr, nvr, WC_BOOLEAN)) {
-        return fmi2Error;
-    }
-    for (i = 0; i < nvr; ++i) {
-        c->values[vr[i]] = value[i] != fmi2False ? 1.0 : 0.0;
-    }
-    return fmi2OK;
-}
-
-/* A String is copied (the host's may not outlive the call). */
-fmi2Status fmi2SetString(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
-                         const fmi2String value[]) {
-    instance *c = component;
-    size_t i;
-    if (!LEGAL(c, fmi2SetString) || (nvr > 0 && (vr == NULL || value == NULL))
-        || !settable(c, "fmi2SetString", vr, nvr, WC_STRING)) {
-        return fmi2Error;
-    }
-    for (i = 0; i < nvr; ++i) {
-        char *copy = copy_text(&c->cb, value[i] != NULL ? value[i] : "");
-        if (copy == NULL) {
-            report(c, fmi2Error, "fmi2SetString: out of memory");
-            return fmi2Error;
-        }
-        c->cb.freeMemory(c->texts[vr[i]]);
-        c->texts[vr[i]] = copy;
-    }
-    return fmi2OK;
-}
+ACCESSORS(Real, fmi2Real, WC_REAL)
+ACCESSORS(Integer, fmi2Integer, WC_INTEGER)
+ACCESSORS(Boolean, fmi2Boolean, WC_BOOLEAN)
+ACCESSORS(String, fmi2String, WC_STRING)
 
 /* ---- the step: Model.step's contract (models.md, "The step contract") ------------------------------------ */
 

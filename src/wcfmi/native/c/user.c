@@ -434,24 +434,7 @@ static void outputs(const double *params, const void *derived, const double *sta
     wc_user_outputs *y = (wc_user_outputs *)out;
     (void)params;
     (void)derived;
-    y->M_L = x->M_L;
-    y->M_R = x->M_R;
-    y->Fx_L = x->Fx_L;
-    y->Fx_R = x->Fx_R;
-    y->Fy_L = x->Fy_L;
-    y->Fy_R = x->Fy_R;
-    y->Fz_L = x->Fz_L;
-    y->Fz_R = x->Fz_R;
-    y->contact_L = x->contact_L;
-    y->contact_R = x->contact_R;
-    y->M_free_L = x->M_free_L;
-    y->M_free_R = x->M_free_R;
-    y->K_h_L = x->K_h_L;
-    y->K_h_R = x->K_h_R;
-    y->B_h_L = x->B_h_L;
-    y->B_h_R = x->B_h_R;
-    y->I_h_L = x->I_h_L;
-    y->I_h_R = x->I_h_R;
+    WC_USER_OUTPUTS_OF_STATE(y, x); /* every output is a state field */
 }
 
 const wc_kernel wc_user_kernel = {
