@@ -49,13 +49,14 @@ def ours(seconds: float, record: bool, in_process: bool = False, *, own_sources:
     """
     from unittest import mock
 
+    from wcfmi.checkout import prepare
     from wcfmi.master import Recorder, open_system, pyslave
 
     # The FMUs embed the installed wcfmi's sources, so in-process slaves would run the installed build:
     # without that shortcut they run the FMU's copy, as a foreign host would.
     shortcut = mock.patch.object(pyslave, "_on_installed_wcfmi", lambda *_: None) if own_sources else None
     with shortcut or contextlib.nullcontext():
-        execution, _ = open_system(SSP, in_process=in_process, native=native)
+        execution, _ = open_system(SSP, in_process=in_process, twins=prepare(SSP, native=True)[1] if native else None)
     with execution:
         execution.native_loop = c_loop
         execution.initialize()
@@ -67,7 +68,7 @@ def ours(seconds: float, record: bool, in_process: bool = False, *, own_sources:
 
 def native_ssp(folder: Path) -> Path:
     """A copy of ``ssp/`` in ``folder`` with each FMU's native twin in its place (the twins ``--native`` runs)."""
-    from wcfmi.master.system import native_twins
+    from wcfmi.checkout import native_twins
     from wcfmi.ssp import load
 
     system = load(SSP)
@@ -98,7 +99,7 @@ def plain_fmpy(seconds: float) -> float:
     from fmpy.fmi2 import FMU2Slave
 
     from wcfmi import ergometer
-    from wcfmi.master.system import component_parameters
+    from wcfmi.master.parameters import component_parameters
     from wcfmi.ssp import load
 
     system = load(SSP)
@@ -204,7 +205,7 @@ def main() -> None:
     parser.add_argument("--skip-memory", action="store_true")
     parser.add_argument("--repeat", type=int, default=5, help="runs of each master, their median kept (default 5)")
     args = parser.parse_args()
-    from wcfmi.master import ensure_fmus
+    from wcfmi.checkout import ensure_fmus
 
     ensure_fmus(SSP)
     n = round(args.seconds / H)

@@ -79,9 +79,10 @@ def browser_reader(url: str, context: Any) -> Callable[[], int]:
 def run(seconds: float, view: bool, context: Any = None) -> tuple[float, float, float, int]:
     """One run of the demo: wall, stepping-thread CPU and process CPU time [s]; the messages (frames) read."""
     from wcfmi import view as live_view
+    from wcfmi.checkout import prepare
     from wcfmi.master import Recorder, open_system
 
-    execution, _ = open_system(SSP, native=True)
+    execution, _ = open_system(SSP, twins=prepare(SSP, native=True)[1])
     with execution:
         execution.initialize()
         observers: list[Any] = [Recorder()]

@@ -121,7 +121,7 @@ def connectors(fmu: FmuInterface, inputs: set[str] | None = None) -> tuple[Conne
 
 def interfaces() -> dict[str, FmuInterface]:
     """The interface of each FMU of :data:`FMUS` by model name, built into ``resources/`` when missing or stale."""
-    from wcfmi.master.system import out_of_date
+    from wcfmi.checkout import out_of_date
 
     fmus = [RESOURCES / f"{name}.fmu" for name in FMUS.values()]
     if any(not fmu.is_file() or out_of_date(fmu) for fmu in fmus):

@@ -73,7 +73,7 @@ def needs(*modules: str) -> None:
 
 @pytest.fixture(scope="session", autouse=True)
 def fmu_cache(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
-    """The extracted-FMU cache of :func:`wcfmi.master.system.fmu_cache` in the session's temporary folder."""
+    """The extracted-FMU cache of :func:`wcfmi.master.cache.fmu_cache` in the session's temporary folder."""
     folder = tmp_path_factory.mktemp("cache")
     with pytest.MonkeyPatch.context() as patch:
         patch.setenv("WCFMI_CACHE", str(folder))

@@ -150,7 +150,7 @@ def test_a_stop_time_whose_recording_cannot_fit_is_refused(ssp_dir: Path, tmp_pa
                                                             capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "run.csv"
     line = one_error(capsys, ["run", str(ssp_dir), "--stop-time", "1e12", "--output", str(out)])
-    assert "--stop-time 1e+12 s: 1e+15 steps of 0.001 s" in line and "--decimation N" in line
+    assert "stop time 1e+12 s: 1e+15 steps of 0.001 s" in line and "(decimation N)" in line
     assert not out.exists()
 
 
@@ -193,11 +193,11 @@ def test_a_bad_param_names_its_component_variable_and_value(ssp_dir: Path, value
 def test_wcfmi_run_and_wcfmi_run_of_the_same_folder_run_the_same(ssp_dir: Path, monkeypatch: pytest.MonkeyPatch,
                                                                  capsys: pytest.CaptureFixture[str]) -> None:
     """The demo's turn applied only without a path: now to the repository's ``ssp/`` either way, and said."""
-    from wcfmi.master import system
+    from wcfmi import checkout
 
-    monkeypatch.setattr(system, "REPO_SSP", ssp_dir)
+    monkeypatch.setattr(checkout, "REPO_SSP", ssp_dir)
     monkeypatch.chdir(ssp_dir.parent)
-    said = "scenario: the demo's left turn (user.steer 0.3 from 0.01 to 0.02 s; --scenario FILE for another)"
+    said = "scenario: the demo's left turn (user.steer 0.3 from 0.01 to 0.02 s); --scenario FILE for another"
     for argv in (["run"], ["run", "ssp"], ["run", str(ssp_dir / "SystemStructure.ssd")]):
         assert cli.main([*argv, "--stop-time", "0.03"]) == 0
         assert said in capsys.readouterr().out.splitlines()

@@ -290,7 +290,7 @@ def test_the_master_runs_the_ergometer_on_the_can_drive_fmu(ssp_dir: Path, ssp_c
     """SystemStructure.ssd with ``plant`` sourced from CanDrive.fmu (its own simulated drive) gives the speeds.
 
     Closed loop, so the tolerance of :mod:`test_drive_swap` (measured here: max 0.020, RMS 0.0076 rad/s, as
-    with the master's in-Python swap). ``build_missing=False``: the master's out-of-date check would rebuild.
+    with the master's in-Python swap). The master builds nothing: an out-of-date check would rebuild.
     """
     from test_drive_swap import assert_same_speeds
     from wcfmi.master import Overrides, Recorder, open_system
@@ -305,7 +305,7 @@ def test_the_master_runs_the_ergometer_on_the_can_drive_fmu(ssp_dir: Path, ssp_c
     results = []
     for path, values in ((ssp_dir, {}), (folder, {"plant.simulated_drive": True, **{
             f"plant.{k}": v for k, v in PATIENT.items()}})):
-        execution, _ = open_system(path, build_missing=False, overrides=Overrides([], values))
+        execution, _ = open_system(path, overrides=Overrides([], values))
         recorder = Recorder()
         with execution:
             execution.run(2.0, observers=[recorder])

@@ -25,6 +25,7 @@ from wcfmi.drive.component import DriveComponent, simulated_rig  # noqa: E402
 from wcfmi.drive.feedback import read_log  # noqa: E402
 from wcfmi.errors import WcfmiError  # noqa: E402
 from wcfmi.master import Overrides, Recorder, open_system  # noqa: E402
+from wcfmi.master.parameters import parameter_values  # noqa: E402
 from wcfmi.models.motor import MotorParams  # noqa: E402
 from wcfmi.results import Result  # noqa: E402
 from wcfmi.ssp import load, validate  # noqa: E402
@@ -104,10 +105,10 @@ def test_master_on_the_simulated_drive_gives_the_fmu_speeds(ssp_dir: Path) -> No
 
 def test_the_drive_gets_the_plant_parameters(ssp_dir: Path) -> None:
     system = load(ssp_dir, "RealDrive")
-    assert plant_params(system, Overrides(), "plant") == MotorParams()
-    assert plant_params(system, Overrides([], {"plant.tau_max": "8"}), "plant").tau_max == 8.0
+    assert plant_params(parameter_values(system), "plant") == MotorParams()
+    assert plant_params(parameter_values(system, Overrides([], {"plant.tau_max": "8"})), "plant").tau_max == 8.0
     with pytest.raises(WcfmiError, match="not motor parameters"):
-        plant_params(system, Overrides([], {"plant.omega_L": "1"}), "plant")
+        plant_params(parameter_values(system, Overrides([], {"plant.omega_L": "1"})), "plant")
 
 
 def test_the_bus_log_takes_any_channel_name(tmp_path: Path) -> None:

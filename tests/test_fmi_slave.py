@@ -19,8 +19,9 @@ needs("pythonfmu")
 from pythonfmu.enums import Fmi2Status  # noqa: E402
 
 from wcfmi.errors import ParameterError, RecordingError  # noqa: E402
-from wcfmi.fmi.builder import FMU_SCRIPTS, rewrite_imports, runtime_sources  # noqa: E402
+from wcfmi.fmi.builder import FMU_SCRIPTS, runtime_sources  # noqa: E402
 from wcfmi.fmi.description import Variable, complete, guid, unit_definitions  # noqa: E402
+from wcfmi.fmi.embedding import rewrite_imports  # noqa: E402
 from wcfmi.models.propulsion.playback import PlaybackParams, RecordingPlayback, Track  # noqa: E402
 from wcfmi.models.propulsion.synthetic import SyntheticUser, SyntheticUserParams, UserInputs  # noqa: E402
 from wcfmi.models.wheelchair import ChairParams, Wheelchair  # noqa: E402

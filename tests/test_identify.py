@@ -195,7 +195,7 @@ def test_fitted_parameter_set_runs_in_the_overground_system(ssp_dir: Path, tmp_p
     # The same first push (1 s, from rest) on a chair of 150 kg instead of 90: the speed scales as 1/m_eq
     # (resistances ∝ m too, so the ratio is exact up to the biofeedback's and caster's small share: 5 %).
     from wcfmi import cli
-    from wcfmi.master.system import read_parameter_set
+    from wcfmi.master.parameters import read_parameter_set
     from wcfmi.results import Result
 
     heavy = write_chair_ssv(tmp_path / "fitted.ssv", START.replace(m=150.0, J_G=8.0, dynamics="WSL"))

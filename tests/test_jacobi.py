@@ -21,9 +21,11 @@ from conftest import needs
 needs("lxml", "fmpy", "pythonfmu")
 
 from wcfmi import ergometer  # noqa: E402
+from wcfmi.checkout import native_twins  # noqa: E402
 from wcfmi.master import Recorder, Scenario, open_system  # noqa: E402
 from wcfmi.models.merit import tracking_error  # noqa: E402
 from wcfmi.results import Result  # noqa: E402
+from wcfmi.ssp import load  # noqa: E402
 
 STOP = 20.0
 SCENARIO = ergometer.turning_scenario(STOP)
@@ -43,7 +45,9 @@ _RUNS: dict[tuple[str, float], Result] = {}
 def run(folder: Path, algorithm: str, step: float) -> Result:
     """The 20 s turning demo on the native twins through our master, recorded at every step (once per module)."""
     if (algorithm, step) not in _RUNS:
-        execution, _ = open_system(folder, algorithm=algorithm, step=step, native=True)
+        system = load(folder)
+        twins = native_twins(system, folder / "resources" / "native")
+        execution, _ = open_system(folder, algorithm=algorithm, step=step, twins=twins)
         recorder = Recorder()
         with execution:
             execution.run(STOP, observers=[recorder], manipulators=[Scenario(SCENARIO, ["user.steer"])])

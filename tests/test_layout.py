@@ -136,6 +136,58 @@ def test_the_command_line_is_one_package() -> None:
     assert found == []
 
 
+RUNTIME = ("wcfmi.master", "wcfmi.simulation")
+"""What runs a system: it loads, instantiates and steps FMUs that exist, and builds none."""
+BUILDERS = ("wcfmi.fmi.builder", "wcfmi.native.build", "wcfmi.checkout", "pythonfmu.builder", "pythonfmu.deploy")
+"""What builds FMUs (wcfmi's builders, pythonfmu's build tooling) and knows a checkout's folders."""
+
+
+def test_the_runtime_reaches_nothing_of_the_builders() -> None:
+    found = [chain for package in RUNTIME for chain in forbidden_reach(package, BUILDERS)]
+    modules = {module_name(path) for package in RUNTIME for path in sources(package)}
+    modules |= {name for package in RUNTIME for name in reached(package)}
+    found += [f"{name}:{line}: imports {module}" for name in sorted(modules) for module, line in imports(
+        wcfmi_file(name) or SRC / "missing.py") if any(is_under(module, b) for b in BUILDERS)]
+    assert found == []
+
+
+def test_the_runtime_holds_no_path_of_a_checkout() -> None:
+    """No ``Path(__file__).parents[N]`` leaving the package (``REPO_SSP``: a git checkout's ``ssp/``)."""
+    modules = {module_name(path) for package in RUNTIME for path in sources(package)}
+    modules |= {name for package in RUNTIME for name in reached(package)}
+    found = []
+    for name in sorted(modules):
+        path = wcfmi_file(name)
+        depth = len(name.split(".")) - (0 if path is not None and path.name == "__init__.py" else 1)
+        for node in ast.walk(tree(path)) if path is not None else ():
+            if (isinstance(node, ast.Subscript) and isinstance(node.value, ast.Attribute)
+                    and node.value.attr == "parents" and "__file__" in ast.unparse(node.value)
+                    and not (isinstance(node.slice, ast.Constant) and node.slice.value < depth)):
+                found.append(f"{name}:{node.lineno}: {ast.unparse(node)}")
+    assert found == []
+
+
+def package_of(module: str, path: Path | None = None) -> str:
+    """The package a module belongs to (a package's ``__init__`` to itself)."""
+    return module if path is not None and path.name == "__init__.py" else module.rpartition(".")[0]
+
+
+def test_no_private_name_crosses_a_package() -> None:
+    """``from wcfmi.a.b import _c`` only from within ``wcfmi.a`` (a private name is its package's own)."""
+    found = []
+    for path in sources():
+        here = package_of(module_name(path), path)
+        for node in ast.walk(tree(path)):
+            if not isinstance(node, ast.ImportFrom) or node.level or not is_under(node.module or "", "wcfmi"):
+                continue
+            source = wcfmi_file(node.module or "")
+            there = package_of(node.module or "", source)
+            for alias in node.names:
+                if alias.name.startswith("_") and not alias.name.startswith("__") and there != here:
+                    found.append(f"{path.relative_to(SRC)}:{node.lineno}: {node.module}.{alias.name}")
+    assert found == []
+
+
 def raised_names(path: Path) -> Iterator[tuple[str, int]]:
     for node in ast.walk(tree(path)):
         if isinstance(node, ast.Raise) and node.exc is not None:

@@ -341,10 +341,9 @@ def test_demo_plot_has_labelled_axes_with_units(ssp_dir: Path, tmp_path: Path) -
 
 def test_wcfmi_run_without_ssp_runs_the_ergometer_demo(ssp_dir: Path, tmp_path: Path, monkeypatch, capsys) -> None:
     needs("matplotlib")
-    from wcfmi import cli
-    from wcfmi.master import system
+    from wcfmi import checkout, cli
 
-    monkeypatch.setattr(system, "REPO_SSP", ssp_dir)  # not ssp/ of the working tree: it would build FMUs there
+    monkeypatch.setattr(checkout, "REPO_SSP", ssp_dir)  # not ssp/ of the working tree: it would build FMUs there
     out, png = tmp_path / "demo.csv", tmp_path / "demo.png"
     assert cli.main(["run", "--stop-time", "4", "--output", str(out), "--plot", str(png), "--progress"]) == 0
     text = capsys.readouterr().out
@@ -438,7 +437,7 @@ def test_system_level_bindings_win_over_component_level(ssp_copy: Path) -> None:
 def test_missing_fmus_are_built_into_a_folder_package(ssp_dir: Path, tmp_path: Path) -> None:
     import shutil
 
-    from wcfmi.master import ensure_fmus
+    from wcfmi.checkout import ensure_fmus
 
     folder = tmp_path / "fresh"
     shutil.copytree(ssp_dir, folder, ignore=shutil.ignore_patterns("*.fmu"))
@@ -466,7 +465,7 @@ def test_a_substitute_replaces_the_plant_fmu_and_the_master_does_not_notice(ssp_
 
 
 def test_an_fmu_built_from_other_sources_is_rebuilt(ssp_copy: Path) -> None:
-    from wcfmi.master import ensure_fmus
+    from wcfmi.checkout import ensure_fmus
 
     folder = ssp_copy
     fmu = folder / "resources" / "Wheelchair.fmu"

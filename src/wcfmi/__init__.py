@@ -5,6 +5,8 @@ follow ``docs/models.md`` (body frame at the rear-axle midpoint, x forward, y le
 
 An editable install compiles the models in place (``setup.py``), so a model source edited after its build would
 silently lose to its stale binary: importing wcfmi refuses that, naming the file.
+
+A run of an SSP system (or a bare FMU) is one call: :func:`wcfmi.simulation.simulate`.
 """
 
 from importlib.machinery import EXTENSION_SUFFIXES

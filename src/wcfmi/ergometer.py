@@ -20,6 +20,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from wcfmi.errors import DefinitionError, InputError
+from wcfmi.master.observers import CouplingWatch
 from wcfmi.models.base import Signal
 from wcfmi.models.biofeedback import Biofeedback, BiofeedbackParams
 from wcfmi.models.caster import CasterEstimator, CasterParams
@@ -34,6 +35,18 @@ ORDER = ("user", "biofeedback", "chair", "caster", "compensator", "plant")
 """Components in dependency order (Gauss-Seidel); plant → user and caster → chair are the loops' delays."""
 
 SIDES = ("L", "R")
+
+STABLE_STEP = 5e-3
+"""Largest step [s] up to which the ergometer with the synthetic user's hand impedance renders within 0.9 % in
+both couplings (README, "The step and the coupling"; Jacobi passes 1.0 % at 10 ms)."""
+
+COUPLING_LIMITS = {"user.M_L": 100.0, "user.M_R": 100.0}
+"""Hand moments [N.m] no user reaches (the default's start-up pushes reach 45): past them a coupling diverges."""
+
+TRACKING_LIMIT = 0.02
+"""Tracking error [1] past which an ergometer run's coupling diverges: twice the worst sound figure measured (1.0 %,
+Jacobi at 10 ms), half the least of the explicit hand loop's (4 % at 1.25 ms; README, "The step and the coupling");
+judged once the wheel speed's RMS reaches 1 rad/s (a run past its start-up transient)."""
 
 # Connections: (destination component, input) <- (source component, output), with the side as a suffix.
 CONNECTIONS: tuple[tuple[str, str, str, str], ...] = tuple(
@@ -116,6 +129,31 @@ class DriveErgometerSetup(ErgometerSetup):
         models = super().models()
         models["plant"] = DrivePlant(self.drive)
         return models
+
+
+def coupling_watch() -> CouplingWatch:
+    """The ergometer's coupling checks: the hand moments' limits, the wheels' tracking of the chair (models.md §3).
+
+    A system without those variables is not watched for them (:class:`~wcfmi.master.observers.CouplingWatch`).
+    """
+    return CouplingWatch(COUPLING_LIMITS, {(f"plant.omega_{s}", f"chair.omega_{s}"): TRACKING_LIMIT for s in SIDES},
+                         floor=1.0)
+
+
+def step_warnings(step: float, parameters: Mapping[str, Mapping[str, object]]) -> list[str]:
+    """A warning if ``step`` [s] is past :data:`STABLE_STEP` where a component couples the hand by its impedance.
+
+    ``parameters``: every component's parameter values, by component and variable.
+    """
+    if step <= STABLE_STEP:
+        return []
+    coupled = [name for name, values in parameters.items()
+               if str(values.get("hand_impedance", "")).lower() in ("true", "1")]
+    if not coupled:
+        return []
+    return [f"step {step * 1e3:g} ms is past the {STABLE_STEP * 1e3:g} ms up to which the hand impedance of "
+            f"{', '.join(coupled)} renders within 0.9 % (tracking error 1.0 % in Jacobi at 10 ms); keep the step "
+            "at 1 ms (the compensator is tuned for it)"]
 
 
 Scenario = Callable[[float], Mapping[str, float]]

@@ -1,5 +1,8 @@
 """``wcfmi run [SSP]``: run an SSP system on the master (default: the ergometer demo) and print its summary.
 
+The run is :func:`wcfmi.simulate`'s (:mod:`wcfmi.simulation`): this module parses the flags, builds the checkout's
+FMUs (:func:`wcfmi.cli.ssp.load_system`), calls the library and prints what it returns.
+
 :func:`wcfmi.cli.build_parser` adds it with :func:`add_verbs`; the verb sets ``func`` to a function of the
 parsed arguments returning the exit code; errors derived from :class:`wcfmi.errors.WcfmiError` are left to
 the caller (``wcfmi.cli.main`` prints them and exits 2).
@@ -7,7 +10,7 @@ the caller (``wcfmi.cli.main`` prints them and exits 2).
 The real drive: ``run --plant can --can-interface I --can-channel C [--bitrate B]`` (or ``--variant RealDrive``,
 whose ``plant`` carries :func:`wcfmi.ssp.vendor.can_drive_annotation`) puts a
 :class:`~wcfmi.drive.component.DriveComponent` in the ``plant`` FMU's place through
-``open_system(substitutes=...)``; nothing else in the system changes.
+``wcfmi.simulation.Simulation(substitutes=...)``; nothing else in the system changes.
 ``--simulated-drive`` starts the simulated CiA 402 drive on an in-process ``virtual`` bus instead (the hand
 moments reach it as a test-only physics input). The run writes a BLF log of the bus beside its results.
 
@@ -20,46 +23,34 @@ from __future__ import annotations
 import argparse
 import logging
 import math
-import os
 import signal
 import sys
+import tempfile
 import threading
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
+from contextlib import ExitStack
 from pathlib import Path
 from types import FrameType, TracebackType
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
+
+from wcfmi import demo, ergometer
+from wcfmi.cli.ssp import load_system
 from wcfmi.cli.view import add_run_arguments as add_view_arguments
+from wcfmi.cli.view import open_run_view
 from wcfmi.errors import WcfmiError
+from wcfmi.models.motor import MotorParams
+from wcfmi.pacing import RealTime
 from wcfmi.results import Result
+from wcfmi.simulation import DEMO_TURN, STOP_TIME, Plan, open_simulation, plan
+from wcfmi.ssp.vendor import is_can_drive
 
 if TYPE_CHECKING:
     from wcfmi.drive.client import DriveClient
     from wcfmi.drive.config import BusConfig
-    from wcfmi.master.system import Overrides
-    from wcfmi.models.motor import MotorParams
-    from wcfmi.ssp import System
-
-DEMO_STOP_TIME = 20.0
-"""Simulated time of ``wcfmi run`` without an SSP [s] (the demo of :mod:`wcfmi.demo`)."""
-
 DRIVE_LOG = "run.blf"
 """File name of the drive's BLF log, in the folder of ``--output`` (else ``out/``)."""
-
-STABLE_STEP = 5e-3
-"""Largest step [s] up to which the ergometer with the synthetic user's hand impedance renders within 0.9 % in
-both couplings (README, "The step and the coupling"; Jacobi passes 1.0 % at 10 ms)."""
-
-COUPLING_LIMITS = {"user.M_L": 100.0, "user.M_R": 100.0}
-"""Hand moments [N.m] no user reaches (the default's start-up pushes reach 45): past them a coupling diverges."""
-TRACKING_LIMIT = 0.02
-"""Tracking error [1] past which an ergometer run's coupling diverges: twice the worst sound figure measured (1.0 %,
-Jacobi at 10 ms), half the least of the explicit hand loop's (4 % at 1.25 ms; README, "The step and the coupling");
-judged once the wheel speed's RMS reaches 1 rad/s (a run past its start-up transient)."""
-
-RECORDER_MEMORY = 0.5
-"""Share of the machine's available memory the in-memory recording of a run may take."""
-
 
 class StopSignals:
     """SIGINT and SIGTERM set :attr:`event` (the run loop ends between two steps) instead of raising.
@@ -123,7 +114,7 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
                         help="an .ssp archive, SSP folder, .ssd file or bare .fmu (default: the ergometer demo, ssp/)")
     parser.add_argument("--variant", metavar="V", help="the SSD to run (default SystemStructure.ssd)")
     parser.add_argument("--stop-time", type=float, metavar="T", help="simulated time [s] (default: the "
-                        f"DefaultExperiment's stop time, else {DEMO_STOP_TIME:g})")
+                        f"DefaultExperiment's stop time, else {STOP_TIME:g})")
     parser.add_argument("--step", type=float, metavar="H", help="communication step [s] (default: the "
                         "DefaultExperiment's)")
     parser.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"), help="coupling (default: the "
@@ -172,22 +163,25 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run_system(args: argparse.Namespace, signals: StopSignals) -> int:
-    from wcfmi.cli.ssp import load_system
-    from wcfmi.master import Overrides
-    from wcfmi.master.system import REPO_SSP, fmu_system, read_parameter_set
-    from wcfmi.ssp.vendor import is_can_drive
+    """Build and load the system once, work out the run (:func:`wcfmi.simulation.plan`), run it with its plant."""
+    from wcfmi.checkout import REPO_SSP  # the build tooling: pythonfmu, only for a run
 
     path = Path(args.ssp) if args.ssp else REPO_SSP
-    overrides = Overrides([(comp, read_parameter_set(file)) for comp, file in args.parameter_set],
-                          dict(args.param))
-    system = fmu_system(path) if path.suffix.lower() == ".fmu" else load_system(path, args.variant,
-                                                                                   native=args.native)
-    plants = [c.name for c in system.elements if is_can_drive(c.annotations)]
-    if args.plant == "can" or (plants and args.plant != "fmu"):
-        return _run_on_drive(args, path, overrides, system, plants or ["plant"], signals)
-    if args.simulated_drive or args.can_interface or args.can_channel:
-        raise WcfmiError("--simulated-drive and --can-* need the drive as the plant (--plant can)")
-    return _run(args, path, overrides, signals)
+    # the demo's left turn for the repository's ssp/, until the system carries it (simulation.DEMO_TURN)
+    scenario = args.scenario or (DEMO_TURN if _in_repo(path, REPO_SSP) else None)
+    with ExitStack() as stack:
+        # an archive is unpacked once, into a folder that lives as long as the run
+        workdir = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="wcfmi-run-"))) if (
+            path.suffix.lower() == ".ssp") else None
+        system, twins = load_system(path, args.variant, native=args.native, workdir=workdir)
+        planned = plan(system, stop_time=args.stop_time, step=args.step, algorithm=args.algorithm,
+                       parameters=dict(args.param), parameter_sets=args.parameter_set)
+        plants = [c.name for c in system.elements if is_can_drive(c.annotations)]
+        if args.plant == "can" or (plants and args.plant != "fmu"):
+            return _run_on_drive(args, path, planned, twins, scenario, plants or ["plant"], signals)
+        if args.simulated_drive or args.can_interface or args.can_channel:
+            raise WcfmiError("--simulated-drive and --can-* need the drive as the plant (--plant can)")
+        return _run(args, path, planned, twins, scenario, signals)
 
 
 def check_flags(args: argparse.Namespace) -> None:
@@ -221,8 +215,6 @@ def check_writable(path: Path, flag: str) -> None:
 
     Tried, not predicted from permission bits: root passes every ``os.access`` check, and /proc refuses anyway.
     """
-    import tempfile
-
     if path.is_dir():
         raise WcfmiError(f"{flag} {path}: is a folder; give a file name in it")
     folder = path.parent
@@ -241,47 +233,49 @@ def check_writable(path: Path, flag: str) -> None:
         raise WcfmiError(f"{flag} {path}: cannot write there ({err.strerror}); choose another path") from err
 
 
-def _run_on_drive(args: argparse.Namespace, path: Path, overrides: Overrides, system: System, plants: list[str],
-                  signals: StopSignals) -> int:
+def _run_on_drive(args: argparse.Namespace, path: Path, planned: Plan, twins: Mapping[str, Path],
+                  scenario: str | None, plants: list[str], signals: StopSignals) -> int:
     """:func:`run` with the CAN drive (real, or simulated on a virtual bus) in place of the ``plants``."""
-    from contextlib import ExitStack
+    from wcfmi.drive.component import DriveComponent
 
-    from wcfmi.drive.client import BusConfig, DriveClient, SafetyConfig
-    from wcfmi.drive.component import DriveComponent, simulated_rig
-
+    system = planned.system
     if len(plants) != 1 or system.component(plants[0]) is None:
         raise WcfmiError(f"{system.variant}: the CAN drive takes the place of one component (the one annotated "
                          f"so, else 'plant'), not {plants}")
     name = plants[0]
-    experiment = system.default_experiment
-    h = args.step if args.step is not None else (experiment.step_size if experiment else None)
-    if h is None:
-        raise WcfmiError(f"{system.variant}: no step size in the DefaultExperiment; give one (--step)")
-    params = plant_params(system, overrides, name)
     log = (Path(args.output).parent if args.output else Path("out")) / DRIVE_LOG
     with ExitStack() as stack:
-        if args.simulated_drive:
-            if args.can_interface or args.can_channel:
-                raise WcfmiError("--simulated-drive starts its own virtual bus: leave out --can-interface/-channel")
-            config = stack.enter_context(simulated_rig(params))
-        elif args.can_interface and args.can_channel:
-            config = BusConfig(args.can_interface, args.can_channel, bitrate=args.bitrate)
-            _probe_bus(config)
-        else:
-            raise WcfmiError("the CAN drive needs --can-interface and --can-channel (or --simulated-drive)")
-        # the simulated drive shares this process (and its GIL) with the FMUs: deadlines relaxed as in
-        # tests/test_drive_swap.py; a real drive keeps the defaults
-        safety = (SafetyConfig(feedback_timeout=0.05, drive_heartbeat_timeout=0.3, master_heartbeat_timeout=0.3)
-                  if args.simulated_drive else SafetyConfig())
-        client = DriveClient(config, params=params, step=h, safety=safety, physics_input=args.simulated_drive,
-                             log_path=log)
+        client = drive_client(args, plant_params(planned.parameters, name), planned.step, log, stack)
         try:
-            return _run(args, path, overrides, signals, {name: DriveComponent(name, client)})
+            return _run(args, path, planned, twins, scenario, signals, {name: DriveComponent(name, client)})
         finally:  # a failed run too: what the drive did, and where its log is
             for line in drive_summary_lines(client):
                 print(line)
             if log.is_file():
                 print(f"CAN log: {log}")
+
+
+def drive_client(args: argparse.Namespace, params: MotorParams, step: float, log: Path,
+                 stack: ExitStack) -> DriveClient:
+    """The drive the run steps in the plant's place: its bus from the flags (a simulated rig kept in ``stack``)."""
+    from wcfmi.drive.client import BusConfig, DriveClient, SafetyConfig
+    from wcfmi.drive.component import simulated_rig
+
+    if args.simulated_drive:
+        if args.can_interface or args.can_channel:
+            raise WcfmiError("--simulated-drive starts its own virtual bus: leave out --can-interface/-channel")
+        config = stack.enter_context(simulated_rig(params))
+    elif args.can_interface and args.can_channel:
+        config = BusConfig(args.can_interface, args.can_channel, bitrate=args.bitrate)
+        _probe_bus(config)
+    else:
+        raise WcfmiError("the CAN drive needs --can-interface and --can-channel (or --simulated-drive)")
+    # the simulated drive shares this process (and its GIL) with the FMUs: deadlines relaxed as in
+    # tests/test_drive_swap.py; a real drive keeps the defaults
+    safety = (SafetyConfig(feedback_timeout=0.05, drive_heartbeat_timeout=0.3, master_heartbeat_timeout=0.3)
+              if args.simulated_drive else SafetyConfig())
+    return DriveClient(config, params=params, step=step, safety=safety, physics_input=args.simulated_drive,
+                       log_path=log)
 
 
 def _probe_bus(config: BusConfig) -> None:
@@ -298,60 +292,33 @@ def _probe_bus(config: BusConfig) -> None:
         can_logger.setLevel(level)
 
 
-def _run(args: argparse.Namespace, path: Path, overrides: Overrides, signals: StopSignals,
-         substitutes: dict[str, Any] | None = None) -> int:
-    """Open the system (``substitutes`` in place of FMUs), run it, print the summary; the exit code."""
-    from wcfmi.master import CouplingWatch, FileRecorder, RealTime, Recorder, Scenario, Table, open_system
-    from wcfmi.master.system import REPO_SSP
-
-    scenario = Table.read(args.scenario) if args.scenario else None
-    execution, system = open_system(path, args.variant, overrides=overrides, step=args.step, algorithm=args.algorithm,
-                                    in_process=args.in_process, native=args.native, substitutes=substitutes,
-                                    build_missing=False)  # load_system built them
-    with execution:
-        experiment = system.default_experiment
-        stop = args.stop_time if args.stop_time is not None else (
-            experiment.stop_time if experiment and experiment.stop_time else DEMO_STOP_TIME)
-        manipulators: list[Any] = []
-        applied = None
-        if scenario is not None:
-            manipulators.append(scenario)
-            applied = f"scenario: {args.scenario} ({', '.join(scenario.names())})"
-        elif _in_repo(path, REPO_SSP) and "steer" in getattr(execution.components.get("user"), "input_names", ()):
-            from wcfmi import ergometer  # the repository's ergometer, with or without its path: the same run
-
-            manipulators.append(Scenario(ergometer.turning_scenario(stop), ["user.steer"]))
-            applied = (f"scenario: the demo's left turn (user.steer 0.3 from {stop / 3:g} to {2 * stop / 3:g} s; "
-                       "--scenario FILE for another)")
-        _check_step(execution.step, system, overrides)
-        _check_memory(execution, stop, args.decimation)
-        recorder = Recorder(args.decimation)
-        watch = CouplingWatch(COUPLING_LIMITS, {(f"plant.omega_{s}", f"chair.omega_{s}"): TRACKING_LIMIT
-                                                for s in ("L", "R")}, floor=1.0)
-        observers: list[Any] = [recorder, watch]
-        if args.output:
-            observers.append(FileRecorder(args.output, decimation=args.decimation))
+def _run(args: argparse.Namespace, path: Path, planned: Plan, twins: Mapping[str, Path], scenario: str | None,
+         signals: StopSignals, substitutes: dict[str, Any] | None = None) -> int:
+    """Open the run (``substitutes`` in place of FMUs), say what runs, run it, print the summary; the exit code."""
+    system = planned.system
+    with open_simulation(planned, scenario=scenario, output=args.output, decimation=args.decimation,
+                         substitutes=substitutes, in_process=args.in_process, twins=twins) as simulation:
+        for warning in planned.warnings():
+            print(f"wcfmi: warning: {warning}", file=sys.stderr)
         pacer = RealTime(args.real_time) if args.real_time else None
+        observers: list[Any] = []
         view = None
         if args.view:  # wcfmi.cli.view: a stream observer, and the page's server that stops with the run
-            from wcfmi.cli.view import open_run_view
-
+            execution = simulation.execution
             stream, view = open_run_view(args, execution.names, execution.units, title=system.variant_name,
-                                         parameters=parameter_values(system, overrides), pacer=pacer,
+                                         parameters=planned.parameters, pacer=pacer,
                                          components=(substitutes or {}).values())
             observers.append(stream)
-        print(f"{system.variant_name}: {', '.join(execution.order)} ({execution.algorithm}, h = {execution.step:g} s, "
-              f"{stop:g} s)", flush=True)
-        if applied:  # `wcfmi run` and `wcfmi run ssp` differed silently here (issue 11)
-            print(applied, flush=True)
-        written = [p for p in _output_files(args.output) if not p.exists()]
+        print(f"{system.variant_name}: {', '.join(simulation.order)} ({planned.algorithm}, h = {planned.step:g} s, "
+              f"{planned.stop_time:g} s)", flush=True)
+        if simulation.scenario_note:  # `wcfmi run` and `wcfmi run ssp` differed silently here (issue 11)
+            hint = "; --scenario FILE for another" if scenario == DEMO_TURN else ""
+            print(simulation.scenario_note + hint, flush=True)
         try:
-            info = execution.run(stop, observers=observers, manipulators=manipulators, pacer=pacer,
-                                 progress=_progress_bar if args.progress else None, stop=signals.event)
+            outcome = simulation.run(observers=observers, pacer=pacer,
+                                     progress=_progress_bar if args.progress else None, stop=signals.event)
         except BaseException:
-            if execution.k == 0:  # the run could not start: leave no empty output behind
-                _remove(written)
-            elif args.output:
+            if simulation.execution.k > 0 and args.output:
                 print(f"results up to the failure: {args.output}", file=sys.stderr)
             raise
         finally:
@@ -361,27 +328,27 @@ def _run(args: argparse.Namespace, path: Path, overrides: Overrides, signals: St
                 view.close()
     if args.output:
         print(f"results: {args.output}")
-    result = recorder.result()
-    stopped = signals.signum is not None and info.steps < round((stop - execution.start_time) / execution.step)
+    info = outcome.info
+    stopped = signals.signum is not None and info.steps < planned.steps
     if stopped:
         where = f"; results in {args.output}" if args.output else ""
         print(f"stopped by {signals.name} at t = {info.end_time:.10g} s ({info.steps} steps){where}", file=sys.stderr)
     if info.ended_by is not None:
         print(f"{info.ended_by} ended the run at t = {info.end_time:.9g} s (fmi2Terminated)")
-    for line in summary_lines(result, info.wall_time):
+    for line in summary_lines(outcome.result, info.wall_time):
         print(line)
     if stopped:  # the user asked to stop: no plot of a run cut short
         return signals.exit_code
-    if pacer is not None:
-        stats = pacer.stats()
+    if outcome.pacing is not None:
+        stats = outcome.pacing
         print(f"real time x{args.real_time:g}: {stats.misses} overrun(s) of {info.steps} steps, "
               f"worst {stats.lateness_max * 1e3:.2f} ms late")
     if args.plot:
         from wcfmi.plot import RunMetadata, plot_run
 
-        metadata = RunMetadata.of(system, path, algorithm=execution.algorithm, step=execution.step, stop_time=stop,
-                                  extra_sets=args.parameter_set, values=args.param)
-        print(f"plot: {plot_run(result, args.plot, metadata)}")
+        metadata = RunMetadata.of(system, path, algorithm=planned.algorithm, step=planned.step,
+                                  stop_time=planned.stop_time, extra_sets=args.parameter_set, values=args.param)
+        print(f"plot: {plot_run(outcome.result, args.plot, metadata)}")
     return signals.exit_code if signals.signum is not None else 0
 
 
@@ -389,54 +356,6 @@ def _in_repo(path: Path, repo: Path) -> bool:
     """Whether ``path`` (an SSP folder or one of its .ssd files) is the repository's ``ssp/``."""
     folder = path.parent if path.suffix == ".ssd" else path
     return folder.resolve() == repo.resolve()
-
-
-def _check_step(step: float, system: System, overrides: Overrides) -> None:
-    """Warn (stderr) of a step past :data:`STABLE_STEP` where a component couples the hand by its impedance."""
-    if step <= STABLE_STEP:
-        return
-    coupled = [name for name, values in parameter_values(system, overrides).items()
-               if str(values.get("hand_impedance", "")).lower() in ("true", "1")]
-    if coupled:
-        print(f"wcfmi: warning: step {step * 1e3:g} ms is past the {STABLE_STEP * 1e3:g} ms up to which the hand "
-              f"impedance of {', '.join(coupled)} renders within 0.9 % (tracking error 1.0 % in Jacobi at 10 ms); "
-              "keep --step 0.001 (the compensator is tuned for it)", file=sys.stderr)
-
-
-def _check_memory(execution: Any, stop: float, decimation: int) -> None:
-    """Refuse a run whose recording would not fit in memory (e.g. --stop-time 1e12)."""
-    steps = round((stop - execution.start_time) / execution.step)
-    need = (steps // decimation + 1) * (len(execution.names) + 1) * 8
-    try:
-        free = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-    except (ValueError, OSError, AttributeError):  # no sysconf (Windows): assume 8 GB
-        free = 8 << 30
-    if need > RECORDER_MEMORY * free:
-        raise WcfmiError(f"--stop-time {stop:g} s: {steps:.3g} steps of {execution.step:g} s, whose recording would "
-                         f"take {need / 2**30:.3g} GB of the {free / 2**30:.3g} GB free; shorten --stop-time or "
-                         f"record every N-th step (--decimation N)")
-
-
-def _output_files(output: str | None) -> list[Path]:
-    """The files and folders a FileRecorder to ``output`` creates (results.CsvWriter, MatWriter)."""
-    if not output:
-        return []
-    from wcfmi.results import units_path
-
-    path = Path(output)
-    if path.suffix.lower() == ".csv":
-        return [path, units_path(path)]
-    return [path, path.with_name(path.name + ".spool")]
-
-
-def _remove(paths: list[Path]) -> None:
-    import shutil
-
-    for path in paths:
-        if path.is_dir():
-            shutil.rmtree(path, ignore_errors=True)
-        else:
-            path.unlink(missing_ok=True)
 
 
 def _progress_bar(k: int, steps: int) -> None:
@@ -447,8 +366,6 @@ def _progress_bar(k: int, steps: int) -> None:
 
 def drive_summary_lines(client: DriveClient) -> Iterator[str]:
     """The drive's part of the run summary: cycles, feedback-deadline misses and lockstep round trips."""
-    import numpy as np
-
     samples = client.samples()
     trip = samples["round_trip"][samples["missed"] == 0] * 1e3
     yield (f"drive: {len(samples)} CAN cycles, {client.misses} feedback deadline miss(es) "
@@ -460,8 +377,6 @@ def drive_summary_lines(client: DriveClient) -> Iterator[str]:
 
 def summary_lines(result: Result, wall_time: float) -> Iterator[str]:
     """The demo's summary (:func:`wcfmi.demo.summary_lines`) for the ergometer; distance and speed otherwise."""
-    from wcfmi import demo, ergometer
-
     names = set(result.names)
     if len(result) < 2:  # --stop-time 0 (or a stop before the first step): nothing to sum up
         yield f"initial point only (t = {float(result['time'][0]):g} s): no step run"
@@ -474,8 +389,6 @@ def summary_lines(result: Result, wall_time: float) -> Iterator[str]:
             return
         except WcfmiError as err:  # e.g. no complete push in a very short run
             logging.getLogger(__name__).info("no full summary: %s", err)
-    import numpy as np
-
     t = result["time"]
     stop = float(t[-1] - t[0])
     if {"chair.x", "chair.y"} <= names and stop > 0:
@@ -484,23 +397,10 @@ def summary_lines(result: Result, wall_time: float) -> Iterator[str]:
     yield f"run time {wall_time:.2f} s, {stop / wall_time if wall_time > 0 else float('inf'):.1f}x real time"
 
 
-def parameter_values(system: System, overrides: Overrides) -> dict[str, dict[str, Any]]:
-    """Every component's parameter values from the package's and the given ones, sets resolved as open_system does."""
-    from wcfmi.master.system import Overrides, _parameter_names, component_parameters, resolve_set_component
-
-    if overrides.sets:
-        names = {c.name: _parameter_names(system.source_path(c)) for c in system.elements}
-        overrides = Overrides([(resolve_set_component(system, s, comp, names), s) for comp, s in overrides.sets],
-                              overrides.values)
-    return component_parameters(system, overrides)
-
-
-def plant_params(system: System, overrides: Overrides, name: str) -> MotorParams:
-    """The :class:`~wcfmi.models.motor.MotorParams` of component ``name`` from the package's and given values."""
-    from wcfmi.models.motor import MotorParams
-
+def plant_params(parameters: Mapping[str, Mapping[str, Any]], name: str) -> MotorParams:
+    """The :class:`~wcfmi.models.motor.MotorParams` of component ``name`` from the run's parameter values."""
     defaults = MotorParams()
-    values = parameter_values(system, overrides)[name]
+    values = parameters[name]
     try:
         params: MotorParams = defaults.replace(**{k: type(getattr(defaults, k))(v) for k, v in values.items()})
     except (AttributeError, TypeError, ValueError) as err:

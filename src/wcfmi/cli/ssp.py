@@ -19,26 +19,20 @@ if TYPE_CHECKING:
     from wcfmi.ssp import System
 
 
-def load_system(path: Path, variant: str | None, *, native: bool = False) -> System:
-    """The variant as :func:`~wcfmi.master.system.open_system` will read it (its FMUs built first).
+def load_system(path: Path, variant: str | None, *, native: bool = False,
+                workdir: Path | None = None) -> tuple[System, dict[str, Path]]:
+    """The variant, loaded once, its FMUs built first (:func:`wcfmi.checkout.prepare`); and its native twins.
 
-    ``native``: the native twins of its FMUs built too, where the FMUs are in a folder (an archive's are built by
-    the run itself).
+    ``native``: the twins of its wcfmi FMUs are built too; an archive is unpacked into ``workdir``.
     """
-    from wcfmi.master.system import ensure_fmus, native_folder, native_twins
-    from wcfmi.ssp import load
+    from wcfmi.checkout import prepare
 
     start = time.perf_counter()
-    built = ensure_fmus(path, variant, progress=fmu.print_build_progress)
-    system = _load_archive(path, variant) if path.suffix == ".ssp" else load(path, variant)
-    folder = native_folder(system) if native and path.suffix != ".ssp" else None
-    if folder is not None:
-        before = {p.name for p in folder.glob("*.fmu")}
-        built += [p for p in native_twins(system, folder, fmu.print_build_progress).values() if p.name not in before]
+    system, twins, built = prepare(path, variant, native=native, workdir=workdir, progress=fmu.print_build_progress)
     if built:  # the first run (or one after a model edit) builds the FMUs: say so, with the time it took
         print(f"FMUs built into {built[0].parent} in {time.perf_counter() - start:.1f} s (later runs reuse them)",
               file=sys.stderr)
-    return system
+    return system, twins
 
 
 def validate(args: argparse.Namespace) -> int:

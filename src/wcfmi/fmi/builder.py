@@ -45,14 +45,11 @@ from xml.etree.ElementTree import tostring
 import pythonfmu
 from pythonfmu import Fmi2Slave
 
-import wcfmi
 from wcfmi import __version__
 from wcfmi.errors import WcfmiError
+from wcfmi.fmi.embedding import PACKAGE_ROOT, rewrite_imports
 
 logger = logging.getLogger(__name__)
-
-PACKAGE_ROOT = Path(wcfmi.__file__).parent
-"""The wcfmi package whose runtime part is copied into every FMU."""
 
 FMU_SCRIPTS = Path(__file__).resolve().parents[3] / "fmus"
 """The thin FMU scripts of a source checkout (``fmus/`` beside ``src/``)."""
@@ -125,12 +122,6 @@ class Vendored:
             target.parent.mkdir(parents=True, exist_ok=True)
             target.write_bytes(text.encode("utf-8"))  # the bytes as read: a data file keeps its line ends
         return folder / self.name
-
-
-def rewrite_imports(source: str, package: str, origin: str = "wcfmi") -> str:
-    """``from <origin>.x import y`` / ``import <origin>.x`` statements of ``source`` retargeted to ``package``."""
-    pattern = rf"^(?P<indent>[ \t]*)(?P<kw>from|import)[ \t]+{re.escape(origin)}(?=[\s.]|$)"
-    return re.sub(pattern, lambda m: f"{m['indent']}{m['kw']} {package}", source, flags=re.MULTILINE)
 
 
 PACKAGE_FINDER = "from wcfmi.fmi.slave import refresh_package_paths; refresh_package_paths()  # by wcfmi build\n"

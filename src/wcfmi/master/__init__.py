@@ -17,7 +17,8 @@ from wcfmi.master.execution import ALGORITHMS, Execution, RunInfo
 from wcfmi.master.manipulators import Fault, Manipulator, Scenario, Table
 from wcfmi.master.observers import CouplingWatch, FileRecorder, Observer, Recorder, Stream
 from wcfmi.master.ordering import delayed, dependency_order
-from wcfmi.master.system import Overrides, ensure_fmus, open_system, read_parameter_set
+from wcfmi.master.parameters import Overrides, read_parameter_set
+from wcfmi.master.system import open_execution, open_system
 from wcfmi.pacing import AsFastAsPossible, Pacer, RealTime
 
 __all__ = [
@@ -45,8 +46,8 @@ __all__ = [
     "Table",
     "delayed",
     "dependency_order",
-    "ensure_fmus",
     "is_stateful",
+    "open_execution",
     "open_system",
     "read_parameter_set",
 ]

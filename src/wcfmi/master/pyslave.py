@@ -221,7 +221,7 @@ def _on_installed_wcfmi(resources: Path, module_name: str) -> ModuleType | None:
     ``tests/test_compiled.py``), instead of the pure copy. Anything else (another version, an edited checkout,
     a foreign FMU) returns None and runs the FMU's own files.
     """
-    from wcfmi.fmi.builder import PACKAGE_ROOT, rewrite_imports
+    from wcfmi.fmi.embedding import PACKAGE_ROOT, rewrite_imports  # wcfmi.fmi imports pythonfmu: in-process only
 
     packages = [p for p in resources.glob("wcfmi_*") if p.is_dir()]
     script = resources / f"{module_name}.py"

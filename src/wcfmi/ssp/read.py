@@ -347,3 +347,13 @@ def _annotation(element: etree._Element) -> Annotation:
     content.tail = None
     etree.cleanup_namespaces(content)
     return Annotation(element.get("type", ""), etree.tostring(content, encoding="unicode"), line=element.sourceline)
+
+
+def parameter_set_of(package: Package, name: str) -> tuple[ParameterSet | None, list[Problem]]:
+    """The parameter set of the ``.ssv`` file ``name`` of ``package`` and its problems (None and why if unreadable)."""
+    root, problems = read_document(package, name)
+    if root is None:
+        return None, problems
+    reader = _Reader(None, package.file_name(name))
+    found = reader.parameter_set(root)
+    return found, reader.problems
