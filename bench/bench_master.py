@@ -127,7 +127,7 @@ def plain_fmpy(seconds: float) -> float:
         outputs = [v for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
         info[c.name] = (inputs, [v.valueReference for v in inputs], outputs, [v.valueReference for v in outputs])
     values = {(n, v.name): 0.0 for n, (_, _, outs, _) in info.items() for v in outs}
-    sources = {(dst, inp): (src, out) for dst, inp, src, out in ergometer.CONNECTIONS}
+    sources = {(dst, inp): (src, out) for src, out, dst, inp in ergometer.CONNECTIONS}
     n = round(seconds / H)
     started = time.perf_counter()
     for k in range(n):

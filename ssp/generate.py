@@ -181,7 +181,7 @@ def ergometer_system(fmus: dict[str, FmuInterface], found: dict[str, ParameterSe
         component("compensator", fmus),
         component("plant", fmus),
     )
-    connections = tuple(Connection(src, out, dst, inp) for dst, inp, src, out in ergometer.CONNECTIONS)
+    connections = tuple(Connection(src, out, dst, inp) for src, out, dst, inp in ergometer.CONNECTIONS)
     return System("ergometer", elements=elements, connections=connections,
                   description="Haptic wheelchair ergometer (Chénier, Bigras & Aissaoui): user, biofeedback, "
                               "virtual WSC chair, caster estimator, compensator and simulated motor plant",
@@ -210,7 +210,7 @@ def overground_system(fmus: dict[str, FmuInterface], found: dict[str, ParameterS
     )
     # The ergometer's wiring without its compensator and plant: the user and the biofeedback feel the chair's wheels.
     connections = tuple(Connection("chair" if src == "plant" else src, out, dst, inp)
-                        for dst, inp, src, out in ergometer.CONNECTIONS if dst not in ("compensator", "plant"))
+                        for src, out, dst, inp in ergometer.CONNECTIONS if dst not in ("compensator", "plant"))
     return System("overground", elements=elements, connections=connections, variant="Overground.ssd",
                   description="The user pushing the virtual chair overground (no ergometer): the user reads "
                               "the chair's wheels",

@@ -54,8 +54,8 @@ def test_the_plant_applies_the_hand_so_jacobi_renders_as_gauss_seidel(demo_run):
     assert max(errors(jacobi)) < 0.009
     assert np.std(np.diff(jacobi.result["user.M_L"])) < 1.5 * np.std(np.diff(demo_run.result["user.M_L"]))
     assert jacobi.result["chair.x"][-1] == pytest.approx(demo_run.result["chair.x"][-1], rel=0.01)
-    explicit = [c for c in ergometer.CONNECTIONS if c[0] == "plant" and c[2] == "user"]
-    assert sorted(c[3] for c in explicit) == ["B_h_L", "B_h_R", "I_h_L", "I_h_R", "K_h_L", "K_h_R", "M_free_L",
+    explicit = [c for c in ergometer.CONNECTIONS if c[0] == "user" and c[2] == "plant"]
+    assert sorted(c[1] for c in explicit) == ["B_h_L", "B_h_R", "I_h_L", "I_h_R", "K_h_L", "K_h_R", "M_free_L",
                                               "M_free_R"]
 
 

@@ -20,6 +20,7 @@ needs("lxml")
 from wcfmi import ergometer  # noqa: E402
 from wcfmi.errors import SspError  # noqa: E402
 from wcfmi.master import (  # noqa: E402
+    Component,
     Execution,
     Fault,
     FileRecorder,
@@ -214,14 +215,16 @@ def test_nan_injected_at_5_s_stops_naming_component_variable_time_and_status(ssp
     assert np.all(np.isfinite(result["time"]))
 
 
-class Failing:
+class Failing(Component):
     """A component (not an FMU) that fails with status Error at t = 5 s: the interface of wcfmi.master.component."""
 
     name = "failing"
     input_names = ("u",)
     input_units = ("1",)
+    input_types = ("Real",)
     output_names = ("y",)
     output_units = ("1",)
+    output_types = ("Real",)
 
     def __init__(self) -> None:
         self.inputs = np.zeros(1)

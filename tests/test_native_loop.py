@@ -77,7 +77,9 @@ def test_the_c_loop_equals_the_python_loop_bit_for_bit(native_ssp: Path, tmp_pat
 
 
 class Steer:
-    """A manipulator that does not say its values depend only on the step and its time (no ``ahead``)."""
+    """A manipulator that does not say its values depend only on the step and its time (``ahead`` false)."""
+
+    ahead = False
 
     def names(self) -> list[str]:
         return ["user.steer"]
@@ -101,7 +103,7 @@ def test_what_needs_python_between_steps_steps_in_python(native_ssp: Path, ssp_d
     """A manipulator of more than time, a pacer that waits, an observer called between steps, a Python FMU:
     the per-step loop."""
     per_step = Recorder()
-    per_step.per_step = True  # type: ignore[attr-defined]
+    per_step.per_step = True
     cases: list[dict[str, Any]] = [{"manipulators": [Steer()]}, {"pacer": RealTime(100.0)},
                                    {"observers": (per_step,)}]
     for case in cases:

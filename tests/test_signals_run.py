@@ -51,6 +51,8 @@ def test_a_stop_event_ends_the_run_between_two_steps_with_the_point_reached_reco
     stop = threading.Event()
 
     class SetAt:
+        ahead = False  # asked at each step, as it comes
+
         def names(self) -> tuple[str, ...]:
             return ()
 

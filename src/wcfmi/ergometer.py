@@ -14,13 +14,13 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from itertools import chain
 from typing import Any, Protocol
 
-import numpy as np
-
 from wcfmi.errors import DefinitionError, InputError
-from wcfmi.master.observers import CouplingWatch
+from wcfmi.master.component import ModelComponent
+from wcfmi.master.execution import ALGORITHMS, Execution
+from wcfmi.master.manipulators import Scenario as MasterScenario
+from wcfmi.master.observers import CouplingWatch, Recorder
 from wcfmi.models.base import Signal
 from wcfmi.models.biofeedback import Biofeedback, BiofeedbackParams
 from wcfmi.models.caster import CasterEstimator, CasterParams
@@ -48,9 +48,8 @@ TRACKING_LIMIT = 0.02
 Jacobi at 10 ms), half the least of the explicit hand loop's (4 % at 1.25 ms; README, "The step and the coupling");
 judged once the wheel speed's RMS reaches 1 rad/s (a run past its start-up transient)."""
 
-# Connections: (destination component, input) <- (source component, output), with the side as a suffix.
 CONNECTIONS: tuple[tuple[str, str, str, str], ...] = tuple(
-    (dst, f"{di}_{s}", src, f"{so}_{s}") for s in SIDES for dst, di, src, so in (
+    (src, f"{so}_{s}", dst, f"{di}_{s}") for s in SIDES for dst, di, src, so in (
         ("user", "theta", "plant", "theta"), ("user", "omega", "plant", "omega"),
         ("biofeedback", "Mz", "user", "M"), ("biofeedback", "Fx", "user", "Fx"),
         ("biofeedback", "Fy", "user", "Fy"), ("biofeedback", "Fz", "user", "Fz"),
@@ -63,6 +62,7 @@ CONNECTIONS: tuple[tuple[str, str, str, str], ...] = tuple(
         ("plant", "M", "user", "M_free"), ("plant", "K_h", "user", "K_h"), ("plant", "B_h", "user", "B_h"),
         ("plant", "I_h", "user", "I_h"),
     ))
+"""(source, output, destination, input), as everywhere in the master; written above as destination <- source."""
 
 
 class Stepper(Protocol):
@@ -177,38 +177,19 @@ class Run:
 
 def run(setup: ErgometerSetup | None = None, *, stop_time: float = 20.0, step: float = 1e-3,
         scenario: Scenario | None = None, algorithm: str = "gauss-seidel") -> Run:
-    """Simulate the ergometer for ``stop_time`` [s] at ``step`` [s] and record every output at every step."""
-    if algorithm not in ("gauss-seidel", "jacobi"):
+    """Simulate the ergometer for ``stop_time`` [s] at ``step`` [s] and record every output at every step.
+
+    The models stepped in-process (:class:`~wcfmi.master.component.ModelComponent`) by the master's execution in
+    :data:`ORDER`, ``scenario`` setting inputs from outside.
+    """
+    if algorithm not in ALGORITHMS:
         raise InputError(f"algorithm = {algorithm!r}: must be gauss-seidel or jacobi")
     models = (setup or ErgometerSetup()).models()
-    scenario = scenario or (lambda t: {})
-    states = {name: m.initial_state() for name, m in models.items()}
-    outputs = {name: m.outputs(states[name]) for name, m in models.items()}
-    # Per component: its default inputs and (input index, source, output index) for each connection.
-    plans = {name: (list(m.Inputs()), [(m.Inputs._fields.index(inp), src, models[src].Outputs._fields.index(out))
-                                       for dst, inp, src, out in CONNECTIONS if dst == name])
-             for name, m in models.items()}
-    names = [f"{c}.{s.name}" for c in ORDER for s in models[c].OUTPUTS]
-    units = [s.unit for c in ORDER for s in models[c].OUTPUTS]
-    n = round(stop_time / step)
-    rows = np.empty((n + 1, len(names)))
+    components = [ModelComponent(name, models[name]) for name in ORDER]
+    inputs = [f"{c.name}.{i}" for c in components for i in c.input_names]
+    recorder = Recorder()
     started = time.perf_counter()
-    for k in range(n + 1):
-        rows[k] = list(chain.from_iterable(outputs[c] for c in ORDER))
-        if k == n:
-            break
-        overrides = scenario(k * step)
-        seen = outputs if algorithm == "gauss-seidel" else dict(outputs)
-        for name in ORDER:
-            model = models[name]
-            defaults, plan = plans[name]
-            values = defaults.copy()
-            for i, src, j in plan:
-                values[i] = seen[src][j]
-            for key, value in overrides.items():
-                comp, _, inp = key.partition(".")
-                if comp == name:
-                    values[model.Inputs._fields.index(inp)] = value
-            states[name], outputs[name] = model.step(states[name], tuple(values), step, k * step)
-    wall = time.perf_counter() - started
-    return Run(Result.from_rows(np.arange(n + 1) * step, names, rows, units), wall)
+    with Execution(components, CONNECTIONS, step=step, algorithm=algorithm, order=ORDER) as execution:
+        execution.run(stop_time, observers=[recorder],
+                      manipulators=[MasterScenario(scenario, inputs)] if scenario is not None else [])
+    return Run(recorder.result(), time.perf_counter() - started)

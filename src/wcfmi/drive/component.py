@@ -48,6 +48,7 @@ class DriveComponent:
         self.input_units = tuple(s.unit for s in DrivePlant.INPUTS)
         self.output_names = tuple(s.name for s in DrivePlant.OUTPUTS)
         self.output_units = tuple(s.unit for s in DrivePlant.OUTPUTS)
+        self.input_types, self.output_types = ("Real",) * len(self.input_names), ("Real",) * len(self.output_names)
         self.inputs: NDArray[np.float64] = np.zeros(len(self.input_names))
         self.outputs: NDArray[np.float64] = np.zeros(len(self.output_names))
 
@@ -68,6 +69,10 @@ class DriveComponent:
             self.outputs[:] = self.client.step(self.inputs.tolist(), step)
         except DriveError as err:
             raise StepError(self.name, None, time, "Error", str(err)) from err
+
+    def native_unit(self, offset: int) -> None:
+        """None: the drive is stepped from Python (the master's component interface)."""
+        return None
 
     def live_status(self) -> dict[str, str | int]:
         """The supervisor's view for the live view: each axis' CiA 402 state, deadline misses, clamped commands."""

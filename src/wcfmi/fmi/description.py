@@ -115,13 +115,6 @@ def unit_definitions(units: Iterable[str]) -> Element:
     return root
 
 
-def item_value(var: Variable, item: str) -> int:
-    """The value of the item named ``item`` of an Enumeration variable (1 for its first item)."""
-    if item not in var.items:
-        raise FmuError(f"{var.name} = {item!r}: must be one of {', '.join(var.items)}")
-    return var.items.index(item) + 1
-
-
 def item_name(var: Variable, value: int, where: str) -> str:
     """The name of the item of value ``value`` of an Enumeration variable (``where`` names it in an error).
 

@@ -10,7 +10,7 @@ which. It needs, and only needs:
     The instance name (``plant``), used in results (``plant.omega_L``), logs and error messages.
 ``input_names``, ``input_units``, ``output_names``, ``output_units``
     Tuples in a fixed order. Units as in :mod:`wcfmi.units`.
-``input_types``, ``output_types`` (optional: all ``Real`` without them)
+``input_types``, ``output_types``
     The FMI 2.0 type of each (:data:`TYPES`). Every type travels as a float: Integer and Enumeration as
     their integer values, Boolean as 0.0/1.0, String as its code in :data:`STRINGS`.
 ``inputs``, ``outputs``
@@ -30,6 +30,10 @@ which. It needs, and only needs:
     ``t0 + k * step`` from an integer counter.
 ``close()``
     Release everything; idempotent; safe after a failure. (A hardware adapter first makes the hardware safe.)
+
+``native_unit(offset)``
+    What the master's C loop needs to step the component there (:class:`NativeUnit`), or ``None``: it is
+    stepped from Python (all but native FMUs; :meth:`Component.native_unit` says so by default).
 
 Optional: ``save_state() -> object`` and ``restore_state(state)`` (:class:`Stateful`), for masters that
 retry or iterate a step. :func:`is_stateful` tells whether a component has them.
@@ -53,14 +57,15 @@ import re
 import shutil
 import tempfile
 import weakref
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
 
-from wcfmi.errors import MasterError, StepError, Terminated
+from wcfmi.errors import InputError, MasterError, StepError, Terminated
 from wcfmi.results import STRINGS
 
 Value = float | int | bool | str
@@ -74,7 +79,8 @@ _BY_ENVIRONMENT: weakref.WeakValueDictionary[int, FmuComponent] = weakref.WeakVa
 (the last registered), so each message is routed to its instance by the environment the FMU passes back."""
 _ENVIRONMENTS = itertools.count(1)
 
-_LEVELS = {0: logging.DEBUG, 1: logging.WARNING, 2: logging.WARNING, 3: logging.ERROR, 4: logging.CRITICAL}
+LOG_LEVELS = {0: logging.DEBUG, 1: logging.WARNING, 2: logging.WARNING, 3: logging.ERROR, 4: logging.CRITICAL}
+"""The ``logging`` level of an FMU message by its FMI status."""
 _DOUBLE_P = ctypes.POINTER(ctypes.c_double)
 _FMI2_LAST_SUCCESSFUL_TIME, _FMI2_TERMINATED = 2, 3  # fmi2StatusKind
 
@@ -87,14 +93,26 @@ def nonfinite(names: tuple[str, ...], values: object) -> str | None:
     return None
 
 
+@dataclass(frozen=True)
+class NativeUnit:
+    """What :class:`wcfmi.native.loop.Block` needs to step one FMU in C, and what a failed call there means."""
+
+    calls: dict[str, Any]
+    """The instance, its ``fmi2*`` functions, its inputs and value references, where its outputs go in ``y``."""
+    failure: Callable[[float, int, str], StepError | Terminated]
+    """``(time, status, function)`` of the failed call -> the error to raise, or the end of the run."""
+
+
 class Component(Protocol):
     """What the master steps (module docstring): set inputs, step, get outputs, close."""
 
     name: str
     input_names: tuple[str, ...]
     input_units: tuple[str, ...]
+    input_types: tuple[str, ...]
     output_names: tuple[str, ...]
     output_units: tuple[str, ...]
+    output_types: tuple[str, ...]
     inputs: NDArray[np.float64]
     outputs: NDArray[np.float64]
 
@@ -109,6 +127,10 @@ class Component(Protocol):
 
     def close(self) -> None:
         """Release everything (idempotent)."""
+
+    def native_unit(self, offset: int) -> NativeUnit | None:
+        """How the C loop steps this component with its outputs at ``offset`` in ``y``; None: from Python."""
+        return None
 
 
 @runtime_checkable
@@ -187,7 +209,36 @@ class _Group:
         return groups
 
 
-class FmuComponent:
+class Described(Component):
+    """A component whose interface a model description declares: its variables, inputs and outputs.
+
+    The inputs and outputs in the description's order, with their units and FMI types, and the variable an FMU's
+    message is about: :class:`FmuComponent` and the in-process :class:`~wcfmi.master.pyslave.PythonSlaveComponent`.
+    """
+
+    def __init__(self, name: str, md: Any) -> None:
+        self.name = name
+        self.logger = logging.getLogger(f"wcfmi.master.fmu.{name}")
+        self.last_message = ""
+        self.variables: dict[str, Any] = {v.name: v for v in md.modelVariables}
+        self.input_variables = [v for v in md.modelVariables if v.causality == "input"]
+        self.output_variables = [v for v in md.modelVariables if v.causality == "output"]
+        self.input_names = tuple(str(v.name) for v in self.input_variables)
+        self.input_units = tuple(_unit(v) for v in self.input_variables)
+        self.input_types = tuple(str(v.type) for v in self.input_variables)
+        self.output_names = tuple(str(v.name) for v in self.output_variables)
+        self.output_units = tuple(_unit(v) for v in self.output_variables)
+        self.output_types = tuple(str(v.type) for v in self.output_variables)
+
+    def _named_variable(self) -> str | None:
+        """The first of this FMU's variable names that its last message mentions (as a whole word)."""
+        for name in (*self.input_names, *self.output_names, *self.variables):  # wcfmi FMUs write Params.name
+            if re.search(rf"((?<![\w.])|Params\.){re.escape(name)}(?![\w])", self.last_message):
+                return str(name)
+        return None
+
+
+class FmuComponent(Described):
     """An FMI 2.0 co-simulation FMU instance through fmpy, stepped with raw ctypes calls on prepared arrays.
 
     Every input and output of every FMI 2.0 type is in :attr:`inputs` and :attr:`outputs` (their types in
@@ -229,25 +280,14 @@ class FmuComponent:
         from fmpy.fmi2 import FMU2Slave
 
         origin = fmu if origin is None else origin
-
-        self.name = name
-        self.logger = logging.getLogger(f"wcfmi.master.fmu.{name}")
-        self.last_message = ""
         self._state = "closed"
         folder, self._tmp = extract_fmu(fmu, name, workdir)
         md: Any = read_model_description(str(folder / "modelDescription.xml"))
         if md.coSimulation is None:
             raise MasterError(f"component {name!r}: {origin} has no co-simulation interface")
+        super().__init__(name, md)
         self.model_description = md
-        self.variables: dict[str, Any] = {v.name: v for v in md.modelVariables}
-        inputs = [v for v in md.modelVariables if v.causality == "input"]
-        outputs = [v for v in md.modelVariables if v.causality == "output"]
-        self.input_names = tuple(v.name for v in inputs)
-        self.input_units = tuple(_unit(v) for v in inputs)
-        self.input_types = tuple(str(v.type) for v in inputs)
-        self.output_names = tuple(v.name for v in outputs)
-        self.output_units = tuple(_unit(v) for v in outputs)
-        self.output_types = tuple(str(v.type) for v in outputs)
+        inputs, outputs = self.input_variables, self.output_variables
         self._in_groups = _Group.split(inputs)
         self._out_groups = _Group.split(outputs)
         # the common case, Reals only (or Reals first): set and read straight from and into the arrays
@@ -270,7 +310,6 @@ class FmuComponent:
             detail = f": {self.last_message}" if self.last_message else " (a GUID or platform the binary refuses?)"
             raise MasterError(f"component {name!r}: {origin}: fmi2Instantiate failed{detail}") from err
         self._state = "instantiated"
-        _INSTANCES[name] = self
         self._c = self._fmu.component
         # pythonfmu's binary answers fmi2Terminated = true after every refused step, whatever its slave meant
         # (measured): its answer tells nothing, so its Discard stays a failure, as in PythonSlaveComponent
@@ -363,7 +402,7 @@ class FmuComponent:
             return self._terminate(time)
         return self._error(time, status, function)
 
-    def native_unit(self, offset: int) -> dict[str, Any] | None:
+    def native_unit(self, offset: int) -> NativeUnit | None:
         """What :class:`wcfmi.native.loop.Block` needs to step this FMU in C, or ``None``.
 
         ``offset``: where its outputs start in the master's vector. ``None`` if it must be stepped from Python: a
@@ -375,12 +414,13 @@ class FmuComponent:
             return None
         groups = {g.kind: g for g in self._out_groups}
         real, boolean = groups.get("Real"), groups.get("Boolean")
-        return {"instance": self._c, "set_real": self._set_real, "do_step": self._do_step, "get_real": self._get_real,
-                "get_boolean": self._f["fmi2GetBoolean"], "inputs": self._inputs, "in_vr": list(self._in_vr),
-                "real_vr": list(real.vr) if real else [],
-                "real_at": [offset + int(i) for i in real.positions] if real else [],
-                "bool_vr": list(boolean.vr) if boolean else [],
-                "bool_at": [offset + int(i) for i in boolean.positions] if boolean else []}
+        return NativeUnit({
+            "instance": self._c, "set_real": self._set_real, "do_step": self._do_step, "get_real": self._get_real,
+            "get_boolean": self._f["fmi2GetBoolean"], "inputs": self._inputs, "in_vr": list(self._in_vr),
+            "real_vr": list(real.vr) if real else [],
+            "real_at": [offset + int(i) for i in real.positions] if real else [],
+            "bool_vr": list(boolean.vr) if boolean else [],
+            "bool_at": [offset + int(i) for i in boolean.positions] if boolean else []}, self.step_failure)
 
     def close(self) -> None:
         """Terminate (if initialized) and free the instance (unless Fatal), remove its temporary folder (idempotent).
@@ -388,8 +428,6 @@ class FmuComponent:
         Only calls that the standard allows in the instance's state are made (class docstring).
         """
         state, self._state = self._state, "closed"
-        if _INSTANCES.get(self.name) is self:
-            del _INSTANCES[self.name]
         if state == "initialized":
             try:
                 self._fmu.terminate()
@@ -506,13 +544,6 @@ class FmuComponent:
         return StepError(self.name, variable or self._named_variable(), time, STATUS_NAMES.get(status, str(status)),
                          f"{function}: {self.last_message}" if self.last_message else function)
 
-    def _named_variable(self) -> str | None:
-        """The first of this FMU's variable names that its last message mentions (as a whole word)."""
-        for name in (*self.input_names, *self.output_names, *self.variables):  # wcfmi FMUs write Params.name
-            if re.search(rf"((?<![\w.])|Params\.){re.escape(name)}(?![\w])", self.last_message):
-                return str(name)
-        return None
-
     def _make_callbacks(self) -> Any:
         from fmpy import calloc, free
         from fmpy.fmi2 import (
@@ -524,13 +555,12 @@ class FmuComponent:
         from fmpy.logging import addLoggerProxy
 
         def log(env: object, instance: bytes, status: int, category: bytes, message: bytes) -> None:
-            # fmpy's logger proxy keeps one callback for the process (the last one given): route by instance name
-            target = _INSTANCES.get((instance or b"").decode("utf-8", "replace"), self)
+            # fmpy's logger proxy keeps one callback for the process (the last one given): route by environment
             text = message.decode("utf-8", "replace")
             target = _BY_ENVIRONMENT.get(env, self) if isinstance(env, int) else self
             if status >= 2:
                 target.last_message = text
-            target.logger.log(_LEVELS.get(status, logging.ERROR), "%s", text)
+            target.logger.log(LOG_LEVELS.get(status, logging.ERROR), "%s", text)
 
         environment = next(_ENVIRONMENTS)
         _BY_ENVIRONMENT[environment] = self
@@ -541,10 +571,6 @@ class FmuComponent:
         callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         addLoggerProxy(ctypes.byref(callbacks))
         return callbacks
-
-
-_INSTANCES: dict[str, FmuComponent] = {}
-"""The open FMU instances by instance name, to which FMU messages are routed (FmuComponent._make_callbacks)."""
 
 
 def _hot_functions(dll: Any, *, python: bool) -> dict[str, Any]:
@@ -579,7 +605,7 @@ def _checked(array: NDArray[np.float64], size: int, name: str, what: str) -> NDA
     return array
 
 
-class ModelComponent:
+class ModelComponent(Component):
     """A wcfmi model (:class:`wcfmi.models.base.Model`) stepped in-process as a component, without any FMI.
 
     Useful to replace one FMU of a system by its model (or by a variant of it) in tests and studies; the
@@ -609,6 +635,7 @@ class ModelComponent:
         self.input_units = tuple(s.unit for s in model.INPUTS)
         self.output_names = tuple(s.name for s in model.OUTPUTS)
         self.output_units = tuple(s.unit for s in model.OUTPUTS)
+        self.input_types, self.output_types = ("Real",) * len(self.input_names), ("Real",) * len(self.output_names)
         self.inputs = np.array(tuple(model.Inputs()), dtype=np.float64)
         self.outputs = np.zeros(len(self.output_names))
         self._start = state
@@ -624,8 +651,6 @@ class ModelComponent:
 
     def do_step(self, time: float, step: float) -> None:
         """One model step; a refused step (:class:`wcfmi.errors.InputError`) is a Discard."""
-        from wcfmi.errors import InputError
-
         try:
             self._state, outputs = self.model.step(self._state, tuple(self.inputs.tolist()), step, time)
         except InputError as err:

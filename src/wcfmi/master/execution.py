@@ -31,21 +31,19 @@ import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
 from wcfmi.errors import MasterError, StepError, Terminated
+from wcfmi.master.algorithms import Algorithm, GaussSeidel, Jacobi, NativeBlock, Override
 from wcfmi.master.component import Component, nonfinite
 from wcfmi.master.manipulators import Manipulator
 from wcfmi.master.observers import Observer
 from wcfmi.master.ordering import dependency_order
+from wcfmi.native.loop import Block, library
 from wcfmi.pacing import AsFastAsPossible, Pacer
 from wcfmi.results import STRINGS
-
-if TYPE_CHECKING:
-    from wcfmi.native.loop import Block
 
 logger = logging.getLogger(__name__)
 
@@ -106,6 +104,7 @@ class Execution:
         if sorted(self.order) != sorted(self.components):
             raise MasterError(f"order {self.order} must name every component once: {sorted(self.components)}")
         self._layout()
+        self._place = {name: i for i, name in enumerate(self.order)}
         self.native_loop = True
         """Run an all-native system in C blocks (module docstring); off: one Python call per FMU and step."""
         self.k = 0
@@ -124,19 +123,20 @@ class Execution:
         n_out = position
         self.names = tuple(f"{c.name}.{o}" for c in comps for o in c.output_names)
         self.units = tuple(u for c in comps for u in c.output_units)
-        self.types = tuple(t for c in comps for t in _types(c, "output"))
+        self.types = tuple(t for c in comps for t in c.output_types)
         sources: dict[tuple[str, str], int] = {}
         for src, out, dst, inp in self.connections:
             for comp, var, kind in ((src, out, "output"), (dst, inp, "input")):
-                names = getattr(self.components.get(comp), f"{kind}_names", None)
-                if names is None:
+                component = self.components.get(comp)
+                if component is None:
                     raise MasterError(f"connection {src}.{out} -> {dst}.{inp}: no component {comp!r}")
+                names = component.output_names if kind == "output" else component.input_names
                 if var not in names:
                     raise MasterError(f"connection {src}.{out} -> {dst}.{inp}: {comp!r} has no {kind} {var!r}")
             if (dst, inp) in sources:
                 raise MasterError(f"input {dst}.{inp} is driven by more than one connection")
-            kinds = (_types(self.components[src], "output")[self.components[src].output_names.index(out)],
-                     _types(self.components[dst], "input")[self.components[dst].input_names.index(inp)])
+            kinds = (self.components[src].output_types[self.components[src].output_names.index(out)],
+                     self.components[dst].input_types[self.components[dst].input_names.index(inp)])
             if kinds[0] != kinds[1] and "String" in kinds:  # numbers convert into each other, text does not
                 raise MasterError(f"connection {src}.{out} -> {dst}.{inp}: a {kinds[0]} output to a {kinds[1]} input")
             sources[dst, inp] = self.offsets[src] + self.components[src].output_names.index(out)
@@ -227,122 +227,73 @@ class Execution:
     def _loop(self, steps: int, observers: Sequence[Observer], manipulators: Sequence[Manipulator],
               overrides: list[tuple[Manipulator, dict[str, tuple[str, int]]]], pacer: Pacer,
               progress: Callable[[int, int], None] | None, stop: threading.Event) -> int:
-        block = self._native_block(observers, manipulators, pacer)
-        if block is not None:
-            return self._block_loop(block, steps, observers, overrides, progress, stop)
-        h, t0, y, outputs = self.step, self.start_time, self.y, self.outputs
-        jacobi = self.algorithm == "jacobi"
-        source = self._previous if jacobi else y
-        plan = [(self.components[n], self._index[n], n) for n in self.order]
-        take, isfinite, copyto = source.take, np.isfinite, np.copyto  # the method: no numpy dispatch per call
+        """The one stepping loop: the algorithm advances, the observers see each point it reaches."""
+        algorithm = self._algorithm(observers, manipulators, pacer)
+        h, t0, outputs = self.step, self.start_time, self.outputs
         stopped = stop.is_set
         tick = max(steps // 100, 1)
+        most = algorithm.block
         k = self.k
-        while True:
-            t = t0 + k * h
-            for observer in observers:
-                observer.observe(k, t, outputs)
-            if k >= steps or stopped():
-                break
-            pending: dict[str, list[tuple[int, float | str]]] = {}
-            for manipulator, slots in overrides:
-                for key, value in manipulator.values(k, t).items():
-                    comp, index = slots[key]
-                    pending.setdefault(comp, []).append((index, value))
-            if jacobi:
-                copyto(source, y)
-            try:
-                for component, gather, name in plan:
-                    take(gather, out=component.inputs)
-                    if pending and name in pending:
-                        inputs = component.inputs
-                        for i, value in pending[name]:
-                            inputs[i] = STRINGS.code(value) if isinstance(value, str) else value
-                    component.do_step(t, h)
-            except Terminated as end:  # the normal end: its point is the last one
+        for observer in observers:
+            observer.observe(k, t0 + k * h, outputs)
+        while k < steps and not stopped():
+            n = min(steps - k, most, tick - k % tick if progress is not None else most)
+            done, rows, end = algorithm.advance(k, n, self._ahead(overrides, k, n) if overrides else ())
+            if len(rows) == 1:
+                for observer in observers:
+                    observer.observe(k + 1, t0 + (k + 1) * h, rows[0])
+            elif len(rows):
+                times: NDArray[np.float64] = t0 + np.arange(k + 1, k + len(rows) + 1, dtype=np.float64) * h
+                for observer in observers:
+                    observer.observe_block(k + 1, times, rows)
+            k += done
+            self.k = k
+            if isinstance(end, Terminated):  # the normal end: its point is the last one
                 logger.info("%s", end)
                 self.ended, self.k = end, k + 1
                 for observer in observers:
                     observer.observe(k + 1, end.time, outputs, final=True)
                 return k + 1
-            k += 1
-            self.k = k
-            if not isfinite(outputs.sum()):
-                self._check_outputs(k, t)
+            if end is not None:  # a failure in C, once the points before it are seen
+                raise end
+            if len(rows) < done:  # the last step left an output non-finite
+                self._check_outputs(k, t0 + (k - 1) * h)
             pacer.wait()
             if progress is not None and k % tick == 0:
                 progress(k, steps)
         return k
 
-    def _native_block(self, observers: Sequence[Observer], manipulators: Sequence[Manipulator],
-                      pacer: Pacer) -> Block | None:
-        """The C loop over every component, if they are all native and nothing needs Python between steps."""
-        if (not self.native_loop or not all(getattr(m, "ahead", False) for m in manipulators)
-                or type(pacer) is not AsFastAsPossible or any(getattr(o, "per_step", False) for o in observers)):
-            return None
-        units = []
-        for name in self.order:
-            unit_of = getattr(self.components[name], "native_unit", None)
-            unit = unit_of(self.offsets[name]) if unit_of is not None else None
-            if unit is None:
-                return None
-            unit["gather"] = self._index[name].tolist()
-            units.append(unit)
-        from wcfmi.native.loop import Block, library
+    def _algorithm(self, observers: Sequence[Observer], manipulators: Sequence[Manipulator],
+                   pacer: Pacer) -> Algorithm:
+        """How the run steps: in C if every component is native and nothing needs Python between steps."""
+        components = [(self.components[n], self._index[n]) for n in self.order]
+        n_out = len(self.outputs)
+        if (self.native_loop and all(m.ahead for m in manipulators) and type(pacer) is AsFastAsPossible
+                and not any(o.per_step for o in observers)):
+            units = [c.native_unit(self.offsets[c.name]) for c, _ in components]
+            lib = library() if all(u is not None for u in units) else None
+            if lib is not None:
+                native = [u for u in units if u is not None]
+                block = Block(lib, [{**u.calls, "gather": gather.tolist()} for u, (_, gather) in zip(
+                    native, components, strict=True)], self.y, self._previous, n_out, self.algorithm == "jacobi")
+                return NativeBlock(block, native, self.algorithm, self.step, self.start_time)
+        if self.algorithm == "jacobi":
+            return Jacobi(components, self.y, n_out, self.step, self.start_time, self._previous)
+        return GaussSeidel(components, self.y, n_out, self.step, self.start_time)
 
-        lib = library()
-        return None if lib is None else Block(lib, units, self.y, self._previous, len(self.outputs),
-                                              self.algorithm == "jacobi")
-
-    def _block_loop(self, block: Block, steps: int, observers: Sequence[Observer],
-                    overrides: list[tuple[Manipulator, dict[str, tuple[str, int]]]],
-                    progress: Callable[[int, int], None] | None, stop: threading.Event) -> int:
-        """:meth:`_loop` in blocks of steps in C; the same points observed, the same errors raised."""
-        from wcfmi.native.loop import BLOCK
-
-        h, t0, outputs = self.step, self.start_time, self.outputs
-        unit = {name: i for i, name in enumerate(self.order)}
-        tick = max(steps // 100, 1)
-        k = self.k
-        for observer in observers:
-            observer.observe(k, t0 + k * h, outputs)
-        while k < steps and not stop.is_set():
-            n = min(steps - k, BLOCK, tick - k % tick if progress is not None else BLOCK)
-            ahead: tuple[list[int], list[int], list[int], list[float]] | None = None
-            if overrides:  # the values of the block's steps, in the order _loop applies them
-                ahead = ([0], [], [], [])
-                for j in range(k, k + n):
-                    t = t0 + j * h
-                    for manipulator, slots in overrides:
-                        for key, value in manipulator.values(j, t).items():
-                            comp, index = slots[key]
-                            ahead[1].append(unit[comp])
-                            ahead[2].append(index)
-                            ahead[3].append(STRINGS.code(value) if isinstance(value, str) else value)
-                    ahead[0].append(len(ahead[1]))
-            done, failed, status, function, nonfinite = block.run(t0, h, k, n, ahead)
-            seen = done - nonfinite  # a point with a non-finite output is not observed (as in _loop)
-            if seen:
-                times: NDArray[np.float64] = t0 + np.arange(k + 1, k + seen + 1, dtype=np.float64) * h
-                for observer in observers:
-                    _observe_rows(observer, k + 1, times, block.rows[:seen])
-            k += done
-            self.k = k
-            if failed is not None:
-                component = self.components[self.order[failed]]
-                failure = component.step_failure(t0 + k * h, status, function)  # type: ignore[attr-defined]
-                if not isinstance(failure, Terminated):
-                    raise failure
-                logger.info("%s", failure)
-                self.ended, self.k = failure, k + 1
-                for observer in observers:
-                    observer.observe(k + 1, failure.time, outputs, final=True)
-                return k + 1
-            if nonfinite:
-                self._check_outputs(k, t0 + (k - 1) * h)
-            if progress is not None and k % tick == 0:
-                progress(k, steps)
-        return k
+    def _ahead(self, overrides: list[tuple[Manipulator, dict[str, tuple[str, int]]]], k: int,
+               n: int) -> list[list[Override]]:
+        """The manipulators' values for steps ``k .. k + n - 1``, by step, in the order they apply."""
+        h, t0, place, code = self.step, self.start_time, self._place, STRINGS.code
+        ahead = []
+        for j in range(k, k + n):
+            step: list[Override] = []
+            for manipulator, slots in overrides:
+                for key, value in manipulator.values(j, t0 + j * h).items():
+                    comp, index = slots[key]
+                    step.append((place[comp], index, code(value) if isinstance(value, str) else value))
+            ahead.append(step)
+        return ahead
 
     def _check_not_ended(self) -> None:
         """The component that ended the run takes no further step (FMI: only terminate and free it)."""
@@ -372,19 +323,3 @@ class Execution:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
-
-
-def _observe_rows(observer: Observer, k: int, times: NDArray[np.float64], rows: NDArray[np.float64]) -> None:
-    """Points ``k, k + 1, ...`` at ``times`` (one row of outputs each): in one call if the observer takes blocks."""
-    block = getattr(observer, "observe_block", None)
-    if block is not None:
-        block(k, times, rows)
-        return
-    for i, t in enumerate(times.tolist()):
-        observer.observe(k + i, t, rows[i])
-
-
-def _types(component: Component, kind: str) -> tuple[str, ...]:
-    """The FMI types of a component's inputs or outputs (all Real for a component that does not give them)."""
-    names: tuple[str, ...] = getattr(component, f"{kind}_names")
-    return tuple(getattr(component, f"{kind}_types", ("Real",) * len(names)))

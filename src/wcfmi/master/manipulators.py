@@ -30,6 +30,10 @@ from wcfmi.errors import MasterError
 class Manipulator(Protocol):
     """Overrides some inputs at every step."""
 
+    ahead: bool
+    """Whether its values are a function of the step and its time alone, so a run may ask them ahead for a block
+    of steps (module docstring)."""
+
     def names(self) -> Sequence[str]:
         """The ``component.input`` names this manipulator may override."""
 

@@ -22,7 +22,11 @@ from wcfmi.results import CsvWriter, MatWriter, Result
 
 
 class Observer(Protocol):
-    """Sees the outputs at each communication point."""
+    """Sees the outputs at each communication point (every method but :meth:`observe_block` is its own)."""
+
+    per_step: bool = False
+    """Whether it must be called between two steps, as they happen (a run then steps in Python, not in blocks of
+    steps in C: :mod:`wcfmi.master.execution`); none here needs it."""
 
     def start(self, names: Sequence[str], units: Sequence[str], steps: int, *, types: Sequence[str] = ()) -> None:
         """The run records ``names`` (units and FMI types beside) and has ``steps`` steps (``steps + 1`` points).
@@ -38,15 +42,16 @@ class Observer(Protocol):
         time; record it whatever the decimation, as fmpy does.
         """
 
+    def observe_block(self, k: int, times: NDArray[np.float64], rows: NDArray[np.float64]) -> None:
+        """The points ``k, k + 1, ...`` at ``times`` (one row of outputs each): as :meth:`observe` of each."""
+        for i, t in enumerate(times.tolist()):
+            self.observe(k + i, t, rows[i])
+
     def close(self) -> None:
         """The run has ended (or failed): write out what is left."""
 
 
-# An observer may also have ``observe_block(k, times, rows)``: the points k, k + 1, ... at once (Recorder), and
-# ``per_step = True`` if it must be called between two steps (the run then steps in Python: wcfmi.master.execution).
-
-
-class _Selecting:
+class _Selecting(Observer):
     """Decimation and an optional selection of variables, shared by the recorders."""
 
     def __init__(self, decimation: int = 1, variables: Sequence[str] | None = None) -> None:
@@ -219,7 +224,7 @@ def _rows(points: list[tuple[float, NDArray[np.float64]]]) -> NDArray[np.float64
     return rows
 
 
-class CouplingWatch:
+class CouplingWatch(Observer):
     """Warn, one line each, when a coupling diverges instead of letting the run end quietly.
 
     Parameters

@@ -19,7 +19,6 @@ from __future__ import annotations
 import importlib
 import inspect
 import logging
-import re
 import shutil
 import sys
 import zipfile
@@ -32,10 +31,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from wcfmi.errors import MasterError, StepError
-from wcfmi.master.component import STATUS_NAMES, Value, extract_fmu, nonfinite, start_value
+from wcfmi.master.component import LOG_LEVELS, STATUS_NAMES, Described, Value, extract_fmu, nonfinite, start_value
 from wcfmi.results import STRINGS
-
-_LEVELS = {0: logging.DEBUG, 1: logging.WARNING, 2: logging.WARNING, 3: logging.ERROR, 4: logging.CRITICAL}
 
 
 def is_python_fmu(fmu: str | Path) -> bool:
@@ -50,7 +47,7 @@ def is_python_fmu(fmu: str | Path) -> bool:
         return False
 
 
-class PythonSlaveComponent:
+class PythonSlaveComponent(Described):
     """A pythonfmu FMU's slave class, run in-process (module docstring).
 
     It has the component interface of :mod:`wcfmi.master.component`, every type as
@@ -66,22 +63,10 @@ class PythonSlaveComponent:
                  workdir: str | Path | None = None) -> None:
         from fmpy import read_model_description
 
-        self.name = name
-        self.logger = logging.getLogger(f"wcfmi.master.fmu.{name}")
-        self.last_message = ""
         folder, self._tmp = extract_fmu(fmu, name, workdir)
         md: Any = read_model_description(str(folder / "modelDescription.xml"))
-        self.variables: dict[str, Any] = {v.name: v for v in md.modelVariables}
-        inputs = [v for v in md.modelVariables if v.causality == "input"]
-        outputs = [v for v in md.modelVariables if v.causality == "output"]
-        self.input_names = tuple(v.name for v in inputs)
-        self.input_units = tuple(str(v.unit or (v.declaredType.unit if v.declaredType else None) or "1")
-                                 for v in inputs)
-        self.input_types = tuple(str(v.type) for v in inputs)
-        self.output_names = tuple(v.name for v in outputs)
-        self.output_units = tuple(str(v.unit or (v.declaredType.unit if v.declaredType else None) or "1")
-                                  if v.type == "Real" else "1" for v in outputs)
-        self.output_types = tuple(str(v.type) for v in outputs)
+        super().__init__(name, md)
+        inputs, outputs = self.input_variables, self.output_variables
         self._in_vrs = [v.valueReference for v in inputs]
         self._in_groups = _groups(inputs)
         self._out_groups = _groups(outputs)
@@ -183,7 +168,7 @@ class PythonSlaveComponent:
         worst = 0
         for message in self._queue:
             status = int(message.status)
-            self.logger.log(_LEVELS.get(status, logging.ERROR), "%s", message.msg)
+            self.logger.log(LOG_LEVELS.get(status, logging.ERROR), "%s", message.msg)
             if status >= 2:
                 self.last_message = str(message.msg)
             worst = max(worst, status)
@@ -192,12 +177,6 @@ class PythonSlaveComponent:
             status_name = STATUS_NAMES.get(max(worst, 2), str(worst))
             variable = nonfinite(self.input_names, self.inputs.tolist()) or self._named_variable()
             raise StepError(self.name, variable, time, status_name, f"{where}: {self.last_message}")
-
-    def _named_variable(self) -> str | None:
-        for name in (*self.input_names, *self.output_names, *self.variables):
-            if re.search(rf"(?<![\w.]){re.escape(name)}(?![\w])", self.last_message):
-                return str(name)
-        return None
 
 
 def _groups(variables: list[Any]) -> list[tuple[str, NDArray[np.intp], list[int]]]:
