@@ -27,9 +27,10 @@ from wcfmi.errors import WcfmiError  # noqa: E402
 from wcfmi.master import Overrides, Recorder, open_system  # noqa: E402
 from wcfmi.master.parameters import parameter_values  # noqa: E402
 from wcfmi.models.motor import MotorParams  # noqa: E402
+from wcfmi.pacing import RealTime  # noqa: E402
 from wcfmi.results import Result  # noqa: E402
 from wcfmi.ssp import load, validate  # noqa: E402
-from wcfmi.ssp.vendor import is_can_drive  # noqa: E402
+from wcfmi.ssp.vendor import can_drive_components  # noqa: E402
 
 STOP, H = 2.0, 1e-3
 REPLAYED = ("omega_L", "omega_R", "theta_L", "theta_R", "tau_m_L", "tau_m_R")
@@ -41,11 +42,11 @@ def run_cli(ssp_dir: Path, out: Path, *options: str) -> int:
 
 
 def assert_drive_run(out: Path, printed: str) -> None:
-    """The summary has the drive's statistics; the BLF log beside the results replays to the plant outputs."""
+    """The summary has the drive's statistics; the BLF log named after the results replays to the plant outputs."""
     assert "feedback deadline miss(es)" in printed and "drive round trip: median" in printed
-    assert f"CAN log: {out / 'run.blf'}" in printed
+    assert f"CAN log: {out / 'res.blf'}" in printed
     recorded = Result.from_csv(out / "res.csv")
-    replay = read_log(out / "run.blf")
+    replay = read_log(out / "res.blf")
     assert len(replay) >= len(recorded) - 2  # start-up and shutdown cycles on top; the misses printed are few
     rows = {tuple(row[name] for name in REPLAYED) for row in replay}
     held = [tuple(recorded[f"plant.{name}"][k] for name in REPLAYED) for k in range(len(recorded))]
@@ -68,8 +69,8 @@ def test_real_drive_variant_validates_and_runs_on_the_drive(ssp_dir: Path, tmp_p
                                                             capsys: pytest.CaptureFixture[str]) -> None:
     assert validate(ssp_dir, "RealDrive") == []
     system = load(ssp_dir, "RealDrive")
-    assert [c.name for c in system.elements if is_can_drive(c.annotations)] == ["plant"]
-    assert not any(is_can_drive(c.annotations) for c in load(ssp_dir).elements)
+    assert can_drive_components(system.annotations) == ["plant"]
+    assert can_drive_components(load(ssp_dir).annotations) == []
     assert run_cli(ssp_dir, tmp_path, "--variant", "RealDrive", "--simulated-drive") == 0
     printed = capsys.readouterr().out
     assert "ergometer_real_drive" in printed
@@ -81,16 +82,17 @@ def test_the_drive_needs_a_bus(ssp_dir: Path, tmp_path: Path, capsys: pytest.Cap
     assert "--can-interface and --can-channel" in capsys.readouterr().err
     assert run_cli(ssp_dir, tmp_path, "--simulated-drive") == 2
     assert "--plant can" in capsys.readouterr().err
-    assert not (tmp_path / "run.blf").exists()
+    assert not (tmp_path / "res.blf").exists()
 
 
-def run_master(ssp_dir: Path, client: DriveClient | None = None) -> tuple[Result, int]:
-    """The ergometer SSP for :data:`STOP` s, on ``client`` if given; the results and the run's deadline misses."""
+def run_master(ssp_dir: Path, client: DriveClient | None = None, component: type[DriveComponent] = DriveComponent,
+               stop: float = STOP, pacer: RealTime | None = None) -> tuple[Result, int]:
+    """The ergometer SSP for ``stop`` s, on ``client`` if given; the results and the run's deadline misses."""
     execution, _ = open_system(ssp_dir, in_process=True,
-                               substitutes={"plant": DriveComponent("plant", client)} if client else None)
+                               substitutes={"plant": component("plant", client)} if client else None)
     recorder = Recorder()
     with execution:
-        execution.run(STOP, observers=[recorder])
+        execution.run(stop, observers=[recorder], pacer=pacer)
         misses = client.misses if client else 0  # before the stop ramp on close (which waits 2 h per cycle)
     return recorder.result(), misses
 
@@ -101,6 +103,30 @@ def test_master_on_the_simulated_drive_gives_the_fmu_speeds(ssp_dir: Path) -> No
         result, misses = run_master(ssp_dir, DriveClient(config, step=H, safety=SAFETY, physics_input=True))
     assert misses == 0
     assert_same_speeds(reference, result)
+
+
+class Lockstep(DriveComponent):
+    """The drive component in lockstep: each step waits for its own feedback (the exchange before issue 18)."""
+
+    def do_step(self, time: float, step: float) -> None:
+        super().do_step(time, step)
+        super().collect()
+
+
+@pytest.mark.parametrize("pacer", [None, RealTime()], ids=["unpaced", "paced"])
+def test_the_split_exchange_gives_the_lockstep_results_to_the_bit(ssp_dir: Path, pacer: RealTime | None) -> None:
+    """Sent in the plant's step, collected after the pacer's wait (docs/models.md, "The CAN exchange and the
+    plant's delay"): the plant is last in the order, so every component reads what lockstep gives it."""
+    runs = []
+    for component in (Lockstep, DriveComponent):
+        with simulated_rig(MotorParams()) as config:
+            client = DriveClient(config, step=H, safety=SAFETY, physics_input=True)
+            runs.append(run_master(ssp_dir, client, component, stop=0.5, pacer=pacer if component is not Lockstep
+                                   else None))
+    (lockstep, lockstep_misses), (split, split_misses) = runs
+    assert lockstep_misses == split_misses == 0
+    assert np.max(np.abs(np.asarray(split["plant.omega_L"]))) > 0.5  # the wheels moved
+    assert np.array_equal(lockstep.array, split.array)
 
 
 def test_the_drive_gets_the_plant_parameters(ssp_dir: Path) -> None:

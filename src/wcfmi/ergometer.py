@@ -1,12 +1,15 @@
-"""The haptic ergometer wired together directly in Python: the reference every co-simulation is checked against.
+"""The haptic ergometer's models stepped in-process: the reference every FMU co-simulation is checked against.
 
-The loop (DESIGN.md; models.md §3): the user's hand moments act on the real wheels (motor plant) and, through
+The loop (models.md §3): the user's hand moments act on the real wheels (motor plant) and, through
 the biofeedback, on the virtual chair; the chair's wheel speeds ω* go through the compensator to the drive
 whose wheels the user feels. The caster estimator closes the chair's loop on its casters.
 
-Coupling: Gauss-Seidel in the order of :data:`ORDER` (each component is stepped from t_k to t_k+1 with the
-outputs at t_k+1 of those before it and at t_k of those after it), or Jacobi (every input from t_k). Time is
-``k h`` from an integer counter. Results are recorded as ``component.variable`` at every t_k.
+Coupling: the master's (:mod:`wcfmi.master.algorithms`), Gauss-Seidel in the order of :data:`ORDER` (each
+component is stepped from t_k to t_k+1 with the outputs at t_k+1 of those before it and at t_k of those after
+it), or Jacobi (every input from t_k). Time is ``k h`` from an integer counter. Results are recorded as
+``component.variable`` at every t_k. The ergometer's limits (:data:`STABLE_STEP`, :data:`COUPLING_LIMITS`,
+:data:`TRACKING_LIMIT`) and the checks a run of its system makes (:func:`coupling_watch`, :func:`step_warnings`)
+are here too.
 """
 
 from __future__ import annotations

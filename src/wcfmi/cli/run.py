@@ -8,7 +8,7 @@ parsed arguments returning the exit code; errors derived from :class:`wcfmi.erro
 the caller (``wcfmi.cli.main`` prints them and exits 2).
 
 The real drive: ``run --plant can --can-interface I --can-channel C [--bitrate B]`` (or ``--variant RealDrive``,
-whose ``plant`` carries :func:`wcfmi.ssp.vendor.can_drive_annotation`) puts a
+whose system annotation :func:`wcfmi.ssp.vendor.can_drive_annotation` names the ``plant``) puts a
 :class:`~wcfmi.drive.component.DriveComponent` in the ``plant`` FMU's place through
 ``wcfmi.simulation.Simulation(substitutes=...)``; nothing else in the system changes.
 ``--simulated-drive`` starts the simulated CiA 402 drive on an in-process ``virtual`` bus instead (the hand
@@ -36,21 +36,19 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from wcfmi import demo, ergometer
+from wcfmi.cli.rtcheck import add_pacing_arguments, make_pacer, report_lines
 from wcfmi.cli.ssp import load_system
 from wcfmi.cli.view import add_run_arguments as add_view_arguments
 from wcfmi.cli.view import open_run_view
 from wcfmi.errors import WcfmiError
 from wcfmi.models.motor import MotorParams
-from wcfmi.pacing import RealTime
 from wcfmi.results import Result
 from wcfmi.simulation import DEMO_TURN, STOP_TIME, Plan, open_simulation, plan
-from wcfmi.ssp.vendor import is_can_drive
+from wcfmi.ssp.vendor import can_drive_components
 
 if TYPE_CHECKING:
     from wcfmi.drive.client import DriveClient
     from wcfmi.drive.config import BusConfig
-DRIVE_LOG = "run.blf"
-"""File name of the drive's BLF log, in the folder of ``--output`` (else ``out/``)."""
 
 class StopSignals:
     """SIGINT and SIGTERM set :attr:`event` (the run loop ends between two steps) instead of raising.
@@ -132,6 +130,7 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
                         "chair's path and speed, then every variable")
     parser.add_argument("--real-time", nargs="?", type=float, const=1.0, metavar="FACTOR",
                         help="pace the run to the wall clock (FACTOR times real time, default 1)")
+    add_pacing_arguments(parser)
     parser.add_argument("--progress", action="store_true", help="show a progress bar on stderr")
     parser.add_argument("--in-process", action="store_true", help="run pythonfmu FMUs' Python slaves in-process, "
                         "without their binary (same results, faster; wcfmi.master.pyslave)")
@@ -142,11 +141,12 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     drive.add_argument("--plant", choices=("fmu", "can"), help="the motor plant: the MotorPlant FMU, or the drive "
                        "over CAN (default: can for a variant whose plant is annotated so, e.g. RealDrive, else fmu)")
     drive.add_argument("--can-interface", metavar="I", help="python-can interface (socketcan, pcan, kvaser, "
-                       "vector, ...)")
+                       "vector, loopback for wcfmi drive-sim on this machine, ...)")
     drive.add_argument("--can-channel", metavar="C", help="python-can channel (can0, PCAN_USBBUS1, ...)")
     drive.add_argument("--bitrate", type=int, metavar="B", help="bit rate [bit/s] where the interface takes one")
     drive.add_argument("--simulated-drive", action="store_true", help="start the simulated CiA 402 drive on an "
-                       "in-process virtual bus instead of a real one (no hardware; no --can-* options)")
+                       "in-process virtual bus instead of a real one (no hardware); with --can-*, the simulated "
+                       "drive runs there already (wcfmi drive-sim; the hand moments go to it too)")
     add_view_arguments(parser)
 
 
@@ -176,7 +176,7 @@ def _run_system(args: argparse.Namespace, signals: StopSignals) -> int:
         system, twins = load_system(path, args.variant, native=args.native, workdir=workdir)
         planned = plan(system, stop_time=args.stop_time, step=args.step, algorithm=args.algorithm,
                        parameters=dict(args.param), parameter_sets=args.parameter_set)
-        plants = [c.name for c in system.elements if is_can_drive(c.annotations)]
+        plants = can_drive_components(system.annotations)
         if args.plant == "can" or (plants and args.plant != "fmu"):
             return _run_on_drive(args, path, planned, twins, scenario, plants or ["plant"], signals)
         if args.simulated_drive or args.can_interface or args.can_channel:
@@ -237,13 +237,15 @@ def _run_on_drive(args: argparse.Namespace, path: Path, planned: Plan, twins: Ma
                   scenario: str | None, plants: list[str], signals: StopSignals) -> int:
     """:func:`run` with the CAN drive (real, or simulated on a virtual bus) in place of the ``plants``."""
     from wcfmi.drive.component import DriveComponent
+    from wcfmi.drive.feedback import log_path_for
 
     system = planned.system
     if len(plants) != 1 or system.component(plants[0]) is None:
         raise WcfmiError(f"{system.variant}: the CAN drive takes the place of one component (the one annotated "
                          f"so, else 'plant'), not {plants}")
     name = plants[0]
-    log = (Path(args.output).parent if args.output else Path("out")) / DRIVE_LOG
+    log = log_path_for(args.output)
+    replaces = log.exists()
     with ExitStack() as stack:
         client = drive_client(args, plant_params(planned.parameters, name), planned.step, log, stack)
         try:
@@ -252,7 +254,7 @@ def _run_on_drive(args: argparse.Namespace, path: Path, planned: Plan, twins: Ma
             for line in drive_summary_lines(client):
                 print(line)
             if log.is_file():
-                print(f"CAN log: {log}")
+                print(f"CAN log: {log}{' (replaced)' if replaces else ''}")
 
 
 def drive_client(args: argparse.Namespace, params: MotorParams, step: float, log: Path,
@@ -261,9 +263,8 @@ def drive_client(args: argparse.Namespace, params: MotorParams, step: float, log
     from wcfmi.drive.client import BusConfig, DriveClient, SafetyConfig
     from wcfmi.drive.component import simulated_rig
 
-    if args.simulated_drive:
-        if args.can_interface or args.can_channel:
-            raise WcfmiError("--simulated-drive starts its own virtual bus: leave out --can-interface/-channel")
+    in_process = args.simulated_drive and not (args.can_interface or args.can_channel)
+    if in_process:
         config = stack.enter_context(simulated_rig(params))
     elif args.can_interface and args.can_channel:
         config = BusConfig(args.can_interface, args.can_channel, bitrate=args.bitrate)
@@ -273,7 +274,7 @@ def drive_client(args: argparse.Namespace, params: MotorParams, step: float, log
     # the simulated drive shares this process (and its GIL) with the FMUs: deadlines relaxed as in
     # tests/test_drive_swap.py; a real drive keeps the defaults
     safety = (SafetyConfig(feedback_timeout=0.05, drive_heartbeat_timeout=0.3, master_heartbeat_timeout=0.3)
-              if args.simulated_drive else SafetyConfig())
+              if in_process else SafetyConfig())
     return DriveClient(config, params=params, step=step, safety=safety, physics_input=args.simulated_drive,
                        log_path=log)
 
@@ -300,7 +301,7 @@ def _run(args: argparse.Namespace, path: Path, planned: Plan, twins: Mapping[str
                          substitutes=substitutes, in_process=args.in_process, twins=twins) as simulation:
         for warning in planned.warnings():
             print(f"wcfmi: warning: {warning}", file=sys.stderr)
-        pacer = RealTime(args.real_time) if args.real_time else None
+        pacer = make_pacer(args)
         observers: list[Any] = []
         view = None
         if args.view:  # wcfmi.cli.view: a stream observer, and the page's server that stops with the run
@@ -320,8 +321,12 @@ def _run(args: argparse.Namespace, path: Path, planned: Plan, twins: Mapping[str
         except BaseException:
             if simulation.execution.k > 0 and args.output:
                 print(f"results up to the failure: {args.output}", file=sys.stderr)
+            for line in report_lines(pacer, args.output) if pacer is not None and simulation.execution.k else ():
+                print(line, file=sys.stderr)  # a failed paced run too: a stall may be why it failed
             raise
         finally:
+            if pacer is not None:
+                pacer.finish()
             if args.progress:
                 print(file=sys.stderr)
             if view is not None:
@@ -337,12 +342,10 @@ def _run(args: argparse.Namespace, path: Path, planned: Plan, twins: Mapping[str
         print(f"{info.ended_by} ended the run at t = {info.end_time:.9g} s (fmi2Terminated)")
     for line in summary_lines(outcome.result, info.wall_time):
         print(line)
+    for line in report_lines(pacer, args.output) if pacer is not None else ():
+        print(line)
     if stopped:  # the user asked to stop: no plot of a run cut short
         return signals.exit_code
-    if outcome.pacing is not None:
-        stats = outcome.pacing
-        print(f"real time x{args.real_time:g}: {stats.misses} overrun(s) of {info.steps} steps, "
-              f"worst {stats.lateness_max * 1e3:.2f} ms late")
     if args.plot:
         from wcfmi.plot import RunMetadata, plot_run
 

@@ -15,15 +15,16 @@ into it:
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
 from wcfmi.errors import StepError, Terminated
-from wcfmi.master.component import Component, NativeUnit
+from wcfmi.master.component import Component, NativeUnit, Split
 from wcfmi.native.loop import BLOCK, Block
+from wcfmi.pacing import Pacer
 
 Override = tuple[int, int, float]
 """An input a manipulator sets in a step, after the connections: (component's place in the order, input, value)."""
@@ -51,34 +52,46 @@ class GaussSeidel:
     """Each component in order, from the outputs at ``t_k+1`` of those before it and at ``t_k`` of those after.
 
     ``components`` in the order they step, each with the indices of its inputs in ``y`` (whose first ``n_out``
-    values are the outputs).
+    values are the outputs). ``pacer`` waits after each step. A component whose step is split in two
+    (:class:`~wcfmi.master.component.Split`, the CAN drive) is collected after the wait, and before a component
+    stepped after it in the same step gathers inputs from it (``collect`` by place in the order).
     """
 
     name = "gauss-seidel"
     block = 1
 
     def __init__(self, components: Sequence[tuple[Component, NDArray[np.intp]]], y: NDArray[np.float64],
-                 n_out: int, step: float, start_time: float) -> None:
-        self._plan = [(i, component, gather) for i, (component, gather) in enumerate(components)]
-        self._y, self._h, self._t0 = y, step, start_time
+                 n_out: int, step: float, start_time: float, pacer: Pacer,
+                 collect: Sequence[Sequence[Callable[[], None]]] = ()) -> None:
+        early = list(collect) or [()] * len(components)
+        self._plan = [(i, component, gather, early[i]) for i, (component, gather) in enumerate(components)]
+        self._collect = [c.collect for c, _ in components if isinstance(c, Split)]
+        self._y, self._h, self._t0, self._wait = y, step, start_time, pacer.wait
         self._source = y
         self._row = y[np.newaxis, :n_out]  # the one row a step gives: a view of the outputs
         self._none = y[:0, np.newaxis]
 
     def advance(self, k: int, n: int, overrides: Sequence[Sequence[Override]]) -> Advanced:
-        """One step from ``k`` (``n`` is 1)."""
+        """One step from ``k`` (``n`` is 1), then the pacer's wait."""
         t, h = self._t0 + k * self._h, self._h
         take = self._source.take
         pending = overrides[0] if overrides else ()
         try:
-            for i, component, gather in self._plan:
+            for i, component, gather, early in self._plan:
+                for collect in early:
+                    collect()
                 take(gather, out=component.inputs)
                 for unit, index, value in pending:
                     if unit == i:
                         component.inputs[index] = value
                 component.do_step(t, h)
         except Terminated as end:  # the normal end: its point is the last one
+            for collect in self._collect:
+                collect()
             return 0, self._none, end
+        self._wait()
+        for collect in self._collect:  # the split steps' second halves: their round trips were in the wait
+            collect()
         row = self._row
         return 1, row if np.isfinite(row.sum()) else self._none, None
 
@@ -89,8 +102,8 @@ class Jacobi(GaussSeidel):
     name = "jacobi"
 
     def __init__(self, components: Sequence[tuple[Component, NDArray[np.intp]]], y: NDArray[np.float64],
-                 n_out: int, step: float, start_time: float, previous: NDArray[np.float64]) -> None:
-        super().__init__(components, y, n_out, step, start_time)
+                 n_out: int, step: float, start_time: float, pacer: Pacer, previous: NDArray[np.float64]) -> None:
+        super().__init__(components, y, n_out, step, start_time, pacer)  # every input from t_k: none collected early
         self._source = previous
 
     def advance(self, k: int, n: int, overrides: Sequence[Sequence[Override]]) -> Advanced:

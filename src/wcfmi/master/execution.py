@@ -37,7 +37,7 @@ from numpy.typing import NDArray
 
 from wcfmi.errors import MasterError, StepError, Terminated
 from wcfmi.master.algorithms import Algorithm, GaussSeidel, Jacobi, NativeBlock, Override
-from wcfmi.master.component import Component, nonfinite
+from wcfmi.master.component import Component, Split, nonfinite
 from wcfmi.master.manipulators import Manipulator
 from wcfmi.master.observers import Observer
 from wcfmi.master.ordering import dependency_order
@@ -258,7 +258,6 @@ class Execution:
                 raise end
             if len(rows) < done:  # the last step left an output non-finite
                 self._check_outputs(k, t0 + (k - 1) * h)
-            pacer.wait()
             if progress is not None and k % tick == 0:
                 progress(k, steps)
         return k
@@ -278,8 +277,21 @@ class Execution:
                     native, components, strict=True)], self.y, self._previous, n_out, self.algorithm == "jacobi")
                 return NativeBlock(block, native, self.algorithm, self.step, self.start_time)
         if self.algorithm == "jacobi":
-            return Jacobi(components, self.y, n_out, self.step, self.start_time, self._previous)
-        return GaussSeidel(components, self.y, n_out, self.step, self.start_time)
+            return Jacobi(components, self.y, n_out, self.step, self.start_time, pacer, self._previous)
+        return GaussSeidel(components, self.y, n_out, self.step, self.start_time, pacer, self._collect_early())
+
+    def _collect_early(self) -> list[list[Callable[[], None]]]:
+        """By place in the order: the ``collect`` of the split components that are its sources and step before it.
+
+        Called before it gathers its inputs (:class:`~wcfmi.master.component.Split`): it reads what a whole step
+        would have given.
+        """
+        split = {n: c.collect for n, c in self.components.items() if isinstance(c, Split)}
+        before: list[list[Callable[[], None]]] = [[] for _ in self.order]
+        for src, _, dst, _ in self.connections:
+            if src in split and self._place[src] < self._place[dst] and split[src] not in before[self._place[dst]]:
+                before[self._place[dst]].append(split[src])
+        return before
 
     def _ahead(self, overrides: list[tuple[Manipulator, dict[str, tuple[str, int]]]], k: int,
                n: int) -> list[list[Override]]:

@@ -1,9 +1,10 @@
 """SSD and SSV documents (already parsed and schema-valid) into the data model of :mod:`wcfmi.ssp.model`.
 
 What wcfmi does not run (nested systems, signal dictionaries, parameter mappings, transformations,
-Enumeration/Binary types, ``inout`` connectors, non-FMU components) is reported as a problem at its line
-rather than silently dropped. Geometry, top-level metadata and annotations, and connection annotations are
-dropped: they do not change a simulation.
+Binary types, ``inout`` connectors, non-FMU components) is reported as a problem at its line rather than
+silently dropped. Geometry, top-level metadata and annotations, and connection annotations are dropped: they
+do not change a simulation. Every type that :mod:`wcfmi.ssp.write` writes is read back equal: Enumeration
+connectors with the name of their enumeration type, ``ssv:Enumeration`` values as their item's name.
 """
 
 from __future__ import annotations
@@ -30,11 +31,13 @@ from wcfmi.ssp.model import (
 )
 from wcfmi.ssp.package import Package, member_name
 from wcfmi.ssp.vendor import (
+    SUBSTITUTE_EXPECTED,
     WCFMI_TYPE,
     StepSize,
     read_experiment_annotation,
     read_system_annotation,
     step_size_problems,
+    substitute_of,
 )
 from wcfmi.ssp.xmlsafe import parse, q, schema_problems, tag_name
 
@@ -45,6 +48,10 @@ _VALUE_TAGS = {q("ssv", name): name for name in ("Real", "Integer", "Boolean", "
 _WCFMI_EXPECTED = (
     f"the {WCFMI_TYPE} annotation must be one <wcfmi:FixedStepMaster algorithm='gauss-seidel'|'jacobi' "
     "stepSizeNanoseconds='N'/>"
+)
+_WCFMI_IN_COMPONENT = (
+    f"a component's {WCFMI_TYPE} annotation belongs in the system's ssd:Annotations, naming the component "
+    "(<wcfmi:Substitute component='NAME' kind='can-drive'/>): OMSimulator aborts on annotations inside a component"
 )
 _TRANSFORMATIONS = {q("ssc", f"{kind}Transformation") for kind in ("Linear", "BooleanMapping", "IntegerMapping",
                                                                     "EnumerationMapping")}
@@ -105,9 +112,13 @@ class _Reader:
         experiment = self.default_experiment(experiment_element, oms_step)
         name = element.get("name", "")
         structure_name = root.get("name", "")
+        elements = self.elements(element)
+        names = {c.name for c in elements}
+        self.problems += [Problem(self.file, a.line, SUBSTITUTE_EXPECTED) for a in system_annotations
+                          if a.type == WCFMI_TYPE and substitute_of(a) not in names]
         return System(
             name=name,
-            elements=self.elements(element),
+            elements=elements,
             connectors=self.connectors(element),
             connections=self.connections(element),
             parameter_bindings=self.bindings(element),
@@ -140,12 +151,14 @@ class _Reader:
         source = element.get("source", "")
         if member_name(source) is None:
             self.problem(element, f"component source {source!r} must be a relative path inside the package")
+        annotations = self.annotations(element.find(q("ssd", "Annotations")))
+        self.problems += [Problem(self.file, a.line, _WCFMI_IN_COMPONENT) for a in annotations if a.type == WCFMI_TYPE]
         return Component(
             name=element.get("name", ""),
             source=source,
             connectors=self.connectors(element),
             parameter_bindings=self.bindings(element),
-            annotations=self.annotations(element.find(q("ssd", "Annotations"))),
+            annotations=annotations,
             description=element.get("description"),
             line=element.sourceline,
         )
@@ -157,11 +170,13 @@ class _Reader:
         kind = element.get("kind", "")
         if kind == "inout":
             self.unsupported(element, "connector kind 'inout'")
-        type_name, unit = None, None
+        type_name, unit, enumeration = None, None, None
         for child in element:
             if child.tag in _TYPE_TAGS:
                 type_name, unit = _TYPE_TAGS[child.tag], child.get("unit")
-                if type_name in ("Enumeration", "Binary"):
+                if type_name == "Enumeration":
+                    enumeration = child.get("name")
+                elif type_name == "Binary":
                     self.unsupported(child, f"connector type {type_name}")
         return Connector(
             name=element.get("name", ""),
@@ -170,6 +185,7 @@ class _Reader:
             unit=unit,
             description=element.get("description"),
             line=element.sourceline,
+            enumeration=enumeration,
         )
 
     def connections(self, system: etree._Element) -> tuple[Connection, ...]:
@@ -256,7 +272,7 @@ class _Reader:
     def parameter(self, element: etree._Element) -> Parameter | None:
         value = next(child for child in element if child.tag in _VALUE_TAGS)  # one is required by the schema
         type_name = _VALUE_TAGS[value.tag]
-        if type_name in ("Enumeration", "Binary"):
+        if type_name == "Binary":
             self.unsupported(value, f"parameter type {type_name}")
             return None
         return Parameter(
@@ -318,6 +334,7 @@ class _Reader:
 
 
 def _value(type_name: str, text: str) -> Value:
+    """An ``ssv`` value as the model holds it (a String and an Enumeration's item name as the text)."""
     if type_name == "Real":
         return float(text)
     if type_name == "Integer":
