@@ -197,6 +197,46 @@ def raised_names(path: Path) -> Iterator[tuple[str, int]]:
                 yield exc.id, node.lineno
 
 
+def error_classes() -> dict[str, ast.ClassDef]:
+    """The exception classes of wcfmi.errors by name."""
+    body = tree(PACKAGE / "errors.py").body
+    return {node.name: node for node in body if isinstance(node, ast.ClassDef) and node.name != "Problem"}
+
+
+def test_every_error_class_is_in_errors_py_in_its_tree() -> None:
+    """No exception class outside errors.py; each under WcfmiError but Terminated (the normal end); all drawn."""
+    elsewhere = [f"{path.relative_to(SRC)}:{node.lineno}: {node.name}" for path in sources()
+                 if path != PACKAGE / "errors.py" for node in ast.walk(tree(path)) if isinstance(node, ast.ClassDef)
+                 and any(ast.unparse(b).endswith(("Error", "Exception", "Terminated")) for b in node.bases)]
+    assert elsewhere == []
+    classes = error_classes()
+    parents = {name: [ast.unparse(b) for b in node.bases] for name, node in classes.items()}
+
+    def rooted(name: str) -> bool:
+        return name == "WcfmiError" or any(rooted(p) for p in parents.get(name, []) if p in classes)
+
+    assert sorted(name for name in classes if not rooted(name)) == ["Terminated"]
+    drawing = ast.get_docstring(tree(PACKAGE / "errors.py")) or ""
+    assert [name for name in classes if name != "Terminated" and f" {name} " not in drawing + " "
+            and f" {name}\n" not in drawing + "\n"] == []
+
+
+def test_every_error_class_is_raised_and_tested_by_name() -> None:
+    """Each class of errors.py is made somewhere in the library (or is the base of one that is) and named in a test."""
+    classes = error_classes()
+    made = {node.func.id for path in sources() if path != PACKAGE / "errors.py" for node in ast.walk(tree(path))
+            if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id in classes}
+    bases = {ast.unparse(b) for name in made for b in classes[name].bases}
+    while bases - made:
+        made |= bases
+        bases = {ast.unparse(b) for name in bases if name in classes for b in classes[name].bases}
+    assert sorted(set(classes) - made) == []
+    tests = sorted(Path(__file__).parent.glob("test_*.py"))  # here the classes are strings, not names
+    used = [node for path in tests for node in ast.walk(ast.parse(path.read_text(encoding="utf-8")))]
+    named = {n.id for n in used if isinstance(n, ast.Name)} | {n.attr for n in used if isinstance(n, ast.Attribute)}
+    assert sorted(set(classes) - named) == []
+
+
 def test_library_raises_no_bare_builtin_exception() -> None:
     found = [f"{path.relative_to(SRC)}:{line}: raise {name}" for path in sources()
              for name, line in raised_names(path) if name in BUILTIN_EXCEPTIONS]

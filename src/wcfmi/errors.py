@@ -1,7 +1,38 @@
-"""The one exception root of wcfmi and its subclasses.
+"""Every error wcfmi raises on purpose: one tree under :class:`WcfmiError`.
 
-Each subclass also inherits the matching built-in, so ``except ValueError`` keeps working for callers that do
-not know wcfmi.
+Each class also inherits the matching built-in, so ``except ValueError`` keeps working for callers that do not
+know wcfmi; ``except WcfmiError`` catches them all::
+
+    WcfmiError
+    ├── StaleBuildError (ImportError)         a compiled model older than its source
+    ├── BuildError (RuntimeError)             an FMU that cannot be built
+    │   └── NativeBuildError                  ... its native (C) twin
+    ├── DefinitionError (TypeError)           a model, FMU class or setup declared inconsistently
+    ├── UnitError (KeyError)                  a unit not in wcfmi.units.UNITS
+    ├── ParameterError (ValueError)           a model parameter out of its physical range
+    ├── InputError (ValueError)               an input or step NaN, infinite, or time going backwards
+    ├── RecordingError (ValueError)           a malformed recorded file
+    ├── FmuError (ValueError)                 an FMU asked what it cannot do
+    │   ├── FmuTypeError (TypeError)          ... a variable accessed as the wrong type
+    │   └── UnknownVariableError (KeyError)   ... no variable of that name
+    ├── SspError (ValueError)                 an invalid SSP system, every problem listed
+    ├── PackageFileError (OSError)            an SSP package's file that cannot be read or written
+    │   ├── MissingFileError (FileNotFoundError)
+    │   ├── FolderNotEmptyError (FileExistsError)
+    │   └── UnsafePathError (PermissionError)
+    ├── ViewError (OSError)                   the live view cannot listen
+    ├── MasterError (RuntimeError)            a system that cannot be set up or run
+    │   └── StepError                         a component failed at a communication point
+    └── DriveError (RuntimeError)             the CAN drive stopped on purpose
+        ├── DriveTimeoutError (TimeoutError)
+        ├── DriveFaultError
+        ├── DriveStateError
+        ├── DriveConfigError (ValueError)
+        ├── DriveBusError (ConnectionError)
+        └── DriveCommandError (ValueError)
+
+:class:`Terminated` is not in the tree: a component that ends the run (FMI's Discard with ``fmi2Terminated``)
+ends it normally, and no handler of failures (``except StepError``, ``except WcfmiError``) catches that.
 """
 
 from collections.abc import Iterable
@@ -14,6 +45,14 @@ class WcfmiError(Exception):
 
 class StaleBuildError(WcfmiError, ImportError):
     """A compiled module is older than its source (names both): the build must be redone."""
+
+
+class BuildError(WcfmiError, RuntimeError):
+    """An FMU could not be built (names the script and the reason)."""
+
+
+class NativeBuildError(BuildError):
+    """A native FMU could not be generated or compiled (names the FMU or file and the reason)."""
 
 
 class DefinitionError(WcfmiError, TypeError):
@@ -163,16 +202,14 @@ class StepError(MasterError):
         super().__init__(text)
 
 
-class Terminated(StepError):  # noqa: N818 - the normal end of a run, not an error
+class Terminated(Exception):  # noqa: N818 - the normal end of a run, not an error
     """A component ended the run normally (FMI 2.0: ``fmi2DoStep`` returned Discard and ``fmi2Terminated`` is true).
 
     ``time`` is the component's last successful time [s], at which its outputs were read; the master records
-    that point and ends the run without an error. A caller that does not know this class sees a StepError.
+    that point and ends the run without an error (:attr:`wcfmi.master.RunInfo.ended_by`). Outside the
+    :class:`WcfmiError` tree: not a failure.
     """
 
     def __init__(self, component: str, time: float, detail: str = "") -> None:
-        super().__init__(component, None, time, "Discard", detail)
-        self.args = (f"component {component!r} ended the run at t = {time:.9g} s (fmi2Terminated)",)
-
-    def __str__(self) -> str:
-        return str(self.args[0])
+        self.component, self.time, self.detail = component, time, detail
+        super().__init__(f"component {component!r} ended the run at t = {time:.9g} s (fmi2Terminated)")

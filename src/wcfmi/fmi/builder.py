@@ -46,7 +46,7 @@ import pythonfmu
 from pythonfmu import Fmi2Slave
 
 from wcfmi import __version__
-from wcfmi.errors import WcfmiError
+from wcfmi.errors import BuildError
 from wcfmi.fmi.embedding import PACKAGE_ROOT, rewrite_imports
 
 logger = logging.getLogger(__name__)
@@ -84,10 +84,6 @@ EXTRAS = {"python-can": "can", "canopen": "can"}
 
 _EPOCH = (1980, 1, 1, 0, 0, 0)
 _STDLIB = frozenset(sys.stdlib_module_names)
-
-
-class BuildError(WcfmiError, RuntimeError):
-    """An FMU could not be built (names the script and the reason)."""
 
 
 @dataclass(frozen=True)

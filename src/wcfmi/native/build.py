@@ -36,12 +36,13 @@ from typing import Any
 from xml.dom.minidom import parseString
 from xml.etree.ElementTree import Element, SubElement, fromstring, tostring
 
+from wcfmi.errors import NativeBuildError
 from wcfmi.fmi.builder import FMU_SCRIPTS, BuildProgress, BuildStep, fmu_scripts, write_archive
 from wcfmi.fmi.description import GUID_NAMESPACE, Variable
 from wcfmi.fmi.slave import ModelSlave
 from wcfmi.native import C_SOURCES
 from wcfmi.native.kernel import CFLAGS, kernel_sources
-from wcfmi.native.layout import Layout, NativeBuildError, fmu_class, header, layout_of_fmu
+from wcfmi.native.layout import Layout, fmu_class, header, layout_of_fmu
 from wcfmi.native.recording import resource_files
 
 FMU_CFLAGS = (*CFLAGS, "-fvisibility=hidden")

@@ -18,9 +18,10 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from wcfmi.errors import NativeBuildError
 from wcfmi.fmi.description import Value
 from wcfmi.native import C_SOURCES
-from wcfmi.native.layout import Layout, NativeBuildError, header
+from wcfmi.native.layout import Layout, header
 
 CFLAGS = ("-std=c99", "-O2", "-fPIC", "-Wall", "-Wextra", "-Werror", "-fno-fast-math", "-ffp-contract=off")
 """Strict C99, warnings as errors, and IEEE arithmetic as Python's: no fused multiply-add, no fast math, so that a

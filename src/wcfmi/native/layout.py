@@ -21,13 +21,9 @@ from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from wcfmi.errors import WcfmiError
+from wcfmi.errors import NativeBuildError
 from wcfmi.fmi.description import Variable
 from wcfmi.fmi.slave import ModelSlave
-
-
-class NativeBuildError(WcfmiError, RuntimeError):
-    """A native FMU could not be generated or compiled (names the FMU or file and the reason)."""
 
 
 @dataclass(frozen=True)
