@@ -15,6 +15,7 @@ into it:
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from typing import Protocol
 
@@ -68,6 +69,7 @@ class GaussSeidel:
         self._collect = [c.collect for c, _ in components if isinstance(c, Split)]
         self._y, self._h, self._t0, self._wait = y, step, start_time, pacer.wait
         self._source = y
+        self._outputs = y[:n_out]
         self._row = y[np.newaxis, :n_out]  # the one row a step gives: a view of the outputs
         self._none = y[:0, np.newaxis]
 
@@ -92,8 +94,7 @@ class GaussSeidel:
         self._wait()
         for collect in self._collect:  # the split steps' second halves: their round trips were in the wait
             collect()
-        row = self._row
-        return 1, row if np.isfinite(row.sum()) else self._none, None
+        return 1, self._row if math.isfinite(self._outputs.sum()) else self._none, None
 
 
 class Jacobi(GaussSeidel):

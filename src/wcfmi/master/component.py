@@ -687,7 +687,7 @@ class ModelComponent(Component):
         except InputError as err:
             raise StepError(self.name, nonfinite(self.input_names, self.inputs.tolist()), time, "Discard",
                             str(err)) from err
-        self.outputs[:] = outputs
+        self.outputs[:] = tuple(outputs)  # a plain tuple: numpy reads it faster than a NamedTuple
 
     def close(self) -> None:
         """Nothing to release."""
