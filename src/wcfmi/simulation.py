@@ -30,7 +30,7 @@ from typing import Any
 
 from wcfmi import ergometer
 from wcfmi.errors import MasterError
-from wcfmi.master.component import Component, Value
+from wcfmi.master.component import Component, Described, Value
 from wcfmi.master.execution import Execution, RunInfo
 from wcfmi.master.manipulators import Manipulator, Scenario, Table
 from wcfmi.master.observers import FileRecorder, Observer, Recorder
@@ -176,11 +176,12 @@ class Simulation:
         self.decimation = decimation
         self.checks = checks
         self._cleanup: list[Callable[[], None]] = []
-        table = Table.read(scenario) if isinstance(scenario, (str, Path)) and scenario != DEMO_TURN else None
         self.execution: Execution = open_execution(
             plan.system, step=plan.step, algorithm=plan.algorithm, parameters=plan.parameters, workdir=workdir,
             in_process=in_process, twins=twins, substitutes=substitutes, logging_on=logging_on)
         try:
+            table = Table.read(scenario, input_types(self.execution), enumeration_items(self.execution)) if (
+                isinstance(scenario, (str, Path)) and scenario != DEMO_TURN) else None
             self.scenario: Manipulator | None = None
             """The scenario bound to the run, if any."""
             self.scenario_note: str | None = None
@@ -189,7 +190,7 @@ class Simulation:
                 self.scenario = table
                 self.scenario_note = f"scenario: {scenario} ({', '.join(table.names())})"
             elif scenario == DEMO_TURN:
-                self.scenario, self.scenario_note = _demo_turn(self.execution, plan.stop_time)
+                self.scenario, self.scenario_note = _demo_turn(self.execution)
             elif scenario is not None and not isinstance(scenario, (str, Path)):
                 self.scenario = scenario
                 self.scenario_note = f"scenario: {', '.join(scenario.names())}"
@@ -320,11 +321,26 @@ DEMO_TURN = "the demo's left turn"
 system's ``user`` has a ``steer`` input; ``wcfmi run`` gives it for the repository's ``ssp/``."""
 
 
-def _demo_turn(execution: Execution, stop: float) -> tuple[Manipulator | None, str | None]:
-    if "steer" not in getattr(execution.components.get("user"), "input_names", ()):
+def _demo_turn(execution: Execution) -> tuple[Manipulator | None, str | None]:
+    """The 20 s demo's turn at its own times, whatever the run's stop time (it scaled with it, silently)."""
+    user = execution.components.get("user")
+    if user is None or "steer" not in user.input_names:
         return None, None
-    return (Scenario(ergometer.turning_scenario(stop), ["user.steer"]),
-            f"scenario: the demo's left turn (user.steer 0.3 from {stop / 3:g} to {2 * stop / 3:g} s)")
+    return (Scenario(ergometer.turning_scenario(STOP_TIME), ["user.steer"]),
+            f"scenario: the demo's left turn (user.steer 0.3 from {STOP_TIME / 3:.4g} to {2 * STOP_TIME / 3:.4g} s)")
+
+
+def input_types(execution: Execution) -> dict[str, str]:
+    """The FMI type of every input of the system by ``component.input``."""
+    return {f"{c.name}.{name}": kind for c in execution.components.values()
+            for name, kind in zip(c.input_names, c.input_types, strict=True)}
+
+
+def enumeration_items(execution: Execution) -> dict[str, dict[str, int]]:
+    """The items (name -> value) of every Enumeration input of the FMUs by ``component.input``."""
+    return {f"{c.name}.{v.name}": {i.name: int(i.value) for i in v.declaredType.items}
+            for c in execution.components.values() if isinstance(c, Described) for v in c.input_variables
+            if v.type == "Enumeration" and v.declaredType is not None}
 
 
 # --- output files --------------------------------------------------------------------------------------------------

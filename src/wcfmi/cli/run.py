@@ -39,6 +39,7 @@ from wcfmi import demo, ergometer
 from wcfmi.cli.rtcheck import add_pacing_arguments, make_pacer, report_lines
 from wcfmi.cli.ssp import load_system
 from wcfmi.cli.view import add_run_arguments as add_view_arguments
+from wcfmi.cli.view import check_run_flags as check_view_flags
 from wcfmi.cli.view import open_run_view
 from wcfmi.errors import WcfmiError
 from wcfmi.models.motor import MotorParams
@@ -196,6 +197,7 @@ def check_flags(args: argparse.Namespace) -> None:
                          "leave the flag out to run as fast as possible)")
     if args.decimation < 1:
         raise WcfmiError(f"--decimation {args.decimation}: must be an integer >= 1")
+    check_view_flags(args)
     if args.output:
         check_writable(Path(args.output), "--output")
         if Path(args.output).suffix.lower() not in (".csv", ".mat"):
