@@ -31,6 +31,7 @@ BENCHES: dict[str, list[str]] = {
     "bench_realtime": [],
     "bench_startup": [],
     "bench_drive": [],
+    "bench_loopback": [],
     "bench_view": [],
     "bench_sweep": [],
 }

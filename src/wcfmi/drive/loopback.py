@@ -4,7 +4,9 @@ A python-can interface (registered as ``loopback`` through python-can's ``can.in
 pyproject.toml): ``can.Bus(interface="loopback", channel=43113)``. The channel is a UDP port: the bus is the
 ``slots`` ports from it (default 8, so up to 8 nodes), each node binding the first one free on 127.0.0.1.
 It behaves as a CAN bus does: every frame one node sends reaches every other node, in the order sent, and not
-the sender (unless ``receive_own_messages``). No node owns the bus, so any may start, stop or crash first.
+the sender (unless ``receive_own_messages``). No node owns the bus, so any may start, stop or crash first. One
+difference: frames of two senders sent at the same instant may reach two receivers in different orders, where
+CAN's arbitration gives every node one order (a CANopen exchange, one SYNC and its PDOs at a time, never sees it).
 
 Membership: a node opening the bus greets every other slot and waits ``join_timeout`` for the answers; every
 node learns a peer from its greeting or answer as it receives (python-can's Notifier receives all the time),
