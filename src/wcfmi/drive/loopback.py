@@ -14,12 +14,12 @@ and forgets it at its goodbye. A frame is then one datagram to each peer (a cras
 datagram, no error). Datagrams without this bus' mark and first port are ignored, so a foreign program on a
 slot's port is neither fed frames (it never answers) nor heard, and buses on overlapping ports stay apart.
 
-Why this design (``bench/bench_loopback.py``: a CAN echo between two nodes, 2 000 frames, median of 3 runs,
-load average 9 on 2 cores, where every p99 is 4–8 ms of scheduling): round trip median ``virtual`` (in one
-process) 0.061 ms, ``udp_multicast`` across processes 0.140 ms, ``loopback`` across processes 0.068 ms; bare
-sockets across processes, UDP 0.039 ms and TCP_NODELAY 0.043 ms. UDP is no slower than TCP, and a TCP hub would
-add a hop and a process to TCP's figure; unicast to the peers needs neither a hub nor a multicast group, so
-the traffic never leaves 127.0.0.1.
+Why this design (``bench/bench_loopback.py``, its output in docs/performance.md: a CAN echo between two nodes,
+2 000 frames, median of 3 runs, load average 8.4-9.0 on 2 cores, where every p99 is 3-8 ms of scheduling):
+round-trip median ``virtual`` (one process) 0.065 ms, ``udp_multicast`` across processes 0.147 ms, ``loopback``
+across processes 0.075 ms; bare sockets across processes, UDP 0.042 ms and TCP_NODELAY 0.042 ms. TCP is no
+faster than UDP, and a TCP hub would add a hop and a process to its figure; unicast to the peers needs neither
+a hub nor a multicast group, and the traffic never leaves 127.0.0.1.
 
 Examples
 --------
