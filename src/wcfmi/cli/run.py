@@ -5,7 +5,7 @@ parsed arguments returning the exit code; errors derived from :class:`wcfmi.erro
 the caller (``wcfmi.cli.main`` prints them and exits 2).
 
 The real drive: ``run --plant can --can-interface I --can-channel C [--bitrate B]`` (or ``--variant RealDrive``,
-whose ``plant`` carries :func:`wcfmi.ssp.vendor.can_drive_annotation`) puts a
+whose system annotation :func:`wcfmi.ssp.vendor.can_drive_annotation` names the ``plant``) puts a
 :class:`~wcfmi.drive.component.DriveComponent` in the ``plant`` FMU's place through
 ``open_system(substitutes=...)``; nothing else in the system changes.
 ``--simulated-drive`` starts the simulated CiA 402 drive on an in-process ``virtual`` bus instead (the hand
@@ -31,6 +31,7 @@ from typing import TYPE_CHECKING, Any
 
 from wcfmi.cli.rtcheck import add_pacing_arguments, make_pacer, report_lines
 from wcfmi.cli.view import add_run_arguments as add_view_arguments
+from wcfmi.cli.view import check_run_flags as check_view_flags
 from wcfmi.errors import WcfmiError
 from wcfmi.results import Result
 
@@ -176,14 +177,14 @@ def _run_system(args: argparse.Namespace, signals: StopSignals) -> int:
     from wcfmi.cli.ssp import load_system
     from wcfmi.master import Overrides
     from wcfmi.master.system import REPO_SSP, fmu_system, read_parameter_set
-    from wcfmi.ssp.vendor import is_can_drive
+    from wcfmi.ssp.vendor import can_drive_components
 
     path = Path(args.ssp) if args.ssp else REPO_SSP
     overrides = Overrides([(comp, read_parameter_set(file)) for comp, file in args.parameter_set],
                           dict(args.param))
     system = fmu_system(path) if path.suffix.lower() == ".fmu" else load_system(path, args.variant,
                                                                                    native=args.native)
-    plants = [c.name for c in system.elements if is_can_drive(c.annotations)]
+    plants = can_drive_components(system.annotations)
     if args.plant == "can" or (plants and args.plant != "fmu"):
         return _run_on_drive(args, path, overrides, system, plants or ["plant"], signals)
     if args.simulated_drive or args.can_interface or args.can_channel:
@@ -203,6 +204,7 @@ def check_flags(args: argparse.Namespace) -> None:
                          "leave the flag out to run as fast as possible)")
     if args.decimation < 1:
         raise WcfmiError(f"--decimation {args.decimation}: must be an integer >= 1")
+    check_view_flags(args)
     if args.output:
         check_writable(Path(args.output), "--output")
         if Path(args.output).suffix.lower() not in (".csv", ".mat"):
@@ -300,17 +302,32 @@ def _probe_bus(config: BusConfig) -> None:
         can_logger.setLevel(level)
 
 
+def _input_types(execution: Any) -> dict[str, str]:
+    """The FMI type of every input of the system by ``component.input`` (Real where a component gives none)."""
+    return {f"{c.name}.{name}": kind for c in execution.components.values()
+            for name, kind in zip(c.input_names, getattr(c, "input_types", ("Real",) * len(c.input_names)),
+                                  strict=True)}
+
+
+def _enumeration_items(execution: Any) -> dict[str, dict[str, int]]:
+    """The items (name → value) of every Enumeration input of the FMUs by ``component.input``."""
+    return {f"{c.name}.{v.name}": {i.name: int(i.value) for i in v.declaredType.items}
+            for c in execution.components.values() for v in getattr(c, "variables", {}).values()
+            if v.causality == "input" and v.type == "Enumeration" and v.declaredType is not None}
+
+
 def _run(args: argparse.Namespace, path: Path, overrides: Overrides, signals: StopSignals,
          substitutes: dict[str, Any] | None = None) -> int:
     """Open the system (``substitutes`` in place of FMUs), run it, print the summary; the exit code."""
     from wcfmi.master import CouplingWatch, FileRecorder, Recorder, Scenario, Table, open_system
     from wcfmi.master.system import REPO_SSP
 
-    scenario = Table.read(args.scenario) if args.scenario else None
     execution, system = open_system(path, args.variant, overrides=overrides, step=args.step, algorithm=args.algorithm,
                                     in_process=args.in_process, native=args.native, substitutes=substitutes,
                                     build_missing=False)  # load_system built them
     with execution:
+        scenario = Table.read(args.scenario, _input_types(execution), _enumeration_items(execution)) \
+            if args.scenario else None
         experiment = system.default_experiment
         stop = args.stop_time if args.stop_time is not None else (
             experiment.stop_time if experiment and experiment.stop_time else DEMO_STOP_TIME)
@@ -322,9 +339,10 @@ def _run(args: argparse.Namespace, path: Path, overrides: Overrides, signals: St
         elif _in_repo(path, REPO_SSP) and "steer" in getattr(execution.components.get("user"), "input_names", ()):
             from wcfmi import ergometer  # the repository's ergometer, with or without its path: the same run
 
-            manipulators.append(Scenario(ergometer.turning_scenario(stop), ["user.steer"]))
-            applied = (f"scenario: the demo's left turn (user.steer 0.3 from {stop / 3:g} to {2 * stop / 3:g} s; "
-                       "--scenario FILE for another)")
+            # the 20 s demo's turn at its own times, whatever --stop-time (it scaled with it, silently)
+            manipulators.append(Scenario(ergometer.turning_scenario(DEMO_STOP_TIME), ["user.steer"]))
+            applied = (f"scenario: the demo's left turn (user.steer 0.3 from {DEMO_STOP_TIME / 3:.4g} to "
+                       f"{2 * DEMO_STOP_TIME / 3:.4g} s; --scenario FILE for another)")
         _check_step(execution.step, system, overrides)
         _check_memory(execution, stop, args.decimation)
         recorder = Recorder(args.decimation)
