@@ -38,7 +38,6 @@ def one_line(code: int, err: str) -> str:
     (["--node-ids", "1,1"], ["--node-ids '1,1'", "two different integers"]),
     (["--node-ids", "1,2,3"], ["--node-ids '1,2,3'"]),
     (["--interface", "nosuch"], ["CAN interface 'nosuch'", "no interface of that name", "loopback", "socketcan"]),
-    (["--interface", "socketcan", "--channel", "wcfmi-nosuch0"], ["CAN interface 'socketcan'", "wcfmi-nosuch0"]),
     (["--channel", "not-a-port"], ["CAN interface 'loopback'", "not a UDP port number"]),
 ])
 def test_drive_sim_mistakes_are_one_line(argv: list[str], said: list[str]) -> None:
@@ -53,6 +52,7 @@ def test_socketcan_missing_says_what_to_do() -> None:
     """Where the kernel has no SocketCAN (errno 97, EAFNOSUPPORT), the line says so and what to do."""
     done = drive_sim("--interface", "socketcan", "--channel", "wcfmi-nosuch0")
     line = one_line(done.returncode, done.stderr)
+    assert "Traceback" not in done.stderr and "CAN interface 'socketcan', channel 'wcfmi-nosuch0'" in line
     assert ("has no SocketCAN" in line and "modprobe can_raw" in line) or "no such network device" in line
 
 

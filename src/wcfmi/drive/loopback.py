@@ -105,7 +105,7 @@ class LoopbackBus(can.BusABC):
         self._own = self._socket.getsockname()[1]
         self._peers: tuple[tuple[str, int], ...] = ()
         self._echo = ((HOST, self._own),) if receive_own_messages else ()
-        self._pending: deque[tuple[bytes, Any, float]] = deque()
+        self._pending: deque[tuple[bytes, float]] = deque()  # frames that came while joining, and when
         self.channel_info = f"loopback {HOST}:{port} (node on port {self._own})"
         super().__init__(channel=port, can_filters=can_filters, **kwargs)
         self._join(join_timeout)
@@ -134,7 +134,7 @@ class LoopbackBus(can.BusABC):
         while (left := deadline - time.monotonic()) > 0 and select.select([self._socket], [], [], left)[0]:
             datagram, address = self._socket.recvfrom(128)
             if self._control(datagram, address):
-                self._pending.append((datagram, address, time.time()))
+                self._pending.append((datagram, time.time()))
 
     def _control(self, datagram: bytes, address: Any) -> bool:
         """Handle a greeting, answer or goodbye; whether ``datagram`` is a frame of this bus instead."""
@@ -166,7 +166,7 @@ class LoopbackBus(can.BusABC):
         deadline = None if timeout is None else time.monotonic() + timeout
         while True:
             if self._pending:
-                datagram, _, stamp = self._pending.popleft()
+                datagram, stamp = self._pending.popleft()
                 return unpack(datagram, stamp, _BODY), False
             left = None if deadline is None else max(deadline - time.monotonic(), 0.0)
             if not select.select([self._socket], [], [], left)[0]:
