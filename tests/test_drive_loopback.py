@@ -7,6 +7,9 @@ default bus is this one), and the same physics to the bit as the drive in this p
 
 from __future__ import annotations
 
+import threading
+import time
+
 import pytest
 
 from conftest import free_channel, needs
@@ -99,3 +102,16 @@ def test_drive_sim_defaults_to_loopback() -> None:
     config = bus_config(parser().parse_args([]))
     assert (config.interface, config.channel, dict(config.options)) == ("loopback", DEFAULT_CHANNEL, {})
     assert HOST == "127.0.0.1"
+
+
+def test_a_receive_waiting_when_the_bus_shuts_down_ends_quietly() -> None:
+    """A Notifier thread may still wait in recv when its bus is shut down: it gets nothing, not an exception."""
+    bus = open_loopback(free_channel())
+    got: list[object] = []
+    waiting = threading.Thread(target=lambda: got.append(bus.recv(1.0)))
+    waiting.start()
+    time.sleep(0.2)
+    bus.shutdown()
+    waiting.join(5.0)
+    assert got == [None]
+    assert bus.recv(0.0) is None

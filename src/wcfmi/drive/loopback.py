@@ -169,12 +169,16 @@ class LoopbackBus(can.BusABC):
                 datagram, stamp = self._pending.popleft()
                 return unpack(datagram, stamp, _BODY), False
             left = None if deadline is None else max(deadline - time.monotonic(), 0.0)
-            if not select.select([self._socket], [], [], left)[0]:
-                return None, False
             try:
+                if not select.select([self._socket], [], [], left)[0]:
+                    return None, False
                 datagram, address = self._socket.recvfrom(128)
             except ConnectionRefusedError:  # an ICMP echo of a send to a peer just gone
                 continue
+            except (OSError, ValueError) as err:  # ValueError: select on a socket closed meanwhile
+                if self._is_shutdown:  # shut down under a receive thread that was still waiting: nothing more
+                    return None, False
+                raise can.CanOperationError(f"loopback receive: {err}") from err
             if self._control(datagram, address):
                 return unpack(datagram, time.time(), _BODY), False
             if deadline is not None and time.monotonic() >= deadline:
