@@ -133,3 +133,20 @@ def test_the_demo_turns_at_its_own_times_whatever_the_stop_time(ssp_dir: Path, t
     result = Result.from_csv(out)
     t, omega = result["time"], result["chair.omega"]  # the yaw rate: none before the turn, the chair turns in it
     assert abs(omega[t < 6.6]).max() < 1e-9 and omega[t > 6.7].max() > 0.01
+
+
+def test_a_single_push_prints_its_means_and_leaves_out_the_cycle_it_has_none_of() -> None:
+    """One push has no cycle time: the summary printed ``cycle nan s``."""
+    import numpy as np
+
+    from wcfmi.demo import push_line
+    from wcfmi.models.propulsion import push_metrics
+
+    t = np.arange(0.0, 2.0, 1.0 / 240)
+    on = ((t >= 0.5) & (t < 1.25)).astype(float)  # 8 N.m at 3 rad/s for 0.75 s (models.md §6, K10)
+    pushes = push_metrics(t, 8.0 * on, Fx=30.0 * on, Fy=-40.0 * on, Fz=0.0 * on, omega=np.full(t.size, 3.0))
+    line = push_line("left", pushes, 2.0)
+    assert line.startswith("left pushes: 1, push time 0.75") and "MEF mean 59 %" in line
+    assert "cycle" not in line and "nan" not in line
+    assert push_line("right", pushes.__class__(pushes.table[:0], pushes.units, pushes.signal), 0.3) == (
+        "right pushes: none complete in 0.3 s (a push and its recovery take about 1 s)")
