@@ -465,15 +465,15 @@ def test_a_page_that_leaves_while_connecting_is_no_error(caplog: pytest.LogCaptu
     caplog.set_level(logging.DEBUG)
     with replay(big, title="big") as served:
         port = served.port
-        for _ in range(20):
+        for k in range(20):
             sock = socket.create_connection(("127.0.0.1", port), timeout=5)
             key = base64.b64encode(os.urandom(16)).decode()
             sock.sendall((f"GET /ws HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nOrigin: http://127.0.0.1:{port}\r\n"
                           f"Upgrade: websocket\r\nConnection: Upgrade\r\nSec-WebSocket-Key: {key}\r\n"
                           "Sec-WebSocket-Version: 13\r\n\r\n").encode())
-            sock.recv(12)  # the upgrade answered: the hello is being written
-            sock.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))
-            sock.close()  # a reset, as a browser leaving
+            if k % 2:  # a reset; else a plain close: a browser leaving before the upgrade is answered
+                sock.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))
+            sock.close()
         time.sleep(0.5)
         assert _get(port, "/")[0] == 200  # it serves on
     loud = [f"{r.name}: {r.getMessage()}" for r in caplog.records if r.levelno >= logging.WARNING]

@@ -281,7 +281,7 @@ class ViewServer:
             await ws.send_str(json.dumps(hello))
         except ConnectionError:  # the page left while connecting (reloaded, closed): nothing to report
             log.debug("live view: a page left while connecting")
-            return ws
+            return ws if ws.prepared else web.Response(status=499)  # nginx's "client closed request"; unsent
         self._clients[ws] = queue
         sender = asyncio.get_running_loop().create_task(self._send(ws, queue))
         try:
