@@ -29,7 +29,7 @@ from wcfmi.models.motor import MotorParams  # noqa: E402
 from wcfmi.pacing import RealTime  # noqa: E402
 from wcfmi.results import Result  # noqa: E402
 from wcfmi.ssp import load, validate  # noqa: E402
-from wcfmi.ssp.vendor import is_can_drive  # noqa: E402
+from wcfmi.ssp.vendor import can_drive_components  # noqa: E402
 
 STOP, H = 2.0, 1e-3
 REPLAYED = ("omega_L", "omega_R", "theta_L", "theta_R", "tau_m_L", "tau_m_R")
@@ -41,11 +41,11 @@ def run_cli(ssp_dir: Path, out: Path, *options: str) -> int:
 
 
 def assert_drive_run(out: Path, printed: str) -> None:
-    """The summary has the drive's statistics; the BLF log beside the results replays to the plant outputs."""
+    """The summary has the drive's statistics; the BLF log named after the results replays to the plant outputs."""
     assert "feedback deadline miss(es)" in printed and "drive round trip: median" in printed
-    assert f"CAN log: {out / 'run.blf'}" in printed
+    assert f"CAN log: {out / 'res.blf'}" in printed
     recorded = Result.from_csv(out / "res.csv")
-    replay = read_log(out / "run.blf")
+    replay = read_log(out / "res.blf")
     assert len(replay) >= len(recorded) - 2  # start-up and shutdown cycles on top; the misses printed are few
     rows = {tuple(row[name] for name in REPLAYED) for row in replay}
     held = [tuple(recorded[f"plant.{name}"][k] for name in REPLAYED) for k in range(len(recorded))]
@@ -68,8 +68,8 @@ def test_real_drive_variant_validates_and_runs_on_the_drive(ssp_dir: Path, tmp_p
                                                             capsys: pytest.CaptureFixture[str]) -> None:
     assert validate(ssp_dir, "RealDrive") == []
     system = load(ssp_dir, "RealDrive")
-    assert [c.name for c in system.elements if is_can_drive(c.annotations)] == ["plant"]
-    assert not any(is_can_drive(c.annotations) for c in load(ssp_dir).elements)
+    assert can_drive_components(system.annotations) == ["plant"]
+    assert can_drive_components(load(ssp_dir).annotations) == []
     assert run_cli(ssp_dir, tmp_path, "--variant", "RealDrive", "--simulated-drive") == 0
     printed = capsys.readouterr().out
     assert "ergometer_real_drive" in printed
@@ -81,7 +81,7 @@ def test_the_drive_needs_a_bus(ssp_dir: Path, tmp_path: Path, capsys: pytest.Cap
     assert "--can-interface and --can-channel" in capsys.readouterr().err
     assert run_cli(ssp_dir, tmp_path, "--simulated-drive") == 2
     assert "--plant can" in capsys.readouterr().err
-    assert not (tmp_path / "run.blf").exists()
+    assert not (tmp_path / "res.blf").exists()
 
 
 def run_master(ssp_dir: Path, client: DriveClient | None = None, component: type[DriveComponent] = DriveComponent,

@@ -5,7 +5,7 @@ parsed arguments returning the exit code; errors derived from :class:`wcfmi.erro
 the caller (``wcfmi.cli.main`` prints them and exits 2).
 
 The real drive: ``run --plant can --can-interface I --can-channel C [--bitrate B]`` (or ``--variant RealDrive``,
-whose ``plant`` carries :func:`wcfmi.ssp.vendor.can_drive_annotation`) puts a
+whose system annotation :func:`wcfmi.ssp.vendor.can_drive_annotation` names the ``plant``) puts a
 :class:`~wcfmi.drive.component.DriveComponent` in the ``plant`` FMU's place through
 ``open_system(substitutes=...)``; nothing else in the system changes.
 ``--simulated-drive`` starts the simulated CiA 402 drive on an in-process ``virtual`` bus instead (the hand
@@ -45,8 +45,6 @@ if TYPE_CHECKING:
 DEMO_STOP_TIME = 20.0
 """Simulated time of ``wcfmi run`` without an SSP [s] (the demo of :mod:`wcfmi.demo`)."""
 
-DRIVE_LOG = "run.blf"
-"""File name of the drive's BLF log, in the folder of ``--output`` (else ``out/``)."""
 
 STABLE_STEP = 5e-3
 """Largest step [s] up to which the ergometer with the synthetic user's hand impedance renders within 0.9 % in
@@ -154,11 +152,12 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     drive.add_argument("--plant", choices=("fmu", "can"), help="the motor plant: the MotorPlant FMU, or the drive "
                        "over CAN (default: can for a variant whose plant is annotated so, e.g. RealDrive, else fmu)")
     drive.add_argument("--can-interface", metavar="I", help="python-can interface (socketcan, pcan, kvaser, "
-                       "vector, ...)")
+                       "vector, loopback for wcfmi drive-sim on this machine, ...)")
     drive.add_argument("--can-channel", metavar="C", help="python-can channel (can0, PCAN_USBBUS1, ...)")
     drive.add_argument("--bitrate", type=int, metavar="B", help="bit rate [bit/s] where the interface takes one")
     drive.add_argument("--simulated-drive", action="store_true", help="start the simulated CiA 402 drive on an "
-                       "in-process virtual bus instead of a real one (no hardware; no --can-* options)")
+                       "in-process virtual bus instead of a real one (no hardware); with --can-*, the simulated "
+                       "drive runs there already (wcfmi drive-sim; the hand moments go to it too)")
     add_view_arguments(parser)
 
 
@@ -178,14 +177,14 @@ def _run_system(args: argparse.Namespace, signals: StopSignals) -> int:
     from wcfmi.cli.ssp import load_system
     from wcfmi.master import Overrides
     from wcfmi.master.system import REPO_SSP, fmu_system, read_parameter_set
-    from wcfmi.ssp.vendor import is_can_drive
+    from wcfmi.ssp.vendor import can_drive_components
 
     path = Path(args.ssp) if args.ssp else REPO_SSP
     overrides = Overrides([(comp, read_parameter_set(file)) for comp, file in args.parameter_set],
                           dict(args.param))
     system = fmu_system(path) if path.suffix.lower() == ".fmu" else load_system(path, args.variant,
                                                                                    native=args.native)
-    plants = [c.name for c in system.elements if is_can_drive(c.annotations)]
+    plants = can_drive_components(system.annotations)
     if args.plant == "can" or (plants and args.plant != "fmu"):
         return _run_on_drive(args, path, overrides, system, plants or ["plant"], signals)
     if args.simulated_drive or args.can_interface or args.can_channel:
@@ -252,6 +251,7 @@ def _run_on_drive(args: argparse.Namespace, path: Path, overrides: Overrides, sy
 
     from wcfmi.drive.client import BusConfig, DriveClient, SafetyConfig
     from wcfmi.drive.component import DriveComponent, simulated_rig
+    from wcfmi.drive.feedback import log_path_for
 
     if len(plants) != 1 or system.component(plants[0]) is None:
         raise WcfmiError(f"{system.variant}: the CAN drive takes the place of one component (the one annotated "
@@ -262,11 +262,11 @@ def _run_on_drive(args: argparse.Namespace, path: Path, overrides: Overrides, sy
     if h is None:
         raise WcfmiError(f"{system.variant}: no step size in the DefaultExperiment; give one (--step)")
     params = plant_params(system, overrides, name)
-    log = (Path(args.output).parent if args.output else Path("out")) / DRIVE_LOG
+    log = log_path_for(args.output)
+    replaces = log.exists()
     with ExitStack() as stack:
-        if args.simulated_drive:
-            if args.can_interface or args.can_channel:
-                raise WcfmiError("--simulated-drive starts its own virtual bus: leave out --can-interface/-channel")
+        in_process = args.simulated_drive and not (args.can_interface or args.can_channel)
+        if in_process:
             config = stack.enter_context(simulated_rig(params))
         elif args.can_interface and args.can_channel:
             config = BusConfig(args.can_interface, args.can_channel, bitrate=args.bitrate)
@@ -276,7 +276,7 @@ def _run_on_drive(args: argparse.Namespace, path: Path, overrides: Overrides, sy
         # the simulated drive shares this process (and its GIL) with the FMUs: deadlines relaxed as in
         # tests/test_drive_swap.py; a real drive keeps the defaults
         safety = (SafetyConfig(feedback_timeout=0.05, drive_heartbeat_timeout=0.3, master_heartbeat_timeout=0.3)
-                  if args.simulated_drive else SafetyConfig())
+                  if in_process else SafetyConfig())
         client = DriveClient(config, params=params, step=h, safety=safety, physics_input=args.simulated_drive,
                              log_path=log)
         try:
@@ -285,7 +285,7 @@ def _run_on_drive(args: argparse.Namespace, path: Path, overrides: Overrides, sy
             for line in drive_summary_lines(client):
                 print(line)
             if log.is_file():
-                print(f"CAN log: {log}")
+                print(f"CAN log: {log}{' (replaced)' if replaces else ''}")
 
 
 def _probe_bus(config: BusConfig) -> None:
@@ -302,17 +302,32 @@ def _probe_bus(config: BusConfig) -> None:
         can_logger.setLevel(level)
 
 
+def _input_types(execution: Any) -> dict[str, str]:
+    """The FMI type of every input of the system by ``component.input`` (Real where a component gives none)."""
+    return {f"{c.name}.{name}": kind for c in execution.components.values()
+            for name, kind in zip(c.input_names, getattr(c, "input_types", ("Real",) * len(c.input_names)),
+                                  strict=True)}
+
+
+def _enumeration_items(execution: Any) -> dict[str, dict[str, int]]:
+    """The items (name → value) of every Enumeration input of the FMUs by ``component.input``."""
+    return {f"{c.name}.{v.name}": {i.name: int(i.value) for i in v.declaredType.items}
+            for c in execution.components.values() for v in getattr(c, "variables", {}).values()
+            if v.causality == "input" and v.type == "Enumeration" and v.declaredType is not None}
+
+
 def _run(args: argparse.Namespace, path: Path, overrides: Overrides, signals: StopSignals,
          substitutes: dict[str, Any] | None = None) -> int:
     """Open the system (``substitutes`` in place of FMUs), run it, print the summary; the exit code."""
     from wcfmi.master import CouplingWatch, FileRecorder, Recorder, Scenario, Table, open_system
     from wcfmi.master.system import REPO_SSP
 
-    scenario = Table.read(args.scenario) if args.scenario else None
     execution, system = open_system(path, args.variant, overrides=overrides, step=args.step, algorithm=args.algorithm,
                                     in_process=args.in_process, native=args.native, substitutes=substitutes,
                                     build_missing=False)  # load_system built them
     with execution:
+        scenario = Table.read(args.scenario, _input_types(execution), _enumeration_items(execution)) \
+            if args.scenario else None
         experiment = system.default_experiment
         stop = args.stop_time if args.stop_time is not None else (
             experiment.stop_time if experiment and experiment.stop_time else DEMO_STOP_TIME)

@@ -10,13 +10,17 @@ Examples
 
 from __future__ import annotations
 
+import errno
+import queue
+import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import can
+from can.interfaces.virtual import VirtualBus
 
-from wcfmi.errors import DriveBusError, DriveConfigError
+from wcfmi.errors import DriveBusError, DriveConfigError, WcfmiError
 
 
 @dataclass(frozen=True)
@@ -26,8 +30,8 @@ class BusConfig:
     Parameters
     ----------
     interface, channel
-        python-can interface (``socketcan``, ``pcan``, ``kvaser``, ``vector``, ``virtual``, ``udp_multicast``…)
-        and channel.
+        python-can interface (``socketcan``, ``pcan``, ``kvaser``, ``vector``, ``virtual``, ``loopback``,
+        ``udp_multicast``…) and channel (``loopback``: the bus' first UDP port on 127.0.0.1).
     bitrate
         Bit rate [bit/s] where the interface takes one (two axes at 1 kHz need ≈ 55 % of 1 Mbit/s).
     node_ids
@@ -53,12 +57,59 @@ class BusConfig:
         if receive_own_messages and self.interface != "udp_multicast":
             kwargs["receive_own_messages"] = True
         try:
+            if self.interface == "virtual":  # python-can's own, its frames copied without deepcopy's machinery
+                return QuickVirtualBus(channel=self.channel, **kwargs)
             return can.Bus(interface=self.interface, channel=self.channel, ignore_config=True, **kwargs)
-        except (can.CanError, OSError, ImportError, ValueError) as err:  # a driver missing, a channel absent
-            raise DriveBusError(f"CAN interface {self.interface!r}, channel {self.channel!r}: cannot open the bus "
-                                f"({str(err).rstrip('.')}); install the interface's driver library (python-can's "
-                                "documentation of the interface names it) and check --can-interface and "
-                                "--can-channel") from err
+        except (can.CanError, NotImplementedError, OSError, ImportError, ValueError) as err:
+            raise DriveBusError(open_failure(self.interface, self.channel, err)) from err
+
+
+def open_failure(interface: str, channel: str, err: BaseException) -> str:
+    """One line on why a bus did not open, and what to do: an unknown interface, no SocketCAN, a driver missing."""
+    where = f"CAN interface {interface!r}, channel {channel!r}: cannot open the bus"
+    if interface not in can.VALID_INTERFACES:
+        return (f"CAN interface {interface!r}: python-can has no interface of that name; give one of "
+                f"{', '.join(sorted(can.VALID_INTERFACES))} (loopback: this machine, 127.0.0.1)")
+    if isinstance(err, WcfmiError):  # wcfmi's own loopback interface: its message says what to do
+        return f"{where}: {err}"
+    why = str(err).rstrip(".")
+    if isinstance(err, OSError) and err.errno == errno.EAFNOSUPPORT:
+        return (f"{where} ({why}): this system has no SocketCAN (Linux with the can and can_raw kernel modules); "
+                "load them (modprobe can_raw) or give another interface (loopback for the simulated drive)")
+    if isinstance(err, OSError) and err.errno == errno.ENODEV:
+        return f"{where} ({why}): no such network device; give an existing one (ip link show type can)"
+    return (f"{where} ({why}); install the interface's driver library (python-can's documentation of the "
+            "interface names it) and check the interface and channel given")
+
+
+class QuickVirtualBus(VirtualBus):
+    """python-can's in-process ``virtual`` bus, each frame copied by one constructor call.
+
+    ``VirtualBus.send`` deep-copies a frame for every receiver: 20-40 µs each (``copy.deepcopy`` of the
+    message, its channel and its bytearray), about 0.5 ms of each 1 ms cycle with the simulated drive in
+    process. The copy here holds the same fields (its own data), and the bus shares the channels of
+    ``virtual``: the two kinds talk to each other.
+    """
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        """Put a copy of ``msg`` in every other bus's queue on the channel (and in its own, if it asked)."""
+        self._check_if_open()
+        timestamp = msg.timestamp if self.preserve_timestamps else time.time()
+        all_sent = True
+        for bus_queue in self.channel:
+            if bus_queue is self.queue and not self.receive_own_messages:
+                continue
+            copy = can.Message(timestamp=timestamp, arbitration_id=msg.arbitration_id,
+                               is_extended_id=msg.is_extended_id, is_remote_frame=msg.is_remote_frame,
+                               is_error_frame=msg.is_error_frame, channel=self.channel_id, dlc=msg.dlc,
+                               data=bytearray(msg.data), is_fd=msg.is_fd, is_rx=bus_queue is not self.queue,
+                               bitrate_switch=msg.bitrate_switch, error_state_indicator=msg.error_state_indicator)
+            try:
+                bus_queue.put(copy, block=True, timeout=timeout)
+            except queue.Full:
+                all_sent = False
+        if not all_sent:
+            raise can.CanOperationError("Could not send message to one or more recipients")
 
 
 def bus_load(payloads: Sequence[int], step: float, bitrate: int) -> float:
