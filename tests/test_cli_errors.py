@@ -269,7 +269,13 @@ MISTAKES = [  # (argv, exit code, words of the line); {tmp} holds the files of b
     (["build", "{tmp}/nosuch.py"], 2, "nosuch.py: no such FMU script"),
     (["build", "{tmp}/notes.txt"], 2, "notes.txt: an FMU script is a .py file"),
     (["build", "{tmp}/notes.py"], 2, "notes.py:1: not valid Python (invalid syntax)"),
+    (["build", "--out", "{tmp}/notes.txt/fmus", "{tmp}/notes.py"], 2, "notes.py:1: not valid Python"),
+    (["build", "--out", "{tmp}/notes.txt/fmus", "fmus/user.py"], 2, "--out {tmp}/notes.txt/fmus: cannot make the "
+                                                                    "folder there (Not a directory)"),
     # identify
+    (["identify", "{recording}", "--ssv", "{tmp}/notes.txt/chair.ssv"], 2, "--ssv {tmp}/notes.txt/chair.ssv: "
+                                                                          "{tmp}/notes.txt is a file, not a folder"),
+    (["identify", "{recording}", "--plot", "{tmp}"], 2, "--plot {tmp}: is a folder; give a file name in it"),
     (["identify", "{tmp}/nosuch.csv"], 2, "nosuch.csv: no such recording"),
     (["identify", "{tmp}/header.csv"], 2, "header.csv"),
     (["identify", "{recording}", "--starts", "0"], 2, "--starts = 0: both must be >= 1"),

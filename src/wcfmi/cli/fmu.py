@@ -32,6 +32,8 @@ def build(args: argparse.Namespace) -> int:
     scripts = args.scripts or None
     for script in args.scripts:
         check_script(Path(script))
+    if args.out:
+        check_folder(Path(args.out), "--out")
     if args.native:
         from wcfmi.native.build import DEFAULT_NATIVE_OUT, build_all_native
 
@@ -41,6 +43,16 @@ def build(args: argparse.Namespace) -> int:
     for path in built:
         print(path)
     return 0
+
+
+def check_folder(path: Path, flag: str) -> None:
+    """Make the folder ``path`` (and its parents) now, or raise: a build does not fail after its work."""
+    from wcfmi.fmi.builder import BuildError
+
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise BuildError(f"{flag} {path}: cannot make the folder there ({err.strerror}); choose another") from err
 
 
 def check_script(path: Path) -> None:

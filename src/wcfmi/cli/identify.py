@@ -49,6 +49,7 @@ def add_verbs(verbs: Any) -> None:
 
 def identify(args: argparse.Namespace) -> int:
     """Run the fits and print the tables."""
+    from wcfmi.cli.run import check_writable
     from wcfmi.errors import InputError, MissingFileError
     from wcfmi.identify import velocity
     from wcfmi.identify.equation_error import fit_equation_error
@@ -62,6 +63,9 @@ def identify(args: argparse.Namespace) -> int:
             raise MissingFileError(f"{path}: no such recording")
         return read_smartwheel_sd(path) if path.lower().endswith(".txt") else read_smartwheel_csv(path)
 
+    for flag, path in (("--ssv", args.ssv), ("--plot", args.plot)):
+        if path:  # before the fits: a path that cannot be written would fail after them
+            check_writable(Path(path), flag)
     recording = read(args.recording)
     if args.baseline:
         recording = recording.remove_offsets(baseline=read(args.baseline))
