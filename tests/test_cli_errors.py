@@ -294,6 +294,9 @@ MISTAKES = [  # (argv, exit code, words of the line); {tmp} holds the files of b
     (["study", "sensitivity", "--in-process", "--error", "prediction"], 2, "needs --recording FILE.csv"),
     (["study", "sensitivity", "--in-process", "--step", "abc"], 2, "argument --step: invalid float value"),
     (["study", "stability-map", "--in-process", "--masses", "1:2"], 2, "--masses"),
+    (["study", "stability-map", "--in-process", "--plot", "{tmp}/notes.txt/map.png"], 2, "--plot "
+                                                                                        "{tmp}/notes.txt/map.png"),
+    (["study", "sensitivity", "--in-process", "--runs", "{tmp}"], 2, "--runs {tmp}: is a folder"),
     (["study", "identify", "{tmp}/nosuch.csv", "--in-process"], 2, "nosuch.csv: no such recording"),
     (["study", "identify", "{recording}", "--in-process", "--starts", "0"], 2, "--starts = 0"),
 ]

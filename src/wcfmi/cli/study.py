@@ -74,6 +74,16 @@ def run_sweep(args: argparse.Namespace, fn: RunFunction, runs: Sequence[Mapping[
     return table
 
 
+def check_outputs(args: argparse.Namespace) -> None:
+    """Refuse ``--runs``, ``--output`` and ``--plot`` paths that cannot be written, before the sweep."""
+    from wcfmi.cli.run import check_writable
+
+    for flag in ("--runs", "--output", "--plot"):
+        path = getattr(args, flag[2:], None)
+        if path:
+            check_writable(Path(path), flag)
+
+
 def write_csv(table: pd.DataFrame, path: str | Path) -> None:
     """Write ``table`` as CSV, its folder made; a path that cannot be written is one error line."""
     path = Path(path)
@@ -101,6 +111,7 @@ def parse_settings(pairs: Sequence[str]) -> dict[str, float]:
 
 def sensitivity(args: argparse.Namespace) -> int:
     """``wcfmi study sensitivity``: S_p of the rendered feel or of the velocity-prediction error."""
+    check_outputs(args)
     from wcfmi.models.wheelchair import ChairParams
     from wcfmi.studies import sensitivity as sens
     from wcfmi.studies.feel import CHAIR_PARAMETERS
@@ -137,6 +148,7 @@ def sensitivity(args: argparse.Namespace) -> int:
 
 def identify_trials(args: argparse.Namespace) -> int:
     """``wcfmi study identify``: output-error fits of many recordings from many starts, the best of each printed."""
+    check_outputs(args)
     from wcfmi.studies import identification
 
     if args.starts < 1 or args.decimate < 1:
@@ -190,6 +202,7 @@ def _default(name: str) -> float:
 
 def stability_map(args: argparse.Namespace) -> int:
     """``wcfmi study stability-map``: the loop's stability over mass × yaw inertia, its minima, a plot."""
+    check_outputs(args)
     from wcfmi.studies import stability as st
 
     masses = st.log_grid(args.masses, name="--masses", unit="kg")
