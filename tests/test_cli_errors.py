@@ -227,7 +227,8 @@ def a_mistake(capsys: pytest.CaptureFixture[str], caplog: pytest.LogCaptureFixtu
 MISTAKES = [  # (argv, exit code, words of the line); {tmp} holds the files of bad_files, {ssp} the built ssp/
     # run
     (["run", "{tmp}/nosuch.ssd"], 2, "nosuch.ssd"),
-    (["run", "{tmp}/notes.txt"], 2, "notes.txt"),
+    (["run", "{tmp}/notes.txt"], 2, "notes.txt: not a system: give an SSP package (.ssp archive or folder), an "
+                                    ".ssd file of one, or an .fmu"),
     (["run", "--param", "chair.m"], 2, "argument --param: 'chair.m': expected component.variable=value"),
     (["run", "--stop-time", "abc"], 2, "argument --stop-time: invalid float value: 'abc' (see wcfmi run --help)"),
     (["run", "--decimation", "2.5"], 2, "argument --decimation: invalid int value: '2.5'"),
@@ -263,7 +264,7 @@ MISTAKES = [  # (argv, exit code, words of the line); {tmp} holds the files of b
     (["info", "{tmp}/broken.fmu"], 2, "broken.fmu: not an FMU: not a zip archive"),
     (["info", "{tmp}/nosuch.fmu"], 2, "nosuch.fmu: no such file"),
     (["info", "{tmp}/nosuch.ssd"], 2, "nosuch.ssd"),
-    (["info", "{tmp}/notes.txt"], 2, "notes.txt"),
+    (["info", "{tmp}/notes.txt"], 2, "notes.txt: not a system"),
     (["info", "{ssp}", "--variant", "Nosuch"], 2, "Nosuch"),
     # build
     (["build", "{tmp}/nosuch.py"], 2, "nosuch.py: no such FMU script"),

@@ -22,6 +22,13 @@ if TYPE_CHECKING:
     from wcfmi.ssp import System
 
 
+def check_kind(path: Path) -> None:
+    """Refuse a path that names no kind of system wcfmi runs: a file that is not .ssp, .ssd or .fmu."""
+    if path.is_file() and path.suffix.lower() not in (".ssp", ".ssd", ".fmu"):
+        raise WcfmiError(f"{path}: not a system: give an SSP package (.ssp archive or folder), an .ssd file of one, "
+                         "or an .fmu")
+
+
 def load_system(path: Path, variant: str | None, *, native: bool = False) -> System:
     """The variant as :func:`~wcfmi.master.system.open_system` will read it (its FMUs built first).
 
@@ -31,6 +38,7 @@ def load_system(path: Path, variant: str | None, *, native: bool = False) -> Sys
     from wcfmi.master.system import ensure_fmus, native_folder, native_twins
     from wcfmi.ssp import load
 
+    check_kind(path)
     start = time.perf_counter()
     built = ensure_fmus(path, variant, progress=fmu.print_build_progress)
     system = _load_archive(path, variant) if path.suffix == ".ssp" else load(path, variant)
@@ -75,6 +83,7 @@ def validate(args: argparse.Namespace) -> int:
 def info(args: argparse.Namespace) -> int:
     """``wcfmi info [SSP|FMU]``: the FMU's variables, or each variant's components, connections and experiment."""
     path = _path(args)
+    check_kind(path)
     if path.suffix.lower() == ".fmu":
         return fmu.info(argparse.Namespace(fmu=str(path)))
     for line in describe_ssp(path, args.variant):
