@@ -163,3 +163,6 @@ def test_the_yaw_rate_is_drawn_in_the_results_unit_in_both_figures(turning_run: 
         drawn.append((ax.get_ylabel(), np.asarray(line.get_ydata())))
     assert drawn[0][0] == drawn[1][0] == f"yaw rate [{r.units['chair.omega']}]" == "yaw rate [rad/s]"
     assert np.array_equal(drawn[0][1], r["chair.omega"]) and np.array_equal(drawn[1][1], r["chair.omega"])
+    casters = [a for a in ergometer_figure(r).axes if "caster" in a.get_title()]  # so are the casters (deg before)
+    assert [a.get_ylabel() for a in casters] == ["caster angle [rad]"] * 2
+    assert np.array_equal(casters[0].lines[0].get_ydata(), r["caster.phi_L"])

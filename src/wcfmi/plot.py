@@ -144,8 +144,9 @@ def ergometer_figure(result: Result, metadata: RunMetadata | None = None) -> Any
                 label=f"{name}: ω_wheel − ω*")
         ax.set(ylabel="ω_wheel − ω* [rad/s]", title=f"{name.capitalize()} wheel: tracking error")
         ax = rows[3][column]
-        ax.plot(t, np.degrees(result[f"caster.phi_{side}"]), color=colour, label=f"{name} caster φ")
-        ax.set(xlabel=time_label, ylabel="caster angle [deg]", title=f"{name.capitalize()} caster: estimated angle")
+        ax.plot(t, result[f"caster.phi_{side}"], color=colour, label=f"{name} caster φ")
+        ax.set(xlabel=time_label, ylabel=f"caster angle [{result.units.get(f'caster.phi_{side}', '')}]",
+               title=f"{name.capitalize()} caster: estimated angle")
     for ax in (a for row in rows for a in row):
         ax.grid(alpha=0.3)
         ax.legend(fontsize="small", loc="upper left")
