@@ -31,6 +31,7 @@ from typing import TYPE_CHECKING, Any
 
 from wcfmi.cli.rtcheck import add_pacing_arguments, make_pacer, report_lines
 from wcfmi.cli.view import add_run_arguments as add_view_arguments
+from wcfmi.cli.view import check_run_flags as check_view_flags
 from wcfmi.errors import WcfmiError
 from wcfmi.results import Result
 
@@ -44,8 +45,6 @@ if TYPE_CHECKING:
 DEMO_STOP_TIME = 20.0
 """Simulated time of ``wcfmi run`` without an SSP [s] (the demo of :mod:`wcfmi.demo`)."""
 
-DRIVE_LOG = "run.blf"
-"""File name of the drive's BLF log, in the folder of ``--output`` (else ``out/``)."""
 
 STABLE_STEP = 5e-3
 """Largest step [s] up to which the ergometer with the synthetic user's hand impedance renders within 0.9 % in
@@ -153,11 +152,12 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     drive.add_argument("--plant", choices=("fmu", "can"), help="the motor plant: the MotorPlant FMU, or the drive "
                        "over CAN (default: can for a variant whose plant is annotated so, e.g. RealDrive, else fmu)")
     drive.add_argument("--can-interface", metavar="I", help="python-can interface (socketcan, pcan, kvaser, "
-                       "vector, ...)")
+                       "vector, loopback for wcfmi drive-sim on this machine, ...)")
     drive.add_argument("--can-channel", metavar="C", help="python-can channel (can0, PCAN_USBBUS1, ...)")
     drive.add_argument("--bitrate", type=int, metavar="B", help="bit rate [bit/s] where the interface takes one")
     drive.add_argument("--simulated-drive", action="store_true", help="start the simulated CiA 402 drive on an "
-                       "in-process virtual bus instead of a real one (no hardware; no --can-* options)")
+                       "in-process virtual bus instead of a real one (no hardware); with --can-*, the simulated "
+                       "drive runs there already (wcfmi drive-sim; the hand moments go to it too)")
     add_view_arguments(parser)
 
 
@@ -204,6 +204,7 @@ def check_flags(args: argparse.Namespace) -> None:
                          "leave the flag out to run as fast as possible)")
     if args.decimation < 1:
         raise WcfmiError(f"--decimation {args.decimation}: must be an integer >= 1")
+    check_view_flags(args)
     if args.output:
         check_writable(Path(args.output), "--output")
         if Path(args.output).suffix.lower() not in (".csv", ".mat"):
@@ -250,6 +251,7 @@ def _run_on_drive(args: argparse.Namespace, path: Path, overrides: Overrides, sy
 
     from wcfmi.drive.client import BusConfig, DriveClient, SafetyConfig
     from wcfmi.drive.component import DriveComponent, simulated_rig
+    from wcfmi.drive.feedback import log_path_for
 
     if len(plants) != 1 or system.component(plants[0]) is None:
         raise WcfmiError(f"{system.variant}: the CAN drive takes the place of one component (the one annotated "
@@ -260,11 +262,11 @@ def _run_on_drive(args: argparse.Namespace, path: Path, overrides: Overrides, sy
     if h is None:
         raise WcfmiError(f"{system.variant}: no step size in the DefaultExperiment; give one (--step)")
     params = plant_params(system, overrides, name)
-    log = (Path(args.output).parent if args.output else Path("out")) / DRIVE_LOG
+    log = log_path_for(args.output)
+    replaces = log.exists()
     with ExitStack() as stack:
-        if args.simulated_drive:
-            if args.can_interface or args.can_channel:
-                raise WcfmiError("--simulated-drive starts its own virtual bus: leave out --can-interface/-channel")
+        in_process = args.simulated_drive and not (args.can_interface or args.can_channel)
+        if in_process:
             config = stack.enter_context(simulated_rig(params))
         elif args.can_interface and args.can_channel:
             config = BusConfig(args.can_interface, args.can_channel, bitrate=args.bitrate)
@@ -274,7 +276,7 @@ def _run_on_drive(args: argparse.Namespace, path: Path, overrides: Overrides, sy
         # the simulated drive shares this process (and its GIL) with the FMUs: deadlines relaxed as in
         # tests/test_drive_swap.py; a real drive keeps the defaults
         safety = (SafetyConfig(feedback_timeout=0.05, drive_heartbeat_timeout=0.3, master_heartbeat_timeout=0.3)
-                  if args.simulated_drive else SafetyConfig())
+                  if in_process else SafetyConfig())
         client = DriveClient(config, params=params, step=h, safety=safety, physics_input=args.simulated_drive,
                              log_path=log)
         try:
@@ -283,7 +285,7 @@ def _run_on_drive(args: argparse.Namespace, path: Path, overrides: Overrides, sy
             for line in drive_summary_lines(client):
                 print(line)
             if log.is_file():
-                print(f"CAN log: {log}")
+                print(f"CAN log: {log}{' (replaced)' if replaces else ''}")
 
 
 def _probe_bus(config: BusConfig) -> None:
@@ -300,17 +302,32 @@ def _probe_bus(config: BusConfig) -> None:
         can_logger.setLevel(level)
 
 
+def _input_types(execution: Any) -> dict[str, str]:
+    """The FMI type of every input of the system by ``component.input`` (Real where a component gives none)."""
+    return {f"{c.name}.{name}": kind for c in execution.components.values()
+            for name, kind in zip(c.input_names, getattr(c, "input_types", ("Real",) * len(c.input_names)),
+                                  strict=True)}
+
+
+def _enumeration_items(execution: Any) -> dict[str, dict[str, int]]:
+    """The items (name → value) of every Enumeration input of the FMUs by ``component.input``."""
+    return {f"{c.name}.{v.name}": {i.name: int(i.value) for i in v.declaredType.items}
+            for c in execution.components.values() for v in getattr(c, "variables", {}).values()
+            if v.causality == "input" and v.type == "Enumeration" and v.declaredType is not None}
+
+
 def _run(args: argparse.Namespace, path: Path, overrides: Overrides, signals: StopSignals,
          substitutes: dict[str, Any] | None = None) -> int:
     """Open the system (``substitutes`` in place of FMUs), run it, print the summary; the exit code."""
     from wcfmi.master import CouplingWatch, FileRecorder, Recorder, Scenario, Table, open_system
     from wcfmi.master.system import REPO_SSP
 
-    scenario = Table.read(args.scenario) if args.scenario else None
     execution, system = open_system(path, args.variant, overrides=overrides, step=args.step, algorithm=args.algorithm,
                                     in_process=args.in_process, native=args.native, substitutes=substitutes,
                                     build_missing=False)  # load_system built them
     with execution:
+        scenario = Table.read(args.scenario, _input_types(execution), _enumeration_items(execution)) \
+            if args.scenario else None
         experiment = system.default_experiment
         stop = args.stop_time if args.stop_time is not None else (
             experiment.stop_time if experiment and experiment.stop_time else DEMO_STOP_TIME)
@@ -322,9 +339,10 @@ def _run(args: argparse.Namespace, path: Path, overrides: Overrides, signals: St
         elif _in_repo(path, REPO_SSP) and "steer" in getattr(execution.components.get("user"), "input_names", ()):
             from wcfmi import ergometer  # the repository's ergometer, with or without its path: the same run
 
-            manipulators.append(Scenario(ergometer.turning_scenario(stop), ["user.steer"]))
-            applied = (f"scenario: the demo's left turn (user.steer 0.3 from {stop / 3:g} to {2 * stop / 3:g} s; "
-                       "--scenario FILE for another)")
+            # the 20 s demo's turn at its own times, whatever --stop-time (it scaled with it, silently)
+            manipulators.append(Scenario(ergometer.turning_scenario(DEMO_STOP_TIME), ["user.steer"]))
+            applied = (f"scenario: the demo's left turn (user.steer 0.3 from {DEMO_STOP_TIME / 3:.4g} to "
+                       f"{2 * DEMO_STOP_TIME / 3:.4g} s; --scenario FILE for another)")
         _check_step(execution.step, system, overrides)
         _check_memory(execution, stop, args.decimation)
         recorder = Recorder(args.decimation)
