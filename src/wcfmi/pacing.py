@@ -16,10 +16,10 @@ the next cycle waits for the next deadline on it, and the dropped deadlines are 
 ``dropped · h`` behind the wall clock and the summary says so (:meth:`Lateness.stall_line`). Catching up would
 send a drive its SYNCs back to back; its velocity loop would see a burst of cycles of zero length.
 
-Real-time hygiene (:func:`apply_hygiene`, ``RealTime(hygiene=True)``): SCHED_FIFO priority (the CAN receive threads
-one below), memory locked (mlockall), the cycle's thread pinned to one CPU, garbage collection frozen and disabled
-for the run, a short GIL switch interval; each applied where the OS permits, and :attr:`Hygiene.line` says what was
-and why not.
+Real-time hygiene (:func:`apply_hygiene`, ``RealTime(hygiene=True)``): SCHED_FIFO priority (the process' other
+Python threads one below: they hold the GIL the cycle needs), memory locked (mlockall), the cycle's thread pinned to
+one CPU, garbage collection frozen and disabled for the run, a short GIL switch interval; each applied where the OS
+permits, and :attr:`Hygiene.line` says what was and why not.
 
 Examples
 --------
@@ -245,29 +245,37 @@ def _libc() -> ctypes.CDLL | None:
     return ctypes.CDLL(name, use_errno=True) if name else None
 
 
-def _receiver_priority(done: Hygiene, tid: int, priority: int) -> None:
-    try:
-        policy, param = os.sched_getscheduler(tid), os.sched_getparam(tid)
-        os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
-    except OSError as err:
-        done.refused.append(f"SCHED_FIFO {priority} for receive thread {tid} ({err.strerror})")
+def _others_priority(done: Hygiene, tids: Sequence[int], priority: int) -> None:
+    """SCHED_FIFO ``priority`` for the threads ``tids`` (one entry in the report for all of them)."""
+    raised: list[tuple[int, int, os.sched_param]] = []
+    for tid in tids:
+        try:
+            policy, param = os.sched_getscheduler(tid), os.sched_getparam(tid)
+            os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+        except OSError as err:
+            done.refused.append(f"SCHED_FIFO {priority} for thread {tid} ({err.strerror})")
+            continue
+        raised.append((tid, policy, param))
+    if not raised:
         return
-    done.applied.append(f"SCHED_FIFO {priority} for receive thread {tid}")
+    done.applied.append(f"SCHED_FIFO {priority} for {len(raised)} other thread(s)")
 
     def undo() -> None:
-        with contextlib.suppress(ProcessLookupError):  # the thread has ended
-            os.sched_setscheduler(tid, policy, param)
+        for tid, policy, param in raised:
+            with contextlib.suppress(ProcessLookupError):  # the thread has ended
+                os.sched_setscheduler(tid, policy, param)
     done._undo.append(undo)
 
 
-def receive_threads() -> list[int]:
-    """Native ids of python-can's receive threads in this process (:class:`can.Notifier`'s, by their name)."""
-    return [t.native_id for t in threading.enumerate() if t.name.startswith("Notifier for bus") and t.native_id]
+def other_threads() -> list[int]:
+    """Native ids of this process' other Python threads (CAN receive, results writer, live view...)."""
+    this = threading.current_thread()
+    return [t.native_id for t in threading.enumerate() if t is not this and t.native_id]
 
 
 def apply_hygiene(*, priority: int = RT_PRIORITY, cpu: int | None = -1, lock_memory: bool = True,
                   freeze_gc: bool = True, switch_interval: float = SWITCH_INTERVAL,
-                  receivers: Sequence[int] = ()) -> Hygiene:
+                  others: Sequence[int] = ()) -> Hygiene:
     """Prepare the calling thread for a paced loop, as far as the OS permits; report what was done.
 
     Parameters
@@ -284,9 +292,11 @@ def apply_hygiene(*, priority: int = RT_PRIORITY, cpu: int | None = -1, lock_mem
         nothing piles up while it is off.
     switch_interval
         GIL switch interval [s] for the run (:data:`SWITCH_INTERVAL`).
-    receivers
-        Native ids of the threads the cycle waits for (the CAN receive threads): SCHED_FIFO ``priority - 1``,
-        so that a loaded machine does not keep the drive's feedback from the cycle (their CPU is left free).
+    others
+        Native ids of the process' other Python threads (:func:`other_threads`): SCHED_FIFO ``priority - 1``.
+        The cycle waits for them: for the CAN receive thread's feedback, and for the GIL whenever one of them
+        holds it (a normal thread preempted by another process while holding it stalled the cycle 10-50 ms on
+        a loaded machine). Their CPU is left free.
     """
     done = Hygiene()
     linux = sys.platform.startswith("linux")
@@ -299,8 +309,7 @@ def apply_hygiene(*, priority: int = RT_PRIORITY, cpu: int | None = -1, lock_mem
                 done._undo.append(lambda: os.sched_setscheduler(0, policy, param))
             except OSError as err:
                 done.refused.append(f"SCHED_FIFO {priority} ({err.strerror}: needs CAP_SYS_NICE or an rtprio limit)")
-            for tid in receivers:
-                _receiver_priority(done, tid, priority - 1)
+            _others_priority(done, others, priority - 1)
         else:
             done.refused.append(f"SCHED_FIFO (not on {sys.platform})")
     if lock_memory:
@@ -389,7 +398,7 @@ class RealTime:
         self.lateness = Lateness(self.tolerance, self.period)
         if self._hygiene:
             self.finish()
-            self.applied = apply_hygiene(receivers=receive_threads())
+            self.applied = apply_hygiene(others=other_threads())
             if self.spin > 0:
                 self.applied.applied.append(f"hybrid wait (sleep, then spin {self.spin * 1e3:g} ms)")
             logger.info("%s", self.applied.line)
