@@ -5,8 +5,8 @@ Rows, each run ``--runs`` times for ``--duration`` s (a fresh process each; the 
 1. the machine's own latency (``wcfmi rt-check``: empty cycles sleeping to each absolute deadline, as
    ``cyclictest -m -p 80 -i 1000`` does; then with the pacer's hybrid wait), each for half the duration;
 2. native FMUs alone (``wcfmi run --native --real-time``);
-3. native FMUs with the simulated drive in its own process (``wcfmi drive-sim``) over a loopback CAN transport
-   (``--drive-interface``/``--drive-channel``; the row is skipped, saying why, without one);
+3. native FMUs with the simulated drive in its own process (``wcfmi drive-sim``) over the ``loopback`` CAN bus
+   (UDP on 127.0.0.1; a free channel for each run, or ``--drive-interface``/``--drive-channel``);
 4. native FMUs with the simulated drive in this process (``--plant can --simulated-drive``: it shares the GIL);
 5. Python FMUs (``wcfmi run --real-time``).
 
@@ -19,18 +19,23 @@ Goals (issue 18; a benchmark, never a timed test): quiet, native with the drive 
 late, p99 within 2x the machine's own p99, no stall over 5 ms, no heartbeat stop; under load ≤ 1 % late and
 never a heartbeat stop. The table marks each goal met or not.
 
-Usage: ``python bench/bench_realtime.py [--runs 3] [--duration 60] [--conditions quiet,loaded]``; say the
-load average printed beside the table when quoting it.
+Then a soak: the drive in its own process for ``--soak`` s (default 600, the issue's 10 minutes), once.
+
+Usage: ``python bench/bench_realtime.py [--runs 3] [--duration 60] [--conditions quiet,loaded] [--soak 600]``;
+say the load average printed beside the table when quoting it.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
+import random
 import re
 import select
 import shutil
 import signal
+import socket
 import statistics
 import subprocess
 import sys
@@ -43,6 +48,8 @@ from pathlib import Path
 from wcfmi.pacing import SUMMARY_RE
 
 WCFMI = [sys.executable, "-m", "wcfmi.cli"]
+CHANNEL = "{channel}"
+"""Stands for the drive's channel in a row's command until a run picks one."""
 REPO_SSP = Path(__file__).resolve().parents[1] / "ssp"
 STOPPED = re.compile(r"heartbeat|stalled \d+ ms")
 """A run the drive's supervision stopped: the client's own heartbeat checks or the drive's consumer."""
@@ -124,23 +131,39 @@ def rows(args: argparse.Namespace, out: Path) -> Iterator[tuple[str, list[str], 
     yield "machine: sleep to deadline (cyclictest)", check, 0, None
     yield "machine: hybrid wait", check, 1, None
     yield "native FMUs alone", [*WCFMI, "run", *ssp, "--native", *paced, "--output", str(out / "n.csv")], 0, None
-    drive = ([*WCFMI, "run", *ssp, "--variant", "RealDrive", "--native", "--can-interface", args.drive_interface,
-              "--can-channel", args.drive_channel, *paced, "--output", str(out / "d.csv")]
-             if args.drive_interface else [])
-    yield ("native FMUs + drive in its own process", drive, 0,
-           None if args.drive_interface else "no loopback CAN transport given (--drive-interface/--drive-channel)")
+    drive = [*WCFMI, "run", *ssp, "--variant", "RealDrive", "--native", "--can-interface", args.drive_interface,
+             "--can-channel", CHANNEL, *paced, "--output", str(out / "d.csv")]
+    yield "native FMUs + drive in its own process", drive, 0, None
     yield ("native FMUs + drive in this process", [*WCFMI, "run", *ssp, "--native", "--plant", "can",
                                                    "--simulated-drive", *paced, "--output", str(out / "s.csv")], 0,
            None)
     yield "Python FMUs", [*WCFMI, "run", *ssp, *paced, "--output", str(out / "p.csv")], 0, None
 
 
+def free_channel(slots: int = 8) -> str:
+    """A loopback bus' first port whose ``slots`` ports are all free on 127.0.0.1 now."""
+    for _ in range(100):
+        first = random.randrange(20000, 60000)
+        with contextlib.ExitStack() as stack:
+            try:
+                for port in range(first, first + slots):
+                    sock = stack.enter_context(socket.socket(socket.AF_INET, socket.SOCK_DGRAM))
+                    sock.bind(("127.0.0.1", port))
+            except OSError:
+                continue
+        return str(first)
+    raise RuntimeError("no free loopback ports")
+
+
 def measure(args: argparse.Namespace, title: str, argv: list[str], which: int) -> list[Figures]:
     runs = []
     for _ in range(args.runs):
         if title.startswith("native FMUs + drive in its own process"):
-            with drive_process(args.drive_interface, args.drive_channel):
+            channel = args.drive_channel or free_channel()
+            argv = [channel if a == CHANNEL else a for a in argv]
+            with drive_process(args.drive_interface, channel):
                 output, code = run(argv, timeout=args.duration * 3 + 120)
+            argv = [CHANNEL if a == channel else a for a in argv]
         else:
             output, code = run(argv, timeout=args.duration * 3 + 120)
         result = figures(output, code, which)
@@ -199,9 +222,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--threshold", type=float, default=2e-4, help="late threshold [s] (default 0.0002)")
     parser.add_argument("--conditions", default="quiet,loaded", help="quiet, loaded or both (default both)")
     parser.add_argument("--burners", type=int, default=2, help="CPU burners when loaded (default 2)")
-    parser.add_argument("--drive-interface", default=None, help="loopback python-can interface of the drive "
-                        "in its own process")
-    parser.add_argument("--drive-channel", default="", help="its channel")
+    parser.add_argument("--drive-interface", default="loopback", help="python-can interface between this process "
+                        "and the drive's (default loopback: UDP on 127.0.0.1, wcfmi.drive.loopback)")
+    parser.add_argument("--drive-channel", default="", help="its channel (default: a free loopback port for each run)")
+    parser.add_argument("--soak", type=float, default=600.0, help="then the drive in its own process for this "
+                        "many seconds, quiet, once (default 600: the issue's 10 minutes; 0: no soak)")
     parser.add_argument("--only", default="", help="rows whose title contains this (default all)")
     args = parser.parse_args(argv)
     report: list[str] = []
@@ -220,6 +245,15 @@ def main(argv: Sequence[str] | None = None) -> int:
                             f"{args.runs} run(s) of {args.duration:g} s at {1 / args.period:g} Hz",
                             list(measured.items()), args.threshold)
             report += [*goals(measured, loaded), ""]
+        if args.soak > 0:
+            soak = argparse.Namespace(**{**vars(args), "duration": args.soak, "runs": 1})
+            title, command, which, _ = next(r for r in rows(soak, Path(tmp)) if "own process" in r[0])
+            print(f"soak: {title}, {args.soak:g} s ...", file=sys.stderr, flush=True)
+            result = measure(soak, title, command, which)
+            report += table(f"soak (quiet; load average {os.getloadavg()[0]:.2f}): one run of {args.soak:g} s",
+                            [(title, result)], args.threshold)
+            report.append(f"goal: {args.soak:g} s without a heartbeat stop: "
+                          f"{'met' if not result[0].stopped and not result[0].failure else 'NOT met'}")
     print("\n".join(report))
     return 0
 

@@ -364,7 +364,9 @@ class RealTime:
     factor
         Simulated seconds per wall-clock second (> 0).
     spin
-        How long before a deadline to stop sleeping and start spinning [s] (0: sleep only, as cyclictest).
+        How long before a deadline to stop sleeping and start spinning [s] (0: sleep only, as cyclictest); at
+        most a quarter of the period (a fast loop would otherwise spin all the time, at real-time priority,
+        until the kernel throttled every real-time thread on its CPU).
     tolerance
         Lateness beyond which a cycle counts as a miss (late) [s]; default :data:`LATE_THRESHOLD`.
     hygiene
@@ -381,6 +383,7 @@ class RealTime:
         if tolerance is not None and not tolerance > 0.0:
             raise InputError(f"late threshold = {tolerance!r} s: must be > 0 s (0.0002 for 0.2 ms)")
         self.factor, self.spin = float(factor), float(spin)
+        self._spin = self.spin
         self._tolerance = tolerance
         self._hygiene = hygiene
         self._clock = clock
@@ -394,13 +397,14 @@ class RealTime:
     def start(self, step: float) -> None:
         """Take the wall clock's origin; the period is ``step / factor`` [s]; the statistics start afresh."""
         self.period = step / self.factor
+        self._spin = min(self.spin, self.period / 4)  # never a loop that only spins, at real-time priority
         self.tolerance = LATE_THRESHOLD if self._tolerance is None else self._tolerance
         self.lateness = Lateness(self.tolerance, self.period)
         if self._hygiene:
             self.finish()
             self.applied = apply_hygiene(others=other_threads())
-            if self.spin > 0:
-                self.applied.applied.append(f"hybrid wait (sleep, then spin {self.spin * 1e3:g} ms)")
+            if self._spin > 0:
+                self.applied.applied.append(f"hybrid wait (sleep, then spin {self._spin * 1e3:.3g} ms)")
             logger.info("%s", self.applied.line)
         self._t0 = self._clock()
         self._k = 0
@@ -420,8 +424,8 @@ class RealTime:
         self._k += 1
         deadline = self._t0 + self._k * self.period
         remaining = deadline - clock()
-        if remaining > self.spin:
-            time.sleep(remaining - self.spin)
+        if remaining > self._spin:
+            time.sleep(remaining - self._spin)
         while clock() < deadline:
             pass
         late = clock() - deadline
