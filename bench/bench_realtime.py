@@ -51,8 +51,9 @@ WCFMI = [sys.executable, "-m", "wcfmi.cli"]
 CHANNEL = "{channel}"
 """Stands for the drive's channel in a row's command until a run picks one."""
 REPO_SSP = Path(__file__).resolve().parents[1] / "ssp"
-STOPPED = re.compile(r"heartbeat|stalled \d+ ms")
-"""A run the drive's supervision stopped: the client's own heartbeat checks or the drive's consumer."""
+STOPPED = re.compile(r"heartbeat|stalled \d+ ms|QUICK_STOP_ACTIVE|code 0x8130")
+"""A heartbeat stop: the client's own checks (the master's stall, a drive's heartbeat lost), or the drive's heartbeat
+consumer (EMCY 0x8130, its axes found in quick stop)."""
 
 
 @dataclass(frozen=True)
