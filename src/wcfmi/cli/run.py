@@ -468,13 +468,14 @@ def _progress_bar(k: int, steps: int) -> None:
 
 
 def drive_summary_lines(client: DriveClient) -> Iterator[str]:
-    """The drive's part of the run summary: cycles, feedback-deadline misses and lockstep round trips."""
+    """The drive's part of the run summary: cycles, feedback-deadline misses, waits and round trips."""
     import numpy as np
 
     samples = client.samples()
     trip = samples["round_trip"][samples["missed"] == 0] * 1e3
-    yield (f"drive: {len(samples)} CAN cycles, {client.misses} feedback deadline miss(es) "
-           f"({client.safety.feedback_timeout * 1e3:g} ms), {client.clamped} command(s) clamped")
+    yield (f"drive: {len(samples)} CAN cycles, {client.misses} feedback deadline miss(es) ({client.run_misses} in "
+           f"the run at {client.safety.feedback_timeout * 1e3:g} ms, the rest in the stop sequence), {client.waits} "
+           f"step(s) waited for their feedback, {client.clamped} command(s) clamped")
     if trip.size:
         yield (f"drive round trip: median {np.median(trip):.3f} ms, p99 {np.percentile(trip, 99):.3f} ms, "
                f"max {trip.max():.3f} ms")

@@ -200,6 +200,8 @@ class DriveClient:
         self._pending: tuple[int, float] | None = None  # (SYNC number, when sent) of the exchange out
         self._cob_ids: frozenset[int] = frozenset()
         self.waits = 0
+        """Steps whose feedback was not in yet when collected (every step of a lockstep run; a paced run's are late)."""
+        self._misses_at_close: int | None = None
         self._syncs = 0
         self._misses = 0
         self._total_misses = 0
@@ -703,6 +705,7 @@ class DriveClient:
         if self._closed:
             return
         self._closed = True
+        self._misses_at_close = self._total_misses
         if self._network is None:
             return
         try:
@@ -761,6 +764,11 @@ class DriveClient:
     def misses(self) -> int:
         """Feedback deadlines missed in total."""
         return self._total_misses
+
+    @property
+    def run_misses(self) -> int:
+        """Feedback deadlines missed before :meth:`close` (its stop sequence waits only 2 h per cycle)."""
+        return self._total_misses if self._misses_at_close is None else self._misses_at_close
 
 
 def _frames(layouts: Sequence[PdoLayout]) -> tuple[can.Message, struct.Struct, can.Message | None,
