@@ -32,6 +32,7 @@ from wcfmi.errors import (  # noqa: E402
     StepError,
 )
 from wcfmi.master import Execution, Recorder  # noqa: E402
+from wcfmi.master.component import Component  # noqa: E402
 from wcfmi.models.motor import MotorParams, MotorPlant  # noqa: E402
 from wcfmi.pacing import SUMMARY_RE, RealTime  # noqa: E402
 
@@ -150,14 +151,16 @@ def test_master_stall_stops_the_drive_by_itself(bus: BusConfig, sim: SimulatedDr
         assert_stopped(sim, err, drive)
 
 
-class Stalling:
+class Stalling(Component):
     """A master component whose step ``at`` takes ``pause`` [s] of wall-clock time (an injected stall)."""
 
     name = "stalling"
     input_names: tuple[str, ...] = ()
     input_units: tuple[str, ...] = ()
+    input_types: tuple[str, ...] = ()
     output_names = ("k",)
     output_units = ("1",)
+    output_types = ("Real",)
 
     def __init__(self, at: int, pause: float) -> None:
         self.at, self.pause = at, pause
