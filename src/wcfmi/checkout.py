@@ -2,8 +2,8 @@
 
 :func:`ensure_fmus` builds the FMUs an SSP folder references but lacks, or holds built from other sources;
 :func:`native_twins` builds the native (C) twins of a system's wcfmi FMUs; :func:`prepare` does both and loads
-the system once, for :func:`wcfmi.simulate` (``wcfmi run`` calls it first). :data:`REPO_SSP` is this checkout's
-``ssp/``.
+the system once, for :func:`wcfmi.simulation.simulate` (``wcfmi run`` calls it first). :data:`REPO_SSP` is this
+checkout's ``ssp/``.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """``wcfmi run [SSP]``: run an SSP system on the master (default: the ergometer demo) and print its summary.
 
-The run is :func:`wcfmi.simulate`'s (:mod:`wcfmi.simulation`): this module parses the flags, builds the checkout's
+The run is :func:`wcfmi.simulation.simulate`'s: this module parses the flags, builds the checkout's
 FMUs (:func:`wcfmi.cli.ssp.load_system`), calls the library and prints what it returns.
 
 :func:`wcfmi.cli.build_parser` adds it with :func:`add_verbs`; the verb sets ``func`` to a function of the
