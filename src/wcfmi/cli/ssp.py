@@ -22,6 +22,13 @@ if TYPE_CHECKING:
     from wcfmi.ssp import System
 
 
+def check_kind(path: Path) -> None:
+    """Refuse a path that names no kind of system wcfmi runs: a file that is not .ssp, .ssd or .fmu."""
+    if path.is_file() and path.suffix.lower() not in (".ssp", ".ssd", ".fmu"):
+        raise WcfmiError(f"{path}: not a system: give an SSP package (.ssp archive or folder), an .ssd file of one, "
+                         "or an .fmu")
+
+
 def load_system(path: Path, variant: str | None, *, native: bool = False,
                 workdir: Path | None = None) -> tuple[System, dict[str, Path]]:
     """The variant, loaded once, its FMUs built first (:func:`wcfmi.checkout.prepare`); and its native twins.
@@ -30,6 +37,7 @@ def load_system(path: Path, variant: str | None, *, native: bool = False,
     """
     from wcfmi.checkout import prepare
 
+    check_kind(path)
     start = time.perf_counter()
     system, twins, built = prepare(path, variant, native=native, workdir=workdir, progress=fmu.print_build_progress)
     if built:  # the first run (or one after a model edit) builds the FMUs: say so, with the time it took
@@ -69,6 +77,7 @@ def validate(args: argparse.Namespace) -> int:
 def info(args: argparse.Namespace) -> int:
     """``wcfmi info [SSP|FMU]``: the FMU's variables, or each variant's components, connections and experiment."""
     path = _path(args)
+    check_kind(path)
     if path.suffix.lower() == ".fmu":
         return fmu.info(argparse.Namespace(fmu=str(path)))
     for line in describe_ssp(path, args.variant):
