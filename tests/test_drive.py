@@ -283,7 +283,9 @@ def test_blf_log_replays_to_the_same_feedback(bus: BusConfig, sim: SimulatedDriv
     samples = drive.samples()
     rows = read_log(log)
     kept = samples[samples["missed"] == 0]
-    by_sync = {int(r["sync"]): r for r in rows}
+    by_sync: dict[int, np.void] = {}
+    for r in rows:  # a missed cycle's late answer then its successor's own: the client takes the first, as the log
+        by_sync.setdefault(int(r["sync"]), r)
     assert len(kept) > 300 and set(kept["sync"].tolist()) <= set(by_sync)
     for sample in kept:
         row = by_sync[int(sample["sync"])]

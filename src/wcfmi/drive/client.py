@@ -24,10 +24,13 @@ statusword. Any failure: quick stop at once, then the error (with every sample r
 client never re-enables by itself. :meth:`DriveClient.close` (also on ``with`` exit and after a failure) ramps
 to zero when it can, quick-stops, disables and leaves the nodes PRE-OPERATIONAL, then closes the BLF log.
 
-A missed deadline holds the last feedback for that step; TPDOs that arrive late are then taken by the next
-cycle (one sample one cycle old), and ``max_misses`` misses in a row stop the drive. The BLF log records
-every frame on the bus, the client's own included (``receive_own_messages``; udp_multicast always loops
-them back).
+A missed deadline holds the last feedback for that step, and ``max_misses`` misses in a row stop the drive.
+The BLF log records every frame on the bus, the client's own included (``receive_own_messages``;
+udp_multicast always loops them back). Where the bus gives our own frames back, a cycle takes only the TPDOs
+received after its own SYNC came back, the rule :func:`~wcfmi.drive.feedback.read_log` replays by: late TPDOs
+of a missed cycle still queued when the next SYNC goes out are not taken for its answer, and the log and the
+client give the same numbers. Without the echo, late TPDOs are taken by the next cycle (one sample one cycle
+old).
 
 The hand moments ``M_L``/``M_R`` are physical: a real drive never receives them. With
 ``physics_input=True`` (the simulated drive only) they go out in a second RPDO to the drive's test-only
@@ -115,6 +118,9 @@ class _Link:
     """What the receive thread reports to the loop: the current cycle's TPDOs, heartbeats, EMCYs, errors."""
 
     event: threading.Event = field(default_factory=threading.Event)
+    lock: threading.Lock = field(default_factory=threading.Lock)
+    echo: bool = False  # the bus gives our own frames back (the BLF log's receive_own_messages, udp_multicast)
+    synced: bool = True  # this cycle's own SYNC is back: the TPDOs that follow it are its answer
     waiting: set[int] = field(default_factory=set)
     rx: dict[int, bytes] = field(default_factory=dict)
     heartbeat: dict[int, tuple[float, int]] = field(default_factory=dict)
@@ -241,6 +247,7 @@ class DriveClient:
             self._cob_ids = self._decoder.cob_ids
             for cob_id in self._decoder.cob_ids:
                 self._network.subscribe(cob_id, self._on_tpdo)
+            self._network.subscribe(SYNC_COB_ID, self._on_sync_echo)
             self._write_sidecar()
             self._check_bus_load()
             self._operational()
@@ -462,13 +469,20 @@ class DriveClient:
 
     def _on_tpdo(self, can_id: int, data: bytearray, timestamp: float) -> None:
         link = self._link
-        waiting = link.waiting
-        if can_id in waiting:
-            link.rx[can_id] = bytes(data)
-            waiting.discard(can_id)
-            if not waiting:
-                link.arrived = time.perf_counter()
-                link.event.set()
+        with link.lock:  # the loop arms the next cycle under it: a TPDO is this cycle's or ignored, never half
+            waiting = link.waiting
+            if link.synced and waiting and can_id in self._cob_ids:  # till complete, the newest of each (read_log)
+                link.rx[can_id] = bytes(data)
+                waiting.discard(can_id)
+                if not waiting:
+                    link.arrived = time.perf_counter()
+                    link.event.set()
+
+    def _on_sync_echo(self, can_id: int, data: bytearray, timestamp: float) -> None:
+        """Our own SYNC, back from the bus: TPDOs received before it answer an earlier SYNC (as in read_log)."""
+        link = self._link
+        with link.lock:
+            link.echo = link.synced = True
 
     def _send_cycle(self, controlword: int, velocity: tuple[float, float], feed_forward: tuple[float, float],
                     hands: tuple[float, float]) -> None:
@@ -484,10 +498,12 @@ class DriveClient:
             self._transmit(self._heartbeat)
             self._next_heartbeat = now + self.safety.heartbeat_period
         s = self.scaling
-        link.waiting.clear()  # first: a TPDO of an earlier SYNC arriving now is not this one's
-        link.event.clear()
-        link.rx.clear()
-        link.waiting.update(self._cob_ids)  # armed before anything is sent
+        with link.lock:  # a TPDO of an earlier SYNC arriving now is not this one's
+            link.event.clear()
+            link.rx.clear()
+            link.waiting.clear()
+            link.waiting.update(self._cob_ids)  # armed before anything is sent
+            link.synced = not link.echo
         started = time.perf_counter()
         for side, (command, codec, hand, hand_codec) in enumerate(self._frames):
             codec.pack_into(command.data, 0, controlword, s.wheel_to_velocity(velocity[side]),
