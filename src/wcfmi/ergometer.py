@@ -1,12 +1,15 @@
-"""The haptic ergometer wired together directly in Python: the reference every co-simulation is checked against.
+"""The haptic ergometer's models stepped in-process: the reference every FMU co-simulation is checked against.
 
 The loop (models.md §3): the user's hand moments act on the real wheels (motor plant) and, through
 the biofeedback, on the virtual chair; the chair's wheel speeds ω* go through the compensator to the drive
 whose wheels the user feels. The caster estimator closes the chair's loop on its casters.
 
-Coupling: Gauss-Seidel in the order of :data:`ORDER` (each component is stepped from t_k to t_k+1 with the
-outputs at t_k+1 of those before it and at t_k of those after it), or Jacobi (every input from t_k). Time is
-``k h`` from an integer counter. Results are recorded as ``component.variable`` at every t_k.
+Coupling: the master's (:mod:`wcfmi.master.algorithms`), Gauss-Seidel in the order of :data:`ORDER` (each
+component is stepped from t_k to t_k+1 with the outputs at t_k+1 of those before it and at t_k of those after
+it), or Jacobi (every input from t_k). Time is ``k h`` from an integer counter. Results are recorded as
+``component.variable`` at every t_k. The ergometer's limits (:data:`STABLE_STEP`, :data:`COUPLING_LIMITS`,
+:data:`TRACKING_LIMIT`) and the checks a run of its system makes (:func:`coupling_watch`, :func:`step_warnings`)
+are here too.
 """
 
 from __future__ import annotations
@@ -14,12 +17,13 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from itertools import chain
 from typing import Any, Protocol
 
-import numpy as np
-
 from wcfmi.errors import DefinitionError, InputError
+from wcfmi.master.component import ModelComponent
+from wcfmi.master.execution import ALGORITHMS, Execution
+from wcfmi.master.manipulators import Scenario as MasterScenario
+from wcfmi.master.observers import CouplingWatch, Recorder
 from wcfmi.models.base import Signal
 from wcfmi.models.biofeedback import Biofeedback, BiofeedbackParams
 from wcfmi.models.caster import CasterEstimator, CasterParams
@@ -35,9 +39,20 @@ ORDER = ("user", "biofeedback", "chair", "caster", "compensator", "plant")
 
 SIDES = ("L", "R")
 
-# Connections: (destination component, input) <- (source component, output), with the side as a suffix.
+STABLE_STEP = 5e-3
+"""Largest step [s] up to which the ergometer with the synthetic user's hand impedance renders within 0.9 % in
+both couplings (README, "The step and the coupling"; Jacobi passes 1.0 % at 10 ms)."""
+
+COUPLING_LIMITS = {"user.M_L": 100.0, "user.M_R": 100.0}
+"""Hand moments [N.m] no user reaches (the default's start-up pushes reach 45): past them a coupling diverges."""
+
+TRACKING_LIMIT = 0.02
+"""Tracking error [1] past which an ergometer run's coupling diverges: twice the worst sound figure measured (1.0 %,
+Jacobi at 10 ms), half the least of the explicit hand loop's (4 % at 1.25 ms; README, "The step and the coupling");
+judged once the wheel speed's RMS reaches 1 rad/s (a run past its start-up transient)."""
+
 CONNECTIONS: tuple[tuple[str, str, str, str], ...] = tuple(
-    (dst, f"{di}_{s}", src, f"{so}_{s}") for s in SIDES for dst, di, src, so in (
+    (src, f"{so}_{s}", dst, f"{di}_{s}") for s in SIDES for dst, di, src, so in (
         ("user", "theta", "plant", "theta"), ("user", "omega", "plant", "omega"),
         ("biofeedback", "Mz", "user", "M"), ("biofeedback", "Fx", "user", "Fx"),
         ("biofeedback", "Fy", "user", "Fy"), ("biofeedback", "Fz", "user", "Fz"),
@@ -50,6 +65,7 @@ CONNECTIONS: tuple[tuple[str, str, str, str], ...] = tuple(
         ("plant", "M", "user", "M_free"), ("plant", "K_h", "user", "K_h"), ("plant", "B_h", "user", "B_h"),
         ("plant", "I_h", "user", "I_h"),
     ))
+"""(source, output, destination, input), as everywhere in the master; written above as destination <- source."""
 
 
 class Stepper(Protocol):
@@ -118,6 +134,31 @@ class DriveErgometerSetup(ErgometerSetup):
         return models
 
 
+def coupling_watch() -> CouplingWatch:
+    """The ergometer's coupling checks: the hand moments' limits, the wheels' tracking of the chair (models.md §3).
+
+    A system without those variables is not watched for them (:class:`~wcfmi.master.observers.CouplingWatch`).
+    """
+    return CouplingWatch(COUPLING_LIMITS, {(f"plant.omega_{s}", f"chair.omega_{s}"): TRACKING_LIMIT for s in SIDES},
+                         floor=1.0)
+
+
+def step_warnings(step: float, parameters: Mapping[str, Mapping[str, object]]) -> list[str]:
+    """A warning if ``step`` [s] is past :data:`STABLE_STEP` where a component couples the hand by its impedance.
+
+    ``parameters``: every component's parameter values, by component and variable.
+    """
+    if step <= STABLE_STEP:
+        return []
+    coupled = [name for name, values in parameters.items()
+               if str(values.get("hand_impedance", "")).lower() in ("true", "1")]
+    if not coupled:
+        return []
+    return [f"step {step * 1e3:g} ms is past the {STABLE_STEP * 1e3:g} ms up to which the hand impedance of "
+            f"{', '.join(coupled)} renders within 0.9 % (tracking error 1.0 % in Jacobi at 10 ms); keep the step "
+            "at 1 ms (the compensator is tuned for it)"]
+
+
 Scenario = Callable[[float], Mapping[str, float]]
 """Inputs set from outside at time t [s], by ``component.input`` name (e.g. ``{"user.steer": 0.3}``)."""
 
@@ -139,38 +180,19 @@ class Run:
 
 def run(setup: ErgometerSetup | None = None, *, stop_time: float = 20.0, step: float = 1e-3,
         scenario: Scenario | None = None, algorithm: str = "gauss-seidel") -> Run:
-    """Simulate the ergometer for ``stop_time`` [s] at ``step`` [s] and record every output at every step."""
-    if algorithm not in ("gauss-seidel", "jacobi"):
+    """Simulate the ergometer for ``stop_time`` [s] at ``step`` [s] and record every output at every step.
+
+    The models stepped in-process (:class:`~wcfmi.master.component.ModelComponent`) by the master's execution in
+    :data:`ORDER`, ``scenario`` setting inputs from outside.
+    """
+    if algorithm not in ALGORITHMS:
         raise InputError(f"algorithm = {algorithm!r}: must be gauss-seidel or jacobi")
     models = (setup or ErgometerSetup()).models()
-    scenario = scenario or (lambda t: {})
-    states = {name: m.initial_state() for name, m in models.items()}
-    outputs = {name: m.outputs(states[name]) for name, m in models.items()}
-    # Per component: its default inputs and (input index, source, output index) for each connection.
-    plans = {name: (list(m.Inputs()), [(m.Inputs._fields.index(inp), src, models[src].Outputs._fields.index(out))
-                                       for dst, inp, src, out in CONNECTIONS if dst == name])
-             for name, m in models.items()}
-    names = [f"{c}.{s.name}" for c in ORDER for s in models[c].OUTPUTS]
-    units = [s.unit for c in ORDER for s in models[c].OUTPUTS]
-    n = round(stop_time / step)
-    rows = np.empty((n + 1, len(names)))
+    components = [ModelComponent(name, models[name]) for name in ORDER]
+    inputs = [f"{c.name}.{i}" for c in components for i in c.input_names]
+    recorder = Recorder()
     started = time.perf_counter()
-    for k in range(n + 1):
-        rows[k] = list(chain.from_iterable(outputs[c] for c in ORDER))
-        if k == n:
-            break
-        overrides = scenario(k * step)
-        seen = outputs if algorithm == "gauss-seidel" else dict(outputs)
-        for name in ORDER:
-            model = models[name]
-            defaults, plan = plans[name]
-            values = defaults.copy()
-            for i, src, j in plan:
-                values[i] = seen[src][j]
-            for key, value in overrides.items():
-                comp, _, inp = key.partition(".")
-                if comp == name:
-                    values[model.Inputs._fields.index(inp)] = value
-            states[name], outputs[name] = model.step(states[name], tuple(values), step, k * step)
-    wall = time.perf_counter() - started
-    return Run(Result.from_rows(np.arange(n + 1) * step, names, rows, units), wall)
+    with Execution(components, CONNECTIONS, step=step, algorithm=algorithm, order=ORDER) as execution:
+        execution.run(stop_time, observers=[recorder],
+                      manipulators=[MasterScenario(scenario, inputs)] if scenario is not None else [])
+    return Run(recorder.result(), time.perf_counter() - started)

@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from wcfmi.errors import FmuError
+from wcfmi.errors import BuildError, FmuError
 
 if TYPE_CHECKING:
     from wcfmi.fmi.builder import BuildStep
@@ -32,6 +32,8 @@ def build(args: argparse.Namespace) -> int:
     scripts = args.scripts or None
     for script in args.scripts:
         check_script(Path(script))
+    if args.out:
+        check_folder(Path(args.out), "--out")
     if args.native:
         from wcfmi.native.build import DEFAULT_NATIVE_OUT, build_all_native
 
@@ -43,10 +45,16 @@ def build(args: argparse.Namespace) -> int:
     return 0
 
 
-def check_script(path: Path) -> None:
-    """Raise :class:`~wcfmi.fmi.builder.BuildError` unless ``path`` is a Python file that compiles."""
-    from wcfmi.fmi.builder import BuildError
+def check_folder(path: Path, flag: str) -> None:
+    """Make the folder ``path`` (and its parents) now, or raise: a build does not fail after its work."""
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise BuildError(f"{flag} {path}: cannot make the folder there ({err.strerror}); choose another") from err
 
+
+def check_script(path: Path) -> None:
+    """Raise :class:`~wcfmi.errors.BuildError` unless ``path`` is a Python file that compiles."""
     if path.suffix != ".py":
         raise BuildError(f"{path}: an FMU script is a .py file with a pythonfmu Fmi2Slave class (e.g. fmus/user.py)")
     if not path.is_file():

@@ -4,7 +4,9 @@ A python-can interface (registered as ``loopback`` through python-can's ``can.in
 pyproject.toml): ``can.Bus(interface="loopback", channel=43113)``. The channel is a UDP port: the bus is the
 ``slots`` ports from it (default 8, so up to 8 nodes), each node binding the first one free on 127.0.0.1.
 It behaves as a CAN bus does: every frame one node sends reaches every other node, in the order sent, and not
-the sender (unless ``receive_own_messages``). No node owns the bus, so any may start, stop or crash first.
+the sender (unless ``receive_own_messages``). No node owns the bus, so any may start, stop or crash first. One
+difference: frames of two senders sent at the same instant may reach two receivers in different orders, where
+CAN's arbitration gives every node one order (a CANopen exchange, one SYNC and its PDOs at a time, never sees it).
 
 Membership: a node opening the bus greets every other slot and waits ``join_timeout`` for the answers; every
 node learns a peer from its greeting or answer as it receives (python-can's Notifier receives all the time),
@@ -12,12 +14,12 @@ and forgets it at its goodbye. A frame is then one datagram to each peer (a cras
 datagram, no error). Datagrams without this bus' mark and first port are ignored, so a foreign program on a
 slot's port is neither fed frames (it never answers) nor heard, and buses on overlapping ports stay apart.
 
-Why this design (``bench/bench_loopback.py``: a CAN echo between two nodes, 2 000 frames, median of 3 runs,
-load average 9 on 2 cores, where every p99 is 4–8 ms of scheduling): round trip median ``virtual`` (in one
-process) 0.061 ms, ``udp_multicast`` across processes 0.140 ms, ``loopback`` across processes 0.068 ms; bare
-sockets across processes, UDP 0.039 ms and TCP_NODELAY 0.043 ms. UDP is no slower than TCP, and a TCP hub would
-add a hop and a process to TCP's figure; unicast to the peers needs neither a hub nor a multicast group, so
-the traffic never leaves 127.0.0.1.
+Why this design (``bench/bench_loopback.py``, its output in docs/performance.md: a CAN echo between two nodes,
+2 000 frames, median of 3 runs, load average 8.4-9.0 on 2 cores, where every p99 is 3-8 ms of scheduling):
+round-trip median ``virtual`` (one process) 0.065 ms, ``udp_multicast`` across processes 0.147 ms, ``loopback``
+across processes 0.075 ms; bare sockets across processes, UDP 0.042 ms and TCP_NODELAY 0.042 ms. TCP is no
+faster than UDP, and a TCP hub would add a hop and a process to its figure; unicast to the peers needs neither
+a hub nor a multicast group, and the traffic never leaves 127.0.0.1.
 
 Examples
 --------
@@ -103,7 +105,7 @@ class LoopbackBus(can.BusABC):
         self._own = self._socket.getsockname()[1]
         self._peers: tuple[tuple[str, int], ...] = ()
         self._echo = ((HOST, self._own),) if receive_own_messages else ()
-        self._pending: deque[tuple[bytes, Any, float]] = deque()
+        self._pending: deque[tuple[bytes, float]] = deque()  # frames that came while joining, and when
         self.channel_info = f"loopback {HOST}:{port} (node on port {self._own})"
         super().__init__(channel=port, can_filters=can_filters, **kwargs)
         self._join(join_timeout)
@@ -132,7 +134,7 @@ class LoopbackBus(can.BusABC):
         while (left := deadline - time.monotonic()) > 0 and select.select([self._socket], [], [], left)[0]:
             datagram, address = self._socket.recvfrom(128)
             if self._control(datagram, address):
-                self._pending.append((datagram, address, time.time()))
+                self._pending.append((datagram, time.time()))
 
     def _control(self, datagram: bytes, address: Any) -> bool:
         """Handle a greeting, answer or goodbye; whether ``datagram`` is a frame of this bus instead."""
@@ -164,15 +166,19 @@ class LoopbackBus(can.BusABC):
         deadline = None if timeout is None else time.monotonic() + timeout
         while True:
             if self._pending:
-                datagram, _, stamp = self._pending.popleft()
+                datagram, stamp = self._pending.popleft()
                 return unpack(datagram, stamp, _BODY), False
             left = None if deadline is None else max(deadline - time.monotonic(), 0.0)
-            if not select.select([self._socket], [], [], left)[0]:
-                return None, False
             try:
+                if not select.select([self._socket], [], [], left)[0]:
+                    return None, False
                 datagram, address = self._socket.recvfrom(128)
             except ConnectionRefusedError:  # an ICMP echo of a send to a peer just gone
                 continue
+            except (OSError, ValueError) as err:  # ValueError: select on a socket closed meanwhile
+                if self._is_shutdown:  # shut down under a receive thread that was still waiting: nothing more
+                    return None, False
+                raise can.CanOperationError(f"loopback receive: {err}") from err
             if self._control(datagram, address):
                 return unpack(datagram, time.time(), _BODY), False
             if deadline is not None and time.monotonic() >= deadline:
