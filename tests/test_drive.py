@@ -158,6 +158,8 @@ class Stalling:
     input_units: tuple[str, ...] = ()
     output_names = ("k",)
     output_units = ("1",)
+    input_types: tuple[str, ...] = ()
+    output_types = ("Real",)
 
     def __init__(self, at: int, pause: float) -> None:
         self.at, self.pause = at, pause
