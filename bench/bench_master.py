@@ -11,10 +11,11 @@
 - plain fmpy: a straightforward loop of ``FMU2Slave.setReal / doStep / getReal`` with Python lists and dicts;
 - the models wired directly in Python (:func:`wcfmi.ergometer.run`), the floor below every FMU master.
 
-Memory: a subprocess runs ours with every output streamed to a CSV file at 1 kHz and reports its peak RSS
-(``--memory-minutes``; the default is 1 simulated minute, ``--full`` runs the 10 minutes of the goal).
+Results: the native demo (``wcfmi run --native``) without and with ``--output run.csv``, side by side (median of 3);
+memory: ``wcfmi run --native`` with every point streamed to a CSV file at 1 kHz, in a child process that reports
+its peak RSS, for 10 and 60 simulated minutes (``--memory-minutes``).
 
-Usage: ``python bench/bench_master.py [--seconds 10] [--memory-minutes 1 | --full] [--skip-memory]``
+Usage: ``python bench/bench_master.py [--seconds 10] [--memory-minutes 10 60] [--skip-memory] [--only-output]``
 """
 
 from __future__ import annotations
@@ -168,45 +169,53 @@ def direct(seconds: float) -> float:
     return ergometer.run(stop_time=seconds, step=H).wall_time
 
 
-MEMORY_CHILD = """
-import resource, sys, time
-from wcfmi.master import FileRecorder, open_system
-execution, _ = open_system(sys.argv[1])
-with execution:
-    started = time.perf_counter()
-    info = execution.run(float(sys.argv[2]), observers=[FileRecorder(sys.argv[3])])
-    wall = time.perf_counter() - started
-print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, info.steps, wall)
+CLI_CHILD = """
+import resource, sys
+from wcfmi.cli import main
+code = main(sys.argv[1:])
+print(f"peak-rss-kib {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss}")
+sys.exit(code)
 """
+"""``wcfmi run ARGS`` in a child process that prints its own peak resident memory last."""
+
+
+def cli_run(*args: str) -> tuple[float, float]:
+    """Run ``wcfmi run ARGS`` in a child process: (its printed run time [s], its peak RSS [MiB])."""
+    done = subprocess.run([sys.executable, "-c", CLI_CHILD, "run", *args], capture_output=True, text=True,
+                          check=True)
+    lines = done.stdout.splitlines()
+    wall = next(float(line.split()[2]) for line in lines if line.startswith("run time "))
+    return wall, int(lines[-1].split()[1]) / 1024
+
+
+def demo_output(repeat: int) -> None:
+    """The native demo (``wcfmi run --native``, 20 s) without and with every point written to a CSV."""
+    with tempfile.TemporaryDirectory(prefix="bench-out-") as folder:
+        out = str(Path(folder) / "run.csv")
+        walls: dict[str, list[float]] = {"no --output": [], "--output run.csv": []}
+        for _ in range(repeat):  # interleaved, so that a load on the shared machine weighs on both alike
+            walls["no --output"].append(cli_run("--native")[0])
+            walls["--output run.csv"].append(cli_run("--native", "--output", out)[0])
+        rows = Path(out).read_text().count("\n") - 1
+    bare, written = (statistics.median(w) for w in walls.values())
+    print(f"native demo (wcfmi run --native, 20 s at 1 kHz), run time, median of {repeat}: no --output "
+          f"{bare:.3f} s ({20 / bare:.0f}x real time), --output run.csv ({rows} rows) {written:.3f} s "
+          f"({20 / written:.0f}x real time): ratio {written / bare:.2f} (goal <= 1.3)")
 
 
 def memory(minutes: float, suffix: str = ".csv") -> None:
+    """Peak RSS of ``wcfmi run --native`` for ``minutes`` simulated minutes, every point streamed to a file."""
     with tempfile.TemporaryDirectory(prefix="bench-mem-") as folder:
         out = Path(folder) / f"all{suffix}"
-        done = subprocess.run([sys.executable, "-c", MEMORY_CHILD, str(SSP), str(60 * minutes), str(out)],
-                              capture_output=True, text=True, check=True)
-        rss_kib, steps, wall = done.stdout.split()
+        wall, rss = cli_run("--native", "--stop-time", str(60 * minutes), "--output", str(out))
         size = out.stat().st_size
-        from wcfmi.results import Result
-
-        columns = len(Result.from_mat(out).names) if suffix == ".mat" else len(out.open().readline().split(","))
-        print(f"memory: {minutes:g} simulated min at 1 kHz, {columns} columns streamed to {suffix[1:].upper()} "
-              f"({int(steps) + 1} rows, {size / 2**20:.0f} MiB): peak RSS {int(rss_kib) / 1024:.0f} MiB "
-              f"(goal < 300 MiB), {float(wall):.0f} s wall")
+    print(f"memory: wcfmi run --native, {minutes:g} simulated min at 1 kHz, every point streamed to "
+          f"{suffix[1:].upper()} ({size / 2**20:.0f} MiB): peak RSS {rss:.0f} MiB (goal < 300 MiB), run time "
+          f"{wall:.1f} s")
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seconds", type=float, default=10.0, help="simulated seconds per master (default 10)")
-    parser.add_argument("--memory-minutes", type=float, default=1.0, help="simulated minutes of the memory run")
-    parser.add_argument("--full", action="store_true", help="memory run of the full 10 simulated minutes")
-    parser.add_argument("--memory-format", choices=("csv", "mat"), default="csv", help="file of the memory run")
-    parser.add_argument("--skip-memory", action="store_true")
-    parser.add_argument("--repeat", type=int, default=5, help="runs of each master, their median kept (default 5)")
-    args = parser.parse_args()
-    from wcfmi.master import ensure_fmus
-
-    ensure_fmus(SSP)
+def masters(args: argparse.Namespace) -> None:
+    """The masters side by side (median of ``--repeat``)."""
     n = round(args.seconds / H)
     native = native_ssp(Path(tempfile.mkdtemp(prefix="bench-native-ssp-")))
     build = installed_build()
@@ -245,8 +254,27 @@ def main() -> None:
               + (f"{walls[COSIM_NATIVE] / walls[NATIVE]:.1f}x libcosimpy on the same native SSP"
                  if COSIM_NATIVE in walls else "libcosimpy not installed"))
     shutil.rmtree(native.parent, ignore_errors=True)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=10.0, help="simulated seconds per master (default 10)")
+    parser.add_argument("--memory-minutes", type=float, nargs="+", default=[10.0, 60.0], metavar="MIN",
+                        help="simulated minutes of each memory run (default 10 60)")
+    parser.add_argument("--memory-format", choices=("csv", "mat"), default="csv", help="file of the memory run")
+    parser.add_argument("--skip-memory", action="store_true")
+    parser.add_argument("--only-output", action="store_true", help="only the --output and memory rows")
+    parser.add_argument("--repeat", type=int, default=5, help="runs of each master, their median kept (default 5)")
+    args = parser.parse_args()
+    from wcfmi.master import ensure_fmus
+
+    ensure_fmus(SSP)
+    if not args.only_output:
+        masters(args)
+    demo_output(3)
     if not args.skip_memory:
-        memory(10.0 if args.full else args.memory_minutes, f".{args.memory_format}")
+        for minutes in args.memory_minutes:
+            memory(minutes, f".{args.memory_format}")
     self_rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"(this process: peak RSS {self_rss:.0f} MiB)")
 

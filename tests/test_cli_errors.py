@@ -148,10 +148,12 @@ def test_numeric_flags_no_run_can_use_are_refused_at_once(capsys: pytest.Capture
 
 def test_a_stop_time_whose_recording_cannot_fit_is_refused(ssp_dir: Path, tmp_path: Path,
                                                             capsys: pytest.CaptureFixture[str]) -> None:
+    """The plot needs the whole run in memory (the summary and the output are summed up and streamed)."""
     out = tmp_path / "run.csv"
-    line = one_error(capsys, ["run", str(ssp_dir), "--stop-time", "1e12", "--output", str(out)])
+    line = one_error(capsys, ["run", str(ssp_dir), "--stop-time", "1e12", "--output", str(out), "--plot",
+                              str(tmp_path / "run.png")])
     assert "--stop-time 1e+12 s: 1e+15 steps of 0.001 s" in line and "--decimation N" in line
-    assert not out.exists()
+    assert "for --plot" in line and not out.exists()
 
 
 def test_stop_time_zero_records_the_initial_point_only(ssp_dir: Path, tmp_path: Path,

@@ -24,7 +24,7 @@ from fmpy.util import read_csv  # noqa: E402
 
 from wcfmi.errors import MasterError, StepError  # noqa: E402
 from wcfmi.master import Execution, FmuComponent, Recorder, Scenario, open_system  # noqa: E402
-from wcfmi.results import Result, strings_path  # noqa: E402
+from wcfmi.results import Result, strings_path, units_path  # noqa: E402
 
 DATA = Path(__file__).parent / "data" / "fmi"
 sys.path.insert(0, str(DATA))
@@ -321,3 +321,21 @@ def test_an_fmu_message_goes_to_the_logger_of_its_own_instance(c_fmus, caplog):
     assert caught.value.detail == "fmi2DoStep: failing on purpose in the step from t = 0.1 s"
     assert [(r.name, r.getMessage()) for r in caplog.records if r.levelno >= 40] == [
         ("wcfmi.master.fmu.a", "failing on purpose in the step from t = 0.1 s")]
+
+
+def test_a_run_that_fails_at_its_first_step_leaves_no_file_behind(tmp_path, c_fmus):
+    """Issue 22: a header-only ``out.strings.csv`` was left after a start that failed (the CSV and its units not)."""
+    out = tmp_path / "out.csv"
+    done = wcfmi_run(c_fmus["Types"], "--stop-time", "1", "--step", "0.1", "--output", out,
+                     "--param", "Types.fail_at=0.05")
+    assert done.returncode == 2, done.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == []
+
+
+def test_a_variable_without_a_unit_has_no_unit_in_the_units_file(tmp_path, c_fmus):
+    """Issue 22: ``units.csv`` wrote ``1`` for Types' Integer and Boolean outputs, which declare no unit."""
+    out = tmp_path / "out.csv"
+    done = wcfmi_run(c_fmus["Types"], "--stop-time", "0.2", "--step", "0.1", "--output", out)
+    assert done.returncode == 0, done.stderr
+    units = dict(line.split(",") for line in units_path(out).read_text().splitlines()[1:])
+    assert units["Types.y_r"] == "m" and units["Types.y_i"] == "" and units["Types.y_b"] == ""

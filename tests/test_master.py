@@ -68,8 +68,9 @@ def test_master_reproduces_the_direct_wired_ergometer(ssp_dir: Path, algorithm: 
     result, execution = run_master(ssp_dir, stop, algorithm=algorithm, in_process=in_process,
                                    manipulators=[Scenario(scenario, ["user.steer"])])
     assert execution.order == ergometer.ORDER
-    assert result.units == reference.units
-    assert worst_difference(result, reference) <= 1e-9
+    booleans = {n for n, kind in zip(result.names, result.types, strict=True) if kind == "Boolean"}
+    assert booleans and result.units == {n: "" if n in booleans else u for n, u in reference.units.items()}
+    assert worst_difference(result, reference) <= 1e-9  # (a Boolean has no unit in FMI 2.0; the models say "1")
     assert np.ptp(result["chair.psi"]) > 0.01 and np.max(result["chair.v"]) > 0.05  # it did push and turn
 
 

@@ -31,7 +31,6 @@ from typing import TYPE_CHECKING, Any
 
 from wcfmi.cli.view import add_run_arguments as add_view_arguments
 from wcfmi.errors import WcfmiError
-from wcfmi.results import Result
 
 if TYPE_CHECKING:
     from wcfmi.drive.client import DriveClient
@@ -301,6 +300,7 @@ def _probe_bus(config: BusConfig) -> None:
 def _run(args: argparse.Namespace, path: Path, overrides: Overrides, signals: StopSignals,
          substitutes: dict[str, Any] | None = None) -> int:
     """Open the system (``substitutes`` in place of FMUs), run it, print the summary; the exit code."""
+    from wcfmi.demo import Summary, summary_lines
     from wcfmi.master import CouplingWatch, FileRecorder, RealTime, Recorder, Scenario, Table, open_system
     from wcfmi.master.system import REPO_SSP
 
@@ -324,11 +324,14 @@ def _run(args: argparse.Namespace, path: Path, overrides: Overrides, signals: St
             applied = (f"scenario: the demo's left turn (user.steer 0.3 from {stop / 3:g} to {2 * stop / 3:g} s; "
                        "--scenario FILE for another)")
         _check_step(execution.step, system, overrides)
-        _check_memory(execution, stop, args.decimation)
-        recorder = Recorder(args.decimation)
+        recorder = None
+        if args.plot:  # the plot needs the whole run; the summary is summed up as it goes (demo.Summary)
+            _check_memory(execution, stop, args.decimation)
+            recorder = Recorder(args.decimation)
+        summary = Summary(args.decimation)
         watch = CouplingWatch(COUPLING_LIMITS, {(f"plant.omega_{s}", f"chair.omega_{s}"): TRACKING_LIMIT
                                                 for s in ("L", "R")}, floor=1.0)
-        observers: list[Any] = [recorder, watch]
+        observers: list[Any] = [summary, watch] + ([recorder] if recorder is not None else [])
         if args.output:
             observers.append(FileRecorder(args.output, decimation=args.decimation))
         pacer = RealTime(args.real_time) if args.real_time else None
@@ -361,14 +364,13 @@ def _run(args: argparse.Namespace, path: Path, overrides: Overrides, signals: St
                 view.close()
     if args.output:
         print(f"results: {args.output}")
-    result = recorder.result()
     stopped = signals.signum is not None and info.steps < round((stop - execution.start_time) / execution.step)
     if stopped:
         where = f"; results in {args.output}" if args.output else ""
         print(f"stopped by {signals.name} at t = {info.end_time:.10g} s ({info.steps} steps){where}", file=sys.stderr)
     if info.ended_by is not None:
         print(f"{info.ended_by} ended the run at t = {info.end_time:.9g} s (fmi2Terminated)")
-    for line in summary_lines(result, info.wall_time):
+    for line in summary_lines(summary.result(), info.wall_time):
         print(line)
     if stopped:  # the user asked to stop: no plot of a run cut short
         return signals.exit_code
@@ -376,12 +378,12 @@ def _run(args: argparse.Namespace, path: Path, overrides: Overrides, signals: St
         stats = pacer.stats()
         print(f"real time x{args.real_time:g}: {stats.misses} overrun(s) of {info.steps} steps, "
               f"worst {stats.lateness_max * 1e3:.2f} ms late")
-    if args.plot:
+    if recorder is not None:
         from wcfmi.plot import RunMetadata, plot_run
 
         metadata = RunMetadata.of(system, path, algorithm=execution.algorithm, step=execution.step, stop_time=stop,
                                   extra_sets=args.parameter_set, values=args.param)
-        print(f"plot: {plot_run(result, args.plot, metadata)}")
+        print(f"plot: {plot_run(recorder.result(), args.plot, metadata)}")
     return signals.exit_code if signals.signum is not None else 0
 
 
@@ -404,7 +406,7 @@ def _check_step(step: float, system: System, overrides: Overrides) -> None:
 
 
 def _check_memory(execution: Any, stop: float, decimation: int) -> None:
-    """Refuse a run whose recording would not fit in memory (e.g. --stop-time 1e12)."""
+    """Refuse a run whose recording for the plot would not fit in memory (e.g. --stop-time 1e12)."""
     steps = round((stop - execution.start_time) / execution.step)
     need = (steps // decimation + 1) * (len(execution.names) + 1) * 8
     try:
@@ -412,21 +414,16 @@ def _check_memory(execution: Any, stop: float, decimation: int) -> None:
     except (ValueError, OSError, AttributeError):  # no sysconf (Windows): assume 8 GB
         free = 8 << 30
     if need > RECORDER_MEMORY * free:
-        raise WcfmiError(f"--stop-time {stop:g} s: {steps:.3g} steps of {execution.step:g} s, whose recording would "
-                         f"take {need / 2**30:.3g} GB of the {free / 2**30:.3g} GB free; shorten --stop-time or "
-                         f"record every N-th step (--decimation N)")
+        raise WcfmiError(f"--stop-time {stop:g} s: {steps:.3g} steps of {execution.step:g} s, whose recording for "
+                         f"--plot would take {need / 2**30:.3g} GB of the {free / 2**30:.3g} GB free; shorten "
+                         "--stop-time or record every N-th step (--decimation N)")
 
 
 def _output_files(output: str | None) -> list[Path]:
-    """The files and folders a FileRecorder to ``output`` creates (results.CsvWriter, MatWriter)."""
-    if not output:
-        return []
-    from wcfmi.results import units_path
+    """The files a FileRecorder to ``output`` creates (:func:`wcfmi.results.written_files`)."""
+    from wcfmi.results import written_files
 
-    path = Path(output)
-    if path.suffix.lower() == ".csv":
-        return [path, units_path(path)]
-    return [path, path.with_name(path.name + ".spool")]
+    return written_files(output) if output else []
 
 
 def _remove(paths: list[Path]) -> None:
@@ -456,32 +453,6 @@ def drive_summary_lines(client: DriveClient) -> Iterator[str]:
     if trip.size:
         yield (f"drive round trip: median {np.median(trip):.3f} ms, p99 {np.percentile(trip, 99):.3f} ms, "
                f"max {trip.max():.3f} ms")
-
-
-def summary_lines(result: Result, wall_time: float) -> Iterator[str]:
-    """The demo's summary (:func:`wcfmi.demo.summary_lines`) for the ergometer; distance and speed otherwise."""
-    from wcfmi import demo, ergometer
-
-    names = set(result.names)
-    if len(result) < 2:  # --stop-time 0 (or a stop before the first step): nothing to sum up
-        yield f"initial point only (t = {float(result['time'][0]):g} s): no step run"
-        return
-    ergometer_names = {f"{c}.{v}" for c, v in (("user", "M_L"), ("plant", "omega_L"), ("chair", "x"),
-                                                ("biofeedback", "M_BF_L"))}
-    if ergometer_names <= names:
-        try:
-            yield from demo.summary_lines(ergometer.Run(result, wall_time))
-            return
-        except WcfmiError as err:  # e.g. no complete push in a very short run
-            logging.getLogger(__name__).info("no full summary: %s", err)
-    import numpy as np
-
-    t = result["time"]
-    stop = float(t[-1] - t[0])
-    if {"chair.x", "chair.y"} <= names and stop > 0:
-        distance = float(np.sum(np.hypot(np.diff(result["chair.x"]), np.diff(result["chair.y"]))))
-        yield f"chair: {distance:.2f} m in {stop:g} s, mean speed {distance / stop:.2f} m/s"
-    yield f"run time {wall_time:.2f} s, {stop / wall_time if wall_time > 0 else float('inf'):.1f}x real time"
 
 
 def parameter_values(system: System, overrides: Overrides) -> dict[str, dict[str, Any]]:

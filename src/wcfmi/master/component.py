@@ -569,7 +569,7 @@ def _hot_functions(dll: Any, *, python: bool) -> dict[str, Any]:
 
 def _unit(variable: Any) -> str:
     unit = variable.unit or (variable.declaredType.unit if variable.declaredType is not None else None)
-    return str(unit or "1")
+    return str(unit or "")  # none declared: none written (not "1", issue 22)
 
 
 def _checked(array: NDArray[np.float64], size: int, name: str, what: str) -> NDArray[np.float64]:

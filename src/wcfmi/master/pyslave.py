@@ -75,12 +75,12 @@ class PythonSlaveComponent:
         inputs = [v for v in md.modelVariables if v.causality == "input"]
         outputs = [v for v in md.modelVariables if v.causality == "output"]
         self.input_names = tuple(v.name for v in inputs)
-        self.input_units = tuple(str(v.unit or (v.declaredType.unit if v.declaredType else None) or "1")
+        self.input_units = tuple(str(v.unit or (v.declaredType.unit if v.declaredType else None) or "")
                                  for v in inputs)
         self.input_types = tuple(str(v.type) for v in inputs)
         self.output_names = tuple(v.name for v in outputs)
-        self.output_units = tuple(str(v.unit or (v.declaredType.unit if v.declaredType else None) or "1")
-                                  if v.type == "Real" else "1" for v in outputs)
+        self.output_units = tuple(str(v.unit or (v.declaredType.unit if v.declaredType else None) or "")
+                                  if v.type == "Real" else "" for v in outputs)
         self.output_types = tuple(str(v.type) for v in outputs)
         self._in_vrs = [v.valueReference for v in inputs]
         self._in_groups = _groups(inputs)
