@@ -38,6 +38,10 @@ _PENDING = 256
 """Points seen one by one that are summed up at once."""
 _HELD = 4096
 """Samples a wheel holds before it looks for a quiet stretch to measure the pushes before it."""
+PUSH_FIELDS = (("push_time", "push time", "{:.3f} s"), ("cycle_time", "cycle", "{:.3f} s"),
+               ("push_angle", "push angle", "{:.0f} deg"), ("Mz_peak", "peak Mz", "{:.1f} N.m"),
+               ("P_mean", "mean power", "{:.1f} W"), ("MEF_mean", "MEF mean", "{:.0f} %"))
+"""The per-push means the summary prints: field of :data:`~wcfmi.models.propulsion.pushes.METRICS`, label, format."""
 
 
 @dataclass(frozen=True)
@@ -47,7 +51,7 @@ class Ergometer:
     peak_speed: float
     heading: float
     pushes: dict[str, Pushes]
-    tracking: dict[str, float]
+    tracking: dict[str, float] | None
     biofeedback: dict[str, float]
 
 
@@ -224,7 +228,8 @@ class Summary:
             try:
                 ergometer = Ergometer(self._peaks["chair.v"], self._heading,
                                       {s: w.pushes() for s, w in self._wheels.items()},
-                                      {s: _tracking(*self._sums[s]) for s in SIDES},
+                                      {s: _tracking(*self._sums[s]) for s in SIDES}
+                                      if all(self._sums[s][1] > 0.0 for s in SIDES) else None,
                                       {s: self._peaks[f"biofeedback.M_BF_{s}"] for s in SIDES})
             except WcfmiError as err:
                 failure = str(err)
@@ -251,6 +256,20 @@ def summarize(result: Result, params: PushParams | None = None) -> RunSummary:
     return summary.result()
 
 
+def push_line(name: str, pushes: Pushes, stop_time: float) -> str:
+    """``left pushes: 12, push time 0.412 s, ...``: the means over complete pushes, never a NaN.
+
+    A run too short for a complete push says so; a mean no push has (the cycle time of a single push) is left out.
+    """
+    if not len(pushes):
+        return f"{name} pushes: none complete in {stop_time:g} s (a push and its recovery take about 1 s)"
+    stats = pushes.summary()
+    parts = [label + " " + form.format(math.degrees(stats[field].mean) if field == "push_angle"
+                                       else stats[field].mean)
+             for field, label, form in PUSH_FIELDS if stats[field].n]
+    return f"{name} pushes: {len(pushes)}, {', '.join(parts)}"
+
+
 def summary_lines(summary: RunSummary, wall_time: float) -> Iterator[str]:
     """What happened: speed and path, pushes, how well the ergometer rendered the chair, how fast it ran.
 
@@ -272,13 +291,11 @@ def summary_lines(summary: RunSummary, wall_time: float) -> Iterator[str]:
     yield (f"virtual chair: {distance:.2f} m in {stop_time:g} s, mean speed {distance / stop_time:.2f} m/s, "
            f"peak {e.peak_speed:.2f} m/s, final heading {math.degrees(e.heading):.1f} deg")
     for side, name in (("L", "left"), ("R", "right")):
-        pushes = e.pushes[side]
-        s = pushes.summary()
-        yield (f"{name} pushes: {len(pushes)}, push time {s['push_time'].mean:.3f} s,"
-               f" cycle {s['cycle_time'].mean:.3f} s, push angle {math.degrees(s['push_angle'].mean):.0f} deg,"
-               f" peak Mz {s['Mz_peak'].mean:.1f} N.m,"
-               f" mean power {s['P_mean'].mean:.1f} W, MEF mean {s['MEF_mean'].mean:.0f} %")
-    yield (f"tracking error RMS(omega_wheel - omega*)/RMS(omega*): left {e.tracking['L']:.3%}, right "
-           f"{e.tracking['R']:.3%} (paper: 0.9 %)")
+        yield push_line(name, e.pushes[side], stop_time)
+    if e.tracking is not None:
+        yield (f"tracking error RMS(omega_wheel - omega*)/RMS(omega*): left {e.tracking['L']:.3%}, right "
+               f"{e.tracking['R']:.3%} (paper: 0.9 %)")
+    else:  # relative to a speed of 0: undefined
+        yield f"tracking error: none to tell, the virtual wheels did not turn in {stop_time:g} s"
     yield (f"biofeedback: peak {e.biofeedback['L']:.2f} N.m left, {e.biofeedback['R']:.2f} N.m right")
     yield f"run time {wall_time:.2f} s, {stop_time / wall_time:.1f}x real time"

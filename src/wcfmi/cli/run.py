@@ -5,7 +5,7 @@ parsed arguments returning the exit code; errors derived from :class:`wcfmi.erro
 the caller (``wcfmi.cli.main`` prints them and exits 2).
 
 The real drive: ``run --plant can --can-interface I --can-channel C [--bitrate B]`` (or ``--variant RealDrive``,
-whose ``plant`` carries :func:`wcfmi.ssp.vendor.can_drive_annotation`) puts a
+whose system annotation :func:`wcfmi.ssp.vendor.can_drive_annotation` names the ``plant``) puts a
 :class:`~wcfmi.drive.component.DriveComponent` in the ``plant`` FMU's place through
 ``open_system(substitutes=...)``; nothing else in the system changes.
 ``--simulated-drive`` starts the simulated CiA 402 drive on an in-process ``virtual`` bus instead (the hand
@@ -29,7 +29,9 @@ from pathlib import Path
 from types import FrameType, TracebackType
 from typing import TYPE_CHECKING, Any
 
+from wcfmi.cli.rtcheck import add_pacing_arguments, make_pacer, report_lines
 from wcfmi.cli.view import add_run_arguments as add_view_arguments
+from wcfmi.cli.view import check_run_flags as check_view_flags
 from wcfmi.errors import WcfmiError
 
 if TYPE_CHECKING:
@@ -42,8 +44,6 @@ if TYPE_CHECKING:
 DEMO_STOP_TIME = 20.0
 """Simulated time of ``wcfmi run`` without an SSP [s] (the demo of :mod:`wcfmi.demo`)."""
 
-DRIVE_LOG = "run.blf"
-"""File name of the drive's BLF log, in the folder of ``--output`` (else ``out/``)."""
 
 STABLE_STEP = 5e-3
 """Largest step [s] up to which the ergometer with the synthetic user's hand impedance renders within 0.9 % in
@@ -140,6 +140,7 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
                         "chair's path and speed, then every variable")
     parser.add_argument("--real-time", nargs="?", type=float, const=1.0, metavar="FACTOR",
                         help="pace the run to the wall clock (FACTOR times real time, default 1)")
+    add_pacing_arguments(parser)
     parser.add_argument("--progress", action="store_true", help="show a progress bar on stderr")
     parser.add_argument("--in-process", action="store_true", help="run pythonfmu FMUs' Python slaves in-process, "
                         "without their binary (same results, faster; wcfmi.master.pyslave)")
@@ -150,11 +151,12 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     drive.add_argument("--plant", choices=("fmu", "can"), help="the motor plant: the MotorPlant FMU, or the drive "
                        "over CAN (default: can for a variant whose plant is annotated so, e.g. RealDrive, else fmu)")
     drive.add_argument("--can-interface", metavar="I", help="python-can interface (socketcan, pcan, kvaser, "
-                       "vector, ...)")
+                       "vector, loopback for wcfmi drive-sim on this machine, ...)")
     drive.add_argument("--can-channel", metavar="C", help="python-can channel (can0, PCAN_USBBUS1, ...)")
     drive.add_argument("--bitrate", type=int, metavar="B", help="bit rate [bit/s] where the interface takes one")
     drive.add_argument("--simulated-drive", action="store_true", help="start the simulated CiA 402 drive on an "
-                       "in-process virtual bus instead of a real one (no hardware; no --can-* options)")
+                       "in-process virtual bus instead of a real one (no hardware); with --can-*, the simulated "
+                       "drive runs there already (wcfmi drive-sim; the hand moments go to it too)")
     add_view_arguments(parser)
 
 
@@ -174,14 +176,14 @@ def _run_system(args: argparse.Namespace, signals: StopSignals) -> int:
     from wcfmi.cli.ssp import load_system
     from wcfmi.master import Overrides
     from wcfmi.master.system import REPO_SSP, fmu_system, read_parameter_set
-    from wcfmi.ssp.vendor import is_can_drive
+    from wcfmi.ssp.vendor import can_drive_components
 
     path = Path(args.ssp) if args.ssp else REPO_SSP
     overrides = Overrides([(comp, read_parameter_set(file)) for comp, file in args.parameter_set],
                           dict(args.param))
     system = fmu_system(path) if path.suffix.lower() == ".fmu" else load_system(path, args.variant,
                                                                                    native=args.native)
-    plants = [c.name for c in system.elements if is_can_drive(c.annotations)]
+    plants = can_drive_components(system.annotations)
     if args.plant == "can" or (plants and args.plant != "fmu"):
         return _run_on_drive(args, path, overrides, system, plants or ["plant"], signals)
     if args.simulated_drive or args.can_interface or args.can_channel:
@@ -201,6 +203,7 @@ def check_flags(args: argparse.Namespace) -> None:
                          "leave the flag out to run as fast as possible)")
     if args.decimation < 1:
         raise WcfmiError(f"--decimation {args.decimation}: must be an integer >= 1")
+    check_view_flags(args)
     if args.output:
         check_writable(Path(args.output), "--output")
         if Path(args.output).suffix.lower() not in (".csv", ".mat"):
@@ -247,6 +250,7 @@ def _run_on_drive(args: argparse.Namespace, path: Path, overrides: Overrides, sy
 
     from wcfmi.drive.client import BusConfig, DriveClient, SafetyConfig
     from wcfmi.drive.component import DriveComponent, simulated_rig
+    from wcfmi.drive.feedback import log_path_for
 
     if len(plants) != 1 or system.component(plants[0]) is None:
         raise WcfmiError(f"{system.variant}: the CAN drive takes the place of one component (the one annotated "
@@ -257,11 +261,11 @@ def _run_on_drive(args: argparse.Namespace, path: Path, overrides: Overrides, sy
     if h is None:
         raise WcfmiError(f"{system.variant}: no step size in the DefaultExperiment; give one (--step)")
     params = plant_params(system, overrides, name)
-    log = (Path(args.output).parent if args.output else Path("out")) / DRIVE_LOG
+    log = log_path_for(args.output)
+    replaces = log.exists()
     with ExitStack() as stack:
-        if args.simulated_drive:
-            if args.can_interface or args.can_channel:
-                raise WcfmiError("--simulated-drive starts its own virtual bus: leave out --can-interface/-channel")
+        in_process = args.simulated_drive and not (args.can_interface or args.can_channel)
+        if in_process:
             config = stack.enter_context(simulated_rig(params))
         elif args.can_interface and args.can_channel:
             config = BusConfig(args.can_interface, args.can_channel, bitrate=args.bitrate)
@@ -271,7 +275,7 @@ def _run_on_drive(args: argparse.Namespace, path: Path, overrides: Overrides, sy
         # the simulated drive shares this process (and its GIL) with the FMUs: deadlines relaxed as in
         # tests/test_drive_swap.py; a real drive keeps the defaults
         safety = (SafetyConfig(feedback_timeout=0.05, drive_heartbeat_timeout=0.3, master_heartbeat_timeout=0.3)
-                  if args.simulated_drive else SafetyConfig())
+                  if in_process else SafetyConfig())
         client = DriveClient(config, params=params, step=h, safety=safety, physics_input=args.simulated_drive,
                              log_path=log)
         try:
@@ -280,7 +284,7 @@ def _run_on_drive(args: argparse.Namespace, path: Path, overrides: Overrides, sy
             for line in drive_summary_lines(client):
                 print(line)
             if log.is_file():
-                print(f"CAN log: {log}")
+                print(f"CAN log: {log}{' (replaced)' if replaces else ''}")
 
 
 def _probe_bus(config: BusConfig) -> None:
@@ -297,18 +301,33 @@ def _probe_bus(config: BusConfig) -> None:
         can_logger.setLevel(level)
 
 
+def _input_types(execution: Any) -> dict[str, str]:
+    """The FMI type of every input of the system by ``component.input`` (Real where a component gives none)."""
+    return {f"{c.name}.{name}": kind for c in execution.components.values()
+            for name, kind in zip(c.input_names, getattr(c, "input_types", ("Real",) * len(c.input_names)),
+                                  strict=True)}
+
+
+def _enumeration_items(execution: Any) -> dict[str, dict[str, int]]:
+    """The items (name → value) of every Enumeration input of the FMUs by ``component.input``."""
+    return {f"{c.name}.{v.name}": {i.name: int(i.value) for i in v.declaredType.items}
+            for c in execution.components.values() for v in getattr(c, "variables", {}).values()
+            if v.causality == "input" and v.type == "Enumeration" and v.declaredType is not None}
+
+
 def _run(args: argparse.Namespace, path: Path, overrides: Overrides, signals: StopSignals,
          substitutes: dict[str, Any] | None = None) -> int:
     """Open the system (``substitutes`` in place of FMUs), run it, print the summary; the exit code."""
     from wcfmi.demo import Summary, summary_lines
-    from wcfmi.master import CouplingWatch, FileRecorder, RealTime, Recorder, Scenario, Table, open_system
+    from wcfmi.master import CouplingWatch, FileRecorder, Recorder, Scenario, Table, open_system
     from wcfmi.master.system import REPO_SSP
 
-    scenario = Table.read(args.scenario) if args.scenario else None
     execution, system = open_system(path, args.variant, overrides=overrides, step=args.step, algorithm=args.algorithm,
                                     in_process=args.in_process, native=args.native, substitutes=substitutes,
                                     build_missing=False)  # load_system built them
     with execution:
+        scenario = Table.read(args.scenario, _input_types(execution), _enumeration_items(execution)) \
+            if args.scenario else None
         experiment = system.default_experiment
         stop = args.stop_time if args.stop_time is not None else (
             experiment.stop_time if experiment and experiment.stop_time else DEMO_STOP_TIME)
@@ -320,9 +339,10 @@ def _run(args: argparse.Namespace, path: Path, overrides: Overrides, signals: St
         elif _in_repo(path, REPO_SSP) and "steer" in getattr(execution.components.get("user"), "input_names", ()):
             from wcfmi import ergometer  # the repository's ergometer, with or without its path: the same run
 
-            manipulators.append(Scenario(ergometer.turning_scenario(stop), ["user.steer"]))
-            applied = (f"scenario: the demo's left turn (user.steer 0.3 from {stop / 3:g} to {2 * stop / 3:g} s; "
-                       "--scenario FILE for another)")
+            # the 20 s demo's turn at its own times, whatever --stop-time (it scaled with it, silently)
+            manipulators.append(Scenario(ergometer.turning_scenario(DEMO_STOP_TIME), ["user.steer"]))
+            applied = (f"scenario: the demo's left turn (user.steer 0.3 from {DEMO_STOP_TIME / 3:.4g} to "
+                       f"{2 * DEMO_STOP_TIME / 3:.4g} s; --scenario FILE for another)")
         _check_step(execution.step, system, overrides)
         recorder = None
         if args.plot:  # the plot needs the whole run; the summary is summed up as it goes (demo.Summary)
@@ -334,7 +354,7 @@ def _run(args: argparse.Namespace, path: Path, overrides: Overrides, signals: St
         observers: list[Any] = [summary, watch] + ([recorder] if recorder is not None else [])
         if args.output:
             observers.append(FileRecorder(args.output, decimation=args.decimation))
-        pacer = RealTime(args.real_time) if args.real_time else None
+        pacer = make_pacer(args)
         view = None
         if args.view:  # wcfmi.cli.view: a stream observer, and the page's server that stops with the run
             from wcfmi.cli.view import open_run_view
@@ -356,8 +376,12 @@ def _run(args: argparse.Namespace, path: Path, overrides: Overrides, signals: St
                 _remove(written)
             elif args.output:
                 print(f"results up to the failure: {args.output}", file=sys.stderr)
+            for line in report_lines(pacer, args.output) if pacer is not None and execution.k else ():
+                print(line, file=sys.stderr)  # a failed paced run too: a stall may be why it failed
             raise
         finally:
+            if pacer is not None:
+                pacer.finish()
             if args.progress:
                 print(file=sys.stderr)
             if view is not None:
@@ -372,12 +396,10 @@ def _run(args: argparse.Namespace, path: Path, overrides: Overrides, signals: St
         print(f"{info.ended_by} ended the run at t = {info.end_time:.9g} s (fmi2Terminated)")
     for line in summary_lines(summary.result(), info.wall_time):
         print(line)
+    for line in report_lines(pacer, args.output) if pacer is not None else ():
+        print(line)
     if stopped:  # the user asked to stop: no plot of a run cut short
         return signals.exit_code
-    if pacer is not None:
-        stats = pacer.stats()
-        print(f"real time x{args.real_time:g}: {stats.misses} overrun(s) of {info.steps} steps, "
-              f"worst {stats.lateness_max * 1e3:.2f} ms late")
     if recorder is not None:
         from wcfmi.plot import RunMetadata, plot_run
 

@@ -37,7 +37,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from wcfmi.errors import MasterError, StepError, Terminated
-from wcfmi.master.component import Component, nonfinite
+from wcfmi.master.component import Component, Split, nonfinite
 from wcfmi.master.manipulators import Manipulator
 from wcfmi.master.observers import Observer
 from wcfmi.master.ordering import dependency_order
@@ -170,13 +170,24 @@ class Execution:
 
     # --- initialization and stepping -----------------------------------------------------------------------
 
-    def initialize(self) -> None:
-        """Enter initialization everywhere, propagate start values to the inputs in order, exit in order."""
+    def initialize(self, manipulators: Sequence[Manipulator] = ()) -> None:
+        """Enter initialization everywhere, propagate start values to the inputs in order, exit in order.
+
+        The manipulators' values at the start time override the inputs before each component exits
+        initialization, so that the first point has them (fmpy applies its input there too).
+        """
+        start: dict[str, list[tuple[int, float | str]]] = {}
+        for manipulator, slots in self._bind(manipulators):
+            for key, value in manipulator.values(0, self.start_time).items():
+                comp, index = slots[key]
+                start.setdefault(comp, []).append((index, value))
         for c in self.components.values():
             c.enter_initialization(self.start_time)
         for name in self.order:
             c = self.components[name]
             np.take(self.y, self._index[name], out=c.inputs)
+            for i, value in start.get(name, ()):
+                c.inputs[i] = STRINGS.code(value) if isinstance(value, str) else value
             c.exit_initialization()
         self.k = 0
         self._initialized = True
@@ -209,7 +220,7 @@ class Execution:
                 observer.start(self.names, self.units, steps, types=self.types)
                 opened.append(observer)
             if not self._initialized:
-                self.initialize()
+                self.initialize(manipulators)
             self._check_outputs(0, self.start_time)
             pacer.start(self.step)
             if progress is not None:
@@ -234,6 +245,7 @@ class Execution:
         jacobi = self.algorithm == "jacobi"
         source = self._previous if jacobi else y
         plan = [(self.components[n], self._index[n], n) for n in self.order]
+        collect, before = self._collectors()
         take, isfinite, copyto = source.take, np.isfinite, np.copyto  # the method: no numpy dispatch per call
         stopped = stop.is_set
         tick = max(steps // 100, 1)
@@ -253,6 +265,8 @@ class Execution:
                 copyto(source, y)
             try:
                 for component, gather, name in plan:
+                    for early in before.get(name, ()):
+                        early()
                     take(gather, out=component.inputs)
                     if pending and name in pending:
                         inputs = component.inputs
@@ -261,18 +275,36 @@ class Execution:
                     component.do_step(t, h)
             except Terminated as end:  # the normal end: its point is the last one
                 logger.info("%s", end)
+                for late in collect:
+                    late()
                 self.ended, self.k = end, k + 1
                 for observer in observers:
                     observer.observe(k + 1, end.time, outputs, final=True)
                 return k + 1
             k += 1
             self.k = k
+            pacer.wait()
+            for late in collect:  # the split steps' second halves: their round trips were in the wait
+                late()
             if not isfinite(outputs.sum()):
                 self._check_outputs(k, t)
-            pacer.wait()
             if progress is not None and k % tick == 0:
                 progress(k, steps)
         return k
+
+    def _collectors(self) -> tuple[list[Callable[[], None]], dict[str, list[Callable[[], None]]]]:
+        """The ``collect`` of the components whose step is split in two (:class:`~wcfmi.master.component.Split`).
+
+        All of them, called after the pacer's wait; and by name, those of a component's sources stepped before it
+        in the same step, called before it gathers its inputs (it reads what a whole step would have given).
+        """
+        split = {n: c.collect for n, c in self.components.items() if isinstance(c, Split)}
+        rank = {n: i for i, n in enumerate(self.order)}
+        before: dict[str, list[Callable[[], None]]] = {}
+        for src, _, dst, _ in self.connections:
+            if src in split and rank[src] < rank[dst] and split[src] not in before.setdefault(dst, []):
+                before[dst].append(split[src])
+        return [split[n] for n in self.order if n in split], {n: fs for n, fs in before.items() if fs}
 
     def _native_block(self, observers: Sequence[Observer], manipulators: Sequence[Manipulator],
                       pacer: Pacer) -> Block | None:
