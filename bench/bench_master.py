@@ -209,9 +209,10 @@ def memory(minutes: float, suffix: str = ".csv") -> None:
         out = Path(folder) / f"all{suffix}"
         wall, rss = cli_run("--native", "--stop-time", str(60 * minutes), "--output", str(out))
         size = out.stat().st_size
+    bare, bare_rss = cli_run("--native", "--stop-time", str(60 * minutes))
     print(f"memory: wcfmi run --native, {minutes:g} simulated min at 1 kHz, every point streamed to "
           f"{suffix[1:].upper()} ({size / 2**20:.0f} MiB): peak RSS {rss:.0f} MiB (goal < 300 MiB), run time "
-          f"{wall:.1f} s")
+          f"{wall:.1f} s; without --output {bare_rss:.0f} MiB, {bare:.1f} s (ratio {wall / bare:.2f}, one run each)")
 
 
 def masters(args: argparse.Namespace) -> None:
