@@ -135,3 +135,21 @@ def test_the_dsres_mat_reads_with_dymat_equal_to_the_csv(tmp_path: Path) -> None
     back = Result.from_mat(tmp_path / "run.mat")
     assert back.types == result.types and back.units == result.units
     assert all(np.array_equal(back.array[n], result.array[n]) for n in result.names)
+
+
+def test_rows_appended_one_by_one_and_in_blocks_of_any_size_are_written_in_order(tmp_path: Path) -> None:
+    """The writer thread reuses its block buffers; partial blocks (flush) are copies, never reused as whole ones."""
+    path = tmp_path / "mixed.csv"
+    t = np.arange(1000) * 0.25
+    writer = CsvWriter(path, ["time", "a.x"], ["s", "m"], block=64)
+    done = 0
+    for size in (1, 63, 2, 200, 0, 7, 300, 1):  # and a flush (a partial block) between some of them
+        writer.append_rows(t[done:done + size], -t[done:done + size, None])
+        done += size
+        if size == 7:
+            writer.flush()
+    for k in range(done, len(t)):
+        writer.append([t[k], -t[k]])
+    writer.close()
+    back = Result.from_csv(path)
+    assert np.array_equal(back["time"], t) and np.array_equal(back["a.x"], -t)

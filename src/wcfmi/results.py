@@ -6,9 +6,11 @@ them; String fields hold Python strings (dtype object). Rows handed to :meth:`Re
 writers are floats: Integers, Enumerations and Booleans as numbers, Strings as codes of :data:`STRINGS`.
 
 Files: a CSV holds the numbers only, so that ``fmpy.util.read_csv`` reads it by name (Integers and
-Booleans as numbers); String columns go to a second CSV beside it, ``run.strings.csv`` (``time`` and one
-quoted text column per String variable, :func:`strings_path`). A MAT file holds String fields as cell
-arrays of char, and a ``types`` cell array beside ``names`` and ``units``.
+Booleans as integers); String columns go to a second CSV beside it, ``run.strings.csv`` (``time`` and one
+quoted text column per String variable, :func:`strings_path`). A MAT file is in the dsres layout of Dymola,
+OpenModelica and OMSimulator (:class:`MatWriter`), its String columns beside it as for a CSV. The writers
+format and write on a thread of their own, in blocks, so a run streams to a file at simulation speed and in
+memory that does not grow with it.
 """
 
 from __future__ import annotations
@@ -81,7 +83,7 @@ class Result:
         Structured array with a float64 field ``time`` [s] first, then one field per recorded variable
         (``fmpy.util.write_csv`` and ``fmpy.util.plot_result`` accept it as it is).
     units
-        Unit of every field, by field name (``"1"`` for dimensionless).
+        Unit of every field, by field name (empty where a variable declares none).
     descriptions
         One line per field, where known.
     """
@@ -416,7 +418,12 @@ class _BlockWriter:
         self._count = 0
         self.rows = 0
         self.first = self.last = math.nan  # the first and last time handed on
-        self._worker = _Worker(self._write, self._spare.put, name=name)
+        self._worker = _Worker(self._write, self._recycle, name=name)
+
+    def _recycle(self, block: NDArray[np.float64]) -> None:
+        """A written block's buffer, for the next block (a whole one: a last partial block is a copy)."""
+        if len(block) == self._size:
+            self._spare.put(block)
 
     def _empty(self) -> NDArray[np.float64]:
         try:
