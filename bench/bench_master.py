@@ -171,12 +171,17 @@ def direct(seconds: float) -> float:
 
 CLI_CHILD = """
 import resource, sys
+from pathlib import Path
 from wcfmi.cli import main
 code = main(sys.argv[1:])
-print(f"peak-rss-kib {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss}")
+status = Path("/proc/self/status")
+hwm = [line.split()[1] for line in status.read_text().splitlines() if line.startswith("VmHWM:")] \\
+    if status.is_file() else []
+print(f"peak-rss-kib {hwm[0] if hwm else resource.getrusage(resource.RUSAGE_SELF).ru_maxrss}")
 sys.exit(code)
 """
-"""``wcfmi run ARGS`` in a child process that prints its own peak resident memory last."""
+"""``wcfmi run ARGS`` in a child process that prints its own peak resident memory last: Linux's VmHWM, since
+``ru_maxrss`` keeps the forked parent's resident size across exec (every child would show the bench's own)."""
 
 
 def cli_run(*args: str) -> tuple[float, float]:
