@@ -151,12 +151,11 @@ def test_numeric_flags_no_run_can_use_are_refused_at_once(capsys: pytest.Capture
 
 def test_a_stop_time_whose_recording_cannot_fit_is_refused(ssp_dir: Path, tmp_path: Path,
                                                             capsys: pytest.CaptureFixture[str]) -> None:
-    """The plot needs the whole run in memory (the summary and the output are summed up and streamed)."""
     out = tmp_path / "run.csv"
     line = one_error(capsys, ["run", str(ssp_dir), "--stop-time", "1e12", "--output", str(out), "--plot",
-                              str(tmp_path / "run.png")])
-    assert "--stop-time 1e+12 s: 1e+15 steps of 0.001 s" in line and "--decimation N" in line
-    assert "for --plot" in line and not out.exists()
+                              str(tmp_path / "run.png")])  # only the plot needs the points in memory
+    assert "stop time 1e+12 s: 1e+15 steps of 0.001 s" in line and "(decimation N)" in line
+    assert not out.exists()
 
 
 def test_stop_time_zero_records_the_initial_point_only(ssp_dir: Path, tmp_path: Path,
@@ -198,11 +197,11 @@ def test_a_bad_param_names_its_component_variable_and_value(ssp_dir: Path, value
 def test_wcfmi_run_and_wcfmi_run_of_the_same_folder_run_the_same(ssp_dir: Path, monkeypatch: pytest.MonkeyPatch,
                                                                  capsys: pytest.CaptureFixture[str]) -> None:
     """The demo's turn applied only without a path: now to the repository's ``ssp/`` either way, and said."""
-    from wcfmi.master import system
+    from wcfmi import checkout
 
-    monkeypatch.setattr(system, "REPO_SSP", ssp_dir)
+    monkeypatch.setattr(checkout, "REPO_SSP", ssp_dir)
     monkeypatch.chdir(ssp_dir.parent)
-    said = "scenario: the demo's left turn (user.steer 0.3 from 6.667 to 13.33 s; --scenario FILE for another)"
+    said = "scenario: the demo's left turn (user.steer 0.3 from 6.667 to 13.33 s); --scenario FILE for another"
     for argv in (["run"], ["run", "ssp"], ["run", str(ssp_dir / "SystemStructure.ssd")]):
         assert cli.main([*argv, "--stop-time", "0.03"]) == 0
         assert said in capsys.readouterr().out.splitlines()
@@ -229,7 +228,8 @@ def a_mistake(capsys: pytest.CaptureFixture[str], caplog: pytest.LogCaptureFixtu
 MISTAKES = [  # (argv, exit code, words of the line); {tmp} holds the files of bad_files, {ssp} the built ssp/
     # run
     (["run", "{tmp}/nosuch.ssd"], 2, "nosuch.ssd"),
-    (["run", "{tmp}/notes.txt"], 2, "notes.txt"),
+    (["run", "{tmp}/notes.txt"], 2, "notes.txt: not a system: give an SSP package (.ssp archive or folder), an "
+                                    ".ssd file of one, or an .fmu"),
     (["run", "--param", "chair.m"], 2, "argument --param: 'chair.m': expected component.variable=value"),
     (["run", "--stop-time", "abc"], 2, "argument --stop-time: invalid float value: 'abc' (see wcfmi run --help)"),
     (["run", "--decimation", "2.5"], 2, "argument --decimation: invalid int value: '2.5'"),
@@ -265,13 +265,19 @@ MISTAKES = [  # (argv, exit code, words of the line); {tmp} holds the files of b
     (["info", "{tmp}/broken.fmu"], 2, "broken.fmu: not an FMU: not a zip archive"),
     (["info", "{tmp}/nosuch.fmu"], 2, "nosuch.fmu: no such file"),
     (["info", "{tmp}/nosuch.ssd"], 2, "nosuch.ssd"),
-    (["info", "{tmp}/notes.txt"], 2, "notes.txt"),
+    (["info", "{tmp}/notes.txt"], 2, "notes.txt: not a system"),
     (["info", "{ssp}", "--variant", "Nosuch"], 2, "Nosuch"),
     # build
     (["build", "{tmp}/nosuch.py"], 2, "nosuch.py: no such FMU script"),
     (["build", "{tmp}/notes.txt"], 2, "notes.txt: an FMU script is a .py file"),
     (["build", "{tmp}/notes.py"], 2, "notes.py:1: not valid Python (invalid syntax)"),
+    (["build", "--out", "{tmp}/notes.txt/fmus", "{tmp}/notes.py"], 2, "notes.py:1: not valid Python"),
+    (["build", "--out", "{tmp}/notes.txt/fmus", "fmus/user.py"], 2, "--out {tmp}/notes.txt/fmus: cannot make the "
+                                                                    "folder there (Not a directory)"),
     # identify
+    (["identify", "{recording}", "--ssv", "{tmp}/notes.txt/chair.ssv"], 2, "--ssv {tmp}/notes.txt/chair.ssv: "
+                                                                          "{tmp}/notes.txt is a file, not a folder"),
+    (["identify", "{recording}", "--plot", "{tmp}"], 2, "--plot {tmp}: is a folder; give a file name in it"),
     (["identify", "{tmp}/nosuch.csv"], 2, "nosuch.csv: no such recording"),
     (["identify", "{tmp}/header.csv"], 2, "header.csv"),
     (["identify", "{recording}", "--starts", "0"], 2, "--starts = 0: both must be >= 1"),
@@ -290,6 +296,9 @@ MISTAKES = [  # (argv, exit code, words of the line); {tmp} holds the files of b
     (["study", "sensitivity", "--in-process", "--error", "prediction"], 2, "needs --recording FILE.csv"),
     (["study", "sensitivity", "--in-process", "--step", "abc"], 2, "argument --step: invalid float value"),
     (["study", "stability-map", "--in-process", "--masses", "1:2"], 2, "--masses"),
+    (["study", "stability-map", "--in-process", "--plot", "{tmp}/notes.txt/map.png"], 2, "--plot "
+                                                                                        "{tmp}/notes.txt/map.png"),
+    (["study", "sensitivity", "--in-process", "--runs", "{tmp}"], 2, "--runs {tmp}: is a folder"),
     (["study", "identify", "{tmp}/nosuch.csv", "--in-process"], 2, "nosuch.csv: no such recording"),
     (["study", "identify", "{recording}", "--in-process", "--starts", "0"], 2, "--starts = 0"),
 ]

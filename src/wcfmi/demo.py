@@ -143,6 +143,9 @@ class Summary:
     ``decimation``-th, and the final one), so its figures are those of that recording.
     """
 
+    per_step = False
+    """It takes the C loop's blocks (:meth:`observe_block`)."""
+
     def __init__(self, decimation: int = 1, params: PushParams | None = None) -> None:
         self.decimation = max(int(decimation), 1)
         self.params = params or PushParams()
