@@ -77,3 +77,14 @@ def test_a_run_that_is_not_the_ergometer_sums_up_its_chair(run: ergometer.Run) -
     distance = float(np.sum(np.hypot(np.diff(r["chair.x"]), np.diff(r["chair.y"]))))
     assert lines[0] == f"chair: {distance:.2f} m in 6 s, mean speed {distance / 6:.2f} m/s"
     assert lines[1] == "run time 2.00 s, 3.0x real time" and not math.isnan(distance)
+
+
+def test_a_run_not_kept_in_memory_sums_up_as_the_recorded_one(ssp_dir) -> None:
+    """``simulate(..., record=False)`` (what ``wcfmi run`` does without --plot) keeps no points, same summary."""
+    from wcfmi.simulation import simulate
+
+    kept = simulate(ssp_dir, stop_time=2.5, in_process=True)
+    bare = simulate(ssp_dir, stop_time=2.5, in_process=True, record=False)
+    assert bare.result is None and kept.result is not None and len(kept.result) == 2501
+    assert list(summary_lines(bare.summary, 1.0)) == list(summary_lines(summarize(kept.result), 1.0))
+    assert "left pushes: 2," in list(summary_lines(bare.summary, 1.0))[1]
