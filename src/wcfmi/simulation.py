@@ -29,6 +29,7 @@ from types import TracebackType
 from typing import Any
 
 from wcfmi import ergometer
+from wcfmi.demo import RunSummary, Summary
 from wcfmi.errors import MasterError
 from wcfmi.master.component import Component, Described, Value
 from wcfmi.master.execution import Execution, RunInfo
@@ -37,7 +38,7 @@ from wcfmi.master.observers import FileRecorder, Observer, Recorder
 from wcfmi.master.parameters import Overrides, parameter_values, read_parameter_set, resolve_overrides
 from wcfmi.master.system import experiment_step, fmu_system, open_execution
 from wcfmi.pacing import Pacer, PacingStats, RealTime
-from wcfmi.results import Result, units_path
+from wcfmi.results import Result, written_files
 from wcfmi.ssp import ParameterSet, System
 from wcfmi.ssp import load as load_ssp
 
@@ -117,8 +118,11 @@ def plan(system: System, *, stop_time: float | None = None, step: float | None =
 class Outcome:
     """A finished run: its recorded points and how it went."""
 
-    result: Result
-    """Every ``decimation``-th point, as ``wcfmi run --output`` writes it."""
+    result: Result | None
+    """Every ``decimation``-th point, as ``wcfmi run --output`` writes it (None if the run was not recorded in
+    memory: ``record=False``)."""
+    summary: RunSummary
+    """What ``wcfmi run`` prints of it, summed up as it went (:func:`wcfmi.demo.summary_lines` prints it)."""
     info: RunInfo
     plan: Plan
     order: tuple[str, ...]
@@ -151,6 +155,9 @@ class Simulation:
         Stream the results to this ``.csv`` or ``.mat`` file as the run goes.
     decimation
         Record (and write) every N-th point.
+    record
+        Keep the points in memory (:attr:`Outcome.result`); without, the memory does not grow with the run (the
+        summary is summed up as it goes, the points go to ``output``).
     substitutes
         Components in place of the FMUs of those instance names (the CAN drive for ``plant``); they come
         configured, the package's parameters for them are not applied; the simulation closes them.
@@ -165,7 +172,7 @@ class Simulation:
     """
 
     def __init__(self, plan: Plan, *, scenario: Manipulator | str | Path | None = None,
-                 output: str | Path | None = None, decimation: int = 1,
+                 output: str | Path | None = None, decimation: int = 1, record: bool = True,
                  substitutes: Mapping[str, Component] | None = None, in_process: bool = False,
                  twins: Mapping[str, Path] | None = None, checks: bool = True, workdir: str | Path | None = None,
                  logging_on: bool = True) -> None:
@@ -174,6 +181,7 @@ class Simulation:
         self.plan = plan
         self.output = Path(output) if output is not None else None
         self.decimation = decimation
+        self.record = record
         self.checks = checks
         self._cleanup: list[Callable[[], None]] = []
         self.execution: Execution = open_execution(
@@ -194,7 +202,8 @@ class Simulation:
             elif scenario is not None and not isinstance(scenario, (str, Path)):
                 self.scenario = scenario
                 self.scenario_note = f"scenario: {', '.join(scenario.names())}"
-            self._check_memory()
+            if record:
+                self._check_memory()
         except BaseException:
             self.close()
             raise
@@ -216,12 +225,14 @@ class Simulation:
         points reached recorded. A run that cannot start leaves no output file behind; one that fails later keeps
         every point up to the failed step.
         """
-        recorder = Recorder(self.decimation)
+        recorder = Recorder(self.decimation) if self.record else None
+        summary = Summary(self.decimation)
         watch = ergometer.coupling_watch() if self.checks else None
-        everyone: list[Observer] = [recorder, *([watch] if watch is not None else [])]
+        everyone: list[Observer] = [summary, *([recorder] if recorder is not None else []),
+                                    *([watch] if watch is not None else [])]
         if self.output is not None:
             everyone.append(FileRecorder(self.output, decimation=self.decimation))
-        written = [p for p in _output_files(self.output) if not p.exists()]
+        written = [p for p in (written_files(self.output) if self.output else []) if not p.exists()]
         manipulators = [self.scenario] if self.scenario is not None else []
         try:
             info = self.execution.run(self.plan.stop_time, observers=[*everyone, *observers],
@@ -232,8 +243,8 @@ class Simulation:
             raise
         warnings = tuple(self.plan.warnings()) + tuple(watch.warnings if watch is not None else ())
         pacing = pacer.stats() if isinstance(pacer, RealTime) else None
-        return Outcome(recorder.result(), info, self.plan, self.execution.order, self.scenario_note, warnings,
-                       self.output, pacing)
+        return Outcome(recorder.result() if recorder is not None else None, summary.result(), info, self.plan,
+                       self.execution.order, self.scenario_note, warnings, self.output, pacing)
 
     def _check_memory(self) -> None:
         """Refuse a run whose in-memory recording would not fit (a stop time of 1e12 s)."""
@@ -344,15 +355,6 @@ def enumeration_items(execution: Execution) -> dict[str, dict[str, int]]:
 
 
 # --- output files --------------------------------------------------------------------------------------------------
-
-
-def _output_files(output: Path | None) -> list[Path]:
-    """The files and folders a FileRecorder to ``output`` creates (results.CsvWriter, MatWriter)."""
-    if output is None:
-        return []
-    if output.suffix.lower() == ".csv":
-        return [output, units_path(output)]
-    return [output, output.with_name(output.name + ".spool")]
 
 
 def _remove(paths: Sequence[Path]) -> None:

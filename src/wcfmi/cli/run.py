@@ -35,7 +35,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from wcfmi import demo, ergometer
+from wcfmi import demo
 from wcfmi.cli.rtcheck import add_pacing_arguments, make_pacer, report_lines
 from wcfmi.cli.ssp import load_system
 from wcfmi.cli.view import add_run_arguments as add_view_arguments
@@ -43,7 +43,6 @@ from wcfmi.cli.view import check_run_flags as check_view_flags
 from wcfmi.cli.view import open_run_view
 from wcfmi.errors import WcfmiError
 from wcfmi.models.motor import MotorParams
-from wcfmi.results import Result
 from wcfmi.simulation import DEMO_TURN, STOP_TIME, Plan, open_simulation, plan
 from wcfmi.ssp.vendor import can_drive_components
 
@@ -300,6 +299,7 @@ def _run(args: argparse.Namespace, path: Path, planned: Plan, twins: Mapping[str
     """Open the run (``substitutes`` in place of FMUs), say what runs, run it, print the summary; the exit code."""
     system = planned.system
     with open_simulation(planned, scenario=scenario, output=args.output, decimation=args.decimation,
+                         record=bool(args.plot),  # only the plot needs the points in memory
                          substitutes=substitutes, in_process=args.in_process, twins=twins) as simulation:
         for warning in planned.warnings():
             print(f"wcfmi: warning: {warning}", file=sys.stderr)
@@ -342,13 +342,13 @@ def _run(args: argparse.Namespace, path: Path, planned: Plan, twins: Mapping[str
         print(f"stopped by {signals.name} at t = {info.end_time:.10g} s ({info.steps} steps){where}", file=sys.stderr)
     if info.ended_by is not None:
         print(f"{info.ended_by} ended the run at t = {info.end_time:.9g} s (fmi2Terminated)")
-    for line in summary_lines(outcome.result, info.wall_time):
+    for line in demo.summary_lines(outcome.summary, info.wall_time):
         print(line)
     for line in report_lines(pacer, args.output) if pacer is not None else ():
         print(line)
     if stopped:  # the user asked to stop: no plot of a run cut short
         return signals.exit_code
-    if args.plot:
+    if args.plot and outcome.result is not None:  # recorded for the plot (record=True)
         from wcfmi.plot import RunMetadata, plot_run
 
         metadata = RunMetadata.of(system, path, algorithm=planned.algorithm, step=planned.step,
@@ -379,28 +379,6 @@ def drive_summary_lines(client: DriveClient) -> Iterator[str]:
     if trip.size:
         yield (f"drive round trip: median {np.median(trip):.3f} ms, p99 {np.percentile(trip, 99):.3f} ms, "
                f"max {trip.max():.3f} ms")
-
-
-def summary_lines(result: Result, wall_time: float) -> Iterator[str]:
-    """The demo's summary (:func:`wcfmi.demo.summary_lines`) for the ergometer; distance and speed otherwise."""
-    names = set(result.names)
-    if len(result) < 2:  # --stop-time 0 (or a stop before the first step): nothing to sum up
-        yield f"initial point only (t = {float(result['time'][0]):g} s): no step run"
-        return
-    ergometer_names = {f"{c}.{v}" for c, v in (("user", "M_L"), ("plant", "omega_L"), ("chair", "x"),
-                                                ("biofeedback", "M_BF_L"))}
-    if ergometer_names <= names:
-        try:
-            yield from demo.summary_lines(ergometer.Run(result, wall_time))
-            return
-        except WcfmiError as err:  # e.g. no complete push in a very short run
-            logging.getLogger(__name__).info("no full summary: %s", err)
-    t = result["time"]
-    stop = float(t[-1] - t[0])
-    if {"chair.x", "chair.y"} <= names and stop > 0:
-        distance = float(np.sum(np.hypot(np.diff(result["chair.x"]), np.diff(result["chair.y"]))))
-        yield f"chair: {distance:.2f} m in {stop:g} s, mean speed {distance / stop:.2f} m/s"
-    yield f"run time {wall_time:.2f} s, {stop / wall_time if wall_time > 0 else float('inf'):.1f}x real time"
 
 
 def plant_params(parameters: Mapping[str, Mapping[str, Any]], name: str) -> MotorParams:
