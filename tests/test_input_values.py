@@ -2,7 +2,9 @@
 
 An unconnected input of each FMI 2.0 type of the C test FMU ``Types`` (tests/data/fmi/types.c: every output
 follows its input) is given a value by ``--param``, by an ``.ssv`` (``--parameter-set``) and by a binding in
-an SSD; every recorded row equals ``fmpy.simulate_fmu`` with the same ``start_values``.
+an SSD; every recorded row equals ``fmpy.simulate_fmu`` with the same ``start_values``. A scenario of every
+type (CSV and JSON, read as each input's type) overrides them from its first row on, the t = 0 row included, as
+fmpy's ``input`` does; a value an input cannot take is one line naming file, line and value.
 """
 
 from __future__ import annotations
