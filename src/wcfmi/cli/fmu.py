@@ -47,8 +47,6 @@ def build(args: argparse.Namespace) -> int:
 
 def check_folder(path: Path, flag: str) -> None:
     """Make the folder ``path`` (and its parents) now, or raise: a build does not fail after its work."""
-    from wcfmi.fmi.builder import BuildError
-
     try:
         path.mkdir(parents=True, exist_ok=True)
     except OSError as err:
