@@ -76,9 +76,9 @@ def test_options_are_taken_before_or_after_the_verb(ssp_dir: Path, capsys: pytes
 
 def test_info_and_validate_take_ssp_as_run_does(ssp_dir: Path, monkeypatch: pytest.MonkeyPatch,
                                                 capsys: pytest.CaptureFixture[str]) -> None:
-    from wcfmi.master import system
+    from wcfmi import checkout
 
-    monkeypatch.setattr(system, "REPO_SSP", ssp_dir)
+    monkeypatch.setattr(checkout, "REPO_SSP", ssp_dir)
     assert cli.main(["validate"]) == 0
     assert capsys.readouterr().out.startswith(f"{ssp_dir}: valid (")
     assert cli.main(["info"]) == 0
@@ -122,14 +122,31 @@ def test_the_demo_turns_at_its_own_times_whatever_the_stop_time(ssp_dir: Path, t
                                                                 monkeypatch: pytest.MonkeyPatch,
                                                                 capsys: pytest.CaptureFixture[str]) -> None:
     """The turn was the middle third of --stop-time (0.033 to 0.067 s of a 0.1 s run), silently."""
-    from wcfmi.master import system
+    from wcfmi import checkout
     from wcfmi.results import Result
 
-    monkeypatch.setattr(system, "REPO_SSP", ssp_dir)  # the demo's scenario is the repository's ssp/'s
+    monkeypatch.setattr(checkout, "REPO_SSP", ssp_dir)  # the demo's scenario is the repository's ssp/'s
     out = tmp_path / "run.csv"
     assert cli.main(["run", str(ssp_dir), "--native", "--stop-time", "8", "--output", str(out)]) == 0
-    assert ("scenario: the demo's left turn (user.steer 0.3 from 6.667 to 13.33 s; --scenario FILE for another)"
+    assert ("scenario: the demo's left turn (user.steer 0.3 from 6.667 to 13.33 s); --scenario FILE for another"
             in capsys.readouterr().out.splitlines())
     result = Result.from_csv(out)
     t, omega = result["time"], result["chair.omega"]  # the yaw rate: none before the turn, the chair turns in it
     assert abs(omega[t < 6.6]).max() < 1e-9 and omega[t > 6.7].max() > 0.01
+
+
+def test_a_single_push_prints_its_means_and_leaves_out_the_cycle_it_has_none_of() -> None:
+    """One push has no cycle time: the summary printed ``cycle nan s``."""
+    import numpy as np
+
+    from wcfmi.demo import push_line
+    from wcfmi.models.propulsion import push_metrics
+
+    t = np.arange(0.0, 2.0, 1.0 / 240)
+    on = ((t >= 0.5) & (t < 1.25)).astype(float)  # 8 N.m at 3 rad/s for 0.75 s (models.md §6, K10)
+    pushes = push_metrics(t, 8.0 * on, Fx=30.0 * on, Fy=-40.0 * on, Fz=0.0 * on, omega=np.full(t.size, 3.0))
+    line = push_line("left", pushes, 2.0)
+    assert line.startswith("left pushes: 1, push time 0.75") and "MEF mean 59 %" in line
+    assert "cycle" not in line and "nan" not in line
+    assert push_line("right", pushes.__class__(pushes.table[:0], pushes.units, pushes.signal), 0.3) == (
+        "right pushes: none complete in 0.3 s (a push and its recovery take about 1 s)")
