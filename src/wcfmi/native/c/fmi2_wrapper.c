@@ -5,8 +5,10 @@
  * step contract"): parameters are checked when initialization ends (declared range, choices, then the kernel's
  * cross-field checks), a step refuses a non-finite input or h <= 0 with fmi2Discard and the state kept, advances
  * a copy of the state and refuses a non-finite one with fmi2Error (after which the instance refuses every step
- * until reset). It never returns fmi2Fatal. An instance allocates all it needs when it is instantiated (through
- * the host's callbacks); doStep allocates nothing. There is no static mutable data: instances are independent.
+ * until reset). Every function first checks that the instance's FMI state is one its mask allows (LEGAL: the
+ * standard's state machine as data), else it is an fmi2Error naming both. It never returns fmi2Fatal. An
+ * instance allocates all it needs when it is instantiated (through the host's callbacks); doStep allocates nothing.
+ * There is no static mutable data: instances are independent.
  */
 #include <float.h>
 #include <math.h>
