@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from conftest import needs
 from wcfmi.results import CsvWriter, Result, units_path
@@ -105,6 +106,26 @@ def test_every_double_reads_back_bit_for_bit(tmp_path: Path) -> None:
     assert np.array_equal(np.isnan(back), ~numbers)
     assert np.array_equal(back[numbers].view(np.int64), values[numbers].view(np.int64))
     assert np.array_equal(read["time"], t)
+
+
+def test_without_orjson_the_same_bytes_by_repr(monkeypatch: pytest.MonkeyPatch) -> None:
+    """An FMU carries results.py but not orjson (its requirements stay numpy and scipy): formatted by ``repr``,
+    value by value, a block reads back to the same doubles, bit for bit, its integral columns as integers.
+    (The texts differ in form only: ``1.5e-07`` against orjson's ``1.5e-7``.)"""
+    import wcfmi.results as results
+
+    rng = np.random.default_rng(7)
+    rows = rng.normal(size=(500, 4)) * 10.0 ** rng.integers(-300, 300, size=(500, 4))
+    rows[:, 3] = rng.integers(-5, 5, size=500)
+    integral = np.array([False, False, False, True])
+    fast = results.format_rows(rows, integral)
+    monkeypatch.setattr(results, "orjson", None)
+    slow = results.format_rows(rows, integral)
+    for text in (fast, slow):
+        cells = [line.split(",") for line in text.decode().splitlines()]
+        assert all("." not in row[3] and "e" not in row[3] for row in cells)
+        back = np.array([[float(c) for c in row] for row in cells])
+        assert np.array_equal(back.view(np.int64), rows.view(np.int64))
 
 
 def test_integers_and_booleans_are_written_as_integers(tmp_path: Path) -> None:

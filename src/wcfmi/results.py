@@ -26,10 +26,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import orjson
 from numpy.typing import ArrayLike, NDArray
 
 from wcfmi.errors import DefinitionError, RecordingError
+
+try:  # the fast formatter of results files: an FMU carries this module without it, and writes no results file
+    import orjson
+except ImportError:  # pragma: no cover - wcfmi itself requires it
+    orjson = None  # type: ignore[assignment]
 
 
 class Strings:
@@ -316,13 +320,14 @@ def format_rows(rows: NDArray[np.float64], integral: NDArray[np.bool_] | None = 
     orjson formats a whole block in one call (the shortest round trip, in compiled code: some ten times faster
     than ``repr`` value by value); every row's last comma becomes a newline, and the integral columns' values
     lose their ``.0``, by index arithmetic on the bytes. A block that JSON cannot hold (inf, nan), or whose
-    integral columns hold something else than whole numbers, is formatted by ``repr``, value by value.
+    integral columns hold something else than whole numbers, is formatted by ``repr``, value by value (as is
+    every block where orjson is not installed: inside an FMU, which carries this module but writes no file).
     """
     rows = np.ascontiguousarray(rows, dtype=np.float64)
     if not len(rows):
         return b""
     whole = None if integral is None or not integral.any() else rows[:, integral]
-    if not np.isfinite(rows).all() or (whole is not None and not (
+    if orjson is None or not np.isfinite(rows).all() or (whole is not None and not (
             (np.abs(whole) < _WHOLE).all() and (whole == np.trunc(whole)).all())):
         return _format_each(rows, integral)
     n, m = rows.shape
