@@ -153,3 +153,24 @@ def test_rows_appended_one_by_one_and_in_blocks_of_any_size_are_written_in_order
     writer.close()
     back = Result.from_csv(path)
     assert np.array_equal(back["time"], t) and np.array_equal(back["a.x"], -t)
+
+
+def test_a_mat_file_of_a_run_killed_outright_holds_every_block_written(tmp_path: Path) -> None:
+    """data_2's column count and data_1's time span follow each block, so a file never closed still reads."""
+    from wcfmi.results import MatWriter
+
+    path = tmp_path / "cut.mat"
+    writer = MatWriter(path, ["time", "a.x"], ["s", "m"], block=4)
+    t = np.arange(10) * 0.5
+    writer.append_rows(t, 2 * t[:, None])
+    writer.flush()
+    writer.append([5.0, 10.0])  # buffered: a run killed now loses it
+    killed = tmp_path / "killed.mat"
+    killed.write_bytes(path.read_bytes())
+    back = Result.from_mat(killed)
+    assert np.array_equal(back["time"], t) and np.array_equal(back["a.x"], 2 * t)
+    import DyMat
+
+    assert list(DyMat.DyMatFile(str(killed)).abscissa(2)[0]) == list(t)
+    writer.close()
+    assert len(Result.from_mat(path)) == 11

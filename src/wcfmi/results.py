@@ -16,7 +16,6 @@ memory that does not grow with it.
 from __future__ import annotations
 
 import csv
-import math
 import queue
 import struct
 import threading
@@ -417,7 +416,6 @@ class _BlockWriter:
         self._buffer = self._empty()
         self._count = 0
         self.rows = 0
-        self.first = self.last = math.nan  # the first and last time handed on
         self._worker = _Worker(self._write, self._recycle, name=name)
 
     def _recycle(self, block: NDArray[np.float64]) -> None:
@@ -455,9 +453,6 @@ class _BlockWriter:
         if not self._count:
             return
         block = self._buffer if self._count == self._size else self._buffer[: self._count].copy()
-        if self.rows == 0:
-            self.first = float(block[0, 0])
-        self.last = float(block[-1, 0])
         self.rows += self._count
         self._worker.put(block)
         if block is self._buffer:
@@ -586,9 +581,9 @@ class MatWriter(_BlockWriter):
     ``description`` (one text per variable; the unit in brackets, ``[rad/s]``, as Dymola writes it),
     ``dataInfo`` (where each variable is: ``time`` the abscissa, every other one a row of ``data_2``),
     ``data_1`` (the first and last time) and ``data_2``, one column per point (time first), appended as the
-    blocks come, its column count set when the file is closed. ``types`` as for :class:`CsvWriter`: the FMI
+    blocks come, its column count and ``data_1`` set after each block. ``types`` as for :class:`CsvWriter`: the FMI
     types follow in a seventh matrix, ``types``, that dsres readers pass over; String columns go beside, as in
-    a CSV (:func:`strings_path`). A run killed outright leaves a file whose ``data_2`` counts no column.
+    a CSV (:func:`strings_path`). A run killed outright leaves a file of every block written, without ``types``.
     """
 
     def __init__(self, path: str | Path, names: Sequence[str], units: Sequence[str], *, block: int = 1000,
@@ -617,28 +612,33 @@ class MatWriter(_BlockWriter):
         self._file.flush()
         texts = [j for j, kind in enumerate(kinds) if kind == "String"]
         self._strings = _Strings(self.path, names, texts) if texts else None
+        self._written, self._span = 0, np.zeros(2)
         super().__init__(len(names), block, self.path.name)
 
     def _write(self, block: NDArray[np.float64]) -> None:
         numbers = block if self._numbers is None else block[:, self._numbers]
         self._file.write(np.ascontiguousarray(numbers, dtype="<f8").tobytes())  # a row: one column of data_2
+        if not self._written:
+            self._span[0] = float(block[0, 0])
+        self._span[1] = float(block[-1, 0])
+        self._written += len(block)
+        end = self._file.tell()  # the point count and time span so far: a run killed outright leaves a file
+        self._file.seek(self._span_at)
+        self._file.write(self._span.astype("<f8").tobytes())
+        self._file.seek(self._columns_at)
+        self._file.write(struct.pack("<i", self._written))
+        self._file.seek(end)
         self._file.flush()
         if self._strings is not None:
             self._strings.write(block)
 
     def close(self) -> None:
-        """Write what is left, the point count and time span, then the types (idempotent)."""
+        """Write what is left, then the types (idempotent)."""
         if self._file.closed:
             return
         try:
             self._finish()
         finally:
-            end = self._file.tell()
-            self._file.seek(self._span_at)
-            self._file.write(np.array([self.first, self.last] if self.rows else [0.0, 0.0], dtype="<f8").tobytes())
-            self._file.seek(self._columns_at)
-            self._file.write(struct.pack("<i", self.rows))
-            self._file.seek(end)
             self._file.write(_v4_text("types", self._kinds))
             self._file.close()
             if self._strings is not None:
