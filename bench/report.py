@@ -3,9 +3,11 @@
 Every figure in docs/performance.md is a benchmark's own output, copied verbatim under its command, with the
 date, the commit, the build (mypyc-compiled or pure models) and the machine's load average before and after the
 run: a figure is never typed by hand, and one taken on a loaded machine says so. ``make bench`` runs them all;
-``python bench/report.py bench_master bench_realtime`` reruns those and keeps the other sections as they were.
+``python bench/report.py bench_master bench_realtime`` reruns those and keeps the other sections as they were;
+``--args`` gives the one benchmark named other arguments than ``make bench``'s (a shorter run), and its section
+shows them.
 
-Usage: ``python bench/report.py [NAME ...] [--list]``
+Usage: ``python bench/report.py [NAME ...] [--args "ARGS"] [--list]``
 """
 
 from __future__ import annotations
@@ -14,8 +16,10 @@ import argparse
 import datetime
 import os
 import re
+import shlex
 import subprocess
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 from builds import installed_build
@@ -58,9 +62,11 @@ def commit() -> str:
     return out.stdout.strip() or "unknown"
 
 
-def run(name: str) -> str:
-    """Run one benchmark; its section of the page (its output verbatim, or its failure)."""
-    command = [sys.executable, f"bench/{name}.py", *BENCHES[name]]
+def run(name: str, arguments: Sequence[str] | None = None) -> str:
+    """Run one benchmark (with ``make bench``'s arguments, or these); its section of the page (its output verbatim,
+    or its failure).
+    """
+    command = [sys.executable, f"bench/{name}.py", *(BENCHES[name] if arguments is None else arguments)]
     shown = " ".join(["python", *command[1:]])
     before, started = load_average(), datetime.datetime.now(datetime.timezone.utc)
     print(f"report: {shown}", file=sys.stderr, flush=True)
@@ -76,8 +82,11 @@ def run(name: str) -> str:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("names", nargs="*", metavar="NAME", help="benchmarks to rerun (default: all)")
+    parser.add_argument("--args", help="the arguments of the one benchmark named (default: make bench's)")
     parser.add_argument("--list", action="store_true", help="list the benchmarks and exit")
     args = parser.parse_args()
+    if args.args is not None and len(args.names) != 1:
+        parser.error("--args needs exactly one benchmark named")
     if args.list:
         print("\n".join(BENCHES))
         return 0
@@ -87,7 +96,7 @@ def main() -> int:
     kept = {m["name"]: m.group(0) for m in SECTION.finditer(PAGE.read_text(encoding="utf-8"))} if PAGE.exists() else {}
     sections = dict(kept)
     for name in args.names or list(BENCHES):
-        sections[name] = run(name)
+        sections[name] = run(name, None if args.args is None else shlex.split(args.args))
         PAGE.write_text(render(sections), encoding="utf-8")  # after each: a long run interrupted keeps the rest
     return 0
 
