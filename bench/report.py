@@ -63,9 +63,7 @@ def commit() -> str:
 
 
 def run(name: str, arguments: Sequence[str] | None = None) -> str:
-    """Run one benchmark (with ``make bench``'s arguments, or these); its section of the page (its output verbatim,
-    or its failure).
-    """
+    """Run one benchmark (``make bench``'s arguments, or these): its section, its output verbatim or its failure."""
     command = [sys.executable, f"bench/{name}.py", *(BENCHES[name] if arguments is None else arguments)]
     shown = " ".join(["python", *command[1:]])
     before, started = load_average(), datetime.datetime.now(datetime.timezone.utc)
