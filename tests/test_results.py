@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from conftest import needs
 from wcfmi.results import CsvWriter, Result, units_path
@@ -107,6 +108,26 @@ def test_every_double_reads_back_bit_for_bit(tmp_path: Path) -> None:
     assert np.array_equal(read["time"], t)
 
 
+def test_without_orjson_the_same_bytes_by_repr(monkeypatch: pytest.MonkeyPatch) -> None:
+    """An FMU carries results.py but not orjson (its requirements stay numpy and scipy): formatted by ``repr``,
+    value by value, a block reads back to the same doubles, bit for bit, its integral columns as integers.
+    (The texts differ in form only: ``1.5e-07`` against orjson's ``1.5e-7``.)"""
+    import wcfmi.results as results
+
+    rng = np.random.default_rng(7)
+    rows = rng.normal(size=(500, 4)) * 10.0 ** rng.integers(-300, 300, size=(500, 4))
+    rows[:, 3] = rng.integers(-5, 5, size=500)
+    integral = np.array([False, False, False, True])
+    fast = results.format_rows(rows, integral)
+    monkeypatch.setattr(results, "orjson", None)
+    slow = results.format_rows(rows, integral)
+    for text in (fast, slow):
+        cells = [line.split(",") for line in text.decode().splitlines()]
+        assert all("." not in row[3] and "e" not in row[3] for row in cells)
+        back = np.array([[float(c) for c in row] for row in cells])
+        assert np.array_equal(back.view(np.int64), rows.view(np.int64))
+
+
 def test_integers_and_booleans_are_written_as_integers(tmp_path: Path) -> None:
     """Issue 22: ``7.0`` and ``1.0`` for an Integer 7 and a Boolean true; a variable without a unit has none."""
     result = Result.from_rows([0.0, 0.25], ["c.i", "c.b", "c.r"], [[7, 1, 7.0], [-2147483648, 0, 0.5]],
@@ -153,3 +174,24 @@ def test_rows_appended_one_by_one_and_in_blocks_of_any_size_are_written_in_order
     writer.close()
     back = Result.from_csv(path)
     assert np.array_equal(back["time"], t) and np.array_equal(back["a.x"], -t)
+
+
+def test_a_mat_file_of_a_run_killed_outright_holds_every_block_written(tmp_path: Path) -> None:
+    """data_2's column count and data_1's time span follow each block, so a file never closed still reads."""
+    from wcfmi.results import MatWriter
+
+    path = tmp_path / "cut.mat"
+    writer = MatWriter(path, ["time", "a.x"], ["s", "m"], block=4)
+    t = np.arange(10) * 0.5
+    writer.append_rows(t, 2 * t[:, None])
+    writer.flush()
+    writer.append([5.0, 10.0])  # buffered: a run killed now loses it
+    killed = tmp_path / "killed.mat"
+    killed.write_bytes(path.read_bytes())
+    back = Result.from_mat(killed)
+    assert np.array_equal(back["time"], t) and np.array_equal(back["a.x"], 2 * t)
+    import DyMat
+
+    assert list(DyMat.DyMatFile(str(killed)).abscissa(2)[0]) == list(t)
+    writer.close()
+    assert len(Result.from_mat(path)) == 11
