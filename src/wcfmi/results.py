@@ -22,7 +22,7 @@ import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -409,11 +409,18 @@ class _Worker:
             raise RecordingError(f"writing the results failed: {self.error}") from self.error
 
 
+_Writer = TypeVar("_Writer", bound="_BlockWriter")
+
+
 class _BlockWriter:
     """Rows appended one at a time or in blocks, handed to :meth:`_write` in blocks of ``block`` rows.
 
     :meth:`_write` runs on a writer thread (:class:`_Worker`); a few blocks are held, however long the run.
+    A subclass opens ``_file`` (and ``_strings``, the String columns' file, or None).
     """
+
+    _file: BinaryIO
+    _strings: _Strings | None
 
     def __init__(self, columns: int, block: int, name: str) -> None:
         self._size, self._columns = max(int(block), 1), columns
@@ -469,12 +476,29 @@ class _BlockWriter:
         self._hand()
         self._worker.wait()
 
-    def _finish(self) -> None:
-        """Write what is left and end the writer thread."""
+    def close(self) -> None:
+        """Write what is left, end the writer thread and close the file(s) (idempotent)."""
+        if self._file.closed:
+            return
         try:
-            self._hand()
+            try:
+                self._hand()
+            finally:
+                self._worker.close()  # raises a failed write, after the thread ended
         finally:
-            self._worker.close()
+            self._last()
+            self._file.close()
+            if self._strings is not None:
+                self._strings.close()
+
+    def _last(self) -> None:
+        """What the file gets after the last block, before it closes (nothing but in a subclass)."""
+
+    def __enter__(self: _Writer) -> _Writer:
+        return self
+
+    def __exit__(self, *_: object) -> None:
+        self.close()
 
     def _write(self, block: NDArray[np.float64]) -> None:
         raise NotImplementedError
@@ -543,23 +567,6 @@ class CsvWriter(_BlockWriter):
         self._file.flush()
         if self._strings is not None:
             self._strings.write(block)
-
-    def close(self) -> None:
-        """Write what is left and close the file(s) (idempotent)."""
-        if self._file.closed:
-            return
-        try:
-            self._finish()
-        finally:
-            self._file.close()
-            if self._strings is not None:
-                self._strings.close()
-
-    def __enter__(self) -> CsvWriter:
-        return self
-
-    def __exit__(self, *_: object) -> None:
-        self.close()
 
 
 # --- dsres .mat ---------------------------------------------------------------------------------------------------
@@ -637,23 +644,9 @@ class MatWriter(_BlockWriter):
         if self._strings is not None:
             self._strings.write(block)
 
-    def close(self) -> None:
-        """Write what is left, then the types (idempotent)."""
-        if self._file.closed:
-            return
-        try:
-            self._finish()
-        finally:
-            self._file.write(_v4_text("types", self._kinds))
-            self._file.close()
-            if self._strings is not None:
-                self._strings.close()
-
-    def __enter__(self) -> MatWriter:
-        return self
-
-    def __exit__(self, *_: object) -> None:
-        self.close()
+    def _last(self) -> None:
+        """The types, after the last block."""
+        self._file.write(_v4_text("types", self._kinds))
 
 
 def _aclass() -> bytes:
