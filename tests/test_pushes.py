@@ -134,7 +134,7 @@ def test_moment_only_detection():
 def test_summary_over_pushes():
     t = np.arange(0.0, 5.0, DT)
     M = sum(k * boxcar_push(t, 0.5 + k, 0.9 + k) for k in (1.0, 2.0, 3.0))  # peaks 1, 2, 3 N·m... x 4
-    pushes = push_metrics(t, 4.0 * M)
+    pushes = push_metrics(t, 4.0 * M, params=PushParams(min_peak=0.0))  # the 4 N·m one peaks at 14.8 N
     summary = pushes.summary()
     assert summary["Mz_peak"].mean == pytest.approx(8.0)
     assert summary["Mz_peak"].sd == pytest.approx(4.0)
@@ -195,3 +195,41 @@ def test_force_signal_needs_forces():
 def test_bad_parameters(kwargs, message):
     with pytest.raises(ParameterError, match=message):
         PushParams(**kwargs)
+
+
+def test_a_light_touch_below_the_minimum_peak_is_no_push():
+    # Three 0.4 s contacts peaking at 12, 14.9 and 40 N (F_on 10 N): only the last reaches min_peak = 15 N.
+    t = np.arange(0.0, 4.0, DT)
+    force = sum(peak * boxcar_push(t, on, on + 0.4) for peak, on in ((12.0, 0.5), (14.9, 1.5), (40.0, 2.5)))
+    zero = np.zeros_like(t)
+    pushes = push_metrics(t, 0.2 * force, Fx=force, Fy=zero, Fz=zero)
+    assert list(pushes["t_on"]) == [pytest.approx(2.5, abs=DT)]
+    assert len(push_metrics(t, 0.2 * force, Fx=force, Fy=zero, Fz=zero, params=PushParams(min_peak=12.0))) == 3
+
+
+def test_braking_contacts_are_told_apart_by_their_work():
+    # Rolling forward at 3 rad/s: two pushes (+8 N·m) and, between them, a brake (-6 N·m: negative work).
+    t = np.arange(0.0, 5.0, DT)
+    M = 8.0 * (boxcar_push(t, 0.5, 1.0) + boxcar_push(t, 3.5, 4.0)) - 6.0 * boxcar_push(t, 2.0, 2.6)
+    force = np.abs(M) / 0.2
+    zero = np.zeros_like(t)
+    result = push_metrics(t, M, Fx=force, Fy=zero, Fz=zero, omega=np.full(t.size, 3.0))
+    assert list(result["t_on"]) == [pytest.approx(0.5, abs=DT), pytest.approx(3.5, abs=DT)]
+    [brake] = result.brakes
+    assert (brake["t_on"], brake["t_off"]) == (pytest.approx(2.0, abs=DT), pytest.approx(2.6, abs=DT))
+    assert brake["work"] == pytest.approx(-6.0 * 3.0 * 0.6, rel=1e-9) and brake["Mz_mean"] == pytest.approx(-6.0)
+    # the brake is no push: the cycle runs from push to push, and the mean moment is the pushes' own
+    assert result["cycle_time"][0] == pytest.approx(3.0, abs=DT)
+    assert result.summary()["Mz_mean"].mean == pytest.approx(8.0)
+    # without the wheel's motion, the sign of the mean moment decides
+    assert len(push_metrics(t, M, Fx=force, Fy=zero, Fz=zero).brakes) == 1
+
+
+def test_offsets_left_in_are_warned_about():
+    t = np.arange(0.0, 4.0, DT)
+    zero = np.zeros_like(t)
+    push = 40.0 * boxcar_push(t, 1.0, 1.5)
+    assert push_metrics(t, 0.2 * push, Fx=push + 2.0, Fy=zero, Fz=zero).warnings == ()  # 2 N: below F_off / 2
+    offset = 4.0 + 3.0 * np.sin(2.0 * t)  # an angle-dependent offset, 1 to 7 N
+    [warning] = push_metrics(t, 0.2 * push, Fx=push + offset, Fy=zero, Fz=zero).warnings
+    assert "F_tot reads" in warning and "offsets" in warning

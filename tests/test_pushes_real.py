@@ -40,5 +40,33 @@ def test_push_metrics_on_the_real_trial(propulsion: PushrimRecording):
     assert s["P_mean"].mean > 0 and s["Mz_peak"].mean > 0  # pushes propel
     # Onsets and cycles against the raw force crossing the onset threshold.
     onsets = onsets_by_threshold(rec.time, np.sqrt(fx**2 + fy**2 + fz**2), PushParams())
-    np.testing.assert_allclose(on_force["t_on"], onsets, atol=1e-9)
-    np.testing.assert_allclose(on_force["cycle_time"][:-1], np.diff(onsets), atol=1e-9)
+    # (the threshold finds every contact: the pushes, then the two braking contacts that end the trial)
+    n = len(on_force)
+    np.testing.assert_allclose(np.r_[on_force["t_on"], on_force.brakes["t_on"]], onsets, atol=1e-9)
+    np.testing.assert_allclose(on_force["cycle_time"][:-1], np.diff(onsets[:n]), atol=1e-9)
+
+
+def test_the_real_trials_braking_contacts_are_no_pushes(propulsion: PushrimRecording):
+    # The shipped trial ends with two braking contacts (hand moment against the rolling wheel, negative work):
+    # 26.8-27.8 s (mean Mz -7.4 N.m) and 30.5-31.0 s (-11.4 N.m). They are found there, and left out of the pushes.
+    rec = propulsion
+    fx, fy, fz = rec.forces.T
+    mz = rec.moments[:, 2]
+    result = push_metrics(rec.time, mz, Fx=fx, Fy=fy, Fz=fz, theta=rec.angle, omega=rec.velocity())
+    np.testing.assert_allclose(result.brakes["t_on"], [26.82, 30.45], atol=0.01)
+    np.testing.assert_allclose(result.brakes["t_off"], [27.77, 31.04], atol=0.01)
+    np.testing.assert_allclose(result.brakes["Mz_mean"], [-7.4, -11.4], atol=0.1)
+    assert np.all(result.brakes["work"] < 0) and np.all(result["work"] > 0) and np.all(result["Mz_mean"] > 0)
+    assert len(result) == 12 and np.all(result["t_off"] < 26.0)
+    assert result.warnings == ()
+
+
+def test_offsets_left_in_a_real_trial_are_warned_about(offsets_trial: PushrimRecording):
+    # The overground trial with its angle-dependent offsets in: 12 pushes merge out of 26, and a warning says why.
+    raw = push_metrics(offsets_trial.time, offsets_trial.moments[:, 2], Fx=offsets_trial.forces[:, 0],
+                       Fy=offsets_trial.forces[:, 1], Fz=offsets_trial.forces[:, 2])
+    clean = offsets_trial.remove_offsets()
+    fixed = push_metrics(clean.time, clean.moments[:, 2], Fx=clean.forces[:, 0], Fy=clean.forces[:, 1],
+                         Fz=clean.forces[:, 2])
+    assert len(raw.warnings) == 1 and "offsets" in raw.warnings[0]
+    assert fixed.warnings == () and len(fixed) + len(fixed.brakes) > 2 * len(raw)

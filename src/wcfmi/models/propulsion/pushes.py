@@ -8,8 +8,16 @@ starts at the first sample where the detection signal reaches ``F_on`` after it 
 (``signal="force"``; the default ``"auto"`` takes it when the three force components are given) or the
 effective force |Mz| / r_h (``"moment"``, where only moments exist), so the thresholds are in N either way.
 Then pushes separated by less than ``min_recovery`` merge into one (a brief dip of force inside a push), and
-pushes shorter than ``min_push`` are dropped (a touch of the rim). A push that is under way at the first
-sample, or not over at the last, is incomplete and left out.
+contacts shorter than ``min_push`` or whose detection signal peaks below ``min_peak`` are dropped (a touch of
+the rim). A contact that is under way at the first sample, or not over at the last, is incomplete and left out.
+
+Pushes and braking contacts: a hand on the rim either propels or brakes. A contact whose work ∫ ω Mz dt is
+negative (the hand moment against the wheel's motion; without the wheel's motion, a negative mean Mz) is a
+braking contact: it is listed apart (``Pushes.brakes``) and left out of the push metrics, cycles included.
+
+Offsets: off the rim F_tot reads about 0. Where its median between contacts exceeds F_off / 2, angle-dependent
+offsets are still in the forces (models.md §3): they hold the signal above F_off between pushes, which then merge
+(on the shipped overground trial, 12 pushes found instead of 26). ``Pushes.warnings`` says so.
 
 Metrics of push n, on its samples k ∈ [on_n, off_n), each weighted by its interval Δt_k = t_{k+1} − t_k (the
 signals are held over the interval, as a co-simulation gives them; on a uniform grid the weighted mean is the
@@ -31,7 +39,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
@@ -57,6 +65,8 @@ class PushParams(Parameters):
     r_h: float = param(0.27, "m", "handrim radius (models.md §0)", gt=0.0)
     phi_on: float = param(-1.0, "rad", "hand angle on the rim at push onset, from top dead centre, "
                           "> 0 forward (FEF geometry)", ge=-math.pi, le=math.pi)
+    min_peak: float = param(15.0, "N", "smallest peak of the detection signal for a contact to count (a "
+                            "lighter touch of the rim is left out)", ge=0.0)
 
     def check(self) -> None:
         """The end threshold must not exceed the onset threshold (hysteresis)."""
@@ -111,11 +121,17 @@ class Pushes:
         Unit of every field by name (``"1"`` for the indices).
     signal
         The detection signal used: ``"force"`` or ``"moment"``.
+    brakes
+        The braking contacts (negative work), same dtype, their cycle and recovery times NaN.
+    warnings
+        What makes the detection doubtful (offsets left in the forces), one sentence each.
     """
 
     table: NDArray[np.void]
     units: dict[str, str]
     signal: str
+    brakes: NDArray[np.void] = field(default_factory=lambda: np.zeros(0, dtype=PUSH_DTYPE))
+    warnings: tuple[str, ...] = ()
 
     def __len__(self) -> int:
         return len(self.table)
@@ -277,6 +293,7 @@ def push_metrics(
         detect = np.abs(M) / p.r_h
     found = detect_pushes(time, detect, on=p.F_on, off=p.F_off, min_push=p.min_push,
                           min_recovery=p.min_recovery)
+    found = found[[float(detect[a:b].max()) >= p.min_peak for a, b in found.tolist()]].reshape(-1, 2)
 
     table = np.zeros(len(found), dtype=PUSH_DTYPE)
     for name, _, _ in METRICS:
@@ -304,8 +321,31 @@ def push_metrics(
                 F_t = _map(tangential_force, forces[0][a:b][keep], forces[1][a:b][keep],
                            p.phi_on + th[a:b][keep] - th[a])
                 row["FEF_peak"], row["FEF_mean"] = _peak_and_mean(_map(fef, F_t, F), wk)
-    if len(table) > 1:
-        table["cycle_time"][:-1] = table["t_on"][1:] - table["t_on"][:-1]
-        table["recovery_time"][:-1] = table["t_on"][1:] - table["t_off"][:-1]
+    braking = table["work"] < 0.0 if w is not None else table["Mz_mean"] < 0.0
+    pushes, brakes = table[~braking], table[braking]
+    if len(pushes) > 1:
+        pushes["cycle_time"][:-1] = pushes["t_on"][1:] - pushes["t_on"][:-1]
+        pushes["recovery_time"][:-1] = pushes["t_on"][1:] - pushes["t_off"][:-1]
     units = {"on": "1", "off": "1", **{name: unit for name, unit, _ in METRICS}}
-    return Pushes(table, units, signal)
+    return Pushes(pushes, units, signal, brakes, offsets_warning(time, detect, p, signal))
+
+
+def off_rim_level(t: NDArray[np.float64], detect: NDArray[np.float64], p: PushParams) -> float:
+    """Median of the detection signal [N] outside every contact (each stretch from F_on up to F_off down)."""
+    contacts = detect_pushes(t, detect, on=p.F_on, off=p.F_off, min_push=0.0, min_recovery=0.0)
+    off = np.ones(len(t), dtype=np.bool_)
+    for a, b in contacts.tolist():
+        off[a:b] = False
+    return float(np.median(detect[off])) if off.any() else math.nan
+
+
+def offsets_warning(t: NDArray[np.float64], detect: NDArray[np.float64], p: PushParams,
+                    signal: str) -> tuple[str, ...]:
+    """A warning where the signal off the rim stays above F_off / 2 (offsets left in: module docstring)."""
+    level = off_rim_level(t, detect, p)
+    if not level > 0.5 * p.F_off:
+        return ()
+    name = "F_tot" if signal == "force" else "|Mz|/r_h"
+    return (f"{name} reads {level:.3g} N off the rim (median between contacts), more than F_off / 2 = "
+            f"{0.5 * p.F_off:g} N: offsets are left in the forces, so pushes merge and their edges shift; "
+            "remove the angle-dependent offsets first (models.md §3)",)
