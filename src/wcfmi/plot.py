@@ -20,6 +20,8 @@ from wcfmi import __version__
 from wcfmi.results import Result
 
 if TYPE_CHECKING:
+    from wcfmi.analysis import Analysis
+    from wcfmi.models.biofeedback import BiofeedbackTables
     from wcfmi.ssp import System
 
 LEFT, RIGHT, CHAIR = "tab:blue", "tab:orange", "black"
@@ -270,6 +272,47 @@ def plot_run(result: Result, path: str | Path, metadata: RunMetadata | None = No
     if all(n in result.names for n in ERGOMETER_NAMES):
         return plot_ergometer(result, path, metadata)
     return plot_result(result, path, metadata=metadata)
+
+
+PUSH, BRAKE = "tab:green", "tab:red"
+"""Colours of the pushes and of the braking contacts (:func:`pushes_figure`)."""
+
+
+def pushes_figure(analysis: Analysis, target: BiofeedbackTables | None = None) -> Any:
+    """A recording's contacts (above) and each push's moment effectiveness (below).
+
+    Above, F_tot and |Mz|/r_h over time, every push and braking contact shaded, the thresholds dashed; below,
+    each push's MEF over its push angle θ_p, with the target MEF_T(θ_p) if given.
+    """
+    rec, p, pushes = analysis.recording, analysis.params, analysis.pushes
+    fig = _figure((11.0, 7.5), None)
+    top, bottom = fig.subplots(2, 1, height_ratios=(3, 2))
+    if rec.forces is not None and rec.moments is not None:
+        top.plot(rec.time, np.linalg.norm(rec.forces, axis=1), color=CHAIR, lw=0.8, label="F_tot")
+        top.plot(rec.time, np.abs(rec.moments[:, 2]) / p.r_h, color=LEFT, lw=0.8, label="|Mz| / r_h")
+    for level, name in ((p.F_on, "F_on"), (p.F_off, "F_off"), (p.min_peak, "min_peak")):
+        top.axhline(level, color="grey", ls="--", lw=0.6)
+        top.annotate(name, (rec.time[0], level), fontsize="x-small", color="grey", va="bottom")
+    for table, colour, label in ((pushes.table, PUSH, "push"), (pushes.brakes, BRAKE, "braking contact")):
+        for k, row in enumerate(table):
+            top.axvspan(row["t_on"], row["t_off"], color=colour, alpha=0.2, label=label if k == 0 else None)
+    top.set(xlabel="time [s]", ylabel="force [N]",
+            title=f"{Path(rec.source).name}: {len(pushes)} pushes, {len(pushes.brakes)} braking contacts")
+    top.legend(loc="upper right", fontsize="small")
+    for row in pushes.table:
+        theta_p, mef = analysis.push_signals(row)
+        bottom.plot(theta_p, mef, color=PUSH, lw=0.7, alpha=0.6)
+    if target is not None:
+        x = np.linspace(0.0, max(target.theta_T[-1], 1e-3), 200)
+        bottom.plot(x, np.interp(x, target.theta_T, target.MEF_T), color=BRAKE, lw=2.0, label="target MEF_T")
+        bottom.legend(loc="lower right", fontsize="small")
+    bottom.set(xlabel="push angle θ_p [rad]", ylabel="MEF [%]", title="each push's moment effectiveness")
+    return fig
+
+
+def plot_pushes(analysis: Analysis, path: str | Path, target: BiofeedbackTables | None = None) -> Path:
+    """Draw :func:`pushes_figure` into ``path``."""
+    return _save(pushes_figure(analysis, target), path)
 
 
 def _save(fig: Any, path: str | Path) -> Path:

@@ -3,6 +3,7 @@
 Verbs, one module each: ``run [SSP]`` (default: the ergometer demo; :mod:`wcfmi.cli.run`), ``validate [SSP|FMU]``
 and ``info [SSP|FMU]`` (:mod:`wcfmi.cli.ssp`), ``build`` (:mod:`wcfmi.cli.fmu`), ``drive-sim`` (the simulated
 CiA 402 drive; :mod:`wcfmi.cli.drive`), ``identify RECORDING`` (fit the chair models; :mod:`wcfmi.cli.identify`),
+``pushes RECORDING`` (its pushes, braking contacts and a biofeedback target; :mod:`wcfmi.cli.pushes`),
 ``view RESULT`` (replay in the browser; :mod:`wcfmi.cli.view`), ``rt-check`` (the machine's wake-up latency;
 :mod:`wcfmi.cli.rtcheck`), and ``study sensitivity`` / ``study stability-map``
 (parameter studies, on Dask; :mod:`wcfmi.cli.study`).
@@ -20,7 +21,7 @@ from collections.abc import Iterator, Sequence
 from typing import NoReturn
 
 from wcfmi import __version__
-from wcfmi.cli import drive, fmu, identify, rtcheck, run, ssp, study, view
+from wcfmi.cli import drive, fmu, identify, pushes, rtcheck, run, ssp, study, view
 from wcfmi.errors import SspError, WcfmiError
 
 USAGE_ERROR = 2
@@ -44,7 +45,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"wcfmi {__version__}")
     parser.add_argument("-v", "--verbose", action="store_true", help="log at DEBUG level")
     verbs = parser.add_subparsers(dest="verb", required=True)
-    for group in (run, ssp, fmu, drive, identify, view, study, rtcheck):
+    for group in (run, ssp, fmu, drive, identify, pushes, view, study, rtcheck):
         group.add_verbs(verbs)
     for sub in _subparsers(parser):
         if sub.add_help:  # drive-sim parses its own options (its -v, if any, is its own)

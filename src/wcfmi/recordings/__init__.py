@@ -5,18 +5,22 @@ them from files.
 """
 
 from wcfmi.recordings.smartwheel import (
+    CALIBRATIONS,
     SMARTWHEEL_123,
     Calibration,
     PushrimRecording,
+    read_smartwheel,
     read_smartwheel_csv,
     read_smartwheel_sd,
     wheel_velocity,
 )
 
 __all__ = [
+    "CALIBRATIONS",
     "SMARTWHEEL_123",
     "Calibration",
     "PushrimRecording",
+    "read_smartwheel",
     "read_smartwheel_csv",
     "read_smartwheel_sd",
     "wheel_velocity",

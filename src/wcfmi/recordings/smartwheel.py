@@ -34,7 +34,7 @@ from typing import ClassVar, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from wcfmi.errors import InputError, ParameterError, RecordingError
+from wcfmi.errors import InputError, MissingFileError, ParameterError, RecordingError
 from wcfmi.models import pushrim
 from wcfmi.results import Result
 
@@ -93,6 +93,9 @@ class Calibration:
 SMARTWHEEL_123 = Calibration(gains=(-0.106, 0.106, 0.094, 0.022, -0.022, 0.0234999),
                              offsets=(0.0, 10.0, 0.0, 0.0, 0.0, 0.0))
 """Calibration of SmartWheel 123, the wheel of the Kinetics Toolkit recordings (their README)."""
+
+CALIBRATIONS: Mapping[str, Calibration] = MappingProxyType({"smartwheel-123": SMARTWHEEL_123})
+"""The calibrations known by name (the command line's ``--calibration NAME``)."""
 
 
 def forces_and_moments(channels: ArrayLike, angle: ArrayLike, calibration: Calibration, *,
@@ -445,3 +448,23 @@ def read_smartwheel_sd(path: str | PathLike[str]) -> PushrimRecording:
         forces=None,
         moments=None,
     )
+
+
+def read_smartwheel(path: str | PathLike[str], calibration: Calibration | None = None) -> PushrimRecording:
+    """Read a SmartWheel file by its suffix: ``.txt`` the SD-card file, anything else the CSV export.
+
+    With ``calibration``, forces and moments are computed from the raw channels (the SD-card file holds no other;
+    a CSV's own are replaced); without it, an SD-card file is refused, naming what to give.
+    """
+    name = str(path)
+    if not Path(path).is_file():
+        raise MissingFileError(f"{name}: no such recording")
+    sd = name.lower().endswith(".txt")
+    recording = read_smartwheel_sd(path) if sd else read_smartwheel_csv(path)
+    if calibration is not None:
+        return recording.calculate_forces_and_moments(calibration)
+    if sd:
+        known = ", ".join(CALIBRATIONS)
+        raise InputError(f"{name}: an SD-card file holds raw channels only: give the calibration of its wheel "
+                         f"(known: {known}) to compute its forces and moments")
+    return recording
