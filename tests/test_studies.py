@@ -203,3 +203,37 @@ def test_identification_sweep_fits_each_start_as_the_direct_fit_and_reports_a_mi
     assert "bad.csv" in capsys.readouterr().err
     assert main(["study", "identify", str(missing), "--starts", "1", "--in-process"]) == 2
     assert capsys.readouterr().err == f"wcfmi: error: {missing}: no such recording\n"
+
+
+def test_study_identify_and_the_prediction_sensitivity_take_a_baseline_and_a_fitted_chair(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from conftest import SMARTWHEEL
+    from wcfmi.identify.output_error import fit_output_error
+    from wcfmi.identify.paramset import write_chair_ssv
+    from wcfmi.studies import identification
+
+    trial = SMARTWHEEL / "pushrimkinetics_offsets_propulsion.csv"
+    baseline = SMARTWHEEL / "pushrimkinetics_offsets_baseline.csv"
+    best = tmp_path / "best.csv"
+    assert main(["study", "identify", str(trial), "--baseline", str(baseline), "--starts", "1", "--decimate", "16",
+                 "--in-process", "--output", str(best)]) == 0
+    fitted = pd.read_csv(best).iloc[0]
+    cleaned = identification.trial_of(str(trial.resolve()), 16, str(baseline.resolve()))
+    direct = fit_output_error(cleaned, ChairParams(dynamics="WSL"), starts=1)
+    assert [fitted["m"], fitted["mu_r"]] == pytest.approx(direct.values.tolist(), rel=1e-12)
+    raw = identification.trial_of(str(trial.resolve()), 16)
+    assert np.abs(raw.M_L - cleaned.M_L).max() > 0.1  # the baseline's offsets (N.m) were removed before the fit
+    # the prediction's sensitivities at that fitted chair, not at the default one
+    chair = ChairParams(dynamics="WSL", m=float(fitted["m"]), mu_r=float(fitted["mu_r"]))
+    ssv = write_chair_ssv(tmp_path / "fitted.ssv", chair)
+    out = tmp_path / "sens.csv"
+    common = ["study", "sensitivity", "--error", "prediction", "--recording", str(trial), "--baseline", str(baseline),
+              "--stop-time", "12", "--param", "chair.m", "--in-process"]
+    assert main([*common, "--chair", str(ssv), "--output", str(out)]) == 0
+    at_fit = pd.read_csv(out)["e0"].iloc[0]
+    assert main([*common, "--output", str(out)]) == 0
+    at_default = pd.read_csv(out)["e0"].iloc[0]
+    recording = read_smartwheel_csv(trial).remove_offsets(baseline=read_smartwheel_csv(baseline))
+    expected = velocity_prediction_error({f"chair.{n}": getattr(chair, n) for n in ("dynamics", "m", "mu_r")},
+                                         trial=trial_from_recording(recording, stop_time=12.0))
+    assert at_fit == pytest.approx(expected["rms_error"], rel=1e-12) and at_fit < 0.5 * at_default

@@ -134,3 +134,23 @@ def test_a_sweep_through_a_running_schedulers_address(dask_processes: str, tmp_p
     axes = (stability.log_grid(text, name=name, unit="") for text, name in (("2:20:4", "m"), ("0.1:2:4", "J")))
     oracle = sweep(stability.stability_point, stability.grid(*axes))
     pd.testing.assert_frame_equal(pd.read_csv(out, keep_default_na=False), oracle, check_exact=False, rtol=1e-12)
+
+
+def test_study_identify_with_relative_paths_on_a_separate_scheduler(dask_processes: str, tmp_path: Path,
+                                                                    monkeypatch: pytest.MonkeyPatch) -> None:
+    # The workers run in tmp_path, the command in tmp_path/lab: a relative path resolved by a worker would miss
+    # the recording (MissingFileError). Resolved before the runs are sent, the remote table is the in-process one.
+    import shutil
+
+    from conftest import PROPULSION_CSV
+
+    lab = tmp_path / "lab"
+    (lab / "trials").mkdir(parents=True)
+    shutil.copy(PROPULSION_CSV, lab / "trials" / "a.csv")
+    monkeypatch.chdir(lab)
+    argv = ["study", "identify", "trials/a.csv", "--starts", "2", "--decimate", "16", "--seed", "3"]
+    assert main([*argv, "--scheduler", dask_processes, "--output", "remote.csv", "--runs", "remote_runs.csv"]) == 0
+    assert main([*argv, "--in-process", "--output", "local.csv"]) == 0
+    remote = pd.read_csv("remote_runs.csv", keep_default_na=False)
+    assert (remote["error"] == "").all() and (remote["recording"] == str(lab / "trials" / "a.csv")).all()
+    pd.testing.assert_frame_equal(pd.read_csv("remote.csv"), pd.read_csv("local.csv"))

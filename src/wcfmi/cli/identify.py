@@ -28,12 +28,29 @@ def estimate(name: str, value: float, stderr: float) -> str:
     return f"{name} = {value:.4g}{unit} (not identifiable)"
 
 
+def add_recording_options(p: argparse.ArgumentParser) -> None:
+    """``--baseline FILE`` and ``--calibration NAME``: how a recording's forces and moments are made."""
+    p.add_argument("--baseline", metavar="FILE", help="baseline trial (nobody on the pushrims) whose angle-"
+                   "dependent offsets are removed from the recording first")
+    p.add_argument("--calibration", metavar="NAME", help="compute forces and moments from the raw channels with "
+                   "this wheel's calibration (needed for an SD-card .txt; known: smartwheel-123)")
+
+
+def calibration_name(name: str | None) -> str:
+    """The ``--calibration`` given, checked against the known wheels (``""`` where none is given)."""
+    from wcfmi.errors import InputError
+    from wcfmi.recordings import CALIBRATIONS
+
+    if name is not None and name not in CALIBRATIONS:
+        raise InputError(f"--calibration {name}: unknown wheel (known: {', '.join(CALIBRATIONS)})")
+    return name or ""
+
+
 def add_verbs(verbs: Any) -> None:
     """Add ``identify`` to the sub-parsers ``verbs``."""
     p = verbs.add_parser("identify", help="fit WSL / IRE / WSC to a SmartWheel recording; velocity-estimation table")
     p.add_argument("recording", metavar="RECORDING", help="SmartWheel CSV export or SD-card .txt (one wheel)")
-    p.add_argument("--baseline", metavar="FILE", help="baseline trial (nobody on the pushrims) whose angle-"
-                   "dependent offsets are removed from the recording first")
+    add_recording_options(p)
     p.add_argument("--model", action="append", choices=("WSL", "IRE", "WSC"), help="models to fit "
                    "(repeatable; default all three; the first one is written by --ssv)")
     p.add_argument("--split", type=float, metavar="T", help="fit on t < T, check on t >= T [s] (default: the "
@@ -50,18 +67,19 @@ def add_verbs(verbs: Any) -> None:
 def identify(args: argparse.Namespace) -> int:
     """Run the fits and print the tables."""
     from wcfmi.cli.run import check_writable
-    from wcfmi.errors import InputError, MissingFileError
+    from wcfmi.errors import InputError
     from wcfmi.identify import velocity
     from wcfmi.identify.equation_error import fit_equation_error
     from wcfmi.identify.paramset import write_chair_ssv
     from wcfmi.identify.trial import from_recording
     from wcfmi.models.wheelchair import ChairParams
-    from wcfmi.recordings.smartwheel import read_smartwheel_csv, read_smartwheel_sd
+    from wcfmi.recordings import CALIBRATIONS, read_smartwheel
+
+    name = calibration_name(args.calibration)
+    wheel = CALIBRATIONS[name] if name else None
 
     def read(path: str) -> Any:
-        if not Path(path).is_file():
-            raise MissingFileError(f"{path}: no such recording")
-        return read_smartwheel_sd(path) if path.lower().endswith(".txt") else read_smartwheel_csv(path)
+        return read_smartwheel(path, wheel)
 
     for flag, path in (("--ssv", args.ssv), ("--plot", args.plot)):
         if path:  # before the fits: a path that cannot be written would fail after them

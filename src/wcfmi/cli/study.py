@@ -17,7 +17,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from wcfmi.cli.identify import STARTS, UNITS, estimate
+from wcfmi.cli.identify import STARTS, UNITS, add_recording_options, calibration_name, estimate
 from wcfmi.errors import InputError
 
 if TYPE_CHECKING:
@@ -118,6 +118,15 @@ def sensitivity(args: argparse.Namespace) -> int:
 
     chair = ChairParams()
     base = {f"chair.{n}": float(getattr(chair, n)) for n in CHAIR_PARAMETERS}
+    held: dict[str, Any] = {}
+    if args.chair:  # the sensitivities at a fitted chair (identify --ssv), not at the default one
+        from wcfmi.identify.paramset import read_chair_ssv
+
+        for name, value in read_chair_ssv(args.chair).items():
+            if name in CHAIR_PARAMETERS:
+                base[f"chair.{name}"] = float(value)
+            else:
+                held[f"chair.{name}"] = value
     base.update(parse_settings(args.set))
     names = args.param or [f"chair.{n}" for n in CHAIR_PARAMETERS]
     fn: RunFunction
@@ -130,12 +139,17 @@ def sensitivity(args: argparse.Namespace) -> int:
     else:
         if args.recording is None:
             raise InputError("study sensitivity --error prediction needs --recording FILE.csv (a SmartWheel CSV)")
-        from wcfmi.recordings import read_smartwheel_csv
+        from wcfmi.recordings import CALIBRATIONS, read_smartwheel
         from wcfmi.studies.prediction import trial_from_recording, velocity_prediction_error
 
-        trial = trial_from_recording(read_smartwheel_csv(args.recording), stop_time=args.stop_time)
+        name = calibration_name(args.calibration)
+        wheel = CALIBRATIONS[name] if name else None
+        recording = read_smartwheel(args.recording, wheel)
+        if args.baseline:
+            recording = recording.remove_offsets(baseline=read_smartwheel(args.baseline, wheel))
+        trial = trial_from_recording(recording, stop_time=args.stop_time)
         fn, outputs, fixed = functools.partial(velocity_prediction_error, trial=trial), ["rms_error",
-                                                                                        "rms_error_pct"], {}
+                                                                                        "rms_error_pct"], held
     table = run_sweep(args, fn, sens.runs(base, names, step=args.step, fixed=fixed))
     result = sens.sensitivities(table, outputs)
     if args.output:
@@ -159,7 +173,8 @@ def identify_trials(args: argparse.Namespace) -> int:
         raise InputError(f"{missing[0]}: no such recording{more}")
     models = args.model or ["WSL"]
     table = run_sweep(args, identification.fit_run,
-                      identification.runs(args.recordings, models, args.starts, decimate=args.decimate))
+                      identification.runs(args.recordings, models, args.starts, decimate=args.decimate,
+                                          baseline=args.baseline, calibration=calibration_name(args.calibration)))
     best = identification.best_fits(table)
     if args.output:
         write_csv(best, args.output)
@@ -249,6 +264,9 @@ def add_verbs(verbs: Any) -> None:
                         help="seconds of each ergometer run (feel, default 2) or of the recording kept "
                         "(prediction, default all)")
     p_sens.add_argument("--recording", metavar="FILE.csv", help="SmartWheel CSV of the trial (prediction)")
+    p_sens.add_argument("--chair", metavar="FILE.ssv", help="take the sensitivities at this chair (a fitted one: "
+                        "wcfmi identify --ssv), not at the default chair; --set wins over it")
+    add_recording_options(p_sens)
     p_sens.set_defaults(func=sensitivity)
 
     p_id = studies.add_parser("identify", parents=[common], help="output-error fits of many recordings from many "
@@ -261,6 +279,7 @@ def add_verbs(verbs: Any) -> None:
                       f"the default chair, then drawn within the bounds from --seed (default {STARTS}, as identify)")
     p_id.add_argument("--decimate", type=int, default=4, metavar="K", help="keep every K-th sample (default 4: "
                       "60 Hz)")
+    add_recording_options(p_id)
     p_id.set_defaults(func=identify_trials)
 
     p_map = studies.add_parser("stability-map", parents=[common], help="stability of the loop with the user over "

@@ -6,6 +6,7 @@ import dataclasses
 from os import PathLike
 from pathlib import Path
 
+from wcfmi.errors import InputError
 from wcfmi.models.wheelchair import ChairParams
 from wcfmi.ssp.model import Parameter, ParameterSet
 from wcfmi.ssp.write import ssv_bytes
@@ -37,3 +38,30 @@ def write_chair_ssv(path: str | PathLike[str], params: ChairParams, *, descripti
     target = Path(path)
     target.write_bytes(ssv_bytes(chair_parameter_set(params, name=target.stem, description=description)))
     return target
+
+
+def read_chair_ssv(path: str | PathLike[str]) -> dict[str, float | str]:
+    """The chair properties of a parameter set as :func:`write_chair_ssv` writes it, by ``ChairParams`` field.
+
+    The ``dynamics`` Integer is read back as its model's name; a parameter that is no chair property is an
+    :class:`~wcfmi.errors.InputError` naming it and the file.
+    """
+    from wcfmi.master.parameters import read_parameter_set
+
+    fields = {f.name: f for f in dataclasses.fields(ChairParams)}
+    found: dict[str, float | str] = {}
+    for parameter in read_parameter_set(Path(path)).parameters:
+        f = fields.get(parameter.name)
+        if f is None or f.name in INITIAL:
+            raise InputError(f"{path}: parameter {parameter.name!r} is no chair property (ChairParams: "
+                             f"{', '.join(n for n in fields if n not in INITIAL)})")
+        choices = f.metadata.get("choices")
+        if choices:
+            index = int(parameter.value)
+            if not 1 <= index <= len(choices):
+                raise InputError(f"{path}: {parameter.name} = {parameter.value!r}: expected 1 to {len(choices)} "
+                                 f"({', '.join(choices)})")
+            found[f.name] = list(choices)[index - 1]
+        else:
+            found[f.name] = float(parameter.value)
+    return found
