@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from wcfmi import cli
 from wcfmi.identify.coastdown import CoastDown, digiovine, fit_coastdown
 from wcfmi.identify.equation_error import fit_equation_error
 from wcfmi.identify.output_error import fit_output_error
@@ -225,3 +226,65 @@ def test_wcfmi_identify_prints_the_tables(tmp_path: Path, capsys):
     assert "WSL   check part" in text and ssv.exists()
     assert cli.main(["identify", str(tmp_path / "missing.csv")]) == 2
     assert capsys.readouterr().err.strip() == f"wcfmi: error: {tmp_path / 'missing.csv'}: no such recording"
+
+
+# --- coast-down: noise-robust stop, uncertainties, the command line --------------------------------------------
+
+COAST = CoastDown(1.5, 0.1436)  # K5's chair: Coulomb only, from 1.5 m/s, stops after 10.445 s
+
+
+def _noisy_coast(seed: int, sigma: float = 2e-3) -> tuple[np.ndarray, np.ndarray]:
+    """14 s of K5's coast-down at 240 Hz, the angle with white noise of ``sigma`` [rad], then encoder ticks."""
+    t = np.arange(0.0, 14.0, 1 / RATE)
+    rng = np.random.default_rng(seed)
+    return t, np.round((COAST.path(t) / 0.30 + rng.normal(0.0, sigma, t.size)) / TICK) * TICK
+
+
+def test_the_stop_is_found_through_encoder_noise():
+    # With 2 mrad of angle noise the stopped wheel's angle flickers: a stop found where the angle stops rising by
+    # a tick kept the stopped samples in DiGiovine's polynomial (-9.5 % on a0). Found in the noise band, it is not.
+    t, theta = _noisy_coast(1)
+    poly = digiovine(t, theta, 0.30)
+    assert poly.a0 == pytest.approx(COAST.a0, rel=1e-3) and poly.v0 == pytest.approx(1.5, rel=1e-3)
+    assert COAST.stop_time - 0.5 < poly.rolling / RATE < COAST.stop_time
+    rolling = fit_coastdown(t[t < 8.0], theta[t < 8.0], 0.30)  # cut before the stop: rolls throughout
+    assert rolling.rolling == int(np.sum(t < 8.0)) and rolling.a0 == pytest.approx(COAST.a0, rel=5e-3)
+
+
+def test_coast_down_standard_errors_cover_the_truth():
+    # 40 seeded noisy coasts: the direct fit's 95 % intervals of a0 hold the truth at least 90 % of the time, and
+    # its standard error is the spread of the estimates (within 30 %).
+    fits = [fit_coastdown(*_noisy_coast(seed), 0.30) for seed in range(40)]
+    a0 = np.array([f.a0 for f in fits])
+    se = np.array([f.error("a0") for f in fits])
+    assert np.mean(np.abs(a0 - COAST.a0) <= 1.96 * se) >= 0.9
+    assert np.median(se) == pytest.approx(a0.std(ddof=1), rel=0.3)
+    assert fits[0].resistance(92.222) == pytest.approx(92.222 * fits[0].a0)
+
+
+def _smartwheel_csv(path: Path, t: np.ndarray, theta: np.ndarray, Mz: np.ndarray) -> Path:
+    """A SmartWheel CSV export (layout: wcfmi.recordings.smartwheel) of the wheel angle and moment Mz given."""
+    rows = []
+    for k, (angle, m) in enumerate(zip(theta.tolist(), Mz.tolist(), strict=True)):
+        ticks = round(angle / TICK)
+        fields = [k + 1, k + 1, ticks, f"{math.degrees(ticks * TICK) % 360.0:.2f}", 0, 0, *[2048] * 6, *[0] * 6,
+                  0, 0, 0, 0, 0, f"{m:.3f}", 0]
+        rows.append(";".join(map(str, fields)))
+    path.write_text("\n".join(rows) + "\n")
+    return path
+
+
+def test_the_coastdown_verb_starts_after_the_last_push(tmp_path: Path, capsys: pytest.CaptureFixture[str]):
+    # 1 s of pushing at 5 rad/s (Mz 10 N.m), then the hands off: K5's coast from 1.5 m/s.
+    t = np.arange(0.0, 15.0, 1 / RATE)
+    release = int(RATE)
+    theta = np.where(t < 1.0, 5.0 * t, 5.0 + COAST.path(np.maximum(t - t[release], 0.0)) / 0.30)
+    recording = _smartwheel_csv(tmp_path / "coast.csv", t, theta, np.where(t < 1.0, 10.0, 0.0))
+    assert cli.main(["coastdown", str(recording), "--m-eq", "92.222"]) == 0
+    out = capsys.readouterr().out
+    assert "coast from 1.000 s (the end of the hands' last contact)" in out
+    direct = out.splitlines()[-1]
+    assert "direct fit of the stop: v0 = 1.5000" in direct and "a0 = 0.1436" in direct
+    force = float(direct.split("F = m_eq a0 = ")[1].split()[0])
+    assert force == pytest.approx(0.015 * 90 * 9.81, rel=2e-3)  # K5: μ m g
+    assert cli.main(["coastdown", str(recording), "--radius", "-1"]) == cli.USAGE_ERROR

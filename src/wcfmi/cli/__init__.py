@@ -2,7 +2,8 @@
 
 Verbs, one module each: ``run [SSP]`` (default: the ergometer demo; :mod:`wcfmi.cli.run`), ``validate [SSP|FMU]``
 and ``info [SSP|FMU]`` (:mod:`wcfmi.cli.ssp`), ``build`` (:mod:`wcfmi.cli.fmu`), ``drive-sim`` (the simulated
-CiA 402 drive; :mod:`wcfmi.cli.drive`), ``identify RECORDING`` (fit the chair models; :mod:`wcfmi.cli.identify`),
+CiA 402 drive; :mod:`wcfmi.cli.drive`), ``identify RECORDING`` and ``coastdown RECORDING`` (fit the chair
+models; :mod:`wcfmi.cli.identify`),
 ``pushes RECORDING`` (its pushes, braking contacts and a biofeedback target; :mod:`wcfmi.cli.pushes`),
 ``view RESULT`` (replay in the browser; :mod:`wcfmi.cli.view`), ``rt-check`` (the machine's wake-up latency;
 :mod:`wcfmi.cli.rtcheck`), and ``study sensitivity`` / ``study stability-map``

@@ -63,6 +63,21 @@ def add_verbs(verbs: Any) -> None:
     p.add_argument("--plot", metavar="FILE.png", help="draw measured vs predicted wheel speeds on the check part")
     p.set_defaults(func=identify)
 
+    c = verbs.add_parser("coastdown", help="the rolling resistance over the inertia from a coast-down recording "
+                         "(DiGiovine's polynomial and the direct fit of the stop, with standard errors)")
+    c.add_argument("recording", metavar="RECORDING", help="SmartWheel CSV export or SD-card .txt: the chair "
+                   "released, rolling freely to its stop")
+    c.add_argument("--calibration", metavar="NAME", help="calibration of the wheel (an SD-card .txt needs it to "
+                   "find the hands' last contact; known: smartwheel-123)")
+    c.add_argument("--start", type=float, metavar="T", help="the coast's start [s] (default: the end of the last "
+                   "hand contact, else the first sample)")
+    c.add_argument("--radius", type=float, default=0.30, metavar="R", help="wheel radius [m] (default 0.30)")
+    c.add_argument("--viscous", action="store_true", help="fit a viscous term a1 v too")
+    c.add_argument("--quadratic", action="store_true", help="fit a quadratic (air drag) term a2 v² too")
+    c.add_argument("--m-eq", type=float, metavar="KG", help="the equivalent mass m + 2 I_w/r² [kg]: prints the "
+                   "rolling resistance F = m_eq a0")
+    c.set_defaults(func=coastdown)
+
 
 def identify(args: argparse.Namespace) -> int:
     """Run the fits and print the tables."""
@@ -123,4 +138,50 @@ def identify(args: argparse.Namespace) -> int:
     if args.plot:
         velocity.plot(fits, check_on, args.plot)
         print(f"plot: {args.plot}")
+    return 0
+
+
+def coastdown(args: argparse.Namespace) -> int:
+    """Fit the coast and print both laws."""
+    import numpy as np
+
+    from wcfmi.errors import InputError
+    from wcfmi.identify.coastdown import digiovine, fit_coastdown
+    from wcfmi.models.propulsion import PushParams
+    from wcfmi.recordings import CALIBRATIONS, read_smartwheel
+
+    if not args.radius > 0.0 or (args.m_eq is not None and not args.m_eq > 0.0):
+        raise InputError(f"--radius = {args.radius!r} m, --m-eq = {args.m_eq!r} kg: both must be > 0")
+    name = calibration_name(args.calibration)
+    recording = read_smartwheel(args.recording, CALIBRATIONS[name] if name else None)
+    t, theta = recording.time, recording.angle
+    start, why = args.start, "as given"
+    if start is None:  # the coast starts where the hands last leave the rim: |Mz|/r_h falls to F_off
+        p = PushParams()
+        touching = (np.zeros(0, dtype=int) if recording.moments is None else
+                    np.flatnonzero(np.abs(recording.moments[:, 2]) / p.r_h > p.F_off))
+        start, why = ((float(t[min(int(touching[-1]) + 1, len(t) - 1)]), "the end of the hands' last contact")
+                      if len(touching) else (float(t[0]), "the first sample: no hand contact found"))
+    coast = t >= start
+    if coast.sum() < 10:
+        raise InputError(f"{args.recording}: --start {start:g} s leaves {int(coast.sum())} samples (the recording "
+                         f"ends at {float(t[-1]):g} s)")
+    tc, thc = t[coast] - start, theta[coast]
+    poly = digiovine(tc, thc, args.radius)
+    direct = fit_coastdown(tc, thc, args.radius, viscous=args.viscous, quadratic=args.quadratic)
+    print(f"{args.recording}: coast from {start:.3f} s ({why}), {len(tc)} samples; rolling "
+          f"{direct.rolling / recording.sample_rate:.2f} s before the stop (noise-robust detection); r = "
+          f"{args.radius:g} m")
+    for label, fit in (("DiGiovine (constant deceleration, rolling samples)", poly),
+                       ("direct fit of the stop", direct)):
+        terms = [f"v0 = {fit.v0:.4f} ± {fit.error('v0'):.2g} m/s", f"a0 = {fit.a0:.5f} ± {fit.error('a0'):.2g} m/s2"]
+        terms += [f"{n} = {getattr(fit, n):.4g} ± {fit.error(n):.2g} {u}" for n, u, on in
+                  (("a1", "1/s", args.viscous), ("a2", "1/m", args.quadratic)) if on and fit is direct]
+        force = ""
+        if args.m_eq is not None:
+            force = f"; F = m_eq a0 = {fit.resistance(args.m_eq):.3f} ± {args.m_eq * fit.error('a0'):.2g} N"
+        print(f"  {label}: {', '.join(terms)}; stop after {fit.stop_time:.2f} s, {fit.distance:.3f} m; residual "
+              f"RMS {1e3 * fit.rms:.2f} mm{force}")
+    if args.m_eq is None:
+        print("  (a0 = F/m_eq: give --m-eq to get the rolling resistance F)")
     return 0
