@@ -9,6 +9,7 @@ after 10.445 s over 7.834 m) recovered from simulated coast-downs, with and with
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import pickle
@@ -288,3 +289,72 @@ def test_the_coastdown_verb_starts_after_the_last_push(tmp_path: Path, capsys: p
     force = float(direct.split("F = m_eq a0 = ")[1].split()[0])
     assert force == pytest.approx(0.015 * 90 * 9.81, rel=2e-3)  # K5: μ m g
     assert cli.main(["coastdown", str(recording), "--radius", "-1"]) == cli.USAGE_ERROR
+
+
+# --- every assumption visible: held parameters, m_eq and F, warnings; two-wheel trials ---------------------------
+
+DRAG_FREE = ChairParams(dynamics="WSL", m=80.0, mu_r=0.012, CdA=0.0, h_max=1 / RATE)
+
+
+def test_a_held_parameter_is_listed_and_set_and_a_wrong_one_biases_the_fit():
+    # A drag-free truth: holding the default C_dA = 0.4 m2 biases m_eq; the report says it was held at its
+    # default, and with C_dA = 0 given the fit comes back to the truth, the report saying "given".
+    from wcfmi.identify import report
+
+    straight = _simulated(DRAG_FREE, 5, seconds=8.0, steer=0.0)
+    start = ChairParams(dynamics="WSL", h_max=1 / RATE)
+    biased = fit_output_error(straight, start, starts=1)
+    fixed = fit_output_error(straight, start.replace(CdA=0.0), starts=1)
+    truth = report.derived(fit_output_error(straight, DRAG_FREE, starts=1))
+    m_eq = report.equivalent_mass(DRAG_FREE)
+    assert abs(report.derived(biased)["m_eq"][0] / m_eq - 1) > 5e-3
+    for fit in (fixed,):
+        value, se = report.derived(fit)["m_eq"]
+        assert value == pytest.approx(m_eq, rel=2e-3) and 0 < se < 0.02 * m_eq
+        assert report.derived(fit)["F"][0] == pytest.approx(report.resistance(DRAG_FREE), rel=5e-3)
+    assert truth["m_eq"][0] == pytest.approx(m_eq, rel=2e-3)
+    held = {e.name: e for e in report.estimates(biased)}
+    assert str(held["CdA"]) == "CdA = 0.4 m2 (held: default)" and str(held["I_w"]).endswith("(held: default)")
+    assert held["m"].fitted and str(held["m"]).startswith("m = ") and " ± " in str(held["m"])
+    assert str(held["J_G"]).endswith("(held: not in the model)")  # WSL has no yaw
+    given = {e.name: e for e in report.estimates(fixed, {"CdA": 0.0})}
+    assert str(given["CdA"]) == "CdA = 0 m2 (held: given)"
+    physical = {f.name for f in dataclasses.fields(ChairParams)} - set(report.NOT_PHYSICAL)
+    assert set(held) == physical  # every assumption is in the report
+
+
+def test_the_report_warns_of_a_bound_and_of_parameters_it_cannot_tell_apart():
+    from wcfmi.identify import report
+
+    straight = _simulated(DRAG_FREE, 6, seconds=6.0, steer=0.0)
+    fit = fit_output_error(straight, ChairParams(dynamics="WSL", CdA=0.0, h_max=1 / RATE), starts=1)
+    rho = fit.correlation[0, 1]
+    assert rho < -0.9  # m and μ_r on a straight trial
+    [correlated] = [w for w in report.warnings(fit) if "correlate" in w]
+    assert f"m and mu_r correlate at {rho:+.3f}" in correlated and "ill-conditioned" in correlated
+    at_bound = dataclasses.replace(fit, values=np.array([300.0, fit.values[1]]))  # the search ended on m's bound
+    [bound] = [w for w in report.warnings(at_bound) if "bound" in w]
+    assert bound.startswith("m = 300 is at the upper bound of its search (20 to 300)")
+    assert report.correlation_lines(fit)[1].split()[0] == "m"
+
+
+def test_two_wheel_recordings_identify_the_curvilinear_model(tmp_path: Path, capsys: pytest.CaptureFixture[str]):
+    # The truth's curve recorded by two SmartWheels, one file per side: WSC's m, J_G, mu_r, mu_c within 2 %.
+    from wcfmi.identify.trial import wheel_angle
+
+    trial = _simulated(TRUTH, 1, seconds=10.0)
+    zeros = np.zeros_like(trial.time)
+    exact = predict_wheel_speeds(TRUTH, Trial("moments", trial.time, trial.M_L, trial.M_R, zeros, zeros))
+    files = [_smartwheel_csv(tmp_path / f"{side}.csv", trial.time, wheel_angle(omega, 1 / RATE), moment)
+             for side, omega, moment in (("left", exact[0], trial.M_L), ("right", exact[1], trial.M_R))]
+    assert cli.main(["identify", *map(str, files), "--model", "WSC", "--starts", "1", "--decimate", "1",
+                     "--set", "CdA=0.4"]) == 0
+    out = capsys.readouterr().out
+    assert "two instrumented wheels (each side its own moment and speed)" in out
+    line = next(text for text in out.splitlines() if text.strip().startswith("WSC: m = "))
+    values = {part.split(" = ")[0].strip(" WSC:"): float(part.split(" = ")[1].split()[0])
+              for part in line.split(";")[0].split(", ")}
+    for name in ("m", "J_G", "mu_r", "mu_c"):
+        assert values[name] == pytest.approx(getattr(TRUTH, name), rel=0.02), (name, values)
+    table = out.split("velocity estimation")[1]
+    assert "left.csv" in out and " L " in table and " R " in table  # each wheel checked on its own

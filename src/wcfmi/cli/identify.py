@@ -1,8 +1,10 @@
-"""``wcfmi identify RECORDING``: fit the chair models to a SmartWheel trial and print the velocity-estimation table.
+"""``wcfmi identify RECORDING [RIGHT]`` and ``wcfmi coastdown RECORDING``: fit the chair models to recordings.
 
-One instrumented wheel, symmetric pushing assumed (both wheels get its moment and speed). The trial is cut in
-two at ``--split``: every model is fitted (output error) on the first part and checked on the second; the
-equation-error fit of the first part is printed beside the output-error one, with its conditioning.
+``identify``: one instrumented wheel (symmetric pushing assumed: both wheels get its moment and speed), or the left
+and right wheels' files of one trial. The trial is cut in two at ``--split``: every model is fitted (output error)
+on the first part and checked on the second (and on ``--check`` trials); each parameter is printed fitted or held
+(:mod:`wcfmi.identify.report`), with m_eq and F and the warnings; the equation-error fit of the first part is
+printed beside, with its conditioning. ``coastdown``: the free coast after the hands' last contact.
 """
 
 from __future__ import annotations
@@ -12,6 +14,8 @@ import logging
 import math
 from pathlib import Path
 from typing import Any
+
+from wcfmi.identify.output_error import BOUNDS
 
 STARTS = 3
 """Starts of the output-error search, the default of ``identify`` and ``study identify`` alike."""
@@ -47,14 +51,25 @@ def calibration_name(name: str | None) -> str:
 
 
 def add_verbs(verbs: Any) -> None:
-    """Add ``identify`` to the sub-parsers ``verbs``."""
+    """Add ``identify`` and ``coastdown`` to the sub-parsers ``verbs``."""
     p = verbs.add_parser("identify", help="fit WSL / IRE / WSC to a SmartWheel recording; velocity-estimation table")
-    p.add_argument("recording", metavar="RECORDING", help="SmartWheel CSV export or SD-card .txt (one wheel)")
+    p.add_argument("recordings", nargs="+", metavar="RECORDING", help="SmartWheel CSV export or SD-card .txt: one "
+                   "file (one instrumented wheel, symmetric pushing assumed), or the LEFT and RIGHT wheels' files "
+                   "of one trial (each side its own moment and speed)")
     add_recording_options(p)
     p.add_argument("--model", action="append", choices=("WSL", "IRE", "WSC"), help="models to fit "
                    "(repeatable; default all three; the first one is written by --ssv)")
+    p.add_argument("--free", action="append", default=[], metavar="NAME", choices=sorted(BOUNDS),
+                   help="fit this chair parameter too (repeatable; default per model: WSL, IRE m, mu_r; WSC m, "
+                   "J_G, mu_r, mu_c)")
+    p.add_argument("--hold", action="append", default=[], metavar="NAME", help="hold this parameter at its value "
+                   "(repeatable)")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="a chair parameter's value: "
+                   "held at it, or the search's start where fitted (repeatable; e.g. CdA=0, I_w=0.12)")
     p.add_argument("--split", type=float, metavar="T", help="fit on t < T, check on t >= T [s] (default: the "
                    "middle)")
+    p.add_argument("--check", action="append", default=[], metavar="OTHER", help="also predict this recording "
+                   "with each fit (cross-trial prediction; repeatable; two-wheel fits take LEFT,RIGHT)")
     p.add_argument("--starts", type=int, default=STARTS, metavar="N", help="starts of the output-error search "
                    f"(default {STARTS})")
     p.add_argument("--decimate", type=int, default=4, metavar="K", help="keep every K-th sample (moments averaged; "
@@ -79,61 +94,115 @@ def add_verbs(verbs: Any) -> None:
     c.set_defaults(func=coastdown)
 
 
+def chair_settings(pairs: list[str]) -> dict[str, float]:
+    """``--set NAME=VALUE`` pairs, each a float field of ChairParams."""
+    import dataclasses
+
+    from wcfmi.errors import InputError
+    from wcfmi.identify.report import NOT_PHYSICAL
+    from wcfmi.models.wheelchair import ChairParams
+
+    fields = {f.name for f in dataclasses.fields(ChairParams)} - set(NOT_PHYSICAL)
+    found = {}
+    for pair in pairs:
+        name, _, text = pair.partition("=")
+        try:
+            value = float(text)
+        except ValueError:
+            value = math.nan
+        if name not in fields or not math.isfinite(value):
+            raise InputError(f"--set {pair!r}: expected NAME=number with NAME a chair parameter "
+                             f"({', '.join(sorted(fields))})")
+        found[name] = value
+    return found
+
+
 def identify(args: argparse.Namespace) -> int:
-    """Run the fits and print the tables."""
+    """Run the fits and print, per model, every parameter fitted or held, m_eq and F, the warnings, the tables."""
     from wcfmi.cli.run import check_writable
     from wcfmi.errors import InputError
-    from wcfmi.identify import velocity
+    from wcfmi.identify import report, velocity
     from wcfmi.identify.equation_error import fit_equation_error
+    from wcfmi.identify.output_error import FREE, fit_output_error
     from wcfmi.identify.paramset import write_chair_ssv
-    from wcfmi.identify.trial import from_recording
+    from wcfmi.identify.trial import from_recording, from_recordings
     from wcfmi.models.wheelchair import ChairParams
     from wcfmi.recordings import CALIBRATIONS, read_smartwheel
 
     name = calibration_name(args.calibration)
     wheel = CALIBRATIONS[name] if name else None
+    baseline = read_smartwheel(args.baseline, wheel) if args.baseline else None
 
     def read(path: str) -> Any:
-        return read_smartwheel(path, wheel)
+        recording = read_smartwheel(path, wheel)
+        return recording.remove_offsets(baseline=baseline) if baseline is not None else recording
 
+    def trial_of(paths: list[str]) -> Any:
+        recordings = [read(path) for path in paths]
+        return from_recording(recordings[0]) if len(recordings) == 1 else from_recordings(*recordings)
+
+    if len(args.recordings) > 2:
+        raise InputError(f"{len(args.recordings)} recordings: give one (symmetric pushing assumed) or the LEFT and "
+                         "RIGHT wheels' files of one trial")
     for flag, path in (("--ssv", args.ssv), ("--plot", args.plot)):
         if path:  # before the fits: a path that cannot be written would fail after them
             check_writable(Path(path), flag)
-    recording = read(args.recording)
-    if args.baseline:
-        recording = recording.remove_offsets(baseline=read(args.baseline))
     if args.decimate < 1 or args.starts < 1:
         raise InputError(f"--decimate = {args.decimate}, --starts = {args.starts}: both must be >= 1")
-    trial = from_recording(recording).decimate(args.decimate)
+    given = chair_settings(args.set)
+    unknown = [n for n in args.hold if n not in BOUNDS and n not in given]
+    trial = trial_of(args.recordings).decimate(args.decimate)
+    checks = [trial_of(other.split(",")).decimate(args.decimate) for other in args.check]
     first, last = float(trial.time[0]), float(trial.time[-1])
     split = args.split if args.split is not None else 0.5 * (first + last)
     if not first < split < last:
         raise InputError(f"--split {split:g} s: must be inside the trial, {first:g} to {last:g} s, so that both "
                          "parts have samples (default: the middle)")
+    if unknown:
+        raise InputError(f"--hold {unknown[0]}: not a fitted parameter ({', '.join(sorted(BOUNDS))}); to hold "
+                         "another one at a value, --set it")
     fit_on, check_on = trial.window(-math.inf, split, "fit part"), trial.window(split, math.inf, "check part")
     models = args.model or ["WSL", "IRE", "WSC"]
-    start = ChairParams(dynamics=models[0], h_max=1.0 / trial.rate)
-    print(f"{args.recording}: {len(trial)} samples at {trial.rate:g} Hz, one instrumented wheel, symmetric "
-          f"pushing assumed; fit on t < {split:g} s, check on t >= {split:g} s; held: r = {start.r} m, "
-          f"I_w = {start.I_w} kg.m2, mu_c = {start.mu_c} (WSL, IRE)")
+    two = len(args.recordings) == 2
+    print(f"{' + '.join(args.recordings)}: {len(trial)} samples at {trial.rate:g} Hz, "
+          + ("two instrumented wheels (each side its own moment and speed)" if two else
+             "one instrumented wheel, symmetric pushing assumed") +
+          f"; fit on t < {split:g} s, check on t >= {split:g} s" + (f" and on {len(checks)} other trial(s)"
+                                                                   if checks else ""))
     logging.getLogger("wcfmi.identify").setLevel(logging.ERROR)  # the flags are printed below
-    fits, rows = velocity.held_out(fit_on, [fit_on, check_on], start, models=models, starts=args.starts)
-    print("\noutput error (wheel-speed least squares):")
+    fits = {}
+    for model in models:
+        free = tuple(dict.fromkeys(n for n in (*FREE[model], *args.free) if n not in args.hold))
+        if not free:
+            raise InputError(f"{model}: every parameter is held (--hold): nothing to fit")
+        start = ChairParams(dynamics=model, h_max=1.0 / trial.rate, omega0=0.0).replace(**given)
+        fits[model] = fit_output_error(fit_on, start, free=free, starts=args.starts)
+    print("\noutput error (wheel-speed least squares), each parameter fitted (± standard error) or held:")
     for model, fit in fits.items():
-        values = ", ".join(estimate(n, float(v), float(s)) for n, v, s in zip(fit.names, fit.values, fit.stderr,
-                                                                               strict=True))
-        print(f"  {model}: {values}; RMS error {fit.rms:.4f} m/s = {100 * fit.relative_rms:.2f} % of RMS speed")
-    eq = fit_equation_error(fit_on, start)
+        listed = report.estimates(fit, given)
+        fitted = ", ".join(str(r) for r in listed if r.fitted)
+        print(f"  {model}: {fitted}; RMS error {fit.rms:.4f} m/s = {100 * fit.relative_rms:.2f} % of RMS speed")
+        pair = report.derived(fit)
+        print(f"    m_eq = {pair['m_eq'][0]:.4g} ± {pair['m_eq'][1]:.2g} kg, F = {pair['F'][0]:.4g} ± "
+              f"{pair['F'][1]:.2g} N (what a straight trial determines)")
+        if len(fit.names) > 1:
+            print("    correlation: " + "; ".join(line.strip() for line in report.correlation_lines(fit)[1:]))
+        print("    held: " + ", ".join(str(r).replace(" (held: ", " (") for r in listed if not r.fitted))
+        for warning in report.warnings(fit):
+            logging.getLogger("wcfmi.cli").warning(f"{model}: {warning}")
+    eq = fit_equation_error(fit_on, ChairParams(dynamics=models[0], h_max=1.0 / trial.rate).replace(**given))
     terms = ", ".join(f"{n} = {eq.value(n):.4g}" for n in eq.kept)
     print(f"equation error (W1, zero-lag filtered v, v̇): {terms}; condition number {eq.condition:.3g}; "
           f"v̇ noise without the filter {100 * eq.acceleration_noise:.0f} % of its RMS")
+    rows = [row for model in models for t in (fit_on, check_on, *checks)
+            for row in velocity.prediction_errors(fits[model].params, t)]
     print("\nvelocity estimation (fitted on the fit part):")
     print(velocity.format_table(rows))
-    if len(models) > 1:  # from_recording: one wheel, both sides alike
+    if len(models) > 1 and not two:  # from_recording: one wheel, both sides alike
         print("(one wheel, symmetric pushing: the chair goes straight, where WSL, IRE and WSC give the same speeds)")
     if args.ssv:
         path = write_chair_ssv(args.ssv, fits[models[0]].params,
-                               description=f"{models[0]} fitted to {args.recording} (wcfmi identify)")
+                               description=f"{models[0]} fitted to {' + '.join(args.recordings)} (wcfmi identify)")
         print(f"\n{models[0]} fit written to {path} (wcfmi run ssp/Overground.ssd --parameter-set chair={path})")
     if args.plot:
         velocity.plot(fits, check_on, args.plot)

@@ -6,10 +6,16 @@ Standard errors and correlations come from the Jacobian at the optimum, with the
 the residuals' correlation time (the filtered, simulated speeds are not white). A parameter whose Jacobian column is
 (nearly) zero or a combination of the others is *not identifiable from the trial*: it is flagged, logged as a
 warning, kept at its start value and given an infinite standard error (yaw inertia from a straight line).
+
+A recorded trial's initial wheel speeds are not known (:attr:`Trial.start` None): the velocity filter's estimate
+at a record's first samples reads a few cm/s where a push starts from rest, enough to bias μ_c by 2 %. They are
+then fitted with the chair (one speed for a one-wheel trial, two for a two-wheel one), their uncertainty carried
+into the chair parameters' standard errors, and reported as :attr:`Fit.initial`.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from dataclasses import dataclass, field
 
@@ -34,6 +40,9 @@ BOUNDS: dict[str, tuple[float, float]] = {"m": (20.0, 300.0), "J_G": (0.3, 40.0)
                                           "mu_c": (0.0, 0.2), "x_G": (0.0, 0.3), "CdA": (0.0, 2.0)}
 """Search bounds [the parameter's unit]: wide around every real chair and user."""
 
+_SPEED_BOUND = 50.0
+"""Bound of a fitted initial wheel speed [rad/s] (15 m/s on a 0.3 m wheel)."""
+
 _IDENTIFIABLE = 1e-6
 """A column whose share of the Jacobian's spectrum (singular value / largest, columns scaled) is below this."""
 
@@ -53,6 +62,8 @@ class Fit:
     starts: int
     cost: float
     least_squares: OptimizeResult = field(repr=False, compare=False)
+    initial: tuple[float, float] | None = None
+    """The fitted initial wheel speeds (ω_L, ω_R) [rad/s] where the trial's were unknown, else None."""
 
     @property
     def relative_rms(self) -> float:
@@ -70,45 +81,65 @@ def fit_output_error(trial: Trial, start: ChairParams, *, free: tuple[str, ...] 
     if starts < 1:
         raise InputError(f"fit_output_error: starts = {starts!r}: must be >= 1")
     names = tuple(free if free is not None else FREE[start.dynamics])
-    low = np.array([BOUNDS[n][0] for n in names])
-    high = np.array([BOUNDS[n][1] for n in names])
-    scale = np.array([max(abs(getattr(start, n)), 0.1 * (BOUNDS[n][1] - BOUNDS[n][0])) for n in names])
+    extra = 0 if trial.start is not None else len(trial.measured)  # the initial speeds, where unknown
+    guess_start = trial.initial_speeds()
+    low = np.array([BOUNDS[n][0] for n in names] + [-_SPEED_BOUND] * extra)
+    high = np.array([BOUNDS[n][1] for n in names] + [_SPEED_BOUND] * extra)
+    scale = np.array([max(abs(getattr(start, n)), 0.1 * (BOUNDS[n][1] - BOUNDS[n][0])) for n in names]
+                     + [1.0] * extra)
+    p = len(names)
+
+    def chair_and_trial(z: Array) -> tuple[ChairParams, Trial]:
+        x = z * scale
+        params = start.replace(**dict(zip(names, x[:p].tolist(), strict=True)))
+        if not extra:
+            return params, trial
+        speeds = x[p:].tolist()
+        return params, dataclasses.replace(trial, start=(speeds[0], speeds[-1]))
 
     def residuals(z: Array) -> Array:
-        return speed_error(start.replace(**dict(zip(names, (z * scale).tolist(), strict=True))), trial).ravel()
+        return speed_error(*chair_and_trial(z)).ravel()
 
     rng = np.random.default_rng(seed)
-    first = np.clip([getattr(start, n) for n in names], low, high)
-    guesses = [first] + [rng.uniform(low, high) for _ in range(starts - 1)]
+    at_start = [guess_start[0] if side == "L" else guess_start[1] for side in trial.measured][:extra]
+    first = np.clip([getattr(start, n) for n in names] + at_start, low, high)
+    guesses = [first] + [np.append(rng.uniform(low[:p], high[:p]), at_start) for _ in range(starts - 1)]
     results = [least_squares(residuals, guess / scale, bounds=(low / scale, high / scale), x_scale="jac",
                              xtol=1e-10, ftol=1e-10, diff_step=1e-6) for guess in guesses]
     best = min(results, key=lambda result: float(result.cost))
-    _, _, flagged = _uncertainty(best.jac / scale, best.fun, names)
+    all_names = names + tuple(f"omega_{side}0" for side in trial.measured[:extra])
+    _, _, flagged = _uncertainty(best.jac / scale, best.fun, all_names)
+    flagged = tuple(n for n in flagged if n in names)
+    fitted_trial = chair_and_trial(best.x)[1]
     if flagged:  # held at their start values, the others fitted again from where the search ended
         for name in flagged:
             log.warning("%s: %s is not identifiable from trial %s (its effect on the wheel speeds is nil or "
                         "another parameter's); held at %g", start.dynamics, name, trial.name, getattr(start, name))
         kept = [i for i, n in enumerate(names) if n not in flagged]
-        held = start.replace(**{n: v for n, v in zip(names, (best.x * scale).tolist(), strict=True)
+        held = start.replace(**{n: v for n, v in zip(names, (best.x[:p] * scale[:p]).tolist(), strict=True)
                                 if n not in flagged})
         if kept:
             inner = fit_output_error(trial, held, free=tuple(names[i] for i in kept), starts=1)
             best = inner.least_squares
+            if inner.initial is not None:
+                fitted_trial = dataclasses.replace(trial, start=inner.initial)
         values = np.array([getattr(start, n) for n in names], dtype=float)
-        stderr, correlation = np.full(len(names), np.inf), np.full((len(names), len(names)), np.nan)
+        stderr, correlation = np.full(p, np.inf), np.full((p, p), np.nan)
         if kept:
             values[kept] = inner.values
             stderr[kept] = inner.stderr
             correlation[np.ix_(kept, kept)] = inner.correlation
             flagged = tuple(n for n in names if n in flagged or n in inner.unidentifiable)
     else:
-        values = best.x * scale
-        stderr, correlation, _ = _uncertainty(best.jac / scale, best.fun, names)
+        values = best.x[:p] * scale[:p]
+        stderr_all, correlation_all, _ = _uncertainty(best.jac / scale, best.fun, all_names)
+        stderr, correlation = stderr_all[:p], correlation_all[:p, :p]
     params = start.replace(**dict(zip(names, values.tolist(), strict=True)))
-    error = speed_error(params, trial)
+    error = speed_error(params, fitted_trial)
     speeds = params.r * trial.measured_speeds()
     return Fit(params, names, values, stderr, correlation, float(np.sqrt(np.mean(error**2))),
-               float(np.sqrt(np.mean(speeds**2))), flagged, len(guesses), float(best.cost), best)
+               float(np.sqrt(np.mean(speeds**2))), flagged, len(guesses), float(best.cost), best,
+               fitted_trial.start if extra else None)
 
 
 def correlation_time(residual: Array) -> float:

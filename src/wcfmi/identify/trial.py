@@ -28,7 +28,8 @@ class Trial:
     through too before it is compared (:func:`as_measured`): its smoothing of the pushes' harmonics would
     otherwise bias the fit (yaw inertia by 0.6 %, μ_c by 2 %). ``start`` = (ω_L, ω_R) [rad/s] at time[0]
     where known (a simulation's), else the first measured sample's speeds (a filtered estimate near rest is
-    off by a few mm/s, enough to start a Coulomb chair rolling the wrong way).
+    off by a few mm/s, enough to start a Coulomb chair rolling the wrong way): output error then fits them
+    (:func:`~wcfmi.identify.output_error.fit_output_error`).
     """
 
     name: str
@@ -100,6 +101,25 @@ def from_recording(recording: PushrimRecording, *, name: str | None = None) -> T
     mz, omega = recording.moments[:, 2].astype(float), recording.velocity()
     return Trial(name or recording.source, recording.time.astype(float), mz, mz.copy(), omega, omega.copy(),
                  measured=("R",), filtered=True)
+
+
+
+def from_recordings(left: PushrimRecording, right: PushrimRecording, *, name: str | None = None) -> Trial:
+    """A two-wheel trial: each side's own moment and speed (no symmetry assumed), on the left file's time base.
+
+    The two recordings must have the same rate and length (two SmartWheels started together, or one file per side
+    of the same trial cut to the same samples).
+    """
+    if left.moments is None or right.moments is None:
+        missing = left if left.moments is None else right
+        raise InputError(f"{missing.source}: no moments: give the calibration of its wheel to compute them")
+    if len(left) != len(right) or left.sample_rate != right.sample_rate:
+        raise InputError(f"{left.source} ({len(left)} samples at {left.sample_rate:g} Hz) and {right.source} "
+                         f"({len(right)} samples at {right.sample_rate:g} Hz): the left and right recordings of a "
+                         "trial need the same samples")
+    m_l, m_r = left.moments[:, 2].astype(float), right.moments[:, 2].astype(float)
+    return Trial(name or f"{left.source} + {right.source}", left.time.astype(float), m_l, m_r, left.velocity(),
+                 right.velocity(), measured=("L", "R"), filtered=True)
 
 
 def wheel_angle(omega: Array, h: float) -> Array:
