@@ -20,7 +20,7 @@ from wcfmi.identify.output_error import BOUNDS
 STARTS = 3
 """Starts of the output-error search, the default of ``identify`` and ``study identify`` alike."""
 
-UNITS = {"m": "kg", "J_G": "kg.m2", "mu_r": "", "mu_c": "", "x_G": "m", "CdA": "m2"}
+UNITS = {"m": "kg", "J_G": "kg.m2", "mu_r": "", "mu_c": "", "x_G": "m", "CdA": "m2", "c_s": "m"}
 """Units of the fitted chair parameters, as printed."""
 
 

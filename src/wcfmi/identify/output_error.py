@@ -37,7 +37,7 @@ FREE: dict[str, tuple[str, ...]] = {"WSL": ("m", "mu_r"), "IRE": ("m", "mu_r"), 
 (at its start value) and μ_r takes what the sum leaves."""
 
 BOUNDS: dict[str, tuple[float, float]] = {"m": (20.0, 300.0), "J_G": (0.3, 40.0), "mu_r": (0.0, 0.1),
-                                          "mu_c": (0.0, 0.2), "x_G": (0.0, 0.3), "CdA": (0.0, 2.0)}
+                                          "mu_c": (0.0, 0.2), "x_G": (0.0, 0.3), "CdA": (0.0, 2.0), "c_s": (0.0, 0.3)}
 """Search bounds [the parameter's unit]: wide around every real chair and user."""
 
 _SPEED_BOUND = 50.0
