@@ -358,3 +358,21 @@ def test_two_wheel_recordings_identify_the_curvilinear_model(tmp_path: Path, cap
         assert values[name] == pytest.approx(getattr(TRUTH, name), rel=0.02), (name, values)
     table = out.split("velocity estimation")[1]
     assert "left.csv" in out and " L " in table and " R " in table  # each wheel checked on its own
+
+
+def test_a_decimated_trial_is_fitted_through_the_same_velocity_filter():
+    # At 60 Hz (decimate 4) the prediction was compared unfiltered with speeds filtered at 240 Hz: a straight
+    # synthetic truth came back with m +0.47 % and mu_r -3.7 % (mean of 8 seeds). Through the filter of the same
+    # time span (5 samples at 60 Hz): within 0.2 % and 1 %.
+    from wcfmi.recordings.smartwheel import velocity_window
+
+    assert [velocity_window(rate) for rate in (240.0, 120.0, 80.0, 60.0, 30.0)] == [21, 11, 7, 5, 3]
+    start = ChairParams(dynamics="WSL", CdA=0.0, h_max=1 / RATE)
+    errors = []
+    for seed in range(4):
+        trial = _simulated(DRAG_FREE, seed, seconds=6.0, steer=0.0).decimate(4)
+        assert trial.filtered and trial.rate == pytest.approx(60.0)
+        fit = fit_output_error(trial, start, starts=1)
+        errors.append(fit.values / np.array([DRAG_FREE.m, DRAG_FREE.mu_r]) - 1.0)
+    bias = np.mean(errors, axis=0)
+    assert abs(bias[0]) < 2e-3 and abs(bias[1]) < 1e-2, bias

@@ -72,14 +72,16 @@ class Trial:
     def decimate(self, k: int) -> Trial:
         """Every k-th sample: speeds sampled, moments averaged over the k samples each holds (same impulse).
 
-        The speeds are compared as they are afterwards (``filtered`` False): the 240 Hz filter's −3 dB at 6.6 Hz
-        is at the decimated band's edge.
+        A filtered trial stays so: its prediction then goes through the velocity filter of the same time span at
+        the lower rate (:func:`~wcfmi.recordings.smartwheel.velocity_window`: 5 samples at 60 Hz). Compared
+        unfiltered, a straight synthetic truth at 60 Hz came back with m +0.47 % and μ_r −3.7 %; through it,
+        +0.03 % and −0.26 %.
         """
         n = (len(self) - 1) // k * k + 1
         def mean(x: Array) -> Array:
             return np.append(x[: n - 1].reshape(-1, k).mean(axis=1), x[n - 1])
         return replace(self, time=self.time[:n:k], M_L=mean(self.M_L), M_R=mean(self.M_R),
-                       omega_L=self.omega_L[:n:k], omega_R=self.omega_R[:n:k], filtered=self.filtered and k == 1)
+                       omega_L=self.omega_L[:n:k], omega_R=self.omega_R[:n:k], filtered=self.filtered)
 
     def initial_speeds(self) -> tuple[float, float]:
         """(ω_L, ω_R) [rad/s] at time[0]: ``start``, else the first measured sample's."""

@@ -148,6 +148,14 @@ def forces_and_moments(channels: ArrayLike, angle: ArrayLike, calibration: Calib
     return result
 
 
+def velocity_window(sample_rate: float) -> int:
+    """Samples of :func:`wheel_velocity`'s window at ``sample_rate``: the odd count nearest its 87.5 ms, >= 3.
+
+    21 at 240 Hz; 5 at 60 Hz, where a decimated trial's prediction goes through the filter its speeds went through.
+    """
+    return max(3, 2 * round((_VELOCITY_WINDOW * sample_rate / SAMPLE_RATE - 1.0) / 2.0) + 1)
+
+
 def wheel_velocity(angle: ArrayLike, *, sample_rate: float = SAMPLE_RATE) -> NDArray[np.float64]:
     """Wheel angular velocity [rad/s] from the unwrapped wheel angle [rad] (offline, zero lag).
 
@@ -157,20 +165,24 @@ def wheel_velocity(angle: ArrayLike, *, sample_rate: float = SAMPLE_RATE) -> NDA
     carries 0.075 rad/s rms of quantisation noise; the 21-sample fit brings it to 0.0038 rad/s, while passing
     the propulsion band (gain 0.99 at 1.2 Hz, −3 dB at 6.6 Hz, about the push frequency and its first
     harmonics). The window is symmetric, so there is no lag; its ends use the polynomial fitted on the first
-    and last 21 samples (scipy's ``mode="interp"``).
+    and last 21 samples (scipy's ``mode="interp"``). At another rate the window spans the same time
+    (:func:`velocity_window`).
 
     Raises
     ------
     InputError
-        If the angle is not 1-D or has fewer than 21 samples.
+        If the angle is not 1-D or has fewer samples than the window (21 at 240 Hz).
     """
     theta = np.asarray(angle, dtype=np.float64)
-    if theta.ndim != 1 or len(theta) < _VELOCITY_WINDOW or not sample_rate > 0.0:
-        raise InputError(f"wheel_velocity: needs a 1-D angle of at least {_VELOCITY_WINDOW} samples and a "
-                         f"sample rate > 0 Hz; got shape {theta.shape} at {sample_rate} Hz")
+    if not sample_rate > 0.0:
+        raise InputError(f"wheel_velocity: the sample rate must be > 0 Hz, got {sample_rate}")
+    window = velocity_window(sample_rate)
+    if theta.ndim != 1 or len(theta) < window:
+        raise InputError(f"wheel_velocity: needs a 1-D angle of at least {window} samples at {sample_rate:g} Hz; "
+                         f"got shape {theta.shape}")
     from scipy.signal import savgol_filter  # here: importing scipy.signal takes 1-2 s (the User FMU's start-up)
 
-    velocity: NDArray[np.float64] = savgol_filter(theta, _VELOCITY_WINDOW, _VELOCITY_ORDER, deriv=1,
+    velocity: NDArray[np.float64] = savgol_filter(theta, window, _VELOCITY_ORDER, deriv=1,
                                                   delta=1.0 / sample_rate, mode="interp")
     return velocity
 
