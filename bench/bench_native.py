@@ -40,7 +40,7 @@ def c_loop(folder: Path, row: tuple[float, ...], instance: int) -> float:
 
 def main() -> int:
     with tempfile.TemporaryDirectory(prefix="wcfmi_bench_native_") as tmp:
-        native = {p.stem: p for p in build_all_native(Path(tmp) / "native", windows=False)}
+        native = {p.stem: p for p in build_all_native(Path(tmp) / "native", portable=False)}
         python = {p.stem: p for p in (build_fmu(s, Path(tmp) / "python") for s in native_scripts())}
         print(f"per-step cost, median of {REPEATS} runs of {STEPS} steps (h = {H} s), Python {sys.version.split()[0]}")
         print(f"{'FMU':<20}{'Python fmpy [µs]':>18}{'native fmpy [µs]':>18}{'speed-up':>10}{'Python raw [µs]':>17}"

@@ -207,6 +207,18 @@ def built_fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
 
 
 @pytest.fixture(scope="session")
+def portable_native_fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """Every native FMU as ``wcfmi build --native`` builds it, by model name: the binaries of every platform that a
+    toolchain is here for (zig's first build for a target builds its libc into zig's cache, ``~/.cache/zig``:
+    paid once per machine). Built once per session, shared by tests/test_native_fmu.py and test_native_portable.py.
+    """
+    needs("fmpy")
+    from wcfmi.native.build import build_all_native
+
+    return {fmu.stem: fmu for fmu in build_all_native(tmp_path_factory.mktemp("portable_native_fmus"))}
+
+
+@pytest.fixture(scope="session")
 def ssp_dir(tmp_path_factory: pytest.TempPathFactory, built_fmus: dict[str, Path]) -> Path:
     """A copy of ``ssp/`` (SSD, SSV and recording files as committed) with the FMUs built from this checkout.
 

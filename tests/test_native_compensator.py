@@ -153,7 +153,7 @@ def fmu_folders(built_fmus: dict[str, Path], tmp_path_factory: pytest.TempPathFa
     from wcfmi.native.build import build_native_fmu
 
     out = tmp_path_factory.mktemp("compensator_fmus")
-    return (Path(extract(str(build_native_fmu(SCRIPT, out, windows=False)), unzipdir=str(out / "native"))),
+    return (Path(extract(str(build_native_fmu(SCRIPT, out, portable=False)), unzipdir=str(out / "native"))),
             Path(extract(str(built_fmus["Compensator"]), unzipdir=str(out / "python"))))
 
 

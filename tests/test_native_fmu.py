@@ -33,12 +33,12 @@ from fmpy.validation import validate_fmu  # noqa: E402
 from native_slave import Slave  # noqa: E402
 from wcfmi.native.build import (  # noqa: E402
     FMU_CFLAGS,
-    MINGW,
     SANITIZE,
     build_all_native,
     build_native_fmu,
     fmi_headers,
     native_scripts,
+    plan_platforms,
 )
 from wcfmi.native.layout import fmu_class, header, layout_of_fmu  # noqa: E402
 
@@ -49,9 +49,9 @@ DISCARD, ERROR, FATAL = 2, 3, 4
 
 
 @pytest.fixture(scope="module")
-def native_fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+def native_fmus(portable_native_fmus: dict[str, Path]) -> dict[str, Path]:
     """Every native FMU (each model with a kernel), built once from this checkout, by model name."""
-    return {fmu.stem: fmu for fmu in build_all_native(tmp_path_factory.mktemp("native_fmus"))}
+    return portable_native_fmus
 
 
 @pytest.fixture(scope="module")
@@ -126,7 +126,8 @@ def test_same_interface_as_the_python_fmu(native_fmus: dict[str, Path], native_t
     sources = [f.get("name") for f in cosim.findall("SourceFiles/File")]
     assert sources and all(f"sources/{s}" in names for s in sources)
     assert f"binaries/linux64/{name}.so" in names
-    assert (f"binaries/win64/{name}.dll" in names) == (shutil.which(MINGW) is not None)
+    assert {n for n in names if n.startswith("binaries/")} == {
+        f"binaries/{plan.platform.folder}/{name}{plan.platform.suffix}" for plan in plan_platforms() if plan.toolchain}
     assert tostring(_strip(native)) == tostring(_strip(python))
 
 
@@ -560,7 +561,8 @@ def test_only_fmi2_functions_are_exported(unzipped: dict[str, Path], name: str) 
                                check=True).stdout
         exported = set(re.findall(r"^\s*\[\s*\d+\]\s+(\w+)$", table, flags=re.MULTILINE))
         assert exported == symbols
-        assert set(re.findall(r"DLL Name: (\S+)", table)) <= {"KERNEL32.dll", "msvcrt.dll"}
+        assert all(dll in {"KERNEL32.dll", "msvcrt.dll"} or dll.startswith("api-ms-win-crt-")  # zig's: the UCRT
+                   for dll in re.findall(r"DLL Name: (\S+)", table))
 
 
 def test_builds_are_reproducible(native_fmus: dict[str, Path], tmp_path: Path) -> None:
@@ -661,7 +663,7 @@ def test_plain_c_host(unzipped: dict[str, Path], tmp_path: Path) -> None:
 def test_sanitizers(tmp_path: Path) -> None:
     """The FMUs and the C hosts built with AddressSanitizer and UndefinedBehaviorSanitizer: no finding (the
     User playing its recording too, from its resources)."""
-    built = build_all_native(tmp_path / "fmus", flags=(*FMU_CFLAGS, *SANITIZE), windows=False)
+    built = build_all_native(tmp_path / "fmus", flags=(*FMU_CFLAGS, *SANITIZE), portable=False)
     for fmu in built:
         extract(str(fmu), unzipdir=str(tmp_path / fmu.stem))
     host = compile_host(tmp_path / "host", list(SANITIZE))

@@ -31,7 +31,7 @@ H = 1e-3
 
 @pytest.fixture(scope="module")
 def native_fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
-    return {fmu.stem: fmu for fmu in build_all_native(tmp_path_factory.mktemp("loop_native"), windows=False)}
+    return {fmu.stem: fmu for fmu in build_all_native(tmp_path_factory.mktemp("loop_native"), portable=False)}
 
 
 @pytest.fixture(scope="module")

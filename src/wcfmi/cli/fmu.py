@@ -35,9 +35,11 @@ def build(args: argparse.Namespace) -> int:
     if args.out:
         check_folder(Path(args.out), "--out")
     if args.native:
-        from wcfmi.native.build import DEFAULT_NATIVE_OUT, build_all_native
+        from wcfmi.native.build import DEFAULT_NATIVE_OUT, build_all_native, plan_platforms
 
         built = build_all_native(Path(args.out or DEFAULT_NATIVE_OUT), print_build_progress, scripts=scripts)
+        for plan in plan_platforms():  # what was built for which platform, and what was skipped and why
+            print(plan.line(), file=sys.stderr)
     else:
         built = build_all(Path(args.out) if args.out else DEFAULT_OUT, scripts, progress=print_build_progress)
     for path in built:
@@ -157,5 +159,6 @@ def add_verbs(verbs: Any) -> None:
                          "systems use ssp/resources)")
     p_build.add_argument("scripts", nargs="*", metavar="SCRIPT.py", help="FMU scripts (default: all of fmus/)")
     p_build.add_argument("--native", action="store_true", help="build the native (C) source-code FMUs instead, of "
-                         "every model with a kernel (default folder: build/native)")
+                         "every model with a kernel, with the binaries of every platform a toolchain is here for "
+                         "(default folder: build/native)")
     p_build.set_defaults(func=build)

@@ -31,6 +31,8 @@ import tempfile
 import time
 import uuid
 from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
+from functools import partial
 from pathlib import Path
 from typing import Any
 from xml.dom.minidom import parseString
@@ -220,26 +222,127 @@ def fmu_source(layout: Layout, cls: type[ModelSlave], root: Element) -> str:
 
 # --- compiling and packing -------------------------------------------------------------------------------------
 
-def compile_binary(sources: Path, name: str, *, cc: str = "cc", flags: Sequence[str] = FMU_CFLAGS) -> Path:
+@dataclasses.dataclass(frozen=True)
+class Platform:
+    """A platform the native FMUs are built for: its ``binaries/`` folder, what it is, zig's target, the suffix.
+
+    The FMI 2.0 names (``linux64``, ``win64``, ``darwin64``: x86_64) where FMI 2.0 has one, else the FMI 3.0
+    platform tuple that FMI 2.0.4 §2.3 prescribes for every other platform (``aarch64-linux``, ``aarch64-darwin``).
+    """
+
+    folder: str
+    description: str
+    zig_target: str
+    suffix: str
+
+
+PLATFORMS = (
+    Platform("linux64", "x86_64 Linux, glibc 2.17 or later", "x86_64-linux-gnu.2.17", ".so"),
+    Platform("aarch64-linux", "aarch64 Linux, glibc 2.17 or later", "aarch64-linux-gnu.2.17", ".so"),
+    Platform("win64", "x86_64 Windows", "x86_64-windows-gnu", ".dll"),
+    Platform("darwin64", "x86_64 macOS", "x86_64-macos", ".dylib"),
+    Platform("aarch64-darwin", "arm64 macOS", "aarch64-macos", ".dylib"),
+)
+"""Every platform ``wcfmi build --native`` builds for, where a toolchain for it is here."""
+
+HOST = PLATFORMS[0]
+"""The platform of this machine's own C compiler (``cc``): x86_64 Linux."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Toolchain:
+    """A C compiler that builds one platform's shared libraries: its name, the command that runs it, its kind.
+
+    ``windows``: it builds Windows DLLs (no ``-fPIC``); ``mingw``: it is MinGW-w64's gcc (libgcc linked in, no
+    timestamp in the image: zig's linker stamps none).
+    """
+
+    name: str
+    command: tuple[str, ...]
+    windows: bool = False
+    mingw: bool = False
+
+
+CC = Toolchain("cc", ("cc",))
+"""This machine's C compiler."""
+
+
+@dataclasses.dataclass(frozen=True)
+class PlatformPlan:
+    """What a native build does for one platform: the toolchain (``None``: skipped) and why, in a few words."""
+
+    platform: Platform
+    toolchain: Toolchain | None
+    note: str
+
+    def line(self) -> str:
+        """One line for ``wcfmi build --native``: ``linux64 (x86_64 Linux, ...): built with zig ...``."""
+        what = f"built with {self.toolchain.name}" if self.toolchain is not None else "skipped"
+        return f"{self.platform.folder} ({self.platform.description}): {what}{': ' + self.note if self.note else ''}"
+
+
+def zig() -> Path | None:
+    """The zig compiler of the ``ziglang`` package (PyPI), if it is installed."""
+    try:
+        import ziglang
+    except ImportError:
+        return None
+    found = Path(ziglang.__file__).parent / "zig"
+    return found if found.is_file() else None
+
+
+def plan_platforms(portable: bool = True) -> list[PlatformPlan]:
+    """The platforms a build covers and with which toolchain; the ones it skips, saying why.
+
+    ``portable=False`` builds for this machine only, with its ``cc`` (fast, no cross compiler: what a run here
+    needs). Otherwise every platform of :data:`PLATFORMS`: win64 with MinGW-w64 where it is on PATH, every other
+    with the ``ziglang`` package's zig; without zig, linux64 falls back to ``cc`` (the binary then needs this
+    machine's glibc version) and the others are skipped.
+    """
+    if not portable:
+        return [PlatformPlan(HOST, CC, "for this machine only (its glibc version or later)")]
+    zig_path = zig()
+    plans = []
+    for platform in PLATFORMS:
+        if platform.folder == "win64" and shutil.which(MINGW) is not None:
+            plans.append(PlatformPlan(platform, Toolchain(MINGW, (MINGW,), windows=True, mingw=True), ""))
+        elif zig_path is not None:
+            from importlib.metadata import version
+
+            name = f"zig {version('ziglang')} cc -target {platform.zig_target}"
+            command = (str(zig_path), "cc", "-target", platform.zig_target, "-g0")  # no debug info: no paths
+            plans.append(PlatformPlan(platform, Toolchain(name, command, windows=platform.suffix == ".dll"), ""))
+        elif platform is HOST:
+            plans.append(PlatformPlan(platform, CC, "ziglang not installed, so it needs this "
+                                      "machine's glibc version or later (pip install 'wcfmi[native]')"))
+        else:
+            also = f" or Debian's gcc-mingw-w64-x86-64 ({MINGW})" if platform.folder == "win64" else ""
+            why = f"no cross compiler: pip install 'wcfmi[native]' (ziglang){also}"
+            plans.append(PlatformPlan(platform, None, why))
+    return plans
+
+
+def compile_binary(sources: Path, name: str, *, toolchain: Toolchain = CC, flags: Sequence[str] = FMU_CFLAGS) -> Path:
     """Compile the C files of ``sources`` (one FMU's) into the shared library ``sources/<name>``.
 
-    The compiler runs in ``sources`` on relative names, so the binary does not depend on where it is built (the
-    MinGW linker derives a DLL's image base from its file name, and stamps the time unless told not to).
+    The compiler runs in ``sources`` on relative names and the headers' folder is mapped to a fixed name, so the
+    binary does not depend on where it is built (the MinGW linker derives a DLL's image base from its file name,
+    and stamps the time unless told not to; zig's linkers stamp none).
     """
     files = sorted(p.name for p in sources.glob("*.c"))
-    windows = "mingw" in Path(cc).name
-    command = [cc, *(f for f in flags if not (windows and f == "-fPIC")), "-shared", "-I.", f"-I{fmi_headers()}",
-               *files, "-o", name, *(["-static-libgcc", "-Wl,--no-insert-timestamp"] if windows else []), "-lm"]
+    headers = fmi_headers()
+    windows = toolchain.windows
+    extra = ["-static-libgcc", "-Wl,--no-insert-timestamp"] if toolchain.mingw else []
+    command = [*toolchain.command, *(f for f in flags if not (windows and f == "-fPIC")), "-shared", "-I.",
+               f"-I{headers}", f"-ffile-prefix-map={headers}=fmi2", *files, "-o", name, *extra, "-lm"]
     done = subprocess.run(command, cwd=sources, capture_output=True, text=True, check=False)
     if done.returncode:
         raise NativeBuildError(f"{name} does not compile ({' '.join(command)}):\n{done.stderr}")
     return sources / name
 
 
-
-
 def build_native_fmu(script: str | Path, out_dir: str | Path = DEFAULT_NATIVE_OUT, *, flags: Sequence[str] = FMU_CFLAGS,
-                     windows: bool | None = None) -> Path:
+                     portable: bool = True) -> Path:
     """Build the native source-code FMU of one FMU script; return ``<out_dir>/<Name>.fmu``.
 
     Parameters
@@ -249,9 +352,11 @@ def build_native_fmu(script: str | Path, out_dir: str | Path = DEFAULT_NATIVE_OU
     out_dir
         Folder of the ``.fmu`` (created if needed).
     flags
-        C compiler flags of the binaries (e.g. ``(*FMU_CFLAGS, *SANITIZE)`` for a sanitizer build).
-    windows
-        Also build ``binaries/win64`` with MinGW-w64 (default: when :data:`MINGW` is on PATH).
+        C compiler flags of the binaries (e.g. ``(*FMU_CFLAGS, *SANITIZE)`` for a sanitizer build: this machine's
+        binary only gets the sanitizer flags).
+    portable
+        Build the binaries of every platform that :func:`plan_platforms` finds a toolchain for (default), or only
+        this machine's with its ``cc``.
     """
     cls = fmu_class(script)
     layout = layout_of_fmu(cls)
@@ -271,22 +376,32 @@ def build_native_fmu(script: str | Path, out_dir: str | Path = DEFAULT_NATIVE_OU
         for arcname, data in files.items():
             if arcname.startswith("sources/"):
                 (folder / arcname).write_bytes(data)
-        so = compile_binary(folder / "sources", f"{layout.name}.so", flags=flags)
-        files[f"binaries/linux64/{layout.name}.so"] = so.read_bytes()
-        if windows if windows is not None else shutil.which(MINGW) is not None:
-            dll = compile_binary(folder / "sources", f"{layout.name}.dll", cc=MINGW,
-                                 flags=[f for f in flags if f not in SANITIZE])
-            files[f"binaries/win64/{layout.name}.dll"] = dll.read_bytes()
+        chosen = [plan for plan in plan_platforms(portable) if plan.toolchain is not None]
+        with ThreadPoolExecutor(max_workers=len(chosen)) as pool:  # the compilers run side by side
+            binaries = list(pool.map(partial(_platform_binary, folder / "sources", layout.name, flags), chosen))
+        files.update(binaries)
     return write_archive(Path(out_dir) / f"{layout.name}.fmu", files)
+
+
+def _platform_binary(sources: Path, name: str, flags: Sequence[str], plan: PlatformPlan) -> tuple[str, bytes]:
+    """Compile one platform's binary in a copy of ``sources`` of its own; its archive name and bytes."""
+    toolchain = plan.toolchain if plan.toolchain is not None else CC
+    own = sources.with_name(plan.platform.folder)
+    shutil.copytree(sources, own)
+    binary = f"{name}{plan.platform.suffix}"
+    built = compile_binary(own, binary, toolchain=toolchain,
+                           flags=flags if toolchain is CC else [f for f in flags if f not in SANITIZE])
+    return f"binaries/{plan.platform.folder}/{binary}", built.read_bytes()
 
 
 def build_all_native(out_dir: str | Path = DEFAULT_NATIVE_OUT, progress: BuildProgress | None = None, *,
                      scripts: Sequence[str | Path] | None = None, flags: Sequence[str] = FMU_CFLAGS,
-                     windows: bool | None = None) -> list[Path]:
+                     portable: bool = True) -> list[Path]:
     """Build the native FMU of every model of ``fmus/`` that has a kernel (or of ``scripts``); return the paths.
 
     ``progress`` is called before and after each FMU, as by :func:`wcfmi.fmi.builder.build_all`. A script named
-    in ``scripts`` whose model has no kernel is a :class:`~wcfmi.native.layout.NativeBuildError`.
+    in ``scripts`` whose model has no kernel is a :class:`~wcfmi.native.layout.NativeBuildError`. ``portable``
+    as for :func:`build_native_fmu`.
     """
     chosen = [Path(s) for s in scripts] if scripts is not None else native_scripts()
     if not chosen:
@@ -296,7 +411,7 @@ def build_all_native(out_dir: str | Path = DEFAULT_NATIVE_OUT, progress: BuildPr
         if progress is not None:
             progress(BuildStep(index, len(chosen), script))
         start = time.perf_counter()
-        built.append(build_native_fmu(script, out_dir, flags=flags, windows=windows))
+        built.append(build_native_fmu(script, out_dir, flags=flags, portable=portable))
         if progress is not None:
             progress(BuildStep(index, len(chosen), script, built[-1], time.perf_counter() - start))
     return built
@@ -321,7 +436,7 @@ def ensure_native(scripts: Sequence[str | Path], out_dir: str | Path, progress: 
     """The native FMUs of ``scripts`` in ``out_dir`` (a cache), built where missing or made from other sources.
 
     Returns the FMU path by script stem. Each FMU has a stamp beside it, the hash of what it was built from; the
-    binaries are for this platform only (no win64).
+    binaries are for this machine only (its ``cc``: ``portable=False``).
     """
     out = Path(out_dir)
     chosen = [Path(s) for s in scripts]
@@ -332,7 +447,7 @@ def ensure_native(scripts: Sequence[str | Path], out_dir: str | Path, progress: 
         if progress is not None:
             progress(BuildStep(index, len(stale), script))
         start = time.perf_counter()
-        fmu = build_native_fmu(script, out, windows=False)
+        fmu = build_native_fmu(script, out, portable=False)
         _stamp(out, script).write_text(f"{digests[script]} {fmu.name}\n", encoding="utf-8")
         if progress is not None:
             progress(BuildStep(index, len(stale), script, fmu, time.perf_counter() - start))
