@@ -174,7 +174,7 @@ def runner(platform: str) -> tuple[list[str], dict[str, str]]:
         if qemu is None or not Path("/usr/aarch64-linux-gnu/lib/ld-linux-aarch64.so.1").is_file():
             pytest.skip("no qemu-aarch64 or no aarch64 glibc (Debian: qemu-user, libc6-arm64-cross)")
         return [qemu, "-L", "/usr/aarch64-linux-gnu"], dict(os.environ)
-    wine = shutil.which("wine")
+    wine = shutil.which("wine") or shutil.which("wine64", path="/usr/lib/wine")  # Debian's wine64 alone
     if wine is None:
         pytest.skip("no wine (Debian: wine64)")
     # No Mono nor Gecko (nothing to install at run time), no window, no debug chatter.
@@ -220,7 +220,7 @@ def test_every_platform_gives_the_x86_64_linux_results(unzipped: dict[str, Path]
 # --- the macOS binaries: read, not run ------------------------------------------------------------------------------
 
 MH_MAGIC_64, MH_DYLIB = 0xFEEDFACF, 6
-LC_DYLD_INFO_ONLY, LC_DYLD_EXPORTS_TRIE = 0x80000022, 0x80000033
+LC_DYLD_INFO_ONLY, LC_DYLD_EXPORTS_TRIE, LC_BUILD_VERSION = 0x80000022, 0x80000033, 0x32
 CPU = {"darwin64": 0x01000007, "aarch64-darwin": 0x0100000C}
 """Mach-O CPU types: x86_64 and arm64 (``CPU_ARCH_ABI64 | CPU_TYPE_X86`` / ``CPU_TYPE_ARM``)."""
 LINKER_SYMBOLS = {"_mh_dylib_header", "__dso_handle"}
@@ -254,14 +254,18 @@ def export_trie(data: bytes, start: int, node: int = 0, prefix: str = "") -> set
     return names
 
 
-def macho_exports(data: bytes) -> tuple[int, int, set[str]]:
-    """A 64-bit Mach-O's CPU type, file type and exported symbols (its export trie, C names without the ``_``)."""
+def macho_exports(data: bytes) -> tuple[int, int, tuple[int, int], set[str]]:
+    """A 64-bit Mach-O's CPU type, file type, oldest macOS (major, minor) and exported symbols (its export trie,
+    C names without the ``_``)."""
     magic, cputype, _, filetype, ncmds, _, _, _ = struct.unpack_from("<IiiIIIII", data, 0)
     if magic != MH_MAGIC_64:
         raise ValueError(f"not a 64-bit little-endian Mach-O (magic {magic:#x})")
-    offset, symbols = 32, set()
+    offset, symbols, oldest = 32, set(), (0, 0)
     for _ in range(ncmds):
         cmd, size = struct.unpack_from("<II", data, offset)
+        if cmd == LC_BUILD_VERSION:  # platform, minos (xxxx.yy.zz nibbles), sdk, ...
+            minos = struct.unpack_from("<I", data, offset + 12)[0]
+            oldest = (minos >> 16, (minos >> 8) & 0xFF)
         if cmd == LC_DYLD_INFO_ONLY:  # rebase, bind, weak bind, lazy bind, export: (offset, size) each
             trie, trie_size = struct.unpack_from("<II", data, offset + 40)
         elif cmd == LC_DYLD_EXPORTS_TRIE:
@@ -271,13 +275,13 @@ def macho_exports(data: bytes) -> tuple[int, int, set[str]]:
         if trie_size:
             symbols |= {name.removeprefix("_") for name in export_trie(data, trie)}
         offset += size
-    return cputype, filetype, symbols
+    return cputype, filetype, oldest, symbols
 
 
 @pytest.mark.parametrize("platform", ["darwin64", "aarch64-darwin"])
 def test_the_macos_binaries_export_the_fmi2_functions(unzipped: dict[str, Path], platform: str) -> None:
-    """Read, since they cannot run here: an x86_64 or arm64 dylib exporting the Linux binary's fmi2 functions (every
-    Co-Simulation one of the FMI 2.0 headers) and nothing else."""
+    """Read, since they cannot run here: an x86_64 or arm64 dylib for macOS 11 or later, exporting the Linux
+    binary's fmi2 functions (every Co-Simulation one of the FMI 2.0 headers) and nothing else."""
     nm = shutil.which("nm")
     if nm is None:
         pytest.skip("no nm (Debian: binutils)")
@@ -287,6 +291,6 @@ def test_the_macos_binaries_export_the_fmi2_functions(unzipped: dict[str, Path],
                                 text=True, check=True).stdout
         expected = {line.split()[-1] for line in listed.splitlines() if line.strip()}
         assert "fmi2DoStep" in expected and expected <= functions, name
-        cputype, filetype, exported = macho_exports(binary(folder, platform).read_bytes())
-        assert (cputype, filetype) == (CPU[platform], MH_DYLIB), name
+        cputype, filetype, oldest, exported = macho_exports(binary(folder, platform).read_bytes())
+        assert (cputype, filetype, oldest) == (CPU[platform], MH_DYLIB, (11, 0)), name
         assert exported - LINKER_SYMBOLS == expected, f"{name}: {sorted(exported ^ expected)}"

@@ -12,12 +12,15 @@ from the parameter class's metadata (which bounds are strict). The archive holds
   copied: a tool that compiles the sources brings its own (fmpy's build does, from ``fmpy/c-code``), as this
   build does;
 - ``resources/``: the recordings the User plays, as tables (:mod:`wcfmi.native.recording`);
-- ``binaries/linux64/<Name>.so`` compiled with the system C compiler (strict C99, warnings as errors, IEEE
-  arithmetic as Python's, only the ``fmi2*`` functions exported), and ``binaries/win64/<Name>.dll`` when the
-  MinGW-w64 cross compiler ``x86_64-w64-mingw32-gcc`` is on PATH (Debian: ``gcc-mingw-w64-x86-64``).
+- ``binaries/<platform>/<Name>.<so|dll|dylib>`` for every platform of :data:`PLATFORMS` that a toolchain is here
+  for (:func:`plan_platforms`): x86_64 Linux on glibc 2.17 or later, aarch64 Linux, x86_64 Windows, x86_64 and arm64
+  macOS, compiled with zig's ``cc`` (the ``ziglang`` package) and, for win64, MinGW-w64's
+  ``x86_64-w64-mingw32-gcc`` where it is on PATH; strict C99, warnings as errors, IEEE arithmetic as Python's,
+  only the ``fmi2*`` functions exported. ``portable=False`` builds this machine's binary only, with its ``cc``.
 
-Entries are sorted and time-stamped 1980-01-01, the model description is deterministic and the compiler runs in
-the build folder on relative paths, so two builds of the same sources give byte-identical files.
+Entries are sorted and time-stamped 1980-01-01, the model description is deterministic and each compiler runs in
+a build folder of its own on relative paths, without debug information, so two builds of the same sources give
+byte-identical files.
 """
 
 from __future__ import annotations
@@ -55,7 +58,8 @@ SANITIZE = ("-O1", "-g", "-fsanitize=address,undefined", "-fno-omit-frame-pointe
 """Extra flags of a sanitizer build (AddressSanitizer and UndefinedBehaviorSanitizer, any finding fatal)."""
 
 MINGW = "x86_64-w64-mingw32-gcc"
-"""The MinGW-w64 cross compiler that builds ``binaries/win64`` when it is on PATH."""
+"""The MinGW-w64 cross compiler that builds ``binaries/win64`` when it is on PATH (before zig: zig's first build
+for Windows compiles the whole MinGW-w64 C runtime)."""
 
 DEFAULT_NATIVE_OUT = Path("build") / "native"
 """Default output folder of the native FMUs (git-ignored): not the Python FMUs' ``build/fmus``, since a native
@@ -240,8 +244,8 @@ PLATFORMS = (
     Platform("linux64", "x86_64 Linux, glibc 2.17 or later", "x86_64-linux-gnu.2.17", ".so"),
     Platform("aarch64-linux", "aarch64 Linux, glibc 2.17 or later", "aarch64-linux-gnu.2.17", ".so"),
     Platform("win64", "x86_64 Windows", "x86_64-windows-gnu", ".dll"),
-    Platform("darwin64", "x86_64 macOS", "x86_64-macos", ".dylib"),
-    Platform("aarch64-darwin", "arm64 macOS", "aarch64-macos", ".dylib"),
+    Platform("darwin64", "x86_64 macOS 11 or later", "x86_64-macos.11.0", ".dylib"),
+    Platform("aarch64-darwin", "arm64 macOS 11 or later", "aarch64-macos.11.0", ".dylib"),
 )
 """Every platform ``wcfmi build --native`` builds for, where a toolchain for it is here."""
 
