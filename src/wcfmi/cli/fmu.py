@@ -35,11 +35,12 @@ def build(args: argparse.Namespace) -> int:
     if args.out:
         check_folder(Path(args.out), "--out")
     if args.native:
-        from wcfmi.native.build import DEFAULT_NATIVE_OUT, build_all_native
+        from wcfmi.native.build import DEFAULT_NATIVE_OUT, build_all_variants
 
-        built = build_all_native(Path(args.out or DEFAULT_NATIVE_OUT), print_build_progress, scripts=scripts)
-    else:
-        built = build_all(Path(args.out) if args.out else DEFAULT_OUT, scripts, progress=print_build_progress)
+        for fmu in build_all_variants(Path(args.out or DEFAULT_NATIVE_OUT), print_build_progress, scripts=scripts):
+            print(fmu.summary())
+        return 0
+    built = build_all(Path(args.out) if args.out else DEFAULT_OUT, scripts, progress=print_build_progress)
     for path in built:
         print(path)
     return 0
@@ -157,5 +158,6 @@ def add_verbs(verbs: Any) -> None:
                          "systems use ssp/resources)")
     p_build.add_argument("scripts", nargs="*", metavar="SCRIPT.py", help="FMU scripts (default: all of fmus/)")
     p_build.add_argument("--native", action="store_true", help="build the native (C) source-code FMUs instead, of "
-                         "every model with a kernel (default folder: build/native)")
+                         "every model with a kernel (default folder: build/native): FMI 2.0 co-simulation, FMI 3.0 in "
+                         "fmi3/, and FMI 2.0 with Model Exchange in me/ for the continuous models; one line each")
     p_build.set_defaults(func=build)

@@ -41,9 +41,19 @@ from wcfmi.fmi.builder import FMU_SCRIPTS, BuildProgress, BuildStep, fmu_scripts
 from wcfmi.fmi.description import GUID_NAMESPACE, Variable
 from wcfmi.fmi.slave import ModelSlave
 from wcfmi.native import C_SOURCES
-from wcfmi.native.kernel import CFLAGS, kernel_sources
+from wcfmi.native.kernel import CFLAGS, kernel_counts, kernel_sources
 from wcfmi.native.layout import Layout, fmu_class, header, layout_of_fmu
 from wcfmi.native.recording import resource_files
+from wcfmi.native.variants import (
+    TIME,
+    VARIANTS,
+    Local,
+    add_locals,
+    add_model_exchange,
+    build_description,
+    fmi3_description,
+    locals_of,
+)
 
 FMU_CFLAGS = (*CFLAGS, "-fvisibility=hidden")
 """The kernel's flags, and only the ``fmi2*`` functions exported (FMI2_Export), so that two native FMUs in one
@@ -61,11 +71,30 @@ FMU has the same file name as the Python FMU of its model."""
 
 WRAPPER = "fmi2_wrapper.c"
 HEADERS = ("wcfmi_kernel.h", "wcfmi_fmu.h", "wcfmi_py.h")
+PLATFORMS = {"2.0": ("linux64", "win64"), "3.0": ("x86_64-linux", "x86_64-windows")}
+"""The binaries' folders (Linux, Windows) of each FMI version."""
 
 _TYPES = {"Real": "WC_REAL", "Integer": "WC_INTEGER", "Boolean": "WC_BOOLEAN", "String": "WC_STRING",
           "Enumeration": "WC_INTEGER"}
 """The wrapper's type of each FMI type: an Enumeration is set and got as an Integer (its item's value)."""
 _CAUSALITIES = {"parameter": "WC_PARAMETER", "input": "WC_INPUT", "output": "WC_OUTPUT"}
+
+
+@dataclasses.dataclass(frozen=True)
+class NativeFmu:
+    """One native FMU built: where, of which model and variant, what it runs as, for which platforms."""
+
+    path: Path
+    model: str
+    standard: str
+    """The FMI version, ``"2.0"`` or ``"3.0"``."""
+    kinds: str
+    """``CS`` or ``CS+ME``."""
+    platforms: tuple[str, ...]
+
+    def summary(self) -> str:
+        """One line: ``Wheelchair: FMI 3.0 CS+ME x86_64-linux -> build/native/fmi3/Wheelchair.fmu``."""
+        return f"{self.model}: FMI {self.standard} {self.kinds} {' '.join(self.platforms)} -> {self.path}"
 
 
 def fmi_headers() -> Path:
@@ -80,9 +109,12 @@ def fmi_headers() -> Path:
     return folder
 
 
-def native_guid(name: str, version: str) -> uuid.UUID:
-    """The native FMU's GUID: deterministic, and not the Python FMU's (``uuid5`` of name, version, "native")."""
-    return uuid.uuid5(GUID_NAMESPACE, f"{name} {version} native")
+def native_guid(name: str, version: str, variant: str = "fmi2") -> uuid.UUID:
+    """The native FMU's GUID: deterministic, and not the Python FMU's.
+
+    ``uuid5`` of name, version, "native", and the variant unless FMI 2.0 co-simulation.
+    """
+    return uuid.uuid5(GUID_NAMESPACE, f"{name} {version} native" + ("" if variant == "fmi2" else f" {variant}"))
 
 
 def has_kernel(script: str | Path) -> bool:
@@ -111,11 +143,11 @@ def python_description(cls: type[ModelSlave]) -> Element:
         return fromstring(tostring(instance.to_xml(), "UTF-8"))
 
 
-def native_description(cls: type[ModelSlave], sources: Sequence[str]) -> Element:
+def native_description(cls: type[ModelSlave], sources: Sequence[str], variant: str = "fmi2") -> Element:
     """The Python FMU's model description with the native GUID, generation tool and ``<CoSimulation>``."""
     root = python_description(cls)
     name, version = root.get("modelName", cls.__name__), root.get("version", "")
-    root.set("guid", str(native_guid(name, version)))
+    root.set("guid", str(native_guid(name, version, variant)))
     root.set("generationTool", f"wcfmi {version} (native C99 FMU)")
     cosim = root.find("CoSimulation")
     if cosim is None:
@@ -170,12 +202,15 @@ def _start(element: Element, var: Variable) -> str:
     return repr(float(text))
 
 
-def fmu_source(layout: Layout, cls: type[ModelSlave], root: Element) -> str:
-    """The text of ``<Name>_fmu.c``: the native FMU's ``wc_model`` (kernel, GUID, every variable)."""
+def fmu_source(layout: Layout, cls: type[ModelSlave], root: Element, extra: Sequence[Local] = ()) -> str:
+    """The text of ``<Name>_fmu.c``: the native FMU's ``wc_model`` (kernel, GUID, every variable).
+
+    ``extra``: the variables after the Python FMU's (Model Exchange's states, derivatives, event indicators, time).
+    """
     metas = {f.name: dict(f.metadata) for f in dataclasses.fields(cls.parameters)}
     table = cls.variable_table()
     elements = root.findall("ModelVariables/ScalarVariable")
-    if [e.get("name") for e in elements] != [v.name for v in table]:
+    if [e.get("name") for e in elements] != [v.name for v in table] + [local.name for local in extra]:
         raise NativeBuildError(f"{layout.name}: the model description and the variable table disagree")
     fields = {**{v.name: k for k, v in enumerate(layout.params)}, **{v.name: k for k, v in enumerate(layout.inputs)},
               **{v.name: k for k, v in enumerate(layout.outputs)}}
@@ -183,7 +218,7 @@ def fmu_source(layout: Layout, cls: type[ModelSlave], root: Element) -> str:
              " * description (the Python FMU's): do not edit. */", '#include "wcfmi_fmu.h"', "",
              f"extern const wc_kernel {layout.prefix}_kernel;", ""]
     rows = []
-    for vr, (element, var) in enumerate(zip(elements, table, strict=True)):
+    for vr, (element, var) in enumerate(zip(elements[:len(table)], table, strict=True)):
         # A parameter of the parameter class is checked and named as Python's; an extra one of the FMU class (a
         # table node) by its inclusive bounds.
         where = f"{cls.parameters.__name__ if var.name in metas else cls.__name__}.{var.name}"
@@ -210,23 +245,28 @@ def fmu_source(layout: Layout, cls: type[ModelSlave], root: Element) -> str:
             repr(float(lo)) if lo is not None else "0.0", repr(float(hi)) if hi is not None else "0.0",
             c_string(unit), c_string(_range_text(meta) if meta else ""), c_string(note),
             f"choices_{vr}" if choices else "NULL", str(len(choices))]) + "},")
+    rows += ["    {" + ", ".join([c_string(local.name), c_string(f"{cls.__name__}.{local.name}"), "WC_REAL", local.kind,
+                                  str(local.field), "0.0", "NULL", "0", "0", "0", "0", "0.0", "0.0",
+                                  c_string(local.unit or "1"), '""', c_string(local.description), "NULL", "0"]) + "},"
+             for local in extra]
     lines += ["", "static const wc_variable variables[] = {", *rows, "};", "",
               f"static const char *const state_names[] = {{{', '.join(map(c_string, layout.state)) or 'NULL'}}};",
               "", "const wc_model wc_model_of_fmu = {",
               f"    &{layout.prefix}_kernel, {c_string(root.get('guid', ''))},",
-              f"    {len(table)}, variables, state_names,", "};", ""]
+              f"    {len(rows)}, variables, state_names,", "};", ""]
     return "\n".join(lines)
 
 
 # --- compiling and packing -------------------------------------------------------------------------------------
 
-def compile_binary(sources: Path, name: str, *, cc: str = "cc", flags: Sequence[str] = FMU_CFLAGS) -> Path:
-    """Compile the C files of ``sources`` (one FMU's) into the shared library ``sources/<name>``.
+def compile_binary(sources: Path, name: str, *, cc: str = "cc", flags: Sequence[str] = FMU_CFLAGS,
+                   files: Sequence[str] | None = None) -> Path:
+    """Compile the C files of ``sources`` (one FMU's; or only ``files`` of them) into ``sources/<name>``.
 
     The compiler runs in ``sources`` on relative names, so the binary does not depend on where it is built (the
     MinGW linker derives a DLL's image base from its file name, and stamps the time unless told not to).
     """
-    files = sorted(p.name for p in sources.glob("*.c"))
+    files = sorted(files if files is not None else (p.name for p in sources.glob("*.c")))
     windows = "mingw" in Path(cc).name
     command = [cc, *(f for f in flags if not (windows and f == "-fPIC")), "-shared", "-I.", f"-I{fmi_headers()}",
                *files, "-o", name, *(["-static-libgcc", "-Wl,--no-insert-timestamp"] if windows else []), "-lm"]
@@ -239,7 +279,7 @@ def compile_binary(sources: Path, name: str, *, cc: str = "cc", flags: Sequence[
 
 
 def build_native_fmu(script: str | Path, out_dir: str | Path = DEFAULT_NATIVE_OUT, *, flags: Sequence[str] = FMU_CFLAGS,
-                     windows: bool | None = None) -> Path:
+                     windows: bool | None = None, variant: str = "fmi2") -> Path:
     """Build the native source-code FMU of one FMU script; return ``<out_dir>/<Name>.fmu``.
 
     Parameters
@@ -252,16 +292,41 @@ def build_native_fmu(script: str | Path, out_dir: str | Path = DEFAULT_NATIVE_OU
         C compiler flags of the binaries (e.g. ``(*FMU_CFLAGS, *SANITIZE)`` for a sanitizer build).
     windows
         Also build ``binaries/win64`` with MinGW-w64 (default: when :data:`MINGW` is on PATH).
+    variant
+        One of :data:`wcfmi.native.variants.VARIANTS`: ``fmi2`` (FMI 2.0 co-simulation, ``<out_dir>/<Name>.fmu``),
+        ``fmi2-me`` (with Model Exchange, ``<out_dir>/me/``), ``fmi3`` (FMI 3.0, ``<out_dir>/fmi3/``).
     """
+    return build_variant(script, out_dir, flags=flags, windows=windows, variant=variant).path
+
+
+def build_variant(script: str | Path, out_dir: str | Path = DEFAULT_NATIVE_OUT, *, flags: Sequence[str] = FMU_CFLAGS,
+                  windows: bool | None = None, variant: str = "fmi2") -> NativeFmu:
+    """:func:`build_native_fmu`, saying what it built."""
     cls = fmu_class(script)
     layout = layout_of_fmu(cls)
     kernel = kernel_sources(layout)
+    chosen = VARIANTS[variant]
+    n_x, n_z = kernel_counts(layout) if chosen.model_exchange or chosen.standard == "3.0" else (0, 0)
+    if chosen.model_exchange and not n_x:
+        raise NativeBuildError(f"{layout.name}: the kernel has no Model Exchange form (its model is not continuous)")
+    extra = locals_of(layout, n_x, n_z) if n_x else []
     generated = {f"{layout.name}_layout.h": header(layout)}
-    c_files = sorted([WRAPPER, *(p.name for p in kernel), f"{layout.name}_fmu.c"])
-    root = native_description(cls, c_files)
-    generated[f"{layout.name}_fmu.c"] = fmu_source(layout, cls, root)
-    files = {"modelDescription.xml": description_bytes(root), **resource_files(cls)}
-    for path in (C_SOURCES / WRAPPER, *kernel, *(C_SOURCES / h for h in HEADERS)):
+    c_files = sorted([chosen.wrapper, *(p.name for p in kernel), f"{layout.name}_fmu.c"])
+    root = native_description(cls, c_files, variant)
+    if extra:
+        add_model_exchange(root, extra, n_z, c_files)
+    if chosen.standard == "3.0":
+        add_locals(root, [TIME])
+        extra.append(TIME)
+    generated[f"{layout.name}_fmu.c"] = fmu_source(layout, cls, root, extra)
+    if chosen.standard == "3.0":
+        files = {"modelDescription.xml": description_bytes(fmi3_description(root)),
+                 "sources/buildDescription.xml": build_description(layout.name, c_files)}
+    else:
+        files = {"modelDescription.xml": description_bytes(root)}
+    files.update(resource_files(cls))
+    wrappers = sorted({WRAPPER, chosen.wrapper})
+    for path in (*(C_SOURCES / w for w in wrappers), *kernel, *(C_SOURCES / h for h in HEADERS)):
         files[f"sources/{path.name}"] = path.read_bytes()
     for name, text in generated.items():
         files[f"sources/{name}"] = text.encode("utf-8")
@@ -271,13 +336,17 @@ def build_native_fmu(script: str | Path, out_dir: str | Path = DEFAULT_NATIVE_OU
         for arcname, data in files.items():
             if arcname.startswith("sources/"):
                 (folder / arcname).write_bytes(data)
-        so = compile_binary(folder / "sources", f"{layout.name}.so", flags=flags)
-        files[f"binaries/linux64/{layout.name}.so"] = so.read_bytes()
+        linux, win = PLATFORMS[chosen.standard]
+        so = compile_binary(folder / "sources", f"{layout.name}.so", flags=flags, files=c_files)
+        files[f"binaries/{linux}/{layout.name}.so"] = so.read_bytes()
+        platforms = [linux]
         if windows if windows is not None else shutil.which(MINGW) is not None:
             dll = compile_binary(folder / "sources", f"{layout.name}.dll", cc=MINGW,
-                                 flags=[f for f in flags if f not in SANITIZE])
-            files[f"binaries/win64/{layout.name}.dll"] = dll.read_bytes()
-    return write_archive(Path(out_dir) / f"{layout.name}.fmu", files)
+                                 flags=[f for f in flags if f not in SANITIZE], files=c_files)
+            files[f"binaries/{win}/{layout.name}.dll"] = dll.read_bytes()
+            platforms.append(win)
+    path = write_archive(Path(out_dir) / chosen.folder / f"{layout.name}.fmu", files)
+    return NativeFmu(path, layout.name, chosen.standard, chosen.kinds(n_x > 0), tuple(platforms))
 
 
 def build_all_native(out_dir: str | Path = DEFAULT_NATIVE_OUT, progress: BuildProgress | None = None, *,
@@ -288,17 +357,30 @@ def build_all_native(out_dir: str | Path = DEFAULT_NATIVE_OUT, progress: BuildPr
     ``progress`` is called before and after each FMU, as by :func:`wcfmi.fmi.builder.build_all`. A script named
     in ``scripts`` whose model has no kernel is a :class:`~wcfmi.native.layout.NativeBuildError`.
     """
+    return [fmu.path for fmu in build_all_variants(out_dir, progress, scripts=scripts, flags=flags, windows=windows,
+                                                   variants=("fmi2",))]
+
+
+def build_all_variants(out_dir: str | Path = DEFAULT_NATIVE_OUT, progress: BuildProgress | None = None, *,
+                       scripts: Sequence[str | Path] | None = None, flags: Sequence[str] = FMU_CFLAGS,
+                       windows: bool | None = None, variants: Sequence[str] = tuple(VARIANTS)) -> list[NativeFmu]:
+    """:func:`build_all_native` in each of ``variants`` (``fmi2-me`` only for the continuous models): what it built.
+
+    ``progress`` is called before and after each FMU.
+    """
     chosen = [Path(s) for s in scripts] if scripts is not None else native_scripts()
     if not chosen:
         raise NativeBuildError(f"no model of {FMU_SCRIPTS} has a native kernel in {C_SOURCES}")
+    todo = [(script, variant) for script in chosen for variant in variants
+            if not VARIANTS[variant].model_exchange or kernel_counts(layout_of_fmu(fmu_class(script)))[0]]
     built = []
-    for index, script in enumerate(chosen, 1):
+    for index, (script, variant) in enumerate(todo, 1):
         if progress is not None:
-            progress(BuildStep(index, len(chosen), script))
+            progress(BuildStep(index, len(todo), script))
         start = time.perf_counter()
-        built.append(build_native_fmu(script, out_dir, flags=flags, windows=windows))
+        built.append(build_variant(script, out_dir, flags=flags, windows=windows, variant=variant))
         if progress is not None:
-            progress(BuildStep(index, len(chosen), script, built[-1], time.perf_counter() - start))
+            progress(BuildStep(index, len(todo), script, built[-1].path, time.perf_counter() - start))
     return built
 
 

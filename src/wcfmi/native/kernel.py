@@ -41,7 +41,11 @@ class _Kernel(ctypes.Structure):
                 ("advance_at", ctypes.CFUNCTYPE(ctypes.c_int, _D, ctypes.c_void_p, _D, _D, ctypes.c_double,
                                                 ctypes.c_double, ctypes.c_char_p, ctypes.c_size_t)),
                 ("load", ctypes.CFUNCTYPE(ctypes.c_int, _D, ctypes.c_void_p, ctypes.c_char_p, ctypes.c_char_p,
-                                          ctypes.c_size_t))]
+                                          ctypes.c_size_t)),
+                ("n_continuous", ctypes.c_size_t), ("n_indicators", ctypes.c_size_t),
+                ("derivatives", ctypes.CFUNCTYPE(ctypes.c_int, _D, ctypes.c_void_p, _D, _D, _D, ctypes.c_char_p,
+                                                 ctypes.c_size_t)),
+                ("indicators", ctypes.CFUNCTYPE(None, _D, ctypes.c_void_p, _D, _D, _D))]
 
 
 def kernel_sources(layout: Layout) -> list[Path]:
@@ -64,6 +68,13 @@ def compile_kernel(layout: Layout, folder: Path, *, cc: str = "cc", flags: Seque
     if done.returncode:
         raise NativeBuildError(f"{layout.name}: the kernel does not compile ({' '.join(command)}):\n{done.stderr}")
     return library
+
+
+def kernel_counts(layout: Layout) -> tuple[int, int]:
+    """Model Exchange: the kernel's numbers of continuous states and event indicators (0, 0: not continuous)."""
+    with tempfile.TemporaryDirectory(prefix="wcfmi_kernel_") as tmp:
+        kernel = _Kernel.in_dll(ctypes.CDLL(str(compile_kernel(layout, Path(tmp)))), f"{layout.prefix}_kernel")
+        return int(kernel.n_continuous), int(kernel.n_indicators)
 
 
 def param_vector(layout: Layout, values: Mapping[str, Value]) -> list[float]:
@@ -173,6 +184,29 @@ class KernelLibrary:
         if not all(map(math.isfinite, new)):
             raise NativeBuildError(f"{self.layout.name}: the state became non-finite: {new}")
         return new, tuple(self._y[:k])
+
+    @property
+    def continuous(self) -> tuple[int, int]:
+        """Model Exchange: how many continuous states (the state's first fields) and event indicators (0, 0: none)."""
+        return int(self._k.n_continuous), int(self._k.n_indicators)
+
+    def derivatives(self, state: Sequence[float], inputs: Sequence[float],
+                    ) -> tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]]:
+        """The derivatives of the continuous states, the state as the kernel completes it, and the event indicators.
+
+        Raises :class:`NativeBuildError` for a kernel with no Model Exchange form, or with its refusal.
+        """
+        n_x, n_z = self.continuous
+        if not n_x:
+            raise NativeBuildError(f"{self.layout.name}: the kernel has no Model Exchange form")
+        n, m, _ = self._sizes
+        self._x[:n] = list(state)
+        self._u[:m] = list(inputs)
+        dx, z = (ctypes.c_double * n_x)(), (ctypes.c_double * max(1, n_z))()
+        if self._k.derivatives(self._p, self._derived, self._x, self._u, dx, self._msg, len(self._msg)):
+            raise NativeBuildError(f"{self.layout.name}: derivatives refused: {self._msg.value.decode()}")
+        self._k.indicators(self._p, self._derived, self._x, self._u, z)
+        return tuple(dx), tuple(self._x[:n]), tuple(z[:n_z])
 
     def close(self) -> None:
         """Remove the temporary build folder (the library stays loaded in this process)."""

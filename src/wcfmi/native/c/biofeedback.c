@@ -170,4 +170,5 @@ const wc_kernel wc_biofeedback_kernel = {
     outputs,
     NULL, /* advance_at: the step does not depend on time */
     NULL, /* load: no table in the resources */
+    0, 0, NULL, NULL, /* no Model Exchange: not a continuous model */
 };

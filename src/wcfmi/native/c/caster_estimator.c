@@ -108,6 +108,13 @@ static int advance_angle(double *phi, double *u, double v, double omega, double 
     return WC_OK;
 }
 
+/* The rear wheels' (v, omega) from the wheel speeds omega_L, omega_R (models.md §1, no slip). */
+static void body_speeds(const params_t *p, const inputs_t *in, double *v, double *omega)
+{
+    *v = p->r * (in->omega_R + in->omega_L) / 2.0;
+    *omega = p->r * (in->omega_R - in->omega_L) / (2.0 * p->b);
+}
+
 /* One step (CasterEstimator.advance): (v, omega) of the rear wheels (models.md §1, no slip) from the held
  * speeds or from the first differences of the angles, then both casters, left at +y_s and right at -y_s. */
 static int caster_advance(const double *params, const void *derived, double *state, const double *inputs,
@@ -131,6 +138,48 @@ static int caster_advance(const double *params, const void *derived, double *sta
     x->theta_L = in->theta_L;
     x->theta_R = in->theta_R;
     return WC_OK;
+}
+
+/* Model Exchange: (C1) for both casters, dphi/dt = (v_sy cos phi - v_sx sin phi) / d - omega, which advance_angle
+ * solves exactly over a step, and (C2) u_c = v_sx cos phi + v_sy sin phi into the state; the wheel angles as the
+ * inputs give them. Only with the speed feed: the angle feed differentiates its inputs over the step. */
+static int caster_derivatives(const double *params, const void *derived, double *state, const double *inputs,
+                              double *dx, char *msg, size_t len)
+{
+    const params_t *p = (const params_t *)params;
+    const inputs_t *in = (const inputs_t *)inputs;
+    state_t *x = (state_t *)state;
+    state_t *d = (state_t *)dx;
+    double v, omega, v_sx_l, v_sx_r, v_sy;
+    if (((const derived_t *)derived)->angle_feed) {
+        snprintf(msg, len, "CasterParams.feed = angle: the angle feed differentiates its inputs over a step, so it "
+                 "has no Model Exchange form: use feed = speed");
+        return WC_ERROR;
+    }
+    body_speeds(p, in, &v, &omega);
+    v_sx_l = v - omega * p->y_s;
+    v_sx_r = v + omega * p->y_s;
+    v_sy = omega * p->x_s;
+    d->phi_L = (v_sy * cos(x->phi_L) - v_sx_l * sin(x->phi_L)) / p->d - omega;
+    d->phi_R = (v_sy * cos(x->phi_R) - v_sx_r * sin(x->phi_R)) / p->d - omega;
+    x->u_L = v_sx_l * cos(x->phi_L) + v_sy * sin(x->phi_L);
+    x->u_R = v_sx_r * cos(x->phi_R) + v_sy * sin(x->phi_R);
+    x->theta_L = in->theta_L;
+    x->theta_R = in->theta_R;
+    return WC_OK;
+}
+
+/* The event indicators: cos(phi / 2) of each caster, whose sign flips where the continuous angle passes an odd
+ * multiple of pi, there the output angle, wrapped to (-pi, pi], flips from pi to -pi. */
+static void caster_indicators(const double *params, const void *derived, const double *state, const double *inputs,
+                              double *z)
+{
+    const state_t *x = (const state_t *)state;
+    (void)params;
+    (void)derived;
+    (void)inputs;
+    z[0] = cos(0.5 * x->phi_L);
+    z[1] = cos(0.5 * x->phi_R);
 }
 
 /* Outputs (CasterEstimator.outputs): angles wrapped to (-pi, pi] by the IEEE remainder (math.remainder), and
@@ -161,4 +210,8 @@ const wc_kernel wc_caster_estimator_kernel = {
     caster_outputs,
     NULL, /* advance_at: the step does not depend on time */
     NULL, /* load: no table in the resources */
+    2, /* the continuous states: phi_L, phi_R */
+    2,
+    caster_derivatives,
+    caster_indicators,
 };

@@ -1,5 +1,6 @@
-/* The FMI 2.0 Co-Simulation interface of every native wcfmi FMU, over one kernel (wcfmi_kernel.h) and the
- * FMU's variable table (wcfmi_fmu.h, generated per FMU).
+/* The FMI 2.0 Co-Simulation and Model Exchange interface of every native wcfmi FMU, over one kernel
+ * (wcfmi_kernel.h) and the FMU's variable table (wcfmi_fmu.h, generated per FMU); fmi3_wrapper.c includes it and
+ * gives the same instance the FMI 3.0 entry points.
  *
  * It does for a kernel what wcfmi.fmi.slave.ModelSlave and Model.step do for a Python model (models.md, "The
  * step contract"): parameters are checked when initialization ends (declared range, choices, then the kernel's
@@ -28,9 +29,12 @@
  * the next one runs (as the Python FMU does), so there is no separate stepFailed; doStep is synchronous, so there is
  * no stepInProgress or stepCanceled. FAILED is the standard's error state: refused parameters, a non-finite or
  * refused state; only getters, the FMU state, reset and free are left. */
-enum mode { INSTANTIATED = 1, INITIALIZING = 2, STEPPING = 4, TERMINATED = 8, FAILED = 16 };
+enum mode { INSTANTIATED = 1, INITIALIZING = 2, STEPPING = 4, TERMINATED = 8, FAILED = 16, EVENT = 32, CONTINUOUS = 64 };
 
-#define ANY_STATE (INSTANTIATED | INITIALIZING | STEPPING | TERMINATED | FAILED)
+/* EVENT and CONTINUOUS are Model Exchange's event mode and continuous-time mode (FMI 2.0, 3.2.3): an instance
+ * for Model Exchange goes from initialization to EVENT, never to STEPPING. */
+#define ANY_STATE (INSTANTIATED | INITIALIZING | STEPPING | TERMINATED | FAILED | EVENT | CONTINUOUS)
+#define RUNNING (STEPPING | EVENT | CONTINUOUS)
 
 /* Where each function may be called: the Reference FMUs' masks (src/fmi2Functions.c, MASK_fmi2*) for
  * Co-Simulation, their stepComplete, stepFailed and stepCanceled being STEPPING and their modelError FAILED. */
@@ -38,13 +42,13 @@ enum mode { INSTANTIATED = 1, INITIALIZING = 2, STEPPING = 4, TERMINATED = 8, FA
 #define MASK_fmi2SetupExperiment INSTANTIATED
 #define MASK_fmi2EnterInitializationMode INSTANTIATED
 #define MASK_fmi2ExitInitializationMode INITIALIZING
-#define MASK_fmi2Terminate STEPPING
+#define MASK_fmi2Terminate RUNNING
 #define MASK_fmi2Reset ANY_STATE
-#define MASK_fmi2GetReal (INITIALIZING | STEPPING | TERMINATED | FAILED)
+#define MASK_fmi2GetReal (INITIALIZING | RUNNING | TERMINATED | FAILED)
 #define MASK_fmi2GetInteger MASK_fmi2GetReal
 #define MASK_fmi2GetBoolean MASK_fmi2GetReal
 #define MASK_fmi2GetString MASK_fmi2GetReal
-#define MASK_fmi2SetReal (INSTANTIATED | INITIALIZING | STEPPING)
+#define MASK_fmi2SetReal (INSTANTIATED | INITIALIZING | RUNNING)
 #define MASK_fmi2SetInteger MASK_fmi2SetReal
 #define MASK_fmi2SetBoolean MASK_fmi2SetReal
 #define MASK_fmi2SetString MASK_fmi2SetReal
@@ -54,7 +58,7 @@ enum mode { INSTANTIATED = 1, INITIALIZING = 2, STEPPING = 4, TERMINATED = 8, FA
 #define MASK_fmi2SerializedFMUstateSize ANY_STATE
 #define MASK_fmi2SerializeFMUstate ANY_STATE
 #define MASK_fmi2DeSerializeFMUstate ANY_STATE
-#define MASK_fmi2GetDirectionalDerivative (INITIALIZING | STEPPING | TERMINATED | FAILED)
+#define MASK_fmi2GetDirectionalDerivative (INITIALIZING | RUNNING | TERMINATED | FAILED)
 #define MASK_fmi2SetRealInputDerivatives (INSTANTIATED | INITIALIZING | STEPPING)
 #define MASK_fmi2GetRealOutputDerivatives (STEPPING | TERMINATED | FAILED)
 #define MASK_fmi2DoStep STEPPING
@@ -64,13 +68,29 @@ enum mode { INSTANTIATED = 1, INITIALIZING = 2, STEPPING = 4, TERMINATED = 8, FA
 #define MASK_fmi2GetIntegerStatus MASK_fmi2GetStatus
 #define MASK_fmi2GetBooleanStatus MASK_fmi2GetStatus
 #define MASK_fmi2GetStringStatus MASK_fmi2GetStatus
+/* Model Exchange (the Reference FMUs' masks, their eventMode EVENT and continuousTimeMode CONTINUOUS). */
+#define MASK_fmi2EnterEventMode (EVENT | CONTINUOUS)
+#define MASK_fmi2NewDiscreteStates EVENT
+#define MASK_fmi2EnterContinuousTimeMode EVENT
+#define MASK_fmi2CompletedIntegratorStep CONTINUOUS
+#define MASK_fmi2SetTime (EVENT | CONTINUOUS)
+#define MASK_fmi2SetContinuousStates CONTINUOUS
+#define MASK_fmi2GetEventIndicators (INITIALIZING | EVENT | CONTINUOUS | TERMINATED | FAILED)
+#define MASK_fmi2GetContinuousStates MASK_fmi2GetEventIndicators
+#define MASK_fmi2GetDerivatives (EVENT | CONTINUOUS | TERMINATED | FAILED)
+#define MASK_fmi2GetNominalsOfContinuousStates (INSTANTIATED | EVENT | CONTINUOUS | TERMINATED | FAILED)
 
 typedef struct instance {
     const wc_model *m;
     const wc_kernel *k;
     fmi2CallbackFunctions cb;
     char *name;
-    char *resources;       /* fmuResourceLocation as the host gave it (a file URI), for the kernel's load */
+    char *resources;       /* fmuResourceLocation as the host gave it (a file URI or a path), for the kernel's load */
+    const char *standard;  /* "FMI 2.0" or "FMI 3.0", for messages */
+    int me;                /* instantiated for Model Exchange: the host integrates the kernel's derivatives */
+    /* FMI 3.0's logger (fmi3_wrapper.c), in place of the FMI 2.0 callbacks' one when set */
+    void (*log_message)(void *environment, int status, const char *category, const char *message);
+    void *environment;
     int logging;           /* fmi2SetDebugLogging: also log OK messages */
     int mode;              /* the FMI state, one bit of enum mode (`state` is the model's) */
     double time;
@@ -79,6 +99,7 @@ typedef struct instance {
     size_t *in_vr, *out_vr;
     char **texts;          /* the value of every String variable (instance-owned copies), NULL for the others */
     double *params, *state, *next, *inputs, *outputs;
+    double *dx, *z;        /* Model Exchange: the derivatives of the continuous states, the event indicators */
     void *derived;
     char msg[MSG_LEN];
     char escaped[2 * MSG_LEN];
@@ -103,7 +124,7 @@ static const char *category(fmi2Status status) {
 static void report(instance *c, fmi2Status status, const char *fmt, ...) {
     va_list args;
     size_t i, j;
-    if (c->cb.logger == NULL || (status == fmi2OK && !c->logging)) {
+    if ((c->cb.logger == NULL && c->log_message == NULL) || (status == fmi2OK && !c->logging)) {
         return;
     }
     va_start(args, fmt);
@@ -116,12 +137,16 @@ static void report(instance *c, fmi2Status status, const char *fmt, ...) {
         }
     }
     c->escaped[j] = '\0';
+    if (c->log_message != NULL) { /* FMI 3.0: the message as it is, no format */
+        c->log_message(c->environment, (int)status, category(status), c->msg);
+        return;
+    }
     c->cb.logger(c->cb.componentEnvironment, c->name, status, category(status), c->escaped);
 }
 
 /* The names of the states, in bit order, for messages. */
 static const char *const state_names[] = {"instantiated", "initialization mode", "step complete", "terminated",
-                                          "error"};
+                                          "error", "event mode", "continuous-time mode"};
 
 /* The one entry check of every function on an instance: whether its state is in the function's mask; if not, an
  * fmi2Error is logged naming the function, the state and the states the function is allowed in. */
@@ -142,8 +167,8 @@ static int legal(instance *c, const char *function, int mask) {
     }
     for (bit = 0; bit + 1 < sizeof state_names / sizeof *state_names && !(c->mode & (1 << bit)); ++bit) {
     }
-    report(c, fmi2Error, "%s '%s': %s is not allowed in the state %s (FMI 2.0: only in %s)", c->k->name, c->name,
-           function, state_names[bit], allowed);
+    report(c, fmi2Error, "%s '%s': %s is not allowed in the state %s (%s: only in %s)", c->k->name, c->name,
+           function, state_names[bit], c->standard, allowed);
     return 0;
 }
 
@@ -202,6 +227,8 @@ static void free_instance(instance *c) {
     release(c->next);
     release(c->inputs);
     release(c->outputs);
+    release(c->dx);
+    release(c->z);
     release(c->derived);
     release(c->name);
     release(c->resources);
@@ -222,7 +249,9 @@ static int fits(const wc_model *m) {
         const wc_variable *v = &m->variables[vr];
         size_t n = v->causality == WC_PARAMETER ? m->kernel->n_params
                    : v->causality == WC_INPUT   ? m->kernel->n_inputs
-                                                : m->kernel->n_outputs;
+                   : v->causality == WC_OUTPUT  ? m->kernel->n_outputs
+                   : v->causality == WC_INDICATOR ? m->kernel->n_indicators
+                                                : m->kernel->n_continuous;
         if (v->field >= 0 && (size_t)v->field >= n) {
             return 0;
         }
@@ -230,34 +259,13 @@ static int fits(const wc_model *m) {
     return 1;
 }
 
-fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
-                              fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
-                              fmi2Boolean visible, fmi2Boolean loggingOn) {
+/* A new instance of the FMU (me: for Model Exchange), its memory from the host's callbacks; NULL if out of memory.
+ * The caller has checked the GUID or token and the table (fits). */
+static instance *create(const fmi2CallbackFunctions *functions, const char *name, const char *fmuResourceLocation,
+                        int loggingOn, int me, const char *standard) {
     const wc_model *m = &wc_model_of_fmu;
     const wc_kernel *k = m->kernel;
-    const char *name = instanceName != NULL ? instanceName : "";
-    instance *c;
-    (void)visible;
-    if (functions == NULL || functions->allocateMemory == NULL || functions->freeMemory == NULL) {
-        return NULL;
-    }
-    if (fmuType != fmi2CoSimulation || fmuGUID == NULL || strcmp(fmuGUID, m->guid) != 0) {
-        if (functions->logger != NULL) {
-            functions->logger(functions->componentEnvironment, name, fmi2Error, "logStatusError",
-                              "%s: this FMU is the native %s, GUID %s, for Co-Simulation only: not instantiated "
-                              "as GUID %s, type %d", k->name, k->name, m->guid, fmuGUID ? fmuGUID : "(none)",
-                              (int)fmuType);
-        }
-        return NULL;
-    }
-    if (!fits(m)) {
-        if (functions->logger != NULL) {
-            functions->logger(functions->componentEnvironment, name, fmi2Error, "logStatusError",
-                              "%s: the variable table does not fit the kernel's structs: rebuild the FMU", k->name);
-        }
-        return NULL;
-    }
-    c = allocate(functions, sizeof *c);
+    instance *c = allocate(functions, sizeof *c);
     if (c == NULL) {
         return NULL;
     }
@@ -265,7 +273,9 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     c->m = m;
     c->k = k;
     c->cb = *functions;
-    c->logging = loggingOn != fmi2False;
+    c->standard = standard;
+    c->me = me;
+    c->logging = loggingOn != 0;
     c->name = copy_text(functions, name);
     c->resources = fmuResourceLocation != NULL ? copy_text(functions, fmuResourceLocation) : NULL;
     c->values = doubles(functions, m->n_variables);
@@ -277,6 +287,8 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     c->next = doubles(functions, k->n_state);
     c->inputs = doubles(functions, k->n_inputs);
     c->outputs = doubles(functions, k->n_outputs);
+    c->dx = doubles(functions, k->n_continuous);
+    c->z = doubles(functions, k->n_indicators);
     c->derived = allocate(functions, k->derived_size);
     if (c->texts != NULL) {
         memset(c->texts, 0, m->n_variables * sizeof(char *));
@@ -292,13 +304,45 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         }
     }
     if (c->name == NULL || (fmuResourceLocation != NULL && c->resources == NULL) || c->values == NULL || c->in_vr == NULL || c->out_vr == NULL || c->texts == NULL || c->params == NULL || c->state == NULL
-        || c->next == NULL || c->inputs == NULL || c->outputs == NULL || c->derived == NULL || !load_starts(c)) {
+        || c->next == NULL || c->inputs == NULL || c->outputs == NULL || c->dx == NULL || c->z == NULL
+        || c->derived == NULL || !load_starts(c)) {
         free_instance(c);
         return NULL;
     }
     memset(c->state, 0, k->n_state * sizeof(double));
     c->mode = INSTANTIATED;
     return c;
+}
+
+fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
+                              fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
+                              fmi2Boolean visible, fmi2Boolean loggingOn) {
+    const wc_model *m = &wc_model_of_fmu;
+    const wc_kernel *k = m->kernel;
+    const char *name = instanceName != NULL ? instanceName : "";
+    const int me = fmuType == fmi2ModelExchange;
+    (void)visible;
+    if (functions == NULL || functions->allocateMemory == NULL || functions->freeMemory == NULL) {
+        return NULL;
+    }
+    if ((me && k->derivatives == NULL) || fmuGUID == NULL || strcmp(fmuGUID, m->guid) != 0) {
+        if (functions->logger != NULL) {
+            functions->logger(functions->componentEnvironment, name, fmi2Error, "logStatusError",
+                              "%s: this FMU is the native %s, GUID %s, for Co-Simulation%s: not instantiated "
+                              "as GUID %s, type %d", k->name, k->name, m->guid,
+                              k->derivatives != NULL ? " and Model Exchange" : " only",
+                              fmuGUID ? fmuGUID : "(none)", (int)fmuType);
+        }
+        return NULL;
+    }
+    if (!fits(m)) {
+        if (functions->logger != NULL) {
+            functions->logger(functions->componentEnvironment, name, fmi2Error, "logStatusError",
+                              "%s: the variable table does not fit the kernel's structs: rebuild the FMU", k->name);
+        }
+        return NULL;
+    }
+    return create(functions, name, fmuResourceLocation, loggingOn != fmi2False, me, "FMI 2.0");
 }
 
 void fmi2FreeInstance(fmi2Component component) {
@@ -417,6 +461,31 @@ static void write_outputs(instance *c) {
     }
 }
 
+/* Model Exchange: the derivatives, event indicators and outputs of the present state, time and inputs, and the
+ * values of the state and derivative variables; 0 (the kernel's message in kernel_msg) if the kernel refuses. A
+ * non-finite input shows as non-finite derivatives, which the host's solver refuses. */
+static int me_refresh(instance *c) {
+    size_t vr;
+    (void)read_inputs(c);
+    if (c->k->derivatives(c->params, c->derived, c->state, c->inputs, c->dx, c->kernel_msg, sizeof c->kernel_msg)
+        != WC_OK) {
+        return 0;
+    }
+    c->k->indicators(c->params, c->derived, c->state, c->inputs, c->z);
+    write_outputs(c);
+    for (vr = 0; vr < c->m->n_variables; ++vr) {
+        const wc_variable *v = &c->m->variables[vr];
+        if (v->causality == WC_STATE) {
+            c->values[vr] = c->state[v->field];
+        } else if (v->causality == WC_DERIVATIVE) {
+            c->values[vr] = c->dx[v->field];
+        } else if (v->causality == WC_INDICATOR) {
+            c->values[vr] = c->z[v->field];
+        }
+    }
+    return 1;
+}
+
 fmi2Status fmi2ExitInitializationMode(fmi2Component component) {
     instance *c = component;
     size_t i;
@@ -446,8 +515,13 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component component) {
             return fmi2Error;
         }
     }
+    if (c->me && !me_refresh(c)) {
+        c->mode = FAILED;
+        report(c, fmi2Error, "%s '%s': initialization failed: %s", c->k->name, c->name, c->kernel_msg);
+        return fmi2Error;
+    }
     write_outputs(c);
-    c->mode = STEPPING;
+    c->mode = c->me ? EVENT : STEPPING;
     return fmi2OK;
 }
 
@@ -498,15 +572,17 @@ static int typed(instance *c, const char *what, const fmi2ValueReference vr[], s
 
 /* Whether every reference may be set now (FMI 2.0, 4.2.4: inputs always, fixed parameters only before
  * initialization ends, outputs never); logs the first that may not. */
-static int settable(instance *c, const char *what, const fmi2ValueReference vr[], size_t n, int type) {
+static int writable(instance *c, const char *what, const unsigned int vr[], size_t n) {
     size_t i;
-    if (!typed(c, what, vr, n, type)) {
-        return 0;
-    }
     for (i = 0; i < n; ++i) {
         const wc_variable *v = &c->m->variables[vr[i]];
         if (v->causality == WC_OUTPUT) {
             report(c, fmi2Error, "%s: variable %s is an output and cannot be set", what, v->name);
+            return 0;
+        }
+        if (v->causality >= WC_STATE) {
+            report(c, fmi2Error, "%s: variable %s is computed (a continuous state, set by SetContinuousStates, "
+                   "a derivative, an event indicator or the time)", what, v->name);
             return 0;
         }
         if (v->causality == WC_PARAMETER && !(c->mode & (INSTANTIATED | INITIALIZING))) {
@@ -518,12 +594,18 @@ static int settable(instance *c, const char *what, const fmi2ValueReference vr[]
     return 1;
 }
 
+static int settable(instance *c, const char *what, const fmi2ValueReference vr[], size_t n, int type) {
+    return typed(c, what, vr, n, type) && writable(c, what, vr, n);
+}
+
 /* The accessors: one body (ACCESSORS) over the type table below, a reader and a writer per FMI type. The values
  * are kept as doubles by value reference: an Integer is exact in one, a Boolean is 1.0 or 0.0, and a String is an
  * instance-owned copy (the host's may not outlive the call); a NaN or infinite input is kept as set, the next step
  * discards it naming it (as the Python FMU does). A writer returns 0 only if out of memory. */
 
-static fmi2Real read_Real(const instance *c, size_t vr) { return c->values[vr]; }
+static fmi2Real read_Real(const instance *c, size_t vr) {
+    return c->m->variables[vr].causality == WC_INDEPENDENT ? c->time : c->values[vr];
+}
 static fmi2Integer read_Integer(const instance *c, size_t vr) { return (fmi2Integer)c->values[vr]; }
 static fmi2Boolean read_Boolean(const instance *c, size_t vr) { return c->values[vr] != 0.0 ? fmi2True : fmi2False; }
 static fmi2String read_String(const instance *c, size_t vr) { return c->texts[vr]; }
@@ -554,6 +636,17 @@ static int write_String(instance *c, size_t vr, fmi2String x) {
     return 1;
 }
 
+/* Model Exchange after initialization: the values of the present state, time and inputs (me_refresh), else an
+ * error that puts the instance in FAILED; a Co-Simulation instance's values are those of its last step. */
+static int me_current(instance *c) {
+    if (!c->me || !(c->mode & (EVENT | CONTINUOUS)) || me_refresh(c)) {
+        return 1;
+    }
+    c->mode = FAILED;
+    report(c, fmi2Error, "%s '%s': %s", c->k->name, c->name, c->kernel_msg);
+    return 0;
+}
+
 /* fmi2Get<T> and fmi2Set<T> of the FMI type T (C type C, wc_type WC): the state, the arguments, every reference's
  * type (a setter: also whether it may be set now), then the reader or writer of T for each. */
 #define ACCESSORS(T, C, WC)                                                                                          \
@@ -561,7 +654,7 @@ static int write_String(instance *c, size_t vr, fmi2String x) {
         instance *c = component;                                                                                   \
         size_t i;                                                                                                  \
         if (!LEGAL(c, fmi2Get##T) || (nvr > 0 && (vr == NULL || value == NULL))                                    \
-            || !typed(c, "fmi2Get" #T, vr, nvr, WC)) {                                                             \
+            || !typed(c, "fmi2Get" #T, vr, nvr, WC) || !me_current(c)) {                                            \
             return fmi2Error;                                                                                      \
         }                                                                                                          \
         for (i = 0; i < nvr; ++i) {                                                                                \
@@ -831,7 +924,8 @@ static int valid_state(instance *c, const char *data, size_t n) {
         return 0;
     }
     memcpy(&mode, data + sizeof h + sizeof mode, sizeof mode);
-    if (mode != INSTANTIATED && mode != INITIALIZING && mode != STEPPING && mode != TERMINATED && mode != FAILED) {
+    if (mode != INSTANTIATED && mode != INITIALIZING && mode != STEPPING && mode != TERMINATED && mode != FAILED
+        && mode != EVENT && mode != CONTINUOUS) {
         report(c, fmi2Error, "FMU state: not a state of the native %s: no FMI state %g", c->k->name, mode);
         return 0;
     }
@@ -901,7 +995,7 @@ fmi2Status fmi2SetFMUstate(fmi2Component component, fmi2FMUstate FMUstate) {
     }
     c->time = flags[0];
     c->mode = (int)flags[1];
-    if (c->mode == STEPPING && !(check_parameters(c) && load_resources(c))) {
+    if ((c->mode & RUNNING) && !(check_parameters(c) && load_resources(c))) {
         c->mode = FAILED;
         report(c, fmi2Error, "fmi2SetFMUstate: the state's parameters are refused: %s", c->kernel_msg);
         return fmi2Error;
@@ -982,4 +1076,136 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component component, const fmi2Value
         report(c, fmi2Error, "fmi2GetDirectionalDerivative: not provided (providesDirectionalDerivative=false)");
     }
     return fmi2Error;
+}
+
+/* ---- Model Exchange: the host integrates the kernel's derivatives (FMI 2.0, 3.2) ------------------------------
+ *
+ * The kernel's continuous states are set and got as one vector, its derivatives and event indicators computed from
+ * them, the time and the inputs whenever they are read (me_refresh). Nothing changes at an event: the
+ * discontinuities the indicators locate are the signs and wraps of the model's own functions, so the event
+ * iteration ends at once, and the model schedules no time event and never asks to terminate. */
+
+/* Whether the instance is for Model Exchange and nx is the kernel's number of continuous states (n_indicators:
+ * of event indicators); logs it if not. */
+static int counted(instance *c, const char *what, size_t nx, size_t expected) {
+    if (!c->me) {
+        report(c, fmi2Error, "%s: the instance is for Co-Simulation, not Model Exchange", what);
+        return 0;
+    }
+    if (nx == expected) {
+        return 1;
+    }
+    report(c, fmi2Error, "%s: %u values given, the FMU has %u", what, (unsigned)nx, (unsigned)expected);
+    return 0;
+}
+
+fmi2Status fmi2EnterEventMode(fmi2Component component) {
+    instance *c = component;
+    if (!LEGAL(c, fmi2EnterEventMode)) {
+        return fmi2Error;
+    }
+    c->mode = EVENT;
+    return fmi2OK;
+}
+
+fmi2Status fmi2NewDiscreteStates(fmi2Component component, fmi2EventInfo *info) {
+    instance *c = component;
+    if (!LEGAL(c, fmi2NewDiscreteStates) || info == NULL) {
+        return fmi2Error;
+    }
+    info->newDiscreteStatesNeeded = fmi2False;
+    info->terminateSimulation = fmi2False;
+    info->nominalsOfContinuousStatesChanged = fmi2False;
+    info->valuesOfContinuousStatesChanged = fmi2False;
+    info->nextEventTimeDefined = fmi2False;
+    info->nextEventTime = 0.0;
+    return fmi2OK;
+}
+
+fmi2Status fmi2EnterContinuousTimeMode(fmi2Component component) {
+    instance *c = component;
+    if (!LEGAL(c, fmi2EnterContinuousTimeMode)) {
+        return fmi2Error;
+    }
+    c->mode = CONTINUOUS;
+    return fmi2OK;
+}
+
+fmi2Status fmi2CompletedIntegratorStep(fmi2Component component, fmi2Boolean noSetFMUStatePriorToCurrentPoint,
+                                       fmi2Boolean *enterEventMode, fmi2Boolean *terminateSimulation) {
+    instance *c = component;
+    (void)noSetFMUStatePriorToCurrentPoint;
+    if (!LEGAL(c, fmi2CompletedIntegratorStep) || enterEventMode == NULL || terminateSimulation == NULL) {
+        return fmi2Error;
+    }
+    *enterEventMode = fmi2False;
+    *terminateSimulation = fmi2False;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetTime(fmi2Component component, fmi2Real time) {
+    instance *c = component;
+    if (!LEGAL(c, fmi2SetTime)) {
+        return fmi2Error;
+    }
+    c->time = time;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetContinuousStates(fmi2Component component, const fmi2Real x[], size_t nx) {
+    instance *c = component;
+    if (!LEGAL(c, fmi2SetContinuousStates) || !counted(c, "fmi2SetContinuousStates", nx, c->k->n_continuous)
+        || (nx > 0 && x == NULL)) {
+        return fmi2Error;
+    }
+    memcpy(c->state, x, nx * sizeof(double));
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetContinuousStates(fmi2Component component, fmi2Real x[], size_t nx) {
+    instance *c = component;
+    if (!LEGAL(c, fmi2GetContinuousStates) || !counted(c, "fmi2GetContinuousStates", nx, c->k->n_continuous)
+        || (nx > 0 && x == NULL)) {
+        return fmi2Error;
+    }
+    memcpy(x, c->state, nx * sizeof(double));
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component component, fmi2Real x_nominal[], size_t nx) {
+    instance *c = component;
+    size_t i;
+    if (!LEGAL(c, fmi2GetNominalsOfContinuousStates)
+        || !counted(c, "fmi2GetNominalsOfContinuousStates", nx, c->k->n_continuous) || (nx > 0 && x_nominal == NULL)) {
+        return fmi2Error;
+    }
+    for (i = 0; i < nx; ++i) {
+        x_nominal[i] = 1.0;
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetDerivatives(fmi2Component component, fmi2Real derivatives[], size_t nx) {
+    instance *c = component;
+    if (!LEGAL(c, fmi2GetDerivatives) || !counted(c, "fmi2GetDerivatives", nx, c->k->n_continuous)
+        || (nx > 0 && derivatives == NULL) || !me_current(c)) {
+        return fmi2Error;
+    }
+    memcpy(derivatives, c->dx, nx * sizeof(double));
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetEventIndicators(fmi2Component component, fmi2Real eventIndicators[], size_t ni) {
+    instance *c = component;
+    if (!LEGAL(c, fmi2GetEventIndicators) || !counted(c, "fmi2GetEventIndicators", ni, c->k->n_indicators)
+        || (ni > 0 && eventIndicators == NULL)) {
+        return fmi2Error;
+    }
+    if (c->mode & (INITIALIZING | TERMINATED | FAILED)) { /* the indicators of the state as it is */
+        c->k->indicators(c->params, c->derived, c->state, c->inputs, c->z);
+    } else if (!me_current(c)) {
+        return fmi2Error;
+    }
+    memcpy(eventIndicators, c->z, ni * sizeof(double));
+    return fmi2OK;
 }

@@ -450,4 +450,5 @@ const wc_kernel wc_user_kernel = {
     outputs,
     advance_at,
     load,
+    0, 0, NULL, NULL, /* no Model Exchange: not a continuous model */
 };

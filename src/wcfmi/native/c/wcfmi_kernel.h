@@ -51,6 +51,18 @@ typedef struct wc_kernel {
      * fmi2Instantiate's fmuResourceLocation, a file URI, or NULL); WC_ERROR with a message naming the file. NULL in
      * a kernel that reads none. */
     int (*load)(const double *params, void *derived, const char *resources, char *msg, size_t len);
+    /* Model Exchange (models.md: the ODE that advance integrates), in a kernel whose model is continuous; 0 and
+     * NULL in the others. The continuous states are the first n_continuous fields of the state struct. */
+    size_t n_continuous;
+    size_t n_indicators; /* event indicators: each changes sign where the model or an output is discontinuous */
+    /* The time derivative dx of the continuous states for the inputs (held), and, in place, the state's other
+     * fields as the inputs and continuous states give them (the caster's rolling speeds); WC_ERROR with a message
+     * where these parameters have no continuous form. */
+    int (*derivatives)(const double *params, const void *derived, double *state, const double *inputs, double *dx,
+                       char *msg, size_t len);
+    /* The event indicators z of a state and inputs. */
+    void (*indicators)(const double *params, const void *derived, const double *state, const double *inputs,
+                       double *z);
 } wc_kernel;
 
 #endif

@@ -358,6 +358,49 @@ static int advance(const double *params, const void *derived_data, double *state
     return WC_OK;
 }
 
+/* Model Exchange: the ODE that advance integrates (models.md §2, (W1), (W2)), from the same force functions:
+ * dv/dt = (Q_v + Q_res,v) / m_v, domega/dt = (Q_w + Q_res,w) / m_w (0 in WSL, m_w infinite), the pose
+ * dx/dt = v cos psi, dy/dt = v sin psi, dpsi/dt = omega and the wheel angles dtheta_L,R/dt = (v -+ b omega) / r. */
+static int derivatives(const double *params, const void *derived_data, double *state, const double *inputs,
+                       double *dx, char *msg, size_t len)
+{
+    const derived *c = (const derived *)derived_data;
+    const wc_wheelchair_inputs *u = (const wc_wheelchair_inputs *)inputs;
+    const wc_wheelchair_state *s = (const wc_wheelchair_state *)state;
+    wc_wheelchair_state *d = (wc_wheelchair_state *)dx;
+    resistance res[MAX_RESISTANCES];
+    size_t n_res = resistances(c, u->phi_L, u->phi_R, res);
+    double q_v, q_w, r_v, r_w, j[3];
+    (void)params;
+    (void)msg;
+    (void)len;
+    driving_forces(c, s->v, s->omega, u->M_L, u->M_R, &q_v, &q_w);
+    resistance_forces(s->v, s->omega, res, n_res, c->v_eps, &r_v, &r_w, j);
+    d->v = (q_v + r_v) / c->m_v;
+    d->omega = c->wsl ? 0.0 : (q_w + r_w) / c->m_w;
+    d->x = s->v * cos(s->psi);
+    d->y = s->v * sin(s->psi);
+    d->psi = s->omega;
+    d->theta_L = (s->v - c->b * s->omega) / c->r;
+    d->theta_R = (s->v + c->b * s->omega) / c->r;
+    return WC_OK;
+}
+
+/* The event indicators: the contact speed w_k = a_v v + a_w omega of each Coulomb resistance (models.md §2), whose
+ * sign s(w_k) flips where a contact sticks or reverses; 1 for the slots of a dynamics with fewer resistances. */
+static void indicators(const double *params, const void *derived_data, const double *state, const double *inputs,
+                       double *z)
+{
+    const derived *c = (const derived *)derived_data;
+    const wc_wheelchair_inputs *u = (const wc_wheelchair_inputs *)inputs;
+    const wc_wheelchair_state *s = (const wc_wheelchair_state *)state;
+    resistance res[MAX_RESISTANCES];
+    size_t k, n_res = resistances(c, u->phi_L, u->phi_R, res);
+    (void)params;
+    for (k = 0; k < MAX_RESISTANCES; ++k)
+        z[k] = k < n_res ? res[k].a_v * s->v + res[k].a_w * s->omega : 1.0;
+}
+
 /* Wheelchair.outputs: wheel speeds omega_R,L = (v +- b omega)/r (models.md §2), angles and pose as they are. */
 static void outputs(const double *params, const void *derived_data, const double *state, double *out)
 {
@@ -389,4 +432,8 @@ const wc_kernel wc_wheelchair_kernel = {
     outputs,
     NULL, /* advance_at: the step does not depend on time */
     NULL, /* load: no table in the resources */
+    sizeof(wc_wheelchair_state) / sizeof(double), /* every state is continuous */
+    MAX_RESISTANCES,
+    derivatives,
+    indicators,
 };

@@ -1,0 +1,190 @@
+"""Issue 20, item 4: the native FMUs as FMI 3.0 (co-simulation, and Model Exchange for the continuous models).
+
+Every native FMU is built as FMI 3.0 from the same variable table as its FMI 2.0 twin; fmpy validates it, and
+the ergometer SSP run with every native component an FMI 3.0 FMU (fmpy's ``FMU3Slave`` substituted for the
+master's FMI 2.0 component: the master runs FMI 2.0 only) equals the FMI 2.0 native run to the bit.
+"""
+
+from __future__ import annotations
+
+import shutil
+import zipfile
+from pathlib import Path
+from typing import Any
+from xml.etree.ElementTree import fromstring
+
+import numpy as np
+import pytest
+
+from conftest import needs
+
+needs("fmpy")
+
+from fmpy import extract, read_model_description  # noqa: E402
+from fmpy.fmi3 import FMU3Slave  # noqa: E402
+from fmpy.validation import validate_fmu  # noqa: E402
+
+from wcfmi.checkout import native_twins  # noqa: E402
+from wcfmi.cli import main  # noqa: E402
+from wcfmi.master.component import Described  # noqa: E402
+from wcfmi.master.parameters import parameter_values, typed_parameters  # noqa: E402
+from wcfmi.native.build import MINGW, NativeFmu, build_all_variants, native_scripts  # noqa: E402
+from wcfmi.native.layout import fmu_class  # noqa: E402
+from wcfmi.simulation import simulate  # noqa: E402
+from wcfmi.ssp import load  # noqa: E402
+
+NAMES = [fmu_class(script).__name__ for script in native_scripts()]
+
+
+@pytest.fixture(scope="module")
+def fmi3_fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, NativeFmu]:
+    """Every native FMU as FMI 3.0, by model name."""
+    built = build_all_variants(tmp_path_factory.mktemp("fmi3"), variants=("fmi3",), windows=False)
+    return {fmu.model: fmu for fmu in built}
+
+
+def test_every_fmi3_fmu_passes_fmpy_validation(fmi3_fmus: dict[str, NativeFmu]) -> None:
+    assert sorted(fmi3_fmus) == sorted(NAMES)
+    for name, fmu in fmi3_fmus.items():
+        assert validate_fmu(str(fmu.path)) == [], name
+        assert fmu.standard == "3.0" and fmu.platforms == ("x86_64-linux",)
+        assert fmu.kinds == ("CS+ME" if name in ("Wheelchair", "CasterEstimator") else "CS"), name
+        with zipfile.ZipFile(fmu.path) as archive:
+            assert f"binaries/x86_64-linux/{name}.so" in archive.namelist()
+            assert "sources/buildDescription.xml" in archive.namelist()
+            root = fromstring(archive.read("modelDescription.xml"))
+        assert root.get("fmiVersion") == "3.0" and root.get("instantiationToken")
+        assert root.find("ModelVariables/Float64[@causality='independent']") is not None  # time
+
+
+def test_the_fmi3_description_keeps_every_variable_unit_and_range(fmi3_fmus: dict[str, NativeFmu],
+                                                                   tmp_path: Path) -> None:
+    """The Wheelchair's FMI 3.0 variables are its FMI 2.0 twin's: names, value references, causalities, units,
+    ranges and starts; the enumeration is an Enumeration of the same items; the outputs are in ModelStructure."""
+    from wcfmi.native.build import build_native_fmu
+
+    two = read_model_description(str(build_native_fmu(Path("fmus/wheelchair.py"), tmp_path, windows=False)))
+    three = read_model_description(str(fmi3_fmus["Wheelchair"].path))
+    by_name = {v.name: v for v in three.modelVariables}
+    for v in two.modelVariables:
+        w = by_name[v.name]
+        expected = {"Real": "Float64", "Integer": "Int32"}.get(v.type, v.type)
+        assert (w.type, w.valueReference, w.causality, w.variability) == (expected, v.valueReference, v.causality,
+                                                                           v.variability), v.name
+        assert (w.unit, w.min, w.max, w.start) == (v.unit, v.min, v.max, v.start), v.name
+    dynamics = by_name["dynamics"]
+    assert [i.name for i in dynamics.declaredType.items] == ["WSC", "WSL", "IRE"]
+    assert {u.variable.name for u in three.outputs} == {v.name for v in two.modelVariables if v.causality == "output"}
+    assert three.coSimulation is not None and three.modelExchange is not None
+    assert len(three.derivatives) == 7 and three.numberOfEventIndicators == 5
+    assert three.instantiationToken != two.guid  # another FMU: a state of one is not the other's
+
+
+class Fmu3Component(Described):
+    """An FMI 3.0 FMU stepped by the master through fmpy's FMU3Slave (a test substitute for its FMI 2.0 one).
+
+    Names, order and types of the inputs and outputs are the FMI 2.0 twin's description (``md2``), the values go
+    through the FMI 3.0 functions of each variable's FMI 3.0 type.
+    """
+
+    def __init__(self, name: str, fmu: Path, md2: Any, parameters: dict[str, Any], folder: Path) -> None:
+        super().__init__(name, md2)
+        md3 = read_model_description(str(fmu))
+        self._vars = {v.name: v for v in md3.modelVariables}
+        unzipped = extract(str(fmu), unzipdir=str(folder / name))
+        self._fmu = FMU3Slave(guid=md3.instantiationToken, unzipDirectory=unzipped,
+                              modelIdentifier=md3.coSimulation.modelIdentifier, instanceName=name)
+        self._fmu.instantiate()
+        self._open = True
+        self.parameters = parameters
+        self.inputs = np.zeros(len(self.input_names))
+        self.outputs = np.zeros(len(self.output_names))
+
+    def _set(self, name: str, value: Any) -> None:
+        v = self._vars[name]
+        setter = {"Float64": (self._fmu.setFloat64, float), "Int32": (self._fmu.setInt32, int),
+                  "Enumeration": (self._fmu.setInt64, int), "Boolean": (self._fmu.setBoolean, bool),
+                  "String": (self._fmu.setString, str)}[v.type]
+        setter[0]([v.valueReference], [setter[1](value)])
+
+    def _get(self, name: str) -> float:
+        v = self._vars[name]
+        getter = {"Float64": self._fmu.getFloat64, "Int32": self._fmu.getInt32, "Enumeration": self._fmu.getInt64,
+                  "Boolean": self._fmu.getBoolean}[v.type]
+        return float(getter([v.valueReference])[0])
+
+    def _exchange(self) -> None:
+        for name, value in zip(self.input_names, self.inputs, strict=True):
+            self._set(name, value)
+
+    def _read(self) -> None:
+        self.outputs[:] = [self._get(name) for name in self.output_names]
+
+    def enter_initialization(self, start_time: float) -> None:
+        for name, value in self.parameters.items():
+            self._set(name, value)
+        self._fmu.enterInitializationMode(startTime=start_time)
+
+    def exit_initialization(self) -> None:
+        self._exchange()
+        self._fmu.exitInitializationMode()
+        self._read()
+
+    def do_step(self, time: float, step: float) -> None:
+        self._exchange()
+        self._fmu.doStep(time, step)
+        self._read()
+
+    def close(self) -> None:
+        if self._open:
+            self._open = False
+            self._fmu.terminate()
+            self._fmu.freeInstance()
+
+
+def test_the_ergometer_on_fmi3_fmus_equals_the_fmi2_native_run_to_the_bit(
+        ssp_dir: Path, fmi3_fmus: dict[str, NativeFmu], tmp_path: Path) -> None:
+    system = load(ssp_dir)
+    twins = native_twins(system, tmp_path / "native")
+    values = parameter_values(system)
+    substitutes = {name: Fmu3Component(name, fmi3_fmus[fmu.stem].path, read_model_description(str(fmu)),
+                                       typed_parameters(name, values.get(name, {}), fmu), tmp_path / "fmi3")
+                   for name, fmu in twins.items()}
+    assert sorted(fmu.stem for fmu in twins.values()) == ["Biofeedback", "CasterEstimator", "Compensator",
+                                                         "MotorPlant", "User", "Wheelchair"]
+    two = simulate(ssp_dir, stop_time=3.0, twins=twins).result
+    three = simulate(ssp_dir, stop_time=3.0, twins=twins, substitutes=substitutes).result
+    assert two.names == three.names and len(two) == len(three) == 3001
+    for name in two.names:
+        assert np.array_equal(two[name], three[name]), f"{name}: first difference at row " \
+            f"{int(np.argmax(two[name] != three[name]))}"
+    assert np.ptp(two["chair.v"]) > 0.5  # the chair moved
+
+
+def test_an_fmi3_error_names_the_fmi3_function_and_standard(fmi3_fmus: dict[str, NativeFmu],
+                                                            tmp_path: Path) -> None:
+    """The FMI 2.0 wrapper's entry check, under FMI 3.0's names: a step before initialization is refused."""
+    fmu = fmi3_fmus["Wheelchair"].path
+    md = read_model_description(str(fmu))
+    messages: list[str] = []
+    slave = FMU3Slave(guid=md.instantiationToken, unzipDirectory=extract(str(fmu), unzipdir=str(tmp_path / "w")),
+                      modelIdentifier="Wheelchair", instanceName="chair")
+    slave.instantiate(logMessage=lambda env, status, category, message: messages.append(message.decode()))
+    with pytest.raises(Exception, match="fmi3DoStep failed"):
+        slave.doStep(0.0, 1e-3)
+    assert messages == ["Wheelchair 'chair': fmi3DoStep is not allowed in the state instantiated (FMI 3.0: only in "
+                        "step complete)"]
+    slave.freeInstance()
+
+
+def test_wcfmi_build_native_says_what_it_built(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Item 3: one line per FMU: model, FMI version, CS or CS+ME, platforms, path."""
+    out = tmp_path / "native"
+    assert main(["build", "--native", "fmus/caster_estimator.py", "fmus/compensator.py", "--out", str(out)]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    win2, win3 = (" win64", " x86_64-windows") if shutil.which(MINGW) else ("", "")
+    assert lines == [f"CasterEstimator: FMI 2.0 CS linux64{win2} -> {out / 'CasterEstimator.fmu'}",
+                     f"CasterEstimator: FMI 2.0 CS+ME linux64{win2} -> {out / 'me' / 'CasterEstimator.fmu'}",
+                     f"CasterEstimator: FMI 3.0 CS+ME x86_64-linux{win3} -> {out / 'fmi3' / 'CasterEstimator.fmu'}",
+                     f"Compensator: FMI 2.0 CS linux64{win2} -> {out / 'Compensator.fmu'}",
+                     f"Compensator: FMI 3.0 CS x86_64-linux{win3} -> {out / 'fmi3' / 'Compensator.fmu'}"]
