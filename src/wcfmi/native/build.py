@@ -16,6 +16,9 @@ from the parameter class's metadata (which bounds are strict). The archive holds
   arithmetic as Python's, only the ``fmi2*`` functions exported), and ``binaries/win64/<Name>.dll`` when the
   MinGW-w64 cross compiler ``x86_64-w64-mingw32-gcc`` is on PATH (Debian: ``gcc-mingw-w64-x86-64``).
 
+The same table and kernel also give the FMI 3.0 FMU and, for a continuous model, Model Exchange
+(:mod:`wcfmi.native.variants`: ``build_native_fmu(..., variant=...)``, :func:`build_all_variants`).
+
 Entries are sorted and time-stamped 1980-01-01, the model description is deterministic and the compiler runs in
 the build folder on relative paths, so two builds of the same sources give byte-identical files.
 """

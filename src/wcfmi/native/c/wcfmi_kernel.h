@@ -1,4 +1,5 @@
-/* The contract between a native model kernel and the FMI 2.0 wrapper shared by every native wcfmi FMU.
+/* The contract between a native model kernel and the FMI wrapper shared by every native wcfmi FMU (FMI 2.0, and
+ * FMI 3.0 over it; co-simulation, and Model Exchange for a continuous kernel).
  *
  * A kernel is the C99 twin of one Python model (wcfmi.models.*): the same equations, the same integrator, the
  * same operations in the same order, so that it equals the Python model, which stays the reference and the test
