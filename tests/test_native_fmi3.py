@@ -178,13 +178,12 @@ def test_an_fmi3_error_names_the_fmi3_function_and_standard(fmi3_fmus: dict[str,
 
 
 def test_wcfmi_build_native_says_what_it_built(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    """Item 3: one line per FMU: model, FMI version, CS or CS+ME, platforms, path."""
+    """Item 3: one line per FMU: model, FMI version, CS or CS+ME, platforms, path (a model that is not continuous
+    has no ``me/`` FMU and its FMI 3.0 one is CS: ``test_every_fmi3_fmu_passes_fmpy_validation``)."""
     out = tmp_path / "native"
-    assert main(["build", "--native", "fmus/caster_estimator.py", "fmus/compensator.py", "--out", str(out)]) == 0
+    assert main(["build", "--native", "fmus/caster_estimator.py", "--out", str(out)]) == 0
     lines = capsys.readouterr().out.splitlines()
     win2, win3 = (" win64", " x86_64-windows") if shutil.which(MINGW) else ("", "")
     assert lines == [f"CasterEstimator: FMI 2.0 CS linux64{win2} -> {out / 'CasterEstimator.fmu'}",
                      f"CasterEstimator: FMI 2.0 CS+ME linux64{win2} -> {out / 'me' / 'CasterEstimator.fmu'}",
-                     f"CasterEstimator: FMI 3.0 CS+ME x86_64-linux{win3} -> {out / 'fmi3' / 'CasterEstimator.fmu'}",
-                     f"Compensator: FMI 2.0 CS linux64{win2} -> {out / 'Compensator.fmu'}",
-                     f"Compensator: FMI 3.0 CS x86_64-linux{win3} -> {out / 'fmi3' / 'Compensator.fmu'}"]
+                     f"CasterEstimator: FMI 3.0 CS+ME x86_64-linux{win3} -> {out / 'fmi3' / 'CasterEstimator.fmu'}"]
