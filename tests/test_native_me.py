@@ -268,3 +268,41 @@ def test_the_chair_rolling_back_is_an_event_at_the_solve_ivp_time(name: str, me_
     found = event_times(result)
     assert np.allclose(found, expected, rtol=0, atol=1e-6), (found, expected)
     assert np.max(np.abs(at_grid(result, t)["v"] - exact[:, 0])) < 1e-6 * np.ptp(exact[:, 0])
+
+
+def test_the_angle_fed_caster_refuses_model_exchange_saying_why(me_fmus: dict[str, NativeFmu],
+                                                                 tmp_path: Path) -> None:
+    """The angle feed differentiates its inputs over a step: an ME instance fails initialization, naming it."""
+    import ctypes
+
+    from fmpy.fmi1 import FMICallException
+    from fmpy.fmi2 import (
+        FMU2Model,
+        fmi2CallbackAllocateMemoryTYPE,
+        fmi2CallbackFreeMemoryTYPE,
+        fmi2CallbackFunctions,
+        fmi2CallbackLoggerTYPE,
+    )
+
+    libc = ctypes.CDLL(None)
+    libc.calloc.restype, libc.calloc.argtypes = ctypes.c_void_p, [ctypes.c_size_t, ctypes.c_size_t]
+    libc.free.argtypes = [ctypes.c_void_p]
+    messages: list[str] = []
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = fmi2CallbackLoggerTYPE(lambda env, name, status, category, text: messages.append(text.decode()))
+    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(libc.calloc)
+    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(libc.free)
+    fmu = me_fmus["CasterEstimator"].path
+    md = read_model_description(str(fmu))
+    feed = next(v for v in md.modelVariables if v.name == "feed")
+    model = FMU2Model(guid=md.guid, unzipDirectory=extract(str(fmu), unzipdir=str(tmp_path)),
+                      modelIdentifier=md.modelExchange.modelIdentifier, instanceName="caster")
+    model.instantiate(callbacks=callbacks)
+    model.setInteger([feed.valueReference], [[i.name for i in feed.declaredType.items].index("angle") + 1])
+    model.setupExperiment(startTime=0.0)
+    model.enterInitializationMode()
+    with pytest.raises(FMICallException):
+        model.exitInitializationMode()
+    assert messages == ["CasterEstimator 'caster': initialization failed: CasterParams.feed = angle: the angle feed "
+                        "differentiates its inputs over a step, so it has no Model Exchange form: use feed = speed"]
+    model.freeInstance()
