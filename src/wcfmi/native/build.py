@@ -18,6 +18,10 @@ from the parameter class's metadata (which bounds are strict). The archive holds
   ``x86_64-w64-mingw32-gcc`` where it is on PATH; strict C99, warnings as errors, IEEE arithmetic as Python's,
   only the ``fmi2*`` functions exported. ``portable=False`` builds this machine's binary only, with its ``cc``.
 
+The same table and kernel also give the FMI 3.0 FMU and, for a continuous model, Model Exchange
+(:mod:`wcfmi.native.variants`: ``build_native_fmu(..., variant=...)``, :func:`build_all_variants`).
+
+
 Entries are sorted and time-stamped 1980-01-01, the model description is deterministic and each compiler runs in
 a build folder of its own on relative paths, without debug information, so two builds of the same sources give
 byte-identical files.
@@ -46,9 +50,19 @@ from wcfmi.fmi.builder import FMU_SCRIPTS, BuildProgress, BuildStep, fmu_scripts
 from wcfmi.fmi.description import GUID_NAMESPACE, Variable
 from wcfmi.fmi.slave import ModelSlave
 from wcfmi.native import C_SOURCES
-from wcfmi.native.kernel import CFLAGS, kernel_sources
+from wcfmi.native.kernel import CFLAGS, kernel_counts, kernel_sources
 from wcfmi.native.layout import Layout, fmu_class, header, layout_of_fmu
 from wcfmi.native.recording import resource_files
+from wcfmi.native.variants import (
+    TIME,
+    VARIANTS,
+    Local,
+    add_locals,
+    add_model_exchange,
+    build_description,
+    fmi3_description,
+    locals_of,
+)
 
 FMU_CFLAGS = (*CFLAGS, "-fvisibility=hidden")
 """The kernel's flags, and only the ``fmi2*`` functions exported (FMI2_Export), so that two native FMUs in one
@@ -74,6 +88,23 @@ _TYPES = {"Real": "WC_REAL", "Integer": "WC_INTEGER", "Boolean": "WC_BOOLEAN", "
 _CAUSALITIES = {"parameter": "WC_PARAMETER", "input": "WC_INPUT", "output": "WC_OUTPUT"}
 
 
+@dataclasses.dataclass(frozen=True)
+class NativeFmu:
+    """One native FMU built: where, of which model and variant, what it runs as, for which platforms."""
+
+    path: Path
+    model: str
+    standard: str
+    """The FMI version, ``"2.0"`` or ``"3.0"``."""
+    kinds: str
+    """``CS`` or ``CS+ME``."""
+    platforms: tuple[str, ...]
+
+    def summary(self) -> str:
+        """One line: ``Wheelchair: FMI 3.0 CS+ME x86_64-linux -> build/native/fmi3/Wheelchair.fmu``."""
+        return f"{self.model}: FMI {self.standard} {self.kinds} {' '.join(self.platforms)} -> {self.path}"
+
+
 def fmi_headers() -> Path:
     """The folder of the FMI 2.0 headers that fmpy ships (``fmpy/c-code``)."""
     try:
@@ -86,9 +117,12 @@ def fmi_headers() -> Path:
     return folder
 
 
-def native_guid(name: str, version: str) -> uuid.UUID:
-    """The native FMU's GUID: deterministic, and not the Python FMU's (``uuid5`` of name, version, "native")."""
-    return uuid.uuid5(GUID_NAMESPACE, f"{name} {version} native")
+def native_guid(name: str, version: str, variant: str = "fmi2") -> uuid.UUID:
+    """The native FMU's GUID: deterministic, and not the Python FMU's.
+
+    ``uuid5`` of name, version, "native", and the variant unless FMI 2.0 co-simulation.
+    """
+    return uuid.uuid5(GUID_NAMESPACE, f"{name} {version} native" + ("" if variant == "fmi2" else f" {variant}"))
 
 
 def has_kernel(script: str | Path) -> bool:
@@ -117,11 +151,11 @@ def python_description(cls: type[ModelSlave]) -> Element:
         return fromstring(tostring(instance.to_xml(), "UTF-8"))
 
 
-def native_description(cls: type[ModelSlave], sources: Sequence[str]) -> Element:
+def native_description(cls: type[ModelSlave], sources: Sequence[str], variant: str = "fmi2") -> Element:
     """The Python FMU's model description with the native GUID, generation tool and ``<CoSimulation>``."""
     root = python_description(cls)
     name, version = root.get("modelName", cls.__name__), root.get("version", "")
-    root.set("guid", str(native_guid(name, version)))
+    root.set("guid", str(native_guid(name, version, variant)))
     root.set("generationTool", f"wcfmi {version} (native C99 FMU)")
     cosim = root.find("CoSimulation")
     if cosim is None:
@@ -176,12 +210,15 @@ def _start(element: Element, var: Variable) -> str:
     return repr(float(text))
 
 
-def fmu_source(layout: Layout, cls: type[ModelSlave], root: Element) -> str:
-    """The text of ``<Name>_fmu.c``: the native FMU's ``wc_model`` (kernel, GUID, every variable)."""
+def fmu_source(layout: Layout, cls: type[ModelSlave], root: Element, extra: Sequence[Local] = ()) -> str:
+    """The text of ``<Name>_fmu.c``: the native FMU's ``wc_model`` (kernel, GUID, every variable).
+
+    ``extra``: the variables after the Python FMU's (Model Exchange's states, derivatives, event indicators, time).
+    """
     metas = {f.name: dict(f.metadata) for f in dataclasses.fields(cls.parameters)}
     table = cls.variable_table()
     elements = root.findall("ModelVariables/ScalarVariable")
-    if [e.get("name") for e in elements] != [v.name for v in table]:
+    if [e.get("name") for e in elements] != [v.name for v in table] + [local.name for local in extra]:
         raise NativeBuildError(f"{layout.name}: the model description and the variable table disagree")
     fields = {**{v.name: k for k, v in enumerate(layout.params)}, **{v.name: k for k, v in enumerate(layout.inputs)},
               **{v.name: k for k, v in enumerate(layout.outputs)}}
@@ -189,7 +226,7 @@ def fmu_source(layout: Layout, cls: type[ModelSlave], root: Element) -> str:
              " * description (the Python FMU's): do not edit. */", '#include "wcfmi_fmu.h"', "",
              f"extern const wc_kernel {layout.prefix}_kernel;", ""]
     rows = []
-    for vr, (element, var) in enumerate(zip(elements, table, strict=True)):
+    for vr, (element, var) in enumerate(zip(elements[:len(table)], table, strict=True)):
         # A parameter of the parameter class is checked and named as Python's; an extra one of the FMU class (a
         # table node) by its inclusive bounds.
         where = f"{cls.parameters.__name__ if var.name in metas else cls.__name__}.{var.name}"
@@ -216,11 +253,15 @@ def fmu_source(layout: Layout, cls: type[ModelSlave], root: Element) -> str:
             repr(float(lo)) if lo is not None else "0.0", repr(float(hi)) if hi is not None else "0.0",
             c_string(unit), c_string(_range_text(meta) if meta else ""), c_string(note),
             f"choices_{vr}" if choices else "NULL", str(len(choices))]) + "},")
+    rows += ["    {" + ", ".join([c_string(local.name), c_string(f"{cls.__name__}.{local.name}"), "WC_REAL", local.kind,
+                                  str(local.field), "0.0", "NULL", "0", "0", "0", "0", "0.0", "0.0",
+                                  c_string(local.unit or "1"), '""', c_string(local.description), "NULL", "0"]) + "},"
+             for local in extra]
     lines += ["", "static const wc_variable variables[] = {", *rows, "};", "",
               f"static const char *const state_names[] = {{{', '.join(map(c_string, layout.state)) or 'NULL'}}};",
               "", "const wc_model wc_model_of_fmu = {",
               f"    &{layout.prefix}_kernel, {c_string(root.get('guid', ''))},",
-              f"    {len(table)}, variables, state_names,", "};", ""]
+              f"    {len(rows)}, variables, state_names,", "};", ""]
     return "\n".join(lines)
 
 
@@ -238,14 +279,20 @@ class Platform:
     description: str
     zig_target: str
     suffix: str
+    fmi3_folder: str
+    """The FMI 3.0 platform tuple (``x86_64-linux``, ...): the folder of an FMI 3.0 FMU's binary."""
+
+    def folder_for(self, standard: str) -> str:
+        """The ``binaries/`` folder of an FMI ``standard`` (``"2.0"`` or ``"3.0"``) FMU."""
+        return self.fmi3_folder if standard == "3.0" else self.folder
 
 
 PLATFORMS = (
-    Platform("linux64", "x86_64 Linux, glibc 2.17 or later", "x86_64-linux-gnu.2.17", ".so"),
-    Platform("aarch64-linux", "aarch64 Linux, glibc 2.17 or later", "aarch64-linux-gnu.2.17", ".so"),
-    Platform("win64", "x86_64 Windows", "x86_64-windows-gnu", ".dll"),
-    Platform("darwin64", "x86_64 macOS 11 or later", "x86_64-macos.11.0", ".dylib"),
-    Platform("aarch64-darwin", "arm64 macOS 11 or later", "aarch64-macos.11.0", ".dylib"),
+    Platform("linux64", "x86_64 Linux, glibc 2.17 or later", "x86_64-linux-gnu.2.17", ".so", "x86_64-linux"),
+    Platform("aarch64-linux", "aarch64 Linux, glibc 2.17 or later", "aarch64-linux-gnu.2.17", ".so", "aarch64-linux"),
+    Platform("win64", "x86_64 Windows", "x86_64-windows-gnu", ".dll", "x86_64-windows"),
+    Platform("darwin64", "x86_64 macOS 11 or later", "x86_64-macos.11.0", ".dylib", "x86_64-darwin"),
+    Platform("aarch64-darwin", "arm64 macOS 11 or later", "aarch64-macos.11.0", ".dylib", "aarch64-darwin"),
 )
 """Every platform ``wcfmi build --native`` builds for, where a toolchain for it is here."""
 
@@ -326,14 +373,15 @@ def plan_platforms(portable: bool = True) -> list[PlatformPlan]:
     return plans
 
 
-def compile_binary(sources: Path, name: str, *, toolchain: Toolchain = CC, flags: Sequence[str] = FMU_CFLAGS) -> Path:
-    """Compile the C files of ``sources`` (one FMU's) into the shared library ``sources/<name>``.
+def compile_binary(sources: Path, name: str, *, toolchain: Toolchain = CC, flags: Sequence[str] = FMU_CFLAGS,
+                   files: Sequence[str] | None = None) -> Path:
+    """Compile the C files of ``sources`` (one FMU's; or only ``files`` of them) into the library ``sources/<name>``.
 
     The compiler runs in ``sources`` on relative names and the headers' folder is mapped to a fixed name, so the
     binary does not depend on where it is built (the MinGW linker derives a DLL's image base from its file name,
     and stamps the time unless told not to; zig's linkers stamp none).
     """
-    files = sorted(p.name for p in sources.glob("*.c"))
+    files = sorted(files if files is not None else (p.name for p in sources.glob("*.c")))
     headers = fmi_headers()
     windows = toolchain.windows
     extra = ["-static-libgcc", "-Wl,--no-insert-timestamp"] if toolchain.mingw else []
@@ -346,7 +394,7 @@ def compile_binary(sources: Path, name: str, *, toolchain: Toolchain = CC, flags
 
 
 def build_native_fmu(script: str | Path, out_dir: str | Path = DEFAULT_NATIVE_OUT, *, flags: Sequence[str] = FMU_CFLAGS,
-                     portable: bool = True) -> Path:
+                     portable: bool = True, variant: str = "fmi2") -> Path:
     """Build the native source-code FMU of one FMU script; return ``<out_dir>/<Name>.fmu``.
 
     Parameters
@@ -361,16 +409,41 @@ def build_native_fmu(script: str | Path, out_dir: str | Path = DEFAULT_NATIVE_OU
     portable
         Build the binaries of every platform that :func:`plan_platforms` finds a toolchain for (default), or only
         this machine's with its ``cc``.
+    variant
+        One of :data:`wcfmi.native.variants.VARIANTS`: ``fmi2`` (FMI 2.0 co-simulation, ``<out_dir>/<Name>.fmu``),
+        ``fmi2-me`` (with Model Exchange, ``<out_dir>/me/``), ``fmi3`` (FMI 3.0, ``<out_dir>/fmi3/``).
     """
+    return build_variant(script, out_dir, flags=flags, portable=portable, variant=variant).path
+
+
+def build_variant(script: str | Path, out_dir: str | Path = DEFAULT_NATIVE_OUT, *, flags: Sequence[str] = FMU_CFLAGS,
+                  portable: bool = True, variant: str = "fmi2") -> NativeFmu:
+    """:func:`build_native_fmu`, saying what it built."""
     cls = fmu_class(script)
     layout = layout_of_fmu(cls)
     kernel = kernel_sources(layout)
+    chosen = VARIANTS[variant]
+    n_x, n_z = kernel_counts(layout) if chosen.model_exchange or chosen.standard == "3.0" else (0, 0)
+    if chosen.model_exchange and not n_x:
+        raise NativeBuildError(f"{layout.name}: the kernel has no Model Exchange form (its model is not continuous)")
+    extra = locals_of(layout, n_x, n_z) if n_x else []
     generated = {f"{layout.name}_layout.h": header(layout)}
-    c_files = sorted([WRAPPER, *(p.name for p in kernel), f"{layout.name}_fmu.c"])
-    root = native_description(cls, c_files)
-    generated[f"{layout.name}_fmu.c"] = fmu_source(layout, cls, root)
-    files = {"modelDescription.xml": description_bytes(root), **resource_files(cls)}
-    for path in (C_SOURCES / WRAPPER, *kernel, *(C_SOURCES / h for h in HEADERS)):
+    c_files = sorted([chosen.wrapper, *(p.name for p in kernel), f"{layout.name}_fmu.c"])
+    root = native_description(cls, c_files, variant)
+    if extra:
+        add_model_exchange(root, extra, n_z, c_files)
+    if chosen.standard == "3.0":
+        add_locals(root, [TIME])
+        extra.append(TIME)
+    generated[f"{layout.name}_fmu.c"] = fmu_source(layout, cls, root, extra)
+    if chosen.standard == "3.0":
+        files = {"modelDescription.xml": description_bytes(fmi3_description(root)),
+                 "sources/buildDescription.xml": build_description(layout.name, c_files)}
+    else:
+        files = {"modelDescription.xml": description_bytes(root)}
+    files.update(resource_files(cls))
+    wrappers = sorted({WRAPPER, chosen.wrapper})
+    for path in (*(C_SOURCES / w for w in wrappers), *kernel, *(C_SOURCES / h for h in HEADERS)):
         files[f"sources/{path.name}"] = path.read_bytes()
     for name, text in generated.items():
         files[f"sources/{name}"] = text.encode("utf-8")
@@ -380,22 +453,26 @@ def build_native_fmu(script: str | Path, out_dir: str | Path = DEFAULT_NATIVE_OU
         for arcname, data in files.items():
             if arcname.startswith("sources/"):
                 (folder / arcname).write_bytes(data)
-        chosen = [plan for plan in plan_platforms(portable) if plan.toolchain is not None]
-        with ThreadPoolExecutor(max_workers=len(chosen)) as pool:  # the compilers run side by side
-            binaries = list(pool.map(partial(_platform_binary, folder / "sources", layout.name, flags), chosen))
+        chosen_plans = [plan for plan in plan_platforms(portable) if plan.toolchain is not None]
+        compile_one = partial(_platform_binary, folder / "sources", layout.name, flags, c_files, chosen.standard)
+        with ThreadPoolExecutor(max_workers=len(chosen_plans)) as pool:  # the compilers run side by side
+            binaries = list(pool.map(compile_one, chosen_plans))
         files.update(binaries)
-    return write_archive(Path(out_dir) / f"{layout.name}.fmu", files)
+    platforms = tuple(plan.platform.folder_for(chosen.standard) for plan in chosen_plans)
+    path = write_archive(Path(out_dir) / chosen.folder / f"{layout.name}.fmu", files)
+    return NativeFmu(path, layout.name, chosen.standard, chosen.kinds(n_x > 0), platforms)
 
 
-def _platform_binary(sources: Path, name: str, flags: Sequence[str], plan: PlatformPlan) -> tuple[str, bytes]:
+def _platform_binary(sources: Path, name: str, flags: Sequence[str], files: Sequence[str], standard: str,
+                     plan: PlatformPlan) -> tuple[str, bytes]:
     """Compile one platform's binary in a copy of ``sources`` of its own; its archive name and bytes."""
     toolchain = plan.toolchain if plan.toolchain is not None else CC
     own = sources.with_name(plan.platform.folder)
     shutil.copytree(sources, own)
     binary = f"{name}{plan.platform.suffix}"
     built = compile_binary(own, binary, toolchain=toolchain,
-                           flags=flags if toolchain is CC else [f for f in flags if f not in SANITIZE])
-    return f"binaries/{plan.platform.folder}/{binary}", built.read_bytes()
+                           flags=flags if toolchain is CC else [f for f in flags if f not in SANITIZE], files=files)
+    return f"binaries/{plan.platform.folder_for(standard)}/{binary}", built.read_bytes()
 
 
 def build_all_native(out_dir: str | Path = DEFAULT_NATIVE_OUT, progress: BuildProgress | None = None, *,
@@ -407,17 +484,30 @@ def build_all_native(out_dir: str | Path = DEFAULT_NATIVE_OUT, progress: BuildPr
     in ``scripts`` whose model has no kernel is a :class:`~wcfmi.native.layout.NativeBuildError`. ``portable``
     as for :func:`build_native_fmu`.
     """
+    return [fmu.path for fmu in build_all_variants(out_dir, progress, scripts=scripts, flags=flags, portable=portable,
+                                                   variants=("fmi2",))]
+
+
+def build_all_variants(out_dir: str | Path = DEFAULT_NATIVE_OUT, progress: BuildProgress | None = None, *,
+                       scripts: Sequence[str | Path] | None = None, flags: Sequence[str] = FMU_CFLAGS,
+                       portable: bool = True, variants: Sequence[str] = tuple(VARIANTS)) -> list[NativeFmu]:
+    """:func:`build_all_native` in each of ``variants`` (``fmi2-me`` only for the continuous models): what it built.
+
+    ``progress`` is called before and after each FMU.
+    """
     chosen = [Path(s) for s in scripts] if scripts is not None else native_scripts()
     if not chosen:
         raise NativeBuildError(f"no model of {FMU_SCRIPTS} has a native kernel in {C_SOURCES}")
+    todo = [(script, variant) for script in chosen for variant in variants
+            if not VARIANTS[variant].model_exchange or kernel_counts(layout_of_fmu(fmu_class(script)))[0]]
     built = []
-    for index, script in enumerate(chosen, 1):
+    for index, (script, variant) in enumerate(todo, 1):
         if progress is not None:
-            progress(BuildStep(index, len(chosen), script))
+            progress(BuildStep(index, len(todo), script))
         start = time.perf_counter()
-        built.append(build_native_fmu(script, out_dir, flags=flags, portable=portable))
+        built.append(build_variant(script, out_dir, flags=flags, portable=portable, variant=variant))
         if progress is not None:
-            progress(BuildStep(index, len(chosen), script, built[-1], time.perf_counter() - start))
+            progress(BuildStep(index, len(todo), script, built[-1].path, time.perf_counter() - start))
     return built
 
 

@@ -1,4 +1,5 @@
-/* The contract between a native model kernel and the FMI 2.0 wrapper shared by every native wcfmi FMU.
+/* The contract between a native model kernel and the FMI wrapper shared by every native wcfmi FMU (FMI 2.0, and
+ * FMI 3.0 over it; co-simulation, and Model Exchange for a continuous kernel).
  *
  * A kernel is the C99 twin of one Python model (wcfmi.models.*): the same equations, the same integrator, the
  * same operations in the same order, so that it equals the Python model, which stays the reference and the test
@@ -51,6 +52,18 @@ typedef struct wc_kernel {
      * fmi2Instantiate's fmuResourceLocation, a file URI, or NULL); WC_ERROR with a message naming the file. NULL in
      * a kernel that reads none. */
     int (*load)(const double *params, void *derived, const char *resources, char *msg, size_t len);
+    /* Model Exchange (models.md: the ODE that advance integrates), in a kernel whose model is continuous; 0 and
+     * NULL in the others. The continuous states are the first n_continuous fields of the state struct. */
+    size_t n_continuous;
+    size_t n_indicators; /* event indicators: each changes sign where the model or an output is discontinuous */
+    /* The time derivative dx of the continuous states for the inputs (held), and, in place, the state's other
+     * fields as the inputs and continuous states give them (the caster's rolling speeds); WC_ERROR with a message
+     * where these parameters have no continuous form. */
+    int (*derivatives)(const double *params, const void *derived, double *state, const double *inputs, double *dx,
+                       char *msg, size_t len);
+    /* The event indicators z of a state and inputs. */
+    void (*indicators)(const double *params, const void *derived, const double *state, const double *inputs,
+                       double *z);
 } wc_kernel;
 
 #endif
