@@ -7,7 +7,6 @@ master's FMI 2.0 component: the master runs FMI 2.0 only) equals the FMI 2.0 nat
 
 from __future__ import annotations
 
-import shutil
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -28,7 +27,7 @@ from wcfmi.checkout import native_twins  # noqa: E402
 from wcfmi.cli import main  # noqa: E402
 from wcfmi.master.component import Described  # noqa: E402
 from wcfmi.master.parameters import parameter_values, typed_parameters  # noqa: E402
-from wcfmi.native.build import MINGW, NativeFmu, build_all_variants, native_scripts  # noqa: E402
+from wcfmi.native.build import NativeFmu, build_all_variants, native_scripts, plan_platforms  # noqa: E402
 from wcfmi.native.layout import fmu_class  # noqa: E402
 from wcfmi.simulation import simulate  # noqa: E402
 from wcfmi.ssp import load  # noqa: E402
@@ -183,7 +182,8 @@ def test_wcfmi_build_native_says_what_it_built(tmp_path: Path, capsys: pytest.Ca
     out = tmp_path / "native"
     assert main(["build", "--native", "fmus/caster_estimator.py", "--out", str(out)]) == 0
     lines = capsys.readouterr().out.splitlines()
-    win2, win3 = (" win64", " x86_64-windows") if shutil.which(MINGW) else ("", "")
-    assert lines == [f"CasterEstimator: FMI 2.0 CS linux64{win2} -> {out / 'CasterEstimator.fmu'}",
-                     f"CasterEstimator: FMI 2.0 CS+ME linux64{win2} -> {out / 'me' / 'CasterEstimator.fmu'}",
-                     f"CasterEstimator: FMI 3.0 CS+ME x86_64-linux{win3} -> {out / 'fmi3' / 'CasterEstimator.fmu'}"]
+    platforms = [plan.platform for plan in plan_platforms() if plan.toolchain is not None]  # every one built here
+    two, three = (" ".join(p.folder_for(standard) for p in platforms) for standard in ("2.0", "3.0"))
+    assert lines == [f"CasterEstimator: FMI 2.0 CS {two} -> {out / 'CasterEstimator.fmu'}",
+                     f"CasterEstimator: FMI 2.0 CS+ME {two} -> {out / 'me' / 'CasterEstimator.fmu'}",
+                     f"CasterEstimator: FMI 3.0 CS+ME {three} -> {out / 'fmi3' / 'CasterEstimator.fmu'}"]
