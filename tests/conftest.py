@@ -15,10 +15,12 @@ from __future__ import annotations
 
 import importlib
 import ipaddress
+import itertools
 import os
 import shutil
 import socket
 import uuid
+from collections import Counter
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -276,3 +278,25 @@ def sim(bus: BusConfig) -> Iterator[SimulatedDrive]:
 
     with SimulatedDrive(bus.open()) as drive:
         yield drive
+
+
+def assert_every_frame_both_ways(log: Path, samples: Any, node_ids: tuple[int, ...] = (1, 2)) -> None:
+    """The BLF log holds each SYNC once (ours, Tx), before it each axis' command and hand RPDOs (ours, Tx), and
+    after it each axis' two TPDOs (the drive's, Rx), every cycle: every frame of the run, both ways, no echo."""
+    import can
+
+    frames = [f for f in can.BLFReader(str(log)) if not f.is_error_frame]
+    ours = {0x200 + n for n in node_ids} | {0x300 + n for n in node_ids}
+    theirs = {0x180 + n for n in node_ids} | {0x280 + n for n in node_ids}
+    cuts = [k for k, f in enumerate(frames) if f.arbitration_id == 0x080]
+    assert len(cuts) == len(samples) > 100  # every SYNC we sent, once
+    assert not any(frames[k].is_rx for k in cuts)
+    missed = samples["missed"].astype(bool)
+    for k, (start, end) in enumerate(itertools.pairwise(cuts)):
+        between = frames[start + 1:end]
+        sent = Counter(f.arbitration_id for f in between if not f.is_rx)
+        got = Counter(f.arbitration_id for f in between if f.is_rx and f.arbitration_id in theirs)
+        assert {i: sent[i] for i in ours} == dict.fromkeys(ours, 1), k  # SYNC k + 1's commands
+        if not missed[k] and (k == 0 or not missed[k - 1]):  # else late TPDOs may fall in the next interval
+            assert got == dict.fromkeys(theirs, 1), k
+    assert {f.channel for f in frames} == {0}  # BLF channel 1 (python-can reads it back 0-based)

@@ -3,14 +3,16 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import time
+from pathlib import Path
 from time import sleep
 
 import numpy as np
 import pytest
 
-from conftest import needs
+from conftest import assert_every_frame_both_ways, needs
 
 needs("can", "canopen")
 
@@ -294,6 +296,46 @@ def test_blf_log_replays_to_the_same_feedback(bus: BusConfig, sim: SimulatedDriv
         row = by_sync[int(sample["sync"])]
         for name in ("omega_L", "omega_R", "theta_L", "theta_R", "tau_m_L", "tau_m_R", "statusword_L"):
             assert row[name] == sample[name], name
+
+
+def test_the_log_holds_every_frame_both_ways_without_the_echo(bus: BusConfig, sim: SimulatedDrive,
+                                                               tmp_path: Path) -> None:
+    log = tmp_path / "run.blf"
+    with client(bus, log_path=log) as drive:
+        assert not drive._network.bus.receive_own_messages  # the bus does not give our frames back
+        for k in range(200):
+            drive.step((2.0 * math.sin(k * H * 6), 1.0, 0.5, 0.0, 1.0, 0.0), H)
+    assert_every_frame_both_ways(log, drive.samples())
+    assert len(read_log(log)) >= 200
+
+
+def test_a_tpdo_stamped_before_the_sync_is_not_its_answer(bus: BusConfig, sim: SimulatedDrive,
+                                                          tmp_path: Path) -> None:
+    """A late TPDO of an earlier SYNC, handled after this one went out, is not taken, by the client nor the log."""
+    with client(bus) as drive:
+        drive.step(MOVE, H)
+        drive._link.event.wait(1.0)
+        since = drive._link.since
+        with drive._link.lock:
+            drive._link.waiting.update(drive._cob_ids)
+        drive._on_tpdo(0x181, bytearray(8), since - 1e-4)
+        assert 0x181 in drive._link.waiting
+        drive._on_tpdo(0x181, bytearray(8), since)
+        assert 0x181 not in drive._link.waiting
+    from wcfmi.drive.canlog import BusLog
+    from wcfmi.drive.feedback import sidecar
+
+    log = tmp_path / "late.blf"
+    sidecar(log).write_text(json.dumps({**drive._decoder.to_json()}))  # type: ignore[union-attr]
+    writer, t = BusLog(log), time.time()
+    writer.sent(0x080, b"", t)
+    for stamp, cob_ids in ((t - 1e-4, (0x181, 0x281)), (t + 1e-4, (0x182, 0x282, 0x181, 0x281))):
+        for cob_id in cob_ids:
+            writer.on_message_received(can.Message(timestamp=stamp, arbitration_id=cob_id, data=bytes(8 if
+                                                   cob_id < 0x200 else 4), is_extended_id=False))
+    writer.stop()
+    rows = read_log(log)
+    assert len(rows) == 1 and rows["sync"][0] == 0  # complete only with the TPDOs stamped after the SYNC
 
 
 def test_close_is_idempotent_and_del_warns(bus: BusConfig, sim: SimulatedDrive,

@@ -141,9 +141,9 @@ def test_the_bus_log_takes_any_channel_name(tmp_path: Path) -> None:
     """python-can's BLF writer reads a channel name's trailing digits as a channel number and fails past 65535."""
     import can
 
-    from wcfmi.drive.client import _BusLog
+    from wcfmi.drive.canlog import BusLog
 
-    log = _BusLog(str(tmp_path / "run.blf"))
+    log = BusLog(tmp_path / "run.blf")
     log.on_message_received(can.Message(arbitration_id=0x181, data=b"\x01\x02", channel="drive-123456789"))
     log.stop()
     frames = list(can.BLFReader(str(tmp_path / "run.blf")))

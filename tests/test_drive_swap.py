@@ -20,11 +20,12 @@ import sys
 import time
 import uuid
 from collections.abc import Iterator
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from conftest import free_channel, needs
+from conftest import assert_every_frame_both_ways, free_channel, needs
 
 needs("lxml", "can", "canopen")
 
@@ -57,11 +58,13 @@ def assert_same_speeds(reference: Result, result: Result) -> None:
         assert np.sqrt(np.mean(diff**2)) <= MAX_RMS, name
 
 
-def run_over_can(config: BusConfig, safety: SafetyConfig = SLACK) -> Result:
+def run_over_can(config: BusConfig, safety: SafetyConfig = SLACK, log: Path | None = None) -> Result:
     setup = ergometer.ErgometerSetup()
-    with DriveClient(config, params=setup.plant, step=H, safety=safety, physics_input=True) as drive:
+    with DriveClient(config, params=setup.plant, step=H, safety=safety, physics_input=True, log_path=log) as drive:
         result = ergometer.run(DriveErgometerSetup(drive=drive), stop_time=STOP, step=H).result
         assert drive.misses == 0
+    if log is not None:
+        assert_every_frame_both_ways(log, drive.samples())
     return result
 
 
@@ -94,10 +97,12 @@ def drive_process() -> Iterator[BusConfig]:
         assert proc.wait(timeout=20) == 0  # SIGTERM: a clean shutdown
 
 
-def test_swap_in_another_process(reference: Result, in_process: Result, drive_process: BusConfig) -> None:
+def test_swap_in_another_process(reference: Result, in_process: Result, drive_process: BusConfig,
+                                 tmp_path: Path) -> None:
     """The CiA 402 exchange (boot-up, SDO configuration, enable, PDOs at every SYNC) between two processes over
-    the loopback bus; unpaced, the same results as the drive in this process, to the bit."""
-    there = run_over_can(drive_process)
+    the loopback bus; unpaced, the same results as the drive in this process, to the bit, with the run's BLF log
+    holding every frame both ways (the bus gives none of ours back)."""
+    there = run_over_can(drive_process, log=tmp_path / "run.blf")
     assert_same_speeds(reference, there)
     assert in_process.names == there.names
     for name in ("time", *there.names):

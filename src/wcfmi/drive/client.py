@@ -25,12 +25,12 @@ client never re-enables by itself. :meth:`DriveClient.close` (also on ``with`` e
 to zero when it can, quick-stops, disables and leaves the nodes PRE-OPERATIONAL, then closes the BLF log.
 
 A missed deadline holds the last feedback for that step, and ``max_misses`` misses in a row stop the drive.
-The BLF log records every frame on the bus, the client's own included (``receive_own_messages``;
-udp_multicast always loops them back). Where the bus gives our own frames back, a cycle takes only the TPDOs
-received after its own SYNC came back, the rule :func:`~wcfmi.drive.feedback.read_log` replays by: late TPDOs
-of a missed cycle still queued when the next SYNC goes out are not taken for its answer, and the log and the
-client give the same numbers. Without the echo, late TPDOs are taken by the next cycle (one sample one cycle
-old).
+The BLF log (:class:`~wcfmi.drive.canlog.BusLog`) records every frame of the run: ours as we send them, the
+drive's as received, written off the cycle's thread; the bus need not give our frames back. A cycle takes
+only the TPDOs stamped at or after its SYNC's send time (the rule :func:`~wcfmi.drive.feedback.read_log`
+replays by, so the log and the client give the same numbers): a missed cycle's late TPDOs that reached us
+before the next SYNC went out are not taken for its answer, though the receive thread handles them after. A
+drive's late answer sent after that SYNC is taken by it (one sample one cycle old), as on a CAN bus.
 
 The hand moments ``M_L``/``M_R`` are physical: a real drive never receives them. With
 ``physics_input=True`` (the simulated drive only) they go out in a second RPDO to the drive's test-only
@@ -45,7 +45,6 @@ Examples
 
 from __future__ import annotations
 
-import copy
 import json
 import logging
 import math
@@ -66,6 +65,7 @@ import canopen
 import numpy as np
 from numpy.typing import NDArray
 
+from wcfmi.drive.canlog import WALL_CLOCK_INTERFACES, BusLog, Restamp, own_cob_ids
 from wcfmi.drive.cia402 import (
     HEARTBEAT_BASE,
     MODE_BITS,
@@ -119,8 +119,7 @@ class _Link:
 
     event: threading.Event = field(default_factory=threading.Event)
     lock: threading.Lock = field(default_factory=threading.Lock)
-    echo: bool = False  # the bus gives our own frames back (the BLF log's receive_own_messages, udp_multicast)
-    synced: bool = True  # this cycle's own SYNC is back: the TPDOs that follow it are its answer
+    since: float = math.inf  # when this cycle's SYNC went out (wall clock): the TPDOs stamped after it answer it
     waiting: set[int] = field(default_factory=set)
     rx: dict[int, bytes] = field(default_factory=dict)
     heartbeat: dict[int, tuple[float, int]] = field(default_factory=dict)
@@ -140,17 +139,17 @@ class _Health(can.Listener):
             self.link.error_frames += 1
 
 
-class _BusLog(can.BLFWriter):
-    """The BLF log of the one bus of a run: every frame on BLF channel 1.
+class _Network(canopen.Network):
+    """canopen's network, whose own frames (SDO requests, NMT) go into the run's log as they are sent."""
 
-    python-can's writer reads trailing digits of a channel *name* as the BLF channel number and fails past
-    65535, which killed the receive thread for names such as ``drive-…12345678``.
-    """
+    log: BusLog | None = None
 
-    def on_message_received(self, msg: can.Message) -> None:
-        frame = copy.copy(msg)
-        frame.channel = None
-        super().on_message_received(frame)
+    def send_message(self, can_id: int, data: bytes, remote: bool = False) -> None:
+        log = self.log
+        if log is not None:
+            with self.send_lock:
+                log.sent(can_id, bytes(data), time.time(), remote=remote)
+        super().send_message(can_id, data, remote)
 
 
 class DriveClient:
@@ -205,6 +204,7 @@ class DriveClient:
                                       is_extended_id=False)
         self._pending: tuple[int, float] | None = None  # (SYNC number, when sent) of the exchange out
         self._cob_ids: frozenset[int] = frozenset()
+        self._log: BusLog | None = None
         self.waits = 0
         """Steps whose feedback was not in yet when collected (every step of a lockstep run; a paced run's are late)."""
         self._misses_at_close: int | None = None
@@ -247,7 +247,6 @@ class DriveClient:
             self._cob_ids = self._decoder.cob_ids
             for cob_id in self._decoder.cob_ids:
                 self._network.subscribe(cob_id, self._on_tpdo)
-            self._network.subscribe(SYNC_COB_ID, self._on_sync_echo)
             self._write_sidecar()
             self._check_bus_load()
             self._operational()
@@ -264,13 +263,18 @@ class DriveClient:
         return self
 
     def _connect(self) -> None:
-        bus = self.config.open(receive_own_messages=self.log_path is not None)
-        network = canopen.Network(bus)
+        bus = self.config.open()
+        network = _Network(bus)
         listeners: list[Any] = network.listeners
+        if self.config.interface not in WALL_CLOCK_INTERFACES:
+            listeners.insert(0, Restamp())  # the TPDOs are matched to the SYNC's send time: one clock
         listeners.append(_Health(self._link))
         if self.log_path is not None:
             self.log_path.parent.mkdir(parents=True, exist_ok=True)
-            listeners.append(_BusLog(str(self.log_path)))  # closed when the Notifier stops
+            echoed = (own_cob_ids(self.config.node_ids, self.config.master_id)
+                      if self.config.interface == "udp_multicast" else frozenset())
+            self._log = network.log = BusLog(self.log_path, echoed=echoed)
+            listeners.append(self._log)  # stopped with the Notifier, or in _release
         network.connect()
         self._network = network
         for node_id in self.config.node_ids:
@@ -463,26 +467,32 @@ class DriveClient:
         self._transmit(can.Message(arbitration_id=cob_id, data=payload, is_extended_id=False))
 
     def _transmit(self, message: can.Message) -> None:
-        network = self._network
+        """Send one frame, logged first (stamped with the wall clock, the bus' receive timestamps' clock)."""
+        network, log = self._network, self._log
         with network.send_lock:
+            if log is not None:
+                log.sent(message.arbitration_id, message.data, time.time())
             network.bus.send(message)
+
+    def _send_sync(self) -> None:
+        """Send the SYNC; from then on the TPDOs stamped at or after its send time answer it."""
+        network, log = self._network, self._log
+        with network.send_lock:
+            self._link.since = stamp = time.time()
+            if log is not None:
+                log.sent(SYNC_COB_ID, b"", stamp)
+            network.bus.send(self._sync)
 
     def _on_tpdo(self, can_id: int, data: bytearray, timestamp: float) -> None:
         link = self._link
         with link.lock:  # the loop arms the next cycle under it: a TPDO is this cycle's or ignored, never half
             waiting = link.waiting
-            if link.synced and waiting and can_id in self._cob_ids:  # till complete, the newest of each (read_log)
+            if waiting and timestamp >= link.since and can_id in self._cob_ids:  # the newest of each (read_log)
                 link.rx[can_id] = bytes(data)
                 waiting.discard(can_id)
                 if not waiting:
                     link.arrived = time.perf_counter()
                     link.event.set()
-
-    def _on_sync_echo(self, can_id: int, data: bytearray, timestamp: float) -> None:
-        """Our own SYNC, back from the bus: TPDOs received before it answer an earlier SYNC (as in read_log)."""
-        link = self._link
-        with link.lock:
-            link.echo = link.synced = True
 
     def _send_cycle(self, controlword: int, velocity: tuple[float, float], feed_forward: tuple[float, float],
                     hands: tuple[float, float]) -> None:
@@ -503,7 +513,7 @@ class DriveClient:
             link.rx.clear()
             link.waiting.clear()
             link.waiting.update(self._cob_ids)  # armed before anything is sent
-            link.synced = not link.echo
+            link.since = math.inf
         started = time.perf_counter()
         for side, (command, codec, hand, hand_codec) in enumerate(self._frames):
             codec.pack_into(command.data, 0, controlword, s.wheel_to_velocity(velocity[side]),
@@ -512,7 +522,7 @@ class DriveClient:
             if hand is not None and hand_codec is not None:
                 hand_codec.pack_into(hand.data, 0, hands[side])
                 self._transmit(hand)
-        self._transmit(self._sync)
+        self._send_sync()
         self._pending = (self._syncs, started)
         self._syncs += 1
 
@@ -766,6 +776,8 @@ class DriveClient:
             if network.notifier is not None:
                 network.notifier.stop(1.0)  # stops its listeners too: the BLF log is closed here
         finally:
+            if self._log is not None:
+                self._log.stop()  # idempotent: a log whose Notifier never started
             if network.bus is not None:
                 network.bus.shutdown()
 

@@ -49,13 +49,11 @@ class BusConfig:
     master_id: int = 0x7F
     options: Mapping[str, Any] = field(default_factory=dict)
 
-    def open(self, *, receive_own_messages: bool = False) -> can.BusABC:
-        """Open the bus; ``receive_own_messages`` where the interface supports it (udp_multicast always does)."""
+    def open(self) -> can.BusABC:
+        """Open the bus (the client logs its own frames as it sends them: no ``receive_own_messages``)."""
         kwargs: dict[str, Any] = dict(self.options)
         if self.bitrate is not None:
             kwargs["bitrate"] = self.bitrate
-        if receive_own_messages and self.interface != "udp_multicast":
-            kwargs["receive_own_messages"] = True
         try:
             if self.interface == "virtual":  # python-can's own, its frames copied without deepcopy's machinery
                 return QuickVirtualBus(channel=self.channel, **kwargs)

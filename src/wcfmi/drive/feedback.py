@@ -118,7 +118,9 @@ def sidecar(log_path: Path) -> Path:
 def read_log(path: str | Path) -> NDArray[np.void]:
     """Replay a BLF log of a drive run: one :data:`FEEDBACK_DTYPE` row per SYNC whose TPDOs all follow it.
 
-    A cycle whose TPDOs are incomplete before the next SYNC (a deadline miss) gives no row, as in the client.
+    A SYNC's answer is the TPDOs after it in the log and stamped at or after it, the newest of each COB-ID till
+    all are in, as the client takes them (a late TPDO of an earlier SYNC, handled after this one went out, is
+    not). A cycle whose TPDOs are incomplete before the next SYNC (a deadline miss) gives no row.
     """
     path = Path(path)
     try:
@@ -128,14 +130,14 @@ def read_log(path: str | Path) -> NDArray[np.void]:
         raise RecordingError(f"{sidecar(path)}: cannot read the drive log's layout and scaling: {err}") from err
     wanted = decoder.cob_ids
     rows: list[tuple[float, ...]] = []
-    sync, rx = -1, dict[int, bytes]()
+    sync, since, rx = -1, 0.0, dict[int, bytes]()
     with can.BLFReader(str(path)) as reader:
         for msg in reader:
             if msg.is_error_frame or msg.is_remote_frame:
                 continue
             if msg.arbitration_id == SYNC_COB_ID:
-                sync, rx = sync + 1, {}
-            elif msg.arbitration_id in wanted and sync >= 0:
+                sync, since, rx = sync + 1, msg.timestamp, {}
+            elif msg.arbitration_id in wanted and sync >= 0 and msg.timestamp >= since:
                 rx[msg.arbitration_id] = bytes(msg.data)
                 if len(rx) == len(wanted):
                     rows.append((sync, *decoder.decode(rx)))

@@ -61,8 +61,8 @@ RUNTIME_FILES = ("__init__.py", "errors.py", "units.py", "results.py", "fmi/__in
                  "fmi/slave.py")
 """Files of wcfmi copied into every FMU besides ``models/`` (the builder itself, the CLI, the master stay out)."""
 
-OPTIONAL_FILES = ("drive/__init__.py", "drive/cia402.py", "drive/client.py", "drive/config.py", "drive/feedback.py",
-                  "drive/sim.py", "drive/slave.py", "pacing.py", "recordings/__init__.py",
+OPTIONAL_FILES = ("drive/__init__.py", "drive/canlog.py", "drive/cia402.py", "drive/client.py", "drive/config.py",
+                  "drive/feedback.py", "drive/sim.py", "drive/slave.py", "pacing.py", "recordings/__init__.py",
                   "recordings/playback.py", "recordings/smartwheel.py")
 """Files of wcfmi copied only into the FMUs that import them (not ``drive/plant.py`` nor ``drive/component.py``:
 they adapt the drive to the Python-wired ergometer and to the master, not to an FMU)."""
