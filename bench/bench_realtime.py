@@ -6,7 +6,8 @@ Rows, each run ``--runs`` times for ``--duration`` s (a fresh process each; the 
    ``cyclictest -m -p 80 -i 1000`` does; then with the pacer's hybrid wait), each for half the duration;
 2. native FMUs alone (``wcfmi run --native --real-time``);
 3. native FMUs with the simulated drive in its own process (``wcfmi drive-sim``) over the ``loopback`` CAN bus
-   (UDP on 127.0.0.1; a free channel for each run, or ``--drive-interface``/``--drive-channel``);
+   (UDP on 127.0.0.1; a free channel for each run, or ``--drive-interface``/``--drive-channel``), with the run's
+   BLF log of every frame (the default), then without it (``--no-can-log``): what the log costs, side by side;
 4. native FMUs with the simulated drive in this process (``--plant can --simulated-drive``: it shares the GIL);
 5. Python FMUs (``wcfmi run --real-time``).
 
@@ -135,6 +136,7 @@ def rows(args: argparse.Namespace, out: Path) -> Iterator[tuple[str, list[str], 
     drive = [*WCFMI, "run", *ssp, "--variant", "RealDrive", "--native", "--can-interface", args.drive_interface,
              "--can-channel", CHANNEL, *paced, "--output", str(out / "d.csv")]
     yield "native FMUs + drive in its own process", drive, 0, None
+    yield "native FMUs + drive in its own process, no CAN log", [*drive, "--no-can-log"], 0, None
     yield ("native FMUs + drive in this process", [*WCFMI, "run", *ssp, "--native", "--plant", "can",
                                                    "--simulated-drive", *paced, "--output", str(out / "s.csv")], 0,
            None)

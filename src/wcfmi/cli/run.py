@@ -144,6 +144,8 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
                        "vector, loopback for wcfmi drive-sim on this machine, ...)")
     drive.add_argument("--can-channel", metavar="C", help="python-can channel (can0, PCAN_USBBUS1, ...)")
     drive.add_argument("--bitrate", type=int, metavar="B", help="bit rate [bit/s] where the interface takes one")
+    drive.add_argument("--no-can-log", action="store_true", help="write no BLF log of the run's CAN frames "
+                       "(default: every frame, beside --output: run.csv -> run.blf)")
     drive.add_argument("--simulated-drive", action="store_true", help="start the simulated CiA 402 drive on an "
                        "in-process virtual bus instead of a real one (no hardware); with --can-*, the simulated "
                        "drive runs there already (wcfmi drive-sim; the hand moments go to it too)")
@@ -245,8 +247,8 @@ def _run_on_drive(args: argparse.Namespace, path: Path, planned: Plan, twins: Ma
         raise WcfmiError(f"{system.variant}: the CAN drive takes the place of one component (the one annotated "
                          f"so, else 'plant'), not {plants}")
     name = plants[0]
-    log = log_path_for(args.output)
-    replaces = log.exists()
+    log = None if args.no_can_log else log_path_for(args.output)
+    replaces = log is not None and log.exists()
     with ExitStack() as stack:
         client = drive_client(args, plant_params(planned.parameters, name), planned.step, log, stack)
         try:
@@ -254,11 +256,11 @@ def _run_on_drive(args: argparse.Namespace, path: Path, planned: Plan, twins: Ma
         finally:  # a failed run too: what the drive did, and where its log is
             for line in drive_summary_lines(client):
                 print(line)
-            if log.is_file():
+            if log is not None and log.is_file():
                 print(f"CAN log: {log}{' (replaced)' if replaces else ''}")
 
 
-def drive_client(args: argparse.Namespace, params: MotorParams, step: float, log: Path,
+def drive_client(args: argparse.Namespace, params: MotorParams, step: float, log: Path | None,
                  stack: ExitStack) -> DriveClient:
     """The drive the run steps in the plant's place: its bus from the flags (a simulated rig kept in ``stack``)."""
     from wcfmi.drive.client import BusConfig, DriveClient, SafetyConfig
