@@ -195,3 +195,27 @@ def test_a_mat_file_of_a_run_killed_outright_holds_every_block_written(tmp_path:
     assert list(DyMat.DyMatFile(str(killed)).abscissa(2)[0]) == list(t)
     writer.close()
     assert len(Result.from_mat(path)) == 11
+
+
+def test_the_csv_writer_formats_a_little_at_a_time(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Issue 18: the writer thread formats a block in calls of at most GIL_VALUES values (each holds the GIL:
+    one whole block's call stalled a paced 1 kHz cycle 3-6 ms), and the file is the same as in one call."""
+    import wcfmi.results as results
+
+    rng = np.random.default_rng(3)
+    names = ["time", *(f"c.x{j}" for j in range(57))]
+    rows = rng.normal(size=(256, 58))
+    whole = results.format_rows(rows, np.zeros(58, dtype=np.bool_))
+    calls: list[int] = []
+    format_rows = results.format_rows
+
+    def counting(block: np.ndarray, integral: np.ndarray | None = None) -> bytes:
+        calls.append(block.size)
+        return format_rows(block, integral)
+
+    monkeypatch.setattr(results, "format_rows", counting)
+    with results.CsvWriter(tmp_path / "r.csv", names, ["s"] * 58, block=256) as writer:
+        for row in rows:
+            writer.append(row)
+    assert calls and max(calls) <= results.GIL_VALUES and sum(calls) == rows.size
+    assert (tmp_path / "r.csv").read_bytes() == (",".join(names) + "\n").encode() + whole

@@ -521,6 +521,13 @@ class _Strings:
         self._file.close()
 
 
+GIL_VALUES = 1024
+"""Values a CSV writer formats in one call. orjson and numpy's whole-array steps hold the GIL through a call, and
+the paced cycle waits for it: formatting a block of 256 rows of 58 columns took 1-2 ms on a loaded machine, and
+most of a paced native run's 3-6 ms stalls fell on such a block (docs/performance.md, bench_realtime); 1024
+values (17 rows) take about 0.1 ms there, within the GIL switch interval of a paced run."""
+
+
 class CsvWriter(_BlockWriter):
     """A CSV file written as the run goes, as fmpy writes and reads them, and its units in a second file.
 
@@ -562,8 +569,11 @@ class CsvWriter(_BlockWriter):
         super().__init__(len(names), block, self.path.name)
 
     def _write(self, block: NDArray[np.float64]) -> None:
+        """Format and write a block, :data:`GIL_VALUES` values at a time (orjson holds the GIL through a call)."""
         numbers = block if self._numbers is None else block[:, self._numbers]
-        self._file.write(format_rows(numbers, self._integral))
+        step = max(1, GIL_VALUES // max(1, numbers.shape[1]))
+        for start in range(0, len(numbers), step):
+            self._file.write(format_rows(numbers[start:start + step], self._integral))
         self._file.flush()
         if self._strings is not None:
             self._strings.write(block)
