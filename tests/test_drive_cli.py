@@ -88,3 +88,5 @@ def test_two_runs_keep_their_own_logs(ssp_dir: Path, tmp_path: Path, capsys: pyt
     assert f"CAN log: {tmp_path / 'first.blf'} (replaced)\n" in capsys.readouterr().out
     assert len(read_log(tmp_path / "first.blf")) > 0 and (tmp_path / "first.blf").read_bytes() != first
     assert sorted(p.name for p in tmp_path.glob("*.blf")) == ["first.blf", "second.blf"]
+    assert run_on_drive(ssp_dir, "--simulated-drive", "--no-can-log", "--output", str(tmp_path / "third.csv")) == 0
+    assert "CAN log" not in capsys.readouterr().out and not (tmp_path / "third.blf").exists()
