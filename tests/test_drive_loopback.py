@@ -7,6 +7,7 @@ default bus is this one), and the same physics to the bit as the drive in this p
 
 from __future__ import annotations
 
+import sys
 import threading
 import time
 
@@ -63,6 +64,20 @@ def test_every_frame_reaches_every_other_node_in_order() -> None:
         assert received(a) == []  # not the sender
         c.send(frame(0x123, b"c"))
         assert received(a) == received(b) == received(c) == [(0x123, b"c")]  # c asked for its own
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="kernel receive timestamps: Linux only")
+def test_a_frame_keeps_its_arrival_time() -> None:
+    """A frame read 50 ms after it came is stamped when it came (the kernel's timestamp, as a CAN controller's):
+    the drive client tells a late TPDO that waited in the socket from the answer to the SYNC it just sent."""
+    channel = free_channel()
+    with open_loopback(channel) as a, open_loopback(channel) as b:
+        settle(a, b)
+        before = time.time()
+        a.send(frame(0x181, b"\x01"))
+        time.sleep(0.05)
+        msg = b.recv(1.0)
+        assert msg is not None and before <= msg.timestamp < before + 0.025 < time.time() - 0.025
 
 
 def test_nodes_come_and_go() -> None:

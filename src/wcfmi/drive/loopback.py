@@ -37,6 +37,7 @@ import errno
 import select
 import socket
 import struct
+import sys
 import time
 from collections import deque
 from typing import Any
@@ -56,6 +57,8 @@ _HEADER = struct.Struct("<IBB")  # arbitration id, flags, dlc
 _EXTENDED, _REMOTE, _ERROR, _FD, _BRS, _ESI = 1, 2, 4, 8, 16, 32
 _BODY = len(MARK) + 3  # mark, first port, kind: where a frame's body starts
 _RCVBUF = 1 << 20
+_SO_TIMESTAMPNS = 35  # Linux: each datagram's arrival time (CLOCK_REALTIME) in a control message
+_TIMESPEC = struct.Struct("@qq")
 
 
 def pack(msg: can.Message) -> bytes:
@@ -113,6 +116,13 @@ class LoopbackBus(can.BusABC):
     def _bind(self) -> socket.socket:
         sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, _RCVBUF)
+        self._stamped = False
+        if sys.platform.startswith("linux"):
+            try:
+                sock.setsockopt(socket.SOL_SOCKET, _SO_TIMESTAMPNS, 1)
+                self._stamped = True
+            except OSError:  # no kernel timestamps: stamped when read
+                pass
         for port in self._ports:
             try:
                 sock.bind((HOST, port))
@@ -172,7 +182,7 @@ class LoopbackBus(can.BusABC):
             try:
                 if not select.select([self._socket], [], [], left)[0]:
                     return None, False
-                datagram, address = self._socket.recvfrom(128)
+                datagram, stamp, address = self._receive()
             except ConnectionRefusedError:  # an ICMP echo of a send to a peer just gone
                 continue
             except (OSError, ValueError) as err:  # ValueError: select on a socket closed meanwhile
@@ -180,9 +190,26 @@ class LoopbackBus(can.BusABC):
                     return None, False
                 raise can.CanOperationError(f"loopback receive: {err}") from err
             if self._control(datagram, address):
-                return unpack(datagram, time.time(), _BODY), False
+                return unpack(datagram, stamp, _BODY), False
             if deadline is not None and time.monotonic() >= deadline:
                 return None, False
+
+    def _receive(self) -> tuple[bytes, float, Any]:
+        """One datagram, when it reached this node, and its sender.
+
+        The arrival time is the kernel's timestamp (as a CAN controller's; else now): a frame that waited in the
+        socket while the receive thread was busy keeps it, and the drive client tells a late TPDO of an earlier
+        SYNC from the answer to the SYNC just sent by it (docs/models.md, "The CAN exchange and the plant's delay").
+        """
+        if not self._stamped:
+            datagram, address = self._socket.recvfrom(128)
+            return datagram, time.time(), address
+        datagram, ancillary, _, address = self._socket.recvmsg(128, socket.CMSG_SPACE(_TIMESPEC.size))
+        for level, kind, data in ancillary:
+            if level == socket.SOL_SOCKET and kind == _SO_TIMESTAMPNS and len(data) >= _TIMESPEC.size:
+                seconds, nanoseconds = _TIMESPEC.unpack_from(data)
+                return datagram, seconds + nanoseconds * 1e-9, address
+        return datagram, time.time(), address
 
     def fileno(self) -> int:
         """The UDP socket's descriptor (readable when a datagram waits)."""
