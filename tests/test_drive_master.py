@@ -148,3 +148,38 @@ def test_the_bus_log_takes_any_channel_name(tmp_path: Path) -> None:
     log.stop()
     frames = list(can.BLFReader(str(tmp_path / "run.blf")))
     assert [(f.arbitration_id, bytes(f.data)) for f in frames] == [(0x181, b"\x01\x02")]
+
+
+def test_the_bus_log_writes_what_python_can_writes(tmp_path: Path) -> None:
+    """The log's batch writer gives python-can's BLFWriter's file byte for byte (classic frames both ways, remote,
+    extended, error and FD frames, over several containers), and a ring that laps loses and counts the oldest."""
+    import can
+
+    from wcfmi.drive.canlog import BusLog
+
+    t = 1.8e9 + 0.123456
+    frames = [can.Message(timestamp=t + k * 1e-4, arbitration_id=0x201 + k % 3, data=bytes([k % 256] * (k % 9)),
+                          is_extended_id=False, is_rx=bool(k % 2)) for k in range(6000)]
+    frames += [can.Message(timestamp=t + 1, arbitration_id=0x1ABCDE, data=b"\x01", is_extended_id=True),
+               can.Message(timestamp=t + 2, arbitration_id=0x181, is_remote_frame=True, dlc=8, is_extended_id=False),
+               can.Message(timestamp=t + 3, arbitration_id=0, is_error_frame=True, is_extended_id=False),
+               can.Message(timestamp=t + 4, arbitration_id=0x181, data=bytes(range(12)), is_fd=True,
+                           bitrate_switch=True, is_extended_id=False),
+               can.Message(timestamp=t + 5, arbitration_id=0x080, data=b"", is_extended_id=False, is_rx=False)]
+    ours = BusLog(tmp_path / "ours.blf", period=0.001)
+    theirs = can.BLFWriter(str(tmp_path / "theirs.blf"))
+    for frame in frames:
+        theirs.on_message_received(frame)
+        if frame.is_rx:
+            ours.on_message_received(frame)
+        else:
+            ours.sent(frame.arbitration_id, frame.data, frame.timestamp)
+    ours.stop()
+    theirs.stop()
+    assert (tmp_path / "ours.blf").read_bytes() == (tmp_path / "theirs.blf").read_bytes()
+    small = BusLog(tmp_path / "lapped.blf", capacity=16, period=60.0)
+    for k in range(40):
+        small.sent(0x201, bytes([k]), t + k * 1e-3)
+    small.stop()
+    kept = [f.data[0] for f in can.BLFReader(str(tmp_path / "lapped.blf"))]
+    assert small.dropped == 24 and kept == list(range(24, 40))
