@@ -136,7 +136,7 @@ def rows(args: argparse.Namespace, out: Path) -> Iterator[tuple[str, list[str], 
     drive = [*WCFMI, "run", *ssp, "--variant", "RealDrive", "--native", "--can-interface", args.drive_interface,
              "--can-channel", CHANNEL, *paced, "--output", str(out / "d.csv")]
     yield "native FMUs + drive in its own process", drive, 0, None
-    yield "native FMUs + drive in its own process, no CAN log", [*drive, "--no-can-log"], 0, None
+    yield "  the same without the CAN log", [*drive, "--no-can-log"], 0, None
     yield ("native FMUs + drive in this process", [*WCFMI, "run", *ssp, "--native", "--plant", "can",
                                                    "--simulated-drive", *paced, "--output", str(out / "s.csv")], 0,
            None)
@@ -161,7 +161,7 @@ def free_channel(slots: int = 8) -> str:
 def measure(args: argparse.Namespace, title: str, argv: list[str], which: int) -> list[Figures]:
     runs = []
     for _ in range(args.runs):
-        if title.startswith("native FMUs + drive in its own process"):
+        if CHANNEL in argv:  # the drive in its own process, on a channel of its own
             channel = args.drive_channel or free_channel()
             argv = [channel if a == CHANNEL else a for a in argv]
             with drive_process(args.drive_interface, channel):
