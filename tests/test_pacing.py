@@ -114,3 +114,49 @@ def test_rt_check_prints_the_machines_latency_as_a_summary_line(capsys: pytest.C
     assert "real-time hygiene: off" in out and (tmp_path / "m.lateness.csv").is_file()
     assert main(["rt-check", "--period", "0"]) == 2
     assert "--period 0 s: must be a finite time > 0 s" in capsys.readouterr().err
+
+
+def test_the_slow_hygiene_comes_before_the_components_initialize(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Issue 18: the full collection and mlockall (100-350 ms loaded) in the pacer's start left a drive enabled in
+    initialization that long without the master's heartbeat (stopped at t = 0). Now the memory part runs in
+    prepare(), before initialization; start() applies the scheduling part (for the threads started meanwhile)."""
+    import numpy as np
+
+    import wcfmi.pacing as pacing
+    from wcfmi.master import Execution
+    from wcfmi.master.component import Component
+
+    calls: list[str] = []
+
+    def fake(**options: object) -> pacing.Hygiene:
+        part = "memory" if options.get("lock_memory", True) else "scheduling"
+        calls.append(part)
+        assert options.get("freeze_gc", True) is (part == "memory")
+        return pacing.Hygiene([part])
+
+    class Probe(Component):
+        name, input_names, input_units, input_types = "probe", (), (), ()
+        output_names, output_units, output_types = ("y",), ("1",), ("Real",)
+
+        def __init__(self) -> None:
+            self.inputs, self.outputs = np.zeros(0), np.zeros(1)
+
+        def enter_initialization(self, start_time: float) -> None:
+            calls.append("initialize")
+
+        def exit_initialization(self) -> None:
+            """Nothing to do."""
+
+        def do_step(self, time: float, step: float) -> None:
+            """Nothing to do."""
+
+        def close(self) -> None:
+            """Nothing to close."""
+
+    monkeypatch.setattr(pacing, "apply_hygiene", fake)
+    pacer = RealTime(factor=1000.0, hygiene=True)
+    with Execution([Probe()], [], step=0.01) as execution:
+        execution.run(0.05, pacer=pacer)
+    pacer.finish()
+    assert calls == ["memory", "initialize", "scheduling"]
+    assert pacer.applied is not None and pacer.applied.applied[:2] == ["scheduling", "memory"]

@@ -192,7 +192,13 @@ class PacingStats:
 
 
 class Pacer(Protocol):
-    """What a paced loop calls: :meth:`start` before the first cycle, :meth:`wait` after each."""
+    """What a paced loop calls: :meth:`prepare`, :meth:`start` before the first cycle, :meth:`wait` after each.
+
+    :meth:`prepare` comes before the components initialize (a drive enabled there waits for the first step).
+    """
+
+    def prepare(self) -> None:
+        """Get ready where it takes long, before the components initialize (:meth:`RealTime.prepare`)."""
 
     def start(self, step: float) -> None:
         """The schedule starts now; cycles are ``step`` [s] of simulated time."""
@@ -204,8 +210,11 @@ class Pacer(Protocol):
 class AsFastAsPossible:
     """No waiting at all."""
 
-    def start(self, step: float) -> None:
+    def prepare(self) -> None:
         """Nothing to prepare."""
+
+    def start(self, step: float) -> None:
+        """Nothing to start."""
 
     def wait(self) -> float:
         """Return at once."""
@@ -393,6 +402,21 @@ class RealTime:
         self._k = 0
         self.lateness = Lateness()
         self.applied: Hygiene | None = None
+        """What :meth:`start` applied, both parts (kept after :meth:`finish` undid them, for the report)."""
+        self._memory: Hygiene | None = None
+        self._scheduling: Hygiene | None = None
+
+    def prepare(self) -> None:
+        """The memory part of the hygiene now, before the components initialize (idempotent till :meth:`finish`).
+
+        A full garbage collection and ``mlockall`` took 100-350 ms on a loaded machine: done in :meth:`start`,
+        between a drive's enable and the first step, they left the drives that long without the master's
+        heartbeat, and their heartbeat consumer (100 ms) stopped them at t = 0. The scheduling part (priorities,
+        CPU, switch interval) stays in :meth:`start`, for the threads the components start meanwhile (CAN
+        receive, CAN log, results writer).
+        """
+        if self._hygiene and self._memory is None:
+            self._memory = apply_hygiene(priority=0, cpu=None, switch_interval=0.0)
 
     def start(self, step: float) -> None:
         """Take the wall clock's origin; the period is ``step / factor`` [s]; the statistics start afresh."""
@@ -401,8 +425,13 @@ class RealTime:
         self.tolerance = LATE_THRESHOLD if self._tolerance is None else self._tolerance
         self.lateness = Lateness(self.tolerance, self.period)
         if self._hygiene:
-            self.finish()
-            self.applied = apply_hygiene(others=other_threads())
+            if self._scheduling is not None:
+                self._scheduling.undo()
+            self.prepare()
+            self._scheduling = apply_hygiene(lock_memory=False, freeze_gc=False, others=other_threads())
+            parts = (self._scheduling, *([self._memory] if self._memory is not None else []))
+            self.applied = Hygiene([item for part in parts for item in part.applied],
+                                   [item for part in parts for item in part.refused])
             if self._spin > 0:
                 self.applied.applied.append(f"hybrid wait (sleep, then spin {self._spin * 1e3:.3g} ms)")
             logger.info("%s", self.applied.line)
@@ -410,9 +439,11 @@ class RealTime:
         self._k = 0
 
     def finish(self) -> None:
-        """Undo the real-time hygiene of :meth:`start` (idempotent; the statistics stay)."""
-        if self.applied is not None:
-            self.applied.undo()
+        """Undo the real-time hygiene of :meth:`prepare` and :meth:`start` (idempotent; the statistics stay)."""
+        for part in (self._scheduling, self._memory):
+            if part is not None:
+                part.undo()
+        self._scheduling = self._memory = None
 
     def wait(self) -> float:
         """Sleep, then spin, to the next deadline; return how late it woke [s] (a miss beyond ``tolerance``).

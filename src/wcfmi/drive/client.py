@@ -238,6 +238,8 @@ class DriveClient:
             return self
         self._started = True
         try:
+            if self.pacer is not None:
+                self.pacer.prepare()  # before the enable: its slow part would leave the drives without heartbeat
             self._connect()
             self._boot()
             for side, node in enumerate(self._nodes):

@@ -219,6 +219,7 @@ class Execution:
             for observer in observers:
                 observer.start(self.names, self.units, steps, types=self.types)
                 opened.append(observer)
+            pacer.prepare()  # the slow part before a drive is enabled: no gap between its enable and the first step
             if not self._initialized:
                 self.initialize(manipulators)
             self._check_outputs(0, self.start_time)
