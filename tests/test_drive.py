@@ -318,8 +318,9 @@ def test_a_tpdo_stamped_before_the_sync_is_not_its_answer(bus: BusConfig, sim: S
         since = drive._link.since
         with drive._link.lock:
             drive._link.waiting.update(drive._cob_ids)
+        stale = drive.stale
         drive._on_tpdo(0x181, bytearray(8), since - 1e-4)
-        assert 0x181 in drive._link.waiting
+        assert 0x181 in drive._link.waiting and drive.stale == stale + 1
         drive._on_tpdo(0x181, bytearray(8), since)
         assert 0x181 not in drive._link.waiting
     from wcfmi.drive.canlog import BusLog

@@ -377,7 +377,8 @@ def drive_summary_lines(client: DriveClient) -> Iterator[str]:
     trip = samples["round_trip"][samples["missed"] == 0] * 1e3
     yield (f"drive: {len(samples)} CAN cycles, {client.misses} feedback deadline miss(es) ({client.run_misses} in "
            f"the run at {client.safety.feedback_timeout * 1e3:g} ms, the rest in the stop sequence), {client.waits} "
-           f"step(s) waited for their feedback, {client.clamped} command(s) clamped")
+           f"step(s) waited for their feedback, {client.stale} late TPDO(s) of earlier SYNCs set aside, "
+           f"{client.clamped} command(s) clamped")
     if trip.size:
         yield (f"drive round trip: median {np.median(trip):.3f} ms, p99 {np.percentile(trip, 99):.3f} ms, "
                f"max {trip.max():.3f} ms")

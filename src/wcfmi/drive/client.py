@@ -120,6 +120,7 @@ class _Link:
     event: threading.Event = field(default_factory=threading.Event)
     lock: threading.Lock = field(default_factory=threading.Lock)
     since: float = math.inf  # when this cycle's SYNC went out (wall clock): the TPDOs stamped after it answer it
+    stale: int = 0  # TPDOs set aside while waiting: stamped before the SYNC (late answers to an earlier one)
     waiting: set[int] = field(default_factory=set)
     rx: dict[int, bytes] = field(default_factory=dict)
     heartbeat: dict[int, tuple[float, int]] = field(default_factory=dict)
@@ -489,8 +490,11 @@ class DriveClient:
         link = self._link
         with link.lock:  # the loop arms the next cycle under it: a TPDO is this cycle's or ignored, never half
             waiting = link.waiting
-            if waiting and timestamp >= link.since and can_id in self._cob_ids:  # the newest of each (read_log)
-                link.rx[can_id] = bytes(data)
+            if waiting and can_id in self._cob_ids:
+                if timestamp < link.since:
+                    link.stale += 1
+                    return
+                link.rx[can_id] = bytes(data)  # till complete, the newest of each (read_log)
                 waiting.discard(can_id)
                 if not waiting:
                     link.arrived = time.perf_counter()
@@ -625,7 +629,8 @@ class DriveClient:
                 self._misses += 1
                 if self._misses >= self.safety.max_misses:
                     raise DriveTimeoutError(f"no feedback PDOs from the drive in {self._misses} cycles in a row "
-                                            f"(deadline {self.safety.feedback_timeout * 1e3:g} ms each)")
+                                            f"(deadline {self.safety.feedback_timeout * 1e3:g} ms each; "
+                                            f"{self._link.stale} late TPDO(s) of earlier SYNCs set aside)")
                 return self.feedback
             self._misses = 0
             self._check_status(feedback)
@@ -789,6 +794,11 @@ class DriveClient:
         """Every cycle so far (start-up and stop included): SYNC number, feedback, missed flag, round trip [s]."""
         flat = np.frombuffer(self._samples, dtype=np.float64).reshape(-1, len(_SAMPLE_DTYPE.names or ()))
         return np.array([tuple(row) for row in flat.tolist()], dtype=_SAMPLE_DTYPE)
+
+    @property
+    def stale(self) -> int:
+        """TPDOs set aside so far: stamped before the SYNC they came after (late answers to an earlier SYNC)."""
+        return self._link.stale
 
     @property
     def misses(self) -> int:
