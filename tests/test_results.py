@@ -109,9 +109,10 @@ def test_every_double_reads_back_bit_for_bit(tmp_path: Path) -> None:
 
 
 def test_without_orjson_the_same_bytes_by_repr(monkeypatch: pytest.MonkeyPatch) -> None:
-    """An FMU carries results.py but not orjson (its requirements stay numpy and scipy): formatted by ``repr``,
-    value by value, a block reads back to the same doubles, bit for bit, its integral columns as integers.
-    (The texts differ in form only: ``1.5e-07`` against orjson's ``1.5e-7``.)"""
+    """An FMU carries results.py but not orjson nor the C formatter (its requirements stay numpy and scipy):
+    formatted by ``repr``, value by value, a block reads back to the same doubles, bit for bit, its integral
+    columns as integers; as in a pure install (orjson). (The texts differ in form only: ``1.5e-07`` against
+    orjson's ``1.5e-7``.)"""
     import wcfmi.results as results
 
     rng = np.random.default_rng(7)
@@ -119,9 +120,11 @@ def test_without_orjson_the_same_bytes_by_repr(monkeypatch: pytest.MonkeyPatch) 
     rows[:, 3] = rng.integers(-5, 5, size=500)
     integral = np.array([False, False, False, True])
     fast = results.format_rows(rows, integral)
+    monkeypatch.setattr(results, "_csvformat", None)  # the pure install's: orjson
+    middle = results.format_rows(rows, integral)
     monkeypatch.setattr(results, "orjson", None)
     slow = results.format_rows(rows, integral)
-    for text in (fast, slow):
+    for text in (fast, middle, slow):
         cells = [line.split(",") for line in text.decode().splitlines()]
         assert all("." not in row[3] and "e" not in row[3] for row in cells)
         back = np.array([[float(c) for c in row] for row in cells])

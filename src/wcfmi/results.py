@@ -29,7 +29,11 @@ from numpy.typing import ArrayLike, NDArray
 
 from wcfmi.errors import DefinitionError, RecordingError
 
-try:  # the fast formatter of results files: an FMU carries this module without it, and writes no results file
+try:  # the block formatter in C++ (setup.py), the GIL released: a pure install and an FMU have this module without it
+    from wcfmi import _csvformat
+except ImportError:  # pragma: no cover - built by every install but WCFMI_PURE=1's
+    _csvformat = None  # type: ignore[assignment]
+try:  # the formatter in Python's stead: an FMU carries this module without it, and writes no results file
     import orjson
 except ImportError:  # pragma: no cover - wcfmi itself requires it
     orjson = None  # type: ignore[assignment]
@@ -316,25 +320,37 @@ def format_rows(rows: NDArray[np.float64], integral: NDArray[np.bool_] | None = 
     """CSV lines of ``rows``: each value the shortest decimal that reads back to the same double, whole ones whole.
 
     ``0.003``, not ``0.0030000000000000001``; the columns where ``integral`` is true as ``7``, not ``7.0``.
-    orjson formats a whole block in one call (the shortest round trip, in compiled code: some ten times faster
-    than ``repr`` value by value); every row's last comma becomes a newline, and the integral columns' values
-    lose their ``.0``, by index arithmetic on the bytes. A block that JSON cannot hold (inf, nan), or whose
-    integral columns hold something else than whole numbers, is formatted by ``repr``, value by value (as is
-    every block where orjson is not installed: inside an FMU, which carries this module but writes no file).
+    The C++ formatter (``wcfmi._csvformat``, built by setup.py) formats a whole block with the GIL released, so the
+    writer thread does not hold back the stepping loop, and writes every value as ``repr`` does (``1e-05``,
+    ``1.5e+16``, ``inf``). Where it is not built, orjson formats the block in one call, the GIL held: the same
+    digits, small magnitudes spelled otherwise (``0.00001`` and ``1e-7`` for ``1e-05`` and ``1e-07``); every row's
+    last comma becomes a newline, and the integral columns' values lose their ``.0``, by index arithmetic on the
+    bytes. A block that neither holds (orjson: inf, nan, integral columns with something else than whole numbers;
+    both: an integral column's whole number of 2**63 or more) is formatted by ``repr``, value by value (as is every
+    block where neither is installed: inside an FMU, which carries this module but writes no file).
     """
     rows = np.ascontiguousarray(rows, dtype=np.float64)
     if not len(rows):
         return b""
+    if _csvformat is not None:
+        text = _csvformat.format_block(rows, None if integral is None else np.ascontiguousarray(integral, np.bool_))
+        if text is not None:
+            return text
     whole = None if integral is None or not integral.any() else rows[:, integral]
     if orjson is None or not np.isfinite(rows).all() or (whole is not None and not (
             (np.abs(whole) < _WHOLE).all() and (whole == np.trunc(whole)).all())):
         return _format_each(rows, integral)
+    return _format_orjson(rows, integral, whole is not None)
+
+
+def _format_orjson(rows: NDArray[np.float64], integral: NDArray[np.bool_] | None, whole: bool) -> bytes:
+    """:func:`format_rows` by orjson: a finite block, its integral columns (if ``whole``) whole below 1e15."""
     n, m = rows.shape
     text = orjson.dumps(rows.reshape(-1), option=orjson.OPT_SERIALIZE_NUMPY)  # [v,v,...,v]
     out = np.frombuffer(text, dtype=np.uint8)[1:].copy()
     ends = np.append(np.flatnonzero(out == _COMMA), len(out) - 1)  # the comma (or the "]") after each value
     out[ends[m - 1::m]] = _NEWLINE  # after each row's last
-    if whole is None:
+    if not whole or integral is None:
         return bytes(out.tobytes())
     keep = np.ones(len(out), dtype=np.bool_)
     at = ends.reshape(n, m)[:, integral].ravel()
