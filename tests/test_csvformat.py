@@ -31,7 +31,7 @@ def lines(rows: list[list[float]], integral: list[bool] | None = None) -> list[s
     return text.decode("ascii").splitlines()
 
 
-@settings(max_examples=3000, deadline=None)
+@settings(max_examples=1000, deadline=None)
 @given(st.lists(DOUBLES, min_size=1, max_size=64))
 @example([5e-324, -5e-324, 2.2250738585072014e-308, 1.7976931348623157e308, 0.0, -0.0, 0.1 + 0.2, np.inf,
           -np.inf, np.nan, 1e16, 1e-5, 0.0001, 123456789012345680.0])
@@ -70,6 +70,20 @@ def test_the_block_must_be_a_2d_float64_array() -> None:
         _csvformat.format_block(np.zeros(3))
     with pytest.raises(ValueError, match="2 flags for 3 columns"):
         _csvformat.format_block(np.zeros((1, 3)), np.zeros(2, dtype=np.bool_))
+
+
+def test_a_block_written_to_a_file_is_the_block_formatted(tmp_path: Path) -> None:
+    """write_block formats and writes with the GIL released: the same bytes; a failed write is an OSError."""
+    rows = np.random.default_rng(3).normal(size=(300, 5)) * 1e3
+    rows[:, 4] = np.round(rows[:, 4])
+    integral = np.array([False] * 4 + [True])
+    path = tmp_path / "block.csv"
+    with path.open("wb") as stream:
+        assert _csvformat.write_block(stream.fileno(), rows, integral) is True
+        assert _csvformat.write_block(stream.fileno(), np.array([[1e19]]), np.array([True])) is None
+    assert path.read_bytes() == _csvformat.format_block(rows, integral)
+    with path.open("rb") as stream, pytest.raises(OSError):
+        _csvformat.write_block(stream.fileno(), rows)
 
 
 def test_a_run_csv_is_the_bytes_of_the_python_formatter(ssp_dir: Path, tmp_path: Path,

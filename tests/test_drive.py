@@ -69,6 +69,18 @@ def assert_stopped(sim: SimulatedDrive, err: DriveError, drive: DriveClient) -> 
         drive.step(MOVE, H)
 
 
+def test_the_drive_reports_the_plant_outputs_as_the_plant_declares_them() -> None:
+    """Issue 19: DriveOutputs copied MotorOutputs' declarations; it now takes them from there, in their order."""
+    from wcfmi.drive.feedback import DriveOutputs
+    from wcfmi.models.base import signals
+    from wcfmi.models.motor import MotorOutputs
+
+    plant, drive = signals(MotorOutputs), signals(DriveOutputs)
+    assert drive[:len(plant)] == plant
+    assert [s.name for s in drive[len(plant):]] == ["statusword_L", "statusword_R"]
+    assert DriveOutputs()._asdict() == dict.fromkeys(DriveOutputs._fields, 0.0)
+
+
 def test_start_up_configures_and_enables_at_zero(bus: BusConfig, sim: SimulatedDrive) -> None:
     with client(bus) as drive:
         assert drive.mode == MODE_CSV

@@ -7,7 +7,8 @@
  * Every value is written as Python's repr writes it: the shortest decimal that reads back to the same double,
  * the closest to it among those, the even one of two as close (Steele & White's, Gay's and Ryu's choice); the
  * exponent form past 1e16 and below 1e-4 ("0.003", "1e-05", "1.5e+16", "-0.0", "inf", "nan"). The columns
- * marked integral are written as int() writes their whole values ("7", not "7.0").
+ * marked integral are written as int() writes their whole values ("7", not "7.0"). write_block also writes
+ * the lines to the file with the GIL released: the writer thread takes the GIL only to start and end a block.
  *
  * The digits: R. Giulietti's Schubfach ("The Schubfach way to render doubles", 2020), written from the paper:
  * with k = floor(log10(2^q)) the decimals of scale 10^k are finer than the double's spacing 2^q, so the double's
@@ -19,9 +20,15 @@
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 
+#include <errno.h>
 #include <math.h>
 #include <stdint.h>
 #include <string.h>
+#ifdef _WIN32
+#include <io.h>
+#else
+#include <unistd.h>
+#endif
 
 #include "wcfmi_pow10.h" /* G[k - K_MIN] = {g >> 63, g & (2^63 - 1)}, g = floor(10^-k 2^(125 - r)) + 1 */
 
@@ -230,14 +237,31 @@ static char *put_block(char *out, const double *rows, Py_ssize_t n, Py_ssize_t m
     return out;
 }
 
-static PyObject *format_block(PyObject *module, PyObject *args) {
-    (void)module;
-    PyObject *rows_object, *integral_object = Py_None;
-    if (!PyArg_ParseTuple(args, "O|O:format_block", &rows_object, &integral_object)) return NULL;
+/* Write all of text to fd; 0, or the errno of the failed write. */
+static int write_all(int fd, const char *text, size_t size) {
+    while (size > 0) {
+#ifdef _WIN32
+        int chunk = _write(fd, text, size > 1u << 30 ? 1u << 30 : (unsigned)size);
+#else
+        ssize_t chunk = write(fd, text, size);
+#endif
+        if (chunk < 0) {
+            if (errno == EINTR) continue;
+            return errno;
+        }
+        text += chunk;
+        size -= (size_t)chunk;
+    }
+    return 0;
+}
+
+/* format_block's and write_block's work: the block's lines, as bytes (fd < 0) or written to fd (then True);
+ * None where an integral column holds a whole number of 2^63 or more. */
+static PyObject *format_or_write(PyObject *rows_object, PyObject *integral_object, int fd) {
     Py_buffer rows, integral;
     if (PyObject_GetBuffer(rows_object, &rows, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) < 0) return NULL;
     if (rows.ndim != 2 || rows.itemsize != 8 || rows.format == NULL || strcmp(rows.format, "d") != 0) {
-        PyErr_Format(PyExc_ValueError, "format_block: rows must be a C-contiguous 2-D float64 array, got %d-D '%s'",
+        PyErr_Format(PyExc_ValueError, "_csvformat: rows must be a C-contiguous 2-D float64 array, got %d-D '%s'",
                      rows.ndim, rows.format == NULL ? "B" : rows.format);
         PyBuffer_Release(&rows);
         return NULL;
@@ -250,7 +274,7 @@ static PyObject *format_block(PyObject *module, PyObject *args) {
             return NULL;
         }
         if (integral.len != m) {
-            PyErr_Format(PyExc_ValueError, "format_block: integral holds %zd flags for %zd columns", integral.len, m);
+            PyErr_Format(PyExc_ValueError, "_csvformat: integral holds %zd flags for %zd columns", integral.len, m);
             PyBuffer_Release(&integral);
             PyBuffer_Release(&rows);
             return NULL;
@@ -264,12 +288,20 @@ static PyObject *format_block(PyObject *module, PyObject *args) {
         const double *values = rows.buf;
         const unsigned char *flags = has_integral ? integral.buf : NULL;
         char *end;
+        int failed = 0;
         Py_BEGIN_ALLOW_THREADS
         end = put_block(text, values, n, m, flags);
+        if (end != NULL && fd >= 0) failed = write_all(fd, text, (size_t)(end - text));
         Py_END_ALLOW_THREADS
         if (end == NULL) {
-            Py_INCREF(Py_None);
             result = Py_None;
+            Py_INCREF(result);
+        } else if (failed) {
+            errno = failed;
+            PyErr_SetFromErrno(PyExc_OSError);
+        } else if (fd >= 0) {
+            result = Py_True;
+            Py_INCREF(result);
         } else {
             result = PyBytes_FromStringAndSize(text, end - text);
         }
@@ -280,12 +312,35 @@ static PyObject *format_block(PyObject *module, PyObject *args) {
     return result;
 }
 
+static PyObject *format_block(PyObject *module, PyObject *args) {
+    (void)module;
+    PyObject *rows, *integral = Py_None;
+    if (!PyArg_ParseTuple(args, "O|O:format_block", &rows, &integral)) return NULL;
+    return format_or_write(rows, integral, -1);
+}
+
+static PyObject *write_block(PyObject *module, PyObject *args) {
+    (void)module;
+    int fd;
+    PyObject *rows, *integral = Py_None;
+    if (!PyArg_ParseTuple(args, "iO|O:write_block", &fd, &rows, &integral)) return NULL;
+    if (fd < 0) {
+        PyErr_Format(PyExc_ValueError, "write_block: file descriptor %d", fd);
+        return NULL;
+    }
+    return format_or_write(rows, integral, fd);
+}
+
 static PyMethodDef METHODS[] = {
     {"format_block", format_block, METH_VARARGS,
      "format_block(rows, integral=None, /) -> bytes | None\n\n"
      "CSV lines of a C-contiguous 2-D float64 array, each value as repr writes it, the columns where integral\n"
      "(one byte a column) is true as integers where whole; None when such a value is 2**63 or more.\n"
      "Formats with the GIL released."},
+    {"write_block", write_block, METH_VARARGS,
+     "write_block(fd, rows, integral=None, /) -> bool | None\n\n"
+     "format_block's lines written to the file descriptor fd (True), formatted and written with the GIL released;\n"
+     "None (nothing written) when an integral value is 2**63 or more."},
     {NULL, NULL, 0, NULL},
 };
 

@@ -10,3 +10,9 @@ def format_block(rows: NDArray[np.float64], integral: NDArray[np.bool_] | None =
     or more (``int()`` of it is left to Python).
     """
 
+
+def write_block(fd: int, rows: NDArray[np.float64], integral: NDArray[np.bool_] | None = None, /) -> bool | None:
+    """:func:`format_block`'s lines written to the file descriptor ``fd`` (True), the GIL released throughout.
+
+    None, with nothing written, where :func:`format_block` gives None.
+    """

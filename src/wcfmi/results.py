@@ -578,9 +578,15 @@ class CsvWriter(_BlockWriter):
         super().__init__(len(names), block, self.path.name)
 
     def _write(self, block: NDArray[np.float64]) -> None:
+        """Format and write a block: in C with the GIL released throughout, else in Python.
+
+        (The C formatter writes to the file descriptor: the file's buffer is empty, flushed after every write.)
+        """
         numbers = block if self._numbers is None else block[:, self._numbers]
-        self._file.write(format_rows(numbers, self._integral))
-        self._file.flush()
+        if _csvformat is None or not _csvformat.write_block(self._file.fileno(), np.ascontiguousarray(numbers),
+                                                            self._integral):
+            self._file.write(format_rows(numbers, self._integral))
+            self._file.flush()
         if self._strings is not None:
             self._strings.write(block)
 

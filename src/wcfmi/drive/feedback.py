@@ -24,20 +24,33 @@ from numpy.typing import NDArray
 
 from wcfmi.drive.cia402 import STATUS_INTERNAL_LIMIT, SYNC_COB_ID, DriveScaling, PdoLayout, wrap_int32
 from wcfmi.errors import RecordingError
-from wcfmi.models.base import signal
+from wcfmi.models.base import signal, signals
+from wcfmi.models.motor import MotorOutputs
+
+_PLANT = {s.name: s for s in signals(MotorOutputs)}
+
+
+def _plant(name: str) -> Any:
+    """The ``MotorPlant`` output ``name``'s own declaration (unit, description), for the drive's same output."""
+    declared = _PLANT[name]
+    return signal(0.0, declared.unit, declared.description)
 
 
 class DriveOutputs(NamedTuple):
-    """What the drive component reports: the ``MotorPlant`` outputs plus each axis' statusword."""
+    """What the drive component reports: the ``MotorPlant`` outputs, then each axis' statusword.
 
-    omega_L: float = signal(0.0, "rad/s", "measured left wheel speed (encoder count difference), > 0 forward")
-    omega_R: float = signal(0.0, "rad/s", "measured right wheel speed (encoder count difference), > 0 forward")
-    theta_L: float = signal(0.0, "rad", "measured left wheel angle (encoder counts)")
-    theta_R: float = signal(0.0, "rad", "measured right wheel angle (encoder counts)")
-    tau_m_L: float = signal(0.0, "N.m", "left motor torque referred to the wheel axle (n × shaft torque)")
-    tau_m_R: float = signal(0.0, "N.m", "right motor torque referred to the wheel axle (n × shaft torque)")
-    sat_L: float = signal(0.0, "1", "1 if the left torque command clipped during the last step, else 0")
-    sat_R: float = signal(0.0, "1", "1 if the right torque command clipped during the last step, else 0")
+    The plant's outputs are :class:`~wcfmi.models.motor.MotorOutputs`' fields, in their order, with the units and
+    descriptions declared there (``tests/test_drive.py`` holds the order).
+    """
+
+    omega_L: float = _plant("omega_L")
+    omega_R: float = _plant("omega_R")
+    theta_L: float = _plant("theta_L")
+    theta_R: float = _plant("theta_R")
+    tau_m_L: float = _plant("tau_m_L")
+    tau_m_R: float = _plant("tau_m_R")
+    sat_L: float = _plant("sat_L")
+    sat_R: float = _plant("sat_R")
     statusword_L: float = signal(0.0, "1", "left drive's CiA 402 statusword 0x6041 at the last SYNC")
     statusword_R: float = signal(0.0, "1", "right drive's CiA 402 statusword 0x6041 at the last SYNC")
 

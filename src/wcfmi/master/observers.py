@@ -122,11 +122,12 @@ class FileRecorder(_Selecting):
 
     The rows are formatted and written in blocks of ``block`` rows on a writer thread
     (:class:`wcfmi.results.CsvWriter`, :class:`wcfmi.results.MatWriter`), so the stepping loop does no I/O and the
-    memory held does not grow with the run.
+    memory held does not grow with the run. Each block wakes the writer, which then takes the GIL a few times from
+    the stepping loop: 2048 rows (2 s at 1 kHz) keep those hand-overs to a few a second.
     """
 
     def __init__(self, path: str | Path, *, decimation: int = 1, variables: Sequence[str] | None = None,
-                 block: int = 256) -> None:
+                 block: int = 2048) -> None:
         super().__init__(decimation, variables)
         self.path = Path(path)
         if self.path.suffix.lower() not in (".csv", ".mat"):
