@@ -19,10 +19,14 @@ from contextlib import ExitStack
 from types import FrameType
 from typing import TYPE_CHECKING, Any
 
+from wcfmi.drive.cia402 import MODE_BITS, MODE_CSV, MODE_PV
 from wcfmi.errors import DriveConfigError
+from wcfmi.pacing import apply_hygiene
 
 if TYPE_CHECKING:
     from wcfmi.drive.config import BusConfig
+
+# wcfmi --help imports every verb's module: python-can (wcfmi.drive.config, wcfmi.drive.sim) is imported by the verb
 
 DESCRIPTION = "A simulated CiA 402 drive: the MotorPlant physics behind CANopen."
 """What ``wcfmi drive-sim --help`` says it runs."""
@@ -75,9 +79,7 @@ def parser() -> argparse.ArgumentParser:
 
 def drive_sim(argv: Sequence[str] | None = None) -> int:
     """Run the simulated drive until SIGINT/SIGTERM (or ``--duration``); prints ``ready`` once it listens."""
-    from wcfmi.drive.cia402 import MODE_BITS, MODE_CSV, MODE_PV
     from wcfmi.drive.sim import SimulatedDrive
-    from wcfmi.pacing import apply_hygiene
 
     args = parser().parse_args(argv)
     logging.basicConfig(level=args.log_level.upper(), format="%(asctime)s %(name)s %(levelname)s %(message)s")

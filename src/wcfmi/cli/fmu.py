@@ -16,6 +16,8 @@ from wcfmi.errors import BuildError, FmuError
 if TYPE_CHECKING:
     from wcfmi.fmi.builder import BuildStep
 
+# wcfmi --help imports every verb's module: the builders are imported by the verbs that build
+
 
 def print_build_progress(step: BuildStep) -> None:
     """Show :func:`~wcfmi.fmi.builder.build_all` going, on stderr: ``building user.py (7/8)… User.fmu, 0.6 s``."""

@@ -13,6 +13,16 @@ import math
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
+from wcfmi.cli.run import check_writable
+from wcfmi.errors import InputError
+from wcfmi.models.propulsion import PushParams
+from wcfmi.models.wheelchair import ChairParams
+
+# wcfmi --help imports every verb's module: the heavier packages its verbs need are imported in them
+# (the identification, the recordings' readers).
+
 STARTS = 3
 """Starts of the output-error search, the default of ``identify`` and ``study identify`` alike."""
 
@@ -38,7 +48,6 @@ def add_recording_options(p: argparse.ArgumentParser) -> None:
 
 def calibration_name(name: str | None) -> str:
     """The ``--calibration`` given, checked against the known wheels (``""`` where none is given)."""
-    from wcfmi.errors import InputError
     from wcfmi.recordings import CALIBRATIONS
 
     if name is not None and name not in CALIBRATIONS:
@@ -81,13 +90,10 @@ def add_verbs(verbs: Any) -> None:
 
 def identify(args: argparse.Namespace) -> int:
     """Run the fits and print the tables."""
-    from wcfmi.cli.run import check_writable
-    from wcfmi.errors import InputError
     from wcfmi.identify import velocity
     from wcfmi.identify.equation_error import fit_equation_error
     from wcfmi.identify.paramset import write_chair_ssv
     from wcfmi.identify.trial import from_recording
-    from wcfmi.models.wheelchair import ChairParams
     from wcfmi.recordings import CALIBRATIONS, read_smartwheel
 
     name = calibration_name(args.calibration)
@@ -143,11 +149,7 @@ def identify(args: argparse.Namespace) -> int:
 
 def coastdown(args: argparse.Namespace) -> int:
     """Fit the coast and print both laws."""
-    import numpy as np
-
-    from wcfmi.errors import InputError
     from wcfmi.identify.coastdown import digiovine, fit_coastdown
-    from wcfmi.models.propulsion import PushParams
     from wcfmi.recordings import CALIBRATIONS, read_smartwheel
 
     if not args.radius > 0.0 or (args.m_eq is not None and not args.m_eq > 0.0):

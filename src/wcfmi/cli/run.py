@@ -50,6 +50,9 @@ if TYPE_CHECKING:
     from wcfmi.drive.client import DriveClient
     from wcfmi.drive.config import BusConfig
 
+# wcfmi --help imports every verb's module: wcfmi.checkout (the build side), wcfmi.drive (python-can) and wcfmi.plot
+# (matplotlib) are imported where a run needs them
+
 class StopSignals:
     """SIGINT and SIGTERM set :attr:`event` (the run loop ends between two steps) instead of raising.
 

@@ -10,16 +10,20 @@ from __future__ import annotations
 
 import argparse
 import sys
+import tempfile
 import time
 from collections.abc import Iterator
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from wcfmi.cli import fmu
 from wcfmi.errors import WcfmiError
+from wcfmi.master.ordering import delayed, dependency_order
+from wcfmi.ssp import System, load, variants
+from wcfmi.ssp import validate as validate_ssp
+from wcfmi.ssp.vendor import can_drive_components
 
-if TYPE_CHECKING:
-    from wcfmi.ssp import System
+# wcfmi --help imports every verb's module: wcfmi.checkout (the build side, pythonfmu) is imported by the verbs
 
 
 def check_kind(path: Path) -> None:
@@ -60,9 +64,6 @@ def validate(args: argparse.Namespace) -> int:
         raise WcfmiError(f"{path}: no such SSP archive, folder, .ssd or .fmu file")
     if path.suffix.lower() == ".fmu":
         return fmu.validate(argparse.Namespace(fmu=str(path)))
-    from wcfmi.ssp import validate as validate_ssp
-    from wcfmi.ssp import variants
-
     problems = validate_ssp(path, args.variant)
     if problems:
         print(f"{path}: {len(problems)} problem(s)")
@@ -87,10 +88,6 @@ def info(args: argparse.Namespace) -> int:
 
 def describe_ssp(path: Path, variant: str | None = None) -> Iterator[str]:
     """Lines of ``wcfmi info SSP``: per variant, its experiment, components and bindings, connections, order."""
-    from wcfmi.master.ordering import delayed, dependency_order
-    from wcfmi.ssp import load, variants
-    from wcfmi.ssp.vendor import can_drive_components
-
     chosen = [variant] if variant else (variants(path) if path.suffix != ".ssd" else [path.name])
     for name in chosen:
         system = load(path, name) if path.suffix != ".ssp" else _load_archive(path, name)
@@ -113,11 +110,7 @@ def describe_ssp(path: Path, variant: str | None = None) -> Iterator[str]:
         yield ""
 
 
-def _load_archive(path: Path, variant: str | None) -> Any:
-    import tempfile
-
-    from wcfmi.ssp import load
-
+def _load_archive(path: Path, variant: str | None) -> System:
     with tempfile.TemporaryDirectory(prefix="wcfmi-info-") as folder:
         return load(path, variant, workdir=Path(folder) / "package")
 

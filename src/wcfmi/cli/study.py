@@ -18,7 +18,12 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from wcfmi.cli.identify import STARTS, UNITS, add_recording_options, calibration_name, estimate
+from wcfmi.cli.run import check_writable
 from wcfmi.errors import InputError
+from wcfmi.models.wheelchair import ChairParams
+
+# wcfmi --help imports every verb's module: wcfmi.studies (Dask, pandas) and the recordings' readers are imported
+# by the verbs
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -76,8 +81,6 @@ def run_sweep(args: argparse.Namespace, fn: RunFunction, runs: Sequence[Mapping[
 
 def check_outputs(args: argparse.Namespace) -> None:
     """Refuse ``--runs``, ``--output`` and ``--plot`` paths that cannot be written, before the sweep."""
-    from wcfmi.cli.run import check_writable
-
     for flag in ("--runs", "--output", "--plot"):
         path = getattr(args, flag[2:], None)
         if path:
@@ -112,7 +115,6 @@ def parse_settings(pairs: Sequence[str]) -> dict[str, float]:
 def sensitivity(args: argparse.Namespace) -> int:
     """``wcfmi study sensitivity``: S_p of the rendered feel or of the velocity-prediction error."""
     check_outputs(args)
-    from wcfmi.models.wheelchair import ChairParams
     from wcfmi.studies import sensitivity as sens
     from wcfmi.studies.feel import CHAIR_PARAMETERS
 

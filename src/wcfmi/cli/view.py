@@ -15,11 +15,14 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from wcfmi.errors import WcfmiError
+from wcfmi.results import Result
 
 if TYPE_CHECKING:
     from wcfmi.master.observers import Stream
-    from wcfmi.results import Result
     from wcfmi.view.server import ViewServer
+
+# wcfmi --help imports every verb's module: wcfmi.view (aiohttp) is imported by the verbs; wcfmi.cli.run, which
+# imports this module, by view()
 
 INSTALL = "the live view needs aiohttp: pip install 'wcfmi[view]'"
 
@@ -129,8 +132,6 @@ def view(args: argparse.Namespace) -> int:
 
 def read_result(path: Path) -> Result:
     """The recorded run in ``path`` (.csv or .mat); a file wcfmi did not write is one line saying so."""
-    from wcfmi.results import Result
-
     try:
         return Result.from_csv(path) if path.suffix.lower() == ".csv" else Result.from_mat(path)
     except WcfmiError:

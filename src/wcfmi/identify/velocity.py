@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from wcfmi.identify.output_error import Fit, fit_output_error
-from wcfmi.identify.predict import speed_error
+from wcfmi.identify.predict import predict_wheel_speeds, speed_error
 from wcfmi.identify.trial import Trial
 from wcfmi.models.wheelchair import DYNAMICS, ChairParams
 
@@ -65,8 +65,6 @@ def plot(fits: dict[str, Fit], trial: Trial, path: str) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from wcfmi.identify.predict import predict_wheel_speeds
 
     fig, axes = plt.subplots(len(trial.measured), 1, sharex=True, figsize=(10, 3.2 * len(trial.measured)),
                              squeeze=False)

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import ast
 import dataclasses
+import hashlib
 import re
 import shutil
 import subprocess
@@ -36,6 +37,7 @@ from typing import Any
 from xml.dom.minidom import parseString
 from xml.etree.ElementTree import Element, SubElement, fromstring, tostring
 
+import wcfmi
 from wcfmi.errors import NativeBuildError
 from wcfmi.fmi.builder import FMU_SCRIPTS, BuildProgress, BuildStep, fmu_scripts, write_archive
 from wcfmi.fmi.description import GUID_NAMESPACE, Variable
@@ -304,10 +306,6 @@ def build_all_native(out_dir: str | Path = DEFAULT_NATIVE_OUT, progress: BuildPr
 
 def _inputs_digest(script: Path) -> str:
     """A hash of everything a native FMU is built from: C sources, script, the wcfmi it imports, recordings."""
-    import hashlib
-
-    import wcfmi
-
     digest = hashlib.sha256()
     root = Path(wcfmi.__file__).parent
     recordings = (root / "recordings" / "data").glob("*")

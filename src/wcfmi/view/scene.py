@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from wcfmi.errors import InputError
+from wcfmi.models.wheelchair import ChairParams
 
 COURSE_FORMAT = "wcfmi-course/1"
 """The ``format`` of a course file this version reads."""
@@ -69,8 +70,6 @@ def roles(names: Sequence[str]) -> dict[str, str]:
 
 def geometry(values: Mapping[str, Any] | None = None) -> dict[str, float]:
     """The chair's :data:`GEOMETRY` from its parameter ``values`` where given, else :class:`ChairParams` defaults."""
-    from wcfmi.models.wheelchair import ChairParams
-
     defaults = ChairParams()
     values = values or {}
     return {name: float(values.get(name, getattr(defaults, name))) for name in GEOMETRY}
