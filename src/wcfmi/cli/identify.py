@@ -10,12 +10,22 @@ printed beside, with its conditioning. ``coastdown``: the free coast after the h
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import logging
 import math
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
+from wcfmi.cli.run import check_writable
+from wcfmi.errors import InputError
 from wcfmi.identify.output_error import BOUNDS
+from wcfmi.models.propulsion import PushParams
+from wcfmi.models.wheelchair import ChairParams
+
+# wcfmi --help imports every verb's module: the heavier parts its verbs need are imported in them (the recordings'
+# readers, the fits' reports and SSV writer).
 
 STARTS = 3
 """Starts of the output-error search, the default of ``identify`` and ``study identify`` alike."""
@@ -42,7 +52,6 @@ def add_recording_options(p: argparse.ArgumentParser) -> None:
 
 def calibration_name(name: str | None) -> str:
     """The ``--calibration`` given, checked against the known wheels (``""`` where none is given)."""
-    from wcfmi.errors import InputError
     from wcfmi.recordings import CALIBRATIONS
 
     if name is not None and name not in CALIBRATIONS:
@@ -96,11 +105,7 @@ def add_verbs(verbs: Any) -> None:
 
 def chair_settings(pairs: list[str]) -> dict[str, float]:
     """``--set NAME=VALUE`` pairs, each a float field of ChairParams."""
-    import dataclasses
-
-    from wcfmi.errors import InputError
     from wcfmi.identify.report import NOT_PHYSICAL
-    from wcfmi.models.wheelchair import ChairParams
 
     fields = {f.name for f in dataclasses.fields(ChairParams)} - set(NOT_PHYSICAL)
     found = {}
@@ -119,14 +124,11 @@ def chair_settings(pairs: list[str]) -> dict[str, float]:
 
 def identify(args: argparse.Namespace) -> int:
     """Run the fits and print, per model, every parameter fitted or held, m_eq and F, the warnings, the tables."""
-    from wcfmi.cli.run import check_writable
-    from wcfmi.errors import InputError
     from wcfmi.identify import report, velocity
     from wcfmi.identify.equation_error import fit_equation_error
     from wcfmi.identify.output_error import FREE, fit_output_error
     from wcfmi.identify.paramset import write_chair_ssv
     from wcfmi.identify.trial import from_recording, from_recordings
-    from wcfmi.models.wheelchair import ChairParams
     from wcfmi.recordings import CALIBRATIONS, read_smartwheel
 
     name = calibration_name(args.calibration)
@@ -212,11 +214,7 @@ def identify(args: argparse.Namespace) -> int:
 
 def coastdown(args: argparse.Namespace) -> int:
     """Fit the coast and print both laws."""
-    import numpy as np
-
-    from wcfmi.errors import InputError
     from wcfmi.identify.coastdown import digiovine, fit_coastdown
-    from wcfmi.models.propulsion import PushParams
     from wcfmi.recordings import CALIBRATIONS, read_smartwheel
 
     if not args.radius > 0.0 or (args.m_eq is not None and not args.m_eq > 0.0):

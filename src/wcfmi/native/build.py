@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import ast
 import dataclasses
+import hashlib
 import re
 import shutil
 import subprocess
@@ -45,6 +46,7 @@ from typing import Any
 from xml.dom.minidom import parseString
 from xml.etree.ElementTree import Element, SubElement, fromstring, tostring
 
+import wcfmi
 from wcfmi.errors import NativeBuildError
 from wcfmi.fmi.builder import FMU_SCRIPTS, BuildProgress, BuildStep, fmu_scripts, write_archive
 from wcfmi.fmi.description import GUID_NAMESPACE, Variable
@@ -513,10 +515,6 @@ def build_all_variants(out_dir: str | Path = DEFAULT_NATIVE_OUT, progress: Build
 
 def _inputs_digest(script: Path) -> str:
     """A hash of everything a native FMU is built from: C sources, script, the wcfmi it imports, recordings."""
-    import hashlib
-
-    import wcfmi
-
     digest = hashlib.sha256()
     root = Path(wcfmi.__file__).parent
     recordings = (root / "recordings" / "data").glob("*")
