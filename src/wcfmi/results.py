@@ -64,7 +64,22 @@ class Strings:
 STRINGS = Strings()
 """The process's table of String codes (:class:`Strings`)."""
 
-_DTYPES = {"Real": np.float64, "Integer": np.int32, "Enumeration": np.int32, "Boolean": np.bool_, "String": object}
+_DTYPES = {"Real": np.float64, "Integer": np.int32, "Enumeration": np.int32, "Boolean": np.bool_, "String": object,
+           "Float64": np.float64, "Float32": np.float32, "Int8": np.int8, "UInt8": np.uint8, "Int16": np.int16,
+           "UInt16": np.uint16, "Int32": np.int32, "UInt32": np.uint32, "Int64": np.int64, "UInt64": np.uint64,
+           "Binary": object}
+"""The recorded dtype of each FMI 2.0 and 3.0 type, as ``fmpy.simulate_fmu`` records them (a Binary as hex text)."""
+
+TEXT = frozenset({"String", "Binary"})
+"""FMI types whose values travel as codes of :data:`STRINGS` (a Binary as its bytes in hex) and are written as text."""
+
+_FAMILIES = {"Float64": "Real", "Float32": "Real", "Int8": "Integer", "UInt8": "Integer", "Int16": "Integer",
+             "UInt16": "Integer", "Int32": "Integer", "UInt32": "Integer", "Int64": "Integer", "UInt64": "Integer"}
+
+
+def family(kind: str) -> str:
+    """The FMI 2.0 type an FMI 3.0 type is read and parsed as (``Int8`` -> ``Integer``); others as they are."""
+    return _FAMILIES.get(kind, kind)
 
 
 def _kind(dtype: np.dtype[Any]) -> str:
@@ -119,7 +134,7 @@ class Result:
         array = np.empty(len(time), dtype=dtype)
         array["time"] = time
         for j, (name, kind) in enumerate(zip(names, kinds, strict=True)):
-            if kind == "String":
+            if kind in TEXT:
                 array[name] = [STRINGS.text(code) for code in values[:, j].tolist()]
             elif kind == "Boolean":
                 array[name] = values[:, j] != 0.0
@@ -151,7 +166,7 @@ class Result:
 
     def _rows(self) -> NDArray[np.float64]:
         """The table as the writers take it (Strings as codes)."""
-        return np.column_stack([[STRINGS.code(str(v)) for v in self.array[name]] if kind == "String"
+        return np.column_stack([[STRINGS.code(str(v)) for v in self.array[name]] if kind in TEXT
                                 else self[name] for name, kind in zip(self.names, self.types, strict=True)])
 
     def __len__(self) -> int:
@@ -185,7 +200,7 @@ class Result:
         """
         path = Path(path)
         with path.open(encoding="utf-8") as stream:
-            header = stream.readline().rstrip("\n").split(",")
+            header = next(csv.reader([stream.readline().rstrip("\n")]))  # an array's "y[1,2]" is quoted
             lines = [line for line in stream if line.endswith("\n")]
         names, units = [], []
         for item in header:
@@ -194,7 +209,7 @@ class Result:
             units.append(unit.rstrip("]"))
         sidecar = units_path(path)
         if sidecar.is_file():
-            known = dict(line.rstrip("\n").split(",", 1) for line in sidecar.open(encoding="utf-8").readlines()[1:])
+            known = dict(line.rstrip("\n").rsplit(",", 1) for line in sidecar.open(encoding="utf-8").readlines()[1:])
             units = [known.get(name, unit) for name, unit in zip(names, units, strict=True)]
         rows = [line.split(",") for line in lines]
         values = np.array([[float(x) for x in row] for row in rows if len(row) == len(names)], dtype=np.float64)
@@ -265,7 +280,7 @@ class Result:
             raise RecordingError(f"{path}: the first field must be 'time', got {names[:1]}")
         types = [str(np.ravel(t)[0]) for t in data["types"].ravel()] if "types" in data else ["Real"] * len(names)
         columns = [np.array([STRINGS.code(str(np.ravel(v)[0]) if np.size(v) else "")
-                             for v in data[mat_name(n)].ravel()]) if kind == "String"
+                             for v in data[mat_name(n)].ravel()]) if kind in TEXT
                    else np.asarray(data[mat_name(n)], dtype=np.float64).ravel()
                    for n, kind in zip(names, types, strict=True)]
         rows = np.column_stack(columns[1:]) if len(columns) > 1 else np.zeros((len(columns[0]), 0))
@@ -304,7 +319,8 @@ def written_files(path: str | Path) -> list[Path]:
 
 # --- formatting --------------------------------------------------------------------------------------------------
 
-INTEGRAL = frozenset({"Integer", "Enumeration", "Boolean"})
+INTEGRAL = frozenset({"Integer", "Enumeration", "Boolean", "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32",
+                      "Int64", "UInt64"})
 """FMI types whose values are whole numbers: a CSV writes them as integers (``7``, not ``7.0``)."""
 
 _COMMA, _NEWLINE = ord(","), ord("\n")
@@ -549,15 +565,15 @@ class CsvWriter(_BlockWriter):
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         kinds = list(types) or ["Real"] * len(names)
-        numbers = [j for j, kind in enumerate(kinds) if kind != "String"]
+        numbers = [j for j, kind in enumerate(kinds) if kind not in TEXT]
         self._numbers = None if len(numbers) == len(kinds) else np.array(numbers, dtype=np.intp)
         self._integral = np.array([kinds[j] in INTEGRAL for j in numbers], dtype=np.bool_)
         units_path(self.path).write_text("name,unit\n" + "".join(
             f"{names[j]},{units[j]}\n" for j in numbers), encoding="utf-8")
         self._file = self.path.open("wb")
-        self._file.write((",".join(names[j] for j in numbers) + "\n").encode())
+        self._file.write((",".join(f'"{names[j]}"' if "," in names[j] else names[j] for j in numbers) + "\n").encode())
         self._file.flush()
-        texts = [j for j, kind in enumerate(kinds) if kind == "String"]
+        texts = [j for j, kind in enumerate(kinds) if kind in TEXT]
         self._strings = _Strings(self.path, names, texts) if texts else None
         super().__init__(len(names), block, self.path.name)
 
@@ -603,7 +619,7 @@ class MatWriter(_BlockWriter):
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         kinds = list(types) or ["Real"] * len(names)
-        numbers = [j for j, kind in enumerate(kinds) if kind != "String"]
+        numbers = [j for j, kind in enumerate(kinds) if kind not in TEXT]
         self._numbers = None if len(numbers) == len(kinds) else np.array(numbers, dtype=np.intp)
         self._kinds = [kinds[j] for j in numbers]
         described = list(descriptions) + [""] * (len(names) - len(descriptions))
@@ -622,7 +638,7 @@ class MatWriter(_BlockWriter):
         self._columns_at = self._file.tell() + 8
         self._file.write(_v4_header("data_2", _V4_DOUBLE, len(numbers), 0))
         self._file.flush()
-        texts = [j for j, kind in enumerate(kinds) if kind == "String"]
+        texts = [j for j, kind in enumerate(kinds) if kind in TEXT]
         self._strings = _Strings(self.path, names, texts) if texts else None
         self._written, self._span = 0, np.zeros(2)
         super().__init__(len(names), block, self.path.name)

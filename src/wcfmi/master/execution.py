@@ -21,7 +21,8 @@ of a block after it, the manipulators are asked ahead for its steps; the loop st
 time (not ``ahead``), a pacer that waits, or an observer that must be called between steps (``per_step``).
 
 Every FMI type travels in ``y`` as a float (:mod:`wcfmi.master.component`); a String is connected only to
-a String, numbers to any number.
+a String, a Binary to a Binary, numbers to any number (FMI 2.0 and 3.0 alike: the conversions are
+:mod:`wcfmi.master.fmi3`'s).
 """
 
 from __future__ import annotations
@@ -43,7 +44,7 @@ from wcfmi.master.observers import Observer
 from wcfmi.master.ordering import dependency_order
 from wcfmi.native.loop import Block, library
 from wcfmi.pacing import AsFastAsPossible, Pacer
-from wcfmi.results import STRINGS
+from wcfmi.results import STRINGS, TEXT
 
 logger = logging.getLogger(__name__)
 
@@ -137,7 +138,7 @@ class Execution:
                 raise MasterError(f"input {dst}.{inp} is driven by more than one connection")
             kinds = (self.components[src].output_types[self.components[src].output_names.index(out)],
                      self.components[dst].input_types[self.components[dst].input_names.index(inp)])
-            if kinds[0] != kinds[1] and "String" in kinds:  # numbers convert into each other, text does not
+            if kinds[0] != kinds[1] and TEXT & set(kinds):  # numbers convert into each other, text does not
                 raise MasterError(f"connection {src}.{out} -> {dst}.{inp}: a {kinds[0]} output to a {kinds[1]} input")
             sources[dst, inp] = self.offsets[src] + self.components[src].output_names.index(out)
         constants: list[float] = []

@@ -26,6 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from wcfmi.errors import InputError, MasterError
+from wcfmi.results import TEXT, family
 
 
 class Manipulator(Protocol):
@@ -229,10 +230,10 @@ def _untyped(has_text: bool) -> _Kind:
 
 def _parse(text: str, of: _Kind) -> float | str:
     """A scenario's cell as an input of this kind takes it; InputError: why not."""
-    kind, items = of
+    kind, items = of[0] and family(of[0]), of[1]  # an FMI 3.0 Int8 parses as an Integer
     if kind == "Enumeration" and text.strip() in items:
         return float(items[text.strip()])
-    if kind == "String":
+    if kind in TEXT:
         return text
     if kind == "Boolean":
         word = text.strip().lower()

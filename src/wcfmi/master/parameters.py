@@ -20,6 +20,7 @@ from typing import Any
 
 from wcfmi.errors import MasterError, SspError
 from wcfmi.master.component import Value
+from wcfmi.results import family
 from wcfmi.ssp import ParameterSet, System
 from wcfmi.ssp.package import member_name, open_package
 from wcfmi.ssp.read import parameter_set_of
@@ -92,6 +93,9 @@ def typed_parameters(component: str, values: Mapping[str, Value | str], fmu: Pat
         if items and isinstance(value, str) and value not in items and not value.strip().lstrip("+-").isdigit():
             raise MasterError(f"parameter {component}.{name} is an Enumeration: {value!r} is none of its items "
                               f"{', '.join(f'{item} ({number})' for item, number in items.items())}")
+        if getattr(variable, "dimensions", None):  # an FMI 3.0 array: its values, as a start attribute writes them
+            typed[name] = value
+            continue
         typed[name] = convert(items.get(value, value) if isinstance(value, str) else value, variable.type,
                               f"{component}.{name}")
     return typed
@@ -108,8 +112,10 @@ def parameter_names(fmu: Path) -> list[str]:
 def convert(value: Value | str, kind: str, name: str) -> Value:
     """``value`` as an FMI ``kind`` (``Real``, ``Integer``, ``Enumeration``, ``Boolean``, ``String``); strings parsed.
 
-    An Enumeration is given as its integer value (:func:`open_system` also accepts the item's name).
+    An Enumeration is given as its integer value (:func:`open_system` also accepts the item's name). FMI 3.0
+    types as their FMI 2.0 family (:func:`wcfmi.results.family`; a Binary as its bytes in hex).
     """
+    kind = family(kind)
     try:
         if kind == "Real":
             return float(value)

@@ -20,6 +20,7 @@ from wcfmi.errors import MasterError
 from wcfmi.master.cache import extracted
 from wcfmi.master.component import Component, FmuComponent, Value
 from wcfmi.master.execution import Execution, Link
+from wcfmi.master.fmi3 import Fmi3Component, fmi_version, unsupported
 from wcfmi.master.parameters import Overrides, parameter_values, typed_parameters
 from wcfmi.master.pyslave import PythonSlaveComponent, is_python_fmu
 from wcfmi.ssp import Component as SspComponent
@@ -36,7 +37,7 @@ def fmu_system(path: str | Path) -> System:
     Raises
     ------
     MasterError
-        No such file, or no FMI 2.0 co-simulation FMU (``wcfmi validate`` says why).
+        No such file, or no FMI 2.0 or 3.0 co-simulation FMU (``wcfmi validate`` says why).
     """
     from fmpy import read_model_description
     from fmpy.util import auto_interval
@@ -48,8 +49,10 @@ def fmu_system(path: str | Path) -> System:
         md: Any = read_model_description(str(fmu))
     except Exception as err:  # fmpy raises whatever zipfile or lxml raise
         raise MasterError(f"{path}: not a readable FMU ({err}); see wcfmi validate {path}") from err
-    if md.fmiVersion != "2.0" or md.coSimulation is None:
-        raise MasterError(f"{path}: the master runs FMI 2.0 co-simulation FMUs; this is FMI {md.fmiVersion}"
+    if md.fmiVersion.startswith("3.") and unsupported(md) is not None:
+        raise MasterError(f"{path}: {unsupported(md)}")
+    if md.fmiVersion not in ("2.0", "3.0") or md.coSimulation is None:
+        raise MasterError(f"{path}: the master runs FMI 2.0 and 3.0 co-simulation FMUs; this is FMI {md.fmiVersion}"
                           f"{'' if md.coSimulation else ' without co-simulation'}")
     experiment = md.defaultExperiment
     start = float(experiment.startTime) if experiment and experiment.startTime is not None else 0.0
@@ -170,6 +173,9 @@ def open_execution(system: System, *, step: float, algorithm: str | None = None,
             source: Path = (extracted(fmu, c.name) if cached and fmu.is_file() else None) or fmu
             if in_process and is_python_fmu(fmu):
                 components.append(PythonSlaveComponent(c.name, source, parameters=typed, workdir=run_dir / "fmus"))
+            elif fmi_version(source) == "3.0":
+                components.append(Fmi3Component(c.name, source, parameters=typed, workdir=run_dir / "fmus",
+                                                logging_on=logging_on, origin=fmu))
             else:
                 components.append(FmuComponent(c.name, source, parameters=typed, workdir=run_dir / "fmus",
                                                logging_on=logging_on, origin=fmu))

@@ -8,12 +8,14 @@ import zipfile
 from pathlib import Path
 
 HERE = Path(__file__).parent
-MODELS = {"Types": "types.c", "Stair": "stair.c"}
+MODELS = {"Types": "types.c", "Stair": "stair.c", "Types3": "types3.c", "Ball3": "ball3.c"}
 """FMU name (its model description ``NAME.xml``, model identifier NAME) -> its C model."""
+FRAMES = {"Types3": ("frame3.c", "frame3_stubs.c"), "Ball3": ("frame3.c", "frame3_stubs.c")}
+"""The FMI 3.0 models' frame (the rest are FMI 2.0, on frame.c)."""
 
 
 def build(name: str, out: Path) -> Path:
-    """``out/NAME.fmu``, compiled with gcc against fmpy's FMI 2.0 headers."""
+    """``out/NAME.fmu``, compiled with gcc against fmpy's FMI 2.0 or 3.0 headers."""
     import fmpy
 
     gcc = shutil.which("gcc")
@@ -23,9 +25,10 @@ def build(name: str, out: Path) -> Path:
     library = out / f"{name}.so"
     warnings = ["-Wall", "-Werror", "-Wno-unused-parameter", "-Wno-unused-variable", "-Wno-format-truncation"]
     subprocess.run([gcc, "-shared", "-fPIC", "-O1", *warnings, "-I", str(headers), "-I", str(HERE),
-                    str(HERE / "frame.c"), str(HERE / MODELS[name]), "-o", str(library)], check=True)
+                    *(str(HERE / frame) for frame in FRAMES.get(name, ("frame.c",))), str(HERE / MODELS[name]),
+                    "-lm", "-o", str(library)], check=True)
     fmu = out / f"{name}.fmu"
     with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as archive:
         archive.write(HERE / f"{name}.xml", "modelDescription.xml")
-        archive.write(library, f"binaries/linux64/{name}.so")
+        archive.write(library, f"binaries/{'x86_64-linux' if name in FRAMES else 'linux64'}/{name}.so")
     return fmu
