@@ -208,15 +208,18 @@ def _by_hand(fmus: dict[str, Path], stop: float, h: float) -> dict[str, list[flo
         instances[name].instantiate()
     a3, b2, c3 = instances["a3"], instances["b2"], instances["c3"]
     b2.setupExperiment(startTime=0.0)
+    a3.setFloat64([1], [3.5])  # the SSP's parameter binding: ssv:Real on a Float64, ssv:Integer on an Int32
+    a3.setInt32([26], [7])
     for fmu in (a3, b2, c3):
         fmu.enterInitializationMode()
-    record: dict[str, list[float]] = {"b2.y_r": [], "b2.y_i": [], "c3.y_f32": [], "c3.y_i64": []}
+    record: dict[str, list[float]] = {"b2.y_r": [], "b2.y_i": [], "c3.y_f32": [], "c3.y_i64": [], "c3.y_f64": []}
 
     def links() -> None:  # a3 -> b2 after a3, b2 -> c3 after b2 (Gauss-Seidel)
         b2.setReal([1], a3.getFloat64([3]))   # Float64 -> Real
         b2.setInteger([1], [int(v) for v in a3.getInt16([11])])  # Int16 -> Integer
 
     def links_c() -> None:
+        c3.setFloat64([2], [a3.getFloat64([28], nValues=6)[5]])  # y_a[2,3]: an array's element
         c3.setFloat32([4], b2.getReal([2]))  # Real -> Float32, rounded as a C float
         c3.setInt64([18], b2.getInteger([2]))  # Integer -> Int64
 
@@ -225,6 +228,7 @@ def _by_hand(fmus: dict[str, Path], stop: float, h: float) -> dict[str, list[flo
         record["b2.y_i"] += b2.getInteger([2])
         record["c3.y_f32"] += c3.getFloat32([5])
         record["c3.y_i64"] += c3.getInt64([19])
+        record["c3.y_f64"] += c3.getFloat64([3])
 
     a3.exitInitializationMode()
     links()
@@ -247,18 +251,36 @@ def _by_hand(fmus: dict[str, Path], stop: float, h: float) -> dict[str, list[flo
 
 
 def test_a_mixed_ssp_of_fmi2_and_fmi3_equals_the_system_stepped_by_hand_with_fmpy(tmp_path, fmus):
-    from wcfmi.ssp import Component, Connection, Connector, DefaultExperiment, System, write_ssp
+    from wcfmi.ssp import (
+        Component,
+        Connection,
+        Connector,
+        DefaultExperiment,
+        Parameter,
+        ParameterBinding,
+        ParameterSet,
+        System,
+        write_ssp,
+    )
 
-    def ends(names: list[tuple[str, str]]) -> tuple[Connector, ...]:
-        return tuple(Connector(n, kind, None) for n, kind in names)
+    def ends(names: list[tuple[str, str, str]]) -> tuple[Connector, ...]:  # SSP 1.0 types on FMI 3.0 variables
+        return tuple(Connector(n, kind, kind_of) for n, kind, kind_of in names)
 
-    a3 = Component("a3", "resources/Types3.fmu", connectors=ends([("y_f64", "output"), ("y_i16", "output")]))
-    b2 = Component("b2", "resources/Types.fmu", connectors=ends([("u_r", "input"), ("u_i", "input"),
-                                                                ("y_r", "output"), ("y_i", "output")]))
-    c3 = Component("c3", "resources/Types3.fmu", connectors=ends([("u_f32", "input"), ("u_i64", "input")]))
+    binding = ParameterBinding(ParameterSet("a3", (Parameter("p_f64", 3.5, "Real"), Parameter("k", 7, "Integer"))))
+    a3 = Component("a3", "resources/Types3.fmu", connectors=ends([("y_f64", "output", "Real"),
+                                                                  ("y_i16", "output", "Integer"),
+                                                                  ("y_a[2,3]", "output", "Real")]),
+                   parameter_bindings=(binding,))
+    b2 = Component("b2", "resources/Types.fmu", connectors=ends([("u_r", "input", "Real"), ("u_i", "input", "Integer"),
+                                                                ("y_r", "output", "Real"),
+                                                                ("y_i", "output", "Integer")]))
+    c3 = Component("c3", "resources/Types3.fmu", connectors=ends([("u_f32", "input", "Real"),
+                                                                  ("u_i64", "input", "Integer"),
+                                                                  ("u_f64", "input", "Real")]))
     system = System("mixed", elements=(a3, b2, c3),
                     connections=(Connection("a3", "y_f64", "b2", "u_r"), Connection("a3", "y_i16", "b2", "u_i"),
-                                 Connection("b2", "y_r", "c3", "u_f32"), Connection("b2", "y_i", "c3", "u_i64")),
+                                 Connection("b2", "y_r", "c3", "u_f32"), Connection("b2", "y_i", "c3", "u_i64"),
+                                 Connection("a3", "y_a[2,3]", "c3", "u_f64")),
                     default_experiment=DefaultExperiment(0.0, 1.0, 0.1))
     package = write_ssp(tmp_path / "mixed.ssp", [system],
                         resources={f"resources/{n}.fmu": fmus[n] for n in ("Types3", "Types")})
@@ -271,3 +293,15 @@ def test_a_mixed_ssp_of_fmi2_and_fmi3_equals_the_system_stepped_by_hand_with_fmp
     for name, values in expected.items():
         assert np.array_equal(result[name], np.array(values, dtype=np.float64)), name
     assert ctypes.c_float(result["b2.y_r"][3]).value != result["b2.y_r"][3]  # the Float32 input did round
+
+
+def test_an_array_parameter_is_its_values_and_a_wrong_count_is_one_line(fmus):
+    a = Fmi3Component("a", fmus["Types3"], parameters={"u_a": "6 5 4 3 2 1"})
+    recorder = Recorder()
+    with Execution([a], [], step=0.1) as execution:
+        execution.run(0.1, observers=[recorder])
+    r = recorder.result()
+    assert [r.array[f"a.y_a[{i},{j}]"][-1] for i in (1, 2) for j in (1, 2, 3)] == [
+        2 * u + 3 * i + j for i, j, u in zip((0, 0, 0, 1, 1, 1), (0, 1, 2) * 2, (6, 5, 4, 3, 2, 1), strict=True)]
+    with pytest.raises(MasterError, match=r"variable u_a: 6 values expected \(2x3\), got 2: '1 2'"):
+        Fmi3Component("b", fmus["Types3"], parameters={"u_a": "1 2"})

@@ -297,8 +297,12 @@ class Fmi3Component(Described):
         self.input_types, self.output_types = tuple(s.type for s in ins), tuple(s.type for s in outs)
         self._in, self._out = Access(name, ins), Access(name, outs)
         self.parameters = dict(parameters or {})
-        self.inputs = np.array([x for v in self.input_variables for x in start_values(v, self.parameters.get(v.name))],
-                               dtype=np.float64)
+        try:
+            self.inputs = np.array([x for v in self.input_variables
+                                    for x in start_values(v, self.parameters.get(v.name))], dtype=np.float64)
+        except MasterError:
+            self._remove()
+            raise
         self.outputs = np.zeros(len(outs))
 
         def log(environment: object, status: int, category: bytes, message: bytes) -> None:

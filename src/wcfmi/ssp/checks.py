@@ -12,6 +12,7 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 
 from wcfmi.errors import Problem
+from wcfmi.results import family
 from wcfmi.ssp.model import Component, Connection, Connector, Parameter, ParameterBinding, System, Unit
 from wcfmi.ssp.vendor import OSP_TYPE
 from wcfmi.units import UNITS
@@ -340,7 +341,8 @@ def _experiment(system: System, file: str) -> list[Problem]:
 def _component(system: System, component: Component, fmu: FmuInterface, file: str) -> list[Problem]:
     found = []
     for connector in component.connectors:
-        variable = fmu.variables.get(connector.name)
+        element = re.fullmatch(r"(.+)\[\d+(,\d+)*\]", connector.name)  # one value of an FMI 3.0 array
+        variable = fmu.variables.get(connector.name) or (fmu.variables.get(element[1]) if element else None)
         where = f"connector {connector.name!r} of component {component.name!r}"
         if variable is None:
             found.append(Problem(file, connector.line, f"{where}: {fmu.source} has no variable {connector.name!r}"))
@@ -348,7 +350,7 @@ def _component(system: System, component: Component, fmu: FmuInterface, file: st
         messages = []
         if variable.causality != connector.kind:
             messages.append(f"declared {connector.kind} but the FMU's variable is {variable.causality}")
-        if connector.type is not None and connector.type != variable.type:
+        if connector.type is not None and connector.type not in (variable.type, family(variable.type)):
             messages.append(f"declared {connector.type} but the FMU's variable is {variable.type}")
         mismatch = _unit_mismatch(connector.unit, (_ssd_units(system), fmu.units),
                                   variable.unit, (fmu.units, _ssd_units(system)))
@@ -482,8 +484,10 @@ def _parameter_problem(system: System, parameter: Parameter, name: str, fmu: Fmu
         return f"{fmu.source} has no variable {name!r}"
     if variable.causality not in ("parameter", "input") or variable.variability == "constant":
         return f"the FMU's variable is a {variable.variability} {variable.causality}, not a parameter or input"
-    if variable.type != parameter.type and (parameter.type, variable.type) != ("Integer", "Enumeration"):
+    if parameter.type not in (variable.type, family(variable.type)) and (parameter.type, variable.type) != (
+            "Integer", "Enumeration"):
         # An Integer sets an Enumeration to its item's value: the binding that libcosim and OMSimulator read.
+        # SSP 1.0 has no FMI 3.0 types: a Real sets a Float64 or Float32, an Integer any Int (wcfmi.results.family).
         return f"the value is {parameter.type} but the FMU's variable is {variable.type}"
     names = [name for name, _ in variable.items]
     if parameter.type == "Enumeration" and names and parameter.value not in names:
