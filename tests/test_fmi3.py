@@ -115,6 +115,19 @@ def test_a_bouncing_ball_in_fmi3_equals_fmpy_to_the_bit(tmp_path, fmus):
     assert (result["Ball3.h"] >= 0).all()
 
 
+def test_an_fmi3_fmu_that_asks_to_terminate_ends_the_run_at_that_step_as_in_fmpy(tmp_path, fmus):
+    """Ball3 with max_bounces = 2: terminateSimulation in the step of the second bounce; the point at its end last."""
+    out = tmp_path / "ball.csv"
+    done = wcfmi_run(fmus["Ball3"], "--output", out, "--param", "Ball3.max_bounces=2")
+    assert done.returncode == 0, done.stderr
+    assert "Ball3 ended the run at t = " in done.stdout
+    reference, _ = fmpy_run(fmus["Ball3"], 3.0, 0.01, max_bounces=2)
+    result = Result.from_csv(out)
+    assert_equal_to_fmpy(result, "Ball3", reference, {})
+    assert result.array["Ball3.bounces"][-1] == 2 and result.array["Ball3.bounces"][-2] == 1
+    assert result["time"][-1] < 2.0
+
+
 def test_connections_and_a_scenario_carry_every_fmi3_type(fmus):
     """a's outputs drive b's inputs, every type and the array; a scenario sets a's Int8, UInt64, Binary, array."""
     a, b = Fmi3Component("a", fmus["Types3"]), Fmi3Component("b", fmus["Types3"])
@@ -305,3 +318,24 @@ def test_an_array_parameter_is_its_values_and_a_wrong_count_is_one_line(fmus):
         2 * u + 3 * i + j for i, j, u in zip((0, 0, 0, 1, 1, 1), (0, 1, 2) * 2, (6, 5, 4, 3, 2, 1), strict=True)]
     with pytest.raises(MasterError, match=r"variable u_a: 6 values expected \(2x3\), got 2: '1 2'"):
         Fmi3Component("b", fmus["Types3"], parameters={"u_a": "1 2"})
+
+
+def test_a_scenario_file_sets_fmi3_inputs_by_type_item_and_array_element(tmp_path, fmus):
+    """The columns: an Int8 past its range in the FMU's own arithmetic, a Binary in hex, an array's element, an
+    Enumeration by item, a UInt64, a Boolean; held from 0.25 s, so the step from 0.3 s takes the second row."""
+    scenario = tmp_path / "scenario.csv"
+    scenario.write_text('time,Types3.u_i8,Types3.u_bin,"Types3.u_a[1,2] [m]",Types3.u_e,Types3.u_u64,Types3.u_b\n'
+                        "0,1,00,10,blue,5,false\n0.25,-128,ff,20.5,red,6,true\n", encoding="utf-8")
+    out = tmp_path / "out.csv"
+    done = wcfmi_run(fmus["Types3"], "--stop-time", "0.5", "--step", "0.1", "--scenario", scenario, "--output", out)
+    assert done.returncode == 0, done.stderr
+    r = Result.from_csv(out)
+    n = np.arange(len(r))
+    late = r["time"] > 0.35
+    assert list(r["Types3.y_i8"]) == [int(np.int8(u - k)) for u, k in zip(np.where(late, -128, 1), n, strict=True)]
+    assert list(r.array["Types3.y_bin"]) == ["ab" + bytes([(u + k) % 256]).hex()
+                                             for u, k in zip(np.where(late, 0xff, 0), n, strict=True)]
+    assert np.array_equal(r["Types3.y_a[1,2]"], (n + 1) * np.where(late, 20.5, 10.0) + 1)
+    assert np.array_equal(r["Types3.y_e"], 1 + (np.where(late, 1, 3) + n) % 3)
+    assert np.array_equal(r["Types3.y_u64"], np.where(late, 6, 5) + n)
+    assert np.array_equal(r["Types3.y_b"], np.where(late, 1, 0) ^ (n % 2))

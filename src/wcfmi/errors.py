@@ -207,9 +207,11 @@ class Terminated(Exception):  # noqa: N818 - the normal end of a run, not an err
 
     ``time`` is the component's last successful time [s], at which its outputs were read; the master records
     that point and ends the run without an error (:attr:`wcfmi.master.RunInfo.ended_by`). Outside the
-    :class:`WcfmiError` tree: not a failure.
+    :class:`WcfmiError` tree: not a failure. ``step_end``: the component completed its step and asks to end
+    there (FMI 3.0: ``terminateSimulation``), so the master records the point at its own time for the step's end.
     """
 
-    def __init__(self, component: str, time: float, detail: str = "") -> None:
-        self.component, self.time, self.detail = component, time, detail
-        super().__init__(f"component {component!r} ended the run at t = {time:.9g} s (fmi2Terminated)")
+    def __init__(self, component: str, time: float, detail: str = "", *, step_end: bool = False) -> None:
+        self.component, self.time, self.detail, self.step_end = component, time, detail, step_end
+        flag = "terminateSimulation" if step_end else "fmi2Terminated"
+        super().__init__(f"component {component!r} ended the run at t = {time:.9g} s ({flag})")

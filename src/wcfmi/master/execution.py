@@ -261,6 +261,8 @@ class Execution:
             k += done
             self.k = k
             if isinstance(end, Terminated):  # the normal end: its point is the last one
+                if end.step_end:  # at the end of its step: the master's time for it, t0 + (k + 1) h
+                    end = Terminated(end.component, t0 + (k + 1) * h, end.detail, step_end=True)
                 logger.info("%s", end)
                 self.ended, self.k = end, k + 1
                 for observer in observers:

@@ -261,8 +261,8 @@ class Fmi3Component(Described):
     Every input and output of every type is in :attr:`inputs` and :attr:`outputs`, arrays flattened
     (:func:`scalars`), their FMI 3.0 types in :attr:`input_types` and :attr:`output_types`. Inputs hold their
     start values (or the values given in ``parameters``) until something sets them. A step whose
-    ``terminateSimulation`` is true ends the run (:class:`~wcfmi.errors.Terminated`, at its last successful
-    time, the outputs read there). Calls only as the standard allows: ``fmi3Terminate`` once initialized,
+    ``terminateSimulation`` is true ends the run (:class:`~wcfmi.errors.Terminated` at the step's end, the
+    outputs read there, as fmpy records it). Calls only as the standard allows: ``fmi3Terminate`` once initialized,
     ``fmi3FreeInstance`` unless a call returned Fatal.
 
     Parameters
@@ -361,6 +361,7 @@ class Fmi3Component(Described):
         """Send the inputs, ``fmi3DoStep``, read the outputs; StepError above Warning, Terminated when asked to."""
         self._call("setting the inputs", lambda: self._in.set(self._fmu, self._inputs, time), time)
         event, terminate, early, last = ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool(), ctypes.c_double(time)
+        # the FMU was instantiated without event mode or early return: event and early stay false, last is t + h
         status = self._fmu.dll.fmi3DoStep(self._fmu.component, time, step, True, ctypes.byref(event),
                                           ctypes.byref(terminate), ctypes.byref(early), ctypes.byref(last))
         if status > 2 or (status == 2 and not terminate.value):
@@ -369,8 +370,8 @@ class Fmi3Component(Described):
             raise StepError(self.name, self._named_variable(), time, STATUS_NAMES.get(status, str(status)),
                             f"fmi3DoStep{detail}")
         self._call("reading the outputs", lambda: self._out.get(self._fmu, self._outputs), time)
-        if terminate.value:
-            raise Terminated(self.name, last.value, self.last_message)
+        if terminate.value:  # the step is done (no early return): the run ends at its end
+            raise Terminated(self.name, time + step, self.last_message, step_end=True)
 
     def close(self) -> None:
         """Terminate (if initialized), free the instance (unless Fatal), remove its temporary folder (idempotent)."""

@@ -18,6 +18,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import re
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Protocol
@@ -184,7 +185,7 @@ class Table:
         rows = [(reader.line_num, row) for row in reader if row and not row[0].lstrip().startswith("#")]
         if not rows:
             raise MasterError(f"{path}: empty; expected a header 'time,component.input,...' and rows of numbers")
-        header = [h.split("[")[0].strip() for h in rows[0][1]]
+        header = [_column(h) for h in rows[0][1]]
         if header[0] != "time":
             raise MasterError(f"{path}:{rows[0][0]}: the first column must be 'time' [s], got {header[0]!r}")
         body = rows[1:]
@@ -217,6 +218,15 @@ class Table:
             return cls(time, columns)
         except MasterError as err:
             raise MasterError(f"{path}: {name + ': ' if name else ''}{err}") from err
+
+
+def _column(header: str) -> str:
+    """A scenario column's input: the header without its unit (``v [m/s]``), an array's element kept (``u[1,2]``).
+
+    An element's indices follow the name at once; a unit follows a blank (``u [1]`` is ``u`` in the unit 1).
+    """
+    element = re.fullmatch(r"(\S*[^\s\[]\[\d+(?:,\d+)*\])(\s+\[[^\]]*\])?", header.strip())
+    return element[1] if element else header.split("[")[0].strip()
 
 
 _Kind = tuple[str | None, Mapping[str, int]]

@@ -18,6 +18,7 @@
     <Float64 name="e" valueReference="4" causality="parameter" variability="tunable" start="0.7"/>
     <Float64 name="dt" valueReference="5" causality="parameter" variability="fixed" start="0.001" unit="s"/>
     <Int32 name="bounces" valueReference="6" causality="output" variability="discrete" initial="exact" start="0"/>
+    <Int32 name="max_bounces" valueReference="7" causality="parameter" variability="fixed" start="0"/>
   </ModelVariables>
   <ModelStructure>
     <Output valueReference="1"/>

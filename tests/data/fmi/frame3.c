@@ -109,7 +109,7 @@ fmi3Status fmi3Reset(fmi3Instance c) {
     if (!allowed(c, "fmi3Reset", MASK_FREE)) return fmi3Error;
     Instance *m = (Instance *)c;
     m->state = INSTANTIATED;
-    m->steps = 0;
+    m->steps = m->terminated = 0;
     model_start(m);
     return fmi3OK;
 }
@@ -234,7 +234,7 @@ fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 t, fmi3Float64 h, fmi3Boolean 
     if (!allowed(c, "fmi3DoStep", STEP_MODE)) return fmi3Error;
     fmi3Status status = model_step(m, t, h);
     *event_needed = fmi3False;
-    *terminate = fmi3False;
+    *terminate = m->terminated ? fmi3True : fmi3False;
     *early_return = fmi3False;
     *last_successful_time = m->time;
     if (status == fmi3Error) m->state = ERROR_STATE;

@@ -38,7 +38,7 @@ typedef struct {
     fmi3Boolean logging_on;
     State state;
     double time;
-    int steps;
+    int steps, terminated;  /* terminated: the model asks the importer to end the run (terminateSimulation) */
     Cell cell[NCELLS];
     char text[NCELLS][NCHARS];   /* String: NUL-terminated; Binary: size[] bytes */
     size_t size[NCELLS];
