@@ -339,3 +339,20 @@ def test_a_scenario_file_sets_fmi3_inputs_by_type_item_and_array_element(tmp_pat
     assert np.array_equal(r["Types3.y_e"], 1 + (np.where(late, 1, 3) + n) % 3)
     assert np.array_equal(r["Types3.y_u64"], np.where(late, 6, 5) + n)
     assert np.array_equal(r["Types3.y_b"], np.where(late, 1, 0) ^ (n % 2))
+
+
+def test_a_parameter_set_file_sets_fmi3_parameters_binary_and_enumeration_items(tmp_path, fmus):
+    ssv = tmp_path / "p.ssv"
+    values = {"p_f64": ("Real", "4.5"), "k": ("Integer", "9"), "p_bin": ("Binary", "beef"),
+              "u_e": ("Enumeration", "blue"), "p_s": ("String", "z")}
+    ssv.write_text('<?xml version="1.0" encoding="UTF-8"?>\n<ssv:ParameterSet xmlns:ssv='
+                   '"http://ssp-standard.org/SSP1/SystemStructureParameterValues" version="1.0" name="p">'
+                   "<ssv:Parameters>" + "".join(f'<ssv:Parameter name="{n}"><ssv:{t} value="{v}"/></ssv:Parameter>'
+                                                 for n, (t, v) in values.items())
+                   + "</ssv:Parameters></ssv:ParameterSet>\n", encoding="utf-8")
+    out = tmp_path / "out.csv"
+    done = wcfmi_run(fmus["Types3"], "--stop-time", "1", "--step", "0.1", "--parameter-set", ssv, "--output", out)
+    assert done.returncode == 0, done.stderr
+    reference, texts = fmpy_run(fmus["Types3"], 1.0, 0.1, p_f64=4.5, k=9, p_bin="beef", u_e=3, p_s="z")
+    assert_equal_to_fmpy(Result.from_csv(out), "Types3", reference, texts)
+    assert texts["y_bin"][0].startswith("beef")

@@ -1,10 +1,11 @@
 """SSD and SSV documents (already parsed and schema-valid) into the data model of :mod:`wcfmi.ssp.model`.
 
 What wcfmi does not run (nested systems, signal dictionaries, parameter mappings, transformations,
-Binary types, ``inout`` connectors, non-FMU components) is reported as a problem at its line rather than
-silently dropped. Geometry, top-level metadata and annotations, and connection annotations are dropped: they
-do not change a simulation. Every type that :mod:`wcfmi.ssp.write` writes is read back equal: Enumeration
-connectors with the name of their enumeration type, ``ssv:Enumeration`` values as their item's name.
+``inout`` connectors, non-FMU components) is reported as a problem at its line rather than silently dropped;
+Binary connectors and values are read (for FMI 3.0 FMUs: a value as its hex text). Geometry, top-level
+metadata and annotations, and connection annotations are dropped: they do not change a simulation. Every type
+that :mod:`wcfmi.ssp.write` writes is read back equal: Enumeration connectors with the name of their
+enumeration type, ``ssv:Enumeration`` values as their item's name.
 """
 
 from __future__ import annotations
@@ -176,8 +177,6 @@ class _Reader:
                 type_name, unit = _TYPE_TAGS[child.tag], child.get("unit")
                 if type_name == "Enumeration":
                     enumeration = child.get("name")
-                elif type_name == "Binary":
-                    self.unsupported(child, f"connector type {type_name}")
         return Connector(
             name=element.get("name", ""),
             kind=cast(ConnectorKind, kind),
@@ -259,22 +258,18 @@ class _Reader:
 
     def parameter_set(self, element: etree._Element) -> ParameterSet:
         parameters = element.iterfind(f"{q('ssv', 'Parameters')}/{q('ssv', 'Parameter')}")
-        found = (self.parameter(p) for p in parameters)
         return ParameterSet(
             name=element.get("name", ""),
-            parameters=tuple(p for p in found if p is not None),
+            parameters=tuple(self.parameter(p) for p in parameters),
             units=self.units(element.find(q("ssv", "Units"))),
             description=element.get("description"),
             file=self.file,
             line=element.sourceline,
         )
 
-    def parameter(self, element: etree._Element) -> Parameter | None:
+    def parameter(self, element: etree._Element) -> Parameter:
         value = next(child for child in element if child.tag in _VALUE_TAGS)  # one is required by the schema
         type_name = _VALUE_TAGS[value.tag]
-        if type_name == "Binary":
-            self.unsupported(value, f"parameter type {type_name}")
-            return None
         return Parameter(
             name=element.get("name", ""),
             value=_value(type_name, value.get("value", "")),
