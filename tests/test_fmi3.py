@@ -356,3 +356,13 @@ def test_a_parameter_set_file_sets_fmi3_parameters_binary_and_enumeration_items(
     reference, texts = fmpy_run(fmus["Types3"], 1.0, 0.1, p_f64=4.5, k=9, p_bin="beef", u_e=3, p_s="z")
     assert_equal_to_fmpy(Result.from_csv(out), "Types3", reference, texts)
     assert texts["y_bin"][0].startswith("beef")
+
+
+def test_a_uint64_past_2_to_the_53_is_rounded_and_said_once(fmus, caplog):
+    a = Fmi3Component("a", fmus["Types3"], parameters={"u_u64": 2 ** 60})
+    recorder = Recorder()
+    with caplog.at_level("WARNING", logger="wcfmi.master.fmu.a"), Execution([a], [], step=0.1) as execution:
+        execution.run(0.3, observers=[recorder])
+    said = [r.getMessage() for r in caplog.records if "2^53" in r.getMessage()]
+    assert said == ["a: a UInt64 value beyond 2^53 is recorded and passed on rounded to a float64"]
+    assert list(recorder.result().array["a.y_u64"]) == [2 ** 60] * 4  # 2^60 + n rounds to 2^60
