@@ -23,6 +23,7 @@ fmpy = pytest.importorskip("fmpy")
 from wcfmi.errors import MasterError, StepError  # noqa: E402
 from wcfmi.master import Execution, FmuComponent, Recorder, Scenario  # noqa: E402
 from wcfmi.master.fmi3 import Fmi3Component, scalars  # noqa: E402
+from wcfmi.master.system import fmu_system  # noqa: E402
 from wcfmi.results import Result  # noqa: E402
 
 DATA = Path(__file__).parent / "data" / "fmi"
@@ -128,6 +129,19 @@ def test_an_fmi3_fmu_that_asks_to_terminate_ends_the_run_at_that_step_as_in_fmpy
     assert result["time"][-1] < 2.0
 
 
+def test_an_event_asked_for_is_said_once_and_an_early_return_not_allowed_fails_in_one_line(fmus, caplog):
+    ball = Fmi3Component("ball", fmus["Ball3"], parameters={"protest": 1})
+    with caplog.at_level("WARNING", logger="wcfmi.master.fmu.ball"), Execution([ball], [], step=0.01) as execution:
+        execution.run(1.0)
+    said = [r.getMessage() for r in caplog.records if "event handling" in r.getMessage()]
+    assert len(said) == 1 and said[0].startswith("ball: fmi3DoStep asks for event handling at t = 0.46 s")
+    ball = Fmi3Component("ball", fmus["Ball3"], parameters={"protest": 2})
+    with (Execution([ball], [], step=0.01) as execution,
+          pytest.raises(StepError, match=r"fmi3DoStep returned early at t = 0\.46 s: the master runs FMI 3\.0 "
+                                         "co-simulation without clocks, scheduled execution, event mode or early")):
+        execution.run(1.0)
+
+
 def test_connections_and_a_scenario_carry_every_fmi3_type(fmus):
     """a's outputs drive b's inputs, every type and the array; a scenario sets a's Int8, UInt64, Binary, array."""
     a, b = Fmi3Component("a", fmus["Types3"]), Fmi3Component("b", fmus["Types3"])
@@ -199,11 +213,12 @@ def test_an_fmi3_fmu_with_a_clock_or_scheduled_execution_only_is_one_line(tmp_pa
         with zipfile.ZipFile(fmu, "w") as archive:
             archive.writestr("modelDescription.xml", text)
             archive.writestr("binaries/x86_64-linux/Ball3.so", binary)
-        done = wcfmi_run(fmu, "--output", tmp_path / f"{case}.csv")
-        assert done.returncode == 2, done.stderr
-        assert "Traceback" not in done.stderr and done.stderr.count("\n") == 1, done.stderr
-        assert "without clocks, scheduled execution, event mode or early return" in done.stderr
-        assert ("clocks (tick)" if case == "clock" else "scheduled execution only") in done.stderr
+        with pytest.raises(MasterError, match="without clocks, scheduled execution, event mode or early return"
+                           ) as caught:
+            fmu_system(fmu)
+        assert ("clocks (tick)" if case == "clock" else "scheduled execution only") in str(caught.value)
+    done = wcfmi_run(tmp_path / "clock.fmu", "--output", tmp_path / "clock.csv")
+    assert done.returncode == 2 and "Traceback" not in done.stderr and done.stderr.count("\n") == 1, done.stderr
 
 
 def _by_hand(fmus: dict[str, Path], stop: float, h: float) -> dict[str, list[float]]:

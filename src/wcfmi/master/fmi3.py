@@ -250,8 +250,6 @@ def unsupported(md: Any) -> str | None:
         kinds = [k for k, i in (("Model Exchange", md.modelExchange),
                                 ("scheduled execution", md.scheduledExecution)) if i is not None]
         return f"it has no co-simulation interface ({' and '.join(kinds) or 'no interface'} only): {_LEFT_OUT}"
-    if getattr(md.coSimulation, "hasEventMode", False) and getattr(md.coSimulation, "needsEventMode", False):
-        return f"it needs event mode: {_LEFT_OUT}"
     return None
 
 
@@ -321,6 +319,7 @@ class Fmi3Component(Described):
             detail = f": {self.last_message}" if self.last_message else " (an instantiation token or platform refused?)"
             raise MasterError(f"component {name!r}: {origin}: fmi3InstantiateCoSimulation failed{detail}") from err
         self._state = "instantiated"
+        self._asked_event = False
 
     @property
     def inputs(self) -> NDArray[np.float64]:
@@ -361,7 +360,7 @@ class Fmi3Component(Described):
         """Send the inputs, ``fmi3DoStep``, read the outputs; StepError above Warning, Terminated when asked to."""
         self._call("setting the inputs", lambda: self._in.set(self._fmu, self._inputs, time), time)
         event, terminate, early, last = ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool(), ctypes.c_double(time)
-        # the FMU was instantiated without event mode or early return: event and early stay false, last is t + h
+        # instantiated without event mode or early return: event and early should stay false, last is t + h
         status = self._fmu.dll.fmi3DoStep(self._fmu.component, time, step, True, ctypes.byref(event),
                                           ctypes.byref(terminate), ctypes.byref(early), ctypes.byref(last))
         if status > 2 or (status == 2 and not terminate.value):
@@ -369,6 +368,13 @@ class Fmi3Component(Described):
             detail = f": {self.last_message}" if self.last_message else ""
             raise StepError(self.name, self._named_variable(), time, STATUS_NAMES.get(status, str(status)),
                             f"fmi3DoStep{detail}")
+        if early.value:  # not allowed at instantiation: as fmpy, a failure
+            raise StepError(self.name, None, time, STATUS_NAMES[status], f"fmi3DoStep returned early at t = "
+                            f"{last.value:.9g} s: {_LEFT_OUT}")
+        if event.value and not self._asked_event:
+            self._asked_event = True
+            self.logger.warning("%s: fmi3DoStep asks for event handling at t = %.9g s (ignored: %s)", self.name,
+                                time + step, _LEFT_OUT)
         self._call("reading the outputs", lambda: self._out.get(self._fmu, self._outputs), time)
         if terminate.value:  # the step is done (no early return): the run ends at its end
             raise Terminated(self.name, time + step, self.last_message, step_end=True)

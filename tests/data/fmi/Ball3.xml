@@ -19,6 +19,7 @@
     <Float64 name="dt" valueReference="5" causality="parameter" variability="fixed" start="0.001" unit="s"/>
     <Int32 name="bounces" valueReference="6" causality="output" variability="discrete" initial="exact" start="0"/>
     <Int32 name="max_bounces" valueReference="7" causality="parameter" variability="fixed" start="0"/>
+    <Int32 name="protest" valueReference="8" causality="parameter" variability="fixed" start="0"/>
   </ModelVariables>
   <ModelStructure>
     <Output valueReference="1"/>

@@ -233,9 +233,9 @@ fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 t, fmi3Float64 h, fmi3Boolean 
     Instance *m = (Instance *)c;
     if (!allowed(c, "fmi3DoStep", STEP_MODE)) return fmi3Error;
     fmi3Status status = model_step(m, t, h);
-    *event_needed = fmi3False;
+    *event_needed = m->event_needed ? fmi3True : fmi3False;
     *terminate = m->terminated ? fmi3True : fmi3False;
-    *early_return = fmi3False;
+    *early_return = m->early_return ? fmi3True : fmi3False;
     *last_successful_time = m->time;
     if (status == fmi3Error) m->state = ERROR_STATE;
     return status;

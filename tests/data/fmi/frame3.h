@@ -39,6 +39,7 @@ typedef struct {
     State state;
     double time;
     int steps, terminated;  /* terminated: the model asks the importer to end the run (terminateSimulation) */
+    int event_needed, early_return;  /* what the model's last step returned in those flags */
     Cell cell[NCELLS];
     char text[NCELLS][NCHARS];   /* String: NUL-terminated; Binary: size[] bytes */
     size_t size[NCELLS];
