@@ -14,6 +14,7 @@ Examples
 from wcfmi.errors import MasterError, StepError
 from wcfmi.master.component import Component, FmuComponent, ModelComponent, Stateful, is_stateful
 from wcfmi.master.execution import ALGORITHMS, Execution, RunInfo
+from wcfmi.master.fmi3 import Fmi3Component
 from wcfmi.master.manipulators import Fault, Manipulator, Scenario, Table
 from wcfmi.master.observers import CouplingWatch, FileRecorder, Observer, Recorder, Stream
 from wcfmi.master.ordering import delayed, dependency_order
@@ -29,6 +30,7 @@ __all__ = [
     "Execution",
     "Fault",
     "FileRecorder",
+    "Fmi3Component",
     "FmuComponent",
     "Manipulator",
     "MasterError",

@@ -45,7 +45,8 @@ the ``plant`` FMU.
 
 Implementations here: :class:`FmuComponent` (any FMI 2.0 co-simulation FMU, through fmpy) and
 :class:`ModelComponent` (a wcfmi model in-process); :class:`wcfmi.master.pyslave.PythonSlaveComponent` runs a
-pythonfmu FMU's Python slave without its binary.
+pythonfmu FMU's Python slave without its binary; :class:`wcfmi.master.fmi3.Fmi3Component` an FMI 3.0
+co-simulation FMU (its types: :mod:`wcfmi.master.fmi3`).
 """
 
 from __future__ import annotations
