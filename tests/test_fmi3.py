@@ -180,8 +180,13 @@ def test_fmi2_real_to_fmi3_float32_and_integers_convert_and_a_lossy_one_is_refus
     assert np.array_equal(r.array["three.y_i8"], r.array["two.y_i"] - n)
     two, three = FmuComponent("two", fmus["Types"]), Fmi3Component("three", fmus["Types3"])
     with (Execution([two, three], [("two", "y_r", "three", "u_u8")], step=0.1) as execution,
-          pytest.raises(StepError, match=r"u_u8 = 1\.1: not a UInt8 \(whole, 0 to 255\)")):
+          pytest.raises(StepError, match=r"u_u8 = 1\.1 does not fit UInt8 \(whole numbers 0 to 255\)")):
         execution.run(0.5)  # y_r = 2 * 0.5 + t_last: 1.1 after the second step
+    three = Fmi3Component("three", fmus["Types3"])  # 2^63 is past Int64's max, which float64 rounds up to it
+    with (Execution([three], [], step=0.1) as execution,
+          pytest.raises(StepError, match=r"u_i64 = 9\.223372036854776e\+18 does not fit Int64 \(whole numbers "
+                                         r"-9223372036854775808 to 9223372036854775807\)")):
+        execution.run(0.5, manipulators=[Scenario(lambda t: {"three.u_i64": 2.0 ** 63}, ["three.u_i64"])])
 
 
 def test_a_string_to_a_binary_is_refused_and_an_array_flattens_row_major(fmus):

@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import ctypes
 import logging
-import math
 import shutil
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -134,7 +133,6 @@ class _Group:
         self.kind = kind
         self.function = "Int64" if kind == "Enumeration" else kind
         variables = list(dict.fromkeys(found[i].variable for i in positions))  # each variable once, in order
-        self.names = [str(v.name) for v in variables]
         self.vr = (ctypes.c_uint * len(variables))(*(v.valueReference for v in variables))
         self.positions = np.array(positions, dtype=np.intp)
         self.size = len(positions)
@@ -143,10 +141,14 @@ class _Group:
         self.view: Any = np.ctypeslib.as_array(self.buffer) if kind in NUMBERS or kind == "Enumeration" else None
         info = np.iinfo(self.view.dtype) if self.view is not None and kind not in ("Float64", "Float32",
                                                                                    "Boolean") else None
-        self.range = (float(info.min), float(info.max)) if info is not None else None
+        self.range = (int(info.min), int(info.max)) if info is not None else None
+        """The whole numbers the type holds, ``min <= x <= max`` (checked as ``min <= x < max + 1``: float64 rounds
+        the 64-bit types' max up to max + 1)."""
         self.big = kind in ("Int64", "UInt64", "Enumeration")
         self.warned = False
         self.bytes: list[bytes] = []  # the Binary values set last: alive until the next set
+        self.get: Any = None  # fmi3Get<kind> and fmi3Set<kind>, once bound to an instance (Access.bind)
+        self.set: Any = None
 
     @classmethod
     def split(cls, found: list[Scalar]) -> list[_Group]:
@@ -158,9 +160,10 @@ class _Group:
 class Access:
     """Get and set a list of scalars (:func:`scalars`) on an fmpy FMI 3.0 instance, as the master's floats.
 
-    ``fmu`` is an fmpy ``FMU3Slave`` or ``FMU3Model`` once instantiated; the calls are its raw ``fmi3Get*`` and
-    ``fmi3Set*`` (a status above Warning raises fmpy's ``FMICallException``, which the caller turns into its
-    own error). Conversions as the module docstring says.
+    :meth:`bind` it to an fmpy ``FMU3Slave`` or ``FMU3Model`` once instantiated: the calls are then the library's
+    raw ``fmi3Get*`` and ``fmi3Set*`` functions on prepared buffers, one per type; a status above Warning raises
+    fmpy's ``FMICallException``, as fmpy's own calls do, for the caller to turn into its error. Conversions as the
+    module docstring says.
     """
 
     def __init__(self, owner: str, found: list[Scalar]) -> None:
@@ -168,17 +171,29 @@ class Access:
         self.scalars = found
         self.groups = _Group.split(found)
         self.logger = logging.getLogger(f"wcfmi.master.fmu.{owner}")
+        self._instance: Any = None
+        whole = [(i, g.range) for g in self.groups if g.range is not None for i in g.positions.tolist()]
+        self._whole = np.array([i for i, _ in whole], dtype=np.intp)  # the integers' positions, and their ranges
+        self._low = np.array([r[0] for _, r in whole], dtype=np.float64)
+        self._high = np.array([r[1] + 1.0 for _, r in whole], dtype=np.float64)  # exclusive (the _Group.range)
 
-    def get(self, fmu: Any, into: NDArray[np.float64]) -> None:
+    def bind(self, fmu: Any) -> Access:
+        """Use the instance ``fmu`` (instantiated) and its library's raw functions (with fmpy's argument types)."""
+        self._instance = fmu.component
+        for g in self.groups:
+            g.get, g.set = getattr(fmu.dll, f"fmi3Get{g.function}"), getattr(fmu.dll, f"fmi3Set{g.function}")
+        return self
+
+    def get(self, into: NDArray[np.float64]) -> None:
         """Read every scalar into ``into`` (in :attr:`scalars` order)."""
-        instance = fmu.component
+        instance = self._instance
         for g in self.groups:
             if g.kind == "Binary":
-                fmu.fmi3GetBinary(instance, g.vr, len(g.vr), g.sizes, g.buffer, g.size)
+                _checked_call(g, "Get", g.get(instance, g.vr, len(g.vr), g.sizes, g.buffer, g.size))
                 into[g.positions] = [STRINGS.code(ctypes.string_at(p, n).hex() if p else "")
                                      for p, n in zip(g.buffer, g.sizes, strict=True)]  # copied at once
                 continue
-            getattr(fmu, f"fmi3Get{g.function}")(instance, g.vr, len(g.vr), g.buffer, g.size)
+            _checked_call(g, "Get", g.get(instance, g.vr, len(g.vr), g.buffer, g.size))
             if g.kind == "String":
                 into[g.positions] = [STRINGS.code((b or b"").decode("utf-8", "replace")) for b in g.buffer]
                 continue
@@ -188,37 +203,38 @@ class Access:
                 self.logger.warning("%s: a %s value beyond 2^53 is recorded and passed on rounded to a float64",
                                     self.owner, g.kind)
 
-    def set(self, fmu: Any, values: NDArray[np.float64], time: float) -> None:
+    def set(self, values: NDArray[np.float64], time: float) -> None:
         """Send ``values`` (in :attr:`scalars` order); StepError for a value that the type cannot hold."""
-        instance = fmu.component
+        if self._whole.size:
+            self._check(values[self._whole], time)
+        instance = self._instance
         for g in self.groups:
             chunk = values[g.positions]
             if g.kind == "String":
                 for j, code in enumerate(chunk.tolist()):
                     g.buffer[j] = STRINGS.text(code).encode("utf-8")
-                fmu.fmi3SetString(instance, g.vr, len(g.vr), g.buffer, g.size)
+                _checked_call(g, "Set", g.set(instance, g.vr, len(g.vr), g.buffer, g.size))
                 continue
             if g.kind == "Binary":
                 g.bytes = [self._binary(g, j, code, time) for j, code in enumerate(chunk.tolist())]
                 for j, data in enumerate(g.bytes):
                     g.buffer[j] = ctypes.cast(ctypes.c_char_p(data), ctypes.POINTER(ctypes.c_uint8))
                     g.sizes[j] = len(data)
-                fmu.fmi3SetBinary(instance, g.vr, len(g.vr), g.sizes, g.buffer, g.size)
+                _checked_call(g, "Set", g.set(instance, g.vr, len(g.vr), g.sizes, g.buffer, g.size))
                 continue
-            if g.range is not None:
-                self._check(g, chunk, time)
             g.view[:] = chunk != 0 if g.kind == "Boolean" else chunk
-            getattr(fmu, f"fmi3Set{g.function}")(instance, g.vr, len(g.vr), g.buffer, g.size)
+            _checked_call(g, "Set", g.set(instance, g.vr, len(g.vr), g.buffer, g.size))
 
-    def _check(self, g: _Group, chunk: NDArray[np.float64], time: float) -> None:
-        low, high = g.range or (-math.inf, math.inf)
-        bad = ~((chunk == np.trunc(chunk)) & (chunk >= low) & (chunk <= high))
+    def _check(self, chunk: NDArray[np.float64], time: float) -> None:
+        """Every integer value whole and in its type's range (one test for all of them), else a StepError."""
+        bad = ~((chunk == np.trunc(chunk)) & (chunk >= self._low) & (chunk < self._high))
         if bad.any():
             j = int(np.flatnonzero(bad)[0])
-            name = self.scalars[int(g.positions[j])].name
-            raise StepError(self.owner, name, time, "Error",
-                            f"{name} = {float(chunk[j])!r}: not a {g.kind} (whole, {low:.0f} to {high:.0f}); "
-                            "FMI 3.0 integers take whole numbers in their range only")
+            scalar = self.scalars[int(self._whole[j])]
+            g = next(g for g in self.groups if g.kind == scalar.type)
+            low, high = g.range or (0, 0)
+            raise StepError(self.owner, scalar.name, time, "Error", f"{scalar.name} = {float(chunk[j])!r} does not "
+                            f"fit {g.kind} (whole numbers {low} to {high})")
 
     def _binary(self, g: _Group, j: int, code: float, time: float) -> bytes:
         text = STRINGS.text(code)
@@ -228,6 +244,14 @@ class Access:
             name = self.scalars[int(g.positions[j])].name
             raise StepError(self.owner, name, time, "Error",
                             f"{name} = {text!r}: a Binary is given as its bytes in hex (\"0a1b\")") from None
+
+
+def _checked_call(g: _Group, verb: str, status: int) -> None:
+    """Raise fmpy's FMICallException for a status above Warning, as fmpy's own calls do."""
+    if status > 1:
+        from fmpy.fmi1 import FMICallException
+
+        raise FMICallException(function=f"fmi3{verb}{g.function}", status=status)
 
 
 def fmi_version(fmu: Path) -> str:
@@ -320,6 +344,8 @@ class Fmi3Component(Described):
             raise MasterError(f"component {name!r}: {origin}: fmi3InstantiateCoSimulation failed{detail}") from err
         self._state = "instantiated"
         self._asked_event = False
+        self._in.bind(self._fmu)
+        self._out.bind(self._fmu)
 
     @property
     def inputs(self) -> NDArray[np.float64]:
@@ -347,18 +373,18 @@ class Fmi3Component(Described):
         self._call("entering initialization", lambda: self._fmu.enterInitializationMode(startTime=start_time),
                    start_time)
         self._state = "initialization"
-        self._call("reading the outputs", lambda: self._out.get(self._fmu, self._outputs), start_time)
+        self._call("reading the outputs", lambda: self._out.get(self._outputs), start_time)
 
     def exit_initialization(self) -> None:
         """Send the inputs, exit initialization mode, read the outputs at the start time."""
-        self._call("setting the inputs", lambda: self._in.set(self._fmu, self._inputs, 0.0), 0.0)
+        self._call("setting the inputs", lambda: self._in.set(self._inputs, 0.0), 0.0)
         self._call("exiting initialization", self._fmu.exitInitializationMode, 0.0)
         self._state = "initialized"
-        self._call("reading the outputs", lambda: self._out.get(self._fmu, self._outputs), 0.0)
+        self._call("reading the outputs", lambda: self._out.get(self._outputs), 0.0)
 
     def do_step(self, time: float, step: float) -> None:
         """Send the inputs, ``fmi3DoStep``, read the outputs; StepError above Warning, Terminated when asked to."""
-        self._call("setting the inputs", lambda: self._in.set(self._fmu, self._inputs, time), time)
+        self._call("setting the inputs", lambda: self._in.set(self._inputs, time), time)
         event, terminate, early, last = ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool(), ctypes.c_double(time)
         # instantiated without event mode or early return: event and early should stay false, last is t + h
         status = self._fmu.dll.fmi3DoStep(self._fmu.component, time, step, True, ctypes.byref(event),
@@ -375,7 +401,7 @@ class Fmi3Component(Described):
             self._asked_event = True
             self.logger.warning("%s: fmi3DoStep asks for event handling at t = %.9g s (ignored: %s)", self.name,
                                 time + step, _LEFT_OUT)
-        self._call("reading the outputs", lambda: self._out.get(self._fmu, self._outputs), time)
+        self._call("reading the outputs", lambda: self._out.get(self._outputs), time)
         if terminate.value:  # the step is done (no early return): the run ends at its end
             raise Terminated(self.name, time + step, self.last_message, step_end=True)
 
@@ -401,7 +427,7 @@ class Fmi3Component(Described):
         if variable is None:
             raise MasterError(f"component {self.name!r} has no variable {name!r} (parameter given)")
         found = scalars([variable])
-        Access(self.name, found).set(self._fmu, np.array(start_values(variable, value), dtype=np.float64), 0.0)
+        Access(self.name, found).bind(self._fmu).set(np.array(start_values(variable, value), dtype=np.float64), 0.0)
 
     def _call(self, what: str, call: Any, time: float, variable: str | None = None) -> None:
         from fmpy.fmi1 import FMICallException
