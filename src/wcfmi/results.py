@@ -200,7 +200,8 @@ class Result:
         """
         path = Path(path)
         with path.open(encoding="utf-8") as stream:
-            header = next(csv.reader([stream.readline().rstrip("\n")]))  # an array's "y[1,2]" is quoted
+            first = stream.readline().rstrip("\n")
+            header = next(csv.reader([first])) if '"' in first else first.split(",")  # an array's "y[1,2]" is quoted
             lines = [line for line in stream if line.endswith("\n")]
         names, units = [], []
         for item in header:
