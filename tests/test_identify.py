@@ -9,6 +9,7 @@ after 10.445 s over 7.834 m) recovered from simulated coast-downs, with and with
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import pickle
@@ -18,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from wcfmi import cli
 from wcfmi.identify.coastdown import CoastDown, digiovine, fit_coastdown
 from wcfmi.identify.equation_error import fit_equation_error
 from wcfmi.identify.output_error import fit_output_error
@@ -225,3 +227,152 @@ def test_wcfmi_identify_prints_the_tables(tmp_path: Path, capsys):
     assert "WSL   check part" in text and ssv.exists()
     assert cli.main(["identify", str(tmp_path / "missing.csv")]) == 2
     assert capsys.readouterr().err.strip() == f"wcfmi: error: {tmp_path / 'missing.csv'}: no such recording"
+
+
+# --- coast-down: noise-robust stop, uncertainties, the command line --------------------------------------------
+
+COAST = CoastDown(1.5, 0.1436)  # K5's chair: Coulomb only, from 1.5 m/s, stops after 10.445 s
+
+
+def _noisy_coast(seed: int, sigma: float = 2e-3) -> tuple[np.ndarray, np.ndarray]:
+    """14 s of K5's coast-down at 240 Hz, the angle with white noise of ``sigma`` [rad], then encoder ticks."""
+    t = np.arange(0.0, 14.0, 1 / RATE)
+    rng = np.random.default_rng(seed)
+    return t, np.round((COAST.path(t) / 0.30 + rng.normal(0.0, sigma, t.size)) / TICK) * TICK
+
+
+def test_the_stop_is_found_through_encoder_noise():
+    # With 2 mrad of angle noise the stopped wheel's angle flickers: a stop found where the angle stops rising by
+    # a tick kept the stopped samples in DiGiovine's polynomial (-9.5 % on a0). Found in the noise band, it is not.
+    t, theta = _noisy_coast(1)
+    poly = digiovine(t, theta, 0.30)
+    assert poly.a0 == pytest.approx(COAST.a0, rel=1e-3) and poly.v0 == pytest.approx(1.5, rel=1e-3)
+    assert COAST.stop_time - 0.5 < poly.rolling / RATE < COAST.stop_time
+    rolling = fit_coastdown(t[t < 8.0], theta[t < 8.0], 0.30)  # cut before the stop: rolls throughout
+    assert rolling.rolling == int(np.sum(t < 8.0)) and rolling.a0 == pytest.approx(COAST.a0, rel=5e-3)
+
+
+def test_coast_down_standard_errors_cover_the_truth():
+    # 40 seeded noisy coasts: the direct fit's 95 % intervals of a0 hold the truth at least 90 % of the time, and
+    # its standard error is the spread of the estimates (within 30 %).
+    fits = [fit_coastdown(*_noisy_coast(seed), 0.30) for seed in range(40)]
+    a0 = np.array([f.a0 for f in fits])
+    se = np.array([f.error("a0") for f in fits])
+    assert np.mean(np.abs(a0 - COAST.a0) <= 1.96 * se) >= 0.9
+    assert np.median(se) == pytest.approx(a0.std(ddof=1), rel=0.3)
+    assert fits[0].resistance(92.222) == pytest.approx(92.222 * fits[0].a0)
+
+
+def _smartwheel_csv(path: Path, t: np.ndarray, theta: np.ndarray, Mz: np.ndarray) -> Path:
+    """A SmartWheel CSV export (layout: wcfmi.recordings.smartwheel) of the wheel angle and moment Mz given."""
+    rows = []
+    for k, (angle, m) in enumerate(zip(theta.tolist(), Mz.tolist(), strict=True)):
+        ticks = round(angle / TICK)
+        fields = [k + 1, k + 1, ticks, f"{math.degrees(ticks * TICK) % 360.0:.2f}", 0, 0, *[2048] * 6, *[0] * 6,
+                  0, 0, 0, 0, 0, f"{m:.3f}", 0]
+        rows.append(";".join(map(str, fields)))
+    path.write_text("\n".join(rows) + "\n")
+    return path
+
+
+def test_the_coastdown_verb_starts_after_the_last_push(tmp_path: Path, capsys: pytest.CaptureFixture[str]):
+    # 1 s of pushing at 5 rad/s (Mz 10 N.m), then the hands off: K5's coast from 1.5 m/s.
+    t = np.arange(0.0, 15.0, 1 / RATE)
+    release = int(RATE)
+    theta = np.where(t < 1.0, 5.0 * t, 5.0 + COAST.path(np.maximum(t - t[release], 0.0)) / 0.30)
+    recording = _smartwheel_csv(tmp_path / "coast.csv", t, theta, np.where(t < 1.0, 10.0, 0.0))
+    assert cli.main(["coastdown", str(recording), "--m-eq", "92.222"]) == 0
+    out = capsys.readouterr().out
+    assert "coast from 1.000 s (the end of the hands' last contact)" in out
+    direct = out.splitlines()[-1]
+    assert "direct fit of the stop: v0 = 1.5000" in direct and "a0 = 0.1436" in direct
+    force = float(direct.split("F = m_eq a0 = ")[1].split()[0])
+    assert force == pytest.approx(0.015 * 90 * 9.81, rel=2e-3)  # K5: μ m g
+    assert cli.main(["coastdown", str(recording), "--radius", "-1"]) == cli.USAGE_ERROR
+
+
+# --- every assumption visible: held parameters, m_eq and F, warnings; two-wheel trials ---------------------------
+
+DRAG_FREE = ChairParams(dynamics="WSL", m=80.0, mu_r=0.012, CdA=0.0, h_max=1 / RATE)
+
+
+def test_a_held_parameter_is_listed_and_set_and_a_wrong_one_biases_the_fit():
+    # A drag-free truth: holding the default C_dA = 0.4 m2 biases m_eq; the report says it was held at its
+    # default, and with C_dA = 0 given the fit comes back to the truth, the report saying "given".
+    from wcfmi.identify import report
+
+    straight = _simulated(DRAG_FREE, 5, seconds=8.0, steer=0.0)
+    start = ChairParams(dynamics="WSL", h_max=1 / RATE)
+    biased = fit_output_error(straight, start, starts=1)
+    fixed = fit_output_error(straight, start.replace(CdA=0.0), starts=1)
+    truth = report.derived(fit_output_error(straight, DRAG_FREE, starts=1))
+    m_eq = report.equivalent_mass(DRAG_FREE)
+    assert abs(report.derived(biased)["m_eq"][0] / m_eq - 1) > 5e-3
+    for fit in (fixed,):
+        value, se = report.derived(fit)["m_eq"]
+        assert value == pytest.approx(m_eq, rel=2e-3) and 0 < se < 0.02 * m_eq
+        assert report.derived(fit)["F"][0] == pytest.approx(report.resistance(DRAG_FREE), rel=5e-3)
+    assert truth["m_eq"][0] == pytest.approx(m_eq, rel=2e-3)
+    held = {e.name: e for e in report.estimates(biased)}
+    assert str(held["CdA"]) == "CdA = 0.4 m2 (held: default)" and str(held["I_w"]).endswith("(held: default)")
+    assert held["m"].fitted and str(held["m"]).startswith("m = ") and " ± " in str(held["m"])
+    assert str(held["J_G"]).endswith("(held: not in the model)")  # WSL has no yaw
+    given = {e.name: e for e in report.estimates(fixed, {"CdA": 0.0})}
+    assert str(given["CdA"]) == "CdA = 0 m2 (held: given)"
+    physical = {f.name for f in dataclasses.fields(ChairParams)} - set(report.NOT_PHYSICAL)
+    assert set(held) == physical  # every assumption is in the report
+
+
+def test_the_report_warns_of_a_bound_and_of_parameters_it_cannot_tell_apart():
+    from wcfmi.identify import report
+
+    straight = _simulated(DRAG_FREE, 6, seconds=6.0, steer=0.0)
+    fit = fit_output_error(straight, ChairParams(dynamics="WSL", CdA=0.0, h_max=1 / RATE), starts=1)
+    rho = fit.correlation[0, 1]
+    assert rho < -0.9  # m and μ_r on a straight trial
+    [correlated] = [w for w in report.warnings(fit) if "correlate" in w]
+    assert f"m and mu_r correlate at {rho:+.3f}" in correlated and "ill-conditioned" in correlated
+    at_bound = dataclasses.replace(fit, values=np.array([300.0, fit.values[1]]))  # the search ended on m's bound
+    [bound] = [w for w in report.warnings(at_bound) if "bound" in w]
+    assert bound.startswith("m = 300 is at the upper bound of its search (20 to 300)")
+    assert report.correlation_lines(fit)[1].split()[0] == "m"
+
+
+def test_two_wheel_recordings_identify_the_curvilinear_model(tmp_path: Path, capsys: pytest.CaptureFixture[str]):
+    # The truth's curve recorded by two SmartWheels, one file per side: WSC's m, J_G, mu_r, mu_c within 2 %.
+    from wcfmi.identify.trial import wheel_angle
+
+    trial = _simulated(TRUTH, 1, seconds=10.0)
+    zeros = np.zeros_like(trial.time)
+    exact = predict_wheel_speeds(TRUTH, Trial("moments", trial.time, trial.M_L, trial.M_R, zeros, zeros))
+    files = [_smartwheel_csv(tmp_path / f"{side}.csv", trial.time, wheel_angle(omega, 1 / RATE), moment)
+             for side, omega, moment in (("left", exact[0], trial.M_L), ("right", exact[1], trial.M_R))]
+    assert cli.main(["identify", *map(str, files), "--model", "WSC", "--starts", "1", "--decimate", "1",
+                     "--set", "CdA=0.4"]) == 0
+    out = capsys.readouterr().out
+    assert "two instrumented wheels (each side its own moment and speed)" in out
+    line = next(text for text in out.splitlines() if text.strip().startswith("WSC: m = "))
+    values = {part.split(" = ")[0].strip(" WSC:"): float(part.split(" = ")[1].split()[0])
+              for part in line.split(";")[0].split(", ")}
+    for name in ("m", "J_G", "mu_r", "mu_c"):
+        assert values[name] == pytest.approx(getattr(TRUTH, name), rel=0.02), (name, values)
+    table = out.split("velocity estimation")[1]
+    assert "left.csv" in out and " L " in table and " R " in table  # each wheel checked on its own
+
+
+def test_a_decimated_trial_is_fitted_through_the_same_velocity_filter():
+    # At 60 Hz (decimate 4) the prediction was compared unfiltered with speeds filtered at 240 Hz: a straight
+    # synthetic truth came back with m +0.47 % and mu_r -3.7 % (mean of 8 seeds). Through the filter of the same
+    # time span (5 samples at 60 Hz): within 0.2 % and 1 %.
+    from wcfmi.recordings.smartwheel import velocity_window
+
+    assert [velocity_window(rate) for rate in (240.0, 120.0, 80.0, 60.0, 30.0)] == [21, 11, 7, 5, 3]
+    start = ChairParams(dynamics="WSL", CdA=0.0, h_max=1 / RATE)
+    errors = []
+    for seed in range(4):
+        trial = _simulated(DRAG_FREE, seed, seconds=6.0, steer=0.0).decimate(4)
+        assert trial.filtered and trial.rate == pytest.approx(60.0)
+        fit = fit_output_error(trial, start, starts=1)
+        errors.append(fit.values / np.array([DRAG_FREE.m, DRAG_FREE.mu_r]) - 1.0)
+    bias = np.mean(errors, axis=0)
+    assert abs(bias[0]) < 2e-3 and abs(bias[1]) < 1e-2, bias
