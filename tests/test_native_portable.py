@@ -94,7 +94,7 @@ def test_the_cli_reports_every_platform(tmp_path: Path, capsys: pytest.CaptureFi
     """``wcfmi build --native`` ends with the plan's lines (what each platform's binaries were built with)."""
     from wcfmi.cli import main
 
-    monkeypatch.setattr(build, "build_all_native", lambda *args, **kwargs: [])  # the lines, not the build
+    monkeypatch.setattr(build, "build_all_variants", lambda *args, **kwargs: [])  # the lines, not the build
     assert main(["build", "--native", "--out", str(tmp_path)]) == 0
     assert capsys.readouterr().err.splitlines() == [plan.line() for plan in plan_platforms()]
 
