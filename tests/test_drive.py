@@ -93,13 +93,34 @@ def test_open_loop_matches_motor_plant(bus: BusConfig, sim: SimulatedDrive) -> N
     state = plant.initial_state()
     with client(bus) as drive:
         for w, m in zip(command, moment, strict=True):
-            state, ref = plant.step(state, (w, -w, 0.1, 0.0, m, -m) + (0.0,) * 6, H)
+            state, ref = plant.step(state, (w, -w, 0.1, 0.0, m, -m) + (0.0,) * 8, H)
             got = drive.step((w, -w, 0.1, 0.0, m, -m), H)
             assert got.omega_L == pytest.approx(ref.omega_L, abs=2e-3)
             assert got.omega_R == pytest.approx(ref.omega_R, abs=2e-3)
             assert got.theta_L == pytest.approx(ref.theta_L, abs=1e-4)
             assert got.tau_m_L == pytest.approx(ref.tau_m_L, abs=0.01)
 
+
+
+def test_the_hands_affine_form_reaches_the_drive_evaluated(bus: BusConfig, sim: SimulatedDrive) -> None:
+    """(P4) on the simulated drive: M_free − K_h (θ − θ_ref) − B_h ω at the last feedback, the spring referred to the
+    hand's planned angle θ_ref, moves the wheel as a MotorPlant given that moment (up to the PDO quantisation)."""
+    K_h, B_h = 21.9, 1.46
+    plant = MotorPlant(MotorParams())
+    state = plant.initial_state()
+    ref = plant.outputs(state)
+    with client(bus) as drive:
+        for k in range(300):
+            w, lead = 2.0 * math.sin(2 * math.pi * k * H), 0.05 * math.cos(3 * math.pi * k * H)
+            rest = (ref.theta_L + lead, ref.theta_R - lead)
+            moments = (4.0 - K_h * (ref.theta_L - rest[0]) - B_h * ref.omega_L,
+                       -4.0 - K_h * (ref.theta_R - rest[1]) - B_h * ref.omega_R)
+            state, ref = plant.step(state, (w, -w, 0.0, 0.0, *moments, *(0.0,) * 8), H)
+            got = drive.step((w, -w, 0.0, 0.0, 4.0, -4.0, K_h, K_h, B_h, B_h, 0.0, 0.0, *rest), H)
+            assert got.omega_L == pytest.approx(ref.omega_L, abs=2e-3)
+            assert got.omega_R == pytest.approx(ref.omega_R, abs=2e-3)
+            assert got.tau_m_L == pytest.approx(ref.tau_m_L, abs=0.01)
+    assert abs(moments[0] - 4.0) > 0.5
 
 def test_profile_velocity_fallback(bus: BusConfig) -> None:
     with SimulatedDrive(bus.open(), supported_modes=MODE_BITS[MODE_PV]), client(bus) as drive:

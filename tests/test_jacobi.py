@@ -1,9 +1,9 @@
 """The default ergometer SSP in every master (issue 11, items 3 and 4): the same physics in Jacobi as in
 Gauss-Seidel, and our master in Jacobi equal to libcosim over the whole 20 s run.
 
-The user's hand impedance reaches the motor plant as its affine form M = M_free − K_h θ − B_h ω − I_h ω̇
-(docs/models.md §3, (P4)), applied by the plant with its own wheel's state, so the stiff hand-wheel loop is
-closed inside one FMU whatever the master's coupling; the push clock reads the master's time and switches
+The user's hand impedance reaches the motor plant as its affine form M = M_free − K_h (θ − θ_ref) − B_h ω
+− I_h ω̇ (docs/models.md §3, (P4)), applied by the plant with its own wheel's state, so the stiff hand-wheel loop
+is closed inside one FMU whatever the master's coupling; the push clock reads the master's time and switches
 within 1e-6 h of an event (models.base.EVENT_TOLERANCE), so libcosim's steps from integer nanoseconds switch on
 our master's steps. One run per (algorithm, step) on the native twins, shared by the module.
 """
@@ -159,7 +159,7 @@ def test_a_run_on_the_explicit_hand_coupling_warns_that_it_diverges(ssp_copy: Pa
     for side in "LR":
         text = text.replace(f'startConnector="M_free_{side}" endElement="plant"', f'startConnector="M_{side}" '
                             'endElement="plant"')
-        for name in ("K_h", "B_h", "I_h"):
+        for name in ("K_h", "B_h", "I_h", "theta_ref"):
             line = (f'      <ssd:Connection startElement="user" startConnector="{name}_{side}" endElement="plant" '
                     f'endConnector="{name}_{side}"/>\n')
             assert line in text

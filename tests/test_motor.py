@@ -243,26 +243,49 @@ def test_cost_per_step() -> None:
 def test_hand_inertia_and_damping_are_the_wheels_own():
     # (P4): a hand of inertia I_h and damping B_h gripping the rim, applied by the plant with its own state, is a
     # wheel of inertia I + I_h and viscous friction b_v + B_h (the same loop, other parameters). Its stiffness
-    # K_h with the free moment M_free = K_h θ_0 holds the wheel's spring at θ_0: at θ_0 it adds nothing.
+    # K_h referred to θ_ref = θ_0 with no free moment holds the wheel's spring at θ_0: at θ_0 it adds nothing.
     p = MotorParams()
     I_h, B_h, K_h = 0.109, 1.46, 21.9
     hand, heavier = MotorPlant(p), MotorPlant(p.replace(I_w=p.I_w + I_h, b_v=p.b_v + B_h))
     a, b = hand.initial_state(), heavier.initial_state()
     for k in range(2000):
         cmd = 3.0 * math.sin(4.0 * k * 1e-3)
-        a, _ = hand.step(a, (cmd, cmd, 0.0, 0.0, 5.0, -5.0, 0.0, 0.0, B_h, B_h, I_h, I_h), 1e-3)
-        b, _ = heavier.step(b, (cmd, cmd, 0.0, 0.0, 5.0, -5.0) + (0.0,) * 6, 1e-3)
+        a, _ = hand.step(a, (cmd, cmd, 0.0, 0.0, 5.0, -5.0, 0.0, 0.0, B_h, B_h, I_h, I_h, 0.0, 0.0), 1e-3)
+        b, _ = heavier.step(b, (cmd, cmd, 0.0, 0.0, 5.0, -5.0) + (0.0,) * 8, 1e-3)
     np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-9)
     spring = MotorPlant(p)
     held = spring.initial_state(theta_L=0.7, theta_R=0.7)
     free = spring.initial_state(theta_L=0.7, theta_R=0.7)
     for _ in range(50):
-        held, _ = spring.step(held, (0.0,) * 4 + (K_h * 0.7, K_h * 0.7, K_h, K_h) + (0.0,) * 4, 1e-3)
-        free, _ = spring.step(free, (0.0,) * 12, 1e-3)
+        held, _ = spring.step(held, (0.0,) * 6 + (K_h, K_h) + (0.0,) * 4 + (0.7, 0.7), 1e-3)
+        free, _ = spring.step(free, (0.0,) * 14, 1e-3)
     assert held == free
+
+
+def test_the_hands_spring_is_referred_to_the_hands_planned_angle_not_to_zero():
+    # (P4) referred to θ_ref: a wheel 10⁴ rad further on (a long run), with θ_ref as far on, moves as the wheel near 0
+    # with the same free moment, to rounding (K_h (θ − θ_ref) is the same stretch); and the same wheel given the form
+    # referred to θ = 0 instead, M_free + K_h θ_ref with θ_ref = 0 (the old convention), moves alike to rounding.
+    p = MotorParams()
+    I_h, B_h, K_h, far = 0.109, 1.46, 21.9, 1e4
+    plant = MotorPlant(p)
+    near, moved, absolute = (plant.initial_state(theta_L=th, theta_R=-th) for th in (0.1, far + 0.1, far + 0.1))
+    for k in range(2000):
+        cmd = 3.0 * math.sin(4.0 * k * 1e-3)
+        push = (cmd, -cmd, 0.0, 0.0, 8.0, -8.0, K_h, K_h, B_h, B_h, I_h, I_h)
+        near, _ = plant.step(near, (*push, 0.3, -0.3), 1e-3)
+        moved, _ = plant.step(moved, (*push, far + 0.3, -far - 0.3), 1e-3)
+        old = (cmd, -cmd, 0.0, 0.0, 8.0 + K_h * (far + 0.3), -8.0 - K_h * (far + 0.3), *push[6:], 0.0, 0.0)
+        absolute, _ = plant.step(absolute, old, 1e-3)
+    assert abs(near.omega_L) > 0.5
+    for state in (moved, absolute):
+        assert state.omega_L == pytest.approx(near.omega_L, rel=1e-8)
+        assert state.omega_R == pytest.approx(near.omega_R, rel=1e-8)
+        assert state.theta_L - far == pytest.approx(near.theta_L, abs=1e-8)
+        assert state.theta_R + far == pytest.approx(near.theta_R, abs=1e-8)
 
 
 def test_negative_hand_impedance_is_refused():
     plant = MotorPlant()
     with pytest.raises(InputError, match=r"input I_h = -0\.1 kg\.m2 must be >= 0"):
-        plant.step(plant.initial_state(), (0.0,) * 10 + (-0.1, 0.0), 1e-3)
+        plant.step(plant.initial_state(), (0.0,) * 10 + (-0.1, 0.0, 0.0, 0.0), 1e-3)

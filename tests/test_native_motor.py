@@ -138,21 +138,25 @@ def _gains(draw: dict[str, Any]) -> dict[str, Any]:
 
 _level = st.one_of(st.just(0.0), st.floats(-1.0, 1.0), st.floats(-40.0, 40.0))
 _moment = st.one_of(st.just(0.0), st.floats(-3.0, 3.0), st.floats(-120.0, 120.0))
-# A hand on the rim (P4): its stiffness, damping and inertia about the axle (K_h, B_h, I_h), each side's own.
-_hand = st.one_of(st.just((0.0,) * 6), st.tuples(*[st.one_of(st.just(0.0), st.floats(0.0, 40.0))] * 2,
+# A hand on the rim (P4): its stiffness, damping and inertia about the axle (K_h, B_h, I_h) and the angle its spring
+# is referred to (θ_ref, up to 10⁴ rad: a long run's wheel), each side's own.
+_hand = st.one_of(st.just((0.0,) * 8), st.tuples(*[st.one_of(st.just(0.0), st.floats(0.0, 40.0))] * 2,
                                                  *[st.one_of(st.just(0.0), st.floats(0.0, 3.0))] * 2,
-                                                 *[st.one_of(st.just(0.0), st.floats(0.0, 0.3))] * 2))
+                                                 *[st.one_of(st.just(0.0), st.floats(0.0, 0.3))] * 2,
+                                                 *[st.one_of(st.just(0.0), st.floats(-1.0, 1.0),
+                                                             st.floats(-1e4, 1e4))] * 2))
 _segment = st.one_of(st.tuples(st.integers(1, 400), _level, _level, _moment, _moment, _moment, _moment, _hand),
-                     st.tuples(st.integers(1, 400), *[st.just(0.0)] * 6, st.just((0.0,) * 6)))  # standstill
+                     st.tuples(st.integers(1, 400), *[st.just(0.0)] * 6, st.just((0.0,) * 8)))  # standstill
 
 
 def full(u: Sequence[float]) -> list[float]:
-    """The plant's inputs (ω_c, τ_ff, M, K_h, B_h, I_h, each L/R) from the first six, no hand impedance."""
-    return [*u, *[0.0] * (12 - len(u))]
+    """The plant's inputs (ω_c, τ_ff, M, K_h, B_h, I_h, θ_ref, each L/R) from the first six, no hand impedance."""
+    return [*u, *[0.0] * (14 - len(u))]
 
 
 def _inputs(segments: list[tuple[Any, ...]], steps: int) -> list[list[float]]:
-    """Piecewise-constant inputs (ω_c L/R, τ_ff L/R, M L/R, K_h, B_h, I_h L/R) over ``steps`` steps, the last held."""
+    """Piecewise-constant inputs (ω_c L/R, τ_ff L/R, M L/R, K_h, B_h, I_h, θ_ref L/R) over ``steps`` steps, the last
+    held."""
     rows: list[list[float]] = []
     for length, *u, hand in segments:
         rows += [[*u, *hand]] * length
@@ -196,7 +200,7 @@ def test_kernel_equals_python_model(kernel: KernelLibrary, values: dict[str, Any
 def test_saturation_and_reversal_are_exercised(kernel: KernelLibrary) -> None:
     # What the randomized runs must reach, shown on one of them: the torque clips (flag up, integrator held),
     # then leaves the clip, and the wheel reverses.
-    hand, none = (21.9, 21.9, 1.46, 1.46, 0.109, 0.109), (0.0,) * 6
+    hand, none = (21.9, 21.9, 1.46, 1.46, 0.109, 0.109, 0.3, -0.2), (0.0,) * 8
     segments = [(300, 30.0, -30.0, 0.0, 0.0, 0.0, 0.0, none), (300, -5.0, 5.0, 0.0, 0.0, 20.0, -20.0, hand),
                 (400, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, none)]
     py, c = run_both(kernel, {}, _inputs(segments, 1000), 1e-3)
@@ -288,9 +292,9 @@ def test_equal_bits_on_jittered_steps(kernel: KernelLibrary) -> None:
     steps += [2e-3, ulps(2e-3, 1), 3e-3, ulps(1e-3, -4), 1e-3 * (1 + 1e-10), 0.0123]
     model = python_model({})
     kernel.set_params(kernel_params(kernel.layout, {}))
-    state, native = model.initial_state(), kernel.initial_state([0.0] * 12)
+    state, native = model.initial_state(), kernel.initial_state([0.0] * 14)
     for k, h in enumerate(steps * 4):
-        hand = (21.9, 0.0, 1.46, 0.0, 0.109, 0.0) if k % 3 else (0.0,) * 6   # on and off the left rim
+        hand = (21.9, 0.0, 1.46, 0.0, 0.109, 0.0, 0.1 * k, 0.0) if k % 3 else (0.0,) * 8  # on and off the left rim
         u = (10.0 * math.sin(k), -3.0, 0.5, 0.0, 2.0 * math.cos(k), 60.0 * (k % 2), *hand)
         state, out = model.step(state, u, h)
         native, native_out = kernel.step(native, u, h)
@@ -316,4 +320,4 @@ def test_refused_step(kernel: KernelLibrary) -> None:
     py, c = run_both(kernel, values, [full([1.0, 1.0, 0.0, 0.0, 0.0, 0.0])], 0.02)
     assert len(py) == len(c) == 0
     with pytest.raises(NativeBuildError, match=r"sub-step of 0\.02 s"):
-        kernel.step((0.5,) * len(kernel.layout.state), [0.0] * 12, 0.02)
+        kernel.step((0.5,) * len(kernel.layout.state), [0.0] * 14, 0.02)

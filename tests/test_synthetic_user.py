@@ -343,8 +343,8 @@ def test_an_event_on_a_step_end_fires_there_whatever_the_rounding():
 
 
 def test_affine_form_evaluated_at_the_wheel_read_is_the_hand_moment():
-    # M = M_free − K_h θ − B_h ω − I_h ω̇ at the wheel motion the user read: the affine form the plant applies
-    # with its own state is the user's own moment (docs/models.md §3, (P4)).
+    # M = M_free − K_h (θ − θ_ref) − B_h ω − I_h ω̇ at the wheel motion the user read: the affine form the plant
+    # applies with its own state is the user's own moment (docs/models.md §3, (P4)).
     user = SyntheticUser(P, hand=HandImpedance())
     state, prev = user.initial_state(), 0.0
     seen = 0
@@ -353,11 +353,39 @@ def test_affine_form_evaluated_at_the_wheel_read_is_the_hand_moment():
         state, y = user.step(state, UserInputs(theta, theta, omega, omega), H, k * H)
         if y.contact_L:
             seen += 1
-            affine = y.M_free_L - y.K_h_L * theta - y.B_h_L * omega - y.I_h_L * (omega - prev) / H
+            affine = y.M_free_L - y.K_h_L * (theta - y.theta_ref_L) - y.B_h_L * omega - y.I_h_L * (omega - prev) / H
             assert affine == pytest.approx(y.M_L, abs=1e-9)
             r2 = P.r_h**2
             assert (y.K_h_L, y.B_h_L, y.I_h_L) == (300.0 * r2, 20.0 * r2, 1.5 * r2)
+            assert abs(y.theta_ref_L - theta) < 0.5         # the hand's planned angle, near the wheel's
         else:
-            assert (y.M_free_L, y.K_h_L, y.B_h_L, y.I_h_L) == (0.0, 0.0, 0.0, 0.0)
+            assert (y.M_free_L, y.K_h_L, y.B_h_L, y.I_h_L, y.theta_ref_L) == (0.0, 0.0, 0.0, 0.0, 0.0)
         prev = omega
     assert seen > 100
+
+
+def test_the_affine_forms_free_term_is_bounded_however_far_the_wheel_turned():
+    # The spring referred to the hand's planned angle (P4), the free term does not carry the wheel's total angle: a
+    # wheel 10⁴ rad further on (≈ 50 min of cruising at 1.2 m/s) gives the same M and the same M_free to rounding,
+    # within the peak moment and the damping's share; referred to θ = 0, M_free + K_h θ_ref, it was K_h 10⁴ ≈ 2·10⁵
+    # N·m.
+    far = 1e4
+    user = SyntheticUser(P, hand=HandImpedance())
+    near_state, far_state = user.initial_state(), user.initial_state()
+    peak = free = prev = 0.0
+    seen = 0
+    for k in range(3000):
+        theta, omega = 4.0 * k * H + 0.3 * math.sin(5.0 * k * H), 4.0 + 1.5 * math.cos(5.0 * k * H)
+        near_state, near = user.step(near_state, UserInputs(theta, theta, omega, omega), H, k * H)
+        far_state, y = user.step(far_state, UserInputs(theta + far, theta + far, omega, omega), H, k * H)
+        assert pytest.approx(near.M_L, rel=1e-9, abs=1e-9) == y.M_L
+        assert y.M_free_L == pytest.approx(near.M_free_L, rel=1e-9, abs=1e-9)
+        if y.contact_L:
+            seen += 1
+            assert y.theta_ref_L - near.theta_ref_L == pytest.approx(far, rel=1e-12)
+            affine = y.M_free_L - y.K_h_L * (theta + far - y.theta_ref_L) - y.B_h_L * omega
+            assert affine - y.I_h_L * (omega - prev) / H == pytest.approx(y.M_L, abs=1e-9)
+            assert abs(y.M_free_L + y.K_h_L * y.theta_ref_L) > 1e5
+        peak, free, prev = max(peak, abs(y.M_L)), max(free, abs(y.M_free_L)), omega
+    assert seen > 500
+    assert peak > 5.0 and free < 1.5 * peak

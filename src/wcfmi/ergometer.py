@@ -63,7 +63,7 @@ CONNECTIONS: tuple[tuple[str, str, str, str], ...] = tuple(
         ("compensator", "omega_ref", "chair", "omega"), ("compensator", "M", "user", "M"),
         ("plant", "omega_cmd", "compensator", "omega_cmd"), ("plant", "tau_ff", "compensator", "tau_ff"),
         ("plant", "M", "user", "M_free"), ("plant", "K_h", "user", "K_h"), ("plant", "B_h", "user", "B_h"),
-        ("plant", "I_h", "user", "I_h"),
+        ("plant", "I_h", "user", "I_h"), ("plant", "theta_ref", "user", "theta_ref"),
     ))
 """(source, output, destination, input), as everywhere in the master; written above as destination <- source."""
 

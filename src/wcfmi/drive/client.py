@@ -553,7 +553,8 @@ class DriveClient:
         Parameters
         ----------
         inputs
-            ``(omega_cmd_L, omega_cmd_R, tau_ff_L, tau_ff_R, M_L, M_R)`` [rad/s, rad/s, N.m, N.m, N.m, N.m].
+            ``(omega_cmd_L, omega_cmd_R, tau_ff_L, tau_ff_R, M_L, M_R)`` [rad/s, rad/s, N.m, N.m, N.m, N.m], or
+            all the ``MotorPlant`` inputs (a hand's affine form, (P4): :meth:`_hands`).
         h
             Step [s]; must be the step the drives were configured with.
 
@@ -625,14 +626,15 @@ class DriveClient:
     def _hands(self, inputs: Sequence[float]) -> tuple[float, float]:
         """The hand moments for the simulated drive: a hand impedance's affine form (P4) at the last feedback.
 
-        Its inertia term is left out: read explicitly, one step late, a hand heavier than the wheel diverges (the
-        loop the MotorPlant closes inside itself); the stiffness and damping are slow enough to be read late.
+        M_free − K_h (θ − θ_ref) − B_h ω, the inputs in :class:`~wcfmi.models.motor.MotorInputs` order. Its inertia
+        term is left out: read explicitly, one step late, a hand heavier than the wheel diverges (the loop the
+        MotorPlant closes inside itself); the stiffness and damping are slow enough to be read late.
         """
-        if len(inputs) < 12:
+        if len(inputs) < 14:
             return float(inputs[4]), float(inputs[5])
         fb, u = self.feedback, [float(v) for v in inputs]
-        return (hand_moment(u[4], u[6], u[8], 0.0, fb.theta_L, fb.omega_L, 0.0),
-                hand_moment(u[5], u[7], u[9], 0.0, fb.theta_R, fb.omega_R, 0.0))
+        return (hand_moment(u[4], u[6], u[8], 0.0, u[12], fb.theta_L, fb.omega_L, 0.0),
+                hand_moment(u[5], u[7], u[9], 0.0, u[13], fb.theta_R, fb.omega_R, 0.0))
 
     def _supervise(self, h: float) -> None:
         """The checks before each cycle: step, bus health, EMCY, heartbeats, the master's own stall."""

@@ -89,8 +89,9 @@ PRE_OPERATIONAL, OPERATIONAL, STOPPED, INITIALISING = 127, 5, 4, 0
 _STOPPING = (State.QUICK_STOP_ACTIVE, State.FAULT_REACTION_ACTIVE)
 _VOLTAGE = (State.SWITCHED_ON, State.OPERATION_ENABLED, State.QUICK_STOP_ACTIVE, State.FAULT_REACTION_ACTIVE)
 _TARGET, _OFFSET, _CONTROL, _HAND = (0x60FF, 0), (0x60B2, 0), (0x6040, 0), (0x2100, 0)
-_NO_HAND = (0.0,) * 6
-"""The plant's hand impedance inputs K_h, B_h, I_h: the hand moment reaches the drive evaluated (DriveClient._hands)."""
+_NO_HAND = (0.0,) * 8
+"""The plant's hand impedance inputs K_h, B_h, I_h, theta_ref: the hand moment reaches the drive evaluated
+(DriveClient._hands)."""
 
 
 @dataclass(eq=False)

@@ -15,13 +15,15 @@ with s(u) = tanh(u/ω_ε) the smooth sign (as in models.md §2), M the user's ha
 the integrator holds (conditional-integration anti-windup, the AKD's own rule: "if the current command
 saturates, the integrator will hold and stop integrating", AKD2G VL.KI reference).
 
-A user's hand on the rim (docs/models.md §3, "Hand coupling across FMUs") comes as its affine form
+A user's hand on the rim (docs/models.md §3, "Hand coupling across FMUs") comes as its affine form, its spring
+referred to the hand's planned angle θ_ref so that the free term stays bounded however far the wheel turns,
 
-    M = M_free − K_h θ − B_h ω − I_h ω̇                                                    (P4)
+    M = M_free − K_h (θ − θ_ref) − B_h ω − I_h ω̇                                          (P4)
 
-(inputs ``M``, ``K_h``, ``B_h``, ``I_h``, all but M zero without a hand impedance), applied with the wheel's own
-state: I_h and B_h join the wheel's inertia and viscous friction in the exact update, K_h θ is held over each
-sub-step at its start. The stiff hand-wheel loop is closed here, not through the master.
+(inputs ``M``, ``K_h``, ``B_h``, ``I_h``, ``theta_ref``, all but M zero without a hand impedance), applied with
+the wheel's own state: I_h and B_h join the wheel's inertia and viscous friction in the exact update,
+K_h (θ − θ_ref) is held over each sub-step at its start. The stiff hand-wheel loop is closed here, not through
+the master.
 
 Transport delay: the command given at step k acts over step k + 1 (``delay_cycles = 1``), as a CiA 402
 drive in cyclic synchronous velocity mode applies the target received before SYNC k at SYNC k + 1 — the real
@@ -165,14 +167,16 @@ def wheel_acceleration(p: MotorParams, omega: float, tau: float, M: float) -> fl
     return (tau + M - friction_torque(omega, p.T_c, p.b_v, p.omega_eps)) / p.inertia
 
 
-def hand_moment(M_free: float, K_h: float, B_h: float, I_h: float, theta: float, omega: float,
+def hand_moment(M_free: float, K_h: float, B_h: float, I_h: float, theta_ref: float, theta: float, omega: float,
                 alpha: float) -> float:
-    """The hand's affine form M = M_free − K_h θ − B_h ω − I_h ω̇ [N.m] at the wheel's θ, ω, ω̇ (P4).
+    """The hand's affine form M = M_free − K_h (θ − θ_ref) − B_h ω − I_h ω̇ [N.m] at the wheel's θ, ω, ω̇ (P4).
+
+    θ_ref [rad] is the rest angle of the hand's spring (its planned angle), θ [rad] the wheel's.
 
     The plant applies it with its own state, implicitly; this is the explicit evaluation, for a plant that
     cannot (the simulated drive behind CAN, fed from the last feedback).
     """
-    return M_free - K_h * theta - B_h * omega - I_h * alpha
+    return M_free - K_h * (theta - theta_ref) - B_h * omega - I_h * alpha
 
 
 def encoder_angle(theta: float, quantum: float) -> float:
@@ -392,12 +396,18 @@ class MotorInputs(NamedTuple):
                         "impedance its affine form's free term M_free, (P4))")
     M_R: float = signal(0.0, "N.m", "user's hand moment on the real right wheel, > 0 pushing forward (with a hand "
                         "impedance its affine form's free term M_free, (P4))")
-    K_h_L: float = signal(0.0, "N.m/rad", "hand stiffness about the left axle, applied with the wheel's angle (P4)")
-    K_h_R: float = signal(0.0, "N.m/rad", "hand stiffness about the right axle, applied with the wheel's angle (P4)")
+    K_h_L: float = signal(0.0, "N.m/rad", "hand stiffness about the left axle, applied with the wheel's angle from "
+                          "theta_ref_L (P4)")
+    K_h_R: float = signal(0.0, "N.m/rad", "hand stiffness about the right axle, applied with the wheel's angle from "
+                          "theta_ref_R (P4)")
     B_h_L: float = signal(0.0, "N.m.s/rad", "hand damping about the left axle, applied with the wheel's speed (P4)")
     B_h_R: float = signal(0.0, "N.m.s/rad", "hand damping about the right axle, applied with the wheel's speed (P4)")
     I_h_L: float = signal(0.0, "kg.m2", "hand inertia about the left axle, moving with the wheel (P4)")
     I_h_R: float = signal(0.0, "kg.m2", "hand inertia about the right axle, moving with the wheel (P4)")
+    theta_ref_L: float = signal(0.0, "rad", "rest angle of the left hand's spring K_h (θ − θ_ref), the hand's "
+                                "planned angle (P4)")
+    theta_ref_R: float = signal(0.0, "rad", "rest angle of the right hand's spring K_h (θ − θ_ref), the hand's "
+                                "planned angle (P4)")
 
 
 class MotorOutputs(NamedTuple):
@@ -426,7 +436,8 @@ def _clip(delta: float, friction: float, T_c: float) -> float:
     return delta
 
 
-_Side = Callable[[float, float, float, float, float, float, float], tuple[float, float, float, float, float]]
+_Side = Callable[[float, float, float, float, float, float, float, float],
+                 tuple[float, float, float, float, float]]
 
 
 def _side_stepper(co: _Coeffs, n: int, K: float) -> _Side:
@@ -434,19 +445,19 @@ def _side_stepper(co: _Coeffs, n: int, K: float) -> _Side:
 
     Linear mode: exact update of the deviations from the held inputs' equilibrium, then the linearly implicit
     Coulomb correction δ (bounded by :func:`_clip`). Saturated mode (|τ_cmd| > τ_lim at the sub-step's start):
-    torque loop driven by ±τ_lim, integrator held. The hand's spring K θ [N.m] is held over each sub-step at its
-    start (the hand's inertia and damping are in ``co``). Returns (ω, θ, τ, z, saturated).
+    torque loop driven by ±τ_lim, integrator held. The hand's spring K (θ − θ_ref) [N.m] is held over each sub-step
+    at its start (the hand's inertia and damping are in ``co``). Returns (ω, θ, τ, z, saturated).
     """
     (a11, a12, a13, g1, a21, a22, a23, g2, a31, a32, a33, g3, a41, a42, a43, g4,
      s11, s12, e11, h1, s22, e21, s31, s32, e31, h3, hs, b_v, K_p, T_c, eps, lim) = co
     tanh, steps = math.tanh, range(n)
 
-    def side(w: float, th: float, tq: float, z: float, w_c: float, t_ff: float, M: float,
+    def side(w: float, th: float, tq: float, z: float, w_c: float, t_ff: float, M: float, th_ref: float,
              ) -> tuple[float, float, float, float, float]:
         sat = 0.0
         dth = w_c * hs
         for _ in steps:
-            m = M - K * th
+            m = M - K * (th - th_ref)
             u = w / eps
             if -19.0 < u < 19.0:
                 s = tanh(u)
@@ -574,13 +585,13 @@ class MotorPlant(Model[MotorParams, MotorState, MotorInputs, MotorOutputs]):
     def advance(self, state: MotorState, inputs: MotorInputs, h: float) -> MotorState:
         """Advance both sides by h [s] in sub-steps of at most ``h_max`` (see the module docstring)."""
         (w_L, w_R, th_L, th_R, tq_L, tq_R, z_L, z_R, c_L, c_R, f_L, f_R, _, _) = state
-        oc_L, oc_R, ff_L, ff_R, M_L, M_R, K_L, K_R, B_L, B_R, I_L, I_R = inputs
+        oc_L, oc_R, ff_L, ff_R, M_L, M_R, K_L, K_R, B_L, B_R, I_L, I_R, ref_L, ref_R = inputs
         if self._delay:
             c_L, c_R, f_L, f_R, oc_L, oc_R, ff_L, ff_R = oc_L, oc_R, ff_L, ff_R, c_L, c_R, f_L, f_R
         else:
             c_L, c_R, f_L, f_R = oc_L, oc_R, ff_L, ff_R
-        w_L, th_L, tq_L, z_L, s_L = self._stepper(h, K_L, B_L, I_L)(w_L, th_L, tq_L, z_L, oc_L, ff_L, M_L)
-        w_R, th_R, tq_R, z_R, s_R = self._stepper(h, K_R, B_R, I_R)(w_R, th_R, tq_R, z_R, oc_R, ff_R, M_R)
+        w_L, th_L, tq_L, z_L, s_L = self._stepper(h, K_L, B_L, I_L)(w_L, th_L, tq_L, z_L, oc_L, ff_L, M_L, ref_L)
+        w_R, th_R, tq_R, z_R, s_R = self._stepper(h, K_R, B_R, I_R)(w_R, th_R, tq_R, z_R, oc_R, ff_R, M_R, ref_R)
         return _new(MotorState, (w_L, w_R, th_L, th_R, tq_L, tq_R, z_L, z_R, c_L, c_R, f_L, f_R, s_L, s_R))
 
     def outputs(self, state: MotorState) -> MotorOutputs:

@@ -38,7 +38,10 @@ class Track(NamedTuple):
 
 
 class PlaybackState(NamedTuple):
-    """The outputs at the current time (time is the master's ``t``): a pure source, M_free = M, no impedance."""
+    """The outputs at the current time (time is the master's ``t``): a pure source, M_free = M, no impedance.
+
+    K_h is 0, and so is its rest angle θ_ref.
+    """
 
     M_L: float = 0.0
     M_R: float = 0.0
@@ -58,6 +61,8 @@ class PlaybackState(NamedTuple):
     B_h_R: float = 0.0
     I_h_L: float = 0.0
     I_h_R: float = 0.0
+    theta_ref_L: float = 0.0
+    theta_ref_R: float = 0.0
 
 
 class RecordingPlayback(Model[PlaybackParams, PlaybackState, UserInputs, UserOutputs]):
@@ -109,7 +114,7 @@ class RecordingPlayback(Model[PlaybackParams, PlaybackState, UserInputs, UserOut
         m_l, fx_l, fy_l, fz_l, c_l = self._sample(self.tracks[0], t)
         m_r, fx_r, fy_r, fz_r, c_r = self._sample(self.tracks[1], t)
         return _new(PlaybackState, (m_l, m_r, fx_l, fx_r, fy_l, fy_r, fz_l, fz_r, c_l, c_r, m_l, m_r,
-                                    0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+                                    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
 
     def outputs(self, state: PlaybackState) -> UserOutputs:
         """The sampled values kept in the state."""

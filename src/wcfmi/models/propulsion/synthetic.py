@@ -29,6 +29,10 @@ and about the axle the hand applies
 
     M = M_ff + K (θ_ref − θ) + B (ω_ref − ω) + I_h (α_ref − ω̇),   K = k_h r_h², B = b_h r_h², I_h = m_h r_h².
 
+The user outputs it also as its affine form in the wheel's motion (models.md §3, (P4)), the spring referred to the
+hand's planned angle θ_ref (also an output): M = M_free − K (θ − θ_ref) − B ω − I_h ω̇, M_free = M_ff + B ω_ref
++ I_h α_ref, bounded by the intended moment and the speed however far the wheel has turned.
+
 A wheel that moves as planned gets M = M_ff; one that runs ahead of the hand (lighter, or driven) gets
 less, one that lags (heavier, braked, more resistance) more. The user reads the wheel's angle and speed
 at the step's start (held over the step), ω̇ as the backward difference of the speed inputs. That explicit
@@ -110,8 +114,8 @@ class HandConstants(NamedTuple):
 def hand_on_rim(
     tau: float, M_peak: float, theta: float, omega: float, alpha: float, touching: float, theta_on: float,
     omega_on: float, c: HandConstants,
-) -> tuple[float, float, float, float, float, float, float]:
-    """One hand τ [s] into a push: its moment, force components and push memory (module docstring).
+) -> tuple[float, float, float, float, float, float, float, float]:
+    """One hand τ [s] into a push: its moment, affine form, force components and push memory (module docstring).
 
     With M_ff = M_peak sin(π τ / T_p) and the planned motion of a wheel of inertia I_plan driven by it,
     a = M_peak / I_plan, α_ref = a sin(π τ / T_p), ω_ref = ω_on + a (T_p/π) (1 − cos(π τ / T_p)),
@@ -139,8 +143,9 @@ def hand_on_rim(
     Returns
     -------
     tuple
-        (M [N.m], M_free [N.m], Fx [N], Fy [N], Fz [N], θ_on [rad], ω_on [rad/s]); M_free = M_ff + K θ_ref
-        + B ω_ref + I_h α_ref is the affine form's free term, M = M_free − K θ − B ω − I_h α (module docstring).
+        (M [N.m], M_free [N.m], θ_ref [rad], Fx [N], Fy [N], Fz [N], θ_on [rad], ω_on [rad/s]); M_free = M_ff
+        + B ω_ref + I_h α_ref is the free term of the affine form M = M_free − K (θ − θ_ref) − B ω − I_h α
+        (models.md §3, (P4)).
     """
     w_p, r_h, phi_on, F_grip, kappa_n, cos_b, sin_b, K, B, I_h, I_plan = c
     if touching < 0.5:
@@ -154,13 +159,14 @@ def hand_on_rim(
     omega_ref = omega_on + a_T * (1.0 - cos(x))
     alpha_ref = a * s
     M = M_ff + K * (theta_ref - theta) + B * (omega_ref - omega) + I_h * (alpha_ref - alpha)
-    M_free = M_ff + K * theta_ref + B * omega_ref + I_h * alpha_ref
+    M_free = M_ff + B * omega_ref + I_h * alpha_ref
     F_t = M / r_h
     F_r = -(F_grip + kappa_n * abs(F_t))
     phi_h = phi_on + theta - theta_on
     cos_h, sin_h = cos(phi_h), sin(phi_h)
     F_in = F_r * cos_b
-    return (M, M_free, F_t * cos_h + F_in * sin_h, F_in * cos_h - F_t * sin_h, -F_r * sin_b, theta_on, omega_on)
+    return (M, M_free, theta_ref, F_t * cos_h + F_in * sin_h, F_in * cos_h - F_t * sin_h, -F_r * sin_b, theta_on,
+            omega_on)
 
 
 def push_scale(
@@ -255,16 +261,20 @@ class UserOutputs(NamedTuple):
     Fz_R: float = signal(0.0, "N", "hand force on the pushrim along the axle, > 0 outward, right")
     contact_L: float = signal(0.0, "1", "hand on the pushrim: 1 in contact, 0 in recovery, left")
     contact_R: float = signal(0.0, "1", "hand on the pushrim: 1 in contact, 0 in recovery, right")
-    M_free_L: float = signal(0.0, "N.m", "free term of the hand moment's affine form M = M_free − K_h θ − B_h ω − "
-                             "I_h ω̇ on the wheel (M itself without a hand impedance), left")
-    M_free_R: float = signal(0.0, "N.m", "free term of the hand moment's affine form M = M_free − K_h θ − B_h ω − "
-                             "I_h ω̇ on the wheel (M itself without a hand impedance), right")
+    M_free_L: float = signal(0.0, "N.m", "free term of the hand moment's affine form M = M_free − K_h (θ − θ_ref) − "
+                             "B_h ω − I_h ω̇ on the wheel (M itself without a hand impedance), left")
+    M_free_R: float = signal(0.0, "N.m", "free term of the hand moment's affine form M = M_free − K_h (θ − θ_ref) − "
+                             "B_h ω − I_h ω̇ on the wheel (M itself without a hand impedance), right")
     K_h_L: float = signal(0.0, "N.m/rad", "hand stiffness about the axle, k_h r_h², in contact (else 0), left")
     K_h_R: float = signal(0.0, "N.m/rad", "hand stiffness about the axle, k_h r_h², in contact (else 0), right")
     B_h_L: float = signal(0.0, "N.m.s/rad", "hand damping about the axle, b_h r_h², in contact (else 0), left")
     B_h_R: float = signal(0.0, "N.m.s/rad", "hand damping about the axle, b_h r_h², in contact (else 0), right")
     I_h_L: float = signal(0.0, "kg.m2", "hand inertia about the axle, m_h r_h², in contact (else 0), left")
     I_h_R: float = signal(0.0, "kg.m2", "hand inertia about the axle, m_h r_h², in contact (else 0), right")
+    theta_ref_L: float = signal(0.0, "rad", "hand's planned angle, the rest angle of its spring K_h (θ − θ_ref) in "
+                                "the affine form, in contact (else 0), left")
+    theta_ref_R: float = signal(0.0, "rad", "hand's planned angle, the rest angle of its spring K_h (θ − θ_ref) in "
+                                "the affine form, in contact (else 0), right")
 
 
 class UserState(NamedTuple):
@@ -294,6 +304,8 @@ class UserState(NamedTuple):
     B_h_R: float = 0.0
     I_h_L: float = 0.0
     I_h_R: float = 0.0
+    theta_ref_L: float = 0.0
+    theta_ref_R: float = 0.0
     theta_on_L: float = 0.0
     theta_on_R: float = 0.0
     omega_on_L: float = 0.0
@@ -351,13 +363,13 @@ class SyntheticUser(Model[SyntheticUserParams, UserState, UserInputs, UserOutput
 
     def advance_at(self, state: UserState, inputs: UserInputs, t: float, h: float) -> UserState:
         """Both hands at the step's end (:func:`~wcfmi.models.base.step_end` of the master's t), inputs held."""
-        (_, _, _, _, _, _, _, _, on_l, on_r, _, _, _, _, _, _, _, _, th0_l, th0_r, w0_l, w0_r, w_prev_l, w_prev_r,
-         th_cycle, cycles, s_int, scale) = state
+        (_, _, _, _, _, _, _, _, on_l, on_r, _, _, _, _, _, _, _, _, _, _, th0_l, th0_r, w0_l, w0_r, w_prev_l,
+         w_prev_r, th_cycle, cycles, s_int, scale) = state
         th_l, th_r, w_l, w_r, steer = inputs
         tau = time_in_push(step_end(t, h), EVENT_TOLERANCE * h, *self._clock)
         if tau < 0.0:
             return _new(UserState, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
-                                    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, w_l, w_r, th_cycle, cycles, s_int, scale))
+                                    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, w_l, w_r, th_cycle, cycles, s_int, scale))
         v_target, gain, r_cadence, r, k_p, k_i, s_max = self._regulator
         if on_l < 0.5 and v_target > 0.0:  # a push starts: its effort from the mean speed of the cycle ended
             th_onset = 0.5 * (th_l + th_r - (w_l + w_r) * tau)
@@ -368,14 +380,15 @@ class SyntheticUser(Model[SyntheticUserParams, UserState, UserInputs, UserOutput
         steer = 1.0 if steer > 1.0 else -1.0 if steer < -1.0 else steer
         M_pk_l, M_pk_r = self._M_peak
         c = self.constants
-        M_l, F0_l, Fx_l, Fy_l, Fz_l, th0_l, w0_l = hand_on_rim(
+        M_l, F0_l, ref_l, Fx_l, Fy_l, Fz_l, th0_l, w0_l = hand_on_rim(
             tau, scale * M_pk_l * (1.0 - steer), th_l, w_l, (w_l - w_prev_l) / h, on_l, th0_l, w0_l, c)
-        M_r, F0_r, Fx_r, Fy_r, Fz_r, th0_r, w0_r = hand_on_rim(
+        M_r, F0_r, ref_r, Fx_r, Fy_r, Fz_r, th0_r, w0_r = hand_on_rim(
             tau, scale * M_pk_r * (1.0 + steer), th_r, w_r, (w_r - w_prev_r) / h, on_r, th0_r, w0_r, c)
         K, B, I_h = c.K, c.B, c.I_h
         return _new(UserState, (M_l, M_r, Fx_l, Fx_r, Fy_l, Fy_r, Fz_l, Fz_r, 1.0, 1.0, F0_l, F0_r, K, K, B, B,
-                                I_h, I_h, th0_l, th0_r, w0_l, w0_r, w_l, w_r, th_cycle, cycles, s_int, scale))
+                                I_h, I_h, ref_l, ref_r, th0_l, th0_r, w0_l, w0_r, w_l, w_r, th_cycle, cycles, s_int,
+                                scale))
 
     def outputs(self, state: UserState) -> UserOutputs:
         """Return the outputs kept in the state."""
-        return _new(UserOutputs, state[:18])
+        return _new(UserOutputs, state[:20])

@@ -8,8 +8,8 @@
  *
  * What Python caches per sub-step length (its coefficients) this kernel cannot keep (no state beyond the model's),
  * so setup computes them once for sub-steps of h_max (the usual case) and advance recomputes them, on the stack,
- * for any other sub-step. A hand on the rim (inputs K_h, B_h, I_h, the affine form of (P4)) changes the wheel's
- * inertia and damping: those coefficients are memoised per side in the derived data, a pure function of the
+ * for any other sub-step. A hand on the rim (inputs K_h, B_h, I_h, theta_ref, the affine form of (P4)) changes the
+ * wheel's inertia and damping: those coefficients are memoised per side in the derived data, a pure function of the
  * sub-step and the impedance (recomputed whenever they change, so no state: a restored FMU state gives the same
  * numbers).
  */
@@ -308,10 +308,10 @@ static double clip(double delta, double friction, double T_c) {
 /* One side over n sub-steps of (P1)-(P4) with the commands w_c, t_ff and hand moment M held (the stepper of
  * motor._side_stepper): linear mode, the exact update of the deviations from the held inputs' equilibrium and the
  * linearly implicit Coulomb correction; saturated mode (|τ_cmd| > τ_lim at the sub-step's start), the torque lag
- * driven by ±τ_lim with the integrator held. The hand's spring K θ is held over each sub-step at its start (its
- * inertia and damping are in co). *sat is 1 if any sub-step saturated. */
+ * driven by ±τ_lim with the integrator held. The hand's spring K (θ − θ_ref) is held over each sub-step at its start
+ * (its inertia and damping are in co). *sat is 1 if any sub-step saturated. */
 static void side(const double *co, double n, double K, double *w_io, double *th_io, double *tq_io, double *z_io, double w_c,
-                 double t_ff, double M, double *sat) {
+                 double t_ff, double M, double th_ref, double *sat) {
     const double a11 = co[0], a12 = co[1], a13 = co[2], g1 = co[3], a21 = co[4], a22 = co[5], a23 = co[6],
                  g2 = co[7], a31 = co[8], a32 = co[9], a33 = co[10], g3 = co[11], a41 = co[12], a42 = co[13],
                  a43 = co[14], g4 = co[15], s11 = co[16], s12 = co[17], e11 = co[18], h1 = co[19], s22 = co[20],
@@ -322,7 +322,7 @@ static void side(const double *co, double n, double K, double *w_io, double *th_
     double k;
     *sat = 0.0;
     for (k = 0.0; k < n; k += 1.0) {
-        const double m = M - K * th, u = w / eps;
+        const double m = M - K * (th - th_ref), u = w / eps;
         double d, slope, xw, cmd, w1, tq1, z1, th1, delta;
         if (-19.0 < u && u < 19.0) {
             const double s = tanh(u);
@@ -485,9 +485,9 @@ static int advance(const double *params, const void *derived, double *state, con
         return WC_ERROR;
     }
     side(co_L != NULL ? co_L : co, n, u->K_h_L, &x->omega_L, &x->theta_L, &x->tau_L, &x->z_L, oc_L, ff_L, u->M_L,
-         &x->sat_L);
+         u->theta_ref_L, &x->sat_L);
     side(co_R != NULL ? co_R : co, n, u->K_h_R, &x->omega_R, &x->theta_R, &x->tau_R, &x->z_R, oc_R, ff_R, u->M_R,
-         &x->sat_R);
+         u->theta_ref_R, &x->sat_R);
     return WC_OK;
 }
 

@@ -265,7 +265,8 @@ static void sample(const wc_user_params *p, const user_derived *d, double t, dou
     out[4] = d->table[w < 0.5 ? k : k + 1][5] > p->F_contact ? 1.0 : 0.0;
 }
 
-/* RecordingPlayback's state: the sample on both hands, M_free = M, no impedance (the rest of the state 0). */
+/* RecordingPlayback's state: the sample on both hands, M_free = M, no impedance (θ_ref and the rest of the state 0,
+ * as init leaves them). */
 static void play(const wc_user_params *p, const user_derived *d, double t, wc_user_state *x) {
     double y[5];
     sample(p, d, t, y);
@@ -320,11 +321,12 @@ static double step_end(double t, double h) {
 /* One hand τ into a push (hand_on_rim, models.md §3 and §4): M = M_ff + K (θ_ref − θ) + B (ω_ref − ω)
  * + I_h (α_ref − α) about the planned motion of a wheel of inertia I_plan, then F_t = M/r_h, F_n = F_grip
  * + κ_n |F_t| split radially and axially by β, and (Fx, Fy) at the hand angle φ_on + θ − θ_on. A hand not yet
- * touching starts its push now: θ_on, ω_on from the wheel. out = (M, Fx, Fy, Fz, M_free), M_free = M_ff + K θ_ref
- * + B ω_ref + I_h α_ref the free term of the affine form M = M_free − K θ − B ω − I_h α. */
+ * touching starts its push now: θ_on, ω_on from the wheel. out = (M, Fx, Fy, Fz, M_free, θ_ref), M_free = M_ff
+ * + B ω_ref + I_h α_ref the free term of the affine form M = M_free − K (θ − θ_ref) − B ω − I_h α (models.md §3,
+ * (P4)). */
 static void hand_on_rim(const wc_user_params *p, const user_derived *d, double tau, double M_peak, double theta,
                         double omega, double alpha, double touching, double *theta_on, double *omega_on,
-                        double out[5]) {
+                        double out[6]) {
     double x, s, a, a_T, M_ff, theta_ref, omega_ref, alpha_ref, M, F_t, F_r, phi_h, cos_h, sin_h, F_in;
     if (touching < 0.5) {
         *omega_on = omega;
@@ -349,7 +351,8 @@ static void hand_on_rim(const wc_user_params *p, const user_derived *d, double t
     out[1] = F_t * cos_h + F_in * sin_h;
     out[2] = F_in * cos_h - F_t * sin_h;
     out[3] = -F_r * d->sin_beta;
-    out[4] = M_ff + d->K * theta_ref + d->B * omega_ref + d->I_h * alpha_ref;
+    out[4] = M_ff + d->B * omega_ref + d->I_h * alpha_ref;
+    out[5] = theta_ref;
 }
 
 /* The cruising regulator (push_scale, models.md §4): scale = clip(s_int + k_p (v_target − v_now)/g, 0, s_max),
@@ -379,7 +382,7 @@ static int advance_at(const double *params, const void *derived, double *state, 
     const user_derived *d = (const user_derived *)derived;
     const wc_user_inputs *u = (const wc_user_inputs *)inputs;
     wc_user_state *x = (wc_user_state *)state;
-    double tau, steer, hand_L[5], hand_R[5];
+    double tau, steer, hand_L[6], hand_R[6];
     (void)msg;
     (void)len;
     if (d->playback) { /* RecordingPlayback.advance_at: the recording at the step's end */
@@ -391,6 +394,7 @@ static int advance_at(const double *params, const void *derived, double *state, 
         x->M_L = x->M_R = x->Fx_L = x->Fx_R = x->Fy_L = x->Fy_R = x->Fz_L = x->Fz_R = 0.0;
         x->contact_L = x->contact_R = 0.0;
         x->M_free_L = x->M_free_R = x->K_h_L = x->K_h_R = x->B_h_L = x->B_h_R = x->I_h_L = x->I_h_R = 0.0;
+        x->theta_ref_L = x->theta_ref_R = 0.0;
         x->theta_on_L = x->theta_on_R = x->omega_on_L = x->omega_on_R = 0.0;
         x->omega_prev_L = u->omega_L;
         x->omega_prev_R = u->omega_R;
@@ -423,12 +427,14 @@ static int advance_at(const double *params, const void *derived, double *state, 
     x->K_h_L = x->K_h_R = d->K;
     x->B_h_L = x->B_h_R = d->B;
     x->I_h_L = x->I_h_R = d->I_h;
+    x->theta_ref_L = hand_L[5];
+    x->theta_ref_R = hand_R[5];
     x->omega_prev_L = u->omega_L;
     x->omega_prev_R = u->omega_R;
     return WC_OK;
 }
 
-/* SyntheticUser.outputs: the outputs kept in the state (its first eighteen fields). */
+/* SyntheticUser.outputs: the outputs kept in the state (its first twenty fields). */
 static void outputs(const double *params, const void *derived, const double *state, double *out) {
     const wc_user_state *x = (const wc_user_state *)state;
     wc_user_outputs *y = (wc_user_outputs *)out;
