@@ -100,12 +100,13 @@ class AbsoluteSetup(ergometer.ErgometerSetup):
 def test_the_hands_free_moment_is_bounded_and_the_demo_unchanged(demo_run):
     # Issue 22: referred to the wheel's total angle the free term M_free grew with the distance (past 1600 N.m in
     # 20 s overground); the spring referred to the hand's planned angle (P4), it stays within the hand moment's
-    # range, and the demo's speeds and moments are the old convention's to rounding.
+    # range, and the demo's speeds and moments are the old convention's to rounding (measured equal to the bit over
+    # these 8 s: the plant's rounding stays below an encoder count).
     r = demo_run.result
     old = ergometer.run(AbsoluteSetup(), stop_time=8.0, scenario=ergometer.turning_scenario(8.0)).result
     for s in "LR":
         peak = np.max(np.abs(r[f"user.M_{s}"]))
-        assert np.max(np.abs(r[f"user.M_free_{s}"])) < 3.0 * peak
+        assert np.max(np.abs(r[f"user.M_free_{s}"])) < 1.5 * peak
         assert np.max(np.abs(old[f"user.M_free_{s}"])) > 10.0 * peak          # what it was after 8 s
         for name in (f"user.M_{s}", f"plant.omega_{s}", f"chair.omega_{s}"):
             np.testing.assert_allclose(r[name], old[name], rtol=0.0, atol=1e-9 * np.max(np.abs(old[name])))
