@@ -340,7 +340,8 @@ def test_a_substitute_naming_no_component_is_refused(ssp_copy: Path) -> None:
         load(ssp_copy, "RealDrive.ssd")
     assert [p.message for p in raised.value.problems] == [
         'the org.wcfmi system annotation must be one <wcfmi:Substitute component="NAME" kind="can-drive"/> '
-        "naming a component of the system"]
+        'or one <wcfmi:Integration component="NAME" solver="cvode|euler|rk4" relativeTolerance="R" maxStep="H"/> '
+        "(tolerance and step optional, positive) naming a component of the system"]
 
 
 def test_selectors_are_bound_as_the_integer_value_of_their_item(ssp_dir: Path) -> None:

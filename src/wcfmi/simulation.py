@@ -32,6 +32,7 @@ from wcfmi import ergometer
 from wcfmi.demo import RunSummary, Summary
 from wcfmi.errors import MasterError
 from wcfmi.master.component import Component, Described, Value
+from wcfmi.master.exchange import Integration
 from wcfmi.master.execution import Execution, RunInfo
 from wcfmi.master.manipulators import Manipulator, Scenario, Table
 from wcfmi.master.observers import FileRecorder, Observer, Recorder
@@ -169,13 +170,17 @@ class Simulation:
     workdir
         The run's folder (FMUs extracted there); a temporary one, removed on close, if None, and then the FMUs
         come from the extraction cache (:func:`wcfmi.master.cache.extracted`).
+    model_exchange, integration
+        Run FMUs that have Model Exchange as such even where they have co-simulation too; the solver settings
+        of Model Exchange components by name (:func:`wcfmi.master.open_system`).
     """
 
     def __init__(self, plan: Plan, *, scenario: Manipulator | str | Path | None = None,
                  output: str | Path | None = None, decimation: int = 1, record: bool = True,
                  substitutes: Mapping[str, Component] | None = None, in_process: bool = False,
                  twins: Mapping[str, Path] | None = None, checks: bool = True, workdir: str | Path | None = None,
-                 logging_on: bool = True) -> None:
+                 logging_on: bool = True, model_exchange: bool = False,
+                 integration: Mapping[str, Integration] | None = None) -> None:
         if decimation < 1:
             raise MasterError(f"decimation {decimation}: must be an integer >= 1")
         self.plan = plan
@@ -186,7 +191,8 @@ class Simulation:
         self._cleanup: list[Callable[[], None]] = []
         self.execution: Execution = open_execution(
             plan.system, step=plan.step, algorithm=plan.algorithm, parameters=plan.parameters, workdir=workdir,
-            in_process=in_process, twins=twins, substitutes=substitutes, logging_on=logging_on)
+            in_process=in_process, twins=twins, substitutes=substitutes, logging_on=logging_on,
+            model_exchange=model_exchange, integration=integration)
         try:
             table = Table.read(scenario, input_types(self.execution), enumeration_items(self.execution)) if (
                 isinstance(scenario, (str, Path)) and scenario != DEMO_TURN) else None

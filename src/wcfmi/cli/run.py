@@ -27,7 +27,7 @@ import signal
 import sys
 import tempfile
 import threading
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from contextlib import ExitStack
 from pathlib import Path
 from types import FrameType, TracebackType
@@ -42,9 +42,10 @@ from wcfmi.cli.view import add_run_arguments as add_view_arguments
 from wcfmi.cli.view import check_run_flags as check_view_flags
 from wcfmi.cli.view import open_run_view
 from wcfmi.errors import WcfmiError
+from wcfmi.master.exchange import integrations
 from wcfmi.models.motor import MotorParams
 from wcfmi.simulation import DEMO_TURN, STOP_TIME, Plan, open_simulation, plan
-from wcfmi.ssp.vendor import can_drive_components
+from wcfmi.ssp.vendor import SOLVERS, can_drive_components
 
 if TYPE_CHECKING:
     from wcfmi.drive.client import DriveClient
@@ -106,6 +107,23 @@ def _parameter_set(text: str) -> tuple[str | None, str]:
     return (comp.strip(), path) if sep and "/" not in comp and not comp.endswith(".ssv") else (None, text)
 
 
+def _per_component(kind: Callable[[str], Any]) -> Callable[[str], tuple[str | None, Any]]:
+    """``[COMP=]VALUE`` as (COMP or None, VALUE of ``kind``): a setting for one component, or for all."""
+    def parse(text: str) -> tuple[str | None, Any]:
+        comp, sep, value = text.rpartition("=")
+        try:
+            return (comp.strip() if sep else None), kind(value.strip())
+        except (ValueError, argparse.ArgumentTypeError) as err:
+            raise argparse.ArgumentTypeError(f"{text!r}: expected [component=]value ({err})") from err
+    return parse
+
+
+def _solver_name(text: str) -> str:
+    if text not in SOLVERS:
+        raise argparse.ArgumentTypeError(f"{text!r}: the solver is one of {', '.join(SOLVERS)}")
+    return text
+
+
 def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     """The options of ``wcfmi run``."""
     parser.add_argument("ssp", nargs="?", metavar="SSP",
@@ -137,6 +155,17 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--native", action="store_true", help="run the native (C) twin of every wcfmi FMU that has "
                         "one in its place (same interface and numbers, no Python inside; built into native/ "
                         "beside the FMUs on first use)")
+    exchange = parser.add_argument_group("Model Exchange", "FMUs the master integrates (docs/guide.md)")
+    exchange.add_argument("--model-exchange", action="store_true", help="run FMUs that have both interfaces as "
+                          "Model Exchange (default: co-simulation where an FMU has it)")
+    exchange.add_argument("--solver", action="append", type=_per_component(_solver_name), default=[],
+                          metavar="[COMP=]NAME", help=f"integrate with {', '.join(SOLVERS)} (default cvode); "
+                          "without COMP every Model Exchange component; repeatable")
+    exchange.add_argument("--rtol", action="append", type=_per_component(float), default=[], metavar="[COMP=]R",
+                          help="CVode's relative tolerance (default 1e-5)")
+    exchange.add_argument("--max-step", action="append", type=_per_component(float), default=[],
+                          metavar="[COMP=]H", help="the solver's largest step [s] (default: CVode unbounded, "
+                          "fixed-step one step per communication step)")
     drive = parser.add_argument_group("the real drive", "the CiA 402 drive pair over CAN in the plant's place")
     drive.add_argument("--plant", choices=("fmu", "can"), help="the motor plant: the MotorPlant FMU, or the drive "
                        "over CAN (default: can for a variant whose plant is annotated so, e.g. RealDrive, else fmu)")
@@ -300,7 +329,10 @@ def _run(args: argparse.Namespace, path: Path, planned: Plan, twins: Mapping[str
     system = planned.system
     with open_simulation(planned, scenario=scenario, output=args.output, decimation=args.decimation,
                          record=bool(args.plot),  # only the plot needs the points in memory
-                         substitutes=substitutes, in_process=args.in_process, twins=twins) as simulation:
+                         substitutes=substitutes, in_process=args.in_process, twins=twins,
+                         model_exchange=args.model_exchange,
+                         integration=integrations(system, solver=dict(args.solver), relative_tolerance=dict(args.rtol),
+                                                  max_step=dict(args.max_step))) as simulation:
         for warning in planned.warnings():
             print(f"wcfmi: warning: {warning}", file=sys.stderr)
         pacer = make_pacer(args)

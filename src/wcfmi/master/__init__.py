@@ -13,6 +13,7 @@ Examples
 
 from wcfmi.errors import MasterError, StepError
 from wcfmi.master.component import Component, FmuComponent, ModelComponent, Stateful, is_stateful
+from wcfmi.master.exchange import Integration, ModelExchangeComponent
 from wcfmi.master.execution import ALGORITHMS, Execution, RunInfo
 from wcfmi.master.manipulators import Fault, Manipulator, Scenario, Table
 from wcfmi.master.observers import CouplingWatch, FileRecorder, Observer, Recorder, Stream
@@ -30,9 +31,11 @@ __all__ = [
     "Fault",
     "FileRecorder",
     "FmuComponent",
+    "Integration",
     "Manipulator",
     "MasterError",
     "ModelComponent",
+    "ModelExchangeComponent",
     "Observer",
     "Overrides",
     "Pacer",

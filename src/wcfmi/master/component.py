@@ -75,7 +75,7 @@ Value = float | int | bool | str
 STATUS_NAMES = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal", 5: "Pending"}
 """FMI 2.0 status codes by value."""
 
-_BY_ENVIRONMENT: weakref.WeakValueDictionary[int, FmuComponent] = weakref.WeakValueDictionary()
+_BY_ENVIRONMENT: weakref.WeakValueDictionary[int, Described] = weakref.WeakValueDictionary()
 """Live components by their componentEnvironment: fmpy's logger proxy keeps one logger for the whole process
 (the last registered), so each message is routed to its instance by the environment the FMU passes back."""
 _ENVIRONMENTS = itertools.count(1)
@@ -251,6 +251,35 @@ class Described(Component):
         self.output_names = tuple(str(v.name) for v in self.output_variables)
         self.output_units = tuple(_unit(v) for v in self.output_variables)
         self.output_types = tuple(str(v.type) for v in self.output_variables)
+
+    def _make_callbacks(self) -> Any:
+        """The FMI 2.0 callbacks (fmpy's), the FMU's messages routed to this component's logger and ``last_message``."""
+        from fmpy import calloc, free
+        from fmpy.fmi2 import (
+            fmi2CallbackAllocateMemoryTYPE,
+            fmi2CallbackFreeMemoryTYPE,
+            fmi2CallbackFunctions,
+            fmi2CallbackLoggerTYPE,
+        )
+        from fmpy.logging import addLoggerProxy
+
+        def log(env: object, instance: bytes, status: int, category: bytes, message: bytes) -> None:
+            # fmpy's logger proxy keeps one callback for the process (the last one given): route by environment
+            text = message.decode("utf-8", "replace")
+            target = _BY_ENVIRONMENT.get(env, self) if isinstance(env, int) else self
+            if status >= 2:
+                target.last_message = text
+            target.logger.log(LOG_LEVELS.get(status, logging.ERROR), "%s", text)
+
+        environment = next(_ENVIRONMENTS)
+        _BY_ENVIRONMENT[environment] = self
+        callbacks = fmi2CallbackFunctions()
+        callbacks.componentEnvironment = environment
+        callbacks.logger = fmi2CallbackLoggerTYPE(log)
+        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        addLoggerProxy(ctypes.byref(callbacks))
+        return callbacks
 
     def _named_variable(self) -> str | None:
         """The first of this FMU's variable names that its last message mentions (as a whole word)."""
@@ -574,34 +603,6 @@ class FmuComponent(Described):
         variable = nonfinite(self.input_names, self._inputs.tolist()) if not function.startswith("fmi2Get") else None
         return StepError(self.name, variable or self._named_variable(), time, STATUS_NAMES.get(status, str(status)),
                          f"{function}: {self.last_message}" if self.last_message else function)
-
-    def _make_callbacks(self) -> Any:
-        from fmpy import calloc, free
-        from fmpy.fmi2 import (
-            fmi2CallbackAllocateMemoryTYPE,
-            fmi2CallbackFreeMemoryTYPE,
-            fmi2CallbackFunctions,
-            fmi2CallbackLoggerTYPE,
-        )
-        from fmpy.logging import addLoggerProxy
-
-        def log(env: object, instance: bytes, status: int, category: bytes, message: bytes) -> None:
-            # fmpy's logger proxy keeps one callback for the process (the last one given): route by environment
-            text = message.decode("utf-8", "replace")
-            target = _BY_ENVIRONMENT.get(env, self) if isinstance(env, int) else self
-            if status >= 2:
-                target.last_message = text
-            target.logger.log(LOG_LEVELS.get(status, logging.ERROR), "%s", text)
-
-        environment = next(_ENVIRONMENTS)
-        _BY_ENVIRONMENT[environment] = self
-        callbacks = fmi2CallbackFunctions()
-        callbacks.componentEnvironment = environment
-        callbacks.logger = fmi2CallbackLoggerTYPE(log)
-        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        addLoggerProxy(ctypes.byref(callbacks))
-        return callbacks
 
 
 def _hot_functions(dll: Any, *, python: bool) -> dict[str, Any]:

@@ -19,6 +19,7 @@ from typing import Any
 from wcfmi.errors import MasterError
 from wcfmi.master.cache import extracted
 from wcfmi.master.component import Component, FmuComponent, Value
+from wcfmi.master.exchange import Integration, ModelExchangeComponent, system_integrations, wants_model_exchange
 from wcfmi.master.execution import Execution, Link
 from wcfmi.master.parameters import Overrides, parameter_values, typed_parameters
 from wcfmi.master.pyslave import PythonSlaveComponent, is_python_fmu
@@ -36,7 +37,7 @@ def fmu_system(path: str | Path) -> System:
     Raises
     ------
     MasterError
-        No such file, or no FMI 2.0 co-simulation FMU (``wcfmi validate`` says why).
+        No such file, or no FMI 2.0 FMU with co-simulation or Model Exchange (``wcfmi validate`` says why).
     """
     from fmpy import read_model_description
     from fmpy.util import auto_interval
@@ -48,13 +49,13 @@ def fmu_system(path: str | Path) -> System:
         md: Any = read_model_description(str(fmu))
     except Exception as err:  # fmpy raises whatever zipfile or lxml raise
         raise MasterError(f"{path}: not a readable FMU ({err}); see wcfmi validate {path}") from err
-    if md.fmiVersion != "2.0" or md.coSimulation is None:
-        raise MasterError(f"{path}: the master runs FMI 2.0 co-simulation FMUs; this is FMI {md.fmiVersion}"
-                          f"{'' if md.coSimulation else ' without co-simulation'}")
+    if md.fmiVersion != "2.0" or (md.coSimulation is None and md.modelExchange is None):
+        raise MasterError(f"{path}: the master runs FMI 2.0 co-simulation and Model Exchange FMUs; this is FMI "
+                          f"{md.fmiVersion}{'' if md.fmiVersion != '2.0' else ' with neither interface'}")
     experiment = md.defaultExperiment
     start = float(experiment.startTime) if experiment and experiment.startTime is not None else 0.0
     stop = float(experiment.stopTime) if experiment and experiment.stopTime is not None else start + 1.0
-    fixed = md.coSimulation.fixedInternalStepSize
+    fixed = md.coSimulation.fixedInternalStepSize if md.coSimulation is not None else None
     step = float(fixed) if fixed is not None else (
         float(experiment.stepSize) if experiment and experiment.stepSize is not None else None)
     if step is None:
@@ -70,7 +71,8 @@ def fmu_system(path: str | Path) -> System:
 def open_system(path: str | Path, variant: str | None = None, *, overrides: Overrides | None = None,
                 step: float | None = None, algorithm: str | None = None, workdir: str | Path | None = None,
                 logging_on: bool = True, in_process: bool = False, twins: Mapping[str, Path] | None = None,
-                substitutes: Mapping[str, Component] | None = None) -> tuple[Execution, System]:
+                substitutes: Mapping[str, Component] | None = None, model_exchange: bool = False,
+                integration: Mapping[str, Integration] | None = None) -> tuple[Execution, System]:
     """Load and validate an SSP package, instantiate its FMUs with their parameters, return the execution.
 
     Parameters
@@ -98,6 +100,11 @@ def open_system(path: str | Path, variant: str | None = None, *, overrides: Over
         Components to use instead of the FMUs of the same instance names (the real drive over CAN for
         ``plant``, a :class:`~wcfmi.master.component.ModelComponent`); the package's parameters for those
         instances are not applied: the substitute comes configured. The execution closes them.
+    model_exchange, integration
+        Run every FMU that has Model Exchange as such, even where it also has co-simulation (otherwise only
+        an FMU without co-simulation, or a component the SSD marks ``implementation="ModelExchange"``); the
+        solver settings of Model Exchange components by name, over the SSD's ``wcfmi:Integration``
+        annotations (:mod:`wcfmi.master.exchange`).
 
     The FMUs are not built here: a checkout's are built by :func:`wcfmi.checkout.ensure_fmus` (``wcfmi run`` and
     :func:`wcfmi.checkout.prepare` call it first).
@@ -119,7 +126,8 @@ def open_system(path: str | Path, variant: str | None = None, *, overrides: Over
         execution = open_execution(system, step=experiment_step(system, step), algorithm=algorithm,
                                    parameters=parameter_values(system, overrides), workdir=run_dir,
                                    in_process=in_process, twins=twins, substitutes=substitutes,
-                                   logging_on=logging_on, cached=own)
+                                   logging_on=logging_on, cached=own, model_exchange=model_exchange,
+                                   integration=integration)
     except BaseException:
         if own:
             shutil.rmtree(run_dir, ignore_errors=True)
@@ -142,12 +150,17 @@ def open_execution(system: System, *, step: float, algorithm: str | None = None,
                    parameters: Mapping[str, Mapping[str, Value | str]], workdir: str | Path | None = None,
                    in_process: bool = False, twins: Mapping[str, Path] | None = None,
                    substitutes: Mapping[str, Component] | None = None, logging_on: bool = True,
-                   cached: bool | None = None) -> Execution:
+                   cached: bool | None = None, model_exchange: bool = False,
+                   integration: Mapping[str, Integration] | None = None) -> Execution:
     """The execution of a loaded ``system``: its FMUs (``twins`` in their place) instantiated with ``parameters``.
 
     ``workdir``: where the FMUs are extracted (a temporary folder removed on close if None); ``cached``
     (default: no ``workdir`` given): extracted once into :func:`fmu_cache` instead. The rest as :func:`open_system`.
     """
+    solvers = {**system_integrations(system), **(integration or {})}
+    unknown_solvers = sorted(set(solvers) - {c.name for c in system.elements})
+    if unknown_solvers:
+        raise MasterError(f"solver settings for {unknown_solvers}, which name no component of {system.variant_name}")
     experiment = system.default_experiment
     outer = [c for c in system.connections if c.start_element is None or c.end_element is None]
     if outer:
@@ -168,7 +181,11 @@ def open_execution(system: System, *, step: float, algorithm: str | None = None,
             fmu = (twins or {}).get(c.name, system.source_path(c))
             typed = typed_parameters(c.name, parameters.get(c.name, {}), fmu)
             source: Path = (extracted(fmu, c.name) if cached and fmu.is_file() else None) or fmu
-            if in_process and is_python_fmu(fmu):
+            if wants_model_exchange(source, c.implementation, forced=model_exchange):
+                components.append(ModelExchangeComponent(
+                    c.name, source, parameters=typed, workdir=run_dir / "fmus", logging_on=logging_on, origin=fmu,
+                    integration=solvers.get(c.name)))
+            elif in_process and is_python_fmu(fmu):
                 components.append(PythonSlaveComponent(c.name, source, parameters=typed, workdir=run_dir / "fmus"))
             else:
                 components.append(FmuComponent(c.name, source, parameters=typed, workdir=run_dir / "fmus",

@@ -107,7 +107,8 @@ def read_fmu_interface(stream: IO[bytes], source: str) -> FmuInterface:
     Raises
     ------
     FmuError
-        The FMU is not a zip archive, has no acceptable modelDescription.xml, or has no co-simulation interface.
+        The FMU is not a zip archive, has no acceptable modelDescription.xml, or has neither a co-simulation nor a Model
+        Exchange interface.
     """
     from fmpy import read_model_description
 
@@ -124,8 +125,8 @@ def read_fmu_interface(stream: IO[bytes], source: str) -> FmuInterface:
         raise FmuError("; ".join(str(p) for p in problems))
     stream.seek(0)
     description = read_model_description(stream, validate=False)
-    if description.coSimulation is None:
-        raise FmuError("it has no co-simulation interface")
+    if description.coSimulation is None and description.modelExchange is None:
+        raise FmuError("it has neither a co-simulation nor a Model Exchange interface")
     return FmuInterface(source, {v.name: _variable(v) for v in description.modelVariables},
                         {u.name: _unit(u).dimension for u in description.unitDefinitions if u.baseUnit is not None})
 

@@ -19,6 +19,7 @@ DEFAULT_VARIANT = "SystemStructure.ssd"
 
 ConnectorKind = Literal["input", "output", "parameter", "calculatedParameter", "inout"]
 Algorithm = Literal["gauss-seidel", "jacobi"]
+Implementation = Literal["any", "CoSimulation", "ModelExchange"]
 Value = float | int | bool | str
 
 
@@ -132,7 +133,11 @@ class ParameterBinding:
 
 @dataclass(frozen=True)
 class Component:
-    """A component (``ssd:Component``): an FMU given by ``source``, relative to the package root."""
+    """A component (``ssd:Component``): an FMU given by ``source``, relative to the package root.
+
+    ``implementation`` is SSP's: ``any`` (the master takes co-simulation where the FMU has it),
+    ``CoSimulation`` or ``ModelExchange``.
+    """
 
     name: str
     source: str
@@ -141,6 +146,7 @@ class Component:
     annotations: tuple[Annotation, ...] = ()
     description: str | None = None
     line: int | None = _line()
+    implementation: Implementation = "any"
 
     def connector(self, name: str) -> Connector | None:
         """Return the connector called ``name``, or ``None``."""

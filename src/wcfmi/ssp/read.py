@@ -22,6 +22,7 @@ from wcfmi.ssp.model import (
     Connector,
     ConnectorKind,
     DefaultExperiment,
+    Implementation,
     Parameter,
     ParameterBinding,
     ParameterSet,
@@ -31,9 +32,10 @@ from wcfmi.ssp.model import (
 )
 from wcfmi.ssp.package import Package, member_name
 from wcfmi.ssp.vendor import (
-    SUBSTITUTE_EXPECTED,
+    SYSTEM_ANNOTATION_EXPECTED,
     WCFMI_TYPE,
     StepSize,
+    integration_of,
     read_experiment_annotation,
     read_system_annotation,
     step_size_problems,
@@ -49,6 +51,7 @@ _WCFMI_EXPECTED = (
     f"the {WCFMI_TYPE} annotation must be one <wcfmi:FixedStepMaster algorithm='gauss-seidel'|'jacobi' "
     "stepSizeNanoseconds='N'/>"
 )
+_IMPLEMENTATIONS = ("any", "CoSimulation", "ModelExchange")
 _WCFMI_IN_COMPONENT = (
     f"a component's {WCFMI_TYPE} annotation belongs in the system's ssd:Annotations, naming the component "
     "(<wcfmi:Substitute component='NAME' kind='can-drive'/>): OMSimulator aborts on annotations inside a component"
@@ -114,8 +117,9 @@ class _Reader:
         structure_name = root.get("name", "")
         elements = self.elements(element)
         names = {c.name for c in elements}
-        self.problems += [Problem(self.file, a.line, SUBSTITUTE_EXPECTED) for a in system_annotations
-                          if a.type == WCFMI_TYPE and substitute_of(a) not in names]
+        self.problems += [Problem(self.file, a.line, SYSTEM_ANNOTATION_EXPECTED) for a in system_annotations
+                          if a.type == WCFMI_TYPE and substitute_of(a) not in names
+                          and getattr(integration_of(a), "component", None) not in names]
         return System(
             name=name,
             elements=elements,
@@ -146,8 +150,7 @@ class _Reader:
         kind = element.get("type", _FMU_TYPE)
         if kind != _FMU_TYPE:
             self.unsupported(element, f"component type {kind!r} (only {_FMU_TYPE})")
-        if element.get("implementation", "any") == "ModelExchange":
-            self.unsupported(element, "implementation='ModelExchange' (wcfmi runs FMUs in co-simulation)")
+        implementation = element.get("implementation", "any")  # the schema holds it to the three
         source = element.get("source", "")
         if member_name(source) is None:
             self.problem(element, f"component source {source!r} must be a relative path inside the package")
@@ -161,6 +164,7 @@ class _Reader:
             annotations=annotations,
             description=element.get("description"),
             line=element.sourceline,
+            implementation=cast(Implementation, implementation if implementation in _IMPLEMENTATIONS else "any"),
         )
 
     def connectors(self, element: etree._Element) -> tuple[Connector, ...]:

@@ -19,7 +19,10 @@ One system annotation of wcfmi's own, ``wcfmi:Substitute component="plant" kind=
 the wcfmi master runs the system (``ssp/RealDrive.ssd``); other tools keep the FMU. It names its component from
 the system's ``ssd:Annotations`` because OMSimulator aborts on any annotation inside a component and refuses one at
 the SSD's top level, while at system level it reads the first annotation only (its own, which the writer puts
-first) and ignores the rest (see :func:`wcfmi.ssp.checks.omsimulator_problems`).
+first) and ignores the rest (see :func:`wcfmi.ssp.checks.omsimulator_problems`). Another, in the same place,
+``wcfmi:Integration component="ball" solver="cvode" relativeTolerance="1e-8" maxStep="0.01"``
+(:func:`integration_annotation`, :func:`integration_of`), sets how the wcfmi master integrates a Model Exchange
+component (:mod:`wcfmi.master.exchange`); the tolerance and the step are optional.
 """
 
 from __future__ import annotations
@@ -41,8 +44,13 @@ WCFMI_TYPE = "org.wcfmi"
 
 CAN_DRIVE_KIND = "can-drive"
 """``kind`` of the ``wcfmi:Substitute`` system annotation that puts the CAN drive in a component's place."""
-SUBSTITUTE_EXPECTED = (f'the {WCFMI_TYPE} system annotation must be one <wcfmi:Substitute component="NAME" '
-                       f'kind="{CAN_DRIVE_KIND}"/> naming a component of the system')
+
+SOLVERS = ("cvode", "euler", "rk4")
+"""The solvers of a Model Exchange component (:class:`wcfmi.master.exchange.Integration`)."""
+SYSTEM_ANNOTATION_EXPECTED = (
+    f'the {WCFMI_TYPE} system annotation must be one <wcfmi:Substitute component="NAME" kind="{CAN_DRIVE_KIND}"/> '
+    f'or one <wcfmi:Integration component="NAME" solver="{"|".join(SOLVERS)}" relativeTolerance="R" '
+    'maxStep="H"/> (tolerance and step optional, positive) naming a component of the system')
 
 _OMS_MASTER = "oms-ma"
 _OMS_ATTRIBUTES = {"description", "stepSize", "absoluteTolerance", "relativeTolerance"}
@@ -151,6 +159,42 @@ def substitute_of(annotation: Annotation) -> str | None:
             set(content.attrib) != {"component", "kind"} or content.get("kind") != CAN_DRIVE_KIND:
         return None
     return str(content.get("component"))
+
+
+@dataclass(frozen=True)
+class IntegrationSettings:
+    """What a ``wcfmi:Integration`` system annotation sets for one Model Exchange component."""
+
+    component: str
+    solver: str
+    relative_tolerance: float | None = None
+    max_step: float | None = None
+
+
+def integration_annotation(settings: IntegrationSettings) -> Annotation:
+    """The system annotation that sets how the wcfmi master integrates a Model Exchange component."""
+    attributes = {"component": settings.component, "solver": settings.solver}
+    if settings.relative_tolerance is not None:
+        attributes["relativeTolerance"] = repr(settings.relative_tolerance)
+    if settings.max_step is not None:
+        attributes["maxStep"] = repr(settings.max_step)
+    element = etree.Element(q("wcfmi", "Integration"), attributes, nsmap={"wcfmi": WCFMI})
+    return Annotation(WCFMI_TYPE, etree.tostring(element, encoding="unicode"))
+
+
+def integration_of(annotation: Annotation) -> IntegrationSettings | None:
+    """The settings a system annotation gives a Model Exchange component, or ``None`` if it is no valid such one."""
+    content = _content(annotation) if annotation.type == WCFMI_TYPE else None
+    if content is None or content.tag != q("wcfmi", "Integration") or len(content) or \
+            not {"component", "solver"} <= set(content.attrib) <= {"component", "solver", "relativeTolerance",
+                                                                   "maxStep"} or content.get("solver") not in SOLVERS:
+        return None
+    numbers = [_float(content.get(key)) if key in content.attrib else None
+               for key in ("relativeTolerance", "maxStep")]
+    if any(x is None or not (math.isfinite(x) and x > 0) for key, x in zip(("relativeTolerance", "maxStep"), numbers,
+                                                                         strict=True) if key in content.attrib):
+        return None
+    return IntegrationSettings(str(content.get("component")), str(content.get("solver")), numbers[0], numbers[1])
 
 
 def can_drive_components(annotations: Sequence[Annotation]) -> list[str]:

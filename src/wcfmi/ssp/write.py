@@ -187,6 +187,7 @@ def _system(element: etree._Element, system: System) -> None:
 
 def _component(element: etree._Element, component: Component) -> None:
     _attributes(element, name=component.name, type="application/x-fmu-sharedlibrary", source=component.source,
+                implementation=None if component.implementation == "any" else component.implementation,
                 description=component.description)
     _connectors(element, component.connectors)
     _bindings_element(element, component.parameter_bindings)

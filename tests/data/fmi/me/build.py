@@ -1,0 +1,123 @@
+"""Compile the C Model Exchange test FMUs of this folder (me_frame.c + one model) into ``.fmu`` archives.
+
+Each model's description is written from :data:`MODELS` (tests/test_exchange.py uses them): its variables as
+``(name, type, causality, variability, initial, start, derivative of)``, their value references those of the
+model's C enums (Reals, Integers and Booleans counted apart).
+"""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+HERE = Path(__file__).parent
+
+Variable = tuple[str, str, str, str, str | None, str | None, str | None]
+
+
+@dataclass(frozen=True)
+class Model:
+    """One ME test FMU: its C file, GUID (as the C file has it), experiment and variables."""
+
+    source: str
+    guid: str
+    description: str
+    experiment: tuple[float, float, float]
+    indicators: int
+    variables: tuple[Variable, ...]
+    step_events: bool = False
+
+
+MODELS = {
+    "Bouncing": Model("bouncing.c", "{5a1c7e0e-me01-4b0b-9d1e-bouncing0001}", "A bouncing ball (state events)",
+                      (0.0, 3.0, 0.01), 1, (
+                          ("h", "Real", "output", "continuous", "exact", "1", None),
+                          ("der(h)", "Real", "local", "continuous", "calculated", None, "h"),
+                          ("v", "Real", "output", "continuous", "exact", "0", None),
+                          ("der(v)", "Real", "local", "continuous", "calculated", None, "v"),
+                          ("g", "Real", "parameter", "fixed", "exact", "-9.81", None),
+                          ("e", "Real", "parameter", "tunable", "exact", "0.7", None),
+                          ("v_min", "Real", "parameter", "fixed", "exact", "0.1", None),
+                          ("resting", "Boolean", "local", "discrete", "exact", "false", None))),
+    "Pulses": Model("pulses.c", "{5a1c7e0e-me02-4b0b-9d1e-pulses000002}", "A rate switched by time events",
+                    (0.0, 2.0, 0.1), 0, (
+                        ("x", "Real", "output", "continuous", "exact", "0", None),
+                        ("der(x)", "Real", "local", "continuous", "calculated", None, "x"),
+                        ("gain", "Real", "input", "continuous", None, "1", None),
+                        ("rate", "Real", "output", "discrete", "calculated", None, None),
+                        ("count", "Integer", "output", "discrete", "calculated", None, None))),
+    "Robertson": Model("robertson.c", "{5a1c7e0e-me03-4b0b-9d1e-robertson003}", "Robertson's kinetics (stiff)",
+                       (0.0, 40.0, 0.4), 0, (
+                           ("y1", "Real", "output", "continuous", "exact", "1", None),
+                           ("der(y1)", "Real", "local", "continuous", "calculated", None, "y1"),
+                           ("y2", "Real", "output", "continuous", "exact", "0", None),
+                           ("der(y2)", "Real", "local", "continuous", "calculated", None, "y2"),
+                           ("y3", "Real", "output", "continuous", "exact", "0", None),
+                           ("der(y3)", "Real", "local", "continuous", "calculated", None, "y3"))),
+    "Limit": Model("limit.c", "{5a1c7e0e-me04-4b0b-9d1e-limit0000004}", "x' = x until x > 2 (a step event ends it)",
+                   (0.0, 2.0, 0.1), 0, (
+                       ("x", "Real", "output", "continuous", "exact", "1", None),
+                       ("der(x)", "Real", "local", "continuous", "calculated", None, "x"),
+                       ("x_max", "Real", "parameter", "fixed", "exact", "2", None)), step_events=True),
+}
+"""FMU name (its model identifier) -> its model."""
+
+
+def description(name: str) -> str:
+    """The modelDescription.xml of ``MODELS[name]``."""
+    model = MODELS[name]
+    counts: dict[str, int] = {"Real": 0, "Integer": 0, "Boolean": 0}
+    index = {v[0]: i + 1 for i, v in enumerate(model.variables)}
+    rows = []
+    for variable, kind, causality, variability, initial, start, derivative in model.variables:
+        vr = counts[kind]
+        counts[kind] += 1
+        attributes = f'name={quoteattr(variable)} valueReference="{vr}" causality="{causality}" ' \
+                     f'variability="{variability}"' + (f' initial="{initial}"' if initial else "")
+        typed = (f' start="{start}"' if start is not None else "") + (
+            f' derivative="{index[derivative]}"' if derivative else "")
+        rows.append(f"    <ScalarVariable {attributes}><{kind}{typed}/></ScalarVariable>")
+    outputs = [index[v[0]] for v in model.variables if v[2] == "output"]
+    derivatives = [index[v[0]] for v in model.variables if v[6]]
+    initial = sorted([i for i in outputs if model.variables[i - 1][4] == "calculated"] + derivatives)
+    start, stop, step = model.experiment
+    unknowns = lambda indices: "".join(f'<Unknown index="{i}"/>' for i in indices)  # noqa: E731
+    return f"""<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="2.0" modelName="{name}" guid="{model.guid}" description="{model.description}"
+  generationDateAndTime="2026-01-01T00:00:00Z" variableNamingConvention="structured"
+  numberOfEventIndicators="{model.indicators}">
+  <ModelExchange modelIdentifier="{name}" completedIntegratorStepNotNeeded="{str(not model.step_events).lower()}"/>
+  <DefaultExperiment startTime="{start}" stopTime="{stop}" stepSize="{step}"/>
+  <ModelVariables>
+{chr(10).join(rows)}
+  </ModelVariables>
+  <ModelStructure>
+    <Outputs>{unknowns(outputs)}</Outputs>
+    <Derivatives>{unknowns(derivatives)}</Derivatives>
+    <InitialUnknowns>{unknowns(initial)}</InitialUnknowns>
+  </ModelStructure>
+</fmiModelDescription>
+"""
+
+
+def build(name: str, out: Path) -> Path:
+    """``out/NAME.fmu``, compiled with gcc against fmpy's FMI 2.0 headers."""
+    import fmpy
+
+    gcc = shutil.which("gcc")
+    if gcc is None:
+        raise FileNotFoundError("gcc is needed to build the C test FMUs")
+    headers = Path(fmpy.__file__).parent / "c-code"
+    library = out / f"{name}.so"
+    subprocess.run([gcc, "-shared", "-fPIC", "-O1", "-Wall", "-Werror", "-Wno-unused-parameter", "-I", str(headers),
+                    "-I", str(HERE), str(HERE / "me_frame.c"), str(HERE / MODELS[name].source), "-o", str(library)],
+                   check=True)
+    fmu = out / f"{name}.fmu"
+    with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as archive:
+        archive.writestr("modelDescription.xml", description(name))
+        archive.write(library, f"binaries/linux64/{name}.so")
+    return fmu

@@ -1,0 +1,45 @@
+/* A minimal FMI 2.0 Model Exchange frame for the ME test FMUs: value storage, the ME state machine, the calls.
+ *
+ * Each model gives its continuous states (value references of x and of dx/dt in real[]), its event indicators,
+ * its event update (fmi2NewDiscreteStates) and, if it asks for them, its step events. A call the standard does not
+ * allow in the instance's mode returns fmi2Error and logs "Illegal call sequence", so tests see a master's mistake.
+ */
+#ifndef ME_FRAME_H
+#define ME_FRAME_H
+
+#include "fmi2Functions.h"
+
+#define NVARS 16
+#define NCHARS 256
+
+typedef enum { INSTANTIATED = 1, INIT_MODE = 2, EVENT_MODE = 4, CONTINUOUS_MODE = 8, TERMINATED = 16,
+               ERROR_STATE = 32 } Mode;
+
+typedef struct {
+    char name[NCHARS];
+    const fmi2CallbackFunctions *callbacks;
+    fmi2Boolean logging_on;
+    Mode mode;
+    double time;
+    double real[NVARS];
+    int integer[NVARS], boolean[NVARS];
+    int next_event_defined, terminate;
+    double next_event;
+} Instance;
+
+/* Given by each model. */
+extern const char *MODEL_GUID;
+extern const int NX, NZ;
+extern const int X_VR[], DX_VR[];                   /* x[i] is real[X_VR[i]], its derivative real[DX_VR[i]] */
+extern const double NOMINALS[];                     /* the states' nominal values */
+#define NOMINALS_ONE {1.0, 1.0, 1.0, 1.0}
+void model_start(Instance *m);                      /* start values */
+void model_initialize(Instance *m);                 /* at the exit of initialization: the first next event */
+void model_derivatives(Instance *m);                /* real[DX_VR] (and outputs) from states, inputs, time */
+void model_indicators(Instance *m, double z[]);     /* the NZ event indicators */
+void model_event(Instance *m);                      /* one event iteration: may set terminate, next_event */
+int model_step_event(Instance *m);                  /* after an integrator step: whether to enter event mode */
+
+void frame_log(Instance *m, fmi2Status status, const char *message);
+
+#endif
