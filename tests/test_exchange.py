@@ -41,7 +41,7 @@ def reference(fmu: Path, solver: str, step: float, stop: float, rtol: float | No
     from fmpy import simulate_fmu
 
     return simulate_fmu(str(fmu), solver=solver, step_size=step, output_interval=step, stop_time=stop,
-                        relative_tolerance=rtol)
+                        relative_tolerance=rtol, fmi_type="ModelExchange")
 
 
 def grid_rows(result: Any, times: np.ndarray) -> Any:
@@ -132,8 +132,10 @@ def test_a_step_event_ends_the_run_where_the_fmu_asks(fmus: dict[str, Path]) -> 
     assert outcome.result.array["Limit.x"][-1] == pytest.approx(math.exp(0.7), rel=1e-6)  # CVode's global error
 
 
-def test_an_fmu_with_both_interfaces_runs_co_simulation_unless_forced(fmus: dict[str, Path], tmp_path: Path) -> None:
+def test_which_interface_runs(fmus: dict[str, Path]) -> None:
     assert wants_model_exchange(fmus["Bouncing"]) and not wants_model_exchange(fmus["Types"])
+    assert not wants_model_exchange(fmus["PulsesBoth"]) and wants_model_exchange(fmus["PulsesBoth"], forced=True)
+    assert wants_model_exchange(fmus["PulsesBoth"], "ModelExchange")
     assert not wants_model_exchange(fmus["Bouncing"], "CoSimulation")
     with pytest.raises(MasterError, match="implementation='ModelExchange' asked, and the FMU has no Model Exchange"):
         wants_model_exchange(fmus["Types"], "ModelExchange")
@@ -303,3 +305,18 @@ def test_wcfmi_run_takes_a_model_exchange_fmu_and_its_solver_flags(fmus: dict[st
     assert cli.main(["run", str(fmus["Bouncing"]), "--rtol", "ball=1e-8"]) == 2
     assert "wcfmi: error: solver settings for ['ball'], which name no component of Bouncing.fmu" in (
         capsys.readouterr().err)
+
+
+def test_an_fmu_with_both_interfaces_runs_co_simulation_and_model_exchange_when_asked(fmus: dict[str, Path]) -> None:
+    both = fmus["PulsesBoth"]
+    with open_simulation(both) as simulation:
+        assert type(simulation.execution.components["PulsesBoth"]).__name__ == "FmuComponent"
+        cs = simulation.run().result.array
+    outcome, component = run(both, 0.1, 2.0, Integration("euler"), model_exchange=True)
+    assert isinstance(component, ModelExchangeComponent)
+    me = outcome.result.array
+    theirs = grid_rows(reference(both, "Euler", 0.1, 2.0), me["time"])
+    assert np.array_equal(me["PulsesBoth.x"], theirs["x"])
+    # the frame's fmi2DoStep handles the mid-step time events at the step's end: another trajectory
+    assert cs["PulsesBoth.count"][-1] == me["PulsesBoth.count"][-1] == 4
+    assert not np.array_equal(cs["PulsesBoth.x"], me["PulsesBoth.x"])

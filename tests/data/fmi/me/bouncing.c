@@ -3,7 +3,6 @@
  */
 #include "me_frame.h"
 
-const char *MODEL_GUID = "{5a1c7e0e-me01-4b0b-9d1e-bouncing0001}";
 enum { H, DER_H, V, DER_V, G, E, V_MIN };
 enum { RESTING };
 const int NX = 2, NZ = 1;

@@ -21,7 +21,7 @@ Variable = tuple[str, str, str, str, str | None, str | None, str | None]
 
 @dataclass(frozen=True)
 class Model:
-    """One ME test FMU: its C file, GUID (as the C file has it), experiment and variables."""
+    """One ME test FMU: its C file, GUID (given to the compiler), experiment and variables."""
 
     source: str
     guid: str
@@ -30,7 +30,16 @@ class Model:
     indicators: int
     variables: tuple[Variable, ...]
     step_events: bool = False
+    cosimulation: bool = False
+    """Co-simulation too (me_frame.c's fmi2DoStep), beside Model Exchange."""
 
+
+PULSES: tuple[Variable, ...] = (
+    ("x", "Real", "output", "continuous", "exact", "0", None),
+    ("der(x)", "Real", "local", "continuous", "calculated", None, "x"),
+    ("gain", "Real", "input", "continuous", None, "1", None),
+    ("rate", "Real", "output", "discrete", "calculated", None, None),
+    ("count", "Integer", "output", "discrete", "calculated", None, None))
 
 MODELS = {
     "Bouncing": Model("bouncing.c", "{5a1c7e0e-me01-4b0b-9d1e-bouncing0001}", "A bouncing ball (state events)",
@@ -44,12 +53,7 @@ MODELS = {
                           ("v_min", "Real", "parameter", "fixed", "exact", "0.1", None),
                           ("resting", "Boolean", "local", "discrete", "exact", "false", None))),
     "Pulses": Model("pulses.c", "{5a1c7e0e-me02-4b0b-9d1e-pulses000002}", "A rate switched by time events",
-                    (0.0, 2.0, 0.1), 0, (
-                        ("x", "Real", "output", "continuous", "exact", "0", None),
-                        ("der(x)", "Real", "local", "continuous", "calculated", None, "x"),
-                        ("gain", "Real", "input", "continuous", None, "1", None),
-                        ("rate", "Real", "output", "discrete", "calculated", None, None),
-                        ("count", "Integer", "output", "discrete", "calculated", None, None))),
+                    (0.0, 2.0, 0.1), 0, PULSES),
     "Robertson": Model("robertson.c", "{5a1c7e0e-me03-4b0b-9d1e-robertson003}", "Robertson's kinetics (stiff)",
                        (0.0, 40.0, 0.4), 0, (
                            ("y1", "Real", "output", "continuous", "exact", "1", None),
@@ -58,6 +62,8 @@ MODELS = {
                            ("der(y2)", "Real", "local", "continuous", "calculated", None, "y2"),
                            ("y3", "Real", "output", "continuous", "exact", "0", None),
                            ("der(y3)", "Real", "local", "continuous", "calculated", None, "y3"))),
+    "PulsesBoth": Model("pulses.c", "{5a1c7e0e-me05-4b0b-9d1e-pulsesboth05}", "Pulses, co-simulation too",
+                        (0.0, 2.0, 0.1), 0, PULSES, cosimulation=True),
     "Limit": Model("limit.c", "{5a1c7e0e-me04-4b0b-9d1e-limit0000004}", "x' = x until x > 2 (a step event ends it)",
                    (0.0, 2.0, 0.1), 0, (
                        ("x", "Real", "output", "continuous", "exact", "1", None),
@@ -85,12 +91,15 @@ def description(name: str) -> str:
     derivatives = [index[v[0]] for v in model.variables if v[6]]
     initial = sorted([i for i in outputs if model.variables[i - 1][4] == "calculated"] + derivatives)
     start, stop, step = model.experiment
+    not_needed = str(not model.step_events).lower()
+    cosimulation = f'\n  <CoSimulation modelIdentifier="{name}" canHandleVariableCommunicationStepSize="true"/>' if (
+        model.cosimulation) else ""
     unknowns = lambda indices: "".join(f'<Unknown index="{i}"/>' for i in indices)  # noqa: E731
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="2.0" modelName="{name}" guid="{model.guid}" description="{model.description}"
   generationDateAndTime="2026-01-01T00:00:00Z" variableNamingConvention="structured"
   numberOfEventIndicators="{model.indicators}">
-  <ModelExchange modelIdentifier="{name}" completedIntegratorStepNotNeeded="{str(not model.step_events).lower()}"/>
+  <ModelExchange modelIdentifier="{name}" completedIntegratorStepNotNeeded="{not_needed}"/>{cosimulation}
   <DefaultExperiment startTime="{start}" stopTime="{stop}" stepSize="{step}"/>
   <ModelVariables>
 {chr(10).join(rows)}
@@ -113,7 +122,8 @@ def build(name: str, out: Path) -> Path:
         raise FileNotFoundError("gcc is needed to build the C test FMUs")
     headers = Path(fmpy.__file__).parent / "c-code"
     library = out / f"{name}.so"
-    subprocess.run([gcc, "-shared", "-fPIC", "-O1", "-Wall", "-Werror", "-Wno-unused-parameter", "-I", str(headers),
+    subprocess.run([gcc, "-shared", "-fPIC", "-O1", "-Wall", "-Werror", "-Wno-unused-parameter",
+                    f'-DGUID="{MODELS[name].guid}"', "-I", str(headers),
                     "-I", str(HERE), str(HERE / "me_frame.c"), str(HERE / MODELS[name].source), "-o", str(library)],
                    check=True)
     fmu = out / f"{name}.fmu"

@@ -3,7 +3,6 @@
  */
 #include "me_frame.h"
 
-const char *MODEL_GUID = "{5a1c7e0e-me04-4b0b-9d1e-limit0000004}";
 enum { X, DER_X, X_MAX };
 const int NX = 1, NZ = 0;
 const int X_VR[] = {X}, DX_VR[] = {DER_X};

@@ -5,6 +5,8 @@
 
 #include "me_frame.h"
 
+static const char *MODEL_GUID = GUID;
+
 #define ANY (INSTANTIATED | INIT_MODE | EVENT_MODE | CONTINUOUS_MODE | TERMINATED | ERROR_STATE)
 #define SET_ANY (INSTANTIATED | INIT_MODE | EVENT_MODE | CONTINUOUS_MODE)
 #define GET_ANY (INIT_MODE | EVENT_MODE | CONTINUOUS_MODE | TERMINATED | ERROR_STATE)
@@ -38,13 +40,14 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const 
 
 fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, fmi2String resources,
                               const fmi2CallbackFunctions *callbacks, fmi2Boolean visible, fmi2Boolean logging_on) {
-    if (type != fmi2ModelExchange || strcmp(guid, MODEL_GUID) != 0) return NULL;
+    if (strcmp(guid, MODEL_GUID) != 0) return NULL;
     Instance *m = calloc(1, sizeof(Instance));
     if (m == NULL) return NULL;
     snprintf(m->name, NCHARS, "%s", name);
     m->callbacks = callbacks;
     m->logging_on = logging_on;
     m->mode = INSTANTIATED;
+    m->cosimulation = type == fmi2CoSimulation;
     model_start(m);
     return m;
 }
@@ -69,7 +72,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     if (!allowed(c, "fmi2ExitInitializationMode", INIT_MODE)) return fmi2Error;
     model_initialize(m);
     model_derivatives(m);
-    m->mode = EVENT_MODE;
+    m->mode = m->cosimulation ? CONTINUOUS_MODE : EVENT_MODE;
     return fmi2OK;
 }
 
@@ -245,4 +248,47 @@ fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real nominal[]
     if (!allowed(c, "fmi2GetNominalsOfContinuousStates", GET_ANY) || nx != (size_t)NX) return fmi2Error;
     for (int i = 0; i < NX; i++) nominal[i] = NOMINALS[i];
     return fmi2OK;
+}
+
+/* Co-simulation: one explicit Euler step, then the event iteration if an event is due at its end. */
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean no_set_prior) {
+    Instance *m = (Instance *)c;
+    double before[NVARS], after[NVARS];
+    int crossed = 0;
+    if (!allowed(c, "fmi2DoStep", CONTINUOUS_MODE) || !m->cosimulation || m->terminate) return fmi2Error;
+    model_indicators(m, before);
+    model_derivatives(m);
+    for (int i = 0; i < NX; i++) m->real[X_VR[i]] += h * m->real[DX_VR[i]];
+    m->time = t + h;
+    model_indicators(m, after);
+    for (int i = 0; i < NZ; i++) crossed |= (before[i] < 0 && after[i] >= 0) || (before[i] > 0 && after[i] <= 0);
+    if (crossed || model_step_event(m) || (m->next_event_defined && m->time >= m->next_event - 1e-12)) {
+        m->next_event_defined = 0;
+        model_event(m);
+    }
+    model_derivatives(m);
+    return m->terminate ? fmi2Discard : fmi2OK;
+}
+
+fmi2Status fmi2CancelStep(fmi2Component c) { return fmi2Error; }
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) { return fmi2Discard; }
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
+    if (s != fmi2LastSuccessfulTime) return fmi2Discard;
+    *value = ((Instance *)c)->time;
+    return fmi2OK;
+}
+fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) { return fmi2Discard; }
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
+    if (s != fmi2Terminated) return fmi2Discard;
+    *value = ((Instance *)c)->terminate;
+    return fmi2OK;
+}
+fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) { return fmi2Discard; }
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                                       const fmi2Integer order[], const fmi2Real value[]) {
+    return fmi2Error;
+}
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                                        const fmi2Integer order[], fmi2Real value[]) {
+    return fmi2Error;
 }

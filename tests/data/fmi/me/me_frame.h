@@ -1,4 +1,6 @@
 /* A minimal FMI 2.0 Model Exchange frame for the ME test FMUs: value storage, the ME state machine, the calls.
+ * An FMU whose description also declares co-simulation is stepped by fmi2DoStep with one explicit Euler step
+ * and an event iteration at the step's end (when a time, state or step event is due there).
  *
  * Each model gives its continuous states (value references of x and of dx/dt in real[]), its event indicators,
  * its event update (fmi2NewDiscreteStates) and, if it asks for them, its step events. A call the standard does not
@@ -23,12 +25,11 @@ typedef struct {
     double time;
     double real[NVARS];
     int integer[NVARS], boolean[NVARS];
-    int next_event_defined, terminate;
+    int next_event_defined, terminate, cosimulation;
     double next_event;
 } Instance;
 
-/* Given by each model. */
-extern const char *MODEL_GUID;
+/* Given by each model (the GUID by the build, -DGUID="..."). */
 extern const int NX, NZ;
 extern const int X_VR[], DX_VR[];                   /* x[i] is real[X_VR[i]], its derivative real[DX_VR[i]] */
 extern const double NOMINALS[];                     /* the states' nominal values */

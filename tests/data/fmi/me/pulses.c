@@ -3,7 +3,6 @@
  */
 #include "me_frame.h"
 
-const char *MODEL_GUID = "{5a1c7e0e-me02-4b0b-9d1e-pulses000002}";
 enum { X, DER_X, GAIN, RATE };
 enum { COUNT };
 const int NX = 1, NZ = 0;

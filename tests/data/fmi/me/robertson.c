@@ -5,7 +5,6 @@
  */
 #include "me_frame.h"
 
-const char *MODEL_GUID = "{5a1c7e0e-me03-4b0b-9d1e-robertson003}";
 enum { Y1, DER_Y1, Y2, DER_Y2, Y3, DER_Y3 };
 const int NX = 3, NZ = 0;
 const int X_VR[] = {Y1, Y2, Y3}, DX_VR[] = {DER_Y1, DER_Y2, DER_Y3};
