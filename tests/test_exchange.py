@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import sys
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -30,10 +31,16 @@ from me.build import MODELS, build
 
 @pytest.fixture(scope="module")
 def fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """The ME test FMUs, FMI 2.0 by name, FMI 3.0 as ``NAME@3`` (same file name in another folder); Types (CS)."""
     out = tmp_path_factory.mktemp("me_fmus")
-    built = {name: build(name, out) for name in MODELS}
-    built["Types"] = build_cs("Types", out)
-    return built
+    jobs = {name: lambda n=name: build(n, out) for name in MODELS}
+    jobs |= {f"{name}@3": lambda n=name: build(n, out, fmi3=True) for name in MODELS if not MODELS[name].cosimulation}
+    jobs["Types"] = lambda: build_cs("Types", out)
+    with ThreadPoolExecutor(4) as pool:  # gcc runs apart: the builds overlap
+        return dict(zip(jobs, pool.map(lambda job: job(), jobs.values()), strict=True))
+
+
+VERSIONS = pytest.mark.parametrize("version", ["", "@3"], ids=["fmi2", "fmi3"])
 
 
 def reference(fmu: Path, solver: str, step: float, stop: float, rtol: float | None = None) -> Any:
@@ -67,19 +74,20 @@ def run(fmu: Path, step: float, stop: float, integration: Integration, **options
     return outcome, component
 
 
+@VERSIONS
 @pytest.mark.parametrize(("name", "stop"), [("Bouncing", 3.0), ("Pulses", 2.0), ("Limit", 2.0)])
-def test_euler_equals_fmpy_euler_to_the_bit(fmus: dict[str, Path], name: str, stop: float) -> None:
-    step = MODELS[name].experiment[2]
-    outcome, component = run(fmus[name], step, stop, Integration("euler"))
+def test_euler_equals_fmpy_euler_to_the_bit(fmus: dict[str, Path], name: str, stop: float, version: str) -> None:
+    step, fmu = MODELS[name].experiment[2], fmus[name + version]
+    outcome, component = run(fmu, step, stop, Integration("euler"))
     ours = outcome.result.array
-    theirs = grid_rows(reference(fmus[name], "Euler", step, stop), ours["time"])
+    theirs = grid_rows(reference(fmu, "Euler", step, stop), ours["time"])
     assert len(theirs) == len(ours) > 3
     for output in component.output_names:
         assert np.array_equal(ours[f"{name}.{output}"], theirs[output]), output
     # the events at the same times: state events at the step's end, time events where announced. fmpy's
     # ForwardEuler keeps the indicators of before an event (its reset does nothing), so it sees the same crossing
     # again one step later: a second event iteration that changes nothing, which the master does not make
-    theirs_events = event_times(reference(fmus[name], "Euler", step, stop), stop)
+    theirs_events = event_times(reference(fmu, "Euler", step, stop), stop)
     repeats = [b for a, b in itertools.pairwise(theirs_events) if math.isclose(b - a, step)]
     assert [t for t, _ in component.events] == [t for t in theirs_events if t not in repeats]
 
@@ -95,13 +103,15 @@ def test_the_bouncing_ball_bounces_and_comes_to_rest(fmus: dict[str, Path]) -> N
     assert v[-1] == 0.0 and h[-1] == 0.0
 
 
+@VERSIONS
 @pytest.mark.parametrize(("name", "stop"), [("Bouncing", 3.0), ("Pulses", 2.0), ("Robertson", 40.0),
                                             ("Limit", 2.0)])
-def test_cvode_equals_fmpy_cvode_within_the_tolerance(fmus: dict[str, Path], name: str, stop: float) -> None:
-    step = MODELS[name].experiment[2]
-    outcome, component = run(fmus[name], step, stop, Integration("cvode", 1e-8))
+def test_cvode_equals_fmpy_cvode_within_the_tolerance(fmus: dict[str, Path], name: str, stop: float,
+                                                      version: str) -> None:
+    step, fmu = MODELS[name].experiment[2], fmus[name + version]
+    outcome, component = run(fmu, step, stop, Integration("cvode", 1e-8))
     ours = outcome.result.array
-    full = reference(fmus[name], "CVode", step, stop, rtol=1e-8)
+    full = reference(fmu, "CVode", step, stop, rtol=1e-8)
     theirs = grid_rows(full, ours["time"])
     assert len(theirs) == len(ours) > 3
     for output in component.output_names:
@@ -154,28 +164,32 @@ def test_settings_come_from_the_ssd_annotation_and_the_flags_on_top(fmus: dict[s
         Integration("heun")
 
 
-def write_mixed(folder: Path, fmus: dict[str, Path], algorithm: str = "jacobi", **extra: Any) -> Path:
-    """A system of Pulses (Model Exchange) and Types (co-simulation): Types.y_r -> Pulses.gain, Pulses.x ->
-    Types.u_r, Pulses.count -> Types.u_i."""
+def mixed_system(folder: Path, fmus: dict[str, Path], version: str = "", **extra: Any) -> System:
+    """A system of Pulses (Model Exchange, FMI 2.0 or 3.0) and Types (FMI 2.0 co-simulation), Jacobi:
+    Types.y_r -> Pulses.gain, Pulses.x -> Types.u_r, Pulses.count -> Types.u_i; its FMUs copied into ``folder``."""
     resources = folder / "resources"
     resources.mkdir(parents=True)
     for name in ("Pulses", "Types"):
-        (resources / f"{name}.fmu").write_bytes(fmus[name].read_bytes())
+        (resources / f"{name}.fmu").write_bytes(fmus[name + (version if name == "Pulses" else "")].read_bytes())
     pulses = Component("pulses", "resources/Pulses.fmu", implementation="ModelExchange", connectors=(
         Connector("gain", "input"), Connector("x", "output"), Connector("count", "output", type="Integer")))
     types = Component("types", "resources/Types.fmu", connectors=(
         Connector("u_r", "input", unit="m"), Connector("u_i", "input", type="Integer"),
         Connector("y_r", "output", unit="m")))
-    system = System("mixed", elements=(pulses, types), connections=(
+    return System("mixed", elements=(pulses, types), connections=(
         Connection("types", "y_r", "pulses", "gain"), Connection("pulses", "x", "types", "u_r"),
         Connection("pulses", "count", "types", "u_i")),
-        default_experiment=DefaultExperiment(0.0, 2.0, 0.1, algorithm=algorithm), **extra)
-    (folder / "SystemStructure.ssd").write_bytes(ssd_bytes(system))
+        default_experiment=DefaultExperiment(0.0, 2.0, 0.1, algorithm="jacobi"), root=folder, **extra)
+
+
+def write_mixed(folder: Path, fmus: dict[str, Path], **extra: Any) -> Path:
+    """The FMI 2.0 :func:`mixed_system` as an SSP folder."""
+    (folder / "SystemStructure.ssd").write_bytes(ssd_bytes(mixed_system(folder, fmus, **extra)))
     return folder
 
 
 def by_hand(fmus: dict[str, Path], tmp_path: Path, order: tuple[str, ...], stop: float,
-            step: float) -> list[list[float]]:
+            step: float, version: str = "") -> list[list[float]]:
     """The mixed system stepped by hand with fmpy: rows of (time, pulses.x, pulses.count, types.y_r).
 
     Jacobi; Types with fmpy's FMU2Slave, Pulses with fmpy's FMU2Model and ForwardEuler, its time events as
@@ -183,46 +197,58 @@ def by_hand(fmus: dict[str, Path], tmp_path: Path, order: tuple[str, ...], stop:
     """
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Model, FMU2Slave
+    from fmpy.fmi3 import FMU3Model
     from fmpy.simulation import ForwardEuler
 
+    fmi3 = version == "@3"
     made = {}
-    for name, cls in (("pulses", FMU2Model), ("types", FMU2Slave)):
-        fmu = fmus["Pulses" if name == "pulses" else "Types"]
+    for name, cls in (("pulses", FMU3Model if fmi3 else FMU2Model), ("types", FMU2Slave)):
+        fmu = fmus["Pulses" + version if name == "pulses" else "Types"]
         md = read_model_description(str(fmu))
         folder = extract(str(fmu), unzipdir=str(tmp_path / f"hand-{name}"))
         interface = md.modelExchange if name == "pulses" else md.coSimulation
         made[name] = cls(guid=md.guid, unzipDirectory=folder, modelIdentifier=interface.modelIdentifier,
                          instanceName=name)
         made[name].instantiate()
-        made[name].setupExperiment(startTime=0.0)
-        made[name].enterInitializationMode()
+        if name == "pulses" and fmi3:
+            made[name].enterInitializationMode(startTime=0.0)
+        else:
+            made[name].setupExperiment(startTime=0.0)
+            made[name].enterInitializationMode()
     p, c = made["pulses"], made["types"]
-    # value references (me/build.py and Types.xml): pulses x 0, gain 2, count (Integer) 0; types u_r 1, y_r 2, u_i 1
-    outputs = {"pulses": lambda: [p.getReal([0])[0], float(p.getInteger([0])[0])], "types": lambda: c.getReal([2])}
+    # value references (me/build.py, Types.xml): pulses x 0, gain 2, count 0 (FMI 3.0: 100); types u_r 1, y_r 2, u_i 1
+    get_real, set_real = (p.getFloat64, p.setFloat64) if fmi3 else (p.getReal, p.setReal)
+    outputs = {"pulses": lambda: [get_real([0])[0], float(p.getInt32([100])[0] if fmi3 else p.getInteger([0])[0])],
+               "types": lambda: c.getReal([2])}
     y = {name: outputs[name]() for name in made}
 
     def feed(name: str) -> None:
         if name == "pulses":
-            p.setReal([2], y["types"])
+            set_real([2], y["types"])
         else:
             c.setReal([1], y["pulses"][:1])
             c.setInteger([1], [int(y["pulses"][1])])
+
+    def event_iteration() -> float | None:
+        needed, when = True, None
+        while needed:
+            needed, _, _, _, defined, when = p.updateDiscreteStates() if fmi3 else p.newDiscreteStates()
+            when = when if defined else None
+        return when
 
     next_event = None
     for name in order:
         feed(name)
         if name == "pulses":
             p.exitInitializationMode()
-            needed = True
-            while needed:
-                needed, _, _, _, defined, when = p.newDiscreteStates()
-                next_event = when if defined else None
+            next_event = event_iteration()
             p.enterContinuousTimeMode()
         else:
             c.exitInitializationMode()
         y[name] = outputs[name]()
     solver = ForwardEuler(nx=1, nz=0, get_x=p.getContinuousStates, set_x=p.setContinuousStates,
-                          get_dx=p.getDerivatives, get_z=p.getEventIndicators, input=None)
+                          get_dx=p.getContinuousStateDerivatives if fmi3 else p.getDerivatives,
+                          get_z=p.getEventIndicators, input=None)
     rows = [[0.0, *y["pulses"], *y["types"]]]
     for k in range(round(stop / step)):
         t, end = k * step, (k + 1) * step
@@ -236,10 +262,7 @@ def by_hand(fmus: dict[str, Path], tmp_path: Path, order: tuple[str, ...], stop:
             p.setTime(t)
             if time_event:
                 p.enterEventMode()
-                needed = True
-                while needed:
-                    needed, _, _, _, defined, when = p.newDiscreteStates()
-                    next_event = when if defined else None
+                next_event = event_iteration()
                 p.enterContinuousTimeMode()
         y = {name: outputs[name]() for name in made}
         rows.append([end, *y["pulses"], *y["types"]])
@@ -249,17 +272,21 @@ def by_hand(fmus: dict[str, Path], tmp_path: Path, order: tuple[str, ...], stop:
     return rows
 
 
-def test_a_mixed_ssp_equals_the_same_system_stepped_by_hand_with_fmpy(fmus: dict[str, Path], tmp_path: Path) -> None:
-    folder = write_mixed(tmp_path / "mixed", fmus, annotations=(
-        integration_annotation(IntegrationSettings("pulses", "euler")),))
-    with open_simulation(folder) as simulation:
+@VERSIONS
+def test_a_mixed_ssp_equals_the_same_system_stepped_by_hand_with_fmpy(fmus: dict[str, Path], tmp_path: Path,
+                                                                      version: str) -> None:
+    annotations = (integration_annotation(IntegrationSettings("pulses", "euler")),)
+    # FMI 2.0 through the SSD read back; FMI 3.0 as the system (the SSD's checks of FMI 3.0 types are not this one's)
+    system: Path | System = write_mixed(tmp_path / "mixed", fmus, annotations=annotations) if not version else (
+        mixed_system(tmp_path / "mixed", fmus, version, annotations=annotations))
+    with open_simulation(system) as simulation:
         outcome = simulation.run()
         kinds = {name: type(c).__name__ for name, c in simulation.execution.components.items()}
         order = simulation.order
     assert kinds == {"pulses": "ModelExchangeComponent", "types": "FmuComponent"}
     a = outcome.result.array
     ours = np.column_stack([a["time"], a["pulses.x"], a["pulses.count"], a["types.y_r"]])
-    theirs = np.array(by_hand(fmus, tmp_path, order, 2.0, 0.1))
+    theirs = np.array(by_hand(fmus, tmp_path, order, 2.0, 0.1, version))
     assert ours.shape == theirs.shape == (21, 4)
     assert np.array_equal(ours, theirs)
     assert ours[-1, 2] == 4  # the four time events passed
@@ -320,3 +347,20 @@ def test_an_fmu_with_both_interfaces_runs_co_simulation_and_model_exchange_when_
     # the frame's fmi2DoStep handles the mid-step time events at the step's end: another trajectory
     assert cs["PulsesBoth.count"][-1] == me["PulsesBoth.count"][-1] == 4
     assert not np.array_equal(cs["PulsesBoth.x"], me["PulsesBoth.x"])
+
+
+def test_an_fmi3_array_is_refused_in_one_line_naming_it(fmus: dict[str, Path], tmp_path: Path) -> None:
+    import zipfile
+
+    fmu = tmp_path / "Pulses.fmu"
+    with zipfile.ZipFile(fmus["Pulses@3"]) as source, zipfile.ZipFile(fmu, "w") as target:
+        for item in source.namelist():
+            data = source.read(item)
+            if item == "modelDescription.xml":
+                data = data.replace(b"  </ModelVariables>", b'    <Float64 name="table" valueReference="9" '
+                                    b'causality="local" variability="continuous"><Dimension start="3"/></Float64>\n'
+                                    b"  </ModelVariables>")
+            target.writestr(item, data)
+    with pytest.raises(MasterError, match=r"component 'p': .*Pulses.fmu: variable 'table' is an array \(Float64\); "
+                                          "the master runs FMI 3.0 Model Exchange FMUs of scalar"):
+        ModelExchangeComponent("p", fmu)

@@ -23,13 +23,15 @@ results to the bit) and ``rk4`` (classic Runge-Kutta), the fixed-step ones in st
 (default: one step per communication step). ``wcfmi run --solver comp=cvode --rtol comp=1e-8 --max-step comp=1e-3``
 or the system annotation ``wcfmi:Integration`` set them (docs/guide.md, "Model Exchange FMUs").
 
-The FMI calls go through one small layer (:class:`_Fmi2Calls`): FMI 3.0 Model Exchange (fmpy's ``FMU3Model``)
-is another implementation of it.
+The FMI calls go through one small layer: :class:`_Fmi2Calls` (fmpy's ``FMU2Model``) and :class:`_Fmi3Calls`
+(``FMU3Model``: FMI 3.0 Model Exchange, its scalar variables of every numeric type, Boolean and String, each
+carried as the master's float; arrays, Binary and Clocks are refused in one line).
 """
 
 from __future__ import annotations
 
 import ctypes
+import logging
 import math
 import shutil
 from collections.abc import Mapping
@@ -42,6 +44,7 @@ from numpy.typing import NDArray
 
 from wcfmi.errors import MasterError, StepError, Terminated
 from wcfmi.master.component import (
+    LOG_LEVELS,
     STATUS_NAMES,
     Described,
     Value,
@@ -101,10 +104,12 @@ class _Fmi2Calls:
 
     version = "2.0"
 
+    _DERIVATIVES = "getDerivatives"
+
     def __init__(self, fmu: Any) -> None:
         self.fmu = fmu
         self.get_x, self.set_x = fmu.getContinuousStates, fmu.setContinuousStates
-        self.get_dx, self.get_z = fmu.getDerivatives, fmu.getEventIndicators
+        self.get_dx, self.get_z = getattr(fmu, self._DERIVATIVES), fmu.getEventIndicators
         self.get_nominals, self.set_time = fmu.getNominalsOfContinuousStates, fmu.setTime
 
     def enter_initialization(self, start_time: float) -> None:
@@ -137,6 +142,53 @@ class _Fmi2Calls:
         if kind == "Boolean":
             return [1.0 if v else 0.0 for v in self.fmu.getBoolean(vr)]
         return [STRINGS.code((v or b"").decode("utf-8", "replace")) for v in self.fmu.getString(vr)]
+
+
+_FMI3_KINDS = {"Float32": "Real", "Float64": "Real", "Boolean": "Boolean", "String": "String",
+               "Enumeration": "Enumeration", **{f"{sign}Int{bits}": "Integer" for sign in ("", "U")
+                                                for bits in (8, 16, 32, 64)}}
+"""The master's type of each FMI 3.0 scalar type it runs in a Model Exchange FMU (its float vectors hold all)."""
+
+
+class _Fmi3Calls(_Fmi2Calls):
+    """The FMI 3.0 Model Exchange calls, through fmpy's ``FMU3Model``.
+
+    Scalar variables of the types of :data:`_FMI3_KINDS`, each by its own getter and setter (``kind`` is the FMI
+    3.0 type here).
+    """
+
+    _DERIVATIVES = "getContinuousStateDerivatives"
+
+    def enter_initialization(self, start_time: float) -> None:
+        """Enter initialization mode at ``start_time``."""
+        self.fmu.enterInitializationMode(startTime=start_time)
+
+    def update_discrete_states(self) -> tuple[bool, bool, float | None]:
+        """One event iteration: (discrete states need an update, terminate simulation, next event time or None)."""
+        needed, terminate, _, _, defined, next_time = self.fmu.updateDiscreteStates()
+        return bool(needed), bool(terminate), float(next_time) if defined else None
+
+    def set_values(self, kind: str, vr: list[int], values: list[float]) -> None:
+        """Set variables of one FMI 3.0 type from the master's floats."""
+        setter = getattr(self.fmu, f"set{'Int64' if kind == 'Enumeration' else kind}")
+        if kind.startswith("Float"):
+            setter(vr, values)
+        elif kind == "Boolean":
+            setter(vr, [v != 0 for v in values])
+        elif kind == "String":
+            setter(vr, [STRINGS.text(v) for v in values])
+        else:
+            setter(vr, [int(v) for v in values])
+
+    def get_values(self, kind: str, vr: list[int]) -> list[float]:
+        """Variables of one FMI 3.0 type as the master's floats."""
+        values = getattr(self.fmu, f"get{'Int64' if kind == 'Enumeration' else kind}")(vr)
+        if kind == "Boolean":
+            return [1.0 if v else 0.0 for v in values]
+        if kind == "String":
+            return [STRINGS.code((v or b"").decode("utf-8", "replace") if isinstance(v, bytes) else str(v))
+                    for v in values]
+        return [float(v) for v in values]
 
 
 class _Held:
@@ -265,7 +317,7 @@ def cvode(calls: Any, nx: int, nz: int, start_time: float, settings: Integration
 
 @dataclass(frozen=True)
 class _Group:
-    """Inputs or outputs of one FMI type: their positions in the master's array and their value references."""
+    """Inputs or outputs of one FMI type (as the FMU declares it): positions in the master's array, value references."""
 
     kind: str
     positions: NDArray[np.intp]
@@ -273,16 +325,15 @@ class _Group:
 
 
 def _groups(variables: list[Any], positions: list[int]) -> list[_Group]:
-    kinds = {"Enumeration": "Integer"}
     found: dict[str, list[int]] = {}
     for i in positions:
-        found.setdefault(kinds.get(variables[i].type, variables[i].type), []).append(i)
+        found.setdefault(variables[i].type, []).append(i)
     return [_Group(kind, np.array(at, dtype=np.intp), [variables[i].valueReference for i in at])
             for kind, at in found.items()]
 
 
 class ModelExchangeComponent(Described):
-    """An FMI 2.0 Model Exchange FMU instance through fmpy, integrated by a solver between communication points.
+    """An FMI 2.0 or 3.0 Model Exchange FMU instance through fmpy, integrated between communication points.
 
     Inputs and outputs as :class:`~wcfmi.master.component.FmuComponent` (every FMI type as the master's
     floats); :attr:`events` lists ``(time, kind)`` of every event after initialization (``time``, ``state``,
@@ -301,24 +352,31 @@ class ModelExchangeComponent(Described):
                  integration: Integration | None = None) -> None:
         from fmpy import read_model_description
         from fmpy.fmi2 import FMU2Model
+        from fmpy.fmi3 import FMU3Model
 
         origin = fmu if origin is None else origin
         self._state = "closed"
         folder, self._tmp = extract_fmu(fmu, name, workdir)
         md: Any = read_model_description(str(folder / "modelDescription.xml"))
-        if md.modelExchange is None:
-            raise MasterError(f"component {name!r}: {origin} has no Model Exchange interface")
-        if md.fmiVersion != "2.0":
-            raise MasterError(f"component {name!r}: {origin} is FMI {md.fmiVersion} Model Exchange; the master runs "
-                              "FMI 2.0 Model Exchange")
+        fmi3 = md.fmiVersion.startswith("3.")
         super().__init__(name, md)
+        try:
+            if md.modelExchange is None:
+                raise MasterError(f"component {name!r}: {origin} has no Model Exchange interface")
+            if not fmi3 and md.fmiVersion != "2.0":
+                raise MasterError(f"component {name!r}: {origin} is FMI {md.fmiVersion}; the master runs FMI 2.0 "
+                                  "and 3.0 Model Exchange")
+            self._version_types(origin, fmi3)
+        except MasterError:
+            self.close()
+            raise
         self.model_description = md
         self.integration = integration or Integration()
         self.events: list[tuple[float, str]] = []
         self.parameters = dict(parameters or {})
         self.inputs = input_starts(self.input_variables, self.parameters)
         self.outputs = np.zeros(len(self.output_variables))
-        continuous = [i for i, v in enumerate(self.input_variables) if v.type == "Real"
+        continuous = [i for i, v in enumerate(self.input_variables) if v.type in ("Real", "Float32", "Float64")
                       and v.variability == "continuous"]
         others = [i for i in range(len(self.input_variables)) if i not in continuous]
         self._continuous = _groups(self.input_variables, continuous)
@@ -329,17 +387,23 @@ class ModelExchangeComponent(Described):
         self._sent = self.inputs.copy()
         self._next_event: float | None = None
         self._solver: _Solver | None = None
-        self._callbacks = self._make_callbacks()
-        self._fmu = FMU2Model(guid=md.guid, unzipDirectory=str(folder),
-                              modelIdentifier=md.modelExchange.modelIdentifier, instanceName=name)
+        model = FMU3Model if fmi3 else FMU2Model
+        self._fmu = model(guid=md.guid, unzipDirectory=str(folder), modelIdentifier=md.modelExchange.modelIdentifier,
+                          instanceName=name)
         try:
-            self._fmu.instantiate(callbacks=self._callbacks, loggingOn=logging_on)
-        except Exception as err:  # fmpy raises a bare Exception when fmi2Instantiate returns NULL
+            if fmi3:
+                self._fmu.instantiate(loggingOn=logging_on, logMessage=self._log3)
+            else:
+                self._callbacks = self._make_callbacks()
+                self._fmu.instantiate(callbacks=self._callbacks, loggingOn=logging_on)
+        except Exception as err:  # fmpy raises a bare Exception when the instantiation returns NULL
             self.close()
-            detail = f": {self.last_message}" if self.last_message else " (a GUID or platform the binary refuses?)"
-            raise MasterError(f"component {name!r}: {origin}: fmi2Instantiate failed{detail}") from err
+            detail = f": {self.last_message}" if self.last_message else (
+                " (an instantiation token or platform the binary refuses?)")
+            function = "fmi3InstantiateModelExchange" if fmi3 else "fmi2Instantiate"
+            raise MasterError(f"component {name!r}: {origin}: {function} failed{detail}") from err
         self._state = "instantiated"
-        self._calls = _Fmi2Calls(self._fmu)
+        self._calls: _Fmi2Calls = _Fmi3Calls(self._fmu) if fmi3 else _Fmi2Calls(self._fmu)
 
     # --- life cycle ----------------------------------------------------------------------------------------
 
@@ -400,6 +464,25 @@ class ModelExchangeComponent(Described):
             self._tmp = None
 
     # --- internals -----------------------------------------------------------------------------------------
+
+    def _version_types(self, origin: str | Path, fmi3: bool) -> None:
+        """FMI 3.0: the inputs' and outputs' types as the master's (:data:`_FMI3_KINDS`); what is not run, refused."""
+        if not fmi3:
+            return
+        for variable in (*self.input_variables, *self.output_variables, *self.variables.values()):
+            if variable.type not in _FMI3_KINDS or variable.dimensions:
+                what = f"an array ({variable.type})" if variable.dimensions else f"of type {variable.type}"
+                raise MasterError(f"component {self.name!r}: {origin}: variable {variable.name!r} is {what}; the "
+                                  "master runs FMI 3.0 Model Exchange FMUs of scalar numbers, Booleans and Strings")
+        self.input_types = tuple(_FMI3_KINDS[v.type] for v in self.input_variables)
+        self.output_types = tuple(_FMI3_KINDS[v.type] for v in self.output_variables)
+
+    def _log3(self, environment: object, status: int, category: bytes, message: bytes) -> None:
+        """An FMI 3.0 FMU's message, to this component's logger (and ``last_message`` above OK)."""
+        text = message.decode("utf-8", "replace") if isinstance(message, bytes) else str(message)
+        if status >= 2:
+            self.last_message = text
+        self.logger.log(LOG_LEVELS.get(status, logging.ERROR), "%s", text)
 
     def _enter(self, start_time: float) -> None:
         for key, value in self.parameters.items():
@@ -567,7 +650,7 @@ def wants_model_exchange(fmu: str | Path, implementation: str = "any", *, forced
 
     if implementation == "CoSimulation":
         return False
-    md: Any = read_model_description(str(fmu))
+    md: Any = read_model_description(str(fmu), validate=False)  # the component reads it again, validated
     if implementation == "ModelExchange" and md.modelExchange is None:
         raise MasterError(f"{fmu}: implementation='ModelExchange' asked, and the FMU has no Model Exchange interface")
     return md.modelExchange is not None and (implementation == "ModelExchange" or forced or md.coSimulation is None)

@@ -49,9 +49,12 @@ def fmu_system(path: str | Path) -> System:
         md: Any = read_model_description(str(fmu))
     except Exception as err:  # fmpy raises whatever zipfile or lxml raise
         raise MasterError(f"{path}: not a readable FMU ({err}); see wcfmi validate {path}") from err
-    if md.fmiVersion != "2.0" or (md.coSimulation is None and md.modelExchange is None):
-        raise MasterError(f"{path}: the master runs FMI 2.0 co-simulation and Model Exchange FMUs; this is FMI "
-                          f"{md.fmiVersion}{'' if md.fmiVersion != '2.0' else ' with neither interface'}")
+    runs = md.coSimulation is not None or md.modelExchange is not None if md.fmiVersion == "2.0" else (
+        md.fmiVersion.startswith("3.") and md.modelExchange is not None)
+    if not runs:
+        raise MasterError(f"{path}: the master runs FMI 2.0 co-simulation and Model Exchange FMUs and FMI 3.0 Model "
+                          f"Exchange FMUs; this is FMI {md.fmiVersion} "
+                          f"{'with neither interface' if md.fmiVersion == '2.0' else 'without Model Exchange'}")
     experiment = md.defaultExperiment
     start = float(experiment.startTime) if experiment and experiment.startTime is not None else 0.0
     stop = float(experiment.stopTime) if experiment and experiment.stopTime is not None else start + 1.0

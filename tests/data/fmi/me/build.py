@@ -113,21 +113,67 @@ def description(name: str) -> str:
 """
 
 
-def build(name: str, out: Path) -> Path:
-    """``out/NAME.fmu``, compiled with gcc against fmpy's FMI 2.0 headers."""
+_FMI3_TYPES = {"Real": ("Float64", 0), "Integer": ("Int32", 100), "Boolean": ("Boolean", 200)}
+"""The FMI 3.0 type of each FMI 2.0 one and the first value reference of its kind (me3_frame.c; time is 15)."""
+
+
+def description3(name: str) -> str:
+    """The FMI 3.0 modelDescription.xml of ``MODELS[name]`` (Model Exchange only; the states' indicators as h's)."""
+    model = MODELS[name]
+    counts: dict[str, int] = {"Real": 0, "Integer": 0, "Boolean": 0}
+    vrs = {}
+    rows = ['    <Float64 name="time" valueReference="15" causality="independent" variability="continuous"/>']
+    for variable, kind, causality, variability, initial, start, derivative in model.variables:
+        tag, base = _FMI3_TYPES[kind]
+        vrs[variable] = base + counts[kind]
+        counts[kind] += 1
+        attributes = f'name={quoteattr(variable)} valueReference="{vrs[variable]}" causality="{causality}" ' \
+                     f'variability="{variability}"' + (f' initial="{initial}"' if initial else "")
+        attributes += (f' start="{start}"' if start is not None else "") + (
+            f' derivative="{vrs[derivative]}"' if derivative else "")
+        rows.append(f"    <{tag} {attributes}/>")
+    outputs = [vrs[v[0]] for v in model.variables if v[2] == "output"]
+    derivatives = [vrs[v[0]] for v in model.variables if v[6]]
+    initial = [vrs[v[0]] for v in model.variables if v[4] == "calculated" and (v[2] == "output" or v[6])]
+    indicators = [vrs[v[0]] for v in model.variables[:model.indicators]]  # Bouncing's: h, its first variable
+    structure = "".join(f'\n    <{tag} valueReference="{vr}"/>' for tag, group in (
+        ("Output", outputs), ("ContinuousStateDerivative", derivatives), ("InitialUnknown", initial),
+        ("EventIndicator", indicators)) for vr in group)
+    start, stop, step = model.experiment
+    return f"""<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="3.0" modelName="{name}" instantiationToken="{model.guid}"
+  description="{model.description}" generationDateAndTime="2026-01-01T00:00:00Z"
+  variableNamingConvention="structured">
+  <ModelExchange modelIdentifier="{name}" needsCompletedIntegratorStep="{str(model.step_events).lower()}"/>
+  <DefaultExperiment startTime="{start}" stopTime="{stop}" stepSize="{step}"/>
+  <ModelVariables>
+{chr(10).join(rows)}
+  </ModelVariables>
+  <ModelStructure>{structure}
+  </ModelStructure>
+</fmiModelDescription>
+"""
+
+
+def build(name: str, out: Path, *, fmi3: bool = False) -> Path:
+    """``out/NAME.fmu`` (FMI 2.0) or ``out/fmi3/NAME.fmu`` (FMI 3.0), compiled with gcc against fmpy's headers."""
     import fmpy
 
     gcc = shutil.which("gcc")
     if gcc is None:
         raise FileNotFoundError("gcc is needed to build the C test FMUs")
     headers = Path(fmpy.__file__).parent / "c-code"
+    if fmi3:
+        out = out / "fmi3"
+        out.mkdir(exist_ok=True)  # the builds may run at once
     library = out / f"{name}.so"
-    subprocess.run([gcc, "-shared", "-fPIC", "-O1", "-Wall", "-Werror", "-Wno-unused-parameter",
-                    f'-DGUID="{MODELS[name].guid}"', "-I", str(headers),
-                    "-I", str(HERE), str(HERE / "me_frame.c"), str(HERE / MODELS[name].source), "-o", str(library)],
+    frames, flags = (["me3_frame.c", "me3_stubs.c"], ["-DFMI3"]) if fmi3 else (["me_frame.c"], [])
+    subprocess.run([gcc, "-shared", "-fPIC", "-O0", "-Wall", "-Werror", "-Wno-unused-parameter", *flags,
+                    f'-DGUID="{MODELS[name].guid}"', "-I", str(headers), "-I", str(HERE),
+                    *(str(HERE / frame) for frame in frames), str(HERE / MODELS[name].source), "-o", str(library)],
                    check=True)
     fmu = out / f"{name}.fmu"
     with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as archive:
-        archive.writestr("modelDescription.xml", description(name))
-        archive.write(library, f"binaries/linux64/{name}.so")
+        archive.writestr("modelDescription.xml", description3(name) if fmi3 else description(name))
+        archive.write(library, f"binaries/{'x86_64-linux' if fmi3 else 'linux64'}/{name}.so")
     return fmu

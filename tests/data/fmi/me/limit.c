@@ -15,7 +15,7 @@ void model_indicators(Instance *m, double z[]) {}
 void model_event(Instance *m) {
     if (m->real[X] > m->real[X_MAX]) {
         m->terminate = 1;
-        frame_log(m, fmi2OK, "x passed x_max: the simulation ends");
+        frame_log(m, 0, "x passed x_max: the simulation ends");
     }
 }
 int model_step_event(Instance *m) { return m->real[X] > m->real[X_MAX]; }

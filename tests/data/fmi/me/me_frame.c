@@ -11,9 +11,10 @@ static const char *MODEL_GUID = GUID;
 #define SET_ANY (INSTANTIATED | INIT_MODE | EVENT_MODE | CONTINUOUS_MODE)
 #define GET_ANY (INIT_MODE | EVENT_MODE | CONTINUOUS_MODE | TERMINATED | ERROR_STATE)
 
-void frame_log(Instance *m, fmi2Status status, const char *message) {
+void frame_log(Instance *m, int status, const char *message) {
     if (m->logging_on || status > fmi2Warning)
-        m->callbacks->logger(m->callbacks->componentEnvironment, m->name, status, "logAll", "%s", message);
+        m->callbacks->logger(m->callbacks->componentEnvironment, m->name, (fmi2Status)status, "logAll", "%s",
+                             message);
 }
 
 static int allowed(fmi2Component c, const char *function, int mask) {

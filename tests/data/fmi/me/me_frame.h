@@ -1,4 +1,6 @@
-/* A minimal FMI 2.0 Model Exchange frame for the ME test FMUs: value storage, the ME state machine, the calls.
+/* A minimal Model Exchange frame for the ME test FMUs: value storage, the ME state machine, the calls; FMI 2.0
+ * (me_frame.c) or, compiled with -DFMI3, FMI 3.0 (me3_frame.c: value references 0-99 Float64, 100-199 Int32,
+ * 200-299 Boolean).
  * An FMU whose description also declares co-simulation is stepped by fmi2DoStep with one explicit Euler step
  * and an event iteration at the step's end (when a time, state or step event is due there).
  *
@@ -9,7 +11,11 @@
 #ifndef ME_FRAME_H
 #define ME_FRAME_H
 
+#ifdef FMI3
+#include "fmi3Functions.h"
+#else
 #include "fmi2Functions.h"
+#endif
 
 #define NVARS 16
 #define NCHARS 256
@@ -19,8 +25,13 @@ typedef enum { INSTANTIATED = 1, INIT_MODE = 2, EVENT_MODE = 4, CONTINUOUS_MODE 
 
 typedef struct {
     char name[NCHARS];
+#ifdef FMI3
+    fmi3LogMessageCallback log;
+    fmi3InstanceEnvironment environment;
+#else
     const fmi2CallbackFunctions *callbacks;
-    fmi2Boolean logging_on;
+#endif
+    int logging_on;
     Mode mode;
     double time;
     double real[NVARS];
@@ -41,6 +52,6 @@ void model_indicators(Instance *m, double z[]);     /* the NZ event indicators *
 void model_event(Instance *m);                      /* one event iteration: may set terminate, next_event */
 int model_step_event(Instance *m);                  /* after an integrator step: whether to enter event mode */
 
-void frame_log(Instance *m, fmi2Status status, const char *message);
+void frame_log(Instance *m, int status, const char *message);  /* status: 0 OK ... 4 Fatal, as both versions */
 
 #endif
