@@ -322,6 +322,7 @@ def test_wcfmi_run_takes_a_model_exchange_fmu_and_its_solver_flags(fmus: dict[st
     # before issue 20: "the master runs FMI 2.0 co-simulation FMUs; this is FMI 2.0 without co-simulation"
     out = tmp_path / "ball.csv"
     assert cli.main(["run", str(fmus["Bouncing"]), "--solver", "euler", "--output", str(out)]) == 0
+    assert "\nBouncing: Model Exchange (FMI 2.0), euler\n" in capsys.readouterr().out
     ours = read_csv(str(out))
     theirs = grid_rows(reference(fmus["Bouncing"], "Euler", 0.01, 3.0), ours["time"])
     assert len(ours) == 301 and np.array_equal(ours["Bouncing.h"], theirs["h"])

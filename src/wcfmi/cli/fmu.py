@@ -93,9 +93,10 @@ def describe(path: str | Path) -> list[str]:
 
     check_archive(path)
     md: Any = read_model_description(str(path))
-    cs = md.coSimulation
+    cs, me = md.coSimulation, md.modelExchange
     lines = [f"{md.modelName} {md.version or ''}".rstrip() + f"  (FMI {md.fmiVersion}, co-simulation "
-             f"{cs.modelIdentifier if cs else 'none'}, GUID {md.guid})"]
+             f"{cs.modelIdentifier if cs else 'none'}" + (f", Model Exchange {me.modelIdentifier}" if me else "")
+             + f", GUID {md.guid})"]
     if md.description:
         lines.append(md.description)
     if md.defaultExperiment is not None and md.defaultExperiment.stepSize:

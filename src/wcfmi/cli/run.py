@@ -42,7 +42,7 @@ from wcfmi.cli.view import add_run_arguments as add_view_arguments
 from wcfmi.cli.view import check_run_flags as check_view_flags
 from wcfmi.cli.view import open_run_view
 from wcfmi.errors import WcfmiError
-from wcfmi.master.exchange import integrations
+from wcfmi.master.exchange import integration_lines, integrations
 from wcfmi.models.motor import MotorParams
 from wcfmi.simulation import DEMO_TURN, STOP_TIME, Plan, open_simulation, plan
 from wcfmi.ssp.vendor import SOLVERS, can_drive_components
@@ -346,6 +346,8 @@ def _run(args: argparse.Namespace, path: Path, planned: Plan, twins: Mapping[str
             observers.append(stream)
         print(f"{system.variant_name}: {', '.join(simulation.order)} ({planned.algorithm}, h = {planned.step:g} s, "
               f"{planned.stop_time:g} s)", flush=True)
+        for line in integration_lines(simulation.execution.components.values()):
+            print(line, flush=True)
         if simulation.scenario_note:  # `wcfmi run` and `wcfmi run ssp` differed silently here (issue 11)
             hint = "; --scenario FILE for another" if scenario == DEMO_TURN else ""
             print(simulation.scenario_note + hint, flush=True)

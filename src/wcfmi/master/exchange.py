@@ -34,7 +34,7 @@ import ctypes
 import logging
 import math
 import shutil
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Protocol
@@ -688,3 +688,16 @@ def integrations(system: System, *, solver: Mapping[str | None, str] | None = No
         if changes:
             found[name] = replace(found.get(name, Integration()), **changes)
     return found
+
+
+def integration_lines(components: Iterable[object]) -> list[str]:
+    """One line per Model Exchange component: how it is integrated (``wcfmi run`` prints them)."""
+    lines = []
+    for c in components:
+        if isinstance(c, ModelExchangeComponent):
+            settings = c.integration
+            step = f", max step {settings.max_step:g} s" if settings.max_step is not None else ""
+            tolerance = f", rtol {settings.relative_tolerance:g}" if settings.solver == "cvode" else ""
+            lines.append(f"{c.name}: Model Exchange (FMI {c.model_description.fmiVersion}), {settings.solver}"
+                         f"{tolerance}{step}")
+    return lines
