@@ -187,10 +187,10 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance c, fmi3Boolean *needed, fmi3Boo
                                     fmi3Boolean *next_defined, fmi3Float64 *next_time) {
     Instance *m = (Instance *)c;
     if (!allowed(c, "fmi3UpdateDiscreteStates", EVENT_MODE)) return fmi3Error;
-    m->next_event_defined = 0;
+    m->next_event_defined = m->needed = 0;
     model_event(m);
     model_derivatives(m);
-    *needed = fmi3False;
+    *needed = m->needed != 0;
     *terminate = m->terminate != 0;
     *nominals_changed = fmi3False;
     *values_changed = fmi3True;

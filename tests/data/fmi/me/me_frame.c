@@ -183,10 +183,10 @@ fmi2Status fmi2EnterEventMode(fmi2Component c) {
 fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *info) {
     Instance *m = (Instance *)c;
     if (!allowed(c, "fmi2NewDiscreteStates", EVENT_MODE)) return fmi2Error;
-    m->next_event_defined = 0;
+    m->next_event_defined = m->needed = 0;
     model_event(m);
     model_derivatives(m);
-    info->newDiscreteStatesNeeded = fmi2False;
+    info->newDiscreteStatesNeeded = m->needed != 0;
     info->terminateSimulation = m->terminate;
     info->nominalsOfContinuousStatesChanged = fmi2False;
     info->valuesOfContinuousStatesChanged = fmi2True;
@@ -264,8 +264,10 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean no_se
     model_indicators(m, after);
     for (int i = 0; i < NZ; i++) crossed |= (before[i] < 0 && after[i] >= 0) || (before[i] > 0 && after[i] <= 0);
     if (crossed || model_step_event(m) || (m->next_event_defined && m->time >= m->next_event - 1e-12)) {
-        m->next_event_defined = 0;
-        model_event(m);
+        do {
+            m->next_event_defined = m->needed = 0;
+            model_event(m);
+        } while (m->needed && !m->terminate);
     }
     model_derivatives(m);
     return m->terminate ? fmi2Discard : fmi2OK;

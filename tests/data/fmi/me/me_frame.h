@@ -36,7 +36,7 @@ typedef struct {
     double time;
     double real[NVARS];
     int integer[NVARS], boolean[NVARS];
-    int next_event_defined, terminate, cosimulation;
+    int next_event_defined, terminate, cosimulation, needed;  /* needed: another event iteration */
     double next_event;
 } Instance;
 
@@ -49,7 +49,7 @@ void model_start(Instance *m);                      /* start values */
 void model_initialize(Instance *m);                 /* at the exit of initialization: the first next event */
 void model_derivatives(Instance *m);                /* real[DX_VR] (and outputs) from states, inputs, time */
 void model_indicators(Instance *m, double z[]);     /* the NZ event indicators */
-void model_event(Instance *m);                      /* one event iteration: may set terminate, next_event */
+void model_event(Instance *m);                      /* one event iteration: may set needed, terminate, next_event */
 int model_step_event(Instance *m);                  /* after an integrator step: whether to enter event mode */
 
 void frame_log(Instance *m, int status, const char *message);  /* status: 0 OK ... 4 Fatal, as both versions */
