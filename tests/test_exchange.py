@@ -7,6 +7,7 @@ co-simulation FMU) equals the same system stepped by hand with fmpy.
 
 from __future__ import annotations
 
+import itertools
 import math
 import sys
 from concurrent.futures import ThreadPoolExecutor
@@ -23,9 +24,7 @@ from wcfmi.ssp import Component, Connection, Connector, DefaultExperiment, Syste
 from wcfmi.ssp.vendor import IntegrationSettings, integration_annotation
 
 sys.path.insert(0, str(Path(__file__).parent / "data" / "fmi"))
-import itertools
-
-from build import build as build_cs
+from build import build as build_cs  # the C test FMUs' builders, beside their sources
 from me.build import MODELS, build
 
 
@@ -121,7 +120,7 @@ def test_cvode_equals_fmpy_cvode_within_the_tolerance(fmus: dict[str, Path], nam
     theirs_events = event_times(full, stop)
     ours_events = [t for t, _ in component.events]
     assert len(ours_events) == len(theirs_events)
-    assert np.allclose(ours_events, theirs_events, rtol=0, atol=1e-6 * (stop - 0.0))
+    assert np.allclose(ours_events, theirs_events, rtol=0, atol=1e-6 * stop)
 
 
 def test_rk4_converges_to_the_exact_solution_at_fourth_order(fmus: dict[str, Path]) -> None:
