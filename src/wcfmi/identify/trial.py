@@ -28,7 +28,8 @@ class Trial:
     through too before it is compared (:func:`as_measured`): its smoothing of the pushes' harmonics would
     otherwise bias the fit (yaw inertia by 0.6 %, μ_c by 2 %). ``start`` = (ω_L, ω_R) [rad/s] at time[0]
     where known (a simulation's), else the first measured sample's speeds (a filtered estimate near rest is
-    off by a few mm/s, enough to start a Coulomb chair rolling the wrong way).
+    off by a few mm/s, enough to start a Coulomb chair rolling the wrong way): output error then fits them
+    (:func:`~wcfmi.identify.output_error.fit_output_error`).
     """
 
     name: str
@@ -71,14 +72,16 @@ class Trial:
     def decimate(self, k: int) -> Trial:
         """Every k-th sample: speeds sampled, moments averaged over the k samples each holds (same impulse).
 
-        The speeds are compared as they are afterwards (``filtered`` False): the 240 Hz filter's −3 dB at 6.6 Hz
-        is at the decimated band's edge.
+        A filtered trial stays so: its prediction then goes through the velocity filter of the same time span at
+        the lower rate (:func:`~wcfmi.recordings.smartwheel.velocity_window`: 5 samples at 60 Hz). Compared
+        unfiltered, a straight synthetic truth at 60 Hz came back with m +0.47 % and μ_r −3.7 %; through it,
+        +0.03 % and −0.26 %.
         """
         n = (len(self) - 1) // k * k + 1
         def mean(x: Array) -> Array:
             return np.append(x[: n - 1].reshape(-1, k).mean(axis=1), x[n - 1])
         return replace(self, time=self.time[:n:k], M_L=mean(self.M_L), M_R=mean(self.M_R),
-                       omega_L=self.omega_L[:n:k], omega_R=self.omega_R[:n:k], filtered=self.filtered and k == 1)
+                       omega_L=self.omega_L[:n:k], omega_R=self.omega_R[:n:k], filtered=self.filtered)
 
     def initial_speeds(self) -> tuple[float, float]:
         """(ω_L, ω_R) [rad/s] at time[0]: ``start``, else the first measured sample's."""
@@ -100,6 +103,25 @@ def from_recording(recording: PushrimRecording, *, name: str | None = None) -> T
     mz, omega = recording.moments[:, 2].astype(float), recording.velocity()
     return Trial(name or recording.source, recording.time.astype(float), mz, mz.copy(), omega, omega.copy(),
                  measured=("R",), filtered=True)
+
+
+
+def from_recordings(left: PushrimRecording, right: PushrimRecording, *, name: str | None = None) -> Trial:
+    """A two-wheel trial: each side's own moment and speed (no symmetry assumed), on the left file's time base.
+
+    The two recordings must have the same rate and length (two SmartWheels started together, or one file per side
+    of the same trial cut to the same samples).
+    """
+    if left.moments is None or right.moments is None:
+        missing = left if left.moments is None else right
+        raise InputError(f"{missing.source}: no moments: give the calibration of its wheel to compute them")
+    if len(left) != len(right) or left.sample_rate != right.sample_rate:
+        raise InputError(f"{left.source} ({len(left)} samples at {left.sample_rate:g} Hz) and {right.source} "
+                         f"({len(right)} samples at {right.sample_rate:g} Hz): the left and right recordings of a "
+                         "trial need the same samples")
+    m_l, m_r = left.moments[:, 2].astype(float), right.moments[:, 2].astype(float)
+    return Trial(name or f"{left.source} + {right.source}", left.time.astype(float), m_l, m_r, left.velocity(),
+                 right.velocity(), measured=("L", "R"), filtered=True)
 
 
 def wheel_angle(omega: Array, h: float) -> Array:
