@@ -13,6 +13,7 @@ Examples
 
 from wcfmi.errors import MasterError, StepError
 from wcfmi.master.component import Component, FmuComponent, ModelComponent, Stateful, is_stateful
+from wcfmi.master.exchange import Integration, ModelExchangeComponent
 from wcfmi.master.execution import ALGORITHMS, Execution, RunInfo
 from wcfmi.master.fmi3 import Fmi3Component
 from wcfmi.master.manipulators import Fault, Manipulator, Scenario, Table
@@ -32,9 +33,11 @@ __all__ = [
     "FileRecorder",
     "Fmi3Component",
     "FmuComponent",
+    "Integration",
     "Manipulator",
     "MasterError",
     "ModelComponent",
+    "ModelExchangeComponent",
     "Observer",
     "Overrides",
     "Pacer",

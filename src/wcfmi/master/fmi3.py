@@ -266,13 +266,15 @@ _LEFT_OUT = "the master runs FMI 3.0 co-simulation without clocks, scheduled exe
 
 
 def unsupported(md: Any) -> str | None:
-    """Why the master cannot run this FMI 3.0 model description in co-simulation (one line), or ``None``."""
+    """Why the master cannot run this FMI 3.0 model description (one line), or ``None``.
+
+    Co-simulation runs here (:class:`Fmi3Component`), Model Exchange in :mod:`wcfmi.master.exchange`.
+    """
     clocks = [v.name for v in md.modelVariables if v.type == "Clock"]
     if clocks:
         return f"it has clocks ({', '.join(clocks[:3])}): {_LEFT_OUT}"
-    if md.coSimulation is None:
-        kinds = [k for k, i in (("Model Exchange", md.modelExchange),
-                                ("scheduled execution", md.scheduledExecution)) if i is not None]
+    if md.coSimulation is None and md.modelExchange is None:
+        kinds = ["scheduled execution"] if md.scheduledExecution is not None else []
         return f"it has no co-simulation interface ({' and '.join(kinds) or 'no interface'} only): {_LEFT_OUT}"
     return None
 
