@@ -54,10 +54,11 @@ FMUS = {"user": "User", "biofeedback": "Biofeedback", "chair": "Wheelchair", "ca
 
 ADULT_USER: dict[str, float | bool | str] = {
     "source": "synthetic", "cadence": 1.0, "duty": 0.35, "M_peak_L": 15.0, "M_peak_R": 15.0, "t_start": 0.25,
-    "v_target": 1.2, "hand_impedance": True, "m_h": 1.5, "b_h": 20.0, "k_h": 300.0,
+    "v_target": 1.2, "hand_impedance": True, "m_h": 1.5, "b_h": 20.0, "k_h": 300.0, **ergometer.demo_turn(),
 }
 """A default adult pushing at 1 Hz with 15 N·m peaks, cruising at 1.2 m/s, hands coupled to the rims (as
-:class:`ErgometerSetup`)."""
+:class:`ErgometerSetup`), turning left by itself over the middle third of the 20 s demo
+(:func:`wcfmi.ergometer.demo_turn`): the system carries the demo's scenario, so a copy or another tool runs it."""
 
 CHAIRS: dict[str, dict[str, float | str]] = {
     "everyday_chair": {"dynamics": "WSC", "m": 90.0, "J_G": 5.0, "x_G": 0.1, "I_w": 0.1, "r": 0.3, "r_h": 0.27,

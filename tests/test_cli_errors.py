@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import logging
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -194,15 +195,19 @@ def test_a_bad_param_names_its_component_variable_and_value(ssp_dir: Path, value
 
 # --- which scenario applies ------------------------------------------------------------------------------------
 
-def test_wcfmi_run_and_wcfmi_run_of_the_same_folder_run_the_same(ssp_dir: Path, monkeypatch: pytest.MonkeyPatch,
+def test_wcfmi_run_and_wcfmi_run_of_the_same_folder_run_the_same(ssp_dir: Path, tmp_path: Path,
+                                                                 monkeypatch: pytest.MonkeyPatch,
                                                                  capsys: pytest.CaptureFixture[str]) -> None:
-    """The demo's turn applied only without a path: now to the repository's ``ssp/`` either way, and said."""
+    """The demo's turn applied only without a path, then only to the repository's ``ssp/``: now it is the system's
+    own (its User's turn_* parameters), so every path to it turns, a copy too, and says so."""
     from wcfmi import checkout
 
     monkeypatch.setattr(checkout, "REPO_SSP", ssp_dir)
     monkeypatch.chdir(ssp_dir.parent)
-    said = "scenario: the demo's left turn (user.steer 0.3 from 6.667 to 13.33 s); --scenario FILE for another"
-    for argv in (["run"], ["run", "ssp"], ["run", str(ssp_dir / "SystemStructure.ssd")]):
+    copy = tmp_path / "copy"
+    shutil.copytree(ssp_dir, copy, ignore=shutil.ignore_patterns("native"))
+    said = "scenario: the system's own turn (user.turn_steer 0.3 from 6.667 to 13.33 s)"
+    for argv in (["run"], ["run", "ssp"], ["run", str(ssp_dir / "SystemStructure.ssd")], ["run", str(copy)]):
         assert cli.main([*argv, "--stop-time", "0.03"]) == 0
         assert said in capsys.readouterr().out.splitlines()
 

@@ -118,21 +118,24 @@ def test_a_run_too_short_for_a_push_says_so_and_prints_no_nan(ssp_dir: Path,
     assert "nan" not in out.lower()
 
 
-def test_the_demo_turns_at_its_own_times_whatever_the_stop_time(ssp_dir: Path, tmp_path: Path,
-                                                                monkeypatch: pytest.MonkeyPatch,
+def test_the_demo_turns_at_its_own_times_whatever_the_stop_time(ssp_copy: Path, tmp_path: Path,
                                                                 capsys: pytest.CaptureFixture[str]) -> None:
-    """The turn was the middle third of --stop-time (0.033 to 0.067 s of a 0.1 s run), silently."""
-    from wcfmi import checkout
+    """The turn was the middle third of --stop-time (0.033 to 0.067 s of a 0.1 s run), silently; then the CLI's,
+    for the repository's ssp/ only. It is the system's own now (the User's turn_* parameters): any copy turns."""
     from wcfmi.results import Result
 
-    monkeypatch.setattr(checkout, "REPO_SSP", ssp_dir)  # the demo's scenario is the repository's ssp/'s
     out = tmp_path / "run.csv"
-    assert cli.main(["run", str(ssp_dir), "--native", "--stop-time", "8", "--output", str(out)]) == 0
-    assert ("scenario: the demo's left turn (user.steer 0.3 from 6.667 to 13.33 s); --scenario FILE for another"
+    assert cli.main(["run", str(ssp_copy), "--native", "--stop-time", "8", "--output", str(out)]) == 0
+    assert ("scenario: the system's own turn (user.turn_steer 0.3 from 6.667 to 13.33 s)"
             in capsys.readouterr().out.splitlines())
     result = Result.from_csv(out)
     t, omega = result["time"], result["chair.omega"]  # the yaw rate: none before the turn, the chair turns in it
     assert abs(omega[t < 6.6]).max() < 1e-9 and omega[t > 6.7].max() > 0.01
+    straight = tmp_path / "straight.csv"
+    assert cli.main(["run", str(ssp_copy), "--native", "--stop-time", "8", "--output", str(straight),
+                     "--param", "user.turn_steer=0"]) == 0
+    assert "scenario" not in capsys.readouterr().out
+    assert abs(Result.from_csv(straight)["chair.omega"]).max() < 1e-9
 
 
 def test_a_single_push_prints_its_means_and_leaves_out_the_cycle_it_has_none_of() -> None:

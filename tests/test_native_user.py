@@ -252,6 +252,10 @@ def user_values(draw: st.DrawFn, duration: float, h0: float) -> dict[str, Any]:
     values["t_start"] = (0.5 * duration * draw(FRACTION) if kind == 0 else 0.1 * duration * draw(FRACTION)
                          if kind == 1 else draw(st.integers(1, 300)) * h0 if kind == 2 else
                          draw(st.integers(1, 100)) * h0 if kind == 3 else duration * (1.0 + draw(FRACTION)))
+    # the user's own turn: none, or a window within the run (its ends on a step's start, or not), clipped or not
+    values["turn_steer"] = draw(st.one_of(st.just(0.0), st.floats(-2.0, 2.0)))
+    ends = [draw(st.integers(0, 300)) * h0 if draw(st.booleans()) else duration * draw(FRACTION) for _ in "ab"]
+    values["turn_start"], values["turn_stop"] = sorted(ends) if draw(KIND) else ends  # stop <= start: no turn
     return values
 
 
@@ -346,11 +350,15 @@ def regimes(values: Mapping[str, Any], steps: Sequence[float], inputs: np.ndarra
         seen.add("wheel reverses")
     if np.any(np.abs(inputs[:, 4]) > 1.0):
         seen.add("steer clipped")
+    start = np.concatenate([[0.0], np.cumsum(steps)[:-1]])
+    if values["turn_steer"] != 0.0 and np.any((values["turn_start"] <= start) & (start < values["turn_stop"])):
+        seen.add("own turn")
     return seen
 
 
 REGIMES = ("pure source", "hand impedance", "mean speed of a cycle", "scale clipped at s_max", "scale clipped at 0",
-           "scale within its range", "integral learns", "step size changed", "wheel reverses", "steer clipped")
+           "scale within its range", "integral learns", "step size changed", "wheel reverses", "steer clipped",
+           "own turn")
 
 
 def test_equals_the_python_model_at_every_step(kernel):
@@ -371,7 +379,8 @@ def test_equals_the_python_model_at_every_step(kernel):
 def test_every_parameter_is_drawn():
     # A parameter added to the FMU must be drawn too: all but the source (synthetic: the kernel's one; playback has
     # tests of its own below) and the recordings (the paths have no field in the layout).
-    assert {*PARAMS, "cadence", "t_start", "source", "recording", "recording_L", "recording_R"} == set(DEFAULTS)
+    assert {*PARAMS, "cadence", "t_start", "turn_steer", "turn_start", "turn_stop", "source", "recording",
+            "recording_L", "recording_R"} == set(DEFAULTS)
 
 
 # --- the interface and the refusals ----------------------------------------------------------------------------

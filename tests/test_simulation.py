@@ -18,7 +18,7 @@ needs("lxml", "fmpy", "pythonfmu")
 from wcfmi import checkout, cli, ergometer  # noqa: E402
 from wcfmi.errors import MasterError  # noqa: E402
 from wcfmi.results import Result  # noqa: E402
-from wcfmi.simulation import DEMO_TURN, plan, simulate  # noqa: E402
+from wcfmi.simulation import plan, simulate  # noqa: E402
 from wcfmi.ssp import load  # noqa: E402
 
 
@@ -35,11 +35,11 @@ def assert_bit_identical(a: Result, b: Result) -> None:
 
 def test_the_ergometer_demo_as_a_call_gives_wcfmi_runs_numbers(ssp_dir: Path, tmp_path: Path,
                                                                 monkeypatch: pytest.MonkeyPatch) -> None:
-    """``wcfmi run`` (the demo: its left turn, its coupling checks) and the call with the same scenario."""
+    """``wcfmi run`` (the demo: its left turn, its coupling checks) and the call: the turn is the system's own."""
     monkeypatch.setattr(checkout, "REPO_SSP", ssp_dir)
-    outcome = simulate(ssp_dir, stop_time=1.5, scenario=DEMO_TURN, parameters={"chair.m": "95"})
+    outcome = simulate(ssp_dir, stop_time=1.5, parameters={"chair.m": "95"})
     assert outcome.complete and outcome.order[0] == "user" and outcome.warnings == ()
-    assert outcome.scenario == "scenario: the demo's left turn (user.steer 0.3 from 6.667 to 13.33 s)"
+    assert outcome.scenario == "scenario: the system's own turn (user.turn_steer 0.3 from 6.667 to 13.33 s)"
     assert_bit_identical(outcome.result, cli_result(["--stop-time", "1.5", "--param", "chair.m=95"],
                                                     tmp_path / "demo.csv"))
 

@@ -230,6 +230,36 @@ def test_steering_turns_the_virtual_wheelchair_left():
     assert straight[-1, -2] > 0.1
 
 
+def test_the_users_own_turn_is_the_demo_scenario_on_the_steer_input_to_the_bit():
+    # Issue 21 item 2: the demo's turn carried by the User's parameters (ergometer.demo_turn) runs as the demo's
+    # scenario on the steer input did (ergometer.turning_scenario), step for step, the wheels moving.
+    from wcfmi import ergometer
+
+    stop, h = 3.0, H
+    own = SyntheticUser(SyntheticUserParams(**ergometer.demo_turn(stop)), hand=HandImpedance())
+    fed = SyntheticUser(SyntheticUserParams(), hand=HandImpedance())
+    scenario = ergometer.turning_scenario(stop)
+    a, b = own.initial_state(), fed.initial_state()
+    steered = 0
+    for k in range(round(stop / h)):
+        t = k * h
+        wheels = (1.5 * t + 0.1 * math.sin(7 * t), 1.4 * t, 1.5 + 0.7 * math.cos(7 * t), 1.4)
+        a, out_a = own.step(a, UserInputs(*wheels, 0.0), h, t)
+        b, out_b = fed.step(b, UserInputs(*wheels, scenario(t)["user.steer"]), h, t)
+        assert a == b and out_a == out_b, f"step {k} (t = {t:g} s)"
+        steered += out_a.M_R != out_a.M_L
+    assert steered > 0.2 * stop / h  # it turned: the two hands differ in the middle third's pushes
+
+
+def test_no_own_turn_outside_its_window_nor_when_it_ends_before_it_starts():
+    t = np.arange(0.0, 2.0, H)
+    plain = SyntheticUser(P).simulate(t)
+    late = SyntheticUser(SyntheticUserParams(v_target=0.0, turn_steer=0.5, turn_start=5.0, turn_stop=9.0)).simulate(t)
+    backwards = SyntheticUser(SyntheticUserParams(v_target=0.0, turn_steer=0.5, turn_start=1.0, turn_stop=0.5))
+    for other in (late, backwards.simulate(t)):
+        assert np.array_equal(other["M_L"], plain["M_L"]) and np.array_equal(other["M_R"], plain["M_R"])
+
+
 # --- cruising: the speed regulator ------------------------------------------------------------------------
 
 

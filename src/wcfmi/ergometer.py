@@ -163,10 +163,25 @@ Scenario = Callable[[float], Mapping[str, float]]
 """Inputs set from outside at time t [s], by ``component.input`` name (e.g. ``{"user.steer": 0.3}``)."""
 
 
+DEMO_STOP_TIME = 20.0
+"""The demo's length [s] (the DefaultExperiment of ``ssp/``), whose middle third is its turn."""
+
+
+def demo_turn(stop_time: float = DEMO_STOP_TIME) -> dict[str, float]:
+    """The User's own turn over the middle third of ``stop_time`` [s]: its ``turn_*`` parameters.
+
+    The ergometer demo's (``ssp/``'s ``adult_user.ssv``): steer 0.3 from 6.667 to 13.33 s, whatever a run's
+    stop time. Equal to the bit to :func:`turning_scenario` on the ``steer`` input.
+    """
+    return {"turn_steer": 0.3, "turn_start": stop_time / 3, "turn_stop": 2 * stop_time / 3}
+
+
 def turning_scenario(stop_time: float) -> Scenario:
     """Straight for the first third, a left turn (steer 0.3) in the middle third, straight again."""
+    turn = demo_turn(stop_time)
+
     def scenario(t: float) -> Mapping[str, float]:
-        return {"user.steer": 0.3 if stop_time / 3 <= t < 2 * stop_time / 3 else 0.0}
+        return {"user.steer": turn["turn_steer"] if turn["turn_start"] <= t < turn["turn_stop"] else 0.0}
     return scenario
 
 

@@ -33,7 +33,7 @@ from wcfmi.demo import RunSummary, Summary
 from wcfmi.errors import MasterError
 from wcfmi.master.component import Component, Described, Value
 from wcfmi.master.execution import Execution, RunInfo
-from wcfmi.master.manipulators import Manipulator, Scenario, Table
+from wcfmi.master.manipulators import Manipulator, Table
 from wcfmi.master.observers import FileRecorder, Observer, Recorder
 from wcfmi.master.parameters import Overrides, parameter_values, read_parameter_set, resolve_overrides
 from wcfmi.master.system import experiment_step, fmu_system, open_execution
@@ -189,19 +189,18 @@ class Simulation:
             in_process=in_process, twins=twins, substitutes=substitutes, logging_on=logging_on)
         try:
             table = Table.read(scenario, input_types(self.execution), enumeration_items(self.execution)) if (
-                isinstance(scenario, (str, Path)) and scenario != DEMO_TURN) else None
+                isinstance(scenario, (str, Path))) else None
             self.scenario: Manipulator | None = None
             """The scenario bound to the run, if any."""
-            self.scenario_note: str | None = None
-            """What the scenario is, in one line (``scenario: FILE (names)``)."""
+            notes = [own_turns(plan.parameters)]
             if table is not None:
                 self.scenario = table
-                self.scenario_note = f"scenario: {scenario} ({', '.join(table.names())})"
-            elif scenario == DEMO_TURN:
-                self.scenario, self.scenario_note = _demo_turn(self.execution)
+                notes.insert(0, f"{scenario} ({', '.join(table.names())})")
             elif scenario is not None and not isinstance(scenario, (str, Path)):
                 self.scenario = scenario
-                self.scenario_note = f"scenario: {', '.join(scenario.names())}"
+                notes.insert(0, ', '.join(scenario.names()))
+            self.scenario_note: str | None = "scenario: " + "; ".join(n for n in notes if n) if any(notes) else None
+            """What the scenario is, in one line (``scenario: FILE (names)``, the system's own turn)."""
             if record:
                 self._check_memory()
         except BaseException:
@@ -324,21 +323,26 @@ def simulate(system: System | Plan | str | Path, variant: str | None = None, *, 
         return simulation.run(observers=observers, pacer=pacer, progress=progress, stop=stop)
 
 
-# --- the demo's left turn: ssp/ does not carry it yet. Delete DEMO_TURN and _demo_turn (and their two uses) once ---
-# --- the system's User turns by its own parameters (nativeuser). -------------------------------------------------
+def own_turns(parameters: Mapping[str, Mapping[str, object]]) -> str | None:
+    """What the system's users steer by their own ``turn_*`` parameters, in one line (None if none turns).
 
-DEMO_TURN = "the demo's left turn"
-"""``scenario=DEMO_TURN``: the ergometer demo's left turn (:func:`wcfmi.ergometer.turning_scenario`), where the
-system's ``user`` has a ``steer`` input; ``wcfmi run`` gives it for the repository's ``ssp/``."""
+    ``parameters``: every component's parameter values (:attr:`Plan.parameters`); the ergometer demo's turn is
+    its ``adult_user.ssv``'s (:func:`wcfmi.ergometer.demo_turn`), added to any scenario's ``steer``.
+    """
+    turns = []
+    for name, values in parameters.items():
+        steer, start, stop = (_number(values.get(k)) for k in ("turn_steer", "turn_start", "turn_stop"))
+        if steer is not None and start is not None and stop is not None and steer != 0.0 and stop > start:
+            turns.append(f"{name}.turn_steer {steer:g} from {start:.4g} to {stop:.4g} s")
+    return f"the system's own turn ({', '.join(turns)})" if turns else None
 
 
-def _demo_turn(execution: Execution) -> tuple[Manipulator | None, str | None]:
-    """The 20 s demo's turn at its own times, whatever the run's stop time (it scaled with it, silently)."""
-    user = execution.components.get("user")
-    if user is None or "steer" not in user.input_names:
-        return None, None
-    return (Scenario(ergometer.turning_scenario(STOP_TIME), ["user.steer"]),
-            f"scenario: the demo's left turn (user.steer 0.3 from {STOP_TIME / 3:.4g} to {2 * STOP_TIME / 3:.4g} s)")
+def _number(value: object) -> float | None:
+    """``value`` as a float (a ``--param`` gives text), None if it is none."""
+    try:
+        return float(value) if isinstance(value, (int, float, str)) and not isinstance(value, bool) else None
+    except ValueError:
+        return None
 
 
 def input_types(execution: Execution) -> dict[str, str]:

@@ -43,7 +43,7 @@ from wcfmi.cli.view import check_run_flags as check_view_flags
 from wcfmi.cli.view import open_run_view
 from wcfmi.errors import WcfmiError
 from wcfmi.models.motor import MotorParams
-from wcfmi.simulation import DEMO_TURN, STOP_TIME, Plan, open_simulation, plan
+from wcfmi.simulation import STOP_TIME, Plan, open_simulation, plan
 from wcfmi.ssp.vendor import can_drive_components
 
 if TYPE_CHECKING:
@@ -123,7 +123,7 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
                         metavar="[COMP=]FILE.ssv", help="apply a parameter set to a component (found by its "
                         "parameter names when COMP is left out); repeatable, later ones win")
     parser.add_argument("--scenario", metavar="FILE.csv|.json", help="inputs over time (time, comp.input columns; "
-                        "held between rows); the demo's default is its left turn")
+                        "held between rows); a User's own turn (turn_* parameters, the demo's) adds to its steer")
     parser.add_argument("--output", metavar="FILE.csv|.mat", help="stream the results to a file as the run goes")
     parser.add_argument("--decimation", type=int, default=1, metavar="N", help="record every N-th step (default 1)")
     parser.add_argument("--plot", metavar="FILE.png", help="draw the run: the ergometer's figure, else the "
@@ -167,8 +167,7 @@ def _run_system(args: argparse.Namespace, signals: StopSignals) -> int:
     from wcfmi.checkout import REPO_SSP  # the build tooling: pythonfmu, only for a run
 
     path = Path(args.ssp) if args.ssp else REPO_SSP
-    # the demo's left turn for the repository's ssp/, until the system carries it (simulation.DEMO_TURN)
-    scenario = args.scenario or (DEMO_TURN if _in_repo(path, REPO_SSP) else None)
+    scenario = args.scenario
     with ExitStack() as stack:
         # an archive is unpacked once, into a folder that lives as long as the run
         workdir = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="wcfmi-run-"))) if (
@@ -315,8 +314,7 @@ def _run(args: argparse.Namespace, path: Path, planned: Plan, twins: Mapping[str
         print(f"{system.variant_name}: {', '.join(simulation.order)} ({planned.algorithm}, h = {planned.step:g} s, "
               f"{planned.stop_time:g} s)", flush=True)
         if simulation.scenario_note:  # `wcfmi run` and `wcfmi run ssp` differed silently here (issue 11)
-            hint = "; --scenario FILE for another" if scenario == DEMO_TURN else ""
-            print(simulation.scenario_note + hint, flush=True)
+            print(simulation.scenario_note, flush=True)
         try:
             outcome = simulation.run(observers=observers, pacer=pacer,
                                      progress=_progress_bar if args.progress else None, stop=signals.event)
@@ -355,12 +353,6 @@ def _run(args: argparse.Namespace, path: Path, planned: Plan, twins: Mapping[str
                                   stop_time=planned.stop_time, extra_sets=args.parameter_set, values=args.param)
         print(f"plot: {plot_run(outcome.result, args.plot, metadata)}")
     return signals.exit_code if signals.signum is not None else 0
-
-
-def _in_repo(path: Path, repo: Path) -> bool:
-    """Whether ``path`` (an SSP folder or one of its .ssd files) is the repository's ``ssp/``."""
-    folder = path.parent if path.suffix == ".ssd" else path
-    return folder.resolve() == repo.resolve()
 
 
 def _progress_bar(k: int, steps: int) -> None:

@@ -6,7 +6,10 @@ the moment
 
     M_ff(τ) = M_peak (1 ∓ steer) sin(π τ / T_p),      τ ∈ [0, T_p) the time since onset,
 
-(left −, right +: ``steer`` > 0 turns left, as ω > 0 does in models.md §0), 0 in recovery.
+(left −, right +: ``steer`` > 0 turns left, as ω > 0 does in models.md §0), 0 in recovery. The user's own
+turn adds to the ``steer`` input: steer = clip(steer_in + turn_steer [turn_start ≤ t < turn_stop], −1, 1), t the
+step's start, so that a system carries its scenario's turn in its parameters (the ergometer demo's: 0.3 over the
+middle third of 20 s).
 
 Forces (so that MEF exists, models.md §4). The hand applies its moment as a tangential force F_t = M / r_h
 at the rim (no moment of the hand itself, so the user's FEF equals its MEF) plus a non-tangential force of
@@ -226,6 +229,12 @@ class SyntheticUserParams(Parameters):
                        "(proportional part)", ge=0.0, lt=2.0)
     k_i: float = param(0.1, "1", "regulator: fraction of the last cycle's speed error added to the push "
                        "for good (integral part: what the resistance takes)", ge=0.0, lt=1.0)
+    turn_steer: float = param(0.0, "1", "the user's own turn: steering asymmetry added to the steer input from "
+                              "turn_start to turn_stop (> 0 turns left)", ge=-2.0, le=2.0)
+    turn_start: float = param(0.0, "s", "start of the user's own turn (the step that starts there steers)",
+                              ge=0.0)
+    turn_stop: float = param(0.0, "s", "end of the user's own turn (the step that starts there no longer "
+                             "steers); <= turn_start: no turn", ge=0.0)
 
 
 # --- the model ------------------------------------------------------------------------------------------
@@ -348,6 +357,7 @@ class SyntheticUser(Model[SyntheticUserParams, UserState, UserInputs, UserOutput
         # The speed a push at M_peak adds to a wheel of inertia I_plan: r ∫M dt / I_plan = r M T_p (2/π) / I_plan.
         gain = p.r * 0.5 * (p.M_peak_L + p.M_peak_R) * (p.duty / p.cadence) * (2.0 / math.pi) / p.I_plan
         self._regulator = (p.v_target if gain > 0.0 else 0.0, gain, p.r * p.cadence, p.r, p.k_p, p.k_i, p.s_max)
+        self._turn = (p.turn_steer, p.turn_start, p.turn_stop)
 
     def advance_at(self, state: UserState, inputs: UserInputs, t: float, h: float) -> UserState:
         """Both hands at the step's end (:func:`~wcfmi.models.base.step_end` of the master's t), inputs held."""
@@ -365,6 +375,9 @@ class SyntheticUser(Model[SyntheticUserParams, UserState, UserInputs, UserOutput
             v_mean = r_cadence * (th_onset - th_cycle) if cycles > 0.5 else v_now
             scale, s_int = push_scale(v_now, v_mean, v_target, s_int, gain, k_p, k_i, s_max)
             th_cycle, cycles = th_onset, 1.0
+        turn_steer, turn_start, turn_stop = self._turn
+        if turn_start <= t < turn_stop:  # the user's own turn (module docstring)
+            steer = steer + turn_steer
         steer = 1.0 if steer > 1.0 else -1.0 if steer < -1.0 else steer
         M_pk_l, M_pk_r = self._M_peak
         c = self.constants

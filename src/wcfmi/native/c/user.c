@@ -404,7 +404,11 @@ static int advance_at(const double *params, const void *derived, double *state, 
         x->theta_cycle = th_onset;
         x->cycles = 1.0;
     }
-    steer = u->steer > 1.0 ? 1.0 : u->steer < -1.0 ? -1.0 : u->steer;
+    steer = u->steer;
+    if (p->turn_start <= t && t < p->turn_stop) { /* the user's own turn: added to the steer input */
+        steer = steer + p->turn_steer;
+    }
+    steer = steer > 1.0 ? 1.0 : steer < -1.0 ? -1.0 : steer;
     hand_on_rim(p, d, tau, x->scale * p->M_peak_L * (1.0 - steer), u->theta_L, u->omega_L,
                 (u->omega_L - x->omega_prev_L) / h, x->contact_L, &x->theta_on_L, &x->omega_on_L, hand_L);
     hand_on_rim(p, d, tau, x->scale * p->M_peak_R * (1.0 + steer), u->theta_R, u->omega_R,
