@@ -10,6 +10,7 @@ our master's steps. One run per (algorithm, step) on the native twins, shared by
 
 from __future__ import annotations
 
+import math
 import shutil
 from pathlib import Path
 
@@ -22,13 +23,12 @@ needs("lxml", "fmpy", "pythonfmu")
 
 from wcfmi import ergometer  # noqa: E402
 from wcfmi.checkout import native_twins  # noqa: E402
-from wcfmi.master import Recorder, Scenario, open_system  # noqa: E402
+from wcfmi.master import Recorder, open_system  # noqa: E402
 from wcfmi.models.merit import tracking_error  # noqa: E402
 from wcfmi.results import Result  # noqa: E402
 from wcfmi.ssp import load  # noqa: E402
 
 STOP = 20.0
-SCENARIO = ergometer.turning_scenario(STOP)
 
 
 @pytest.fixture(scope="module")
@@ -43,14 +43,17 @@ _RUNS: dict[tuple[str, float], Result] = {}
 
 
 def run(folder: Path, algorithm: str, step: float) -> Result:
-    """The 20 s turning demo on the native twins through our master, recorded at every step (once per module)."""
+    """The 20 s turning demo on the native twins through our master, recorded at every step (once per module).
+
+    The turn is the system's own (the User's ``turn_*`` parameters in ``adult_user.ssv``): no scenario.
+    """
     if (algorithm, step) not in _RUNS:
         system = load(folder)
         twins = native_twins(system, folder / "resources" / "native")
         execution, _ = open_system(folder, algorithm=algorithm, step=step, twins=twins)
         recorder = Recorder()
         with execution:
-            execution.run(STOP, observers=[recorder], manipulators=[Scenario(SCENARIO, ["user.steer"])])
+            execution.run(STOP, observers=[recorder])
         _RUNS[algorithm, step] = recorder.result()
     return _RUNS[algorithm, step]
 
@@ -74,27 +77,26 @@ def test_gauss_seidel_and_jacobi_give_the_same_physics(folder: Path, step: float
     assert np.all(np.abs(np.subtract(errors(jacobi), errors(gs))) < 1.0)  # percentage points
 
 
-def test_jacobi_equals_libcosimpy_at_every_step_of_the_whole_run(folder: Path, tmp_path: Path) -> None:
+def test_the_packed_ergometer_in_libcosimpy_equals_jacobi_at_every_step_and_gives_the_demos_numbers(
+        folder: Path, tmp_path: Path) -> None:
     # Issue 11: "our master in Jacobi equals libcosimpy to 1e-9 at every step of the whole run" (it held only
-    # until t = 4.6 s, where a push end fell one step apart). The same native FMUs in libcosim.
+    # until t = 4.6 s, where a push end fell one step apart). Issue 21: "the packed ergometer run by libcosimpy
+    # (Jacobi) equals `wcfmi run --algorithm jacobi` at every step and reproduces the demo's distance and final
+    # heading": the archive `wcfmi pack` writes (the native twins, the turn in the User's parameters), as it is.
     needs("libcosimpy")
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
-    from libcosimpy.CosimManipulator import CosimManipulator
     from libcosimpy.CosimObserver import CosimObserver
 
+    from wcfmi.pack import pack
+
     ours = run(folder, "jacobi", 1e-3)
-    native = tmp_path / "ssp"
-    shutil.copytree(folder, native, ignore=shutil.ignore_patterns("native"))
-    twins = sorted((folder / "resources" / "native").glob("*.fmu"))
-    assert len(twins) == 6
-    for twin in twins:
-        shutil.copyfile(twin, native / "resources" / twin.name)
+    packed = pack(folder, tmp_path / "ergometer.ssp")
+    assert packed.native == ergometer.ORDER and packed.python == () and packed.problems == ()
     log_output_level(CosimLogLevel.ERROR)
-    cosim = CosimExecution.from_ssp_file(str(native))
-    observer, manipulator = CosimObserver.create_last_value(), CosimManipulator.create_override()
+    cosim = CosimExecution.from_ssp_file(str(packed.path))
+    observer = CosimObserver.create_last_value()
     cosim.add_observer(observer)
-    cosim.add_manipulator(manipulator)
     plan = []
     for name in ergometer.ORDER:
         index = cosim.slave_index_from_instance_name(name)
@@ -104,12 +106,9 @@ def test_jacobi_equals_libcosimpy_at_every_step_of_the_whole_run(folder: Path, t
         bools = [o for o in outputs if variables[o].type == 3]
         plan.append((name, index, reals, [variables[o].reference for o in reals], bools,
                      [variables[o].reference for o in bools]))
-    user = cosim.slave_index_from_instance_name("user")
-    steer = {v.name.decode(): v for v in cosim.slave_variables(user)}["steer"].reference
     n = round(STOP / 1e-3)
     got = {name: np.empty(n) for name in ours.names[1:]}
     for k in range(n):
-        manipulator.slave_real_values(user, [steer], [SCENARIO(k * 1e-3)["user.steer"]])
         assert cosim.step()
         for name, index, reals, real_refs, bools, bool_refs in plan:
             for o, v in zip(reals, observer.last_real_values(index, real_refs), strict=True):
@@ -122,6 +121,12 @@ def test_jacobi_equals_libcosimpy_at_every_step_of_the_whole_run(folder: Path, t
     worst = {name: float(np.max(np.abs(v - ours[name][1:]))) for name, v in got.items()}
     assert max(worst.values()) <= 1e-9, sorted(worst.items(), key=lambda kv: -kv[1])[:3]
     assert np.sum(np.diff(ours["user.contact_L"]) > 0.5) == 20  # the whole run pushed, at 1 Hz
+    # the demo's figures (`make demo`, Gauss-Seidel: 22.58 m along the path, a final heading of 43.8 deg, which
+    # tests/test_pack.py holds for a copy of ssp/); Jacobi's, here in libcosim: 22.58 m, 43.88 deg
+    x = np.concatenate([ours["chair.x"][:1], got["chair.x"]])
+    y = np.concatenate([ours["chair.y"][:1], got["chair.y"]])
+    assert round(float(np.sum(np.hypot(np.diff(x), np.diff(y)))), 2) == 22.58
+    assert abs(math.degrees(float(got["chair.psi"][-1])) - 43.8) < 0.1
 
 
 def test_coupling_watch_warns_once_per_variable_and_of_a_tracking_error(caplog: pytest.LogCaptureFixture) -> None:

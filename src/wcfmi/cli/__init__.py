@@ -1,10 +1,10 @@
 """The ``wcfmi`` command line: ``wcfmi <verb> [PATH] --kebab-case-flags``.
 
-Verbs, one module each: ``run [SSP]`` (default: the ergometer demo; :mod:`wcfmi.cli.run`), ``validate [SSP|FMU]``
-and ``info [SSP|FMU]`` (:mod:`wcfmi.cli.ssp`), ``build`` (:mod:`wcfmi.cli.fmu`), ``drive-sim`` (the simulated
-CiA 402 drive; :mod:`wcfmi.cli.drive`), ``identify RECORDING`` (fit the chair models; :mod:`wcfmi.cli.identify`),
-``view RESULT`` (replay in the browser; :mod:`wcfmi.cli.view`), ``rt-check`` (the machine's wake-up latency;
-:mod:`wcfmi.cli.rtcheck`), and ``study sensitivity`` / ``study stability-map``
+Verbs, one module each: ``run [SSP]`` (default: the ergometer demo; :mod:`wcfmi.cli.run`), ``validate [SSP|FMU]``,
+``info [SSP|FMU]`` and ``pack [SSP] -o X.ssp`` (:mod:`wcfmi.cli.ssp`), ``build`` (:mod:`wcfmi.cli.fmu`),
+``drive-sim`` (the simulated CiA 402 drive; :mod:`wcfmi.cli.drive`), ``identify RECORDING`` (fit the chair models;
+:mod:`wcfmi.cli.identify`), ``view RESULT`` (replay in the browser; :mod:`wcfmi.cli.view`), ``rt-check`` (the
+machine's wake-up latency; :mod:`wcfmi.cli.rtcheck`), and ``study sensitivity`` / ``study stability-map``
 (parameter studies, on Dask; :mod:`wcfmi.cli.study`).
 
 A mistake is one line ``wcfmi: error: ...`` on stderr and exit :data:`USAGE_ERROR` (``validate``: :data:`INVALID`);

@@ -37,7 +37,7 @@ import numpy as np
 
 from wcfmi import demo
 from wcfmi.cli.rtcheck import add_pacing_arguments, make_pacer, report_lines
-from wcfmi.cli.ssp import load_system
+from wcfmi.cli.ssp import load_system, parameter_set_argument, parameter_value
 from wcfmi.cli.view import add_run_arguments as add_view_arguments
 from wcfmi.cli.view import check_run_flags as check_view_flags
 from wcfmi.cli.view import open_run_view
@@ -94,18 +94,6 @@ class StopSignals:
         return 128 + (self.signum or 0)
 
 
-def _parameter_value(text: str) -> tuple[str, str]:
-    name, sep, value = text.partition("=")
-    if not sep or "." not in name:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected component.variable=value")
-    return name.strip(), value.strip()
-
-
-def _parameter_set(text: str) -> tuple[str | None, str]:
-    comp, sep, path = text.partition("=")
-    return (comp.strip(), path) if sep and "/" not in comp and not comp.endswith(".ssv") else (None, text)
-
-
 def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     """The options of ``wcfmi run``."""
     parser.add_argument("ssp", nargs="?", metavar="SSP",
@@ -117,9 +105,9 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
                         "DefaultExperiment's)")
     parser.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"), help="coupling (default: the "
                         "DefaultExperiment's, else gauss-seidel)")
-    parser.add_argument("--param", action="append", type=_parameter_value, default=[], metavar="COMP.VAR=VALUE",
+    parser.add_argument("--param", action="append", type=parameter_value, default=[], metavar="COMP.VAR=VALUE",
                         help="set one parameter (wins over every parameter set); repeatable")
-    parser.add_argument("--parameter-set", action="append", type=_parameter_set, default=[],
+    parser.add_argument("--parameter-set", action="append", type=parameter_set_argument, default=[],
                         metavar="[COMP=]FILE.ssv", help="apply a parameter set to a component (found by its "
                         "parameter names when COMP is left out); repeatable, later ones win")
     parser.add_argument("--scenario", metavar="FILE.csv|.json", help="inputs over time (time, comp.input columns; "

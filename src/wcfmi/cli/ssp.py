@@ -1,6 +1,6 @@
-"""``wcfmi validate [SSP|FMU]`` and ``wcfmi info [SSP|FMU]``: an SSP package here, an FMU by :mod:`wcfmi.cli.fmu`.
+"""``wcfmi validate [SSP|FMU]``, ``wcfmi info [SSP|FMU]`` (an FMU by :mod:`wcfmi.cli.fmu`), ``wcfmi pack SYSTEM``.
 
-Without a path both take the repository's ``ssp/``, as ``wcfmi run`` does.
+Without a path they take the repository's ``ssp/``, as ``wcfmi run`` does.
 
 :func:`wcfmi.cli.build_parser` adds them with :func:`add_verbs`; each verb sets ``func`` to a function of the
 parsed arguments returning the exit code (``validate``: 1 with every problem listed).
@@ -44,6 +44,20 @@ def load_system(path: Path, variant: str | None, *, native: bool = False,
         print(f"FMUs built into {built[0].parent} in {time.perf_counter() - start:.1f} s (later runs reuse them)",
               file=sys.stderr)
     return system, twins
+
+
+def parameter_value(text: str) -> tuple[str, str]:
+    """``--param COMP.VAR=VALUE`` (``wcfmi run``, ``wcfmi pack``): the name and the value as typed."""
+    name, sep, value = text.partition("=")
+    if not sep or "." not in name:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected component.variable=value")
+    return name.strip(), value.strip()
+
+
+def parameter_set_argument(text: str) -> tuple[str | None, str]:
+    """``--parameter-set [COMP=]FILE.ssv`` (``wcfmi run``, ``wcfmi pack``): the component, if given, and the file."""
+    comp, sep, path = text.partition("=")
+    return (comp.strip(), path) if sep and "/" not in comp and not comp.endswith(".ssv") else (None, text)
 
 
 def _path(args: argparse.Namespace) -> Path:
@@ -113,6 +127,35 @@ def describe_ssp(path: Path, variant: str | None = None) -> Iterator[str]:
         yield ""
 
 
+def pack(args: argparse.Namespace) -> int:
+    """``wcfmi pack [SYSTEM] -o X.ssp``: the system in one archive (:func:`wcfmi.pack.pack`), and what it needs."""
+    from wcfmi.pack import PYTHON_HOST
+    from wcfmi.pack import pack as pack_system
+
+    path = _path(args)
+    check_kind(path)
+    if path.suffix.lower() == ".fmu":
+        raise WcfmiError(f"{path}: an FMU is handed over as it is; wcfmi pack takes an SSP system (folder, .ssd, .ssp)")
+    packed = pack_system(path, args.output, args.variant, native=not args.python, parameters=dict(args.param),
+                         parameter_sets=args.parameter_set, progress=fmu.print_build_progress)
+    e = packed.system.default_experiment
+    print(f"{packed.path}: {packed.system.variant_name} as {packed.system.variant}, "
+          f"{len(packed.system.elements)} FMUs" + (f", {e.stop_time:g} s at h = {e.step_size:g} s" if (
+              e is not None and e.stop_time is not None and e.step_size is not None) else ""))
+    if packed.native:
+        print(f"  native FMUs (any FMI 2.0 host, no Python): {', '.join(packed.native)}")
+    if packed.python:
+        print(f"  Python FMUs: {', '.join(packed.python)}; a host needs {PYTHON_HOST}")
+    carried = [f"{comp}.{name} = {value!r}" for comp, values in packed.given.items() for name, value in values.items()]
+    if carried:
+        print(f"  carried in the bindings: {', '.join(carried)}")
+    for line in packed.selectors:
+        print(f"  {line}")
+    for problem in packed.problems:
+        print(f"wcfmi: warning: {problem}", file=sys.stderr)
+    return 0
+
+
 def _load_archive(path: Path, variant: str | None) -> Any:
     import tempfile
 
@@ -123,7 +166,7 @@ def _load_archive(path: Path, variant: str | None) -> Any:
 
 
 def add_verbs(verbs: Any) -> None:
-    """Add ``validate`` and ``info`` (SSP or FMU) to the sub-parsers ``verbs`` of the ``wcfmi`` parser."""
+    """Add ``validate``, ``info`` (SSP or FMU) and ``pack`` to the sub-parsers ``verbs`` of the ``wcfmi`` parser."""
     p_validate = verbs.add_parser("validate", help="validate an SSP package or an FMU; exit 1 listing every problem")
     p_validate.add_argument("path", nargs="?", metavar="SSP|FMU", help=".ssp, SSP folder, .ssd or .fmu (default: the "
                           "ergometer demo's, ssp/)")
@@ -134,3 +177,18 @@ def add_verbs(verbs: Any) -> None:
                           "ergometer demo's, ssp/)")
     p_info.add_argument("--variant", metavar="V", help="only this SSD of the package")
     p_info.set_defaults(func=info)
+    p_pack = verbs.add_parser("pack", help="pack an SSP system into one .ssp archive for another tool or machine "
+                              "(native FMUs by default)")
+    p_pack.add_argument("path", nargs="?", metavar="SYSTEM", help="SSP folder, .ssd or .ssp (default: the ergometer "
+                        "demo's, ssp/)")
+    p_pack.add_argument("-o", "--output", required=True, metavar="X.ssp", help="the archive to write (replaced)")
+    p_pack.add_argument("--variant", metavar="V", help="the SSD of the package to pack (default SystemStructure.ssd)")
+    p_pack.add_argument("--param", action="append", type=parameter_value, default=[], metavar="COMP.VAR=VALUE",
+                        help="a parameter value carried by the archive (in the component's first binding), e.g. "
+                        "a user's own turn user.turn_steer=0.5; repeatable")
+    p_pack.add_argument("--parameter-set", action="append", type=parameter_set_argument, default=[],
+                        metavar="[COMP=]FILE.ssv", help="a parameter set carried by the archive, as wcfmi run takes "
+                        "it; repeatable, later ones win")
+    p_pack.add_argument("--python", action="store_true", help="pack the Python FMUs instead of their native twins "
+                        "(a host then needs Python, pythonfmu's runtime, numpy and scipy)")
+    p_pack.set_defaults(func=pack)

@@ -1,0 +1,224 @@
+"""Packing a system into one ``.ssp`` archive that another tool or machine loads unchanged (``wcfmi pack``).
+
+:func:`pack` takes any system wcfmi runs (an SSP folder, one of its ``.ssd`` variants, an ``.ssp``), builds what
+it lacks (:func:`wcfmi.checkout.prepare`) and writes the chosen variant as the archive's ``SystemStructure.ssd``,
+with the ``.ssv`` files it binds and its FMUs under the same names: the native (C) twins of wcfmi's FMUs by
+default, which any FMI 2.0 host loads without Python, or the Python FMUs as they are. The archive is then read
+back with wcfmi's reader and checked against the rules of libcosim and OMSimulator (:mod:`wcfmi.ssp.checks`);
+a selector libcosim drops (an Enumeration parameter) is named with the item libcosim will run instead.
+
+The system carries its scenario in its parameters (the ergometer demo's turn is its User's ``turn_*``
+parameters, :func:`wcfmi.ergometer.demo_turn`), so the packed archive runs the same as ``wcfmi run`` on it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import shutil
+import tempfile
+import zipfile
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+from wcfmi.checkout import prepare
+from wcfmi.errors import InputError, MasterError, Problem, SspError
+from wcfmi.fmi.builder import BuildProgress
+from wcfmi.master.component import Value
+from wcfmi.master.parameters import Overrides, read_parameter_set, resolve_overrides, typed_parameters
+from wcfmi.simulation import ParameterSets
+from wcfmi.ssp import (
+    DEFAULT_VARIANT,
+    FmuInterface,
+    Parameter,
+    ParameterBinding,
+    ParameterSet,
+    System,
+    libcosim_problems,
+    load,
+    omsimulator_problems,
+    read_fmu_interface,
+    validate,
+    write_ssp,
+)
+from wcfmi.ssp.package import member_name
+
+PYTHON_HOST = ("Python >= 3.10 with pythonfmu's runtime, numpy and scipy on its path, and libpython loaded by the "
+               "host (docs/interop.md, \"Python FMUs in a non-Python host\")")
+"""What a host needs to run the Python FMUs of a packed system."""
+
+
+@dataclass(frozen=True)
+class Packed:
+    """What :func:`pack` wrote and what other tools will make of it."""
+
+    path: Path
+    """The ``.ssp`` archive."""
+    system: System
+    """The packed system, as read back from the archive (``root`` is the folder it was unpacked into, removed)."""
+    native: tuple[str, ...]
+    """The components whose FMU in the archive needs no Python (a native twin, or another tool's FMU)."""
+    python: tuple[str, ...]
+    """The components whose FMU in the archive is a Python (pythonfmu) FMU."""
+    selectors: tuple[str, ...]
+    """Per Enumeration parameter the system binds, one line: what libcosim, which drops them, runs instead."""
+    problems: tuple[Problem, ...]
+    """What libcosim or OMSimulator would refuse or ignore in the archive (:mod:`wcfmi.ssp.checks`), the dropped
+    selectors apart."""
+    given: Mapping[str, Mapping[str, Value]] = dataclasses.field(default_factory=dict)
+    """The values given to :func:`pack` that the archive's bindings carry, by component and variable."""
+
+
+def pack(path: str | Path, destination: str | Path, variant: str | None = None, *, native: bool = True,
+         parameters: Mapping[str, Value | str] | None = None, parameter_sets: ParameterSets = (),
+         progress: BuildProgress | None = None) -> Packed:
+    """Write the ``variant`` of the system at ``path`` into the archive ``destination`` (``.ssp``, replaced).
+
+    ``native``: each wcfmi FMU that has a native twin goes in as that twin (built where missing); other FMUs go
+    in as they are. The archive's one variant is ``SystemStructure.ssd``, so that a tool that reads only that
+    (OMSimulator, libcosim's ``from_ssp_file`` without a name) takes it. ``parameters`` and ``parameter_sets``
+    (as ``wcfmi run --param``, ``--parameter-set`` take them: a user's own turn, ``user.turn_steer``, ...) go into
+    each component's first binding (:func:`with_values`), so that the archive runs them. ``progress`` sees each
+    FMU built.
+
+    Raises
+    ------
+    InputError
+        ``destination`` does not end in ``.ssp``, or is the archive being packed.
+    SspError
+        The system is not valid, or (a bug) the archive written does not read back.
+    """
+    source, out = Path(path), Path(destination)
+    if out.suffix.lower() != ".ssp":
+        raise InputError(f"{out}: the packed system is written as an .ssp archive: give a file name ending in .ssp")
+    if source.suffix.lower() == ".ssp" and source.resolve() == out.resolve():
+        raise InputError(f"{out}: is the archive being packed: write the packed system to another file")
+    with tempfile.TemporaryDirectory(prefix="wcfmi-pack-") as scratch:
+        system, twins, _ = prepare(source, variant, native=native, workdir=Path(scratch), progress=progress)
+        given = given_values(system, parameters or {}, parameter_sets)
+        system = with_values(system, given)
+        resources: dict[str, Path] = {}
+        for c in system.elements:
+            member = member_name(c.source)
+            if member is None:  # the reader refuses such a source: not reached
+                raise SspError([Problem(system.file or system.variant, c.line, f"{c.source!r} leaves the package")])
+            resources[member] = twins.get(c.name, system.source_path(c))
+        packed = dataclasses.replace(system, variant=DEFAULT_VARIANT, root=None, file=None)
+        write_ssp(out, [packed], resources=resources)
+    return dataclasses.replace(check_packed(out), given=given)
+
+
+def given_values(system: System, parameters: Mapping[str, Value | str],
+                 parameter_sets: ParameterSets) -> dict[str, dict[str, Value]]:
+    """The values given on top of the package's, by component and variable, typed as each FMU declares them.
+
+    The precedence of a run (:mod:`wcfmi.master.parameters`): the sets in their order, then the single values.
+    """
+    sets = [item if isinstance(item, tuple) else (None, item) for item in parameter_sets]
+    overrides = resolve_overrides(system, Overrides(
+        [(comp, s if isinstance(s, ParameterSet) else read_parameter_set(s)) for comp, s in sets], dict(parameters)))
+    dotted = [(p.name if comp is None else f"{comp}.{p.name}", p.value) for comp, s in overrides.sets
+              for p in s.parameters] + list(overrides.values.items())
+    components = {c.name: c for c in system.elements}
+    given: dict[str, dict[str, Value | str]] = {}
+    for name, value in dotted:
+        comp, _, var = name.partition(".")
+        if comp not in components or not var:
+            raise MasterError(f"parameter {name!r}: expected component.variable with a component of "
+                              f"{sorted(components)}")
+        given.setdefault(comp, {})[var] = value
+    return {comp: typed_parameters(comp, values, system.source_path(components[comp]))
+            for comp, values in given.items()}
+
+
+def with_values(system: System, values: Mapping[str, Mapping[str, Value]]) -> System:
+    """``system`` with ``values`` (by component and variable, typed) in each component's first binding.
+
+    The first, because libcosim applies only that one; a component without a binding gets one, in
+    ``resources/<component>.ssv``. An Enumeration goes in as the Integer of its item (libcosim aborts on an
+    ``ssv:Enumeration``), a Real with its FMU variable's unit.
+    """
+    elements = []
+    for c in system.elements:
+        if c.name not in values:
+            elements.append(c)
+            continue
+        fmu = _interface(system.source_path(c))
+        first = c.parameter_bindings[0] if c.parameter_bindings else ParameterBinding(
+            ParameterSet(c.name, description=f"{c.name}'s parameters, given to wcfmi pack"),
+            source=f"resources/{c.name}.ssv")
+        merged = {p.name: p for p in first.parameter_set.parameters}
+        for name, value in values[c.name].items():
+            kind = fmu.variables[name].type  # typed_parameters refused a name the FMU lacks
+            merged[name] = Parameter(name, value, "Integer" if kind == "Enumeration" else kind,
+                                     fmu.variables[name].unit if kind == "Real" else None)
+        binding = dataclasses.replace(first, parameter_set=dataclasses.replace(
+            first.parameter_set, parameters=tuple(merged.values())))
+        elements.append(dataclasses.replace(c, parameter_bindings=(binding, *c.parameter_bindings[1:])))
+    return dataclasses.replace(system, elements=tuple(elements))
+
+
+def check_packed(archive: Path) -> Packed:
+    """Read ``archive`` back with wcfmi's reader, tell its Python FMUs from the others, check it for the tools."""
+    problems = validate(archive)
+    if problems:
+        raise SspError(problems)
+    with tempfile.TemporaryDirectory(prefix="wcfmi-pack-check-") as scratch:
+        system = load(archive, workdir=Path(scratch) / "package")
+        fmus = {c.name: _interface(system.source_path(c)) for c in system.elements}
+        starts = {c.name: _enumeration_starts(system.source_path(c)) for c in system.elements}
+        python = {c.name for c in system.elements if is_python_fmu(system.source_path(c))}
+        shutil.rmtree(Path(scratch) / "package")
+    dropped = [p for p in libcosim_problems(system, fmus) if "keeps the FMU's start value" in p.message]
+    others = [p for p in [*libcosim_problems(system, fmus), *omsimulator_problems(system)] if p not in dropped]
+    names = tuple(c.name for c in system.elements)
+    return Packed(archive, system, tuple(n for n in names if n not in python), tuple(n for n in names if n in python),
+                  tuple(selector_lines(system, fmus, starts)), tuple(others))
+
+
+def selector_lines(system: System, fmus: Mapping[str, FmuInterface],
+                   starts: Mapping[str, Mapping[str, str]]) -> list[str]:
+    """Per Enumeration parameter of a component's first binding: the item bound, and the one libcosim runs.
+
+    libcosim drops Enumeration variables (docs/interop.md), so it runs each selector at its FMU's start value:
+    the same run where the two agree. ``starts``: the start item of each Enumeration variable, by component.
+    """
+    lines = []
+    for c in system.elements:
+        fmu = fmus.get(c.name)
+        if fmu is None or not c.parameter_bindings:
+            continue
+        for p in c.parameter_bindings[0].parameter_set.parameters:
+            variable = fmu.variables.get(p.name)
+            if variable is None or variable.type != "Enumeration":
+                continue
+            bound = next((name for name, value in variable.items if value == p.value or name == p.value), str(p.value))
+            start = starts.get(c.name, {}).get(p.name, "?")
+            verdict = "the same run" if start == bound else "another run than wcfmi's"
+            lines.append(f"{c.name}.{p.name} = {bound!r}: libcosim, which drops Enumeration parameters, runs the "
+                         f"FMU's start {start!r}: {verdict}")
+    return lines
+
+
+def is_python_fmu(fmu: Path) -> bool:
+    """Whether ``fmu`` is a pythonfmu FMU (its ``resources/slavemodule.txt``), which needs Python in the host."""
+    with zipfile.ZipFile(fmu) as archive:
+        return "resources/slavemodule.txt" in archive.namelist()
+
+
+def _interface(fmu: Path) -> FmuInterface:
+    with fmu.open("rb") as stream:
+        return read_fmu_interface(stream, str(fmu))
+
+
+def _enumeration_starts(fmu: Path) -> dict[str, str]:
+    """The start item's name of every Enumeration variable of ``fmu``."""
+    from fmpy import read_model_description
+
+    description = read_model_description(str(fmu), validate=False)
+    starts = {}
+    for v in description.modelVariables:
+        if v.type == "Enumeration" and v.declaredType is not None and v.start is not None:
+            items = {int(i.value): i.name for i in v.declaredType.items}
+            starts[v.name] = items.get(int(v.start), str(v.start))
+    return starts
