@@ -14,7 +14,6 @@ parameters, :func:`wcfmi.ergometer.demo_turn`), so the packed archive runs the s
 from __future__ import annotations
 
 import dataclasses
-import shutil
 import tempfile
 import zipfile
 from collections.abc import Mapping
@@ -168,9 +167,9 @@ def check_packed(archive: Path) -> Packed:
         fmus = {c.name: _interface(system.source_path(c)) for c in system.elements}
         starts = {c.name: _enumeration_starts(system.source_path(c)) for c in system.elements}
         python = {c.name for c in system.elements if is_python_fmu(system.source_path(c))}
-        shutil.rmtree(Path(scratch) / "package")
-    dropped = [p for p in libcosim_problems(system, fmus) if "keeps the FMU's start value" in p.message]
-    others = [p for p in [*libcosim_problems(system, fmus), *omsimulator_problems(system)] if p not in dropped]
+    # the dropped selectors are said by selector_lines, with what libcosim runs instead
+    others = [p for p in [*libcosim_problems(system, fmus), *omsimulator_problems(system)]
+              if "keeps the FMU's start value" not in p.message]
     names = tuple(c.name for c in system.elements)
     return Packed(archive, system, tuple(n for n in names if n not in python), tuple(n for n in names if n in python),
                   tuple(selector_lines(system, fmus, starts)), tuple(others))
