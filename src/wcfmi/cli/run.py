@@ -155,7 +155,6 @@ def _run_system(args: argparse.Namespace, signals: StopSignals) -> int:
     from wcfmi.checkout import REPO_SSP  # the build tooling: pythonfmu, only for a run
 
     path = Path(args.ssp) if args.ssp else REPO_SSP
-    scenario = args.scenario
     with ExitStack() as stack:
         # an archive is unpacked once, into a folder that lives as long as the run
         workdir = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="wcfmi-run-"))) if (
@@ -165,10 +164,10 @@ def _run_system(args: argparse.Namespace, signals: StopSignals) -> int:
                        parameters=dict(args.param), parameter_sets=args.parameter_set)
         plants = can_drive_components(system.annotations)
         if args.plant == "can" or (plants and args.plant != "fmu"):
-            return _run_on_drive(args, path, planned, twins, scenario, plants or ["plant"], signals)
+            return _run_on_drive(args, path, planned, twins, args.scenario, plants or ["plant"], signals)
         if args.simulated_drive or args.can_interface or args.can_channel:
             raise WcfmiError("--simulated-drive and --can-* need the drive as the plant (--plant can)")
-        return _run(args, path, planned, twins, scenario, signals)
+        return _run(args, path, planned, twins, args.scenario, signals)
 
 
 def check_flags(args: argparse.Namespace) -> None:
