@@ -169,3 +169,46 @@ def test_values_given_to_the_pack_are_carried_by_the_archive(folder: Path, tmp_p
     assert packed is not None and direct is not None and packed.names == direct.names
     assert [n for n in packed.names if not np.array_equal(packed[n], direct[n])] == []
     assert packed["chair.psi"][-1] < -0.01  # it turned right
+
+
+def test_integer_selectors_make_libcosim_run_the_estimators_playback_as_we_do(folder: Path, tmp_path: Path) -> None:
+    # libcosim drops Enumeration parameters: the Estimator's user ran synthetic pushes there (30 N.m peaks against
+    # the recording's 0.45 N.m over the first second). Declared as Integers, its selectors are applied: libcosim's
+    # Jacobi run equals ours of the folder, on the same native FMUs, at every step.
+    needs("libcosimpy")
+    import numpy as np
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+
+    from wcfmi.checkout import prepare
+    from wcfmi.simulation import simulate
+
+    n = 1000
+    original, twins, _ = prepare(folder / "Estimator.ssd", native=True)
+    ours = simulate(original, stop_time=n * 1e-3, algorithm="jacobi", twins=twins).result
+    assert ours is not None
+    log_output_level(CosimLogLevel.ERROR)
+    peaks = []
+    for integer in (False, True):
+        result = pack(folder / "Estimator.ssd", tmp_path / f"estimator_{integer}.ssp", integer_selectors=integer)
+        assert (result.selectors == ()) is integer
+        cosim = CosimExecution.from_ssp_file(str(result.path))
+        observer = CosimObserver.create_last_value()
+        cosim.add_observer(observer)
+        slaves = {c.name: cosim.slave_index_from_instance_name(c.name) for c in original.elements}
+        refs = {name: {v.name.decode(): v.reference for v in cosim.slave_variables(index)}
+                for name, index in slaves.items()}
+        reals = [n_ for n_ in ours.names[1:] if n_.partition(".")[2] in refs[n_.partition(".")[0]]
+                 and ours.types[ours.names.index(n_)] == "Real"]
+        got = {name: np.empty(n) for name in reals}
+        for k in range(n):
+            assert cosim.step()
+            for name in reals:
+                comp, _, var = name.partition(".")
+                got[name][k] = observer.last_real_values(slaves[comp], [refs[comp][var]])[0]
+        peaks.append(float(np.max(np.abs(got["user.M_L"]))))
+        if integer:
+            worst = max(float(np.max(np.abs(got[name] - ours[name][1:]))) for name in reals)
+            assert worst <= 1e-9 and len(reals) > 20
+    assert peaks[0] > 10.0 > 1.0 > peaks[1] == float(np.max(np.abs(ours["user.M_L"]))) > 0.1

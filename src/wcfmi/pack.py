@@ -70,15 +70,16 @@ class Packed:
 
 def pack(path: str | Path, destination: str | Path, variant: str | None = None, *, native: bool = True,
          parameters: Mapping[str, Value | str] | None = None, parameter_sets: ParameterSets = (),
-         progress: BuildProgress | None = None) -> Packed:
+         integer_selectors: bool = False, progress: BuildProgress | None = None) -> Packed:
     """Write the ``variant`` of the system at ``path`` into the archive ``destination`` (``.ssp``, replaced).
 
     ``native``: each wcfmi FMU that has a native twin goes in as that twin (built where missing); other FMUs go
     in as they are. The archive's one variant is ``SystemStructure.ssd``, so that a tool that reads only that
     (OMSimulator, libcosim's ``from_ssp_file`` without a name) takes it. ``parameters`` and ``parameter_sets``
     (as ``wcfmi run --param``, ``--parameter-set`` take them: a user's own turn, ``user.turn_steer``, ...) go into
-    each component's first binding (:func:`with_values`), so that the archive runs them. ``progress`` sees each
-    FMU built.
+    each component's first binding (:func:`with_values`), so that the archive runs them. ``integer_selectors``:
+    the packed FMUs declare their Enumeration parameters as Integer ones (:func:`integer_selector_fmu`), which
+    libcosim applies where it drops an Enumeration. ``progress`` sees each FMU built.
 
     Raises
     ------
@@ -102,6 +103,8 @@ def pack(path: str | Path, destination: str | Path, variant: str | None = None, 
             if member is None:  # the reader refuses such a source: not reached
                 raise SspError([Problem(system.file or system.variant, c.line, f"{c.source!r} leaves the package")])
             resources[member] = twins.get(c.name, system.source_path(c))
+            if integer_selectors:
+                resources[member] = integer_selector_fmu(resources[member], Path(scratch) / "integer" / member)
         packed = dataclasses.replace(system, variant=DEFAULT_VARIANT, root=None, file=None)
         write_ssp(out, [packed], resources=resources)
     return dataclasses.replace(check_packed(out), given=given)
@@ -197,6 +200,35 @@ def selector_lines(system: System, fmus: Mapping[str, FmuInterface],
             lines.append(f"{c.name}.{p.name} = {bound!r}: libcosim, which drops Enumeration parameters, runs the "
                          f"FMU's start {start!r}: {verdict}")
     return lines
+
+
+def integer_selector_fmu(fmu: Path, out: Path) -> Path:
+    """Write ``fmu`` to ``out`` with each Enumeration parameter declared as an Integer of the same start.
+
+    FMI 2.0 sets an Enumeration by ``fmi2SetInteger`` with the item's value, so the FMU's code takes the same
+    calls; a tool that drops Enumeration variables (libcosim) then applies a binding of one (its ``ssv:Integer``).
+    Every other entry is copied as it is.
+    """
+    from lxml import etree  # type: ignore[import-untyped]  # no stubs in the venv
+
+    from wcfmi.ssp.xmlsafe import safe_parser
+
+    with zipfile.ZipFile(fmu) as source:
+        root = etree.fromstring(source.read("modelDescription.xml"), safe_parser())
+        for variable in root.iter("ScalarVariable"):
+            enumeration = variable.find("Enumeration")
+            if variable.get("causality") != "parameter" or enumeration is None:
+                continue
+            integer = etree.Element("Integer", **({"start": enumeration.get("start")} if enumeration.get(
+                "start") is not None else {}))
+            integer.tail = enumeration.tail
+            variable.replace(enumeration, integer)
+        described = etree.tostring(root, xml_declaration=True, encoding="UTF-8")
+        out.parent.mkdir(parents=True, exist_ok=True)
+        with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as sink:
+            for info in source.infolist():
+                sink.writestr(info, described if info.filename == "modelDescription.xml" else source.read(info))
+    return out
 
 
 def is_python_fmu(fmu: Path) -> bool:

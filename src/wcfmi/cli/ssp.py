@@ -137,7 +137,8 @@ def pack(args: argparse.Namespace) -> int:
     if path.suffix.lower() == ".fmu":
         raise WcfmiError(f"{path}: an FMU is handed over as it is; wcfmi pack takes an SSP system (folder, .ssd, .ssp)")
     packed = pack_system(path, args.output, args.variant, native=not args.python, parameters=dict(args.param),
-                         parameter_sets=args.parameter_set, progress=fmu.print_build_progress)
+                         parameter_sets=args.parameter_set, integer_selectors=args.integer_selectors,
+                         progress=fmu.print_build_progress)
     e = packed.system.default_experiment
     print(f"{packed.path}: {packed.system.variant_name} as {packed.system.variant}, "
           f"{len(packed.system.elements)} FMUs" + (f", {e.stop_time:g} s at h = {e.step_size:g} s" if (
@@ -189,6 +190,8 @@ def add_verbs(verbs: Any) -> None:
     p_pack.add_argument("--parameter-set", action="append", type=parameter_set_argument, default=[],
                         metavar="[COMP=]FILE.ssv", help="a parameter set carried by the archive, as wcfmi run takes "
                         "it; repeatable, later ones win")
+    p_pack.add_argument("--integer-selectors", action="store_true", help="declare the FMUs' Enumeration "
+                        "parameters as Integer ones, which libcosim applies (it drops Enumerations)")
     p_pack.add_argument("--python", action="store_true", help="pack the Python FMUs instead of their native twins "
                         "(a host then needs Python, pythonfmu's runtime, numpy and scipy)")
     p_pack.set_defaults(func=pack)
