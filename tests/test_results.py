@@ -109,9 +109,10 @@ def test_every_double_reads_back_bit_for_bit(tmp_path: Path) -> None:
 
 
 def test_without_orjson_the_same_bytes_by_repr(monkeypatch: pytest.MonkeyPatch) -> None:
-    """An FMU carries results.py but not orjson (its requirements stay numpy and scipy): formatted by ``repr``,
-    value by value, a block reads back to the same doubles, bit for bit, its integral columns as integers.
-    (The texts differ in form only: ``1.5e-07`` against orjson's ``1.5e-7``.)"""
+    """An FMU carries results.py but not orjson nor the C formatter (its requirements stay numpy and scipy):
+    formatted by ``repr``, value by value, a block reads back to the same doubles, bit for bit, its integral
+    columns as integers; as in a pure install (orjson). (The texts differ in form only: ``1.5e-07`` against
+    orjson's ``1.5e-7``.)"""
     import wcfmi.results as results
 
     rng = np.random.default_rng(7)
@@ -119,9 +120,11 @@ def test_without_orjson_the_same_bytes_by_repr(monkeypatch: pytest.MonkeyPatch) 
     rows[:, 3] = rng.integers(-5, 5, size=500)
     integral = np.array([False, False, False, True])
     fast = results.format_rows(rows, integral)
+    monkeypatch.setattr(results, "_csvformat", None)  # the pure install's: orjson
+    middle = results.format_rows(rows, integral)
     monkeypatch.setattr(results, "orjson", None)
     slow = results.format_rows(rows, integral)
-    for text in (fast, slow):
+    for text in (fast, middle, slow):
         cells = [line.split(",") for line in text.decode().splitlines()]
         assert all("." not in row[3] and "e" not in row[3] for row in cells)
         back = np.array([[float(c) for c in row] for row in cells])
@@ -195,3 +198,27 @@ def test_a_mat_file_of_a_run_killed_outright_holds_every_block_written(tmp_path:
     assert list(DyMat.DyMatFile(str(killed)).abscissa(2)[0]) == list(t)
     writer.close()
     assert len(Result.from_mat(path)) == 11
+
+
+def test_the_csv_writer_formats_a_little_at_a_time(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Issue 18: the writer thread formats a block in calls of at most GIL_VALUES values (each holds the GIL:
+    one whole block's call stalled a paced 1 kHz cycle 3-6 ms), and the file is the same as in one call."""
+    import wcfmi.results as results
+
+    rng = np.random.default_rng(3)
+    names = ["time", *(f"c.x{j}" for j in range(57))]
+    rows = rng.normal(size=(256, 58))
+    whole = results.format_rows(rows, np.zeros(58, dtype=np.bool_))
+    calls: list[int] = []
+    format_rows = results.format_rows
+
+    def counting(block: np.ndarray, integral: np.ndarray | None = None) -> bytes:
+        calls.append(block.size)
+        return format_rows(block, integral)
+
+    monkeypatch.setattr(results, "format_rows", counting)
+    with results.CsvWriter(tmp_path / "r.csv", names, ["s"] * 58, block=256) as writer:
+        for row in rows:
+            writer.append(row)
+    assert calls and max(calls) <= results.GIL_VALUES and sum(calls) == rows.size
+    assert (tmp_path / "r.csv").read_bytes() == (",".join(names) + "\n").encode() + whole

@@ -29,7 +29,11 @@ from numpy.typing import ArrayLike, NDArray
 
 from wcfmi.errors import DefinitionError, RecordingError
 
-try:  # the fast formatter of results files: an FMU carries this module without it, and writes no results file
+try:  # the block formatter in C++ (setup.py), the GIL released: a pure install and an FMU have this module without it
+    from wcfmi import _csvformat
+except ImportError:  # pragma: no cover - built by every install but WCFMI_PURE=1's
+    _csvformat = None  # type: ignore[assignment]
+try:  # the formatter in Python's stead: an FMU carries this module without it, and writes no results file
     import orjson
 except ImportError:  # pragma: no cover - wcfmi itself requires it
     orjson = None  # type: ignore[assignment]
@@ -64,7 +68,22 @@ class Strings:
 STRINGS = Strings()
 """The process's table of String codes (:class:`Strings`)."""
 
-_DTYPES = {"Real": np.float64, "Integer": np.int32, "Enumeration": np.int32, "Boolean": np.bool_, "String": object}
+_DTYPES = {"Real": np.float64, "Integer": np.int32, "Enumeration": np.int32, "Boolean": np.bool_, "String": object,
+           "Float64": np.float64, "Float32": np.float32, "Int8": np.int8, "UInt8": np.uint8, "Int16": np.int16,
+           "UInt16": np.uint16, "Int32": np.int32, "UInt32": np.uint32, "Int64": np.int64, "UInt64": np.uint64,
+           "Binary": object}
+"""The recorded dtype of each FMI 2.0 and 3.0 type, as ``fmpy.simulate_fmu`` records them (a Binary as hex text)."""
+
+TEXT = frozenset({"String", "Binary"})
+"""FMI types whose values travel as codes of :data:`STRINGS` (a Binary as its bytes in hex) and are written as text."""
+
+_FAMILIES = {"Float64": "Real", "Float32": "Real", "Int8": "Integer", "UInt8": "Integer", "Int16": "Integer",
+             "UInt16": "Integer", "Int32": "Integer", "UInt32": "Integer", "Int64": "Integer", "UInt64": "Integer"}
+
+
+def family(kind: str) -> str:
+    """The FMI 2.0 type an FMI 3.0 type is read and parsed as (``Int8`` -> ``Integer``); others as they are."""
+    return _FAMILIES.get(kind, kind)
 
 
 def _kind(dtype: np.dtype[Any]) -> str:
@@ -119,7 +138,7 @@ class Result:
         array = np.empty(len(time), dtype=dtype)
         array["time"] = time
         for j, (name, kind) in enumerate(zip(names, kinds, strict=True)):
-            if kind == "String":
+            if kind in TEXT:
                 array[name] = [STRINGS.text(code) for code in values[:, j].tolist()]
             elif kind == "Boolean":
                 array[name] = values[:, j] != 0.0
@@ -151,7 +170,7 @@ class Result:
 
     def _rows(self) -> NDArray[np.float64]:
         """The table as the writers take it (Strings as codes)."""
-        return np.column_stack([[STRINGS.code(str(v)) for v in self.array[name]] if kind == "String"
+        return np.column_stack([[STRINGS.code(str(v)) for v in self.array[name]] if kind in TEXT
                                 else self[name] for name, kind in zip(self.names, self.types, strict=True)])
 
     def __len__(self) -> int:
@@ -185,7 +204,8 @@ class Result:
         """
         path = Path(path)
         with path.open(encoding="utf-8") as stream:
-            header = stream.readline().rstrip("\n").split(",")
+            first = stream.readline().rstrip("\n")
+            header = next(csv.reader([first])) if '"' in first else first.split(",")  # an array's "y[1,2]" is quoted
             lines = [line for line in stream if line.endswith("\n")]
         names, units = [], []
         for item in header:
@@ -194,7 +214,7 @@ class Result:
             units.append(unit.rstrip("]"))
         sidecar = units_path(path)
         if sidecar.is_file():
-            known = dict(line.rstrip("\n").split(",", 1) for line in sidecar.open(encoding="utf-8").readlines()[1:])
+            known = dict(line.rstrip("\n").rsplit(",", 1) for line in sidecar.open(encoding="utf-8").readlines()[1:])
             units = [known.get(name, unit) for name, unit in zip(names, units, strict=True)]
         rows = [line.split(",") for line in lines]
         values = np.array([[float(x) for x in row] for row in rows if len(row) == len(names)], dtype=np.float64)
@@ -265,7 +285,7 @@ class Result:
             raise RecordingError(f"{path}: the first field must be 'time', got {names[:1]}")
         types = [str(np.ravel(t)[0]) for t in data["types"].ravel()] if "types" in data else ["Real"] * len(names)
         columns = [np.array([STRINGS.code(str(np.ravel(v)[0]) if np.size(v) else "")
-                             for v in data[mat_name(n)].ravel()]) if kind == "String"
+                             for v in data[mat_name(n)].ravel()]) if kind in TEXT
                    else np.asarray(data[mat_name(n)], dtype=np.float64).ravel()
                    for n, kind in zip(names, types, strict=True)]
         rows = np.column_stack(columns[1:]) if len(columns) > 1 else np.zeros((len(columns[0]), 0))
@@ -304,7 +324,8 @@ def written_files(path: str | Path) -> list[Path]:
 
 # --- formatting --------------------------------------------------------------------------------------------------
 
-INTEGRAL = frozenset({"Integer", "Enumeration", "Boolean"})
+INTEGRAL = frozenset({"Integer", "Enumeration", "Boolean", "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32",
+                      "Int64", "UInt64"})
 """FMI types whose values are whole numbers: a CSV writes them as integers (``7``, not ``7.0``)."""
 
 _COMMA, _NEWLINE = ord(","), ord("\n")
@@ -316,25 +337,37 @@ def format_rows(rows: NDArray[np.float64], integral: NDArray[np.bool_] | None = 
     """CSV lines of ``rows``: each value the shortest decimal that reads back to the same double, whole ones whole.
 
     ``0.003``, not ``0.0030000000000000001``; the columns where ``integral`` is true as ``7``, not ``7.0``.
-    orjson formats a whole block in one call (the shortest round trip, in compiled code: some ten times faster
-    than ``repr`` value by value); every row's last comma becomes a newline, and the integral columns' values
-    lose their ``.0``, by index arithmetic on the bytes. A block that JSON cannot hold (inf, nan), or whose
-    integral columns hold something else than whole numbers, is formatted by ``repr``, value by value (as is
-    every block where orjson is not installed: inside an FMU, which carries this module but writes no file).
+    The C++ formatter (``wcfmi._csvformat``, built by setup.py) formats a whole block with the GIL released, so the
+    writer thread does not hold back the stepping loop, and writes every value as ``repr`` does (``1e-05``,
+    ``1.5e+16``, ``inf``). Where it is not built, orjson formats the block in one call, the GIL held: the same
+    digits, small magnitudes spelled otherwise (``0.00001`` and ``1e-7`` for ``1e-05`` and ``1e-07``); every row's
+    last comma becomes a newline, and the integral columns' values lose their ``.0``, by index arithmetic on the
+    bytes. A block that neither holds (orjson: inf, nan, integral columns with something else than whole numbers;
+    both: an integral column's whole number of 2**63 or more) is formatted by ``repr``, value by value (as is every
+    block where neither is installed: inside an FMU, which carries this module but writes no file).
     """
     rows = np.ascontiguousarray(rows, dtype=np.float64)
     if not len(rows):
         return b""
+    if _csvformat is not None:
+        text = _csvformat.format_block(rows, None if integral is None else np.ascontiguousarray(integral, np.bool_))
+        if text is not None:
+            return text
     whole = None if integral is None or not integral.any() else rows[:, integral]
     if orjson is None or not np.isfinite(rows).all() or (whole is not None and not (
             (np.abs(whole) < _WHOLE).all() and (whole == np.trunc(whole)).all())):
         return _format_each(rows, integral)
+    return _format_orjson(rows, integral, whole is not None)
+
+
+def _format_orjson(rows: NDArray[np.float64], integral: NDArray[np.bool_] | None, whole: bool) -> bytes:
+    """:func:`format_rows` by orjson: a finite block, its integral columns (if ``whole``) whole below 1e15."""
     n, m = rows.shape
     text = orjson.dumps(rows.reshape(-1), option=orjson.OPT_SERIALIZE_NUMPY)  # [v,v,...,v]
     out = np.frombuffer(text, dtype=np.uint8)[1:].copy()
     ends = np.append(np.flatnonzero(out == _COMMA), len(out) - 1)  # the comma (or the "]") after each value
     out[ends[m - 1::m]] = _NEWLINE  # after each row's last
-    if whole is None:
+    if not whole or integral is None:
         return bytes(out.tobytes())
     keep = np.ones(len(out), dtype=np.bool_)
     at = ends.reshape(n, m)[:, integral].ravel()
@@ -521,6 +554,13 @@ class _Strings:
         self._file.close()
 
 
+GIL_VALUES = 1024
+"""Values a CSV writer formats in one call. orjson and numpy's whole-array steps hold the GIL through a call, and
+the paced cycle waits for it: formatting a block of 256 rows of 58 columns took 1-2 ms on a loaded machine, and
+9 of the 17 stalls over 1 ms of a paced 30 s native run (3-6 ms each) fell on such a block's formatting; 1024
+values (17 rows) take about 0.1 ms there, within the GIL switch interval of a paced run."""
+
+
 class CsvWriter(_BlockWriter):
     """A CSV file written as the run goes, as fmpy writes and reads them, and its units in a second file.
 
@@ -549,22 +589,32 @@ class CsvWriter(_BlockWriter):
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         kinds = list(types) or ["Real"] * len(names)
-        numbers = [j for j, kind in enumerate(kinds) if kind != "String"]
+        numbers = [j for j, kind in enumerate(kinds) if kind not in TEXT]
         self._numbers = None if len(numbers) == len(kinds) else np.array(numbers, dtype=np.intp)
         self._integral = np.array([kinds[j] in INTEGRAL for j in numbers], dtype=np.bool_)
         units_path(self.path).write_text("name,unit\n" + "".join(
             f"{names[j]},{units[j]}\n" for j in numbers), encoding="utf-8")
         self._file = self.path.open("wb")
-        self._file.write((",".join(names[j] for j in numbers) + "\n").encode())
+        self._file.write((",".join(f'"{names[j]}"' if "," in names[j] else names[j] for j in numbers) + "\n").encode())
         self._file.flush()
-        texts = [j for j, kind in enumerate(kinds) if kind == "String"]
+        texts = [j for j, kind in enumerate(kinds) if kind in TEXT]
         self._strings = _Strings(self.path, names, texts) if texts else None
         super().__init__(len(names), block, self.path.name)
 
     def _write(self, block: NDArray[np.float64]) -> None:
+        """Format and write a block: in C with the GIL released throughout, else in Python.
+
+        (The C formatter writes to the file descriptor: the file's buffer is empty, flushed after every write.) The
+        Python formatters hold the GIL through a call: :data:`GIL_VALUES` values at a time, so the stepping loop
+        waits at most about 0.1 ms for it.
+        """
         numbers = block if self._numbers is None else block[:, self._numbers]
-        self._file.write(format_rows(numbers, self._integral))
-        self._file.flush()
+        if _csvformat is None or not _csvformat.write_block(self._file.fileno(), np.ascontiguousarray(numbers),
+                                                            self._integral):
+            step = max(1, GIL_VALUES // max(1, numbers.shape[1]))
+            for start in range(0, len(numbers), step):
+                self._file.write(format_rows(numbers[start:start + step], self._integral))
+            self._file.flush()
         if self._strings is not None:
             self._strings.write(block)
 
@@ -603,7 +653,7 @@ class MatWriter(_BlockWriter):
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         kinds = list(types) or ["Real"] * len(names)
-        numbers = [j for j, kind in enumerate(kinds) if kind != "String"]
+        numbers = [j for j, kind in enumerate(kinds) if kind not in TEXT]
         self._numbers = None if len(numbers) == len(kinds) else np.array(numbers, dtype=np.intp)
         self._kinds = [kinds[j] for j in numbers]
         described = list(descriptions) + [""] * (len(names) - len(descriptions))
@@ -622,7 +672,7 @@ class MatWriter(_BlockWriter):
         self._columns_at = self._file.tell() + 8
         self._file.write(_v4_header("data_2", _V4_DOUBLE, len(numbers), 0))
         self._file.flush()
-        texts = [j for j, kind in enumerate(kinds) if kind == "String"]
+        texts = [j for j, kind in enumerate(kinds) if kind in TEXT]
         self._strings = _Strings(self.path, names, texts) if texts else None
         self._written, self._span = 0, np.zeros(2)
         super().__init__(len(names), block, self.path.name)

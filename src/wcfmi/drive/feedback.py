@@ -24,20 +24,33 @@ from numpy.typing import NDArray
 
 from wcfmi.drive.cia402 import STATUS_INTERNAL_LIMIT, SYNC_COB_ID, DriveScaling, PdoLayout, wrap_int32
 from wcfmi.errors import RecordingError
-from wcfmi.models.base import signal
+from wcfmi.models.base import signal, signals
+from wcfmi.models.motor import MotorOutputs
+
+_PLANT = {s.name: s for s in signals(MotorOutputs)}
+
+
+def _plant(name: str) -> Any:
+    """The ``MotorPlant`` output ``name``'s own declaration (unit, description), for the drive's same output."""
+    declared = _PLANT[name]
+    return signal(0.0, declared.unit, declared.description)
 
 
 class DriveOutputs(NamedTuple):
-    """What the drive component reports: the ``MotorPlant`` outputs plus each axis' statusword."""
+    """What the drive component reports: the ``MotorPlant`` outputs, then each axis' statusword.
 
-    omega_L: float = signal(0.0, "rad/s", "measured left wheel speed (encoder count difference), > 0 forward")
-    omega_R: float = signal(0.0, "rad/s", "measured right wheel speed (encoder count difference), > 0 forward")
-    theta_L: float = signal(0.0, "rad", "measured left wheel angle (encoder counts)")
-    theta_R: float = signal(0.0, "rad", "measured right wheel angle (encoder counts)")
-    tau_m_L: float = signal(0.0, "N.m", "left motor torque referred to the wheel axle (n × shaft torque)")
-    tau_m_R: float = signal(0.0, "N.m", "right motor torque referred to the wheel axle (n × shaft torque)")
-    sat_L: float = signal(0.0, "1", "1 if the left torque command clipped during the last step, else 0")
-    sat_R: float = signal(0.0, "1", "1 if the right torque command clipped during the last step, else 0")
+    The plant's outputs are :class:`~wcfmi.models.motor.MotorOutputs`' fields, in their order, with the units and
+    descriptions declared there (``tests/test_drive.py`` holds the order).
+    """
+
+    omega_L: float = _plant("omega_L")
+    omega_R: float = _plant("omega_R")
+    theta_L: float = _plant("theta_L")
+    theta_R: float = _plant("theta_R")
+    tau_m_L: float = _plant("tau_m_L")
+    tau_m_R: float = _plant("tau_m_R")
+    sat_L: float = _plant("sat_L")
+    sat_R: float = _plant("sat_R")
     statusword_L: float = signal(0.0, "1", "left drive's CiA 402 statusword 0x6041 at the last SYNC")
     statusword_R: float = signal(0.0, "1", "right drive's CiA 402 statusword 0x6041 at the last SYNC")
 
@@ -118,7 +131,9 @@ def sidecar(log_path: Path) -> Path:
 def read_log(path: str | Path) -> NDArray[np.void]:
     """Replay a BLF log of a drive run: one :data:`FEEDBACK_DTYPE` row per SYNC whose TPDOs all follow it.
 
-    A cycle whose TPDOs are incomplete before the next SYNC (a deadline miss) gives no row, as in the client.
+    A SYNC's answer is the TPDOs after it in the log and stamped at or after it, the newest of each COB-ID till
+    all are in, as the client takes them (a late TPDO of an earlier SYNC, handled after this one went out, is
+    not). A cycle whose TPDOs are incomplete before the next SYNC (a deadline miss) gives no row.
     """
     path = Path(path)
     try:
@@ -128,14 +143,14 @@ def read_log(path: str | Path) -> NDArray[np.void]:
         raise RecordingError(f"{sidecar(path)}: cannot read the drive log's layout and scaling: {err}") from err
     wanted = decoder.cob_ids
     rows: list[tuple[float, ...]] = []
-    sync, rx = -1, dict[int, bytes]()
+    sync, since, rx = -1, 0.0, dict[int, bytes]()
     with can.BLFReader(str(path)) as reader:
         for msg in reader:
             if msg.is_error_frame or msg.is_remote_frame:
                 continue
             if msg.arbitration_id == SYNC_COB_ID:
-                sync, rx = sync + 1, {}
-            elif msg.arbitration_id in wanted and sync >= 0:
+                sync, since, rx = sync + 1, msg.timestamp, {}
+            elif msg.arbitration_id in wanted and sync >= 0 and msg.timestamp >= since:
                 rx[msg.arbitration_id] = bytes(msg.data)
                 if len(rx) == len(wanted):
                     rows.append((sync, *decoder.decode(rx)))
