@@ -37,14 +37,14 @@ import numpy as np
 
 from wcfmi import demo
 from wcfmi.cli.rtcheck import add_pacing_arguments, make_pacer, report_lines
-from wcfmi.cli.ssp import load_system
+from wcfmi.cli.ssp import load_system, parameter_set_argument, parameter_value
 from wcfmi.cli.view import add_run_arguments as add_view_arguments
 from wcfmi.cli.view import check_run_flags as check_view_flags
 from wcfmi.cli.view import open_run_view
 from wcfmi.errors import WcfmiError
 from wcfmi.master.exchange import integration_lines, integrations
 from wcfmi.models.motor import MotorParams
-from wcfmi.simulation import DEMO_TURN, STOP_TIME, Plan, open_simulation, plan
+from wcfmi.simulation import STOP_TIME, Plan, open_simulation, plan
 from wcfmi.ssp.vendor import SOLVERS, can_drive_components
 
 if TYPE_CHECKING:
@@ -98,18 +98,6 @@ class StopSignals:
         return 128 + (self.signum or 0)
 
 
-def _parameter_value(text: str) -> tuple[str, str]:
-    name, sep, value = text.partition("=")
-    if not sep or "." not in name:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected component.variable=value")
-    return name.strip(), value.strip()
-
-
-def _parameter_set(text: str) -> tuple[str | None, str]:
-    comp, sep, path = text.partition("=")
-    return (comp.strip(), path) if sep and "/" not in comp and not comp.endswith(".ssv") else (None, text)
-
-
 def _per_component(kind: Callable[[str], Any]) -> Callable[[str], tuple[str | None, Any]]:
     """``[COMP=]VALUE`` as (COMP or None, VALUE of ``kind``): a setting for one component, or for all."""
     def parse(text: str) -> tuple[str | None, Any]:
@@ -138,13 +126,13 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
                         "DefaultExperiment's)")
     parser.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"), help="coupling (default: the "
                         "DefaultExperiment's, else gauss-seidel)")
-    parser.add_argument("--param", action="append", type=_parameter_value, default=[], metavar="COMP.VAR=VALUE",
+    parser.add_argument("--param", action="append", type=parameter_value, default=[], metavar="COMP.VAR=VALUE",
                         help="set one parameter (wins over every parameter set); repeatable")
-    parser.add_argument("--parameter-set", action="append", type=_parameter_set, default=[],
+    parser.add_argument("--parameter-set", action="append", type=parameter_set_argument, default=[],
                         metavar="[COMP=]FILE.ssv", help="apply a parameter set to a component (found by its "
                         "parameter names when COMP is left out); repeatable, later ones win")
     parser.add_argument("--scenario", metavar="FILE.csv|.json", help="inputs over time (time, comp.input columns; "
-                        "held between rows); the demo's default is its left turn")
+                        "held between rows); a User's own turn (turn_* parameters, the demo's) adds to its steer")
     parser.add_argument("--output", metavar="FILE.csv|.mat", help="stream the results to a file as the run goes")
     parser.add_argument("--decimation", type=int, default=1, metavar="N", help="record every N-th step (default 1)")
     parser.add_argument("--plot", metavar="FILE.png", help="draw the run: the ergometer's figure, else the "
@@ -201,8 +189,6 @@ def _run_system(args: argparse.Namespace, signals: StopSignals) -> int:
     from wcfmi.checkout import REPO_SSP  # the build tooling: pythonfmu, only for a run
 
     path = Path(args.ssp) if args.ssp else REPO_SSP
-    # the demo's left turn for the repository's ssp/, until the system carries it (simulation.DEMO_TURN)
-    scenario = args.scenario or (DEMO_TURN if _in_repo(path, REPO_SSP) else None)
     with ExitStack() as stack:
         # an archive is unpacked once, into a folder that lives as long as the run
         workdir = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="wcfmi-run-"))) if (
@@ -212,10 +198,10 @@ def _run_system(args: argparse.Namespace, signals: StopSignals) -> int:
                        parameters=dict(args.param), parameter_sets=args.parameter_set)
         plants = can_drive_components(system.annotations)
         if args.plant == "can" or (plants and args.plant != "fmu"):
-            return _run_on_drive(args, path, planned, twins, scenario, plants or ["plant"], signals)
+            return _run_on_drive(args, path, planned, twins, args.scenario, plants or ["plant"], signals)
         if args.simulated_drive or args.can_interface or args.can_channel:
             raise WcfmiError("--simulated-drive and --can-* need the drive as the plant (--plant can)")
-        return _run(args, path, planned, twins, scenario, signals)
+        return _run(args, path, planned, twins, args.scenario, signals)
 
 
 def check_flags(args: argparse.Namespace) -> None:
@@ -354,8 +340,7 @@ def _run(args: argparse.Namespace, path: Path, planned: Plan, twins: Mapping[str
         for line in integration_lines(simulation.execution.components.values()):
             print(line, flush=True)
         if simulation.scenario_note:  # `wcfmi run` and `wcfmi run ssp` differed silently here (issue 11)
-            hint = "; --scenario FILE for another" if scenario == DEMO_TURN else ""
-            print(simulation.scenario_note + hint, flush=True)
+            print(simulation.scenario_note, flush=True)
         try:
             outcome = simulation.run(observers=observers, pacer=pacer,
                                      progress=_progress_bar if args.progress else None, stop=signals.event)
@@ -394,12 +379,6 @@ def _run(args: argparse.Namespace, path: Path, planned: Plan, twins: Mapping[str
                                   stop_time=planned.stop_time, extra_sets=args.parameter_set, values=args.param)
         print(f"plot: {plot_run(outcome.result, args.plot, metadata)}")
     return signals.exit_code if signals.signum is not None else 0
-
-
-def _in_repo(path: Path, repo: Path) -> bool:
-    """Whether ``path`` (an SSP folder or one of its .ssd files) is the repository's ``ssp/``."""
-    folder = path.parent if path.suffix == ".ssd" else path
-    return folder.resolve() == repo.resolve()
 
 
 def _progress_bar(k: int, steps: int) -> None:
