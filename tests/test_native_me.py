@@ -32,7 +32,7 @@ from wcfmi.master.parameters import parameter_values, typed_parameters  # noqa: 
 from wcfmi.models.caster import caster_rate  # noqa: E402
 from wcfmi.models.wheelchair import derivatives  # noqa: E402
 from wcfmi.native.build import NativeFmu, build_variant  # noqa: E402
-from wcfmi.simulation import DEMO_TURN, simulate  # noqa: E402
+from wcfmi.simulation import simulate  # noqa: E402
 from wcfmi.ssp import load  # noqa: E402
 
 H = 0.01
@@ -160,13 +160,13 @@ def event_times(result: Any) -> list[float]:
 
 @pytest.fixture(scope="module")
 def demo(ssp_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> tuple[dict[str, dict[str, Any]], Any]:
-    """The native ergometer's first 8 s with the demo's left turn (from 6.7 s): the demo's inputs of chair and
+    """The native ergometer's first 8 s with the system's own left turn (from 6.7 s): the demo's inputs of chair and
     caster; and their parameters."""
     system = load(ssp_dir)
     twins = native_twins(system, tmp_path_factory.mktemp("demo_native"))
     values = parameter_values(system)
     params = {name: typed_parameters(name, values.get(name, {}), twins[name]) for name in ("chair", "caster")}
-    return params, simulate(ssp_dir, stop_time=STOP, twins=twins, scenario=DEMO_TURN).result
+    return params, simulate(ssp_dir, stop_time=STOP, twins=twins).result  # the turn: the User's own parameters
 
 
 @pytest.mark.parametrize("name", ["Wheelchair", "Wheelchair3"])
