@@ -236,7 +236,9 @@ class Described(Component):
     """A component whose interface a model description declares: its variables, inputs and outputs.
 
     The inputs and outputs in the description's order, with their units and FMI types, and the variable an FMU's
-    message is about: :class:`FmuComponent` and the in-process :class:`~wcfmi.master.pyslave.PythonSlaveComponent`.
+    message is about; the buffers and the checked call: :class:`FmuComponent`, the in-process
+    :class:`~wcfmi.master.pyslave.PythonSlaveComponent`, :class:`~wcfmi.master.fmi3.Fmi3Component` and
+    :class:`~wcfmi.master.exchange.ModelExchangeComponent`.
     """
 
     def __init__(self, name: str, md: Any) -> None:
@@ -288,6 +290,43 @@ class Described(Component):
             if re.search(rf"((?<![\w.])|Params\.){re.escape(name)}(?![\w])", self.last_message):
                 return str(name)
         return None
+
+    # --- buffers (the master may swap them for views of its own) and calls, shared by the FMU components -----------
+
+    @property
+    def inputs(self) -> NDArray[np.float64]:
+        """The inputs set at each communication point, in :attr:`input_names` order."""
+        return self._inputs
+
+    @inputs.setter
+    def inputs(self, array: NDArray[np.float64]) -> None:
+        self._inputs = _checked(array, len(self.input_names), self.name, "inputs")
+
+    @property
+    def outputs(self) -> NDArray[np.float64]:
+        """The outputs after the last step, in :attr:`output_names` order."""
+        return self._outputs
+
+    @outputs.setter
+    def outputs(self, array: NDArray[np.float64]) -> None:
+        self._outputs = _checked(array, len(self.output_names), self.name, "outputs")
+
+    def _call(self, what: str, call: Any, time: float, variable: str | None = None) -> None:
+        from fmpy.fmi1 import FMICallException
+
+        try:
+            call()
+        except FMICallException as err:
+            self._failed(err.status)
+            raise StepError(self.name, variable or self._named_variable(), time, STATUS_NAMES.get(err.status, "?"),
+                            f"{what} failed" + (f": {self.last_message}" if self.last_message else "")) from err
+
+    def _failed(self, status: int) -> None:
+        """Follow the standard's state machine on a failed call: Error and Fatal leave few calls legal."""
+        if status == 3:
+            self._state = "error"
+        elif status >= 4:
+            self._state = "fatal"
 
 
 class FmuComponent(Described):
@@ -582,22 +621,6 @@ class FmuComponent(Described):
         else:
             self._fmu.setString(vr, [str(value)])
 
-    def _call(self, what: str, call: Any, time: float, variable: str | None = None) -> None:
-        from fmpy.fmi1 import FMICallException
-
-        try:
-            call()
-        except FMICallException as err:
-            self._failed(err.status)
-            raise StepError(self.name, variable or self._named_variable(), time, STATUS_NAMES.get(err.status, "?"),
-                            f"{what} failed" + (f": {self.last_message}" if self.last_message else "")) from err
-
-    def _failed(self, status: int) -> None:
-        """Follow the standard's state machine on a failed call: Error and Fatal leave few calls legal."""
-        if status == 3:
-            self._state = "error"
-        elif status >= 4:
-            self._state = "fatal"
 
     def _error(self, time: float, status: int, function: str) -> StepError:
         self._failed(status)

@@ -48,7 +48,6 @@ from wcfmi.master.component import (
     STATUS_NAMES,
     Described,
     Value,
-    _checked,
     as_float,
     extract_fmu,
     input_starts,
@@ -612,26 +611,6 @@ class ModelExchangeComponent(Described):
             if err.component:
                 raise
             raise StepError(self.name, self._named_variable(), err.time, err.status, err.detail) from err
-
-    # --- buffers: the master may swap them for views of its own ------------------------------------------
-
-    @property
-    def inputs(self) -> NDArray[np.float64]:
-        """The inputs set at each communication point, in :attr:`input_names` order."""
-        return self._inputs
-
-    @inputs.setter
-    def inputs(self, array: NDArray[np.float64]) -> None:
-        self._inputs = _checked(array, len(self.input_names), self.name, "inputs")
-
-    @property
-    def outputs(self) -> NDArray[np.float64]:
-        """The outputs after the last step, in :attr:`output_names` order."""
-        return self._outputs
-
-    @outputs.setter
-    def outputs(self, array: NDArray[np.float64]) -> None:
-        self._outputs = _checked(array, len(self.output_names), self.name, "outputs")
 
 
 def wants_model_exchange(fmu: str | Path, implementation: str = "any", *, forced: bool = False) -> bool:

@@ -41,7 +41,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from wcfmi.errors import MasterError, StepError, Terminated
-from wcfmi.master.component import LOG_LEVELS, STATUS_NAMES, Described, Value, _checked, _unit, extract_fmu
+from wcfmi.master.component import LOG_LEVELS, STATUS_NAMES, Described, Value, _unit, extract_fmu
 from wcfmi.results import STRINGS
 
 NUMBERS: dict[str, Any] = {"Float64": ctypes.c_double, "Float32": ctypes.c_float, "Int8": ctypes.c_int8,
@@ -349,23 +349,6 @@ class Fmi3Component(Described):
         self._in.bind(self._fmu)
         self._out.bind(self._fmu)
 
-    @property
-    def inputs(self) -> NDArray[np.float64]:
-        """The inputs sent before each step, in :attr:`input_names` order."""
-        return self._inputs
-
-    @inputs.setter
-    def inputs(self, array: NDArray[np.float64]) -> None:
-        self._inputs = _checked(array, len(self.input_names), self.name, "inputs")
-
-    @property
-    def outputs(self) -> NDArray[np.float64]:
-        """The outputs after the last step, in :attr:`output_names` order."""
-        return self._outputs
-
-    @outputs.setter
-    def outputs(self, array: NDArray[np.float64]) -> None:
-        self._outputs = _checked(array, len(self.output_names), self.name, "outputs")
 
     def enter_initialization(self, start_time: float) -> None:
         """Apply the parameters, enter initialization mode at ``start_time``, read the initial guesses."""
@@ -431,18 +414,3 @@ class Fmi3Component(Described):
         found = scalars([variable])
         Access(self.name, found).bind(self._fmu).set(np.array(start_values(variable, value), dtype=np.float64), 0.0)
 
-    def _call(self, what: str, call: Any, time: float, variable: str | None = None) -> None:
-        from fmpy.fmi1 import FMICallException
-
-        try:
-            call()
-        except FMICallException as err:
-            self._failed(err.status)
-            raise StepError(self.name, variable or self._named_variable(), time, STATUS_NAMES.get(err.status, "?"),
-                            f"{what} failed" + (f": {self.last_message}" if self.last_message else "")) from err
-
-    def _failed(self, status: int) -> None:
-        if status == 3:
-            self._state = "error"
-        elif status >= 4:
-            self._state = "fatal"
