@@ -1,15 +1,14 @@
 """Issue 20, item 4: the native FMUs as FMI 3.0 (co-simulation, and Model Exchange for the continuous models).
 
 Every native FMU is built as FMI 3.0 from the same variable table as its FMI 2.0 twin; fmpy validates it, and
-the ergometer SSP run with every native component an FMI 3.0 FMU (fmpy's ``FMU3Slave`` substituted for the
-master's FMI 2.0 component: the master runs FMI 2.0 only) equals the FMI 2.0 native run to the bit.
+the ergometer SSP run by the master with every native component an FMI 3.0 FMU (its FMI 3.0 component,
+:mod:`wcfmi.master.fmi3`) equals the FMI 2.0 native run to the bit.
 """
 
 from __future__ import annotations
 
 import zipfile
 from pathlib import Path
-from typing import Any
 from xml.etree.ElementTree import fromstring
 
 import numpy as np
@@ -25,8 +24,6 @@ from fmpy.validation import validate_fmu  # noqa: E402
 
 from wcfmi.checkout import native_twins  # noqa: E402
 from wcfmi.cli import main  # noqa: E402
-from wcfmi.master.component import Described  # noqa: E402
-from wcfmi.master.parameters import parameter_values, typed_parameters  # noqa: E402
 from wcfmi.native.build import NativeFmu, build_all_variants, native_scripts, plan_platforms  # noqa: E402
 from wcfmi.native.layout import fmu_class  # noqa: E402
 from wcfmi.simulation import simulate  # noqa: E402
@@ -79,80 +76,16 @@ def test_the_fmi3_description_keeps_every_variable_unit_and_range(fmi3_fmus: dic
     assert three.instantiationToken != two.guid  # another FMU: a state of one is not the other's
 
 
-class Fmu3Component(Described):
-    """An FMI 3.0 FMU stepped by the master through fmpy's FMU3Slave (a test substitute for its FMI 2.0 one).
-
-    Names, order and types of the inputs and outputs are the FMI 2.0 twin's description (``md2``), the values go
-    through the FMI 3.0 functions of each variable's FMI 3.0 type.
-    """
-
-    def __init__(self, name: str, fmu: Path, md2: Any, parameters: dict[str, Any], folder: Path) -> None:
-        super().__init__(name, md2)
-        md3 = read_model_description(str(fmu))
-        self._vars = {v.name: v for v in md3.modelVariables}
-        unzipped = extract(str(fmu), unzipdir=str(folder / name))
-        self._fmu = FMU3Slave(guid=md3.instantiationToken, unzipDirectory=unzipped,
-                              modelIdentifier=md3.coSimulation.modelIdentifier, instanceName=name)
-        self._fmu.instantiate()
-        self._open = True
-        self.parameters = parameters
-        self.inputs = np.zeros(len(self.input_names))
-        self.outputs = np.zeros(len(self.output_names))
-
-    def _set(self, name: str, value: Any) -> None:
-        v = self._vars[name]
-        setter = {"Float64": (self._fmu.setFloat64, float), "Int32": (self._fmu.setInt32, int),
-                  "Enumeration": (self._fmu.setInt64, int), "Boolean": (self._fmu.setBoolean, bool),
-                  "String": (self._fmu.setString, str)}[v.type]
-        setter[0]([v.valueReference], [setter[1](value)])
-
-    def _get(self, name: str) -> float:
-        v = self._vars[name]
-        getter = {"Float64": self._fmu.getFloat64, "Int32": self._fmu.getInt32, "Enumeration": self._fmu.getInt64,
-                  "Boolean": self._fmu.getBoolean}[v.type]
-        return float(getter([v.valueReference])[0])
-
-    def _exchange(self) -> None:
-        for name, value in zip(self.input_names, self.inputs, strict=True):
-            self._set(name, value)
-
-    def _read(self) -> None:
-        self.outputs[:] = [self._get(name) for name in self.output_names]
-
-    def enter_initialization(self, start_time: float) -> None:
-        for name, value in self.parameters.items():
-            self._set(name, value)
-        self._fmu.enterInitializationMode(startTime=start_time)
-
-    def exit_initialization(self) -> None:
-        self._exchange()
-        self._fmu.exitInitializationMode()
-        self._read()
-
-    def do_step(self, time: float, step: float) -> None:
-        self._exchange()
-        self._fmu.doStep(time, step)
-        self._read()
-
-    def close(self) -> None:
-        if self._open:
-            self._open = False
-            self._fmu.terminate()
-            self._fmu.freeInstance()
-
-
 def test_the_ergometer_on_fmi3_fmus_equals_the_fmi2_native_run_to_the_bit(
         ssp_dir: Path, fmi3_fmus: dict[str, NativeFmu], tmp_path: Path) -> None:
+    # the master runs the FMI 3.0 twins itself (wcfmi.master.fmi3), from the same SSD and parameter sets
     system = load(ssp_dir)
     twins = native_twins(system, tmp_path / "native")
-    values = parameter_values(system)
-    substitutes = {name: Fmu3Component(name, fmi3_fmus[fmu.stem].path, read_model_description(str(fmu)),
-                                       typed_parameters(name, values.get(name, {}), fmu), tmp_path / "fmi3")
-                   for name, fmu in twins.items()}
     assert sorted(fmu.stem for fmu in twins.values()) == ["Biofeedback", "CasterEstimator", "Compensator",
                                                          "MotorPlant", "User", "Wheelchair"]
     two = simulate(ssp_dir, stop_time=3.0, twins=twins).result
-    three = simulate(ssp_dir, stop_time=3.0, twins=twins, substitutes=substitutes).result
+    fmi3 = {name: fmi3_fmus[fmu.stem].path for name, fmu in twins.items()}
+    three = simulate(ssp_dir, stop_time=3.0, twins=fmi3).result
     assert two.names == three.names and len(two) == len(three) == 3001
     for name in two.names:
         assert np.array_equal(two[name], three[name]), f"{name}: first difference at row " \
