@@ -306,3 +306,28 @@ def test_the_angle_fed_caster_refuses_model_exchange_saying_why(me_fmus: dict[st
     assert messages == ["CasterEstimator 'caster': initialization failed: CasterParams.feed = angle: the angle feed "
                         "differentiates its inputs over a step, so it has no Model Exchange form: use feed = speed"]
     model.freeInstance()
+
+
+@pytest.mark.parametrize("name", ["Wheelchair", "Wheelchair3"])
+def test_our_master_integrates_the_native_me_chair_as_fmpy_does(me_fmus: dict[str, NativeFmu], name: str) -> None:
+    # The chair rolling and turning from v0 = 1.5 m/s, omega0 = 0.3 rad/s, no hands, until its wheels stop (the
+    # Coulomb contacts' event indicators): wcfmi's CVode and fmpy's, both at relative 1e-8, within 1e-6 of each
+    # output's range over 14 s, the stop included.
+    from wcfmi.master.exchange import Integration
+
+    fmu = str(me_fmus[name].path)
+    start = {"v0": 1.5, "omega0": 0.3}
+    ours = simulate(fmu, stop_time=14.0, step=H, model_exchange=True, parameters={f"Wheelchair.{k}": v for k, v in
+                                                                               start.items()},
+                    integration={"Wheelchair": Integration("cvode", 1e-8)}).result
+    theirs = simulate_fmu(fmu, fmi_type="ModelExchange", solver="CVode", relative_tolerance=1e-8, stop_time=14.0,
+                          output_interval=H, start_values=start, output=["v", "omega", "x", "y", "psi"])
+    t = theirs["time"]  # fmpy also records each event's time, and twice an event on the grid: its grid points only
+    keep = np.isclose(t, np.round(t / H) * H, rtol=0, atol=1e-9) & np.r_[t[1:] != t[:-1], True]
+    theirs = theirs[keep]
+    assert len(ours) == len(theirs) == 1401 and len(t) > 1401  # events were met
+    for out in ("v", "omega", "x", "y", "psi"):
+        mine, span = ours[f"Wheelchair.{out}"], float(np.ptp(theirs[out]))
+        assert span > 0.1, out
+        np.testing.assert_allclose(mine, theirs[out], rtol=0, atol=1e-6 * span, err_msg=out)
+    assert abs(ours["Wheelchair.v"][-1]) < 1e-6 and ours["Wheelchair.v"][700] > 0.3  # it rolled, then stopped
