@@ -275,10 +275,12 @@ def by_hand(fmus: dict[str, Path], tmp_path: Path, order: tuple[str, ...], stop:
 def test_a_mixed_ssp_equals_the_same_system_stepped_by_hand_with_fmpy(fmus: dict[str, Path], tmp_path: Path,
                                                                       version: str) -> None:
     annotations = (integration_annotation(IntegrationSettings("pulses", "euler")),)
-    # FMI 2.0 through the SSD read back; FMI 3.0 as the system (the SSD's checks of FMI 3.0 types are not this one's)
-    system: Path | System = write_mixed(tmp_path / "mixed", fmus, annotations=annotations) if not version else (
-        mixed_system(tmp_path / "mixed", fmus, version, annotations=annotations))
-    with open_simulation(system) as simulation:
+    # both through the SSD written and read back (SSP's Real and Integer connectors on FMI 3.0's Float64 and Int32)
+    folder = tmp_path / "mixed"
+    (folder / "SystemStructure.ssd").parent.mkdir(parents=True)
+    ssd = ssd_bytes(mixed_system(folder, fmus, version, annotations=annotations))
+    (folder / "SystemStructure.ssd").write_bytes(ssd)
+    with open_simulation(folder) as simulation:
         outcome = simulation.run()
         kinds = {name: type(c).__name__ for name, c in simulation.execution.components.items()}
         order = simulation.order
