@@ -201,13 +201,15 @@ def test_a_mat_file_of_a_run_killed_outright_holds_every_block_written(tmp_path:
 
 
 def test_the_csv_writer_formats_a_little_at_a_time(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    """Issue 18: the writer thread formats a block in calls of at most GIL_VALUES values (each holds the GIL:
-    one whole block's call stalled a paced 1 kHz cycle 3-6 ms), and the file is the same as in one call."""
+    """Issue 18: without the C formatter (which releases the GIL), the writer thread formats a block in calls of at
+    most GIL_VALUES values (each holds the GIL: one whole block's call stalled a paced 1 kHz cycle 3-6 ms), and the
+    file is the same as in one call."""
     import wcfmi.results as results
 
     rng = np.random.default_rng(3)
     names = ["time", *(f"c.x{j}" for j in range(57))]
     rows = rng.normal(size=(256, 58))
+    monkeypatch.setattr(results, "_csvformat", None)  # the Python fallback (inside FMUs, or where it did not build)
     whole = results.format_rows(rows, np.zeros(58, dtype=np.bool_))
     calls: list[int] = []
     format_rows = results.format_rows
