@@ -347,7 +347,9 @@ def test_kernel_equals_the_python_model_on_randomized_runs(layout: Layout, kerne
     seen: Counter[str] = Counter()
     worst = [0.0]
 
-    @settings(max_examples=200, deadline=None)
+    # derandomized: the same 200 runs every time, so the coverage asserted below cannot go missing by chance (a
+    # random draw once had no piecewise-constant run above 100 N.m)
+    @settings(max_examples=200, deadline=None, derandomize=True)
     @given(runs())
     def check(run: tuple[dict[str, Any], float, str, Series]) -> None:
         values, h, scenario, inputs = run
