@@ -111,18 +111,16 @@ def mef_target(analysis: Analysis, gain: float, *, nodes: int = TARGET_NODES,
         raise InputError(f"{analysis.recording.source}: median push angle {span!r} rad: the wheel must turn "
                          "during the pushes for a target over the push angle")
     theta_T = np.linspace(0.0, span, nodes)
-    means = np.zeros(nodes)
-    for k, theta in enumerate(theta_T):
-        at = []
-        for row in pushes.table:
-            theta_p, mef = analysis.push_signals(row)
-            theta_p = np.maximum.accumulate(theta_p)  # a stalled wheel: θ_p never goes back
-            if len(mef) and theta_p[0] <= theta <= theta_p[-1]:
-                at.append(float(np.interp(theta, theta_p, mef)))
-        means[k] = np.mean(at)
-    MEF_T = np.minimum((1.0 + gain / 100.0) * means, 100.0)
+    curves = []  # each push's MEF over its push angle, read once (θ_p never goes back where the wheel stalls)
+    for row in pushes.table:
+        theta_p, mef = analysis.push_signals(row)
+        if len(mef):
+            curves.append((np.maximum.accumulate(theta_p), mef))
+    means = np.array([np.mean([np.interp(theta, x, y) for x, y in curves if x[0] <= theta <= x[-1]])
+                      for theta in theta_T])
+    MEF_T = ((1.0 + gain / 100.0) * means).clip(0.0, 100.0)
     base = like or BiofeedbackTables()
-    return BiofeedbackTables(theta_T=tuple(theta_T), MEF_T=tuple(MEF_T.clip(0.0, 100.0)),
+    return BiofeedbackTables(theta_T=tuple(theta_T), MEF_T=tuple(float(v) for v in MEF_T),
                              theta_eps=base.theta_eps, eps=base.eps)
 
 
