@@ -82,7 +82,7 @@ DEFAULT_NATIVE_OUT = Path("build") / "native"
 FMU has the same file name as the Python FMU of its model."""
 
 WRAPPER = "fmi2_wrapper.c"
-HEADERS = ("wcfmi_kernel.h", "wcfmi_fmu.h", "wcfmi_py.h")
+HEADERS = ("wcfmi_kernel.h", "wcfmi_fmu.h", "wcfmi_py.h", "wcfmi_resources.h")
 
 _TYPES = {"Real": "WC_REAL", "Integer": "WC_INTEGER", "Boolean": "WC_BOOLEAN", "String": "WC_STRING",
           "Enumeration": "WC_INTEGER"}
