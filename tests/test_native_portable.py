@@ -219,7 +219,7 @@ def test_every_platform_gives_the_x86_64_linux_results(unzipped: dict[str, Path]
 
 # --- the macOS binaries: read, not run ------------------------------------------------------------------------------
 
-MH_MAGIC_64, MH_DYLIB = 0xFEEDFACF, 6
+MH_MAGIC_64, MH_DYLIB, FAT_MAGIC = 0xFEEDFACF, 6, 0xCAFEBABE
 LC_DYLD_INFO_ONLY, LC_DYLD_EXPORTS_TRIE, LC_BUILD_VERSION = 0x80000022, 0x80000033, 0x32
 CPU = {"darwin64": 0x01000007, "aarch64-darwin": 0x0100000C}
 """Mach-O CPU types: x86_64 and arm64 (``CPU_ARCH_ABI64 | CPU_TYPE_X86`` / ``CPU_TYPE_ARM``)."""
@@ -278,10 +278,26 @@ def macho_exports(data: bytes) -> tuple[int, int, tuple[int, int], set[str]]:
     return cputype, filetype, oldest, symbols
 
 
+def macho_slices(data: bytes) -> list[tuple[int, int, bytes]]:
+    """The slices of a universal Mach-O (``<mach-o/fat.h>``: big-endian ``fat_header``, 20-byte ``fat_arch``
+    entries) as (CPU type, alignment as a power of 2, bytes), each checked to start on its alignment; a thin
+    Mach-O as its one slice."""
+    magic, count = struct.unpack_from(">II", data, 0)
+    if magic != FAT_MAGIC:
+        return [(struct.unpack_from("<Ii", data, 0)[1], 0, data)]
+    slices = []
+    for k in range(count):
+        cputype, _, offset, size, align = struct.unpack_from(">iIIII", data, 8 + 20 * k)
+        assert offset % (1 << align) == 0 and offset + size <= len(data)
+        slices.append((cputype, align, data[offset:offset + size]))
+    return slices
+
+
 @pytest.mark.parametrize("platform", ["darwin64", "aarch64-darwin"])
 def test_the_macos_binaries_export_the_fmi2_functions(unzipped: dict[str, Path], platform: str) -> None:
     """Read, since they cannot run here: an x86_64 or arm64 dylib for macOS 11 or later, exporting the Linux
-    binary's fmi2 functions (every Co-Simulation one of the FMI 2.0 headers) and nothing else."""
+    binary's fmi2 functions (every Co-Simulation one of the FMI 2.0 headers) and nothing else; ``darwin64`` is
+    universal (x86_64 and arm64 slices: fmpy on Apple silicon looks there only, FMPy issue 395)."""
     nm = shutil.which("nm")
     if nm is None:
         pytest.skip("no nm (Debian: binutils)")
@@ -291,6 +307,28 @@ def test_the_macos_binaries_export_the_fmi2_functions(unzipped: dict[str, Path],
                                 text=True, check=True).stdout
         expected = {line.split()[-1] for line in listed.splitlines() if line.strip()}
         assert "fmi2DoStep" in expected and expected <= functions, name
-        cputype, filetype, oldest, exported = macho_exports(binary(folder, platform).read_bytes())
-        assert (cputype, filetype, oldest) == (CPU[platform], MH_DYLIB, (11, 0)), name
-        assert exported - LINKER_SYMBOLS == expected, f"{name}: {sorted(exported ^ expected)}"
+        slices = macho_slices(binary(folder, platform).read_bytes())
+        cpus = [CPU["darwin64"], CPU["aarch64-darwin"]] if platform == "darwin64" else [CPU[platform]]
+        assert [(cpu, align) for cpu, align, _ in slices] == (
+            [(CPU["darwin64"], 12), (CPU["aarch64-darwin"], 14)] if platform == "darwin64" else [(CPU[platform], 0)])
+        if platform == "darwin64":  # the arm64 slice is the aarch64-darwin binary, byte for byte
+            assert slices[1][2] == binary(folder, "aarch64-darwin").read_bytes(), name
+        for cpu, _, data in slices:
+            cputype, filetype, oldest, exported = macho_exports(data)
+            assert (cputype, filetype, oldest) == (cpu, MH_DYLIB, (11, 0)), name
+            assert exported - LINKER_SYMBOLS == expected, f"{name}: {sorted(exported ^ expected)}"
+        assert cpus == [cpu for cpu, _, _ in slices]
+
+
+def test_a_universal_mach_o_is_refused_a_slice_that_is_not_one() -> None:
+    from wcfmi.errors import NativeBuildError
+
+    thin = struct.pack("<IiI", MH_MAGIC_64, CPU["darwin64"], 3) + bytes(100)
+    fat = build.fat_macho([thin, struct.pack("<IiI", MH_MAGIC_64, CPU["aarch64-darwin"], 0) + bytes(50)])
+    assert [(cpu, align, len(data)) for cpu, align, data in macho_slices(fat)] == [
+        (CPU["darwin64"], 12, 112), (CPU["aarch64-darwin"], 14, 62)]
+    assert fat[:8] == bytes.fromhex("cafebabe00000002") and len(fat) == 16384 + 62
+    with pytest.raises(NativeBuildError, match=r"one 64-bit Mach-O per CPU .* \(magic 0x464c457f, CPU 0x10102\)"):
+        build.fat_macho([b"\x7fELF\x02\x01\x01\x00" + bytes(8)])
+    with pytest.raises(NativeBuildError, match="one 64-bit Mach-O per CPU"):
+        build.fat_macho([thin, thin])

@@ -17,6 +17,8 @@ from the parameter class's metadata (which bounds are strict). The archive holds
   macOS, compiled with zig's ``cc`` (the ``ziglang`` package) and, for win64, MinGW-w64's
   ``x86_64-w64-mingw32-gcc`` where it is on PATH; strict C99, warnings as errors, IEEE arithmetic as Python's,
   only the ``fmi2*`` functions exported. ``portable=False`` builds this machine's binary only, with its ``cc``.
+  An FMI 2.0 FMU's ``darwin64`` binary is universal (:func:`fat_macho`: its x86_64 and arm64 slices), since FMI
+  2.0 hosts on Apple silicon look for it there (fmpy does: FMPy issue 395).
 
 The same table and kernel also give the FMI 3.0 FMU and, for a continuous model, Model Exchange
 (:mod:`wcfmi.native.variants`: ``build_native_fmu(..., variant=...)``, :func:`build_all_variants`).
@@ -34,6 +36,7 @@ import dataclasses
 import hashlib
 import re
 import shutil
+import struct
 import subprocess
 import tempfile
 import time
@@ -293,7 +296,8 @@ PLATFORMS = (
     Platform("linux64", "x86_64 Linux, glibc 2.17 or later", "x86_64-linux-gnu.2.17", ".so", "x86_64-linux"),
     Platform("aarch64-linux", "aarch64 Linux, glibc 2.17 or later", "aarch64-linux-gnu.2.17", ".so", "aarch64-linux"),
     Platform("win64", "x86_64 Windows", "x86_64-windows-gnu", ".dll", "x86_64-windows"),
-    Platform("darwin64", "x86_64 macOS 11 or later", "x86_64-macos.11.0", ".dylib", "x86_64-darwin"),
+    Platform("darwin64", "x86_64 macOS 11 or later, with arm64 in one universal file for FMI 2.0", "x86_64-macos.11.0",
+             ".dylib", "x86_64-darwin"),
     Platform("aarch64-darwin", "arm64 macOS 11 or later", "aarch64-macos.11.0", ".dylib", "aarch64-darwin"),
 )
 """Every platform ``wcfmi build --native`` builds for, where a toolchain for it is here."""
@@ -456,17 +460,17 @@ def build_variant(script: str | Path, out_dir: str | Path = DEFAULT_NATIVE_OUT, 
             if arcname.startswith("sources/"):
                 (folder / arcname).write_bytes(data)
         chosen_plans = [plan for plan in plan_platforms(portable) if plan.toolchain is not None]
-        compile_one = partial(_platform_binary, folder / "sources", layout.name, flags, c_files, chosen.standard)
+        compile_one = partial(platform_binary, folder / "sources", layout.name, flags, c_files, chosen.standard)
         with ThreadPoolExecutor(max_workers=len(chosen_plans)) as pool:  # the compilers run side by side
-            binaries = list(pool.map(compile_one, chosen_plans))
-        files.update(binaries)
+            binaries = dict(pool.map(compile_one, chosen_plans))
+        files.update(universal_darwin(binaries) if chosen.standard == "2.0" else binaries)
     platforms = tuple(plan.platform.folder_for(chosen.standard) for plan in chosen_plans)
     path = write_archive(Path(out_dir) / chosen.folder / f"{layout.name}.fmu", files)
     return NativeFmu(path, layout.name, chosen.standard, chosen.kinds(n_x > 0), platforms)
 
 
-def _platform_binary(sources: Path, name: str, flags: Sequence[str], files: Sequence[str], standard: str,
-                     plan: PlatformPlan) -> tuple[str, bytes]:
+def platform_binary(sources: Path, name: str, flags: Sequence[str], files: Sequence[str], standard: str,
+                    plan: PlatformPlan) -> tuple[str, bytes]:
     """Compile one platform's binary in a copy of ``sources`` of its own; its archive name and bytes."""
     toolchain = plan.toolchain if plan.toolchain is not None else CC
     own = sources.with_name(plan.platform.folder)
@@ -475,6 +479,53 @@ def _platform_binary(sources: Path, name: str, flags: Sequence[str], files: Sequ
     built = compile_binary(own, binary, toolchain=toolchain,
                            flags=flags if toolchain is CC else [f for f in flags if f not in SANITIZE], files=files)
     return f"binaries/{plan.platform.folder_for(standard)}/{binary}", built.read_bytes()
+
+
+MACHO_SLICES = {0x01000007: 12, 0x0100000C: 14}
+"""The alignment (a power of 2) of each slice of a universal Mach-O by CPU type, as Apple's ``lipo`` aligns them:
+a page, 4 KiB on x86_64 (``CPU_TYPE_X86_64``), 16 KiB on arm64 (``CPU_TYPE_ARM64``)."""
+
+
+def fat_macho(slices: Sequence[bytes]) -> bytes:
+    """A universal ("fat") Mach-O of the 64-bit little-endian Mach-O ``slices``, in their order (zig has no lipo).
+
+    The big-endian ``fat_header`` (magic ``0xCAFEBABE``, the number of slices), one 20-byte ``fat_arch`` per slice
+    (CPU type and subtype as its own header has them, offset, size, alignment as a power of 2), then each slice at
+    an offset aligned to its page (:data:`MACHO_SLICES`), the gaps zeros: the layout of ``<mach-o/fat.h>``.
+
+    Raises
+    ------
+    NativeBuildError
+        A slice is no 64-bit little-endian Mach-O of a CPU in :data:`MACHO_SLICES`, or two are of one CPU.
+    """
+    header = struct.pack(">II", 0xCAFEBABE, len(slices))
+    arches, body, offset = [], [], 8 + 20 * len(slices)
+    cpus = []
+    for data in slices:
+        magic, cpu, subtype = struct.unpack_from("<IiI", data, 0) if len(data) >= 12 else (0, 0, 0)
+        if magic != 0xFEEDFACF or cpu not in MACHO_SLICES or cpu in cpus:
+            raise NativeBuildError(f"a universal Mach-O slice must be one 64-bit Mach-O per CPU of "
+                                   f"{sorted(MACHO_SLICES)} (magic {magic:#x}, CPU {cpu:#x})")
+        cpus.append(cpu)
+        align = MACHO_SLICES[cpu]
+        start = -(-offset // (1 << align)) << align
+        body += [b"\0" * (start - offset), data]
+        arches.append(struct.pack(">iIIII", cpu, subtype, start, len(data), align))
+        offset = start + len(data)
+    return header + b"".join(arches) + b"".join(body)
+
+
+def universal_darwin(binaries: dict[str, bytes]) -> dict[str, bytes]:
+    """An FMI 2.0 FMU's binaries with its ``darwin64`` one universal: x86_64, then the ``aarch64-darwin`` arm64.
+
+    Unchanged where either is missing. The ``aarch64-darwin`` binary stays, for hosts that follow FMI 2.0.4's
+    platform tuples.
+    """
+    x86 = next((name for name in binaries if name.startswith("binaries/darwin64/")), None)
+    arm = next((name for name in binaries if name.startswith("binaries/aarch64-darwin/")), None)
+    if x86 is None or arm is None:
+        return binaries
+    return {**binaries, x86: fat_macho([binaries[x86], binaries[arm]])}
 
 
 def build_all_native(out_dir: str | Path = DEFAULT_NATIVE_OUT, progress: BuildProgress | None = None, *,
