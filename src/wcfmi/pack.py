@@ -8,12 +8,16 @@ back with wcfmi's reader and checked against the rules of libcosim and OMSimulat
 a selector libcosim drops (an Enumeration parameter) is named with the item libcosim will run instead.
 
 The system carries its scenario in its parameters (the ergometer demo's turn is its User's ``turn_*``
-parameters, :func:`wcfmi.ergometer.demo_turn`), so the packed archive runs the same as ``wcfmi run`` on it.
+parameters, :func:`wcfmi.ergometer.demo_turn`), so the packed archive runs the same as ``wcfmi run`` on it. A
+user's scenario file (``wcfmi run --scenario F``) goes in as one more component, ``Scenario.fmu``
+(:mod:`wcfmi.native.scenario`), whose outputs drive the inputs the scenario names (:func:`with_scenario`); what a
+connection cannot carry is said per input.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import re
 import tempfile
 import zipfile
 from collections.abc import Mapping
@@ -24,10 +28,14 @@ from wcfmi.checkout import prepare
 from wcfmi.errors import InputError, MasterError, Problem, SspError
 from wcfmi.fmi.builder import BuildProgress
 from wcfmi.master.component import Value
+from wcfmi.master.manipulators import Table
 from wcfmi.master.parameters import Overrides, read_parameter_set, resolve_overrides, typed_parameters
 from wcfmi.simulation import ParameterSets
 from wcfmi.ssp import (
     DEFAULT_VARIANT,
+    Component,
+    Connection,
+    Connector,
     FmuInterface,
     Parameter,
     ParameterBinding,
@@ -66,11 +74,15 @@ class Packed:
     selectors apart."""
     given: Mapping[str, Mapping[str, Value]] = dataclasses.field(default_factory=dict)
     """The values given to :func:`pack` that the archive's bindings carry, by component and variable."""
+    scenario: tuple[str, ...] = ()
+    """Per input the scenario given to :func:`pack` names, one line: the Scenario FMU's output that drives it, or
+    why the archive does not carry it."""
 
 
 def pack(path: str | Path, destination: str | Path, variant: str | None = None, *, native: bool = True,
          parameters: Mapping[str, Value | str] | None = None, parameter_sets: ParameterSets = (),
-         integer_selectors: bool = False, progress: BuildProgress | None = None) -> Packed:
+         integer_selectors: bool = False, scenario: str | Path | None = None,
+         progress: BuildProgress | None = None) -> Packed:
     """Write the ``variant`` of the system at ``path`` into the archive ``destination`` (``.ssp``, replaced).
 
     ``native``: each wcfmi FMU that has a native twin goes in as that twin (built where missing); other FMUs go
@@ -79,7 +91,8 @@ def pack(path: str | Path, destination: str | Path, variant: str | None = None, 
     (as ``wcfmi run --param``, ``--parameter-set`` take them: a user's own turn, ``user.turn_steer``, ...) go into
     each component's first binding (:func:`with_values`), so that the archive runs them. ``integer_selectors``:
     the packed FMUs declare their Enumeration parameters as Integer ones (:func:`integer_selector_fmu`), which
-    libcosim applies where it drops an Enumeration. ``progress`` sees each FMU built.
+    libcosim applies where it drops an Enumeration. ``scenario``: a scenario file as ``wcfmi run --scenario`` takes
+    it, carried by a Scenario FMU (:func:`with_scenario`). ``progress`` sees each FMU built.
 
     Raises
     ------
@@ -87,6 +100,8 @@ def pack(path: str | Path, destination: str | Path, variant: str | None = None, 
         ``destination`` does not end in ``.ssp``, or is the archive being packed.
     SspError
         The system is not valid, or (a bug) the archive written does not read back.
+    MasterError
+        The scenario file cannot be read, or names what is no input of the system.
     """
     source, out = Path(path), Path(destination)
     if out.suffix.lower() != ".ssp":
@@ -97,6 +112,10 @@ def pack(path: str | Path, destination: str | Path, variant: str | None = None, 
         system, twins, _ = prepare(source, variant, native=native, workdir=Path(scratch), progress=progress)
         given = given_values(system, parameters or {}, parameter_sets)
         system = with_values(system, given)
+        lines: list[str] = []
+        if scenario is not None:
+            system, fmu, lines = with_scenario(system, scenario, Path(scratch) / "scenario")
+            twins = {**twins, fmu.name: fmu.path}
         resources: dict[str, Path] = {}
         for c in system.elements:
             member = member_name(c.source)
@@ -107,7 +126,100 @@ def pack(path: str | Path, destination: str | Path, variant: str | None = None, 
                 resources[member] = integer_selector_fmu(resources[member], Path(scratch) / "integer" / member)
         packed = dataclasses.replace(system, variant=DEFAULT_VARIANT, root=None, file=None)
         write_ssp(out, [packed], resources=resources)
-    return dataclasses.replace(check_packed(out), given=given)
+    return dataclasses.replace(check_packed(out), given=given, scenario=tuple(lines))
+
+
+@dataclass(frozen=True)
+class ScenarioFmu:
+    """The Scenario FMU :func:`with_scenario` built: its component's name and its file."""
+
+    name: str
+    path: Path
+
+
+def with_scenario(system: System, path: str | Path, scratch: Path) -> tuple[System, ScenarioFmu, list[str]]:
+    """``system`` with the scenario file ``path`` carried by a Scenario FMU (built in ``scratch``); a line per input.
+
+    The file is read as ``wcfmi run --scenario`` reads it (:meth:`wcfmi.master.manipulators.Table.read`, each
+    column as its input's type). Each Real input it drives gets an output of the new component ``scenario``
+    connected to it, holding the scenario's values, before its first time the input's start value (an input the
+    scenario leaves alone keeps it), so that the archive runs as ``wcfmi run --scenario`` does. Not carried, and said
+    so: an input of another type (the Scenario FMU's outputs are Real), and a connected input that the scenario
+    leaves alone at some time (before its first time, or by an empty cell), since the connection cannot be given
+    back then; a connected input it drives throughout has its connection replaced.
+    """
+    from wcfmi.native.scenario import Signal, build_scenario_fmu
+
+    fmus = {c.name: _interface(system.source_path(c)) for c in system.elements}
+    types = {f"{c}.{v.name}": v.type for c, fmu in fmus.items() for v in fmu.variables.values()
+             if v.causality == "input"}
+    items = {f"{c}.{v.name}": dict(v.items) for c, fmu in fmus.items() for v in fmu.variables.values()
+             if v.causality == "input" and v.items}
+    table = Table.read(path, types, items)
+    unknown = [name for name in table.names() if name not in types]
+    if unknown:
+        raise MasterError(f"{path}: {', '.join(map(repr, unknown))} is not an input of the system; inputs are "
+                          f"{sorted(types)}")
+    start = system.default_experiment.start_time if system.default_experiment is not None else 0.0
+    driven = {(c.end_element, c.end_connector): c for c in system.connections}
+    name = next(n for n in ("scenario", *(f"scenario_{k}" for k in range(2, len(system.elements) + 3)))
+                if system.component(n) is None)
+    starts = {c.name: _starts(system.source_path(c)) for c in system.elements}
+    signals: list[Signal] = []
+    lines: list[str] = []
+    outputs: set[str] = set()
+    for target in table.names():
+        comp, _, var = target.partition(".")
+        column = table.columns[target]
+        source = driven.get((comp, var))
+        if types[target] != "Real":
+            lines.append(f"{target}: a {types[target]} input, which the Scenario FMU's Real outputs do not drive: "
+                         "not in the archive (wcfmi run --scenario drives it)")
+            continue
+        if source is not None and (table.time[0] > start + 1e-9 or None in column):
+            lines.append(f"{target}: connected from {source.start_element}.{source.start_connector}, which drives it "
+                         "where the scenario leaves it alone: not in the archive (wcfmi run --scenario drives it)")
+            continue
+        held, values = starts[comp].get(var, 0.0), []
+        for cell in column:  # an empty cell leaves the input at its last value
+            held = float(cell) if cell is not None and not isinstance(cell, str) else held
+            values.append(held)
+        output = _identifier(target, outputs)
+        outputs.add(output)
+        signals.append(Signal(output, target, fmus[comp].variables[var].unit, starts[comp].get(var, 0.0),
+                              tuple(values)))
+        replaced = (f", in place of its connection from {source.start_element}.{source.start_connector}"
+                    if source is not None else "")
+        lines.append(f"{target}: driven by {name}.{output}, {len(table.time)} rows held from each time to the "
+                     f"next{replaced}")
+    fmu = ScenarioFmu(name, build_scenario_fmu(table.time.tolist(), signals, scratch / "Scenario.fmu", start=start))
+    carried = {_target(s.target) for s in signals}
+    elements = []
+    for c in system.elements:
+        missing = [Connector(var, "input", "Real", fmus[c.name].variables[var].unit) for comp, var in sorted(carried)
+                   if comp == c.name and c.connector(var) is None]
+        elements.append(dataclasses.replace(c, connectors=(*c.connectors, *missing)) if missing else c)
+    source_name = "resources/Scenario.fmu"
+    if any(c.source == source_name for c in system.elements):
+        source_name = f"resources/{name}.fmu"
+    elements.append(Component(name, source_name, connectors=tuple(
+        Connector(s.output, "output", "Real", s.unit, description=f"drives {s.target}") for s in signals),
+        description=f"the scenario {Path(path).name}, held from each time to the next"))
+    connections = [c for c in system.connections if (c.end_element, c.end_connector) not in carried]
+    connections += [Connection(name, s.output, *_target(s.target)) for s in signals]
+    return dataclasses.replace(system, elements=tuple(elements), connections=tuple(connections)), fmu, lines
+
+
+def _target(name: str) -> tuple[str, str]:
+    """``component.input`` -> (component, input)."""
+    comp, _, var = name.partition(".")
+    return comp, var
+
+
+def _identifier(target: str, taken: set[str]) -> str:
+    """``component.input`` as an identifier not in ``taken`` (``user.steer`` -> ``user_steer``)."""
+    base = re.sub(r"\W", "_", target)
+    return next(n for n in (base, *(f"{base}_{k}" for k in range(2, len(taken) + 3))) if n not in taken)
 
 
 def given_values(system: System, parameters: Mapping[str, Value | str],
@@ -240,6 +352,14 @@ def is_python_fmu(fmu: Path) -> bool:
 def _interface(fmu: Path) -> FmuInterface:
     with fmu.open("rb") as stream:
         return read_fmu_interface(stream, str(fmu))
+
+
+def _starts(fmu: Path) -> dict[str, float]:
+    """The start value of every Real variable of ``fmu`` that declares one."""
+    from fmpy import read_model_description
+
+    description = read_model_description(str(fmu), validate=False)
+    return {v.name: float(v.start) for v in description.modelVariables if v.type == "Real" and v.start is not None}
 
 
 def _enumeration_starts(fmu: Path) -> dict[str, str]:

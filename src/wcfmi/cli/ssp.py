@@ -135,7 +135,7 @@ def pack(args: argparse.Namespace) -> int:
         raise WcfmiError(f"{path}: an FMU is handed over as it is; wcfmi pack takes an SSP system (folder, .ssd, .ssp)")
     packed = pack_system(path, args.output, args.variant, native=not args.python, parameters=dict(args.param),
                          parameter_sets=args.parameter_set, integer_selectors=args.integer_selectors,
-                         progress=fmu.print_build_progress)
+                         scenario=args.scenario, progress=fmu.print_build_progress)
     e = packed.system.default_experiment
     print(f"{packed.path}: {packed.system.variant_name} as {packed.system.variant}, "
           f"{len(packed.system.elements)} FMUs" + (f", {e.stop_time:g} s at h = {e.step_size:g} s" if (
@@ -149,6 +149,8 @@ def pack(args: argparse.Namespace) -> int:
         print(f"  carried in the bindings: {', '.join(carried)}")
     for line in packed.selectors:
         print(f"  {line}")
+    for line in packed.scenario:
+        print(f"  scenario: {line}")
     for problem in packed.problems:
         print(f"wcfmi: warning: {problem}", file=sys.stderr)
     return 0
@@ -183,6 +185,8 @@ def add_verbs(verbs: Any) -> None:
     p_pack.add_argument("--parameter-set", action="append", type=parameter_set_argument, default=[],
                         metavar="[COMP=]FILE.ssv", help="a parameter set carried by the archive, as wcfmi run takes "
                         "it; repeatable, later ones win")
+    p_pack.add_argument("--scenario", metavar="FILE.csv|.json", help="inputs over time, as wcfmi run takes them, "
+                        "carried by a Scenario FMU whose outputs drive those inputs (docs/interop.md)")
     p_pack.add_argument("--integer-selectors", action="store_true", help="declare the FMUs' Enumeration "
                         "parameters as Integer ones, which libcosim applies (it drops Enumerations)")
     p_pack.add_argument("--python", action="store_true", help="pack the Python FMUs instead of their native twins "

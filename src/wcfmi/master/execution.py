@@ -101,7 +101,8 @@ class Execution:
         self.connections = tuple(connections)
         self.step, self.start_time, self.algorithm = float(step), float(start_time), algorithm
         edges = [(src, dst) for src, _, dst, _ in self.connections]
-        self.order = tuple(order) if order is not None else dependency_order(list(self.components), edges)
+        self.order = tuple(order) if order is not None else dependency_order(
+            list(self.components), edges, last=[c.name for c in components if not c.input_names])
         if sorted(self.order) != sorted(self.components):
             raise MasterError(f"order {self.order} must name every component once: {sorted(self.components)}")
         self._layout()

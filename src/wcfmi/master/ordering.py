@@ -6,6 +6,10 @@ fewest distinct sources not yet taken, the earliest in element order among equal
 sources are then one step old, the loop's delay. For the ergometer this gives :data:`wcfmi.ergometer.ORDER`
 (user, biofeedback, chair, caster, compensator, plant): the plant → user, plant → biofeedback and
 caster → chair connections carry the delays, as in the direct-wired reference.
+
+A component that has no inputs (a table source: the Scenario FMU of a packed scenario, :mod:`wcfmi.native.scenario`)
+steps last, after every other: the inputs it drives then read its outputs at ``t_k``, as under Jacobi and as a
+scenario's manipulator sets them, not its value at ``t_k+1`` a step ahead.
 """
 
 from __future__ import annotations
@@ -13,8 +17,9 @@ from __future__ import annotations
 from collections.abc import Iterable, Sequence
 
 
-def dependency_order(names: Sequence[str], edges: Iterable[tuple[str, str]]) -> tuple[str, ...]:
-    """Order ``names`` so that each follows its sources wherever the loops allow (module docstring).
+def dependency_order(names: Sequence[str], edges: Iterable[tuple[str, str]], last: Iterable[str] = ()
+                     ) -> tuple[str, ...]:
+    """Order ``names`` so that each follows its sources wherever the loops allow, ``last`` after all (module docstring).
 
     Parameters
     ----------
@@ -22,6 +27,8 @@ def dependency_order(names: Sequence[str], edges: Iterable[tuple[str, str]]) -> 
         The components in the system's element order (the tie-breaker).
     edges
         (source, destination) pairs, one per connection (duplicates and self-loops are ignored).
+    last
+        The components that have no inputs, stepped after all others in their element order.
 
     Examples
     --------
@@ -29,19 +36,22 @@ def dependency_order(names: Sequence[str], edges: Iterable[tuple[str, str]]) -> 
     ('a', 'b', 'c')
     >>> dependency_order(["c", "b", "a"], [("a", "b"), ("b", "c")])
     ('a', 'b', 'c')
+    >>> dependency_order(["table", "a", "b"], [("table", "a"), ("a", "b")], last=["table"])
+    ('a', 'b', 'table')
     """
-    sources: dict[str, set[str]] = {name: set() for name in names}
+    held = [name for name in names if name in set(last)]
+    sources: dict[str, set[str]] = {name: set() for name in names if name not in held}
     for src, dst in edges:
         if src != dst and src in sources and dst in sources:
             sources[dst].add(src)
     taken: list[str] = []
-    left = list(names)
+    left = [name for name in names if name not in held]
     while left:
         ready = [n for n in left if sources[n] <= set(taken)]
         chosen = ready[0] if ready else min(left, key=lambda n: (len(sources[n] - set(taken)), left.index(n)))
         taken.append(chosen)
         left.remove(chosen)
-    return tuple(taken)
+    return (*taken, *held)
 
 
 def delayed(order: Sequence[str], edges: Iterable[tuple[str, str]]) -> list[tuple[str, str]]:
