@@ -21,7 +21,7 @@ from conftest import needs
 
 needs("fmpy", "pythonfmu", "lxml")
 
-from wcfmi import cli  # noqa: E402
+from wcfmi import cli, ergometer  # noqa: E402
 from wcfmi.errors import MasterError  # noqa: E402
 from wcfmi.master.manipulators import Table  # noqa: E402
 from wcfmi.pack import Packed, pack  # noqa: E402
@@ -88,7 +88,9 @@ def test_a_packed_scenario_runs_as_wcfmi_run_scenario_at_every_step(folder: Path
     for algorithm in ("gauss-seidel", "jacobi"):
         ours = simulate(original, stop_time=STOP, twins=twins, scenario=folder.parent / "turns.csv",
                         algorithm=algorithm).result
-        theirs = simulate(system, stop_time=STOP, algorithm=algorithm).result
+        outcome = simulate(system, stop_time=STOP, algorithm=algorithm)
+        assert outcome.order == (*ergometer.ORDER, "scenario")
+        theirs = outcome.result
         assert ours is not None and theirs is not None
         assert [n for n in ours.names if n not in theirs.names] == []
         assert [n for n in ours.names if not np.array_equal(ours[n], theirs[n])] == [], algorithm
@@ -164,3 +166,12 @@ def test_a_scenario_naming_no_input_is_refused_naming_the_file(folder: Path, tmp
     scenario.write_text("time,user.stear\n0,0.1\n", encoding="utf-8")
     with pytest.raises(MasterError, match=r"typo\.csv: 'user\.stear' is not an input of the system; inputs are"):
         pack(folder, tmp_path / "typo.ssp", scenario=scenario)
+
+
+def test_a_component_without_inputs_steps_last_in_gauss_seidel() -> None:
+    from wcfmi.master.ordering import dependency_order
+
+    edges = [("table", "a"), ("a", "b"), ("b", "a")]
+    assert dependency_order(["table", "a", "b"], edges) == ("table", "a", "b")  # a source first: read a step ahead
+    assert dependency_order(["table", "a", "b"], edges, last=["table"]) == ("a", "b", "table")
+    assert dependency_order(["b", "table", "a"], edges, last=["table"]) == ("b", "a", "table")  # the loop as before
