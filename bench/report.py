@@ -31,6 +31,7 @@ BENCHES: dict[str, list[str]] = {
     "bench_models": [],
     "bench_fmus": [],
     "bench_native": [],
+    "bench_portable": [],
     "bench_master": ["--repeat", "3"],
     "bench_realtime": [],
     "bench_startup": [],

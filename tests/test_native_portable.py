@@ -119,6 +119,22 @@ def test_the_linux_binaries_need_glibc_2_17_at_most(unzipped: dict[str, Path], p
         assert max(versions) <= (2, 17), f"{name} ({platform}) needs GLIBC_{'.'.join(map(str, max(versions)))}"
 
 
+def test_the_twins_of_wcfmi_run_native_need_glibc_2_17_at_most(tmp_path: Path) -> None:
+    """Item 3: ``wcfmi run --native``'s twins (``ensure_native``, which a pack carries) needed this machine's glibc
+    (``hypot@GLIBC_2.35``, built by ``cc``); built by zig as linux64 is, they load on 2.17."""
+    readelf = shutil.which("readelf")
+    if readelf is None or zig() is None:
+        pytest.skip("no readelf (Debian: binutils) or no ziglang (pip install 'wcfmi[native]')")
+    scripts = build.native_scripts()
+    built = build.ensure_native(scripts, tmp_path)
+    for script in scripts:
+        fmu = built[script.stem]
+        folder = Path(extract(str(fmu), unzipdir=str(tmp_path / script.stem)))
+        versions = glibc_versions(folder / "binaries" / "linux64" / f"{fmu.stem}.so", readelf)
+        assert versions and max(versions) <= (2, 17), f"{script.stem} needs {max(versions)}"
+        assert sorted(p.name for p in (folder / "binaries").iterdir()) == ["linux64"]
+
+
 # --- the same numbers on every platform that runs here --------------------------------------------------------------
 
 def host_arguments(folder: Path, library: str) -> list[str]:

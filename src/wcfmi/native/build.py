@@ -16,7 +16,8 @@ from the parameter class's metadata (which bounds are strict). The archive holds
   for (:func:`plan_platforms`): x86_64 Linux on glibc 2.17 or later, aarch64 Linux, x86_64 Windows, x86_64 and arm64
   macOS, compiled with zig's ``cc`` (the ``ziglang`` package) and, for win64, MinGW-w64's
   ``x86_64-w64-mingw32-gcc`` where it is on PATH; strict C99, warnings as errors, IEEE arithmetic as Python's,
-  only the ``fmi2*`` functions exported. ``portable=False`` builds this machine's binary only, with its ``cc``.
+  only the ``fmi2*`` functions exported. ``portable=False`` builds this machine's binary only, with its ``cc``
+  (``zig_host``: with zig for glibc 2.17, where ziglang is installed, as ``wcfmi run --native``'s twins are).
   An FMI 2.0 FMU's ``darwin64`` binary is universal (:func:`fat_macho`: its x86_64 and arm64 slices), since FMI
   2.0 hosts on Apple silicon look for it there (fmpy does: FMPy issue 395).
 
@@ -348,27 +349,27 @@ def zig() -> Path | None:
     return found if found.is_file() else None
 
 
-def plan_platforms(portable: bool = True) -> list[PlatformPlan]:
+def plan_platforms(portable: bool = True, *, zig_host: bool = False) -> list[PlatformPlan]:
     """The platforms a build covers and with which toolchain; the ones it skips, saying why.
 
-    ``portable=False`` builds for this machine only, with its ``cc`` (fast, no cross compiler: what a run here
-    needs). Otherwise every platform of :data:`PLATFORMS`: win64 with MinGW-w64 where it is on PATH, every other
-    with the ``ziglang`` package's zig; without zig, linux64 falls back to ``cc`` (the binary then needs this
-    machine's glibc version) and the others are skipped.
+    ``portable=False`` builds for this machine only, with its ``cc`` (fast, no cross compiler), or with
+    ``zig_host`` its linux64 binary as the portable build makes it (zig for glibc 2.17, where ziglang is installed:
+    what ``wcfmi run --native`` builds, so that its twins, and a pack of them, load on any glibc from 2.17 on, at
+    the speed of the ``cc`` build, ``bench/bench_portable.py``). Otherwise every platform of :data:`PLATFORMS`:
+    win64 with MinGW-w64 where it is on PATH, every other with the ``ziglang`` package's zig; without zig, linux64
+    falls back to ``cc`` (the binary then needs this machine's glibc version) and the others are skipped.
     """
-    if not portable:
-        return [PlatformPlan(HOST, CC, "for this machine only (its glibc version or later)")]
     zig_path = zig()
+    if not portable:
+        if zig_host and zig_path is not None:
+            return [PlatformPlan(HOST, _zig_toolchain(zig_path, HOST), "for this machine (and glibc 2.17 on)")]
+        return [PlatformPlan(HOST, CC, "for this machine only (its glibc version or later)")]
     plans = []
     for platform in PLATFORMS:
         if platform.folder == "win64" and shutil.which(MINGW) is not None:
             plans.append(PlatformPlan(platform, Toolchain(MINGW, (MINGW,), windows=True, mingw=True), ""))
         elif zig_path is not None:
-            from importlib.metadata import version
-
-            name = f"zig {version('ziglang')} cc -target {platform.zig_target}"
-            command = (str(zig_path), "cc", "-target", platform.zig_target, "-g0")  # no debug info: no paths
-            plans.append(PlatformPlan(platform, Toolchain(name, command, windows=platform.suffix == ".dll"), ""))
+            plans.append(PlatformPlan(platform, _zig_toolchain(zig_path, platform), ""))
         elif platform is HOST:
             plans.append(PlatformPlan(platform, CC, "ziglang not installed, so it needs this "
                                       "machine's glibc version or later (pip install 'wcfmi[native]')"))
@@ -377,6 +378,15 @@ def plan_platforms(portable: bool = True) -> list[PlatformPlan]:
             why = f"no cross compiler: pip install 'wcfmi[native]' (ziglang){also}"
             plans.append(PlatformPlan(platform, None, why))
     return plans
+
+
+def _zig_toolchain(zig_path: Path, platform: Platform) -> Toolchain:
+    """Zig's ``cc`` for ``platform`` (its target, no debug information: no paths in the binary)."""
+    from importlib.metadata import version
+
+    name = f"zig {version('ziglang')} cc -target {platform.zig_target}"
+    command = (str(zig_path), "cc", "-target", platform.zig_target, "-g0")
+    return Toolchain(name, command, windows=platform.suffix == ".dll")
 
 
 def compile_binary(sources: Path, name: str, *, toolchain: Toolchain = CC, flags: Sequence[str] = FMU_CFLAGS,
@@ -400,7 +410,7 @@ def compile_binary(sources: Path, name: str, *, toolchain: Toolchain = CC, flags
 
 
 def build_native_fmu(script: str | Path, out_dir: str | Path = DEFAULT_NATIVE_OUT, *, flags: Sequence[str] = FMU_CFLAGS,
-                     portable: bool = True, variant: str = "fmi2") -> Path:
+                     portable: bool = True, variant: str = "fmi2", zig_host: bool = False) -> Path:
     """Build the native source-code FMU of one FMU script; return ``<out_dir>/<Name>.fmu``.
 
     Parameters
@@ -418,12 +428,16 @@ def build_native_fmu(script: str | Path, out_dir: str | Path = DEFAULT_NATIVE_OU
     variant
         One of :data:`wcfmi.native.variants.VARIANTS`: ``fmi2`` (FMI 2.0 co-simulation, ``<out_dir>/<Name>.fmu``),
         ``fmi2-me`` (with Model Exchange, ``<out_dir>/me/``), ``fmi3`` (FMI 3.0, ``<out_dir>/fmi3/``).
+    zig_host
+        With ``portable=False``: this machine's binary built by zig for glibc 2.17 where ziglang is installed
+        (:func:`plan_platforms`).
     """
-    return build_variant(script, out_dir, flags=flags, portable=portable, variant=variant).path
+    return build_variant(script, out_dir, flags=flags, portable=portable, variant=variant,
+                         zig_host=zig_host).path
 
 
 def build_variant(script: str | Path, out_dir: str | Path = DEFAULT_NATIVE_OUT, *, flags: Sequence[str] = FMU_CFLAGS,
-                  portable: bool = True, variant: str = "fmi2") -> NativeFmu:
+                  portable: bool = True, variant: str = "fmi2", zig_host: bool = False) -> NativeFmu:
     """:func:`build_native_fmu`, saying what it built."""
     cls = fmu_class(script)
     layout = layout_of_fmu(cls)
@@ -459,7 +473,7 @@ def build_variant(script: str | Path, out_dir: str | Path = DEFAULT_NATIVE_OUT, 
         for arcname, data in files.items():
             if arcname.startswith("sources/"):
                 (folder / arcname).write_bytes(data)
-        chosen_plans = [plan for plan in plan_platforms(portable) if plan.toolchain is not None]
+        chosen_plans = [plan for plan in plan_platforms(portable, zig_host=zig_host) if plan.toolchain is not None]
         compile_one = partial(platform_binary, folder / "sources", layout.name, flags, c_files, chosen.standard)
         with ThreadPoolExecutor(max_workers=len(chosen_plans)) as pool:  # the compilers run side by side
             binaries = dict(pool.map(compile_one, chosen_plans))
@@ -564,9 +578,9 @@ def build_all_variants(out_dir: str | Path = DEFAULT_NATIVE_OUT, progress: Build
     return built
 
 
-def _inputs_digest(script: Path) -> str:
-    """A hash of everything a native FMU is built from: C sources, script, the wcfmi it imports, recordings."""
-    digest = hashlib.sha256()
+def _inputs_digest(script: Path, toolchain: str) -> str:
+    """A hash of what a native FMU is built from and with: C sources, script, wcfmi, recordings, ``toolchain``."""
+    digest = hashlib.sha256(toolchain.encode() + b"\0")
     root = Path(wcfmi.__file__).parent
     recordings = (root / "recordings" / "data").glob("*")
     for path in sorted([*C_SOURCES.glob("*.[ch]"), script, *root.rglob("*.py"), *recordings]):
@@ -578,19 +592,23 @@ def ensure_native(scripts: Sequence[str | Path], out_dir: str | Path, progress: 
                   ) -> dict[str, Path]:
     """The native FMUs of ``scripts`` in ``out_dir`` (a cache), built where missing or made from other sources.
 
-    Returns the FMU path by script stem. Each FMU has a stamp beside it, the hash of what it was built from; the
-    binaries are for this machine only (its ``cc``: ``portable=False``).
+    Returns the FMU path by script stem. Each FMU has a stamp beside it, the hash of what it was built from and
+    with; the binary is this machine's, x86_64 Linux, built by zig for glibc 2.17 where ziglang is installed, which
+    loads on any glibc from 2.17 on (a pack carries it) and runs as fast as the ``cc`` build (``bench/
+    bench_portable.py``), else by ``cc`` (:func:`plan_platforms`, ``zig_host``).
     """
     out = Path(out_dir)
     chosen = [Path(s) for s in scripts]
-    digests = {script: _inputs_digest(script) for script in chosen}
+    (plan,) = plan_platforms(portable=False, zig_host=True)
+    compiler = plan.toolchain.name if plan.toolchain is not None else ""
+    digests = {script: _inputs_digest(script, compiler) for script in chosen}
     stale = [script for script in chosen if _stamped(out, script) != digests[script]]
     found: dict[str, Path] = {}
     for index, script in enumerate(stale, 1):
         if progress is not None:
             progress(BuildStep(index, len(stale), script))
         start = time.perf_counter()
-        fmu = build_native_fmu(script, out, portable=False)
+        fmu = build_native_fmu(script, out, portable=False, zig_host=True)
         _stamp(out, script).write_text(f"{digests[script]} {fmu.name}\n", encoding="utf-8")
         if progress is not None:
             progress(BuildStep(index, len(stale), script, fmu, time.perf_counter() - start))
