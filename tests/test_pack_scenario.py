@@ -10,7 +10,9 @@ and libcosimpy's Jacobi run of the archive agree at every step.
 from __future__ import annotations
 
 import math
+import re
 import shutil
+import subprocess
 import zipfile
 from pathlib import Path
 
@@ -24,6 +26,7 @@ needs("fmpy", "pythonfmu", "lxml")
 from wcfmi import cli, ergometer  # noqa: E402
 from wcfmi.errors import MasterError  # noqa: E402
 from wcfmi.master.manipulators import Table  # noqa: E402
+from wcfmi.native.build import zig  # noqa: E402
 from wcfmi.pack import Packed, pack  # noqa: E402
 from wcfmi.ssp import load  # noqa: E402
 
@@ -72,6 +75,16 @@ def test_the_scenario_fmu_gives_what_the_scenario_gives_at_every_step(folder: Pa
         expected = [oracle.values(0, float(x)).get("user.steer", 0.0) for x in result["time"]]
         assert np.array_equal(result["user_steer"], expected)
     assert set(np.unique(result["user_steer"])) == {0.0, 0.25, -0.3}  # -0.15 never holds: the step's later row
+    readelf = shutil.which("readelf")
+    if readelf is not None and zig() is not None:  # built as every native FMU: it loads on glibc 2.17 on
+        extracted = tmp_path / "extracted"
+        with zipfile.ZipFile(fmu) as inner:
+            inner.extractall(extracted)
+        shown = subprocess.run([readelf, "-V", "-W", str(extracted / "binaries/linux64/Scenario.so")],
+                               capture_output=True, text=True, check=True).stdout
+        versions = {tuple(map(int, v.split("."))) for v in re.findall(r"Name: GLIBC_([0-9.]+)", shown)}
+        assert versions and max(versions) <= (2, 17)
+        assert {"binaries/win64/Scenario.dll", "binaries/darwin64/Scenario.dylib"} <= set(names)
 
 
 def test_a_packed_scenario_runs_as_wcfmi_run_scenario_at_every_step(folder: Path, packed: Packed,
@@ -175,3 +188,15 @@ def test_a_component_without_inputs_steps_last_in_gauss_seidel() -> None:
     assert dependency_order(["table", "a", "b"], edges) == ("table", "a", "b")  # a source first: read a step ahead
     assert dependency_order(["table", "a", "b"], edges, last=["table"]) == ("a", "b", "table")
     assert dependency_order(["b", "table", "a"], edges, last=["table"]) == ("b", "a", "table")  # the loop as before
+
+
+def test_wcfmi_run_of_the_archive_prints_the_folders_run_with_its_scenario(folder: Path, packed: Packed,
+                                                                           capsys: pytest.CaptureFixture[str]) -> None:
+    # What a user sees: `wcfmi run ssp --scenario F` and `wcfmi run X.ssp` (another machine: no scenario file).
+    summaries = []
+    for argv in (["run", str(folder), "--native", "--scenario", str(folder.parent / "turns.csv")],
+                 ["run", str(packed.path)]):
+        assert cli.main([*argv, "--stop-time", str(STOP)]) == 0
+        summaries.append([line for line in capsys.readouterr().out.splitlines() if line.startswith("virtual chair")])
+    assert summaries[0] == summaries[1] and len(summaries[0]) == 1
+    assert "final heading 0.0 deg" not in summaries[0][0]
