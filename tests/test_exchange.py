@@ -32,7 +32,7 @@ from me.build import MODELS, build
 def fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     """The ME test FMUs, FMI 2.0 by name, FMI 3.0 as ``NAME@3`` (same file name in another folder); Types (CS)."""
     out = tmp_path_factory.mktemp("me_fmus")
-    jobs = {name: lambda n=name: build(n, out) for name in MODELS}
+    jobs = {name: lambda n=name: build(n, out) for name in MODELS if not MODELS[name].fmi3_only}
     jobs |= {f"{name}@3": lambda n=name: build(n, out, fmi3=True) for name in MODELS if not MODELS[name].cosimulation}
     jobs["Types"] = lambda: build_cs("Types", out)
     with ThreadPoolExecutor(4) as pool:  # gcc runs apart: the builds overlap
@@ -351,7 +351,59 @@ def test_an_fmu_with_both_interfaces_runs_co_simulation_and_model_exchange_when_
     assert not np.array_equal(cs["PulsesBoth.x"], me["PulsesBoth.x"])
 
 
-def test_an_fmi3_array_is_refused_in_one_line_naming_it(fmus: dict[str, Path], tmp_path: Path) -> None:
+def decay_reference(fmu: Path, solver: str, step: float, stop: float, rtol: float | None = None,
+                    **start: Any) -> tuple[Any, list[str]]:
+    """fmpy.simulate_fmu on Decay: its rows on the grid and, read after the last solver step at each grid time,
+    the Binary output ``echo`` in hex (fmpy records no Binary)."""
+    from fmpy import simulate_fmu
+
+    echo: dict[float, str] = {}
+
+    def after(time: float, recorder: Any) -> bool:
+        echo[round(time / step) * step if math.isclose(time / step, round(time / step)) else time] = (
+            recorder.fmu.getBinary([301])[0].hex())
+        return True
+
+    result = simulate_fmu(str(fmu), solver=solver, step_size=step, output_interval=step, stop_time=stop,
+                          relative_tolerance=rtol, fmi_type="ModelExchange", start_values=start, step_finished=after)
+    return result, [echo[k] for k in sorted(echo) if any(math.isclose(k, t) for t in result["time"])]
+
+
+def columns_of(result: Any, name: str) -> np.ndarray:
+    """fmpy's column ``name``, an array's values flattened row-major as the master's ``name[i,j]`` columns."""
+    return np.asarray(result[name]).reshape(len(result), -1)
+
+
+@pytest.mark.parametrize("solver", ["euler", "cvode"])
+def test_fmi3_arrays_and_binary_in_model_exchange_equal_fmpy(fmus: dict[str, Path], solver: str) -> None:
+    # before: "variable 'x' is an array (Float64); the master runs FMI 3.0 Model Exchange FMUs of scalar ..."
+    fmu, step, stop = fmus["Decay@3"], 0.1, 2.0
+    integration = Integration("euler") if solver == "euler" else Integration("cvode", 1e-8)
+    outcome, component = run(fmu, step, stop, integration, parameters={"Decay.tag": "10ff", "Decay.rate": "2 0.25"})
+    ours = outcome.result.array
+    assert component.output_names == ("x[1]", "x[2]", "xx[1,1]", "xx[1,2]", "xx[2,1]", "xx[2,2]", "count", "echo")
+    assert component.output_types[:2] == ("Float64", "Float64") and component.output_types[-1] == "Binary"
+    full, echo = decay_reference(fmu, "Euler" if solver == "euler" else "CVode", step, stop,
+                                 1e-8 if solver == "cvode" else None, tag="10ff", rate=[2.0, 0.25])
+    theirs = grid_rows(full, ours["time"])
+    assert len(theirs) == len(ours) == 21
+    for name, width in (("x", 2), ("xx", 4), ("count", 1)):
+        columns = [c for c in component.output_names if c == name or c.startswith(f"{name}[")]
+        expected = columns_of(theirs, name)
+        assert len(columns) == width == expected.shape[1]
+        for j, column in enumerate(columns):
+            a, b = ours[f"Decay.{column}"].astype(float), expected[:, j].astype(float)
+            if solver == "euler":
+                assert np.array_equal(a, b), column
+            else:
+                assert np.max(np.abs(a - b)) <= 1e-6 * max(float(b.max() - b.min()), 1e-300), column
+    assert list(ours["Decay.echo"][1:]) == echo[-20:]  # fmpy reads after each step; four time events passed
+    assert ours["Decay.echo"][-1] == bytes([0x10 + 4, (0xff + 4) % 256]).hex() and ours["Decay.count"][-1] == 4
+    if solver == "cvode":  # x1' = -2 x1 from 1 (u = 0)
+        assert ours["Decay.x[1]"][-1] == pytest.approx(math.exp(-2 * stop), rel=1e-6)
+
+
+def test_an_fmi3_clock_is_refused_in_one_line_naming_it(fmus: dict[str, Path], tmp_path: Path) -> None:
     import zipfile
 
     fmu = tmp_path / "Pulses.fmu"
@@ -359,10 +411,10 @@ def test_an_fmi3_array_is_refused_in_one_line_naming_it(fmus: dict[str, Path], t
         for item in source.namelist():
             data = source.read(item)
             if item == "modelDescription.xml":
-                data = data.replace(b"  </ModelVariables>", b'    <Float64 name="table" valueReference="9" '
-                                    b'causality="local" variability="continuous"><Dimension start="3"/></Float64>\n'
+                data = data.replace(b"  </ModelVariables>", b'    <Clock name="tick" valueReference="9" '
+                                    b'causality="input" variability="discrete" intervalVariability="triggered"/>\n'
                                     b"  </ModelVariables>")
             target.writestr(item, data)
-    with pytest.raises(MasterError, match=r"component 'p': .*Pulses.fmu: variable 'table' is an array \(Float64\); "
-                                          "the master runs FMI 3.0 Model Exchange FMUs of scalar"):
+    with pytest.raises(MasterError, match=r"component 'p': .*Pulses.fmu: variable 'tick' is of type Clock; "
+                                          "the master runs FMI 3.0 Model Exchange FMUs without clocks"):
         ModelExchangeComponent("p", fmu)

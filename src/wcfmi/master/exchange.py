@@ -24,8 +24,9 @@ results to the bit) and ``rk4`` (classic Runge-Kutta), the fixed-step ones in st
 or the system annotation ``wcfmi:Integration`` set them (docs/guide.md, "Model Exchange FMUs").
 
 The FMI calls go through one small layer: :class:`_Fmi2Calls` (fmpy's ``FMU2Model``) and :class:`_Fmi3Calls`
-(``FMU3Model``: FMI 3.0 Model Exchange, its scalar variables of every numeric type, Boolean and String, each
-carried as the master's float; arrays, Binary and Clocks are refused in one line).
+(``FMU3Model``: FMI 3.0 Model Exchange). FMI 3.0 variables of every type, arrays flattened (``y[1,2]``) and
+Binaries as their hex text, go through :mod:`wcfmi.master.fmi3`'s :class:`~wcfmi.master.fmi3.Access`, as in
+co-simulation; Clocks are refused in one line.
 """
 
 from __future__ import annotations
@@ -43,6 +44,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from wcfmi.errors import MasterError, StepError, Terminated
+from wcfmi.master import fmi3 as _fmi3
 from wcfmi.master.component import (
     LOG_LEVELS,
     STATUS_NAMES,
@@ -121,6 +123,14 @@ class _Fmi2Calls:
         needed, terminate, _, _, defined, next_time = self.fmu.newDiscreteStates()
         return bool(needed), bool(terminate), float(next_time) if defined else None
 
+    def part(self, owner: str, items: list[Any], positions: list[int]) -> _Part:
+        """Get and set the variables ``items[i]`` for ``i`` in ``positions`` (of the master's vector of ``items``)."""
+        return _Fmi2Part(self, items, positions)
+
+    def set_parameter(self, owner: str, variable: Any, value: Value) -> None:
+        """Set one variable before initialization."""
+        self.set_values(variable.type, [variable.valueReference], [as_float(value, variable.type)])
+
     def set_values(self, kind: str, vr: list[int], values: list[float]) -> None:
         """Set variables of one FMI type from the master's floats."""
         if kind == "Real":
@@ -143,17 +153,11 @@ class _Fmi2Calls:
         return [STRINGS.code((v or b"").decode("utf-8", "replace")) for v in self.fmu.getString(vr)]
 
 
-_FMI3_KINDS = {"Float32": "Real", "Float64": "Real", "Boolean": "Boolean", "String": "String",
-               "Enumeration": "Enumeration", **{f"{sign}Int{bits}": "Integer" for sign in ("", "U")
-                                                for bits in (8, 16, 32, 64)}}
-"""The master's type of each FMI 3.0 scalar type it runs in a Model Exchange FMU (its float vectors hold all)."""
-
-
 class _Fmi3Calls(_Fmi2Calls):
     """The FMI 3.0 Model Exchange calls, through fmpy's ``FMU3Model``.
 
-    Scalar variables of the types of :data:`_FMI3_KINDS`, each by its own getter and setter (``kind`` is the FMI
-    3.0 type here).
+    The variables through :class:`wcfmi.master.fmi3.Access` (every FMI 3.0 type, arrays flattened, as in
+    co-simulation).
     """
 
     _DERIVATIVES = "getContinuousStateDerivatives"
@@ -167,27 +171,61 @@ class _Fmi3Calls(_Fmi2Calls):
         needed, terminate, _, _, defined, next_time = self.fmu.updateDiscreteStates()
         return bool(needed), bool(terminate), float(next_time) if defined else None
 
-    def set_values(self, kind: str, vr: list[int], values: list[float]) -> None:
-        """Set variables of one FMI 3.0 type from the master's floats."""
-        setter = getattr(self.fmu, f"set{'Int64' if kind == 'Enumeration' else kind}")
-        if kind.startswith("Float"):
-            setter(vr, values)
-        elif kind == "Boolean":
-            setter(vr, [v != 0 for v in values])
-        elif kind == "String":
-            setter(vr, [STRINGS.text(v) for v in values])
-        else:
-            setter(vr, [int(v) for v in values])
+    def part(self, owner: str, items: list[Any], positions: list[int]) -> _Part:
+        """As :meth:`_Fmi2Calls.part`, ``items`` the flattened scalars (:func:`wcfmi.master.fmi3.scalars`)."""
+        return _Fmi3Part(owner, self.fmu, items, positions)
 
-    def get_values(self, kind: str, vr: list[int]) -> list[float]:
-        """Variables of one FMI 3.0 type as the master's floats."""
-        values = getattr(self.fmu, f"get{'Int64' if kind == 'Enumeration' else kind}")(vr)
-        if kind == "Boolean":
-            return [1.0 if v else 0.0 for v in values]
-        if kind == "String":
-            return [STRINGS.code((v or b"").decode("utf-8", "replace") if isinstance(v, bytes) else str(v))
-                    for v in values]
-        return [float(v) for v in values]
+    def set_parameter(self, owner: str, variable: Any, value: Value) -> None:
+        """Set one variable (every value of an array) before initialization."""
+        _fmi3.set_variable(owner, self.fmu, variable, value)
+
+
+class _Part(Protocol):
+    """Some of a component's inputs or outputs: set from, and read into, the master's vector of them."""
+
+    positions: NDArray[np.intp]
+
+    def set(self, values: NDArray[np.float64], time: float) -> None:
+        """Send ``values[positions]``."""
+
+    def get(self, into: NDArray[np.float64]) -> None:
+        """Read into ``into[positions]``."""
+
+
+class _Fmi2Part:
+    """FMI 2.0 variables, one fmpy call per type."""
+
+    def __init__(self, calls: _Fmi2Calls, variables: list[Any], positions: list[int]) -> None:
+        self.calls, self.groups = calls, _groups(variables, positions)
+        self.positions = np.array(positions, dtype=np.intp)
+
+    def set(self, values: NDArray[np.float64], time: float) -> None:
+        """Send ``values[positions]``."""
+        for group in self.groups:
+            self.calls.set_values(group.kind, group.vr, values[group.positions].tolist())
+
+    def get(self, into: NDArray[np.float64]) -> None:
+        """Read into ``into[positions]``."""
+        for group in self.groups:
+            into[group.positions] = self.calls.get_values(group.kind, group.vr)
+
+
+class _Fmi3Part:
+    """FMI 3.0 scalars through an :class:`~wcfmi.master.fmi3.Access` of theirs."""
+
+    def __init__(self, owner: str, fmu: Any, found: list[_fmi3.Scalar], positions: list[int]) -> None:
+        self.positions = np.array(positions, dtype=np.intp)
+        self.access = _fmi3.Access(owner, [found[i] for i in positions]).bind(fmu)
+        self.buffer = np.zeros(len(positions))
+
+    def set(self, values: NDArray[np.float64], time: float) -> None:
+        """Send ``values[positions]``."""
+        self.access.set(values[self.positions], time)
+
+    def get(self, into: NDArray[np.float64]) -> None:
+        """Read into ``into[positions]``."""
+        self.access.get(self.buffer)
+        into[self.positions] = self.buffer
 
 
 class _Held:
@@ -365,22 +403,26 @@ class ModelExchangeComponent(Described):
             if not fmi3 and md.fmiVersion != "2.0":
                 raise MasterError(f"component {name!r}: {origin} is FMI {md.fmiVersion}; the master runs FMI 2.0 "
                                   "and 3.0 Model Exchange")
-            self._version_types(origin, fmi3)
+            self._refuse_clocks(origin, fmi3)
+            self.parameters = dict(parameters or {})
+            ins: list[Any] = self.input_variables
+            outs: list[Any] = self.output_variables
+            if fmi3:
+                ins, outs = _fmi3.flatten(self)
+                self.inputs = _fmi3.starts(self.input_variables, self.parameters)
+            else:
+                self.inputs = input_starts(self.input_variables, self.parameters)
         except MasterError:
             self.close()
             raise
         self.model_description = md
         self.integration = integration or Integration()
         self.events: list[tuple[float, str]] = []
-        self.parameters = dict(parameters or {})
-        self.inputs = input_starts(self.input_variables, self.parameters)
-        self.outputs = np.zeros(len(self.output_variables))
-        continuous = [i for i, v in enumerate(self.input_variables) if v.type in ("Real", "Float32", "Float64")
+        self.outputs = np.zeros(len(outs))
+        declared = [item.variable if fmi3 else item for item in ins]  # an array element's variable
+        continuous = [i for i, v in enumerate(declared) if v.type in ("Real", "Float32", "Float64")
                       and v.variability == "continuous"]
-        others = [i for i in range(len(self.input_variables)) if i not in continuous]
-        self._continuous = _groups(self.input_variables, continuous)
-        self._discrete = _groups(self.input_variables, others)
-        self._out_groups = _groups(self.output_variables, list(range(len(self.output_variables))))
+        others = [i for i in range(len(ins)) if i not in continuous]
         self._nx, self._nz = int(md.numberOfContinuousStates), int(md.numberOfEventIndicators)
         self._step_events = bool(md.modelExchange.needsCompletedIntegratorStep)
         self._sent = self.inputs.copy()
@@ -403,6 +445,9 @@ class ModelExchangeComponent(Described):
             raise MasterError(f"component {name!r}: {origin}: {function} failed{detail}") from err
         self._state = "instantiated"
         self._calls: _Fmi2Calls = _Fmi3Calls(self._fmu) if fmi3 else _Fmi2Calls(self._fmu)
+        self._continuous = self._calls.part(name, ins, continuous)
+        self._discrete = self._calls.part(name, ins, others)
+        self._out = self._calls.part(name, outs, list(range(len(outs))))
 
     # --- life cycle ----------------------------------------------------------------------------------------
 
@@ -418,8 +463,8 @@ class ModelExchangeComponent(Described):
         t = self._time
 
         def exit_() -> None:
-            for group in (*self._continuous, *self._discrete):
-                self._calls.set_values(group.kind, group.vr, self._inputs[group.positions].tolist())
+            self._continuous.set(self._inputs, t)
+            self._discrete.set(self._inputs, t)
             self._sent = self._inputs.copy()
             self._fmu.exitInitializationMode()
             self._state = "event"
@@ -464,17 +509,12 @@ class ModelExchangeComponent(Described):
 
     # --- internals -----------------------------------------------------------------------------------------
 
-    def _version_types(self, origin: str | Path, fmi3: bool) -> None:
-        """FMI 3.0: the inputs' and outputs' types as the master's (:data:`_FMI3_KINDS`); what is not run, refused."""
-        if not fmi3:
-            return
-        for variable in (*self.input_variables, *self.output_variables, *self.variables.values()):
-            if variable.type not in _FMI3_KINDS or variable.dimensions:
-                what = f"an array ({variable.type})" if variable.dimensions else f"of type {variable.type}"
-                raise MasterError(f"component {self.name!r}: {origin}: variable {variable.name!r} is {what}; the "
-                                  "master runs FMI 3.0 Model Exchange FMUs of scalar numbers, Booleans and Strings")
-        self.input_types = tuple(_FMI3_KINDS[v.type] for v in self.input_variables)
-        self.output_types = tuple(_FMI3_KINDS[v.type] for v in self.output_variables)
+    def _refuse_clocks(self, origin: str | Path, fmi3: bool) -> None:
+        """FMI 3.0: a variable of a type the master does not run (a Clock), refused in one line."""
+        for variable in self.variables.values() if fmi3 else ():
+            if variable.type not in _fmi3.TYPES:
+                raise MasterError(f"component {self.name!r}: {origin}: variable {variable.name!r} is of type "
+                                  f"{variable.type}; the master runs FMI 3.0 Model Exchange FMUs without clocks")
 
     def _log3(self, environment: object, status: int, category: bytes, message: bytes) -> None:
         """An FMI 3.0 FMU's message, to this component's logger (and ``last_message`` above OK)."""
@@ -488,7 +528,7 @@ class ModelExchangeComponent(Described):
             variable = self.variables.get(key)
             if variable is None:
                 raise MasterError(f"component {self.name!r} has no variable {key!r} (parameter given)")
-            self._calls.set_values(variable.type, [variable.valueReference], [as_float(value, variable.type)])
+            self._calls.set_parameter(self.name, variable, value)
         self._calls.enter_initialization(start_time)
 
     def _step_end(self, time: float, step: float) -> float:
@@ -548,16 +588,15 @@ class ModelExchangeComponent(Described):
         inputs = self._inputs
         if np.array_equal(inputs, self._sent):
             return
-        for group in self._continuous:
-            self._calls.set_values(group.kind, group.vr, inputs[group.positions].tolist())
-        changed = [g for g in self._discrete if not np.array_equal(inputs[g.positions], self._sent[g.positions])]
+        self._continuous.set(inputs, time)
+        at = self._discrete.positions
+        changed = not np.array_equal(inputs[at], self._sent[at])
         self._sent[:] = inputs
         if changed:
             self.events.append((time, "input"))
             self._fmu.enterEventMode()
             self._state = "event"
-            for group in changed:
-                self._calls.set_values(group.kind, group.vr, inputs[group.positions].tolist())
+            self._discrete.set(inputs, time)
             if self._iterate():
                 raise Terminated(self.name, time, self.last_message)
             self._fmu.enterContinuousTimeMode()
@@ -592,9 +631,7 @@ class ModelExchangeComponent(Described):
         return t
 
     def _read(self) -> None:
-        out = self._outputs
-        for group in self._out_groups:
-            out[group.positions] = self._calls.get_values(group.kind, group.vr)
+        self._out.get(self._outputs)
 
     def _guard(self, what: str, time: float, call: Any) -> Any:
         """``call()``; a failed FMI call (fmpy's FMICallException) as a StepError naming ``what``."""

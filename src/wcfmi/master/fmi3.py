@@ -107,6 +107,29 @@ def start_values(variable: Any, given: Value | Sequence[Value] | None = None) ->
     return [as_float(item, kind, variable) for item in items]
 
 
+def starts(variables: Sequence[Any], given: Mapping[str, Value]) -> NDArray[np.float64]:
+    """The flattened values of ``variables`` before the first step: each one's value in ``given``, else its start."""
+    return np.array([x for v in variables for x in start_values(v, given.get(v.name))], dtype=np.float64)
+
+
+def flatten(component: Described) -> tuple[list[Scalar], list[Scalar]]:
+    """A component's inputs and outputs as scalars (:func:`scalars`): its names, units and FMI 3.0 types set from them.
+
+    The one place where an FMI 3.0 component (co-simulation or Model Exchange) gets its flattened interface.
+    """
+    ins, outs = scalars(component.input_variables), scalars(component.output_variables)
+    component.input_names, component.output_names = tuple(s.name for s in ins), tuple(s.name for s in outs)
+    component.input_units = tuple(_unit(s.variable) for s in ins)
+    component.output_units = tuple(_unit(s.variable) for s in outs)
+    component.input_types, component.output_types = tuple(s.type for s in ins), tuple(s.type for s in outs)
+    return ins, outs
+
+
+def set_variable(owner: str, fmu: Any, variable: Any, value: Value | Sequence[Value], time: float = 0.0) -> None:
+    """Set one variable (all its values, :func:`start_values`) on an instantiated fmpy FMI 3.0 instance."""
+    Access(owner, scalars([variable])).bind(fmu).set(np.array(start_values(variable, value), dtype=np.float64), time)
+
+
 def as_float(value: Any, kind: str, variable: Any = None) -> float:
     """One value of the FMI 3.0 type ``kind`` as the master's float (module docstring); text as XML writes it."""
     if kind == "String":
@@ -314,16 +337,11 @@ class Fmi3Component(Described):
             raise
         super().__init__(name, md)
         self.model_description = md
-        ins, outs = scalars(self.input_variables), scalars(self.output_variables)
-        self.input_names, self.output_names = tuple(s.name for s in ins), tuple(s.name for s in outs)
-        self.input_units = tuple(_unit(s.variable) for s in ins)
-        self.output_units = tuple(_unit(s.variable) for s in outs)
-        self.input_types, self.output_types = tuple(s.type for s in ins), tuple(s.type for s in outs)
+        ins, outs = flatten(self)
         self._in, self._out = Access(name, ins), Access(name, outs)
         self.parameters = dict(parameters or {})
         try:
-            self.inputs = np.array([x for v in self.input_variables
-                                    for x in start_values(v, self.parameters.get(v.name))], dtype=np.float64)
+            self.inputs = starts(self.input_variables, self.parameters)
         except MasterError:
             self._remove()
             raise
@@ -411,6 +429,5 @@ class Fmi3Component(Described):
         variable = self.variables.get(name)
         if variable is None:
             raise MasterError(f"component {self.name!r} has no variable {name!r} (parameter given)")
-        found = scalars([variable])
-        Access(self.name, found).bind(self._fmu).set(np.array(start_values(variable, value), dtype=np.float64), 0.0)
+        set_variable(self.name, self._fmu, variable, value)
 

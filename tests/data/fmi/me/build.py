@@ -2,11 +2,13 @@
 
 Each model's description is written from :data:`MODELS` (tests/test_exchange.py uses them): its variables as
 ``(name, type, causality, variability, initial, start, derivative of)``, their value references those of the
-model's C enums (Reals, Integers and Booleans counted apart).
+model's C enums (Reals, Integers, Booleans and Binaries counted apart). FMI 3.0 only: a type ``Real[2,3]`` is an
+array (its values consecutive slots of its kind, from its value reference), ``Binary`` a Binary (start in hex).
 """
 
 from __future__ import annotations
 
+import math
 import shutil
 import subprocess
 import zipfile
@@ -32,6 +34,8 @@ class Model:
     step_events: bool = False
     cosimulation: bool = False
     """Co-simulation too (me_frame.c's fmi2DoStep), beside Model Exchange."""
+    fmi3_only: bool = False
+    """Arrays or Binaries: built as FMI 3.0 only."""
 
 
 PULSES: tuple[Variable, ...] = (
@@ -69,6 +73,16 @@ MODELS = {
                        ("x", "Real", "output", "continuous", "exact", "1", None),
                        ("der(x)", "Real", "local", "continuous", "calculated", None, "x"),
                        ("x_max", "Real", "parameter", "fixed", "exact", "2", None)), step_events=True),
+    "Decay": Model("decay.c", "{5a1c7e0e-me06-4b0b-9d1e-decay0000006}", "Two decaying states, arrays and Binary",
+                   (0.0, 2.0, 0.1), 0, (
+                       ("x", "Real[2]", "output", "continuous", "exact", "1 2", None),
+                       ("der(x)", "Real[2]", "local", "continuous", "calculated", None, "x"),
+                       ("rate", "Real[2]", "parameter", "fixed", "exact", "1 0.5", None),
+                       ("u", "Real", "input", "continuous", None, "0", None),
+                       ("xx", "Real[2,2]", "output", "continuous", "calculated", None, None),
+                       ("count", "Integer", "output", "discrete", "calculated", None, None),
+                       ("tag", "Binary", "parameter", "tunable", "exact", "ab01", None),
+                       ("echo", "Binary", "output", "discrete", "calculated", None, None)), fmi3_only=True),
 }
 """FMU name (its model identifier) -> its model."""
 
@@ -99,7 +113,8 @@ def description(name: str) -> str:
 <fmiModelDescription fmiVersion="2.0" modelName="{name}" guid="{model.guid}" description="{model.description}"
   generationDateAndTime="2026-01-01T00:00:00Z" variableNamingConvention="structured"
   numberOfEventIndicators="{model.indicators}">
-  <ModelExchange modelIdentifier="{name}" completedIntegratorStepNotNeeded="{not_needed}"/>{cosimulation}
+  <ModelExchange modelIdentifier="{name}" completedIntegratorStepNotNeeded="{not_needed}"
+    canGetAndSetFMUstate="true" canSerializeFMUstate="true"/>{cosimulation}
   <DefaultExperiment startTime="{start}" stopTime="{stop}" stepSize="{step}"/>
   <ModelVariables>
 {chr(10).join(rows)}
@@ -113,25 +128,36 @@ def description(name: str) -> str:
 """
 
 
-_FMI3_TYPES = {"Real": ("Float64", 0), "Integer": ("Int32", 100), "Boolean": ("Boolean", 200)}
+_FMI3_TYPES = {"Real": ("Float64", 0), "Integer": ("Int32", 100), "Boolean": ("Boolean", 200),
+               "Binary": ("Binary", 300)}
 """The FMI 3.0 type of each FMI 2.0 one and the first value reference of its kind (me3_frame.c; time is 15)."""
+
+
+def _dimensions(kind: str) -> tuple[str, list[int]]:
+    """``Real[2,3]`` as ``("Real", [2, 3])``; a scalar's dimensions ``[]``."""
+    base, _, dims = kind.partition("[")
+    return base, [int(n) for n in dims.rstrip("]").split(",")] if dims else []
 
 
 def description3(name: str) -> str:
     """The FMI 3.0 modelDescription.xml of ``MODELS[name]`` (Model Exchange only; the states' indicators as h's)."""
     model = MODELS[name]
-    counts: dict[str, int] = {"Real": 0, "Integer": 0, "Boolean": 0}
+    counts: dict[str, int] = {"Real": 0, "Integer": 0, "Boolean": 0, "Binary": 0}
     vrs = {}
     rows = ['    <Float64 name="time" valueReference="15" causality="independent" variability="continuous"/>']
-    for variable, kind, causality, variability, initial, start, derivative in model.variables:
+    for variable, typed, causality, variability, initial, start, derivative in model.variables:
+        kind, dims = _dimensions(typed)
         tag, base = _FMI3_TYPES[kind]
         vrs[variable] = base + counts[kind]
-        counts[kind] += 1
+        counts[kind] += math.prod(dims)
         attributes = f'name={quoteattr(variable)} valueReference="{vrs[variable]}" causality="{causality}" ' \
                      f'variability="{variability}"' + (f' initial="{initial}"' if initial else "")
-        attributes += (f' start="{start}"' if start is not None else "") + (
+        binary_start = start if kind == "Binary" else None
+        attributes += (f' start="{start}"' if start is not None and binary_start is None else "") + (
             f' derivative="{vrs[derivative]}"' if derivative else "")
-        rows.append(f"    <{tag} {attributes}/>")
+        inside = "".join(f'<Dimension start="{n}"/>' for n in dims) + (
+            f'<Start value="{binary_start}"/>' if binary_start is not None else "")
+        rows.append(f"    <{tag} {attributes}>{inside}</{tag}>" if inside else f"    <{tag} {attributes}/>")
     outputs = [vrs[v[0]] for v in model.variables if v[2] == "output"]
     derivatives = [vrs[v[0]] for v in model.variables if v[6]]
     initial = [vrs[v[0]] for v in model.variables if v[4] == "calculated" and (v[2] == "output" or v[6])]
@@ -144,7 +170,8 @@ def description3(name: str) -> str:
 <fmiModelDescription fmiVersion="3.0" modelName="{name}" instantiationToken="{model.guid}"
   description="{model.description}" generationDateAndTime="2026-01-01T00:00:00Z"
   variableNamingConvention="structured">
-  <ModelExchange modelIdentifier="{name}" needsCompletedIntegratorStep="{str(model.step_events).lower()}"/>
+  <ModelExchange modelIdentifier="{name}" needsCompletedIntegratorStep="{str(model.step_events).lower()}"
+    canGetAndSetFMUState="true" canSerializeFMUState="true"/>
   <DefaultExperiment startTime="{start}" stopTime="{stop}" stepSize="{step}"/>
   <ModelVariables>
 {chr(10).join(rows)}

@@ -1,6 +1,7 @@
 /* The FMI 3.0 Model Exchange functions over me_frame.h (compiled with -DFMI3; see there). Value references:
- * 0-99 Float64 (real[]), 100-199 Int32 (integer[]), 200-299 Boolean (boolean[]); scalars only. The independent
- * variable, time, is Float64 TIME_VR.
+ * 0-99 Float64 (real[]), 100-199 Int32 (integer[]), 200-299 Boolean (boolean[]), 300-399 Binary (binary[]);
+ * a Float64 or Int32 array holds model_size(vr) consecutive slots from its own. The independent variable, time,
+ * is Float64 TIME_VR.
  */
 #include <stdio.h>
 #include <stdlib.h>
@@ -40,6 +41,27 @@ static int slot(Instance *m, fmi3ValueReference vr, unsigned base) {
         return -1;
     }
     return (int)(vr - base);
+}
+
+__attribute__((weak)) int model_size(unsigned vr) { return 1; }
+
+/* The slots of the n value references vr[] (arrays spread over theirs) into at[]; -1 (logged) if a value
+ * reference is out of range or the values are not nv. */
+static int slots(Instance *m, const fmi3ValueReference vr[], size_t n, unsigned base, size_t nv, int at[]) {
+    size_t j = 0;
+    for (size_t i = 0; i < n; i++) {
+        int k = slot(m, vr[i], base), size = model_size(vr[i]);
+        if (k < 0) return -1;
+        for (int e = 0; e < size; e++, j++) {
+            if (j >= nv || j >= NVARS || k + e >= NVARS) break;
+            at[j] = k + e;
+        }
+    }
+    if (j != nv || nv > NVARS) {
+        frame_log(m, fmi3Error, "the number of values is not that of the value references' variables");
+        return -1;
+    }
+    return 0;
 }
 
 const char *fmi3GetVersion(void) { return fmi3Version; }
@@ -103,6 +125,7 @@ fmi3Status fmi3Reset(fmi3Instance c) {
     memset(m->real, 0, sizeof m->real);
     memset(m->integer, 0, sizeof m->integer);
     memset(m->boolean, 0, sizeof m->boolean);
+    memset(m->binary_size, 0, sizeof m->binary_size);
     m->mode = INSTANTIATED;
     m->time = 0.0;
     m->next_event_defined = m->terminate = 0;
@@ -113,48 +136,37 @@ fmi3Status fmi3Reset(fmi3Instance c) {
 fmi3Status fmi3GetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t n, fmi3Float64 value[],
                           size_t nv) {
     Instance *m = (Instance *)c;
-    if (!allowed(c, "fmi3GetFloat64", GET_ANY) || nv != n) return fmi3Error;
+    int at[NVARS];
+    if (!allowed(c, "fmi3GetFloat64", GET_ANY) || slots(m, vr, n, 0, nv, at) < 0) return fmi3Error;
     model_derivatives(m);
-    for (size_t i = 0; i < n; i++) {
-        int k = slot(m, vr[i], 0);
-        if (k < 0) return fmi3Error;
-        value[i] = k == TIME_VR ? m->time : m->real[k];
-    }
+    for (size_t j = 0; j < nv; j++) value[j] = at[j] == TIME_VR ? m->time : m->real[at[j]];
     return fmi3OK;
 }
 
 fmi3Status fmi3SetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t n, const fmi3Float64 value[],
                           size_t nv) {
     Instance *m = (Instance *)c;
-    if (!allowed(c, "fmi3SetFloat64", SET_ANY) || nv != n) return fmi3Error;
-    for (size_t i = 0; i < n; i++) {
-        int k = slot(m, vr[i], 0);
-        if (k < 0) return fmi3Error;
-        m->real[k] = value[i];
-    }
+    int at[NVARS];
+    if (!allowed(c, "fmi3SetFloat64", SET_ANY) || slots(m, vr, n, 0, nv, at) < 0) return fmi3Error;
+    for (size_t j = 0; j < nv; j++) m->real[at[j]] = value[j];
     return fmi3OK;
 }
 
 fmi3Status fmi3GetInt32(fmi3Instance c, const fmi3ValueReference vr[], size_t n, fmi3Int32 value[], size_t nv) {
     Instance *m = (Instance *)c;
-    if (!allowed(c, "fmi3GetInt32", GET_ANY) || nv != n) return fmi3Error;
-    for (size_t i = 0; i < n; i++) {
-        int k = slot(m, vr[i], 100);
-        if (k < 0) return fmi3Error;
-        value[i] = m->integer[k];
-    }
+    int at[NVARS];
+    if (!allowed(c, "fmi3GetInt32", GET_ANY) || slots(m, vr, n, 100, nv, at) < 0) return fmi3Error;
+    for (size_t j = 0; j < nv; j++) value[j] = m->integer[at[j]];
     return fmi3OK;
 }
 
 fmi3Status fmi3SetInt32(fmi3Instance c, const fmi3ValueReference vr[], size_t n, const fmi3Int32 value[],
                         size_t nv) {
     Instance *m = (Instance *)c;
-    if (!allowed(c, "fmi3SetInt32", INSTANTIATED | INIT_MODE | EVENT_MODE) || nv != n) return fmi3Error;
-    for (size_t i = 0; i < n; i++) {
-        int k = slot(m, vr[i], 100);
-        if (k < 0) return fmi3Error;
-        m->integer[k] = value[i];
-    }
+    int at[NVARS];
+    if (!allowed(c, "fmi3SetInt32", INSTANTIATED | INIT_MODE | EVENT_MODE) || slots(m, vr, n, 100, nv, at) < 0)
+        return fmi3Error;
+    for (size_t j = 0; j < nv; j++) m->integer[at[j]] = value[j];
     return fmi3OK;
 }
 
@@ -179,6 +191,84 @@ fmi3Status fmi3SetBoolean(fmi3Instance c, const fmi3ValueReference vr[], size_t 
         if (k < 0) return fmi3Error;
         m->boolean[k] = value[i];
     }
+    return fmi3OK;
+}
+
+fmi3Status fmi3GetBinary(fmi3Instance c, const fmi3ValueReference vr[], size_t n, size_t sizes[],
+                         fmi3Binary value[], size_t nv) {
+    Instance *m = (Instance *)c;
+    if (!allowed(c, "fmi3GetBinary", GET_ANY) || nv != n) return fmi3Error;
+    model_derivatives(m);
+    for (size_t i = 0; i < n; i++) {
+        int k = slot(m, vr[i], 300);
+        if (k < 0) return fmi3Error;
+        value[i] = m->binary[k];
+        sizes[i] = m->binary_size[k];
+    }
+    return fmi3OK;
+}
+
+fmi3Status fmi3SetBinary(fmi3Instance c, const fmi3ValueReference vr[], size_t n, const size_t sizes[],
+                         const fmi3Binary value[], size_t nv) {
+    Instance *m = (Instance *)c;
+    if (!allowed(c, "fmi3SetBinary", INSTANTIATED | INIT_MODE | EVENT_MODE) || nv != n) return fmi3Error;
+    for (size_t i = 0; i < n; i++) {
+        int k = slot(m, vr[i], 300);
+        if (k < 0) return fmi3Error;
+        if (sizes[i] > NCHARS) {
+            frame_log(m, fmi3Error, "a Binary value longer than the frame holds");
+            return fmi3Error;
+        }
+        memcpy(m->binary[k], value[i], sizes[i]);
+        m->binary_size[k] = sizes[i];
+    }
+    return fmi3OK;
+}
+
+fmi3Status fmi3GetFMUState(fmi3Instance c, fmi3FMUState *state) {
+    if (!allowed(c, "fmi3GetFMUState", GET_ANY)) return fmi3Error;
+    Instance *copy = *state != NULL ? (Instance *)*state : malloc(sizeof(Instance));
+    if (copy == NULL) return fmi3Error;
+    *copy = *(Instance *)c;
+    *state = copy;
+    return fmi3OK;
+}
+
+/* The saved copy into the instance; its own logger and environment kept. */
+fmi3Status fmi3SetFMUState(fmi3Instance c, fmi3FMUState state) {
+    Instance *m = (Instance *)c;
+    if (!allowed(c, "fmi3SetFMUState", GET_ANY | INSTANTIATED) || state == NULL) return fmi3Error;
+    fmi3LogMessageCallback log = m->log;
+    fmi3InstanceEnvironment environment = m->environment;
+    *m = *(Instance *)state;
+    m->log = log;
+    m->environment = environment;
+    return fmi3OK;
+}
+
+fmi3Status fmi3FreeFMUState(fmi3Instance c, fmi3FMUState *state) {
+    free(*state);
+    *state = NULL;
+    return fmi3OK;
+}
+
+fmi3Status fmi3SerializedFMUStateSize(fmi3Instance c, fmi3FMUState state, size_t *size) {
+    *size = sizeof(Instance);
+    return fmi3OK;
+}
+
+fmi3Status fmi3SerializeFMUState(fmi3Instance c, fmi3FMUState state, fmi3Byte bytes[], size_t size) {
+    if (size != sizeof(Instance)) return fmi3Error;
+    memcpy(bytes, state, size);
+    return fmi3OK;
+}
+
+fmi3Status fmi3DeserializeFMUState(fmi3Instance c, const fmi3Byte bytes[], size_t size, fmi3FMUState *state) {
+    if (size != sizeof(Instance)) return fmi3Error;
+    Instance *copy = malloc(sizeof(Instance));
+    if (copy == NULL) return fmi3Error;
+    memcpy(copy, bytes, size);
+    *state = copy;
     return fmi3OK;
 }
 

@@ -2,18 +2,14 @@
  * each is here, answering fmi3Error (3). This file includes no header: the definitions are symbols, not calls.
  */
 int fmi3ActivateModelPartition(void) { return 3; }
-int fmi3DeserializeFMUState(void) { return 3; }
 int fmi3DoStep(void) { return 3; }
 int fmi3EnterConfigurationMode(void) { return 3; }
 int fmi3EnterStepMode(void) { return 3; }
 int fmi3EvaluateDiscreteStates(void) { return 3; }
 int fmi3ExitConfigurationMode(void) { return 3; }
-int fmi3FreeFMUState(void) { return 3; }
 int fmi3GetAdjointDerivative(void) { return 3; }
-int fmi3GetBinary(void) { return 3; }
 int fmi3GetClock(void) { return 3; }
 int fmi3GetDirectionalDerivative(void) { return 3; }
-int fmi3GetFMUState(void) { return 3; }
 int fmi3GetFloat32(void) { return 3; }
 int fmi3GetInt16(void) { return 3; }
 int fmi3GetInt64(void) { return 3; }
@@ -32,11 +28,7 @@ int fmi3GetUInt8(void) { return 3; }
 int fmi3GetVariableDependencies(void) { return 3; }
 int fmi3InstantiateCoSimulation(void) { return 3; }
 int fmi3InstantiateScheduledExecution(void) { return 3; }
-int fmi3SerializeFMUState(void) { return 3; }
-int fmi3SerializedFMUStateSize(void) { return 3; }
-int fmi3SetBinary(void) { return 3; }
 int fmi3SetClock(void) { return 3; }
-int fmi3SetFMUState(void) { return 3; }
 int fmi3SetFloat32(void) { return 3; }
 int fmi3SetInt16(void) { return 3; }
 int fmi3SetInt64(void) { return 3; }

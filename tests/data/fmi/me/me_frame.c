@@ -158,16 +158,51 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
     return fmi2Error;
 }
 
-fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) { return fmi2Error; }
-fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) { return fmi2Error; }
-fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state) { return fmi2Error; }
-fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size) { return fmi2Error; }
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) {
+    if (!allowed(c, "fmi2GetFMUstate", GET_ANY)) return fmi2Error;
+    Instance *copy = *state != NULL ? (Instance *)*state : malloc(sizeof(Instance));
+    if (copy == NULL) return fmi2Error;
+    *copy = *(Instance *)c;
+    *state = copy;
+    return fmi2OK;
+}
+
+/* The saved copy into the instance; its own callbacks kept. */
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) {
+    Instance *m = (Instance *)c;
+    if (!allowed(c, "fmi2SetFMUstate", GET_ANY | INSTANTIATED) || state == NULL) return fmi2Error;
+    const fmi2CallbackFunctions *callbacks = m->callbacks;
+    *m = *(Instance *)state;
+    m->callbacks = callbacks;
+    return fmi2OK;
+}
+
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state) {
+    free(*state);
+    *state = NULL;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size) {
+    *size = sizeof(Instance);
+    return fmi2OK;
+}
+
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte s[], size_t size) {
-    return fmi2Error;
+    if (size != sizeof(Instance)) return fmi2Error;
+    memcpy(s, state, size);
+    return fmi2OK;
 }
+
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte s[], size_t size, fmi2FMUstate *state) {
-    return fmi2Error;
+    if (size != sizeof(Instance)) return fmi2Error;
+    Instance *copy = malloc(sizeof(Instance));
+    if (copy == NULL) return fmi2Error;
+    memcpy(copy, s, size);
+    *state = copy;
+    return fmi2OK;
 }
+
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[], size_t nu,
                                         const fmi2ValueReference z[], size_t nz, const fmi2Real du[],
                                         fmi2Real dz[]) {
