@@ -418,3 +418,26 @@ def test_an_fmi3_clock_is_refused_in_one_line_naming_it(fmus: dict[str, Path], t
     with pytest.raises(MasterError, match=r"component 'p': .*Pulses.fmu: variable 'tick' is of type Clock; "
                                           "the master runs FMI 3.0 Model Exchange FMUs without clocks"):
         ModelExchangeComponent("p", fmu)
+
+
+@pytest.mark.parametrize("step", [0.05, 0.2])
+def test_rk4_locates_the_bounces_inside_its_steps_and_euler_keeps_them_at_the_step_end(fmus: dict[str, Path],
+                                                                                       step: float) -> None:
+    # the fall h = 1 - g t^2 / 2 is a quadratic, which RK4 integrates exactly: what is left is the root finding's
+    # error. Before: every bounce at the end of its step (up to a step off the closed form), and once a flight
+    # was shorter than a step the ball fell through the floor
+    g, e, v_min = 9.81, 0.7, 0.1
+    outcome, component = run(fmus["Bouncing"], step, 3.0, Integration("rk4"))
+    bounces = [t for t, kind in component.events if kind == "state"]
+    speeds = [math.sqrt(2 * g)]  # the speed at each impact, e times the one before; at rest once below v_min
+    while e * speeds[-1] >= v_min:
+        speeds.append(e * speeds[-1])
+    exact = np.cumsum([math.sqrt(2 / g), *(2 * e * v / g for v in speeds[:-1])])
+    assert len(bounces) == len(exact) == 11
+    assert np.max(np.abs(np.array(bounces) - exact)) < 1e-9 * step
+    assert all(not math.isclose(t / step, round(t / step)) for t in bounces)  # inside steps, not at their ends
+    assert [kind for _, kind in component.events] == ["state"] * len(bounces)  # no time event made up
+    h = outcome.result.array["Bouncing.h"]
+    assert h.min() >= 0 and h[-1] == 0
+    _, component = run(fmus["Bouncing"], step, 3.0, Integration("euler"))  # euler: fmpy's, at the step's end
+    assert all(math.isclose(t / step, round(t / step)) for t, _ in component.events)

@@ -7,8 +7,8 @@ integrates the FMU's continuous states, as ``fmpy.simulate_fmu`` does for a whol
 the model of the loop, :func:`integrate`):
 
 - a *time event* (``nextEventTime``) ends an integration at that time;
-- a *state event*: an event indicator changed sign (CVode finds the root; a fixed-step method sees the crossing
-  at the end of its step, as fmpy's Euler does);
+- a *state event*: an event indicator changed sign (CVode finds the root, RK4 too (:class:`FixedStep`); Euler
+  sees the crossing at the end of its step, as fmpy's Euler does);
 - a *step event*: ``fmi2CompletedIntegratorStep`` asks for one, after each call of the solver;
 - each event is the event iteration (``fmi2NewDiscreteStates`` until no new discrete states are needed), then
   the solver restarts from the new states; ``terminateSimulation`` ends the run (:class:`~wcfmi.errors.Terminated`).
@@ -235,29 +235,59 @@ class _Held:
         """The inputs were set at the communication point."""
 
 
+def _crossing(before: NDArray[np.float64], after: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """Which event indicators changed sign (fmpy's ForwardEuler test: from < 0 to >= 0 or from > 0 to <= 0)."""
+    return ((before < 0) & (after >= 0)) | ((before > 0) & (after <= 0))
+
+
 def _crossed(before: NDArray[np.float64], after: NDArray[np.float64]) -> bool:
-    """Whether an event indicator changed sign (fmpy's ForwardEuler test: from < 0 to >= 0 or from > 0 to <= 0)."""
-    return bool(np.any(((before < 0) & (after >= 0)) | ((before > 0) & (after <= 0))))
+    """Whether an event indicator changed sign (:func:`_crossing`)."""
+    return bool(np.any(_crossing(before, after)))
+
+
+def illinois_fraction(lo: float, hi: float, z_lo: NDArray[np.float64], z_hi: NDArray[np.float64]) -> float:
+    """The next guess of the earliest crossing in ``(lo, hi)``: regula falsi on each crossing indicator, the first.
+
+    Each indicator ``j`` that changes sign from ``z_lo[j]`` to ``z_hi[j]`` is taken as linear between the ends
+    (``lo + (hi - lo) z_lo / (z_lo - z_hi)``); the earliest of these guesses, as CVode's root finding takes it.
+    """
+    crossing = _crossing(z_lo, z_hi)
+    a, b = z_lo[crossing], z_hi[crossing]
+    return lo + (hi - lo) * float(np.min(a / (a - b)))
+
+
+_ROOT_ITERATIONS = 200
+"""More than the root finding needs to locate a crossing to the rounding of the time: Illinois converges
+superlinearly, and a bisection at least every third guess (54 halve a step's fraction to 1e-16) bounds it."""
 
 
 class FixedStep:
     """Explicit Euler or classic RK4 in equal steps of at most ``max_step`` over each call's interval.
 
     Euler makes fmpy's ``ForwardEuler`` arithmetic (``x += dt * dx``), so a run with one step per communication
-    step equals ``fmpy.simulate_fmu(solver='Euler')`` to the bit. A state event is a sign change of an indicator
-    from the start of the call to its end (no root finding: the event is at the step's end).
+    step equals ``fmpy.simulate_fmu(solver='Euler')`` to the bit; a state event is a sign change of an indicator
+    from the start of the call to its end, placed at the end (as fmpy does). RK4 locates a state event inside its
+    step: when an indicator changes sign over a step, the crossing is found on the step's fraction by the
+    Illinois method (:func:`illinois_fraction`), each guess a new RK4 step from the continuous states saved at the
+    step's start, to the rounding of the time (CVode's root tolerance, 100 ulp of ``|t| + |h|``); the step ends
+    just past the crossing (the indicator's new sign), where the event is, and the caller's next call finishes it.
+    An indicator exactly zero where RK4 starts (a ball just bounced off the floor) takes the sign it has a few ulp
+    of time later, as CVode does at a restart: a flight shorter than a step is still seen landing.
     """
 
-    def __init__(self, calls: Any, nx: int, nz: int, method: str, max_step: float | None) -> None:
+    def __init__(self, calls: Any, nx: int, nz: int, method: str, max_step: float | None, t: float) -> None:
         self.calls, self.method, self.max_step = calls, method, max_step
         self.x, self.dx, self.z = np.zeros(nx), np.zeros(nx), np.zeros(nz)
         self.x0, self.k = np.zeros(nx), np.zeros((4, nx))
         self._px, self._pdx = self.x.ctypes.data_as(_DOUBLE_P), self.dx.ctypes.data_as(_DOUBLE_P)
         self._pz = self.z.ctypes.data_as(_DOUBLE_P)
-        self.calls.get_z(self._pz, nz)
+        self.reset(t)
 
     def step(self, t: float, t_next: float) -> tuple[bool, float]:
-        """Integrate from ``t`` to ``t_next`` (the FMU's time is ``t``); the states set, the time left to the caller."""
+        """Integrate from ``t`` to ``t_next``, or (RK4) to a state event before it: (a state event, the time reached).
+
+        The FMU's time is ``t`` at the call; its states are set at the end, its time is left to the caller.
+        """
         calls, x = self.calls, self.x
         n = 1 if self.max_step is None else max(1, math.ceil((t_next - t) / self.max_step * (1 - 1e-12)))
         calls.get_x(self._px, x.size)
@@ -270,13 +300,63 @@ class FixedStep:
             if self.method == "euler":
                 calls.get_dx(self._pdx, x.size)
                 x += dt * self.dx
-            else:
-                self._rk4(a, dt)
+                calls.set_x(self._px, x.size)
+                continue
+            self._rk4(a, dt)
             calls.set_x(self._px, x.size)
+            if self.z.size:
+                before = self.z.copy()
+                calls.set_time(b)
+                calls.get_z(self._pz, self.z.size)
+                if _crossed(before, self.z):
+                    return True, self._locate(a, dt, before)
         before = self.z.copy()
         calls.set_time(t_next)
         calls.get_z(self._pz, self.z.size)
         return _crossed(before, self.z), t_next
+
+    def _locate(self, a: float, dt: float, z_start: NDArray[np.float64]) -> float:
+        """The time just past the first crossing in the RK4 step ``[a, a + dt]`` (class docstring), the FMU there.
+
+        ``x0`` holds the states at ``a``, ``z_start`` the indicators there; ``x`` and ``z``, and the FMU, those at
+        ``a + dt`` (past the crossing). The FMU is left at the located time with its states, ``z`` its indicators.
+        """
+        calls, x = self.calls, self.x
+        start, x_hi = self.x0.copy(), x.copy()
+        lo, hi, z_lo, z_hi = 0.0, 1.0, z_start.copy(), self.z.copy()
+        tolerance = 100 * np.finfo(float).eps * (abs(a) + abs(dt)) / dt  # CVode's ttol, as a fraction of dt
+        kept = ""  # the end kept by the last guess: Illinois halves its value when it is kept twice
+        widths = [hi - lo]
+        for _ in range(_ROOT_ITERATIONS):
+            if hi - lo <= tolerance:
+                break
+            # a bisection when the last two guesses did not halve the bracket (an indicator nearly zero at an end)
+            guess = (lo + hi) / 2 if len(widths) > 2 and hi - lo > widths[-3] / 2 else illinois_fraction(
+                lo, hi, z_lo, z_hi)
+            theta = min(max(guess, lo + tolerance / 2), hi - tolerance / 2)
+            x[:] = start
+            calls.set_time(a)
+            calls.set_x(self._px, x.size)
+            self._rk4(a, theta * dt)
+            calls.set_x(self._px, x.size)
+            calls.set_time(a + theta * dt)
+            calls.get_z(self._pz, self.z.size)
+            if _crossed(z_lo, self.z):
+                hi, z_hi, x_hi[:] = theta, self.z.copy(), x
+                if kept == "lo":
+                    z_lo /= 2
+                kept = "lo"
+            else:
+                lo, z_lo = theta, self.z.copy()
+                if kept == "hi":
+                    z_hi /= 2
+                kept = "hi"
+            widths.append(hi - lo)
+        x[:] = x_hi
+        calls.set_time(a + hi * dt)
+        calls.set_x(self._px, x.size)
+        calls.get_z(self._pz, self.z.size)
+        return a + hi * dt
 
     def _rk4(self, t: float, dt: float) -> None:
         """One classic Runge-Kutta step of ``dt`` from the states in ``x`` at ``t`` (the FMU's time)."""
@@ -292,8 +372,26 @@ class FixedStep:
         x[:] = self.x0 + dt / 6.0 * (k[0] + 2.0 * k[1] + 2.0 * k[2] + k[3])
 
     def reset(self, t: float) -> None:
-        """After an event: the indicators of the new states are the next step's starting signs."""
-        self.calls.get_z(self._pz, self.z.size)
+        """After an event: the indicators of the new states are the next step's starting signs.
+
+        RK4: a zero one takes its sign of a few ulp of time later (class docstring).
+        """
+        calls, x = self.calls, self.x
+        calls.get_z(self._pz, self.z.size)
+        zero = self.z == 0
+        if self.method != "rk4" or not zero.any():
+            return
+        calls.get_x(self._px, x.size)
+        start, z, later = x.copy(), self.z.copy(), 100 * np.finfo(float).eps * max(abs(t), 1.0)
+        self._rk4(t, later)
+        calls.set_x(self._px, x.size)
+        calls.set_time(t + later)
+        calls.get_z(self._pz, self.z.size)
+        z[zero] = self.z[zero]
+        x[:] = start
+        calls.set_time(t)
+        calls.set_x(self._px, x.size)
+        self.z[:] = z
 
 
 def cvode(calls: Any, nx: int, nz: int, start_time: float, settings: Integration) -> _Solver:
@@ -545,7 +643,7 @@ class ModelExchangeComponent(Described):
         settings = self.integration
         if settings.solver == "cvode":
             return cvode(self._calls, self._nx, self._nz, t, settings)
-        return FixedStep(self._calls, self._nx, self._nz, settings.solver, settings.max_step)
+        return FixedStep(self._calls, self._nx, self._nz, settings.solver, settings.max_step, t)
 
     def _integrate(self, time: float, end: float) -> float | None:
         """The step's integration (module docstring): the time the FMU terminated at, or None."""
@@ -565,8 +663,9 @@ class ModelExchangeComponent(Described):
             target = end
             if self._next_event is not None and self._next_event < target and not isclose(self._next_event, target):
                 target = self._next_event
-            kinds = ["time"] if self._next_event is not None and isclose(target, self._next_event) else []
+            time_event = self._next_event is not None and isclose(target, self._next_event)
             state_event, t = solver.step(t, target)
+            kinds = ["time"] if time_event and isclose(t, target) else []  # not if a state event came first
             self._calls.set_time(t)
             if state_event:
                 kinds.append("state")
