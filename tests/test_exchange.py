@@ -441,3 +441,38 @@ def test_rk4_locates_the_bounces_inside_its_steps_and_euler_keeps_them_at_the_st
     assert h.min() >= 0 and h[-1] == 0
     _, component = run(fmus["Bouncing"], step, 3.0, Integration("euler"))  # euler: fmpy's, at the step's end
     assert all(math.isclose(t / step, round(t / step)) for t, _ in component.events)
+
+
+def steps(component: Any, start: float, step: float, count: int) -> list[list[float]]:
+    """``count`` steps from ``start``: the outputs after each."""
+    rows = []
+    for k in range(count):
+        component.do_step(start + k * step, step)
+        rows.append(component.outputs.tolist())
+    return rows
+
+
+@pytest.mark.parametrize(("name", "solver"), [("Bouncing", "cvode"), ("Bouncing@3", "cvode"), ("Bouncing@3", "rk4"),
+                                              ("Decay@3", "euler"), ("Pulses", "euler")])
+def test_a_restored_state_steps_again_to_the_bit(fmus: dict[str, Path], name: str, solver: str) -> None:
+    # before: no save_state (is_stateful false); a ball saved in flight bounces again after the restore
+    from wcfmi.master import is_stateful
+
+    component = ModelExchangeComponent("c", fmus[name], integration=Integration(solver, 1e-8))
+    try:
+        component.enter_initialization(0.0)
+        with pytest.raises(MasterError, match=r"the state is saved between two steps .*not in state 'initialization'"):
+            component.save_state()
+        component.exit_initialization()
+        assert is_stateful(component)
+        steps(component, 0.0, 0.1, 3)
+        saved, events = component.save_state(), list(component.events)
+        first = steps(component, 0.3, 0.1, 12)
+        after_first = list(component.events)
+        assert after_first != events  # events (bounces, time events) came after the save
+        component.restore_state(saved)
+        assert component.events == events
+        again = steps(component, 0.3, 0.1, 12)
+        assert again == first and component.events == after_first  # to the bit, the same events at the same times
+    finally:
+        component.close()

@@ -386,3 +386,27 @@ def test_a_uint64_past_2_to_the_53_is_rounded_and_said_once(fmus, caplog):
     said = [r.getMessage() for r in caplog.records if "2^53" in r.getMessage()]
     assert said == ["a: a UInt64 value beyond 2^53 is recorded and passed on rounded to a float64"]
     assert list(recorder.result().array["a.y_u64"]) == [2 ** 60] * 4  # 2^60 + n rounds to 2^60
+
+
+@pytest.mark.parametrize("name", ["Types3", "Ball3"])
+def test_an_fmi3_co_simulation_state_restored_steps_again_to_the_bit(fmus, name):
+    # before: no save_state on Fmi3Component (the test FMUs' state functions answered fmi3Error)
+    component = Fmi3Component("c", fmus[name])
+    try:
+        component.enter_initialization(0.0)
+        component.exit_initialization()
+        for k in range(30):
+            component.do_step(k * 0.01, 0.01)
+        saved = component.save_state()
+        first = []
+        for k in range(30, 80):
+            component.do_step(k * 0.01, 0.01)
+            first.append(component.outputs.tolist())
+        component.restore_state(saved)
+        again = []
+        for k in range(30, 80):
+            component.do_step(k * 0.01, 0.01)
+            again.append(component.outputs.tolist())
+        assert again == first and first[0] != first[-1]
+    finally:
+        component.close()

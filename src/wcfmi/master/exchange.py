@@ -123,6 +123,22 @@ class _Fmi2Calls:
         needed, terminate, _, _, defined, next_time = self.fmu.newDiscreteStates()
         return bool(needed), bool(terminate), float(next_time) if defined else None
 
+    def save(self) -> bytes:
+        """The FMU state, serialized (``fmi2GetFMUstate``, ``fmi2SerializeFMUstate``)."""
+        state = self.fmu.getFMUstate()
+        try:
+            return bytes(self.fmu.serializeFMUstate(state))
+        finally:
+            self.fmu.freeFMUstate(state)
+
+    def restore(self, state: bytes) -> None:
+        """Back to a state of :meth:`save` (``fmi2DeSerializeFMUstate``, ``fmi2SetFMUstate``)."""
+        fmu_state = self.fmu.deSerializeFMUstate(state)
+        try:
+            self.fmu.setFMUstate(fmu_state)
+        finally:
+            self.fmu.freeFMUstate(fmu_state)
+
     def part(self, owner: str, items: list[Any], positions: list[int]) -> _Part:
         """Get and set the variables ``items[i]`` for ``i`` in ``positions`` (of the master's vector of ``items``)."""
         return _Fmi2Part(self, items, positions)
@@ -170,6 +186,14 @@ class _Fmi3Calls(_Fmi2Calls):
         """One event iteration: (discrete states need an update, terminate simulation, next event time or None)."""
         needed, terminate, _, _, defined, next_time = self.fmu.updateDiscreteStates()
         return bool(needed), bool(terminate), float(next_time) if defined else None
+
+    def save(self) -> bytes:
+        """The FMU state, serialized (:func:`wcfmi.master.fmi3.save_fmu_state`)."""
+        return _fmi3.save_fmu_state(self.fmu)
+
+    def restore(self, state: bytes) -> None:
+        """Back to a state of :meth:`save`."""
+        _fmi3.restore_fmu_state(self.fmu, state)
 
     def part(self, owner: str, items: list[Any], positions: list[int]) -> _Part:
         """As :meth:`_Fmi2Calls.part`, ``items`` the flattened scalars (:func:`wcfmi.master.fmi3.scalars`)."""
@@ -467,6 +491,20 @@ def _groups(variables: list[Any], positions: list[int]) -> list[_Group]:
             for kind, at in found.items()]
 
 
+@dataclass(frozen=True)
+class SavedState:
+    """A :class:`ModelExchangeComponent`'s state between two steps (:meth:`ModelExchangeComponent.save_state`)."""
+
+    fmu: bytes
+    """The FMU state, serialized."""
+    time: float
+    next_event: float | None
+    sent: NDArray[np.float64]
+    """The inputs as the FMU last got them."""
+    events: int
+    """How many events :attr:`ModelExchangeComponent.events` listed."""
+
+
 class ModelExchangeComponent(Described):
     """An FMI 2.0 or 3.0 Model Exchange FMU instance through fmpy, integrated between communication points.
 
@@ -526,6 +564,7 @@ class ModelExchangeComponent(Described):
         self._sent = self.inputs.copy()
         self._next_event: float | None = None
         self._solver: _Solver | None = None
+        self._now = 0.0  # the time the FMU reached (after exit_initialization and each step)
         model = FMU3Model if fmi3 else FMU2Model
         self._fmu = model(guid=md.guid, unzipDirectory=str(folder), modelIdentifier=md.modelExchange.modelIdentifier,
                           instanceName=name)
@@ -572,6 +611,7 @@ class ModelExchangeComponent(Described):
             self._fmu.enterContinuousTimeMode()
             self._state = "continuous"
             self._solver = self._new_solver(t)
+            self._now = t
             self._read()
 
         self._guard("exiting initialization", t, exit_)
@@ -589,6 +629,41 @@ class ModelExchangeComponent(Described):
         end = self._guard("integrating", time, lambda: self._integrate(time, self._step_end(time, step)))
         if end is not None:
             raise Terminated(self.name, end, self.last_message)
+
+    def save_state(self) -> object:
+        """The state between two steps (a :class:`SavedState`): the FMU state and what the master keeps of it.
+
+        The solver restarts here (CVode re-initialized from the FMU's states, a fixed-step method's indicators
+        read again), as :meth:`restore_state` restarts it, so that the steps after a restore repeat those after
+        the save to the bit.
+
+        Raises
+        ------
+        MasterError
+            Not between two steps (initialized, in continuous-time mode), or the FMU cannot save its state.
+        """
+        if self._solver is None or self._state != "continuous":
+            raise MasterError(f"component {self.name!r}: the state is saved between two steps (after "
+                              f"exit_initialization), not in state {self._state!r}")
+        _fmi3.can_save_state(self.name, self.model_description.modelExchange, self.model_description.fmiVersion)
+        fmu = self._guard("saving the FMU state", self._now, self._calls.save)
+        self._solver.reset(self._now)
+        return SavedState(fmu, self._now, self._next_event, self._sent.copy(), len(self.events))
+
+    def restore_state(self, state: object) -> None:
+        """Back to a state of :meth:`save_state`: the FMU state set, the solver restarted there, the outputs read."""
+        if not isinstance(state, SavedState):
+            raise MasterError(f"component {self.name!r}: a state of save_state() is a SavedState, got {type(state)}")
+        if self._solver is None or self._state != "continuous":
+            raise MasterError(f"component {self.name!r}: a state is restored between two steps (after "
+                              f"exit_initialization), not in state {self._state!r}")
+        self._guard("restoring the FMU state", state.time, lambda: self._calls.restore(state.fmu))
+        self._now, self._next_event = state.time, state.next_event
+        self._sent[:] = state.sent
+        del self.events[state.events:]
+        solver = self._solver
+        self._guard("restarting the solver", state.time, lambda: solver.reset(state.time))
+        self._guard("reading the outputs", state.time, self._read)
 
     def close(self) -> None:
         """Terminate (if initialized) and free the instance (unless Fatal), remove its temporary folder (idempotent)."""
@@ -679,6 +754,7 @@ class ModelExchangeComponent(Described):
                 self.events += [(t, kind) for kind in kinds]
                 if self._event(t):
                     return self._end(t)
+        self._now = t
         self._read()
         return None
 

@@ -277,6 +277,33 @@ def _checked_call(g: _Group, verb: str, status: int) -> None:
         raise FMICallException(function=f"fmi3{verb}{g.function}", status=status)
 
 
+def save_fmu_state(fmu: Any) -> bytes:
+    """An fmpy FMI 3.0 instance's FMU state, serialized (``fmi3GetFMUState``, ``fmi3SerializeFMUState``)."""
+    state = fmu.getFMUState()
+    try:
+        return bytes(fmu.serializeFMUState(state))
+    finally:
+        fmu.freeFMUState(state)
+
+
+def restore_fmu_state(fmu: Any, state: bytes) -> None:
+    """Back to a state of :func:`save_fmu_state` (``fmi3DeserializeFMUState``, ``fmi3SetFMUState``)."""
+    fmu_state = fmu.deserializeFMUState(state)
+    try:
+        fmu.setFMUState(fmu_state)
+    finally:
+        fmu.freeFMUState(fmu_state)
+
+
+def can_save_state(owner: str, interface: Any, version: str) -> None:
+    """:class:`MasterError` unless the FMU says it can get, set and serialize its state."""
+    if not (interface.canGetAndSetFMUstate and interface.canSerializeFMUstate):
+        flags = "canGetAndSetFMUState, canSerializeFMUState" if version.startswith("3") else (
+            "canGetAndSetFMUstate, canSerializeFMUstate")
+        raise MasterError(f"component {owner!r}: the FMU cannot save and restore its state (its model description's "
+                          f"{flags} are not both true)")
+
+
 def fmi_version(fmu: Path) -> str:
     """The ``fmiVersion`` of an FMU (an ``.fmu`` file or an extracted folder), from its model description."""
     from fmpy import read_model_description
@@ -419,6 +446,20 @@ class Fmi3Component(Described):
         if state not in ("closed", "fatal"):
             self._fmu.freeInstance()
         self._remove()
+
+    def save_state(self) -> object:
+        """The FMU state, serialized (bytes), so that it survives the instance (as FMI 2.0's FmuComponent)."""
+        can_save_state(self.name, self.model_description.coSimulation, "3.0")
+        saved: list[bytes] = []
+        self._call("saving the FMU state", lambda: saved.append(save_fmu_state(self._fmu)), 0.0)
+        return saved[0]
+
+    def restore_state(self, state: object) -> None:
+        """Restore a state of :meth:`save_state` and read the outputs again."""
+        if not isinstance(state, bytes | bytearray):
+            raise MasterError(f"component {self.name!r}: a state of save_state() is bytes, got {type(state)}")
+        self._call("restoring the FMU state", lambda: restore_fmu_state(self._fmu, bytes(state)), 0.0)
+        self._call("reading the outputs", lambda: self._out.get(self._outputs), 0.0)
 
     def _remove(self) -> None:
         if self._tmp is not None:

@@ -2,7 +2,8 @@
 <fmiModelDescription fmiVersion="3.0" modelName="Ball3" instantiationToken="{1f7d3c2a-5b4e-4d6f-8a9b-0c1d2e3f4a5b}"
   description="A bouncing ball, FMI 3.0 co-simulation (ball3.c)" generationDateAndTime="2026-01-01T00:00:00Z"
   variableNamingConvention="structured">
-  <CoSimulation modelIdentifier="Ball3" canHandleVariableCommunicationStepSize="true" hasEventMode="false"/>
+  <CoSimulation modelIdentifier="Ball3" canHandleVariableCommunicationStepSize="true"
+    canGetAndSetFMUState="true" canSerializeFMUState="true" hasEventMode="false"/>
   <UnitDefinitions>
     <Unit name="m"><BaseUnit m="1"/></Unit>
     <Unit name="m/s"><BaseUnit m="1" s="-1"/></Unit>

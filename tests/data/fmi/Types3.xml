@@ -2,7 +2,8 @@
 <fmiModelDescription fmiVersion="3.0" modelName="Types3" instantiationToken="{3c0b5f4e-2a6d-4c8e-9f10-7a3e5d2b1c30}"
   description="Every FMI 3.0 type in and out, arrays and Binary (types3.c)" generationDateAndTime="2026-01-01T00:00:00Z"
   variableNamingConvention="structured">
-  <CoSimulation modelIdentifier="Types3" canHandleVariableCommunicationStepSize="true" providesIntermediateUpdate="false"
+  <CoSimulation modelIdentifier="Types3" canHandleVariableCommunicationStepSize="true"
+    canGetAndSetFMUState="true" canSerializeFMUState="true" providesIntermediateUpdate="false"
     canReturnEarlyAfterIntermediateUpdate="false" hasEventMode="false"/>
   <UnitDefinitions>
     <Unit name="m"><BaseUnit m="1"/></Unit>

@@ -240,3 +240,50 @@ fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 t, fmi3Float64 h, fmi3Boolean 
     if (status == fmi3Error) m->state = ERROR_STATE;
     return status;
 }
+
+/* The FMU state: a copy of the whole Instance, restored into the instance it came from (its logger kept). */
+fmi3Status fmi3GetFMUState(fmi3Instance c, fmi3FMUState *state) {
+    if (!allowed(c, "fmi3GetFMUState", MASK_FREE)) return fmi3Error;
+    Instance *copy = *state != NULL ? (Instance *)*state : malloc(sizeof(Instance));
+    if (copy == NULL) return fmi3Error;
+    *copy = *(Instance *)c;
+    *state = copy;
+    return fmi3OK;
+}
+
+fmi3Status fmi3SetFMUState(fmi3Instance c, fmi3FMUState state) {
+    Instance *m = (Instance *)c;
+    if (!allowed(c, "fmi3SetFMUState", MASK_FREE) || state == NULL) return fmi3Error;
+    fmi3LogMessageCallback logger = m->logger;
+    fmi3InstanceEnvironment environment = m->environment;
+    *m = *(Instance *)state;
+    m->logger = logger;
+    m->environment = environment;
+    return fmi3OK;
+}
+
+fmi3Status fmi3FreeFMUState(fmi3Instance c, fmi3FMUState *state) {
+    free(*state);
+    *state = NULL;
+    return fmi3OK;
+}
+
+fmi3Status fmi3SerializedFMUStateSize(fmi3Instance c, fmi3FMUState state, size_t *size) {
+    *size = sizeof(Instance);
+    return fmi3OK;
+}
+
+fmi3Status fmi3SerializeFMUState(fmi3Instance c, fmi3FMUState state, fmi3Byte bytes[], size_t size) {
+    if (size != sizeof(Instance)) return fmi3Error;
+    memcpy(bytes, state, size);
+    return fmi3OK;
+}
+
+fmi3Status fmi3DeserializeFMUState(fmi3Instance c, const fmi3Byte bytes[], size_t size, fmi3FMUState *state) {
+    if (size != sizeof(Instance)) return fmi3Error;
+    Instance *copy = malloc(sizeof(Instance));
+    if (copy == NULL) return fmi3Error;
+    memcpy(copy, bytes, size);
+    *state = copy;
+    return fmi3OK;
+}
