@@ -476,3 +476,14 @@ def test_a_restored_state_steps_again_to_the_bit(fmus: dict[str, Path], name: st
         assert again == first and component.events == after_first  # to the bit, the same events at the same times
     finally:
         component.close()
+
+
+@VERSIONS
+def test_the_end_of_a_run_is_said_in_the_fmus_own_words(fmus: dict[str, Path], version: str,
+                                                        capsys: pytest.CaptureFixture[str]) -> None:
+    from wcfmi import cli
+
+    # before: "(fmi2Terminated)", a co-simulation status, for a Model Exchange FMU of either version
+    assert cli.main(["run", str(fmus["Limit" + version]), "--solver", "cvode", "--rtol", "1e-8"]) == 0
+    update = "fmi3UpdateDiscreteStates" if version else "fmi2NewDiscreteStates"
+    assert f"Limit ended the run at t = 0.7 s ({update}' terminateSimulation)" in capsys.readouterr().out

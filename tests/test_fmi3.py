@@ -410,3 +410,12 @@ def test_an_fmi3_co_simulation_state_restored_steps_again_to_the_bit(fmus, name)
         assert again == first and first[0] != first[-1]
     finally:
         component.close()
+
+
+def test_an_fmi3_end_of_run_names_fmi3_do_steps_flag(fmus):
+    ball = Fmi3Component("ball", fmus["Ball3"], parameters={"max_bounces": 2})
+    # before: "(terminateSimulation)" with no function; FMI 2.0's "(fmi2Terminated)" is no FMI 3.0 word
+    with Execution([ball], [], step=0.01) as execution:
+        execution.run(3.0)
+    assert execution.ended is not None
+    assert str(execution.ended).endswith("s (fmi3DoStep's terminateSimulation)")

@@ -209,9 +209,13 @@ class Terminated(Exception):  # noqa: N818 - the normal end of a run, not an err
     that point and ends the run without an error (:attr:`wcfmi.master.RunInfo.ended_by`). Outside the
     :class:`WcfmiError` tree: not a failure. ``step_end``: the component completed its step and asks to end
     there (FMI 3.0: ``terminateSimulation``), so the master records the point at its own time for the step's end.
+    ``flag``: what said so, in the FMI version's words (``fmi3DoStep's terminateSimulation``,
+    ``fmi3UpdateDiscreteStates' terminateSimulation``, ...); by default ``fmi2Terminated``, or
+    ``terminateSimulation`` for a ``step_end``.
     """
 
-    def __init__(self, component: str, time: float, detail: str = "", *, step_end: bool = False) -> None:
+    def __init__(self, component: str, time: float, detail: str = "", *, step_end: bool = False,
+                 flag: str | None = None) -> None:
         self.component, self.time, self.detail, self.step_end = component, time, detail, step_end
-        flag = "terminateSimulation" if step_end else "fmi2Terminated"
-        super().__init__(f"component {component!r} ended the run at t = {time:.9g} s ({flag})")
+        self.flag = flag or ("terminateSimulation" if step_end else "fmi2Terminated")
+        super().__init__(f"component {component!r} ended the run at t = {time:.9g} s ({self.flag})")

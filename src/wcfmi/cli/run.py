@@ -365,7 +365,7 @@ def _run(args: argparse.Namespace, path: Path, planned: Plan, twins: Mapping[str
         where = f"; results in {args.output}" if args.output else ""
         print(f"stopped by {signals.name} at t = {info.end_time:.10g} s ({info.steps} steps){where}", file=sys.stderr)
     if info.ended_by is not None:
-        print(f"{info.ended_by} ended the run at t = {info.end_time:.9g} s (fmi2Terminated)")
+        print(f"{info.ended_by} ended the run at t = {info.end_time:.9g} s ({info.end_flag})")
     for line in demo.summary_lines(outcome.summary, info.wall_time):
         print(line)
     for line in report_lines(pacer, args.output) if pacer is not None else ():

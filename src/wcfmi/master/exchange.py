@@ -104,6 +104,9 @@ class _Fmi2Calls:
     """The FMI 2.0 Model Exchange calls of :class:`ModelExchangeComponent`, through fmpy's ``FMU2Model``."""
 
     version = "2.0"
+    update = "fmi2NewDiscreteStates"
+    """The calls that may ask to terminate (their ``terminateSimulation``), as the messages name them."""
+    completed = "fmi2CompletedIntegratorStep"
 
     _DERIVATIVES = "getDerivatives"
 
@@ -175,6 +178,10 @@ class _Fmi3Calls(_Fmi2Calls):
     The variables through :class:`wcfmi.master.fmi3.Access` (every FMI 3.0 type, arrays flattened, as in
     co-simulation).
     """
+
+    version = "3.0"
+    update = "fmi3UpdateDiscreteStates"
+    completed = "fmi3CompletedIntegratorStep"
 
     _DERIVATIVES = "getContinuousStateDerivatives"
 
@@ -565,6 +572,7 @@ class ModelExchangeComponent(Described):
         self._next_event: float | None = None
         self._solver: _Solver | None = None
         self._now = 0.0  # the time the FMU reached (after exit_initialization and each step)
+        self._ended_by = ""  # the call whose terminateSimulation ended the run
         model = FMU3Model if fmi3 else FMU2Model
         self._fmu = model(guid=md.guid, unzipDirectory=str(folder), modelIdentifier=md.modelExchange.modelIdentifier,
                           instanceName=name)
@@ -628,7 +636,7 @@ class ModelExchangeComponent(Described):
         """
         end = self._guard("integrating", time, lambda: self._integrate(time, self._step_end(time, step)))
         if end is not None:
-            raise Terminated(self.name, end, self.last_message)
+            raise Terminated(self.name, end, self.last_message, flag=self._ended_by)
 
     def save_state(self) -> object:
         """The state between two steps (a :class:`SavedState`): the FMU state and what the master keeps of it.
@@ -747,6 +755,7 @@ class ModelExchangeComponent(Described):
             if self._step_events:
                 step_event, terminate = self._fmu.completedIntegratorStep()
                 if terminate:
+                    self._ended_by = f"{self._calls.completed}'s terminateSimulation"
                     return self._end(t)
                 if step_event:
                     kinds.append("step")
@@ -773,7 +782,7 @@ class ModelExchangeComponent(Described):
             self._state = "event"
             self._discrete.set(inputs, time)
             if self._iterate():
-                raise Terminated(self.name, time, self.last_message)
+                raise Terminated(self.name, time, self.last_message, flag=self._ended_by)
             self._fmu.enterContinuousTimeMode()
             self._state = "continuous"
         if self._solver is not None:
@@ -796,6 +805,7 @@ class ModelExchangeComponent(Described):
         while True:
             needed, terminate, self._next_event = self._calls.update_discrete_states()
             if terminate:
+                self._ended_by = f"{self._calls.update}' terminateSimulation"
                 return True
             if not needed:
                 return False

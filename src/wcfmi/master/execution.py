@@ -63,6 +63,8 @@ class RunInfo:
     simulated_time: float = 0.0
     ended_by: str | None = None
     """The component that ended the run before its stop time (:class:`~wcfmi.errors.Terminated`), if one did."""
+    end_flag: str | None = None
+    """What in its FMI calls said so (:attr:`wcfmi.errors.Terminated.flag`)."""
 
     @property
     def real_time_factor(self) -> float:
@@ -234,7 +236,8 @@ class Execution:
                 observer.close()
         if self.ended is not None:  # a component ended the run at its own time
             end = self.ended.time
-            return RunInfo(k, end, wall, end - self.start_time - first * self.step, self.ended.component)
+            return RunInfo(k, end, wall, end - self.start_time - first * self.step, self.ended.component,
+                           self.ended.flag)
         return RunInfo(k, self.start_time + k * self.step, wall, (k - first) * self.step)
 
     def _loop(self, steps: int, observers: Sequence[Observer], manipulators: Sequence[Manipulator],
@@ -263,7 +266,7 @@ class Execution:
             self.k = k
             if isinstance(end, Terminated):  # the normal end: its point is the last one
                 if end.step_end:  # at the end of its step: the master's time for it, t0 + (k + 1) h
-                    end = Terminated(end.component, t0 + (k + 1) * h, end.detail, step_end=True)
+                    end = Terminated(end.component, t0 + (k + 1) * h, end.detail, step_end=True, flag=end.flag)
                 logger.info("%s", end)
                 self.ended, self.k = end, k + 1
                 for observer in observers:

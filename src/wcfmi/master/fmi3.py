@@ -433,7 +433,8 @@ class Fmi3Component(Described):
                                 time + step, _LEFT_OUT)
         self._call("reading the outputs", lambda: self._out.get(self._outputs), time)
         if terminate.value:  # the step is done (no early return): the run ends at its end
-            raise Terminated(self.name, time + step, self.last_message, step_end=True)
+            raise Terminated(self.name, time + step, self.last_message, step_end=True,
+                             flag="fmi3DoStep's terminateSimulation")
 
     def close(self) -> None:
         """Terminate (if initialized), free the instance (unless Fatal), remove its temporary folder (idempotent)."""
