@@ -517,7 +517,8 @@ class ModelExchangeComponent(Described):
 
     Inputs and outputs as :class:`~wcfmi.master.component.FmuComponent` (every FMI type as the master's
     floats); :attr:`events` lists ``(time, kind)`` of every event after initialization (``time``, ``state``,
-    ``step``, ``input``), for tests and reports. The module docstring says what a step does.
+    ``step``, ``input``), for tests and reports. The module docstring says what a step does;
+    :meth:`save_state` and :meth:`restore_state` go back to a state between two steps.
 
     Parameters
     ----------
