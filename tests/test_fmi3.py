@@ -386,3 +386,36 @@ def test_a_uint64_past_2_to_the_53_is_rounded_and_said_once(fmus, caplog):
     said = [r.getMessage() for r in caplog.records if "2^53" in r.getMessage()]
     assert said == ["a: a UInt64 value beyond 2^53 is recorded and passed on rounded to a float64"]
     assert list(recorder.result().array["a.y_u64"]) == [2 ** 60] * 4  # 2^60 + n rounds to 2^60
+
+
+@pytest.mark.parametrize("name", ["Types3", "Ball3"])
+def test_an_fmi3_co_simulation_state_restored_steps_again_to_the_bit(fmus, name):
+    # before: no save_state on Fmi3Component (the test FMUs' state functions answered fmi3Error)
+    component = Fmi3Component("c", fmus[name])
+    try:
+        component.enter_initialization(0.0)
+        component.exit_initialization()
+        for k in range(30):
+            component.do_step(k * 0.01, 0.01)
+        saved = component.save_state()
+        first = []
+        for k in range(30, 80):
+            component.do_step(k * 0.01, 0.01)
+            first.append(component.outputs.tolist())
+        component.restore_state(saved)
+        again = []
+        for k in range(30, 80):
+            component.do_step(k * 0.01, 0.01)
+            again.append(component.outputs.tolist())
+        assert again == first and first[0] != first[-1]
+    finally:
+        component.close()
+
+
+def test_an_fmi3_end_of_run_names_fmi3_do_steps_flag(fmus):
+    ball = Fmi3Component("ball", fmus["Ball3"], parameters={"max_bounces": 2})
+    # before: "(terminateSimulation)" with no function; FMI 2.0's "(fmi2Terminated)" is no FMI 3.0 word
+    with Execution([ball], [], step=0.01) as execution:
+        execution.run(3.0)
+    assert execution.ended is not None
+    assert str(execution.ended).endswith("s (fmi3DoStep's terminateSimulation)")

@@ -7,8 +7,8 @@ integrates the FMU's continuous states, as ``fmpy.simulate_fmu`` does for a whol
 the model of the loop, :func:`integrate`):
 
 - a *time event* (``nextEventTime``) ends an integration at that time;
-- a *state event*: an event indicator changed sign (CVode finds the root; a fixed-step method sees the crossing
-  at the end of its step, as fmpy's Euler does);
+- a *state event*: an event indicator changed sign (CVode finds the root, RK4 too (:class:`FixedStep`); Euler
+  sees the crossing at the end of its step, as fmpy's Euler does);
 - a *step event*: ``fmi2CompletedIntegratorStep`` asks for one, after each call of the solver;
 - each event is the event iteration (``fmi2NewDiscreteStates`` until no new discrete states are needed), then
   the solver restarts from the new states; ``terminateSimulation`` ends the run (:class:`~wcfmi.errors.Terminated`).
@@ -24,8 +24,9 @@ results to the bit) and ``rk4`` (classic Runge-Kutta), the fixed-step ones in st
 or the system annotation ``wcfmi:Integration`` set them (docs/guide.md, "Model Exchange FMUs").
 
 The FMI calls go through one small layer: :class:`_Fmi2Calls` (fmpy's ``FMU2Model``) and :class:`_Fmi3Calls`
-(``FMU3Model``: FMI 3.0 Model Exchange, its scalar variables of every numeric type, Boolean and String, each
-carried as the master's float; arrays, Binary and Clocks are refused in one line).
+(``FMU3Model``: FMI 3.0 Model Exchange). FMI 3.0 variables of every type, arrays flattened (``y[1,2]``) and
+Binaries as their hex text, go through :mod:`wcfmi.master.fmi3`'s :class:`~wcfmi.master.fmi3.Access`, as in
+co-simulation; Clocks are refused in one line.
 """
 
 from __future__ import annotations
@@ -43,6 +44,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from wcfmi.errors import MasterError, StepError, Terminated
+from wcfmi.master import fmi3 as _fmi3
 from wcfmi.master.component import (
     LOG_LEVELS,
     STATUS_NAMES,
@@ -102,6 +104,9 @@ class _Fmi2Calls:
     """The FMI 2.0 Model Exchange calls of :class:`ModelExchangeComponent`, through fmpy's ``FMU2Model``."""
 
     version = "2.0"
+    update = "fmi2NewDiscreteStates"
+    """The calls that may ask to terminate (their ``terminateSimulation``), as the messages name them."""
+    completed = "fmi2CompletedIntegratorStep"
 
     _DERIVATIVES = "getDerivatives"
 
@@ -120,6 +125,30 @@ class _Fmi2Calls:
         """One event iteration: (new discrete states needed, terminate simulation, next event time or None)."""
         needed, terminate, _, _, defined, next_time = self.fmu.newDiscreteStates()
         return bool(needed), bool(terminate), float(next_time) if defined else None
+
+    def save(self) -> bytes:
+        """The FMU state, serialized (``fmi2GetFMUstate``, ``fmi2SerializeFMUstate``)."""
+        state = self.fmu.getFMUstate()
+        try:
+            return bytes(self.fmu.serializeFMUstate(state))
+        finally:
+            self.fmu.freeFMUstate(state)
+
+    def restore(self, state: bytes) -> None:
+        """Back to a state of :meth:`save` (``fmi2DeSerializeFMUstate``, ``fmi2SetFMUstate``)."""
+        fmu_state = self.fmu.deSerializeFMUstate(state)
+        try:
+            self.fmu.setFMUstate(fmu_state)
+        finally:
+            self.fmu.freeFMUstate(fmu_state)
+
+    def part(self, owner: str, items: list[Any], positions: list[int]) -> _Part:
+        """Get and set the variables ``items[i]`` for ``i`` in ``positions`` (of the master's vector of ``items``)."""
+        return _Fmi2Part(self, items, positions)
+
+    def set_parameter(self, owner: str, variable: Any, value: Value) -> None:
+        """Set one variable before initialization."""
+        self.set_values(variable.type, [variable.valueReference], [as_float(value, variable.type)])
 
     def set_values(self, kind: str, vr: list[int], values: list[float]) -> None:
         """Set variables of one FMI type from the master's floats."""
@@ -143,18 +172,16 @@ class _Fmi2Calls:
         return [STRINGS.code((v or b"").decode("utf-8", "replace")) for v in self.fmu.getString(vr)]
 
 
-_FMI3_KINDS = {"Float32": "Real", "Float64": "Real", "Boolean": "Boolean", "String": "String",
-               "Enumeration": "Enumeration", **{f"{sign}Int{bits}": "Integer" for sign in ("", "U")
-                                                for bits in (8, 16, 32, 64)}}
-"""The master's type of each FMI 3.0 scalar type it runs in a Model Exchange FMU (its float vectors hold all)."""
-
-
 class _Fmi3Calls(_Fmi2Calls):
     """The FMI 3.0 Model Exchange calls, through fmpy's ``FMU3Model``.
 
-    Scalar variables of the types of :data:`_FMI3_KINDS`, each by its own getter and setter (``kind`` is the FMI
-    3.0 type here).
+    The variables through :class:`wcfmi.master.fmi3.Access` (every FMI 3.0 type, arrays flattened, as in
+    co-simulation).
     """
+
+    version = "3.0"
+    update = "fmi3UpdateDiscreteStates"
+    completed = "fmi3CompletedIntegratorStep"
 
     _DERIVATIVES = "getContinuousStateDerivatives"
 
@@ -167,27 +194,69 @@ class _Fmi3Calls(_Fmi2Calls):
         needed, terminate, _, _, defined, next_time = self.fmu.updateDiscreteStates()
         return bool(needed), bool(terminate), float(next_time) if defined else None
 
-    def set_values(self, kind: str, vr: list[int], values: list[float]) -> None:
-        """Set variables of one FMI 3.0 type from the master's floats."""
-        setter = getattr(self.fmu, f"set{'Int64' if kind == 'Enumeration' else kind}")
-        if kind.startswith("Float"):
-            setter(vr, values)
-        elif kind == "Boolean":
-            setter(vr, [v != 0 for v in values])
-        elif kind == "String":
-            setter(vr, [STRINGS.text(v) for v in values])
-        else:
-            setter(vr, [int(v) for v in values])
+    def save(self) -> bytes:
+        """The FMU state, serialized (:func:`wcfmi.master.fmi3.save_fmu_state`)."""
+        return _fmi3.save_fmu_state(self.fmu)
 
-    def get_values(self, kind: str, vr: list[int]) -> list[float]:
-        """Variables of one FMI 3.0 type as the master's floats."""
-        values = getattr(self.fmu, f"get{'Int64' if kind == 'Enumeration' else kind}")(vr)
-        if kind == "Boolean":
-            return [1.0 if v else 0.0 for v in values]
-        if kind == "String":
-            return [STRINGS.code((v or b"").decode("utf-8", "replace") if isinstance(v, bytes) else str(v))
-                    for v in values]
-        return [float(v) for v in values]
+    def restore(self, state: bytes) -> None:
+        """Back to a state of :meth:`save`."""
+        _fmi3.restore_fmu_state(self.fmu, state)
+
+    def part(self, owner: str, items: list[Any], positions: list[int]) -> _Part:
+        """As :meth:`_Fmi2Calls.part`, ``items`` the flattened scalars (:func:`wcfmi.master.fmi3.scalars`)."""
+        return _Fmi3Part(owner, self.fmu, items, positions)
+
+    def set_parameter(self, owner: str, variable: Any, value: Value) -> None:
+        """Set one variable (every value of an array) before initialization."""
+        _fmi3.set_variable(owner, self.fmu, variable, value)
+
+
+class _Part(Protocol):
+    """Some of a component's inputs or outputs: set from, and read into, the master's vector of them."""
+
+    positions: NDArray[np.intp]
+
+    def set(self, values: NDArray[np.float64], time: float) -> None:
+        """Send ``values[positions]``."""
+
+    def get(self, into: NDArray[np.float64]) -> None:
+        """Read into ``into[positions]``."""
+
+
+class _Fmi2Part:
+    """FMI 2.0 variables, one fmpy call per type."""
+
+    def __init__(self, calls: _Fmi2Calls, variables: list[Any], positions: list[int]) -> None:
+        self.calls, self.groups = calls, _groups(variables, positions)
+        self.positions = np.array(positions, dtype=np.intp)
+
+    def set(self, values: NDArray[np.float64], time: float) -> None:
+        """Send ``values[positions]``."""
+        for group in self.groups:
+            self.calls.set_values(group.kind, group.vr, values[group.positions].tolist())
+
+    def get(self, into: NDArray[np.float64]) -> None:
+        """Read into ``into[positions]``."""
+        for group in self.groups:
+            into[group.positions] = self.calls.get_values(group.kind, group.vr)
+
+
+class _Fmi3Part:
+    """FMI 3.0 scalars through an :class:`~wcfmi.master.fmi3.Access` of theirs."""
+
+    def __init__(self, owner: str, fmu: Any, found: list[_fmi3.Scalar], positions: list[int]) -> None:
+        self.positions = np.array(positions, dtype=np.intp)
+        self.access = _fmi3.Access(owner, [found[i] for i in positions]).bind(fmu)
+        self.buffer = np.zeros(len(positions))
+
+    def set(self, values: NDArray[np.float64], time: float) -> None:
+        """Send ``values[positions]``."""
+        self.access.set(values[self.positions], time)
+
+    def get(self, into: NDArray[np.float64]) -> None:
+        """Read into ``into[positions]``."""
+        self.access.get(self.buffer)
+        into[self.positions] = self.buffer
 
 
 class _Held:
@@ -197,29 +266,59 @@ class _Held:
         """The inputs were set at the communication point."""
 
 
+def _crossing(before: NDArray[np.float64], after: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """Which event indicators changed sign (fmpy's ForwardEuler test: from < 0 to >= 0 or from > 0 to <= 0)."""
+    return ((before < 0) & (after >= 0)) | ((before > 0) & (after <= 0))
+
+
 def _crossed(before: NDArray[np.float64], after: NDArray[np.float64]) -> bool:
-    """Whether an event indicator changed sign (fmpy's ForwardEuler test: from < 0 to >= 0 or from > 0 to <= 0)."""
-    return bool(np.any(((before < 0) & (after >= 0)) | ((before > 0) & (after <= 0))))
+    """Whether an event indicator changed sign (:func:`_crossing`)."""
+    return bool(np.any(_crossing(before, after)))
+
+
+def illinois_fraction(lo: float, hi: float, z_lo: NDArray[np.float64], z_hi: NDArray[np.float64]) -> float:
+    """The next guess of the earliest crossing in ``(lo, hi)``: regula falsi on each crossing indicator, the first.
+
+    Each indicator ``j`` that changes sign from ``z_lo[j]`` to ``z_hi[j]`` is taken as linear between the ends
+    (``lo + (hi - lo) z_lo / (z_lo - z_hi)``); the earliest of these guesses, as CVode's root finding takes it.
+    """
+    crossing = _crossing(z_lo, z_hi)
+    a, b = z_lo[crossing], z_hi[crossing]
+    return lo + (hi - lo) * float(np.min(a / (a - b)))
+
+
+_ROOT_ITERATIONS = 200
+"""More than the root finding needs to locate a crossing to the rounding of the time: Illinois converges
+superlinearly, and a bisection at least every third guess (54 halve a step's fraction to 1e-16) bounds it."""
 
 
 class FixedStep:
     """Explicit Euler or classic RK4 in equal steps of at most ``max_step`` over each call's interval.
 
     Euler makes fmpy's ``ForwardEuler`` arithmetic (``x += dt * dx``), so a run with one step per communication
-    step equals ``fmpy.simulate_fmu(solver='Euler')`` to the bit. A state event is a sign change of an indicator
-    from the start of the call to its end (no root finding: the event is at the step's end).
+    step equals ``fmpy.simulate_fmu(solver='Euler')`` to the bit; a state event is a sign change of an indicator
+    from the start of the call to its end, placed at the end (as fmpy does). RK4 locates a state event inside its
+    step: when an indicator changes sign over a step, the crossing is found on the step's fraction by the
+    Illinois method (:func:`illinois_fraction`), each guess a new RK4 step from the continuous states saved at the
+    step's start, to the rounding of the time (CVode's root tolerance, 100 ulp of ``|t| + |h|``); the step ends
+    just past the crossing (the indicator's new sign), where the event is, and the caller's next call finishes it.
+    An indicator exactly zero where RK4 starts (a ball just bounced off the floor) takes the sign it has a few ulp
+    of time later, as CVode does at a restart: a flight shorter than a step is still seen landing.
     """
 
-    def __init__(self, calls: Any, nx: int, nz: int, method: str, max_step: float | None) -> None:
+    def __init__(self, calls: Any, nx: int, nz: int, method: str, max_step: float | None, t: float) -> None:
         self.calls, self.method, self.max_step = calls, method, max_step
         self.x, self.dx, self.z = np.zeros(nx), np.zeros(nx), np.zeros(nz)
         self.x0, self.k = np.zeros(nx), np.zeros((4, nx))
         self._px, self._pdx = self.x.ctypes.data_as(_DOUBLE_P), self.dx.ctypes.data_as(_DOUBLE_P)
         self._pz = self.z.ctypes.data_as(_DOUBLE_P)
-        self.calls.get_z(self._pz, nz)
+        self.reset(t)
 
     def step(self, t: float, t_next: float) -> tuple[bool, float]:
-        """Integrate from ``t`` to ``t_next`` (the FMU's time is ``t``); the states set, the time left to the caller."""
+        """Integrate from ``t`` to ``t_next``, or (RK4) to a state event before it: (a state event, the time reached).
+
+        The FMU's time is ``t`` at the call; its states are set at the end, its time is left to the caller.
+        """
         calls, x = self.calls, self.x
         n = 1 if self.max_step is None else max(1, math.ceil((t_next - t) / self.max_step * (1 - 1e-12)))
         calls.get_x(self._px, x.size)
@@ -232,13 +331,63 @@ class FixedStep:
             if self.method == "euler":
                 calls.get_dx(self._pdx, x.size)
                 x += dt * self.dx
-            else:
-                self._rk4(a, dt)
+                calls.set_x(self._px, x.size)
+                continue
+            self._rk4(a, dt)
             calls.set_x(self._px, x.size)
+            if self.z.size:
+                before = self.z.copy()
+                calls.set_time(b)
+                calls.get_z(self._pz, self.z.size)
+                if _crossed(before, self.z):
+                    return True, self._locate(a, dt, before)
         before = self.z.copy()
         calls.set_time(t_next)
         calls.get_z(self._pz, self.z.size)
         return _crossed(before, self.z), t_next
+
+    def _locate(self, a: float, dt: float, z_start: NDArray[np.float64]) -> float:
+        """The time just past the first crossing in the RK4 step ``[a, a + dt]`` (class docstring), the FMU there.
+
+        ``x0`` holds the states at ``a``, ``z_start`` the indicators there; ``x`` and ``z``, and the FMU, those at
+        ``a + dt`` (past the crossing). The FMU is left at the located time with its states, ``z`` its indicators.
+        """
+        calls, x = self.calls, self.x
+        start, x_hi = self.x0.copy(), x.copy()
+        lo, hi, z_lo, z_hi = 0.0, 1.0, z_start.copy(), self.z.copy()
+        tolerance = 100 * np.finfo(float).eps * (abs(a) + abs(dt)) / dt  # CVode's ttol, as a fraction of dt
+        kept = ""  # the end kept by the last guess: Illinois halves its value when it is kept twice
+        widths = [hi - lo]
+        for _ in range(_ROOT_ITERATIONS):
+            if hi - lo <= tolerance:
+                break
+            # a bisection when the last two guesses did not halve the bracket (an indicator nearly zero at an end)
+            guess = (lo + hi) / 2 if len(widths) > 2 and hi - lo > widths[-3] / 2 else illinois_fraction(
+                lo, hi, z_lo, z_hi)
+            theta = min(max(guess, lo + tolerance / 2), hi - tolerance / 2)
+            x[:] = start
+            calls.set_time(a)
+            calls.set_x(self._px, x.size)
+            self._rk4(a, theta * dt)
+            calls.set_x(self._px, x.size)
+            calls.set_time(a + theta * dt)
+            calls.get_z(self._pz, self.z.size)
+            if _crossed(z_lo, self.z):
+                hi, z_hi, x_hi[:] = theta, self.z.copy(), x
+                if kept == "lo":
+                    z_lo /= 2
+                kept = "lo"
+            else:
+                lo, z_lo = theta, self.z.copy()
+                if kept == "hi":
+                    z_hi /= 2
+                kept = "hi"
+            widths.append(hi - lo)
+        x[:] = x_hi
+        calls.set_time(a + hi * dt)
+        calls.set_x(self._px, x.size)
+        calls.get_z(self._pz, self.z.size)
+        return a + hi * dt
 
     def _rk4(self, t: float, dt: float) -> None:
         """One classic Runge-Kutta step of ``dt`` from the states in ``x`` at ``t`` (the FMU's time)."""
@@ -254,8 +403,26 @@ class FixedStep:
         x[:] = self.x0 + dt / 6.0 * (k[0] + 2.0 * k[1] + 2.0 * k[2] + k[3])
 
     def reset(self, t: float) -> None:
-        """After an event: the indicators of the new states are the next step's starting signs."""
-        self.calls.get_z(self._pz, self.z.size)
+        """After an event: the indicators of the new states are the next step's starting signs.
+
+        RK4: a zero one takes its sign of a few ulp of time later (class docstring).
+        """
+        calls, x = self.calls, self.x
+        calls.get_z(self._pz, self.z.size)
+        zero = self.z == 0
+        if self.method != "rk4" or not zero.any():
+            return
+        calls.get_x(self._px, x.size)
+        start, z, later = x.copy(), self.z.copy(), 100 * np.finfo(float).eps * max(abs(t), 1.0)
+        self._rk4(t, later)
+        calls.set_x(self._px, x.size)
+        calls.set_time(t + later)
+        calls.get_z(self._pz, self.z.size)
+        z[zero] = self.z[zero]
+        x[:] = start
+        calls.set_time(t)
+        calls.set_x(self._px, x.size)
+        self.z[:] = z
 
 
 def cvode(calls: Any, nx: int, nz: int, start_time: float, settings: Integration) -> _Solver:
@@ -331,12 +498,27 @@ def _groups(variables: list[Any], positions: list[int]) -> list[_Group]:
             for kind, at in found.items()]
 
 
+@dataclass(frozen=True)
+class SavedState:
+    """A :class:`ModelExchangeComponent`'s state between two steps (:meth:`ModelExchangeComponent.save_state`)."""
+
+    fmu: bytes
+    """The FMU state, serialized."""
+    time: float
+    next_event: float | None
+    sent: NDArray[np.float64]
+    """The inputs as the FMU last got them."""
+    events: int
+    """How many events :attr:`ModelExchangeComponent.events` listed."""
+
+
 class ModelExchangeComponent(Described):
     """An FMI 2.0 or 3.0 Model Exchange FMU instance through fmpy, integrated between communication points.
 
     Inputs and outputs as :class:`~wcfmi.master.component.FmuComponent` (every FMI type as the master's
     floats); :attr:`events` lists ``(time, kind)`` of every event after initialization (``time``, ``state``,
-    ``step``, ``input``), for tests and reports. The module docstring says what a step does.
+    ``step``, ``input``), for tests and reports. The module docstring says what a step does;
+    :meth:`save_state` and :meth:`restore_state` go back to a state between two steps.
 
     Parameters
     ----------
@@ -365,27 +547,33 @@ class ModelExchangeComponent(Described):
             if not fmi3 and md.fmiVersion != "2.0":
                 raise MasterError(f"component {name!r}: {origin} is FMI {md.fmiVersion}; the master runs FMI 2.0 "
                                   "and 3.0 Model Exchange")
-            self._version_types(origin, fmi3)
+            self._refuse_clocks(origin, fmi3)
+            self.parameters = dict(parameters or {})
+            ins: list[Any] = self.input_variables
+            outs: list[Any] = self.output_variables
+            if fmi3:
+                ins, outs = _fmi3.flatten(self)
+                self.inputs = _fmi3.starts(self.input_variables, self.parameters)
+            else:
+                self.inputs = input_starts(self.input_variables, self.parameters)
         except MasterError:
             self.close()
             raise
         self.model_description = md
         self.integration = integration or Integration()
         self.events: list[tuple[float, str]] = []
-        self.parameters = dict(parameters or {})
-        self.inputs = input_starts(self.input_variables, self.parameters)
-        self.outputs = np.zeros(len(self.output_variables))
-        continuous = [i for i, v in enumerate(self.input_variables) if v.type in ("Real", "Float32", "Float64")
+        self.outputs = np.zeros(len(outs))
+        declared = [item.variable if fmi3 else item for item in ins]  # an array element's variable
+        continuous = [i for i, v in enumerate(declared) if v.type in ("Real", "Float32", "Float64")
                       and v.variability == "continuous"]
-        others = [i for i in range(len(self.input_variables)) if i not in continuous]
-        self._continuous = _groups(self.input_variables, continuous)
-        self._discrete = _groups(self.input_variables, others)
-        self._out_groups = _groups(self.output_variables, list(range(len(self.output_variables))))
+        others = [i for i in range(len(ins)) if i not in continuous]
         self._nx, self._nz = int(md.numberOfContinuousStates), int(md.numberOfEventIndicators)
         self._step_events = bool(md.modelExchange.needsCompletedIntegratorStep)
         self._sent = self.inputs.copy()
         self._next_event: float | None = None
         self._solver: _Solver | None = None
+        self._now = 0.0  # the time the FMU reached (after exit_initialization and each step)
+        self._ended_by = ""  # the call whose terminateSimulation ended the run
         model = FMU3Model if fmi3 else FMU2Model
         self._fmu = model(guid=md.guid, unzipDirectory=str(folder), modelIdentifier=md.modelExchange.modelIdentifier,
                           instanceName=name)
@@ -403,6 +591,9 @@ class ModelExchangeComponent(Described):
             raise MasterError(f"component {name!r}: {origin}: {function} failed{detail}") from err
         self._state = "instantiated"
         self._calls: _Fmi2Calls = _Fmi3Calls(self._fmu) if fmi3 else _Fmi2Calls(self._fmu)
+        self._continuous = self._calls.part(name, ins, continuous)
+        self._discrete = self._calls.part(name, ins, others)
+        self._out = self._calls.part(name, outs, list(range(len(outs))))
 
     # --- life cycle ----------------------------------------------------------------------------------------
 
@@ -418,8 +609,8 @@ class ModelExchangeComponent(Described):
         t = self._time
 
         def exit_() -> None:
-            for group in (*self._continuous, *self._discrete):
-                self._calls.set_values(group.kind, group.vr, self._inputs[group.positions].tolist())
+            self._continuous.set(self._inputs, t)
+            self._discrete.set(self._inputs, t)
             self._sent = self._inputs.copy()
             self._fmu.exitInitializationMode()
             self._state = "event"
@@ -429,6 +620,7 @@ class ModelExchangeComponent(Described):
             self._fmu.enterContinuousTimeMode()
             self._state = "continuous"
             self._solver = self._new_solver(t)
+            self._now = t
             self._read()
 
         self._guard("exiting initialization", t, exit_)
@@ -445,7 +637,42 @@ class ModelExchangeComponent(Described):
         """
         end = self._guard("integrating", time, lambda: self._integrate(time, self._step_end(time, step)))
         if end is not None:
-            raise Terminated(self.name, end, self.last_message)
+            raise Terminated(self.name, end, self.last_message, flag=self._ended_by)
+
+    def save_state(self) -> object:
+        """The state between two steps (a :class:`SavedState`): the FMU state and what the master keeps of it.
+
+        The solver restarts here (CVode re-initialized from the FMU's states, a fixed-step method's indicators
+        read again), as :meth:`restore_state` restarts it, so that the steps after a restore repeat those after
+        the save to the bit.
+
+        Raises
+        ------
+        MasterError
+            Not between two steps (initialized, in continuous-time mode), or the FMU cannot save its state.
+        """
+        if self._solver is None or self._state != "continuous":
+            raise MasterError(f"component {self.name!r}: the state is saved between two steps (after "
+                              f"exit_initialization), not in state {self._state!r}")
+        _fmi3.can_save_state(self.name, self.model_description.modelExchange, self.model_description.fmiVersion)
+        fmu = self._guard("saving the FMU state", self._now, self._calls.save)
+        self._solver.reset(self._now)
+        return SavedState(fmu, self._now, self._next_event, self._sent.copy(), len(self.events))
+
+    def restore_state(self, state: object) -> None:
+        """Back to a state of :meth:`save_state`: the FMU state set, the solver restarted there, the outputs read."""
+        if not isinstance(state, SavedState):
+            raise MasterError(f"component {self.name!r}: a state of save_state() is a SavedState, got {type(state)}")
+        if self._solver is None or self._state != "continuous":
+            raise MasterError(f"component {self.name!r}: a state is restored between two steps (after "
+                              f"exit_initialization), not in state {self._state!r}")
+        self._guard("restoring the FMU state", state.time, lambda: self._calls.restore(state.fmu))
+        self._now, self._next_event = state.time, state.next_event
+        self._sent[:] = state.sent
+        del self.events[state.events:]
+        solver = self._solver
+        self._guard("restarting the solver", state.time, lambda: solver.reset(state.time))
+        self._guard("reading the outputs", state.time, self._read)
 
     def close(self) -> None:
         """Terminate (if initialized) and free the instance (unless Fatal), remove its temporary folder (idempotent)."""
@@ -464,17 +691,12 @@ class ModelExchangeComponent(Described):
 
     # --- internals -----------------------------------------------------------------------------------------
 
-    def _version_types(self, origin: str | Path, fmi3: bool) -> None:
-        """FMI 3.0: the inputs' and outputs' types as the master's (:data:`_FMI3_KINDS`); what is not run, refused."""
-        if not fmi3:
-            return
-        for variable in (*self.input_variables, *self.output_variables, *self.variables.values()):
-            if variable.type not in _FMI3_KINDS or variable.dimensions:
-                what = f"an array ({variable.type})" if variable.dimensions else f"of type {variable.type}"
-                raise MasterError(f"component {self.name!r}: {origin}: variable {variable.name!r} is {what}; the "
-                                  "master runs FMI 3.0 Model Exchange FMUs of scalar numbers, Booleans and Strings")
-        self.input_types = tuple(_FMI3_KINDS[v.type] for v in self.input_variables)
-        self.output_types = tuple(_FMI3_KINDS[v.type] for v in self.output_variables)
+    def _refuse_clocks(self, origin: str | Path, fmi3: bool) -> None:
+        """FMI 3.0: a variable of a type the master does not run (a Clock), refused in one line."""
+        for variable in self.variables.values() if fmi3 else ():
+            if variable.type not in _fmi3.TYPES:
+                raise MasterError(f"component {self.name!r}: {origin}: variable {variable.name!r} is of type "
+                                  f"{variable.type}; the master runs FMI 3.0 Model Exchange FMUs without clocks")
 
     def _log3(self, environment: object, status: int, category: bytes, message: bytes) -> None:
         """An FMI 3.0 FMU's message, to this component's logger (and ``last_message`` above OK)."""
@@ -488,7 +710,7 @@ class ModelExchangeComponent(Described):
             variable = self.variables.get(key)
             if variable is None:
                 raise MasterError(f"component {self.name!r} has no variable {key!r} (parameter given)")
-            self._calls.set_values(variable.type, [variable.valueReference], [as_float(value, variable.type)])
+            self._calls.set_parameter(self.name, variable, value)
         self._calls.enter_initialization(start_time)
 
     def _step_end(self, time: float, step: float) -> float:
@@ -505,7 +727,7 @@ class ModelExchangeComponent(Described):
         settings = self.integration
         if settings.solver == "cvode":
             return cvode(self._calls, self._nx, self._nz, t, settings)
-        return FixedStep(self._calls, self._nx, self._nz, settings.solver, settings.max_step)
+        return FixedStep(self._calls, self._nx, self._nz, settings.solver, settings.max_step, t)
 
     def _integrate(self, time: float, end: float) -> float | None:
         """The step's integration (module docstring): the time the FMU terminated at, or None."""
@@ -525,14 +747,16 @@ class ModelExchangeComponent(Described):
             target = end
             if self._next_event is not None and self._next_event < target and not isclose(self._next_event, target):
                 target = self._next_event
-            kinds = ["time"] if self._next_event is not None and isclose(target, self._next_event) else []
+            time_event = self._next_event is not None and isclose(target, self._next_event)
             state_event, t = solver.step(t, target)
+            kinds = ["time"] if time_event and isclose(t, target) else []  # not if a state event came first
             self._calls.set_time(t)
             if state_event:
                 kinds.append("state")
             if self._step_events:
                 step_event, terminate = self._fmu.completedIntegratorStep()
                 if terminate:
+                    self._ended_by = f"{self._calls.completed}'s terminateSimulation"
                     return self._end(t)
                 if step_event:
                     kinds.append("step")
@@ -540,6 +764,7 @@ class ModelExchangeComponent(Described):
                 self.events += [(t, kind) for kind in kinds]
                 if self._event(t):
                     return self._end(t)
+        self._now = t
         self._read()
         return None
 
@@ -548,18 +773,17 @@ class ModelExchangeComponent(Described):
         inputs = self._inputs
         if np.array_equal(inputs, self._sent):
             return
-        for group in self._continuous:
-            self._calls.set_values(group.kind, group.vr, inputs[group.positions].tolist())
-        changed = [g for g in self._discrete if not np.array_equal(inputs[g.positions], self._sent[g.positions])]
+        self._continuous.set(inputs, time)
+        at = self._discrete.positions
+        changed = not np.array_equal(inputs[at], self._sent[at])
         self._sent[:] = inputs
         if changed:
             self.events.append((time, "input"))
             self._fmu.enterEventMode()
             self._state = "event"
-            for group in changed:
-                self._calls.set_values(group.kind, group.vr, inputs[group.positions].tolist())
+            self._discrete.set(inputs, time)
             if self._iterate():
-                raise Terminated(self.name, time, self.last_message)
+                raise Terminated(self.name, time, self.last_message, flag=self._ended_by)
             self._fmu.enterContinuousTimeMode()
             self._state = "continuous"
         if self._solver is not None:
@@ -582,6 +806,7 @@ class ModelExchangeComponent(Described):
         while True:
             needed, terminate, self._next_event = self._calls.update_discrete_states()
             if terminate:
+                self._ended_by = f"{self._calls.update}' terminateSimulation"
                 return True
             if not needed:
                 return False
@@ -592,9 +817,7 @@ class ModelExchangeComponent(Described):
         return t
 
     def _read(self) -> None:
-        out = self._outputs
-        for group in self._out_groups:
-            out[group.positions] = self._calls.get_values(group.kind, group.vr)
+        self._out.get(self._outputs)
 
     def _guard(self, what: str, time: float, call: Any) -> Any:
         """``call()``; a failed FMI call (fmpy's FMICallException) as a StepError naming ``what``."""

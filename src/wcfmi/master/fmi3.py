@@ -107,6 +107,29 @@ def start_values(variable: Any, given: Value | Sequence[Value] | None = None) ->
     return [as_float(item, kind, variable) for item in items]
 
 
+def starts(variables: Sequence[Any], given: Mapping[str, Value]) -> NDArray[np.float64]:
+    """The flattened values of ``variables`` before the first step: each one's value in ``given``, else its start."""
+    return np.array([x for v in variables for x in start_values(v, given.get(v.name))], dtype=np.float64)
+
+
+def flatten(component: Described) -> tuple[list[Scalar], list[Scalar]]:
+    """A component's inputs and outputs as scalars (:func:`scalars`): its names, units and FMI 3.0 types set from them.
+
+    The one place where an FMI 3.0 component (co-simulation or Model Exchange) gets its flattened interface.
+    """
+    ins, outs = scalars(component.input_variables), scalars(component.output_variables)
+    component.input_names, component.output_names = tuple(s.name for s in ins), tuple(s.name for s in outs)
+    component.input_units = tuple(_unit(s.variable) for s in ins)
+    component.output_units = tuple(_unit(s.variable) for s in outs)
+    component.input_types, component.output_types = tuple(s.type for s in ins), tuple(s.type for s in outs)
+    return ins, outs
+
+
+def set_variable(owner: str, fmu: Any, variable: Any, value: Value | Sequence[Value], time: float = 0.0) -> None:
+    """Set one variable (all its values, :func:`start_values`) on an instantiated fmpy FMI 3.0 instance."""
+    Access(owner, scalars([variable])).bind(fmu).set(np.array(start_values(variable, value), dtype=np.float64), time)
+
+
 def as_float(value: Any, kind: str, variable: Any = None) -> float:
     """One value of the FMI 3.0 type ``kind`` as the master's float (module docstring); text as XML writes it."""
     if kind == "String":
@@ -254,6 +277,33 @@ def _checked_call(g: _Group, verb: str, status: int) -> None:
         raise FMICallException(function=f"fmi3{verb}{g.function}", status=status)
 
 
+def save_fmu_state(fmu: Any) -> bytes:
+    """An fmpy FMI 3.0 instance's FMU state, serialized (``fmi3GetFMUState``, ``fmi3SerializeFMUState``)."""
+    state = fmu.getFMUState()
+    try:
+        return bytes(fmu.serializeFMUState(state))
+    finally:
+        fmu.freeFMUState(state)
+
+
+def restore_fmu_state(fmu: Any, state: bytes) -> None:
+    """Back to a state of :func:`save_fmu_state` (``fmi3DeserializeFMUState``, ``fmi3SetFMUState``)."""
+    fmu_state = fmu.deserializeFMUState(state)
+    try:
+        fmu.setFMUState(fmu_state)
+    finally:
+        fmu.freeFMUState(fmu_state)
+
+
+def can_save_state(owner: str, interface: Any, version: str) -> None:
+    """:class:`MasterError` unless the FMU says it can get, set and serialize its state."""
+    if not (interface.canGetAndSetFMUstate and interface.canSerializeFMUstate):
+        flags = "canGetAndSetFMUState, canSerializeFMUState" if version.startswith("3") else (
+            "canGetAndSetFMUstate, canSerializeFMUstate")
+        raise MasterError(f"component {owner!r}: the FMU cannot save and restore its state (its model description's "
+                          f"{flags} are not both true)")
+
+
 def fmi_version(fmu: Path) -> str:
     """The ``fmiVersion`` of an FMU (an ``.fmu`` file or an extracted folder), from its model description."""
     from fmpy import read_model_description
@@ -314,16 +364,11 @@ class Fmi3Component(Described):
             raise
         super().__init__(name, md)
         self.model_description = md
-        ins, outs = scalars(self.input_variables), scalars(self.output_variables)
-        self.input_names, self.output_names = tuple(s.name for s in ins), tuple(s.name for s in outs)
-        self.input_units = tuple(_unit(s.variable) for s in ins)
-        self.output_units = tuple(_unit(s.variable) for s in outs)
-        self.input_types, self.output_types = tuple(s.type for s in ins), tuple(s.type for s in outs)
+        ins, outs = flatten(self)
         self._in, self._out = Access(name, ins), Access(name, outs)
         self.parameters = dict(parameters or {})
         try:
-            self.inputs = np.array([x for v in self.input_variables
-                                    for x in start_values(v, self.parameters.get(v.name))], dtype=np.float64)
+            self.inputs = starts(self.input_variables, self.parameters)
         except MasterError:
             self._remove()
             raise
@@ -388,7 +433,8 @@ class Fmi3Component(Described):
                                 time + step, _LEFT_OUT)
         self._call("reading the outputs", lambda: self._out.get(self._outputs), time)
         if terminate.value:  # the step is done (no early return): the run ends at its end
-            raise Terminated(self.name, time + step, self.last_message, step_end=True)
+            raise Terminated(self.name, time + step, self.last_message, step_end=True,
+                             flag="fmi3DoStep's terminateSimulation")
 
     def close(self) -> None:
         """Terminate (if initialized), free the instance (unless Fatal), remove its temporary folder (idempotent)."""
@@ -402,6 +448,20 @@ class Fmi3Component(Described):
             self._fmu.freeInstance()
         self._remove()
 
+    def save_state(self) -> object:
+        """The FMU state, serialized (bytes), so that it survives the instance (as FMI 2.0's FmuComponent)."""
+        can_save_state(self.name, self.model_description.coSimulation, "3.0")
+        saved: list[bytes] = []
+        self._call("saving the FMU state", lambda: saved.append(save_fmu_state(self._fmu)), 0.0)
+        return saved[0]
+
+    def restore_state(self, state: object) -> None:
+        """Restore a state of :meth:`save_state` and read the outputs again."""
+        if not isinstance(state, bytes | bytearray):
+            raise MasterError(f"component {self.name!r}: a state of save_state() is bytes, got {type(state)}")
+        self._call("restoring the FMU state", lambda: restore_fmu_state(self._fmu, bytes(state)), 0.0)
+        self._call("reading the outputs", lambda: self._out.get(self._outputs), 0.0)
+
     def _remove(self) -> None:
         if self._tmp is not None:
             shutil.rmtree(self._tmp, ignore_errors=True)
@@ -411,6 +471,5 @@ class Fmi3Component(Described):
         variable = self.variables.get(name)
         if variable is None:
             raise MasterError(f"component {self.name!r} has no variable {name!r} (parameter given)")
-        found = scalars([variable])
-        Access(self.name, found).bind(self._fmu).set(np.array(start_values(variable, value), dtype=np.float64), 0.0)
+        set_variable(self.name, self._fmu, variable, value)
 
