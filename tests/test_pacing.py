@@ -160,3 +160,26 @@ def test_the_slow_hygiene_comes_before_the_components_initialize(monkeypatch: py
     pacer.finish()
     assert calls == ["memory", "initialize", "scheduling"]
     assert pacer.applied is not None and pacer.applied.applied[:2] == ["scheduling", "memory"]
+
+
+def test_the_kernels_preemption_model_from_each_source(tmp_path: Path) -> None:
+    """rt-check says why an idle-quiet machine still stalls a real-time thread under I/O load (issue 18: this VM
+    runs PREEMPT_DYNAMIC in mode none, and a compile beside the loop delays its wake-ups by 1-8 ms)."""
+    import gzip
+
+    from wcfmi.pacing import kernel_preemption, preemption_line
+
+    assert kernel_preemption(tmp_path) is None
+    (tmp_path / "proc").mkdir()
+    (tmp_path / "proc/config.gz").write_bytes(gzip.compress(b"CONFIG_HZ=250\nCONFIG_PREEMPT_NONE=y\n"
+                                                            b"CONFIG_PREEMPT_DYNAMIC=y\n"))
+    assert kernel_preemption(tmp_path) == "none"
+    assert "boot with preempt=full" in preemption_line("none")
+    (tmp_path / "proc/cmdline").write_text("console=ttyS0 preempt=full quiet\n")
+    assert kernel_preemption(tmp_path) == "full"
+    (tmp_path / "sys/kernel/debug/sched").mkdir(parents=True)
+    (tmp_path / "sys/kernel/debug/sched/preempt").write_text("none (voluntary) full lazy\n")
+    assert kernel_preemption(tmp_path) == "voluntary"
+    (tmp_path / "sys/kernel/realtime").write_text("1\n")
+    assert kernel_preemption(tmp_path) == "rt"
+    assert preemption_line("rt").startswith("kernel preemption: rt: ")

@@ -145,6 +145,8 @@ class Summary:
 
     per_step = False
     """It takes the C loop's blocks (:meth:`observe_block`)."""
+    offload = True
+    """Measuring the pushes takes a few ms every 4096 points: a paced run calls it on a worker thread."""
 
     def __init__(self, decimation: int = 1, params: PushParams | None = None) -> None:
         self.decimation = max(int(decimation), 1)

@@ -16,10 +16,16 @@ the next cycle waits for the next deadline on it, and the dropped deadlines are 
 ``dropped · h`` behind the wall clock and the summary says so (:meth:`Lateness.stall_line`). Catching up would
 send a drive its SYNCs back to back; its velocity loop would see a burst of cycles of zero length.
 
+Background threads and the GIL: a Python thread that holds the GIL when the cycle wakes (or asks for it while
+the cycle runs) costs the cycle up to a switch interval each time, and both wait for the other to be scheduled.
+The results writer, the CAN log's writer and the summary's worker therefore take their turn while the cycle
+sleeps: each waits on an :class:`IdleTurn` before a piece of work, and :meth:`RealTime.wait` gives the turns
+just before it sleeps (when at least :data:`IDLE_TURN` of sleep is ahead). Outside a paced run a turn is at once.
+
 Real-time hygiene (:func:`apply_hygiene`, ``RealTime(hygiene=True)``): SCHED_FIFO priority (the process' other
-Python threads one below: they hold the GIL the cycle needs), memory locked (mlockall), the cycle's thread pinned to
-one CPU, garbage collection frozen and disabled for the run, a short GIL switch interval; each applied where the OS
-permits, and :attr:`Hygiene.line` says what was and why not.
+Python threads one below: they hold the GIL the cycle needs; the background ones lower still), memory locked
+(mlockall), the cycle's thread pinned to one CPU, garbage collection frozen and disabled for the run, a short GIL
+switch interval; each applied where the OS permits, and :attr:`Hygiene.line` says what was and why not.
 
 Examples
 --------
@@ -39,9 +45,11 @@ import contextlib
 import ctypes
 import ctypes.util
 import gc
+import gzip
 import logging
 import math
 import os
+import queue
 import re
 import sys
 import threading
@@ -70,6 +78,12 @@ SUMMARY_RE = re.compile(r"^real time: (?P<late>\d+) of (?P<steps>\d+) steps late
                         r"(?P<threshold>[0-9.]+) ms \((?P<percent>[0-9.]+) %\), p99 (?P<p99>[0-9.]+) ms, "
                         r"max (?P<max>[0-9.]+) ms, longest stall (?P<stall>[0-9.]+) ms$")
 """The summary line of every paced run (:meth:`Lateness.summary_line`), for scripts that read it."""
+
+BACKGROUND_PRIORITY = 10
+"""SCHED_FIFO priority of a paced run's background threads (:func:`apply_hygiene`'s ``background``)."""
+
+IDLE_TURN = 3e-4
+"""Sleep ahead of the cycle [s] past which it gives the background threads their turn (:class:`IdleTurn`)."""
 
 _FINE, _FINE_BINS = 5e-6, 2000     # 5 µs bins up to 10 ms
 _COARSE, _COARSE_BINS = 1e-3, 990  # then 1 ms bins up to 1 s, then one overflow bin
@@ -221,6 +235,60 @@ class AsFastAsPossible:
         return 0.0
 
 
+# --- background threads' turns ----------------------------------------------------------------------------------
+
+class IdleTurn:
+    """A background thread's turn at the GIL while a paced cycle sleeps (module docstring); :func:`idle_turn`."""
+
+    def __init__(self, native_id: int | None) -> None:
+        self._turns: queue.SimpleQueue[None] = queue.SimpleQueue()
+        self.waiting = False
+        self.native_id = native_id
+        """The background thread's native id (set it once the thread has started)."""
+
+    def wait(self, timeout: float = 0.05) -> None:
+        """Return when a paced cycle next goes to sleep, at the latest after ``timeout`` [s].
+
+        At once if no cycle slept in the last ``timeout`` (none runs: an unpaced run's writers never wait).
+        """
+        if time.perf_counter() - _asleep[0] > timeout:
+            return
+        while not self._turns.empty():  # a turn given after the last wait had timed out: stale
+            self._turns.get_nowait()
+        self.waiting = True
+        try:
+            self._turns.get(timeout=timeout)
+        except queue.Empty:
+            pass
+        finally:
+            self.waiting = False
+
+    def give(self) -> None:
+        """The cycle is going to sleep: this thread's turn, if it waits for one (one C call: no lock)."""
+        if self.waiting:
+            self.waiting = False
+            self._turns.put(None)
+
+    def close(self) -> None:
+        """No more turns for this thread."""
+        with contextlib.suppress(ValueError):
+            _turns.remove(self)
+
+
+_turns: list[IdleTurn] = []
+_asleep = [-math.inf]  # when a paced cycle last went to sleep (time.perf_counter) [s]
+
+
+def idle_turn(thread: threading.Thread) -> IdleTurn:
+    """A background thread's :class:`IdleTurn`, made before it starts (close it when the thread ends).
+
+    The thread is then one of the :func:`background_threads` (a low real-time priority in a paced run).
+    """
+    turn = IdleTurn(thread.native_id)
+    _turns.append(turn)
+    return turn
+
+
 # --- real-time hygiene ---------------------------------------------------------------------------------------
 
 _MCL_CURRENT, _MCL_FUTURE = 1, 2
@@ -276,15 +344,21 @@ def _others_priority(done: Hygiene, tids: Sequence[int], priority: int) -> None:
     done._undo.append(undo)
 
 
+def background_threads() -> list[int]:
+    """Native ids of the threads that take :class:`IdleTurn` s (results and CAN log writers, observers' worker)."""
+    return [turn.native_id for turn in _turns if turn.native_id is not None]
+
+
 def other_threads() -> list[int]:
-    """Native ids of this process' other Python threads (CAN receive, results writer, live view...)."""
-    this = threading.current_thread()
-    return [t.native_id for t in threading.enumerate() if t is not this and t.native_id]
+    """Native ids of this process' other Python threads but the background ones (CAN receive, live view...)."""
+    this, background = threading.current_thread(), set(background_threads())
+    return [t.native_id for t in threading.enumerate()
+            if t is not this and t.native_id and t.native_id not in background]
 
 
 def apply_hygiene(*, priority: int = RT_PRIORITY, cpu: int | None = -1, lock_memory: bool = True,
                   freeze_gc: bool = True, switch_interval: float = SWITCH_INTERVAL,
-                  others: Sequence[int] = ()) -> Hygiene:
+                  others: Sequence[int] = (), background: Sequence[int] = ()) -> Hygiene:
     """Prepare the calling thread for a paced loop, as far as the OS permits; report what was done.
 
     Parameters
@@ -306,6 +380,11 @@ def apply_hygiene(*, priority: int = RT_PRIORITY, cpu: int | None = -1, lock_mem
         The cycle waits for them: for the CAN receive thread's feedback, and for the GIL whenever one of them
         holds it (a normal thread preempted by another process while holding it stalled the cycle 10-50 ms on
         a loaded machine). Their CPU is left free.
+    background
+        Native ids of the background threads (:func:`background_threads`): SCHED_FIFO :data:`BACKGROUND_PRIORITY`,
+        above every normal process (none deschedules them while they hold the GIL) but below the cycle and the
+        threads it waits for: a results writer formatting 2048 rows at the receive thread's priority kept it
+        from the drive's answers for 3-5 ms (SCHED_FIFO does not preempt within a priority), 50 steps late.
     """
     done = Hygiene()
     linux = sys.platform.startswith("linux")
@@ -319,6 +398,7 @@ def apply_hygiene(*, priority: int = RT_PRIORITY, cpu: int | None = -1, lock_mem
             except OSError as err:
                 done.refused.append(f"SCHED_FIFO {priority} ({err.strerror}: needs CAP_SYS_NICE or an rtprio limit)")
             _others_priority(done, others, priority - 1)
+            _others_priority(done, background, min(BACKGROUND_PRIORITY, priority - 1))
         else:
             done.refused.append(f"SCHED_FIFO (not on {sys.platform})")
     if lock_memory:
@@ -428,7 +508,8 @@ class RealTime:
             if self._scheduling is not None:
                 self._scheduling.undo()
             self.prepare()
-            self._scheduling = apply_hygiene(lock_memory=False, freeze_gc=False, others=other_threads())
+            self._scheduling = apply_hygiene(lock_memory=False, freeze_gc=False, others=other_threads(),
+                                             background=background_threads())
             parts = (self._scheduling, *([self._memory] if self._memory is not None else []))
             self.applied = Hygiene([item for part in parts for item in part.applied],
                                    [item for part in parts for item in part.refused])
@@ -456,6 +537,10 @@ class RealTime:
         deadline = self._t0 + self._k * self.period
         remaining = deadline - clock()
         if remaining > self._spin:
+            if remaining > self._spin + IDLE_TURN:
+                _asleep[0] = time.perf_counter()
+                for turn in _turns:
+                    turn.give()
             time.sleep(remaining - self._spin)
         while clock() < deadline:
             pass
@@ -483,6 +568,54 @@ class RealTime:
         """The summary line (:data:`SUMMARY_RE`), then the stalls' cost when there were any."""
         stall = self.lateness.stall_line()
         return [self.lateness.summary_line(), *([stall] if stall else [])]
+
+
+_PREEMPT_CONFIG = (("CONFIG_PREEMPT_RT=y", "rt"), ("CONFIG_PREEMPT_NONE=y", "none"),
+                   ("CONFIG_PREEMPT_VOLUNTARY=y", "voluntary"), ("CONFIG_PREEMPT_LAZY=y", "lazy"),
+                   ("CONFIG_PREEMPT=y", "full"))
+
+
+def kernel_preemption(root: Path = Path("/")) -> str | None:
+    """The running Linux kernel's preemption model: ``rt``, ``full``, ``lazy``, ``voluntary`` or ``none``.
+
+    ``None`` where it cannot be told (not Linux, no readable source). Read from, in turn: ``/sys/kernel/realtime``
+    (PREEMPT_RT), the dynamic model in debugfs (``sched/preempt``, the chosen one in parentheses), ``preempt=`` on
+    the kernel's command line, then the build configuration (``/proc/config.gz``, ``/boot/config-RELEASE``). Under
+    ``none`` a real-time thread that wakes waits for the task on its CPU to leave kernel code (ms under I/O-heavy
+    load: compilers, page faults), whatever its priority.
+    """
+    def read(path: str) -> str:
+        try:
+            return (root / path).read_text()
+        except (OSError, UnicodeDecodeError):
+            return ""
+
+    if read("sys/kernel/realtime").strip() == "1":
+        return "rt"
+    chosen = re.search(r"\((\w+)\)", read("sys/kernel/debug/sched/preempt"))
+    if chosen:
+        return chosen.group(1)
+    given = re.search(r"(?:^|\s)preempt=(\w+)", read("proc/cmdline"))
+    if given:
+        return given.group(1)
+    config = read(f"boot/config-{os.uname().release}") if hasattr(os, "uname") else ""
+    if not config:
+        with contextlib.suppress(OSError, EOFError):
+            config = gzip.decompress((root / "proc/config.gz").read_bytes()).decode(errors="replace")
+    for line, model in _PREEMPT_CONFIG:
+        if re.search(rf"^{line}$", config, re.MULTILINE):
+            return model
+    return None
+
+
+def preemption_line(model: str | None) -> str:
+    """What :func:`kernel_preemption` means for a paced run, in one line."""
+    if model in ("rt", "full"):
+        return f"kernel preemption: {model}: a real-time thread preempts kernel code at once"
+    if model is None:
+        return "kernel preemption: unknown (not Linux, or no kernel configuration readable)"
+    return (f"kernel preemption: {model}: a real-time thread that wakes waits for the task on its CPU to leave kernel "
+            "code (ms under I/O-heavy load); boot with preempt=full, or a PREEMPT_RT kernel, for a HIL rig")
 
 
 def measure_wakeup(period: float = 1e-3, cycles: int = 10_000, *, spin: float = 0.0, hygiene: bool = True,

@@ -28,6 +28,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from wcfmi.errors import DefinitionError, RecordingError
+from wcfmi.pacing import idle_turn
 
 try:  # the block formatter in C++ (setup.py), the GIL released: a pure install and an FMU have this module without it
     from wcfmi import _csvformat
@@ -389,8 +390,10 @@ def _format_each(rows: NDArray[np.float64], integral: NDArray[np.bool_] | None) 
 
 # --- writing -----------------------------------------------------------------------------------------------------
 
-class _Worker:
+class Worker:
     """A thread that hands each block it is given to ``write``: the stepping loop waits on no formatting nor disk.
+
+    Each block waits for its :class:`~wcfmi.pacing.IdleTurn` first: in a paced run, the cycle's sleep.
 
     The loop waits only when ``depth`` blocks are queued (the writer cannot keep up).
 
@@ -399,20 +402,25 @@ class _Worker:
     """
 
     def __init__(self, write: Callable[[NDArray[np.float64]], None], done: Callable[[NDArray[np.float64]], None],
-                 *, name: str, depth: int = 8) -> None:
-        self._write, self._done = write, done
+                 *, name: str, depth: int = 8, failed: str = "writing the results failed") -> None:
+        self._write, self._done, self._failed = write, done, failed
         self._queue: queue.Queue[NDArray[np.float64] | None] = queue.Queue(maxsize=depth)
         self.error: BaseException | None = None
-        self._thread = threading.Thread(target=self._drain, name=f"wcfmi writer {name}", daemon=True)
+        self._thread = threading.Thread(target=self._drain, name=f"wcfmi {name}", daemon=True)
+        self._turn = idle_turn(self._thread)
         self._thread.start()
+        self._turn.native_id = self._thread.native_id
 
     def _drain(self) -> None:
+        turn = self._turn
         while True:
             block = self._queue.get()
             try:
                 if block is None:
+                    turn.close()
                     return
                 if self.error is None:
+                    turn.wait()  # a paced cycle's sleep: the GIL is free (wcfmi.pacing)
                     self._write(block)
                     self._done(block)
             except BaseException as err:  # raised again on the caller's thread
@@ -439,29 +447,26 @@ class _Worker:
 
     def _check(self) -> None:
         if self.error is not None:
-            raise RecordingError(f"writing the results failed: {self.error}") from self.error
+            raise RecordingError(f"{self._failed}: {self.error}") from self.error
 
 
 _Writer = TypeVar("_Writer", bound="_BlockWriter")
 
 
-class _BlockWriter:
+class Blocks:
     """Rows appended one at a time or in blocks, handed to :meth:`_write` in blocks of ``block`` rows.
 
-    :meth:`_write` runs on a writer thread (:class:`_Worker`); a few blocks are held, however long the run.
-    A subclass opens ``_file`` (and ``_strings``, the String columns' file, or None).
+    :meth:`_write` runs on a worker thread (:class:`Worker`); a few blocks are held, however long the run, and
+    their buffers are reused (nothing allocated in the stepping loop once the run has warmed up).
     """
 
-    _file: BinaryIO
-    _strings: _Strings | None
-
-    def __init__(self, columns: int, block: int, name: str) -> None:
+    def __init__(self, columns: int, block: int, name: str, *, failed: str = "writing the results failed") -> None:
         self._size, self._columns = max(int(block), 1), columns
         self._spare: queue.SimpleQueue[NDArray[np.float64]] = queue.SimpleQueue()
         self._buffer = self._empty()
         self._count = 0
         self.rows = 0
-        self._worker = _Worker(self._write, self._recycle, name=name)
+        self._worker = Worker(self._write, self._recycle, name=name, failed=failed)
 
     def _recycle(self, block: NDArray[np.float64]) -> None:
         """A written block's buffer, for the next block (a whole one: a last partial block is a copy)."""
@@ -479,7 +484,7 @@ class _BlockWriter:
         self._buffer[self._count] = row
         self._count += 1
         if self._count == self._size:
-            self._hand()
+            self.hand()
 
     def append_rows(self, times: NDArray[np.float64], values: NDArray[np.float64]) -> None:
         """Add several rows at once: the points at ``times``, one row of ``values`` each (without the time)."""
@@ -491,9 +496,9 @@ class _BlockWriter:
             self._count += n
             done += n
             if self._count == self._size:
-                self._hand()
+                self.hand()
 
-    def _hand(self) -> None:
+    def hand(self) -> None:
         """Queue the buffered rows for writing (a full block whole: its buffer comes back when written)."""
         if not self._count:
             return
@@ -506,18 +511,35 @@ class _BlockWriter:
 
     def flush(self) -> None:
         """Write out every row appended so far, and return once it is on the disk."""
-        self._hand()
+        self.hand()
         self._worker.wait()
+
+    def close(self) -> None:
+        """Hand over what is left and end the worker thread; raise what a block's :meth:`_write` raised."""
+        try:
+            self.hand()
+        finally:
+            self._worker.close()  # raises a failed write, after the thread ended
+
+    def _write(self, block: NDArray[np.float64]) -> None:
+        raise NotImplementedError
+
+
+class _BlockWriter(Blocks):
+    """:class:`Blocks` written to a file.
+
+    A subclass opens ``_file`` (and ``_strings``, the String columns' file, or None).
+    """
+
+    _file: BinaryIO
+    _strings: _Strings | None
 
     def close(self) -> None:
         """Write what is left, end the writer thread and close the file(s) (idempotent)."""
         if self._file.closed:
             return
         try:
-            try:
-                self._hand()
-            finally:
-                self._worker.close()  # raises a failed write, after the thread ended
+            super().close()
         finally:
             self._last()
             self._file.close()
@@ -532,9 +554,6 @@ class _BlockWriter:
 
     def __exit__(self, *_: object) -> None:
         self.close()
-
-    def _write(self, block: NDArray[np.float64]) -> None:
-        raise NotImplementedError
 
 
 class _Strings:
@@ -599,7 +618,7 @@ class CsvWriter(_BlockWriter):
         self._file.flush()
         texts = [j for j, kind in enumerate(kinds) if kind in TEXT]
         self._strings = _Strings(self.path, names, texts) if texts else None
-        super().__init__(len(names), block, self.path.name)
+        super().__init__(len(names), block, f"writer {self.path.name}")
 
     def _write(self, block: NDArray[np.float64]) -> None:
         """Format and write a block: in C with the GIL released throughout, else in Python.
@@ -675,7 +694,7 @@ class MatWriter(_BlockWriter):
         texts = [j for j, kind in enumerate(kinds) if kind in TEXT]
         self._strings = _Strings(self.path, names, texts) if texts else None
         self._written, self._span = 0, np.zeros(2)
-        super().__init__(len(names), block, self.path.name)
+        super().__init__(len(names), block, f"writer {self.path.name}")
 
     def _write(self, block: NDArray[np.float64]) -> None:
         numbers = block if self._numbers is None else block[:, self._numbers]

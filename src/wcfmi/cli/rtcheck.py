@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from wcfmi.errors import WcfmiError
-from wcfmi.pacing import LATE_THRESHOLD, RealTime, measure_wakeup
+from wcfmi.pacing import LATE_THRESHOLD, RealTime, kernel_preemption, measure_wakeup, preemption_line
 
 HYGIENE_OFF = "real-time hygiene: off (--no-rt-hygiene: no SCHED_FIFO, mlockall, CPU pinning, frozen gc; sleep only)"
 
@@ -72,6 +72,7 @@ def rt_check(args: argparse.Namespace) -> int:
     if args.cycles < 1:
         raise WcfmiError(f"--cycles {args.cycles}: must be an integer >= 1")
     print(f"rt-check: {args.cycles} cycles of {args.period * 1e3:g} ms, twice", flush=True)
+    print(preemption_line(kernel_preemption()))
     for title, spin in (("sleep to the deadline (as cyclictest -m -p 80)", 0.0),
                         ("the pacer's hybrid wait (sleep, then spin 0.2 ms)", 200e-6)):
         lateness, hygiene = measure_wakeup(args.period, args.cycles, spin=spin, hygiene=not args.no_rt_hygiene,

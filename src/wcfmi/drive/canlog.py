@@ -4,7 +4,8 @@ The cycle's thread and the CAN receive thread each put a frame into a pre-alloca
 ``struct.pack_into``, no object kept per frame), and a writer thread turns the ring into the BLF file every
 :data:`PERIOD`, a batch at a time in numpy: no ``can.Message`` per frame (python-can's writer took 10-30 µs a
 frame under the GIL on a loaded machine, a quarter of a CPU at 8 000 frames a second), and the zlib compression
-releases the GIL. The bus no longer has to give our own frames back for the log: ``receive_own_messages``
+releases the GIL. In a paced run the writer takes its turn while the cycle sleeps (:class:`wcfmi.pacing.IdleTurn`).
+The bus no longer has to give our own frames back for the log: ``receive_own_messages``
 doubled the frames the receive thread handled, and writing the file on that thread held the GIL in the cycle's
 way (0.53 % of the steps late at 1 kHz, 0.03-0.06 % without the log; docs/performance.md, bench_realtime).
 
@@ -38,6 +39,7 @@ from can.util import len2dlc
 from numpy.typing import NDArray
 
 from wcfmi.drive.cia402 import HEARTBEAT_BASE, NMT_COB_ID, SYNC_COB_ID
+from wcfmi.pacing import idle_turn
 
 __all__ = ["PERIOD", "WALL_CLOCK_INTERFACES", "BusLog", "Restamp", "own_cob_ids"]
 
@@ -209,7 +211,9 @@ class BusLog(can.Listener):
         self._stopping = threading.Event()
         self._stopped = False
         self._thread = threading.Thread(target=self._run, name="wcfmi-can-log", daemon=True)
+        self._turn = idle_turn(self._thread)
         self._thread.start()
+        self._turn.native_id = self._thread.native_id
 
     def sent(self, arbitration_id: int, data: bytes | bytearray, timestamp: float, *, remote: bool = False) -> None:
         """Log a classic frame we are sending now (call it before the frame goes out)."""
@@ -228,8 +232,13 @@ class BusLog(can.Listener):
                           msg.arbitration_id, flags, msg.dlc, len(msg.data), msg.data)
 
     def _run(self) -> None:
-        while not self._stopping.wait(self._period):
-            self._drain()
+        turn = self._turn
+        try:
+            while not self._stopping.wait(self._period):
+                turn.wait()  # in a paced run, while the cycle sleeps: the GIL is free (wcfmi.pacing)
+                self._drain()
+        finally:
+            turn.close()
 
     def _drain(self) -> None:
         """Write every frame in the ring, in order, up to the first one not written yet."""

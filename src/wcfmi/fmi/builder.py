@@ -57,12 +57,12 @@ FMU_SCRIPTS = Path(__file__).resolve().parents[3] / "fmus"
 DEFAULT_OUT = Path("build") / "fmus"
 """Default output folder of ``wcfmi build`` (git-ignored)."""
 
-RUNTIME_FILES = ("__init__.py", "errors.py", "units.py", "results.py", "fmi/__init__.py", "fmi/description.py",
-                 "fmi/slave.py")
+RUNTIME_FILES = ("__init__.py", "errors.py", "units.py", "pacing.py", "results.py", "fmi/__init__.py",
+                 "fmi/description.py", "fmi/slave.py")
 """Files of wcfmi copied into every FMU besides ``models/`` (the builder itself, the CLI, the master stay out)."""
 
 OPTIONAL_FILES = ("drive/__init__.py", "drive/canlog.py", "drive/cia402.py", "drive/client.py", "drive/config.py",
-                  "drive/feedback.py", "drive/sim.py", "drive/slave.py", "pacing.py", "recordings/__init__.py",
+                  "drive/feedback.py", "drive/sim.py", "drive/slave.py", "recordings/__init__.py",
                   "recordings/playback.py", "recordings/smartwheel.py")
 """Files of wcfmi copied only into the FMUs that import them (not ``drive/plant.py`` nor ``drive/component.py``:
 they adapt the drive to the Python-wired ergometer and to the master, not to an FMU)."""

@@ -40,7 +40,7 @@ from wcfmi.errors import MasterError, StepError, Terminated
 from wcfmi.master.algorithms import Algorithm, GaussSeidel, Jacobi, NativeBlock, Override
 from wcfmi.master.component import Component, Split, nonfinite
 from wcfmi.master.manipulators import Manipulator
-from wcfmi.master.observers import Observer
+from wcfmi.master.observers import Observer, offloaded
 from wcfmi.master.ordering import dependency_order
 from wcfmi.native.loop import Block, library
 from wcfmi.pacing import AsFastAsPossible, Pacer
@@ -212,6 +212,8 @@ class Execution:
         if steps < 0:
             raise MasterError(f"stop time {stop_time} s is before the start time {self.start_time} s")
         pacer = pacer or AsFastAsPossible()
+        if type(pacer) is not AsFastAsPossible:  # heavy observers off a paced cycle's thread
+            observers = offloaded(observers)
         overrides = self._bind(manipulators)
         started = time.perf_counter()
         k = first = self.k

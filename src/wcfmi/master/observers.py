@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from wcfmi.errors import MasterError
-from wcfmi.results import CsvWriter, MatWriter, Result
+from wcfmi.results import Blocks, CsvWriter, MatWriter, Result
 
 
 class Observer(Protocol):
@@ -27,6 +27,10 @@ class Observer(Protocol):
     per_step: bool = False
     """Whether it must be called between two steps, as they happen (a run then steps in Python, not in blocks of
     steps in C: :mod:`wcfmi.master.execution`); none here needs it."""
+
+    offload: bool = False
+    """Whether its work would stall a paced cycle (a few ms at once: the run summary measures its pushes every
+    4096 points): a paced run then hands it the points on a worker thread (:class:`Offloaded`)."""
 
     def start(self, names: Sequence[str], units: Sequence[str], steps: int, *, types: Sequence[str] = ()) -> None:
         """The run records ``names`` (units and FMI types beside) and has ``steps`` steps (``steps + 1`` points).
@@ -229,6 +233,94 @@ class Stream(_Selecting):
         return max(0, self.appended - self.taken - len(self._ring))
 
 
+class Offloaded(Observer):
+    """Observers that see the points on a worker thread, in blocks of ``block`` rows: off a paced cycle's thread.
+
+    The cycle copies each point into a block (:class:`wcfmi.results.Blocks`: buffers reused, the point's index
+    beside its time); a full block goes to a worker thread, which waits for the cycle's sleep
+    (:class:`wcfmi.pacing.IdleTurn`) and gives it to each observer's :meth:`~Observer.observe_block`. The run
+    summary's push measurement (4 ms every 4096 points) stalled the 1 kHz cycle 4-7 ms each time it ran on the
+    cycle's thread (issue 18). A final point is seen on the run's thread once the worker is done;
+    :meth:`close` then closes the observers in their order and raises the first error one of them raised.
+    """
+
+    def __init__(self, observers: Sequence[Observer], *, block: int = 256) -> None:
+        self.observers = list(observers)
+        self.block = block
+        self._blocks: _Handed | None = None
+
+    def start(self, names: Sequence[str], units: Sequence[str], steps: int, *, types: Sequence[str] = ()) -> None:
+        """Start the observers (on this thread: errors in their set-up come at once), then the worker."""
+        for observer in self.observers:
+            observer.start(names, units, steps, types=types)
+        self._blocks = _Handed(self.observers, 2 + len(names), self.block)
+        self._row = np.empty(2 + len(names))
+        self._next = -1  # the index the next point must have to join the block
+
+    def observe(self, k: int, t: float, values: NDArray[np.float64], *, final: bool = False) -> None:
+        """Copy the point into the block (a final point is seen once the worker has seen every point before it)."""
+        blocks = self._blocks
+        if blocks is None:
+            return
+        if final:
+            blocks.flush()
+            for observer in self.observers:
+                observer.observe(k, t, values, final=True)
+            return
+        if k != self._next:
+            blocks.hand()  # a block's points have consecutive indices
+        row = self._row
+        row[0], row[1] = k, t
+        row[2:] = values
+        blocks.append(row)
+        self._next = k + 1
+
+    def observe_block(self, k: int, times: NDArray[np.float64], rows: NDArray[np.float64]) -> None:
+        """The points ``k, k + 1, ...`` at ``times`` (one row each), as :meth:`observe` of each."""
+        if self._blocks is None or not len(times):
+            return
+        if k != self._next:
+            self._blocks.hand()
+        indices = np.arange(k, k + len(times), dtype=np.float64)
+        self._blocks.append_rows(indices, np.column_stack((times, rows)))
+        self._next = k + len(times)
+
+    def close(self) -> None:
+        """Hand over the rest, wait for the worker, close the observers; raise a worker's error."""
+        try:
+            if self._blocks is not None:
+                self._blocks.close()
+        finally:
+            for observer in self.observers:
+                observer.close()
+
+
+class _Handed(Blocks):
+    """:class:`Offloaded`'s blocks: rows of index, time, outputs, seen by the observers on the worker."""
+
+    def __init__(self, observers: Sequence[Observer], columns: int, block: int) -> None:
+        self.observers = observers
+        super().__init__(columns, block, "observers", failed="an observer failed on the observers' worker thread")
+
+    def _write(self, block: NDArray[np.float64]) -> None:
+        k, times, rows = int(block[0, 0]), block[:, 1], block[:, 2:]
+        for observer in self.observers:
+            observer.observe_block(k, times, rows)
+
+
+def offloaded(observers: Sequence[Observer]) -> list[Observer]:
+    """``observers`` with those marked :attr:`~Observer.offload` gathered into one :class:`Offloaded`.
+
+    It takes the place of the first of them.
+    """
+    heavy = [o for o in observers if getattr(o, "offload", False)]
+    if not heavy:
+        return list(observers)
+    at = observers.index(heavy[0])
+    rest = [o for o in observers if o not in heavy]
+    return [*rest[:at], Offloaded(heavy), *rest[at:]]
+
+
 def _rows(points: list[tuple[float, NDArray[np.float64]]]) -> NDArray[np.float64]:
     rows = np.empty((len(points), 1 + len(points[0][1])))
     rows[:, 0] = [t for t, _ in points]
@@ -254,6 +346,9 @@ class CouplingWatch(Observer):
     Variables the system does not have are left out, so one watch serves every variant. :attr:`warnings` keeps
     the lines (also logged at WARNING).
     """
+
+    offload = True
+    """Per point it is a few Python float operations: a paced run does them on the worker, in blocks."""
 
     def __init__(self, limits: Mapping[str, float] | None = None,
                  tracking: Mapping[tuple[str, str], float] | None = None, *, floor: float = 0.0) -> None:

@@ -43,11 +43,12 @@ from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
+import numpy.ma  # np.median imports it on its first call (50-160 ms): here, not inside a paced run
 from numpy.typing import ArrayLike, NDArray
 
 from wcfmi.errors import InputError, ParameterError
 from wcfmi.models.base import Parameters, param
-from wcfmi.models.biofeedback import fef, mef, tangential_force, total_force
+from wcfmi.models.biofeedback import tangential_force
 
 SIGNALS = ("auto", "force", "moment")
 
@@ -209,9 +210,33 @@ def _series(name: str, unit: str, values: ArrayLike, n: int | None) -> NDArray[n
     return x
 
 
+_PIECE = 512
+"""Samples per call of a compiled scalar function in :func:`_map`."""
+
+
 def _map(f: Callable[..., float], *columns: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Apply a scalar function of :mod:`wcfmi.models.biofeedback` sample by sample."""
-    return np.fromiter(map(f, *(c.tolist() for c in columns)), np.float64, len(columns[0]))
+    """Apply a scalar function of :mod:`wcfmi.models.biofeedback` sample by sample.
+
+    In pieces of :data:`_PIECE`: the function is compiled (mypyc), so one ``fromiter`` over a whole record runs
+    no bytecode and holds the GIL throughout (0.5 ms for 4096 samples), from a paced cycle too (the run summary
+    measures its pushes on a worker thread: :class:`wcfmi.master.observers.Offloaded`).
+    """
+    n = len(columns[0])
+    out = np.empty(n)
+    for i in range(0, n, _PIECE):
+        out[i:i + _PIECE] = np.fromiter(map(f, *(c[i:i + _PIECE].tolist() for c in columns)), np.float64,
+                                        min(_PIECE, n - i))
+    return out
+
+
+def _total_force(Fx: NDArray[np.float64], Fy: NDArray[np.float64], Fz: NDArray[np.float64]) -> NDArray[np.float64]:
+    """:func:`~wcfmi.models.biofeedback.total_force` of each sample: its operations in its order, so its bits."""
+    return np.sqrt(Fx * Fx + Fy * Fy + Fz * Fz)
+
+
+def _percent(F: NDArray[np.float64], F_tot: NDArray[np.float64]) -> NDArray[np.float64]:
+    """100 F / F_tot of each sample, as :func:`~wcfmi.models.biofeedback.mef` and ``fef`` give it for F_tot > 0."""
+    return 100.0 * F / F_tot
 
 
 def _peak_and_mean(x: NDArray[np.float64], weights: NDArray[np.float64]) -> tuple[float, float]:
@@ -284,7 +309,7 @@ def push_metrics(
     elif w is not None and th is None:
         th = np.concatenate(([0.0], np.cumsum(0.5 * (w[1:] + w[:-1]) * np.diff(time))))
 
-    F_tot = None if forces is None else _map(total_force, *forces)
+    F_tot = None if forces is None else _total_force(*forces)
     if signal == "force":
         if F_tot is None:
             raise InputError("push_metrics: signal='force' needs Fx, Fy and Fz [N]")
@@ -315,12 +340,11 @@ def push_metrics(
             row["F_tot_peak"], row["F_tot_mean"] = _peak_and_mean(F_tot[a:b], weights)
             keep = F_tot[a:b] > p.F_off
             F, wk = F_tot[a:b][keep], weights[keep]
-            row["MEF_peak"], row["MEF_mean"] = _peak_and_mean(
-                _map(lambda m, f: mef(m, f, p.r_h), M[a:b][keep], F), wk)
+            row["MEF_peak"], row["MEF_mean"] = _peak_and_mean(_percent(M[a:b][keep] / p.r_h, F), wk)
             if th is not None:
                 F_t = _map(tangential_force, forces[0][a:b][keep], forces[1][a:b][keep],
                            p.phi_on + th[a:b][keep] - th[a])
-                row["FEF_peak"], row["FEF_mean"] = _peak_and_mean(_map(fef, F_t, F), wk)
+                row["FEF_peak"], row["FEF_mean"] = _peak_and_mean(_percent(F_t, F), wk)
     braking = table["work"] < 0.0 if w is not None else table["Mz_mean"] < 0.0
     pushes, brakes = table[~braking], table[braking]
     if len(pushes) > 1:
