@@ -22,7 +22,8 @@ never a heartbeat stop. The table marks each goal met or not.
 
 Then a soak: the drive in its own process for ``--soak`` s (default 600, the issue's 10 minutes), once.
 
-Usage: ``python bench/bench_realtime.py [--runs 3] [--duration 60] [--conditions quiet,loaded] [--soak 600]``;
+Usage: ``python bench/bench_realtime.py [--runs 3] [--duration 60] [--conditions quiet,loaded|none] [--soak 600]``
+(``bench/report.py`` runs the rows and the soak as two sections, ``bench_realtime`` and ``bench_realtime_soak``);
 say the load average printed beside the table when quoting it.
 """
 
@@ -223,7 +224,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--duration", type=float, default=60.0, help="seconds per run (default 60)")
     parser.add_argument("--period", type=float, default=1e-3, help="the cycle's period [s] (default 0.001)")
     parser.add_argument("--threshold", type=float, default=2e-4, help="late threshold [s] (default 0.0002)")
-    parser.add_argument("--conditions", default="quiet,loaded", help="quiet, loaded or both (default both)")
+    parser.add_argument("--conditions", default="quiet,loaded", help="quiet, loaded, both (default) or none "
+                        "(the soak alone)")
     parser.add_argument("--burners", type=int, default=2, help="CPU burners when loaded (default 2)")
     parser.add_argument("--drive-interface", default="loopback", help="python-can interface between this process "
                         "and the drive's (default loopback: UDP on 127.0.0.1, wcfmi.drive.loopback)")
@@ -234,7 +236,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     report: list[str] = []
     with tempfile.TemporaryDirectory(prefix="bench-rt-") as tmp:
-        for condition in args.conditions.split(","):
+        for condition in [] if args.conditions == "none" else args.conditions.split(","):
             loaded = condition.strip() == "loaded"
             with burners(args.burners if loaded else 0) as load:
                 measured: dict[str, list[Figures] | str] = {}

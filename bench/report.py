@@ -32,7 +32,8 @@ BENCHES: dict[str, list[str]] = {
     "bench_fmus": [],
     "bench_native": [],
     "bench_master": ["--repeat", "3"],
-    "bench_realtime": [],
+    "bench_realtime": ["--soak", "0"],
+    "bench_realtime_soak": ["--conditions", "none", "--soak", "600"],
     "bench_startup": [],
     "bench_drive": [],
     "bench_loopback": [],
@@ -40,6 +41,9 @@ BENCHES: dict[str, list[str]] = {
     "bench_sweep": [],
 }
 """Each benchmark and the arguments ``make bench`` gives it (its defaults otherwise)."""
+
+SCRIPTS = {"bench_realtime_soak": "bench_realtime"}
+"""Sections that are another script's run (the soak: 10 minutes on its own, apart from the 3 x 60 s rows)."""
 
 HEADER = """# Performance
 
@@ -64,7 +68,8 @@ def commit() -> str:
 
 def run(name: str, arguments: Sequence[str] | None = None) -> str:
     """Run one benchmark (``make bench``'s arguments, or these): its section, its output verbatim or its failure."""
-    command = [sys.executable, f"bench/{name}.py", *(BENCHES[name] if arguments is None else arguments)]
+    command = [sys.executable, f"bench/{SCRIPTS.get(name, name)}.py",
+               *(BENCHES[name] if arguments is None else arguments)]
     shown = " ".join(["python", *command[1:]])
     before, started = load_average(), datetime.datetime.now(datetime.timezone.utc)
     print(f"report: {shown}", file=sys.stderr, flush=True)
