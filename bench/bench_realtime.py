@@ -23,7 +23,8 @@ never a heartbeat stop. The table marks each goal met or not.
 Then a soak: the drive in its own process for ``--soak`` s (default 600, the issue's 10 minutes), once.
 
 Usage: ``python bench/bench_realtime.py [--runs 3] [--duration 60] [--conditions quiet,loaded|none] [--soak 600]``
-(``bench/report.py`` runs the rows and the soak as two sections, ``bench_realtime`` and ``bench_realtime_soak``);
+(``bench/report.py`` runs the quiet rows, the loaded rows and the soak as three sections, ``bench_realtime``,
+``bench_realtime_loaded`` and ``bench_realtime_soak``);
 say the load average printed beside the table when quoting it.
 """
 

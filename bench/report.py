@@ -32,7 +32,8 @@ BENCHES: dict[str, list[str]] = {
     "bench_fmus": [],
     "bench_native": [],
     "bench_master": ["--repeat", "3"],
-    "bench_realtime": ["--soak", "0"],
+    "bench_realtime": ["--conditions", "quiet", "--soak", "0"],
+    "bench_realtime_loaded": ["--conditions", "loaded", "--soak", "0"],
     "bench_realtime_soak": ["--conditions", "none", "--soak", "600"],
     "bench_startup": [],
     "bench_drive": [],
@@ -42,8 +43,9 @@ BENCHES: dict[str, list[str]] = {
 }
 """Each benchmark and the arguments ``make bench`` gives it (its defaults otherwise)."""
 
-SCRIPTS = {"bench_realtime_soak": "bench_realtime"}
-"""Sections that are another script's run (the soak: 10 minutes on its own, apart from the 3 x 60 s rows)."""
+SCRIPTS = {"bench_realtime_loaded": "bench_realtime", "bench_realtime_soak": "bench_realtime"}
+"""Sections that are another script's run: bench_realtime's quiet rows, loaded rows and 10-minute soak apart (each
+takes 10-20 minutes)."""
 
 HEADER = """# Performance
 
