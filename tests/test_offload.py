@@ -23,8 +23,8 @@ from wcfmi.errors import RecordingError
 from wcfmi.master import Execution
 from wcfmi.master.component import Component
 from wcfmi.master.observers import Offloaded, Recorder, offloaded
-from wcfmi.models.biofeedback import fef, mef, total_force
-from wcfmi.models.propulsion.pushes import _percent, _total_force
+from wcfmi.models.biofeedback import fef, mef, tangential_force, total_force
+from wcfmi.models.propulsion.pushes import _percent, _tangential_force, _total_force
 from wcfmi.pacing import RealTime, apply_hygiene, background_threads, idle_turn
 
 
@@ -194,7 +194,8 @@ def test_background_threads_get_a_priority_below_the_threads_the_cycle_waits_for
         worker.join()
 
 
-def test_the_vectorised_push_figures_are_the_models_scalar_ones_to_the_bit() -> None:
+def test_the_vectorised_push_figures_are_the_models_scalar_ones() -> None:
+    """F_tot, MEF and FEF's ratio to the bit; F_t with numpy's cos and sin, within rounding."""
     rng = np.random.default_rng(18)
     Fx, Fy, Fz, M = (rng.normal(0.0, 40.0, 2000) for _ in range(4))
     F = _total_force(Fx, Fy, Fz)
@@ -203,3 +204,6 @@ def test_the_vectorised_push_figures_are_the_models_scalar_ones_to_the_bit() -> 
     r_h = 0.27
     assert _percent(M / r_h, F).tolist() == [mef(m, f, r_h) for m, f in zip(M.tolist(), F.tolist(), strict=True)]
     assert _percent(Fx, F).tolist() == [fef(x, f) for x, f in zip(Fx.tolist(), F.tolist(), strict=True)]
+    phi = rng.uniform(-4.0, 4.0, 2000)
+    scalar = [tangential_force(x, y, a) for x, y, a in zip(Fx.tolist(), Fy.tolist(), phi.tolist(), strict=True)]
+    assert np.allclose(_tangential_force(Fx, Fy, phi), scalar, rtol=0.0, atol=1e-12 * np.abs(Fx).max())

@@ -118,7 +118,8 @@ class _Wheel:
         if len(held) < 2:
             return
         t, M, Fx, Fy, Fz, theta, omega = held.T
-        table = push_metrics(t, M, Fx=Fx, Fy=Fy, Fz=Fz, theta=theta, omega=omega, params=self._params).table
+        table = push_metrics(t, M, Fx=Fx, Fy=Fy, Fz=Fz, theta=theta, omega=omega, params=self._params,
+                              check_offsets=False).table
         table["on"] += self._first + begin
         table["off"] += self._first + begin
         self._tables.append(table)

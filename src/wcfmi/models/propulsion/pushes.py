@@ -38,7 +38,6 @@ angle or speed the push angle, speed, power and work (one of the two is enough: 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -48,7 +47,6 @@ from numpy.typing import ArrayLike, NDArray
 
 from wcfmi.errors import InputError, ParameterError
 from wcfmi.models.base import Parameters, param
-from wcfmi.models.biofeedback import tangential_force
 
 SIGNALS = ("auto", "force", "moment")
 
@@ -210,23 +208,10 @@ def _series(name: str, unit: str, values: ArrayLike, n: int | None) -> NDArray[n
     return x
 
 
-_PIECE = 512
-"""Samples per call of a compiled scalar function in :func:`_map`."""
-
-
-def _map(f: Callable[..., float], *columns: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Apply a scalar function of :mod:`wcfmi.models.biofeedback` sample by sample.
-
-    In pieces of :data:`_PIECE`: the function is compiled (mypyc), so one ``fromiter`` over a whole record runs
-    no bytecode and holds the GIL throughout (0.5 ms for 4096 samples), from a paced cycle too (the run summary
-    measures its pushes on a worker thread: :class:`wcfmi.master.observers.Offloaded`).
-    """
-    n = len(columns[0])
-    out = np.empty(n)
-    for i in range(0, n, _PIECE):
-        out[i:i + _PIECE] = np.fromiter(map(f, *(c[i:i + _PIECE].tolist() for c in columns)), np.float64,
-                                        min(_PIECE, n - i))
-    return out
+def _tangential_force(Fx: NDArray[np.float64], Fy: NDArray[np.float64],
+                      phi_h: NDArray[np.float64]) -> NDArray[np.float64]:
+    """:func:`~wcfmi.models.biofeedback.tangential_force` of each sample (numpy's cos and sin: within an ulp)."""
+    return Fx * np.cos(phi_h) - Fy * np.sin(phi_h)
 
 
 def _total_force(Fx: NDArray[np.float64], Fy: NDArray[np.float64], Fz: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -252,7 +237,7 @@ Forces = tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]
 def push_metrics(
     t: ArrayLike, Mz: ArrayLike, *, Fx: ArrayLike | None = None, Fy: ArrayLike | None = None,
     Fz: ArrayLike | None = None, theta: ArrayLike | None = None, omega: ArrayLike | None = None,
-    params: PushParams | None = None,
+    params: PushParams | None = None, check_offsets: bool = True,
 ) -> Pushes:
     """Detect the pushes of one wheel and compute their metrics (module docstring; models.md §4).
 
@@ -271,6 +256,9 @@ def push_metrics(
         (trapezoidal integral) if only it is given.
     params
         Detection thresholds, durations and geometry (defaults: :class:`PushParams`).
+    check_offsets
+        Look for offsets left in the forces (``Pushes.warnings``): a second detection and a median over the whole
+        record, which a run's summary, measuring a paced run's pushes a few seconds at a time, leaves out.
 
     Returns
     -------
@@ -342,8 +330,7 @@ def push_metrics(
             F, wk = F_tot[a:b][keep], weights[keep]
             row["MEF_peak"], row["MEF_mean"] = _peak_and_mean(_percent(M[a:b][keep] / p.r_h, F), wk)
             if th is not None:
-                F_t = _map(tangential_force, forces[0][a:b][keep], forces[1][a:b][keep],
-                           p.phi_on + th[a:b][keep] - th[a])
+                F_t = _tangential_force(forces[0][a:b][keep], forces[1][a:b][keep], p.phi_on + th[a:b][keep] - th[a])
                 row["FEF_peak"], row["FEF_mean"] = _peak_and_mean(_percent(F_t, F), wk)
     braking = table["work"] < 0.0 if w is not None else table["Mz_mean"] < 0.0
     pushes, brakes = table[~braking], table[braking]
@@ -351,7 +338,7 @@ def push_metrics(
         pushes["cycle_time"][:-1] = pushes["t_on"][1:] - pushes["t_on"][:-1]
         pushes["recovery_time"][:-1] = pushes["t_on"][1:] - pushes["t_off"][:-1]
     units = {"on": "1", "off": "1", **{name: unit for name, unit, _ in METRICS}}
-    return Pushes(pushes, units, signal, brakes, offsets_warning(time, detect, p, signal))
+    return Pushes(pushes, units, signal, brakes, offsets_warning(time, detect, p, signal) if check_offsets else ())
 
 
 def off_rim_level(t: NDArray[np.float64], detect: NDArray[np.float64], p: PushParams) -> float:
