@@ -4,6 +4,8 @@ The server runs its own asyncio loop in a daemon thread, so the stepping loop on
 :class:`~wcfmi.master.observers.Stream`. Every ``1 / fps`` s the thread drains the stream into one *frame*
 (every point since the last frame, for the strips; the last one is the pose the scene draws) and puts it in
 each browser's bounded queue: a browser that does not keep up loses frames (counted), never the run's samples.
+In a paced run the thread is a background one (:func:`wcfmi.pacing.idle_turn`): each frame is built while the
+cycle sleeps, at a real-time priority below the threads the cycle waits for.
 
 Messages: ``hello`` first (JSON: mode, columns and their names and units, the chair's geometry, the course, the
 trail so far; in replay the whole ``recording``), then binary frames (:func:`pack`: ``t``, ``state`` and the
@@ -35,6 +37,7 @@ from numpy.typing import NDArray
 
 from wcfmi.errors import ViewError
 from wcfmi.master.observers import Stream
+from wcfmi.pacing import idle_turn
 
 log = logging.getLogger(__name__)
 
@@ -193,7 +196,9 @@ class ViewServer:
 
         self._loop = loop
         self._thread = threading.Thread(target=serve, name="wcfmi-view", daemon=True)
+        self._turn = idle_turn(self._thread)
         self._thread.start()
+        self._turn.native_id = self._thread.native_id
         ready.wait()
         if started[0] is not None:
             self._thread.join()
@@ -217,6 +222,7 @@ class ViewServer:
             log.warning("live view: stopped uncleanly: %r", err)
         loop.call_soon_threadsafe(loop.stop)
         self._thread.join(timeout)
+        self._turn.close()
 
     # --- inside the server's loop ---------------------------------------------------------------------------
 
@@ -315,6 +321,7 @@ class ViewServer:
 
     async def _frames(self, feed: LiveFeed) -> None:
         while not feed.ended:
+            self._turn.wait()  # a paced run's sleep: the frame is built while the cycle does not need the GIL
             frame = feed.frame()
             if frame is not None:
                 self._broadcast(frame)
