@@ -41,5 +41,5 @@ def test_performance_page_holds_only_benchmark_output() -> None:
     for match in sections:
         name = match["name"]
         assert name in report.BENCHES
-        assert f"`python bench/{name}.py" in match.group(0)
+        assert f"`python bench/{report.SCRIPTS.get(name, name)}.py" in match.group(0)
         assert re.search(r"UTC, commit \S+, .+ build, load average [\d.]+ before, [\d.]+ after", match.group(0))
