@@ -33,7 +33,9 @@ BENCHES: dict[str, list[str]] = {
     "bench_native": [],
     "bench_portable": [],
     "bench_master": ["--repeat", "3"],
-    "bench_realtime": [],
+    "bench_realtime": ["--conditions", "quiet", "--soak", "0"],
+    "bench_realtime_loaded": ["--conditions", "loaded", "--soak", "0"],
+    "bench_realtime_soak": ["--conditions", "none", "--soak", "600"],
     "bench_startup": [],
     "bench_drive": [],
     "bench_loopback": [],
@@ -41,6 +43,10 @@ BENCHES: dict[str, list[str]] = {
     "bench_sweep": [],
 }
 """Each benchmark and the arguments ``make bench`` gives it (its defaults otherwise)."""
+
+SCRIPTS = {"bench_realtime_loaded": "bench_realtime", "bench_realtime_soak": "bench_realtime"}
+"""Sections that are another script's run: bench_realtime's quiet rows, loaded rows and 10-minute soak apart (each
+takes 10-20 minutes)."""
 
 HEADER = """# Performance
 
@@ -65,7 +71,8 @@ def commit() -> str:
 
 def run(name: str, arguments: Sequence[str] | None = None) -> str:
     """Run one benchmark (``make bench``'s arguments, or these): its section, its output verbatim or its failure."""
-    command = [sys.executable, f"bench/{name}.py", *(BENCHES[name] if arguments is None else arguments)]
+    command = [sys.executable, f"bench/{SCRIPTS.get(name, name)}.py",
+               *(BENCHES[name] if arguments is None else arguments)]
     shown = " ".join(["python", *command[1:]])
     before, started = load_average(), datetime.datetime.now(datetime.timezone.utc)
     print(f"report: {shown}", file=sys.stderr, flush=True)

@@ -118,7 +118,8 @@ class _Wheel:
         if len(held) < 2:
             return
         t, M, Fx, Fy, Fz, theta, omega = held.T
-        table = push_metrics(t, M, Fx=Fx, Fy=Fy, Fz=Fz, theta=theta, omega=omega, params=self._params).table
+        table = push_metrics(t, M, Fx=Fx, Fy=Fy, Fz=Fz, theta=theta, omega=omega, params=self._params,
+                              check_offsets=False).table
         table["on"] += self._first + begin
         table["off"] += self._first + begin
         self._tables.append(table)
@@ -145,6 +146,8 @@ class Summary:
 
     per_step = False
     """It takes the C loop's blocks (:meth:`observe_block`)."""
+    offload = True
+    """Measuring the pushes takes a few ms every 4096 points: a paced run calls it on a worker thread."""
 
     def __init__(self, decimation: int = 1, params: PushParams | None = None) -> None:
         self.decimation = max(int(decimation), 1)

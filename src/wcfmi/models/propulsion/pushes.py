@@ -38,16 +38,15 @@ angle or speed the push angle, speed, power and work (one of the two is enough: 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
+import numpy.ma  # np.median imports it on its first call (50-160 ms): here, not inside a paced run
 from numpy.typing import ArrayLike, NDArray
 
 from wcfmi.errors import InputError, ParameterError
 from wcfmi.models.base import Parameters, param
-from wcfmi.models.biofeedback import fef, mef, tangential_force, total_force
 
 SIGNALS = ("auto", "force", "moment")
 
@@ -209,9 +208,20 @@ def _series(name: str, unit: str, values: ArrayLike, n: int | None) -> NDArray[n
     return x
 
 
-def _map(f: Callable[..., float], *columns: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Apply a scalar function of :mod:`wcfmi.models.biofeedback` sample by sample."""
-    return np.fromiter(map(f, *(c.tolist() for c in columns)), np.float64, len(columns[0]))
+def _tangential_force(Fx: NDArray[np.float64], Fy: NDArray[np.float64],
+                      phi_h: NDArray[np.float64]) -> NDArray[np.float64]:
+    """:func:`~wcfmi.models.biofeedback.tangential_force` of each sample (numpy's cos and sin: within an ulp)."""
+    return Fx * np.cos(phi_h) - Fy * np.sin(phi_h)
+
+
+def _total_force(Fx: NDArray[np.float64], Fy: NDArray[np.float64], Fz: NDArray[np.float64]) -> NDArray[np.float64]:
+    """:func:`~wcfmi.models.biofeedback.total_force` of each sample: its operations in its order, so its bits."""
+    return np.sqrt(Fx * Fx + Fy * Fy + Fz * Fz)
+
+
+def _percent(F: NDArray[np.float64], F_tot: NDArray[np.float64]) -> NDArray[np.float64]:
+    """100 F / F_tot of each sample, as :func:`~wcfmi.models.biofeedback.mef` and ``fef`` give it for F_tot > 0."""
+    return 100.0 * F / F_tot
 
 
 def _peak_and_mean(x: NDArray[np.float64], weights: NDArray[np.float64]) -> tuple[float, float]:
@@ -227,7 +237,7 @@ Forces = tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]
 def push_metrics(
     t: ArrayLike, Mz: ArrayLike, *, Fx: ArrayLike | None = None, Fy: ArrayLike | None = None,
     Fz: ArrayLike | None = None, theta: ArrayLike | None = None, omega: ArrayLike | None = None,
-    params: PushParams | None = None,
+    params: PushParams | None = None, check_offsets: bool = True,
 ) -> Pushes:
     """Detect the pushes of one wheel and compute their metrics (module docstring; models.md §4).
 
@@ -246,6 +256,9 @@ def push_metrics(
         (trapezoidal integral) if only it is given.
     params
         Detection thresholds, durations and geometry (defaults: :class:`PushParams`).
+    check_offsets
+        Look for offsets left in the forces (``Pushes.warnings``): a second detection and a median over the whole
+        record, which a run's summary, measuring a paced run's pushes a few seconds at a time, leaves out.
 
     Returns
     -------
@@ -284,7 +297,7 @@ def push_metrics(
     elif w is not None and th is None:
         th = np.concatenate(([0.0], np.cumsum(0.5 * (w[1:] + w[:-1]) * np.diff(time))))
 
-    F_tot = None if forces is None else _map(total_force, *forces)
+    F_tot = None if forces is None else _total_force(*forces)
     if signal == "force":
         if F_tot is None:
             raise InputError("push_metrics: signal='force' needs Fx, Fy and Fz [N]")
@@ -315,19 +328,17 @@ def push_metrics(
             row["F_tot_peak"], row["F_tot_mean"] = _peak_and_mean(F_tot[a:b], weights)
             keep = F_tot[a:b] > p.F_off
             F, wk = F_tot[a:b][keep], weights[keep]
-            row["MEF_peak"], row["MEF_mean"] = _peak_and_mean(
-                _map(lambda m, f: mef(m, f, p.r_h), M[a:b][keep], F), wk)
+            row["MEF_peak"], row["MEF_mean"] = _peak_and_mean(_percent(M[a:b][keep] / p.r_h, F), wk)
             if th is not None:
-                F_t = _map(tangential_force, forces[0][a:b][keep], forces[1][a:b][keep],
-                           p.phi_on + th[a:b][keep] - th[a])
-                row["FEF_peak"], row["FEF_mean"] = _peak_and_mean(_map(fef, F_t, F), wk)
+                F_t = _tangential_force(forces[0][a:b][keep], forces[1][a:b][keep], p.phi_on + th[a:b][keep] - th[a])
+                row["FEF_peak"], row["FEF_mean"] = _peak_and_mean(_percent(F_t, F), wk)
     braking = table["work"] < 0.0 if w is not None else table["Mz_mean"] < 0.0
     pushes, brakes = table[~braking], table[braking]
     if len(pushes) > 1:
         pushes["cycle_time"][:-1] = pushes["t_on"][1:] - pushes["t_on"][:-1]
         pushes["recovery_time"][:-1] = pushes["t_on"][1:] - pushes["t_off"][:-1]
     units = {"on": "1", "off": "1", **{name: unit for name, unit, _ in METRICS}}
-    return Pushes(pushes, units, signal, brakes, offsets_warning(time, detect, p, signal))
+    return Pushes(pushes, units, signal, brakes, offsets_warning(time, detect, p, signal) if check_offsets else ())
 
 
 def off_rim_level(t: NDArray[np.float64], detect: NDArray[np.float64], p: PushParams) -> float:
