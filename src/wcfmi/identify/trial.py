@@ -139,9 +139,13 @@ def as_measured(omega: Array, trial: Trial) -> Array:
 def smartwheel_like(trial: Trial, *, seed: int = 0, moment_noise: float = MZ_RESOLUTION) -> Trial:
     """What a pair of SmartWheels would record of a (simulated) trial at 240 Hz (models.md §3).
 
-    The wheel angles (integrated from the speeds) are quantised to the encoder's 4096 ticks per turn and
-    differentiated as the recordings are (:func:`~wcfmi.recordings.smartwheel.wheel_velocity`); the moments get
-    Gaussian noise of ``moment_noise`` [N.m] rms and are quantised to one raw count (0.0235 N.m). Seeded.
+    The wheel angles (integrated from the speeds, each from its own encoder phase: a wheel stops anywhere within a
+    tick) are quantised to the encoder's 4096 ticks per turn and differentiated as the recordings are
+    (:func:`~wcfmi.recordings.smartwheel.wheel_velocity`); the moments get Gaussian noise of ``moment_noise``
+    [N.m] rms and are quantised to one raw count (0.0235 N.m). Seeded. The phase is what makes the quantisation
+    error a draw of its own per seed: with the angle always starting on a tick, the trials of one motion shared
+    their speed noise (its largest part), and the spread of the fits over seeds was a quarter to a third of their
+    standard errors (straight two-wheel trials at 240 Hz: z spread 0.22 for m, 0.29 for μ_r).
     """
     if abs(trial.rate - SAMPLE_RATE) > 1e-6 * SAMPLE_RATE:
         raise InputError(f"trial {trial.name}: rate = {trial.rate!r} Hz, a SmartWheel records at {SAMPLE_RATE} Hz")
@@ -150,7 +154,7 @@ def smartwheel_like(trial: Trial, *, seed: int = 0, moment_noise: float = MZ_RES
     h = 1.0 / SAMPLE_RATE
 
     def speed(omega: Array) -> Array:
-        return wheel_velocity(np.round(wheel_angle(omega, h) / tick) * tick)
+        return wheel_velocity(np.round((wheel_angle(omega, h) + rng.uniform(0.0, tick)) / tick) * tick)
 
     def moment(m: Array) -> Array:
         return np.round((m + moment_noise * rng.standard_normal(len(m))) / MZ_RESOLUTION) * MZ_RESOLUTION
