@@ -3,8 +3,10 @@
 ``identify``: one instrumented wheel (symmetric pushing assumed: both wheels get its moment and speed), or the left
 and right wheels' files of one trial. The trial is cut in two at ``--split``: every model is fitted (output error)
 on the first part and checked on the second (and on ``--check`` trials); each parameter is printed fitted or held
-(:mod:`wcfmi.identify.report`), with m_eq and F and the warnings; the equation-error fit of the first part is
-printed beside, with its conditioning. ``coastdown``: the free coast after the hands' last contact.
+(:mod:`wcfmi.identify.report`), with m_eq and F and the warnings, the bootstrap standard errors beside the
+least-squares ones with ``--bootstrap N`` (:mod:`wcfmi.identify.bootstrap`) and the held-out part's prediction
+error; the equation-error fit of the first part is printed beside, with its conditioning. ``coastdown``: the free
+coast after the hands' last contact.
 """
 
 from __future__ import annotations
@@ -83,6 +85,9 @@ def add_verbs(verbs: Any) -> None:
                    f"(default {STARTS})")
     p.add_argument("--decimate", type=int, default=4, metavar="K", help="keep every K-th sample (moments averaged; "
                    "default 4: 60 Hz)")
+    p.add_argument("--bootstrap", type=int, default=0, metavar="N", help="also give each fitted parameter a "
+                   "moving-block bootstrap standard error from N refits (e.g. 50; default 0: none)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the bootstrap's resampling (default 0)")
     p.add_argument("--ssv", metavar="FILE.ssv", help="write the fitted chair as a parameter set for the SSP's chair")
     p.add_argument("--plot", metavar="FILE.png", help="draw measured vs predicted wheel speeds on the check part")
     p.set_defaults(func=identify)
@@ -125,6 +130,7 @@ def chair_settings(pairs: list[str]) -> dict[str, float]:
 def identify(args: argparse.Namespace) -> int:
     """Run the fits and print, per model, every parameter fitted or held, m_eq and F, the warnings, the tables."""
     from wcfmi.identify import report, velocity
+    from wcfmi.identify.bootstrap import bootstrap, format_bootstrap
     from wcfmi.identify.equation_error import fit_equation_error
     from wcfmi.identify.output_error import FREE, fit_output_error
     from wcfmi.identify.paramset import write_chair_ssv
@@ -151,6 +157,8 @@ def identify(args: argparse.Namespace) -> int:
             check_writable(Path(path), flag)
     if args.decimate < 1 or args.starts < 1:
         raise InputError(f"--decimate = {args.decimate}, --starts = {args.starts}: both must be >= 1")
+    if args.bootstrap == 1 or args.bootstrap < 0:
+        raise InputError(f"--bootstrap = {args.bootstrap}: give at least 2 refits (or 0 for none)")
     given = chair_settings(args.set)
     unknown = [n for n in args.hold if n not in BOUNDS and n not in given]
     trial = trial_of(args.recordings).decimate(args.decimate)
@@ -189,6 +197,13 @@ def identify(args: argparse.Namespace) -> int:
               f"{pair['F'][1]:.2g} N (what a straight trial determines)")
         if len(fit.names) > 1:
             print("    correlation: " + "; ".join(line.strip() for line in report.correlation_lines(fit)[1:]))
+        if args.bootstrap and len(fit.names) > len(fit.unidentifiable):
+            boot = bootstrap(fit, fit_on, replicates=args.bootstrap, seed=args.seed)
+            print("    " + format_bootstrap(fit, boot, pair))
+        held = velocity.prediction_errors(fit.params, check_on)
+        print("    held-out (check part, not fitted): " + "; ".join(
+            f"{r.wheel} RMS error {r.rms:.4f} m/s = {r.percent_rms:.2f} %, mean error {r.mean:+.4f} m/s"
+            for r in held) + f" (fit part {100 * fit.relative_rms:.2f} %): what model error adds to the noise")
         print("    held: " + ", ".join(str(r).replace(" (held: ", " (") for r in listed if not r.fitted))
         for warning in report.warnings(fit):
             logging.getLogger("wcfmi.cli").warning(f"{model}: {warning}")

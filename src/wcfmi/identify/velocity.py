@@ -27,6 +27,8 @@ class PredictionError:
     rms: float
     percent_rms: float
     percent_mean: float
+    mean: float
+    """The mean error [m/s], predicted minus measured: a bias the fit carries over (model error)."""
 
 
 def prediction_errors(params: ChairParams, trial: Trial) -> list[PredictionError]:
@@ -38,7 +40,7 @@ def prediction_errors(params: ChairParams, trial: Trial) -> list[PredictionError
         rms = float(np.sqrt(np.mean(e**2)))
         rows.append(PredictionError(params.dynamics, trial.name, side, rms,
                                     100.0 * rms / float(np.sqrt(np.mean(speed**2))),
-                                    100.0 * rms / float(np.mean(np.abs(speed)))))
+                                    100.0 * rms / float(np.mean(np.abs(speed))), float(np.mean(e))))
     return rows
 
 
