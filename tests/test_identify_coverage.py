@@ -1,4 +1,4 @@
-"""Uncertainties that cover the truth (issue 23 item 3): coverage over seeded trials, block bootstrap, held-out error.
+"""Uncertainties that cover the truth (issue 23 item 3): coverage, block bootstrap, held-out error, calibration.
 
 The coverage test fits 50 seeded synthetic trials (WSL, the cheapest model, with the parameters it fits, m and
 μ_r): 4 s of straight pushing recorded by one SmartWheel at 240 Hz (symmetric pushing assumed), fitted at 60 Hz as
@@ -141,3 +141,23 @@ def test_wcfmi_identify_bootstrap_prints_both_standard_errors_and_the_held_out_e
     assert "R RMS error " in held and "mean error " in held and "(fit part " in held
     assert cli.main([*args, "--bootstrap", "1"]) == cli.USAGE_ERROR
     assert "--bootstrap = 1: give at least 2 refits" in capsys.readouterr().err
+
+
+def test_the_calibration_uncertainty_of_an_sd_file_is_carried_into_the_fit(capsys):
+    # An SD-card file's moments are Mz = g5 x channel sums: each gain raised by 2 %, only g5 moves the trial, and the
+    # fitted m_eq and F scale with the moments (W1: the chair sees M/(r m_eq) and F/m_eq): their calibration
+    # standard errors are 2 % of themselves (F within 15 %: the held air drag does not scale).
+    data = Path(__file__).parent / "data" / "smartwheel"
+    args = ["identify", str(data / "pushrimkinetics_propulsion.txt"), "--calibration", "smartwheel-123", "--model",
+            "WSL", "--starts", "1", "--decimate", "8"]
+    assert cli.main([*args, "--gain-uncertainty", "0.02"]) == 0
+    out = capsys.readouterr().out
+    [line] = [text for text in out.splitlines() if "from the calibration" in text]
+    assert "(each gain ± 2 %; g5)" in line
+    errors = {part.split(" ± ")[0].strip(): float(part.split(" ± ")[1]) for part in line.split("): ")[1].split(", ")}
+    pair = out.split("m_eq = ")[1]
+    m_eq, force = float(pair.split()[0]), float(pair.split("F = ")[1].split()[0])
+    assert errors["m_eq"] == pytest.approx(0.02 * m_eq, rel=0.1)
+    assert errors["F"] == pytest.approx(0.02 * force, rel=0.15)
+    assert cli.main([*args, "--gain-uncertainty", "0"]) == cli.USAGE_ERROR
+    assert "--gain-uncertainty = 0.0: a relative standard uncertainty in (0, 1)" in capsys.readouterr().err

@@ -22,6 +22,7 @@ import numpy as np
 
 from wcfmi.cli.run import check_writable
 from wcfmi.errors import InputError
+from wcfmi.identify.calibration import GAIN_UNCERTAINTY
 from wcfmi.identify.output_error import BOUNDS
 from wcfmi.models.propulsion import PushParams
 from wcfmi.models.wheelchair import ChairParams
@@ -87,6 +88,9 @@ def add_verbs(verbs: Any) -> None:
                    "default 4: 60 Hz)")
     p.add_argument("--bootstrap", type=int, default=0, metavar="N", help="also give each fitted parameter a "
                    "moving-block bootstrap standard error from N refits (e.g. 50; default 0: none)")
+    p.add_argument("--gain-uncertainty", type=float, default=GAIN_UNCERTAINTY, metavar="REL", help="relative "
+                   "standard uncertainty of each --calibration gain, carried into the fit as its own standard error "
+                   f"(default {GAIN_UNCERTAINTY:g}: an assumption; set it from the wheel's calibration report)")
     p.add_argument("--seed", type=int, default=0, help="seed of the bootstrap's resampling (default 0)")
     p.add_argument("--ssv", metavar="FILE.ssv", help="write the fitted chair as a parameter set for the SSP's chair")
     p.add_argument("--plot", metavar="FILE.png", help="draw measured vs predicted wheel speeds on the check part")
@@ -131,6 +135,7 @@ def identify(args: argparse.Namespace) -> int:
     """Run the fits and print, per model, every parameter fitted or held, m_eq and F, the warnings, the tables."""
     from wcfmi.identify import report, velocity
     from wcfmi.identify.bootstrap import bootstrap, format_bootstrap
+    from wcfmi.identify.calibration import calibration_errors, format_calibration
     from wcfmi.identify.equation_error import fit_equation_error
     from wcfmi.identify.output_error import FREE, fit_output_error
     from wcfmi.identify.paramset import write_chair_ssv
@@ -139,14 +144,19 @@ def identify(args: argparse.Namespace) -> int:
 
     name = calibration_name(args.calibration)
     wheel = CALIBRATIONS[name] if name else None
-    baseline = read_smartwheel(args.baseline, wheel) if args.baseline else None
+    raw: dict[str, Any] = {}  # each file read once: another calibration recomputes its moments from the channels
 
-    def read(path: str) -> Any:
-        recording = read_smartwheel(path, wheel)
-        return recording.remove_offsets(baseline=baseline) if baseline is not None else recording
+    def read(path: str, calibration: Any) -> Any:
+        if path not in raw:
+            raw[path] = read_smartwheel(path, wheel)
+        same = calibration is None or calibration is wheel
+        return raw[path] if same else raw[path].calculate_forces_and_moments(calibration)
 
-    def trial_of(paths: list[str]) -> Any:
-        recordings = [read(path) for path in paths]
+    def trial_of(paths: list[str], calibration: Any = wheel) -> Any:
+        baseline = read(args.baseline, calibration) if args.baseline else None
+        recordings = [read(path, calibration) for path in paths]
+        if baseline is not None:
+            recordings = [recording.remove_offsets(baseline=baseline) for recording in recordings]
         return from_recording(recordings[0]) if len(recordings) == 1 else from_recordings(*recordings)
 
     if len(args.recordings) > 2:
@@ -157,6 +167,8 @@ def identify(args: argparse.Namespace) -> int:
             check_writable(Path(path), flag)
     if args.decimate < 1 or args.starts < 1:
         raise InputError(f"--decimate = {args.decimate}, --starts = {args.starts}: both must be >= 1")
+    if not 0.0 < args.gain_uncertainty < 1.0:
+        raise InputError(f"--gain-uncertainty = {args.gain_uncertainty!r}: a relative standard uncertainty in (0, 1)")
     if args.bootstrap == 1 or args.bootstrap < 0:
         raise InputError(f"--bootstrap = {args.bootstrap}: give at least 2 refits (or 0 for none)")
     given = chair_settings(args.set)
@@ -200,6 +212,11 @@ def identify(args: argparse.Namespace) -> int:
         if args.bootstrap and len(fit.names) > len(fit.unidentifiable):
             boot = bootstrap(fit, fit_on, replicates=args.bootstrap, seed=args.seed)
             print("    " + format_bootstrap(fit, boot, pair))
+        if wheel is not None and len(fit.names) > len(fit.unidentifiable):
+            def fit_part(calibration: Any) -> Any:
+                return trial_of(args.recordings, calibration).decimate(args.decimate).window(-math.inf, split)
+            spread = calibration_errors(fit, fit_part, wheel, relative=args.gain_uncertainty)
+            print("    " + format_calibration(fit, spread))
         held = velocity.prediction_errors(fit.params, check_on)
         print("    held-out (check part, not fitted): " + "; ".join(
             f"{r.wheel} RMS error {r.rms:.4f} m/s = {r.percent_rms:.2f} %, mean error {r.mean:+.4f} m/s"
