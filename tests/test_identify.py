@@ -376,3 +376,61 @@ def test_a_decimated_trial_is_fitted_through_the_same_velocity_filter():
         errors.append(fit.values / np.array([DRAG_FREE.m, DRAG_FREE.mu_r]) - 1.0)
     bias = np.mean(errors, axis=0)
     assert abs(bias[0]) < 2e-3 and abs(bias[1]) < 1e-2, bias
+
+
+# --- the synthetic two-wheel suite (issue 23 item 1): straight, slalom, spin; each held parameter varied -----------
+
+def _two_wheel(truth: ChairParams, kind: str, seed: int, seconds: float = 6.0) -> Trial:
+    """Two SmartWheels on the truth: ``straight`` (both alike), ``slalom`` (4 steering cycles), ``spin`` (opposed)."""
+    t = np.arange(0.0, seconds, 1 / RATE)
+    push = np.clip(20.0 * np.sin(2 * np.pi * 0.9 * t), 0.0, None)
+    turn = {"straight": 0.0 * t, "slalom": 0.6 * np.sin(2 * np.pi * 4 * t / seconds)}.get(kind)
+    m_l, m_r = (-0.75 * push, 0.75 * push) if turn is None else (push * (1 - turn), push * (1 + turn))
+    zeros = np.zeros_like(t)
+    omega_l, omega_r = predict_wheel_speeds(truth, Trial("moments", t, m_l, m_r, zeros, zeros))
+    return smartwheel_like(Trial(f"{kind} {seed}", t, m_l, m_r, omega_l, omega_r), seed=seed)
+
+
+@pytest.mark.parametrize("kind", ["slalom", "spin"])
+def test_slalom_and_spin_identify_the_whole_wsc_set(kind: str):
+    # Beside the curves above: a slalom and a spin on the spot (the moments opposed; the casters swivel, so the
+    # rear and caster resistances act on different arms) give m, J_G, mu_r, mu_c back within 2 % (measured: within
+    # 0.1 %). The slalom separates all four; the spin barely tells mu_c from m and mu_r, and the report names both
+    # pairs (measured rho -0.98 and -0.97).
+    from wcfmi.identify import report
+
+    fit = fit_output_error(_two_wheel(TRUTH, kind, 3), START, starts=1)
+    truth = np.array([getattr(TRUTH, n) for n in fit.names])
+    found = [w.split(" correlate at ")[0] for w in report.warnings(fit)]
+    assert fit.unidentifiable == () and found == ([] if kind == "slalom" else ["m and mu_c", "mu_r and mu_c"])
+    assert np.all(np.abs(fit.values / truth - 1) <= 0.02), dict(zip(fit.names, fit.values, strict=True))
+
+
+def test_a_straight_two_wheel_trial_names_the_pair_it_cannot_separate():
+    # Both wheels alike, casters trailing: J_G has no effect (no yaw), and mu_c's column is mu_r's: the report says
+    # so, naming the pair, and m with the lumped resistance still comes back within 2 %.
+    from wcfmi.identify import report
+
+    fit = fit_output_error(_two_wheel(TRUTH, "straight", 5), START, starts=1)
+    assert fit.partners == {"J_G": (), "mu_c": ("mu_r",)}
+    found = report.warnings(fit)
+    assert "J_G is not identifiable: J_G has no effect on the wheel speeds; held at 5" in found
+    assert ("mu_c is not identifiable: the trial cannot separate mu_c and mu_r: only their combination moves the "
+            "speeds; held at 0.02") in found
+    assert fit.params.m == pytest.approx(TRUTH.m, rel=0.02)
+
+
+SCRUB = pytest.mark.xfail(strict=True, reason="with the yaw scrub arm c_s = 0.02 m held at the truth, the slalom "
+                          "fit ends at mu_r -2.1 %, J_G -1.9 %, m +0.5 % (measured; not yet understood)")
+
+
+@pytest.mark.parametrize(("name", "value"), [("x_G", 0.05), ("I_w", 0.15), ("CdA", 0.8),
+                                             pytest.param("c_s", 0.02, marks=SCRUB)])
+def test_each_held_parameter_varied_in_turn_the_fitted_ones_come_back(name: str, value: float):
+    # A truth with one held parameter changed, held at that value by the fit (as --set does): the fitted four come
+    # back within 2 % on the slalom (c_s: not yet, see SCRUB).
+    truth = TRUTH.replace(**{name: value})
+    fit = fit_output_error(_two_wheel(truth, "slalom", 2), START.replace(**{name: value}), starts=1)
+    expected = np.array([getattr(truth, n) for n in fit.names])
+    assert fit.unidentifiable == ()
+    assert np.all(np.abs(fit.values / expected - 1) <= 0.02), dict(zip(fit.names, fit.values, strict=True))

@@ -64,6 +64,8 @@ class Fit:
     least_squares: OptimizeResult = field(repr=False, compare=False)
     initial: tuple[float, float] | None = None
     """The fitted initial wheel speeds (ω_L, ω_R) [rad/s] where the trial's were unknown, else None."""
+    partners: dict[str, tuple[str, ...]] = field(default_factory=dict, compare=False)
+    """For each unidentifiable parameter, those the trial cannot tell it from (none where its effect is nil)."""
 
     @property
     def relative_rms(self) -> float:
@@ -110,13 +112,14 @@ def fit_output_error(trial: Trial, start: ChairParams, *, free: tuple[str, ...] 
                              xtol=1e-10, ftol=1e-10, diff_step=1e-6, max_nfev=max_nfev) for guess in guesses]
     best = min(results, key=lambda result: float(result.cost))
     all_names = names + tuple(f"omega_{side}0" for side in trial.measured[:extra])
-    _, _, flagged = _uncertainty(best.jac / scale, best.fun, all_names, len(trial.measured))
+    _, _, flagged, found = _uncertainty(best.jac / scale, best.fun, all_names, len(trial.measured))
     flagged = tuple(n for n in flagged if n in names)
+    partners = {n: found[n] for n in flagged}
     fitted_trial = chair_and_trial(best.x)[1]
     if flagged:  # held at their start values, the others fitted again from where the search ended
         for name in flagged:
-            log.warning("%s: %s is not identifiable from trial %s (its effect on the wheel speeds is nil or "
-                        "another parameter's); held at %g", start.dynamics, name, trial.name, getattr(start, name))
+            log.warning("%s: %s is not identifiable from trial %s (%s); held at %g", start.dynamics, name,
+                        trial.name, confusion(name, partners[name]), getattr(start, name))
         kept = [i for i, n in enumerate(names) if n not in flagged]
         held = start.replace(**{n: v for n, v in zip(names, (best.x[:p] * scale[:p]).tolist(), strict=True)
                                 if n not in flagged})
@@ -133,16 +136,24 @@ def fit_output_error(trial: Trial, start: ChairParams, *, free: tuple[str, ...] 
             stderr[kept] = inner.stderr
             correlation[np.ix_(kept, kept)] = inner.correlation
             flagged = tuple(n for n in names if n in flagged or n in inner.unidentifiable)
+            partners.update(inner.partners)
     else:
         values = best.x[:p] * scale[:p]
-        stderr_all, correlation_all, _ = _uncertainty(best.jac / scale, best.fun, all_names, len(trial.measured))
+        stderr_all, correlation_all, _, _ = _uncertainty(best.jac / scale, best.fun, all_names, len(trial.measured))
         stderr, correlation = stderr_all[:p], correlation_all[:p, :p]
     params = start.replace(**dict(zip(names, values.tolist(), strict=True)))
     error = speed_error(params, fitted_trial)
     speeds = params.r * trial.measured_speeds()
     return Fit(params, names, values, stderr, correlation, float(np.sqrt(np.mean(error**2))),
                float(np.sqrt(np.mean(speeds**2))), flagged, len(guesses), float(best.cost), best,
-               fitted_trial.start if extra else None)
+               fitted_trial.start if extra else None, {n: partners[n] for n in flagged})
+
+
+def confusion(name: str, partners: tuple[str, ...]) -> str:
+    """Why ``name`` is not identifiable: ``the trial cannot separate mu_c and mu_r``, or its effect is nil."""
+    if not partners:
+        return f"{name} has no effect on the wheel speeds"
+    return f"the trial cannot separate {name} and {' and '.join(partners)}: only their combination moves the speeds"
 
 
 BLOCKS_PER_DECAY = 4
@@ -194,8 +205,11 @@ def _sandwich(jac: Array, residual: Array, series: int) -> tuple[Array, int]:
 
 
 def _uncertainty(jac: Array, residual: Array, names: tuple[str, ...],
-                 series: int = 1) -> tuple[Array, Array, tuple[str, ...]]:
-    """Standard errors, correlations and the unidentifiable parameters from the Jacobian at the optimum.
+                 series: int = 1) -> tuple[Array, Array, tuple[str, ...], dict[str, tuple[str, ...]]]:
+    """Standard errors, correlations, the unidentifiable parameters and the ones each cannot be told from.
+
+    A column dropped as a combination of the others is confounded with those that carry that combination (a share
+    of the null vector of at least a fifth of the largest); a column that is nil, with none.
 
     cov = A S A n/(n − p) over the identifiable columns, A = (JᵀJ)⁻¹ and S the scores' long-run covariance over
     the residuals' correlation window (:func:`_sandwich`; ``series`` wheels, their rows one after the other). The
@@ -206,6 +220,7 @@ def _uncertainty(jac: Array, residual: Array, names: tuple[str, ...],
     n, p = jac.shape
     norms = np.linalg.norm(jac, axis=0)
     flagged = [i for i in range(p) if norms[i] <= _IDENTIFIABLE * max(norms.max(), 1e-300)]
+    partners: dict[str, tuple[str, ...]] = {names[i]: () for i in flagged}
     keep = [i for i in range(p) if i not in flagged]
     while keep:  # drop the column that the others explain best while the scaled Jacobian is rank-deficient
         scaled = jac[:, keep] / norms[keep]
@@ -215,6 +230,8 @@ def _uncertainty(jac: Array, residual: Array, names: tuple[str, ...],
         _, _, vt = np.linalg.svd(scaled)
         null = np.abs(vt[-1])  # the combination that does nothing: of those in it, the last parameter yields
         worst = keep[int(np.nonzero(null >= 0.5 * null.max())[0][-1])]
+        partners[names[worst]] = tuple(names[keep[i]] for i in np.nonzero(null >= 0.2 * null.max())[0].tolist()
+                                       if keep[i] != worst)
         flagged.append(worst)
         keep.remove(worst)
     stderr = np.full(p, np.inf)
@@ -225,4 +242,4 @@ def _uncertainty(jac: Array, residual: Array, names: tuple[str, ...],
         se = np.sqrt(np.diag(cov))
         stderr[keep] = se
         correlation[np.ix_(keep, keep)] = cov / np.outer(se, se)
-    return stderr, correlation, tuple(names[i] for i in sorted(flagged))
+    return stderr, correlation, tuple(names[i] for i in sorted(flagged)), partners

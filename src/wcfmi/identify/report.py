@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from wcfmi.identify.output_error import BOUNDS, Fit
+from wcfmi.identify.output_error import BOUNDS, Fit, confusion
 from wcfmi.models.wheelchair import ChairParams, static_loads
 
 NOT_PHYSICAL = ("dynamics", "g", "v_eps", "h_max", "v0", "omega0", "x0", "y0", "psi0", "r_h")
@@ -111,7 +111,11 @@ def derived(fit: Fit) -> dict[str, tuple[float, float]]:
 
 
 def warnings(fit: Fit) -> list[str]:
-    """A fitted value at its search bound; two fitted parameters the trial cannot tell apart (|ρ| > 0.95)."""
+    """Bounds hit, parameters not identifiable (naming what each is confused with), |ρ| > 0.95 pairs.
+
+    A fitted value at its search bound; a parameter the trial cannot identify, with those it cannot tell it from;
+    two fitted parameters the trial cannot tell apart (|ρ| > 0.95).
+    """
     found = []
     for name, value in zip(fit.names, fit.values.tolist(), strict=True):
         low, high = BOUNDS[name]
@@ -120,6 +124,9 @@ def warnings(fit: Fit) -> list[str]:
             if abs(value - bound) <= AT_BOUND * span:
                 found.append(f"{name} = {value:.4g} is at the {side} bound of its search ({low:g} to {high:g}): the "
                              "trial does not determine it; its standard error means nothing")
+    for name in fit.unidentifiable:
+        found.append(f"{name} is not identifiable: {confusion(name, fit.partners.get(name, ()))}; held at "
+                     f"{getattr(fit.params, name):.4g}")
     for i, a in enumerate(fit.names):
         for j in range(i + 1, len(fit.names)):
             rho = float(fit.correlation[i, j])
