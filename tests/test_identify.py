@@ -424,7 +424,7 @@ SCRUB = pytest.mark.xfail(strict=True, reason="with the yaw scrub arm c_s = 0.02
                           "fit ends at mu_r -2.1 %, J_G -1.9 %, m +0.5 % (measured; not yet understood)")
 
 
-@pytest.mark.parametrize(("name", "value"), [("x_G", 0.05), ("I_w", 0.15), ("CdA", 0.8),
+@pytest.mark.parametrize(("name", "value"), [("x_G", 0.05), ("I_w", 0.15), ("CdA", 0.8), ("b", 0.3),
                                              pytest.param("c_s", 0.02, marks=SCRUB)])
 def test_each_held_parameter_varied_in_turn_the_fitted_ones_come_back(name: str, value: float):
     # A truth with one held parameter changed, held at that value by the fit (as --set does): the fitted four come
