@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 import shutil
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -88,11 +89,18 @@ def test_the_packed_ergometer_in_libcosimpy_equals_jacobi_at_every_step_and_give
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimObserver import CosimObserver
 
+    from wcfmi.native.build import plan_platforms
     from wcfmi.pack import pack
 
     ours = run(folder, "jacobi", 1e-3)
-    packed = pack(folder, tmp_path / "ergometer.ssp")
+    packed = pack(folder, tmp_path / "ergometer.ssp")  # as a user hands it over: every platform's binary
     assert packed.native == ergometer.ORDER and packed.python == () and packed.problems == ()
+    platforms = {p.platform.folder for p in plan_platforms(portable=True) if p.toolchain is not None}
+    with zipfile.ZipFile(packed.path) as archive:
+        for member in (n for n in archive.namelist() if n.endswith(".fmu")):
+            with zipfile.ZipFile(archive.open(member)) as fmu:
+                carried = {n.split("/")[1] for n in fmu.namelist() if n.startswith("binaries/") and n.count("/") > 1}
+            assert carried == platforms, member  # before: this machine's linux64 only
     log_output_level(CosimLogLevel.ERROR)
     cosim = CosimExecution.from_ssp_file(str(packed.path))
     observer = CosimObserver.create_last_value()

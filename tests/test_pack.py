@@ -40,7 +40,7 @@ def folder(ssp_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
 def packed(folder: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[str, Packed]:
     """Every variant of ``folder`` packed with its native FMUs, once for the module."""
     out = tmp_path_factory.mktemp("packed")
-    return {v: pack(folder / f"{v}.ssd", out / f"{v}.ssp") for v in VARIANTS}
+    return {v: pack(folder / f"{v}.ssd", out / f"{v}.ssp", portable=False) for v in VARIANTS}
 
 
 def contents(system: object) -> list[tuple[str, str, list[tuple[str, object]]]]:
@@ -105,7 +105,7 @@ def test_the_demos_turn_is_the_users_own_parameters(packed: dict[str, Packed], t
 def test_the_pack_verb_says_what_a_host_needs(folder: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
                                               ) -> None:
     out = tmp_path / "python.ssp"
-    assert cli.main(["pack", str(folder), "-o", str(out), "--python"]) == 0
+    assert cli.main(["pack", "--host-only", str(folder), "-o", str(out), "--python"]) == 0
     printed = capsys.readouterr().out
     assert f"{out}: ergometer_simulated_plant as SystemStructure.ssd, 6 FMUs, 20 s at h = 0.001 s" in printed
     assert ("Python FMUs: user, biofeedback, chair, caster, compensator, plant; a host needs Python >= 3.10 with "
@@ -113,24 +113,24 @@ def test_the_pack_verb_says_what_a_host_needs(folder: Path, tmp_path: Path, caps
     with zipfile.ZipFile(out) as archive, zipfile.ZipFile(archive.open("resources/User.fmu")) as fmu:
         assert "resources/slavemodule.txt" in fmu.namelist()
     native = tmp_path / "native.ssp"
-    assert cli.main(["pack", str(folder), "-o", str(native)]) == 0
+    assert cli.main(["pack", "--host-only", str(folder), "-o", str(native)]) == 0
     printed = capsys.readouterr().out
     assert "native FMUs (any FMI 2.0 host, no Python): user, biofeedback, chair, caster, compensator, plant" in printed
     assert "Python FMUs" not in printed
     again = tmp_path / "again.ssp"  # an archive packs again, to the same bytes
-    assert cli.main(["pack", str(native), "-o", str(again)]) == 0
+    assert cli.main(["pack", "--host-only", str(native), "-o", str(again)]) == 0
     assert again.read_bytes() == native.read_bytes()
 
 
 def test_the_pack_refuses_another_name_than_ssp_and_the_archive_itself(folder: Path, tmp_path: Path,
                                                                      capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(InputError, match=r"out\.zip: the packed system is written as an \.ssp archive"):
-        pack(folder, tmp_path / "out.zip")
-    assert cli.main(["pack", str(folder), "-o", str(tmp_path / "out.zip")]) == 2
+        pack(folder, tmp_path / "out.zip", portable=False)
+    assert cli.main(["pack", "--host-only", str(folder), "-o", str(tmp_path / "out.zip")]) == 2
     assert "give a file name ending in .ssp" in capsys.readouterr().err
-    archive = pack(folder, tmp_path / "x.ssp").path
+    archive = pack(folder, tmp_path / "x.ssp", portable=False).path
     with pytest.raises(InputError, match="is the archive being packed"):
-        pack(archive, archive)
+        pack(archive, archive, portable=False)
 
 
 def test_a_copy_of_ssp_gives_the_demos_numbers(ssp_copy: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -154,7 +154,8 @@ def test_values_given_to_the_pack_are_carried_by_the_archive(folder: Path, tmp_p
     given = ["user.turn_steer=-0.4", "user.turn_start=1", "user.turn_stop=2", "chair.dynamics=IRE",
              "compensator.T_c=0.2"]
     out = tmp_path / "given.ssp"
-    assert cli.main(["pack", str(folder), "-o", str(out), *(a for g in given for a in ("--param", g))]) == 0
+    assert cli.main(["pack", "--host-only", str(folder), "-o", str(out),
+                     *(a for g in given for a in ("--param", g))]) == 0
     assert ("carried in the bindings: user.turn_steer = -0.4, user.turn_start = 1.0, user.turn_stop = 2.0, "
             "chair.dynamics = 3, compensator.T_c = 0.2") in capsys.readouterr().out
     system = load(out, workdir=tmp_path / "package")
@@ -191,7 +192,8 @@ def test_integer_selectors_make_libcosim_run_the_estimators_playback_as_we_do(fo
     log_output_level(CosimLogLevel.ERROR)
     peaks = []
     for integer in (False, True):
-        result = pack(folder / "Estimator.ssd", tmp_path / f"estimator_{integer}.ssp", integer_selectors=integer)
+        result = pack(folder / "Estimator.ssd", tmp_path / f"estimator_{integer}.ssp", integer_selectors=integer,
+                      portable=False)
         assert (result.selectors == ()) is integer
         cosim = CosimExecution.from_ssp_file(str(result.path))
         observer = CosimObserver.create_last_value()

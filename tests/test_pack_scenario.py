@@ -47,7 +47,7 @@ def folder(ssp_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.fixture(scope="module")
 def packed(folder: Path) -> Packed:
     """The ergometer packed with the scenario."""
-    return pack(folder, folder.parent / "turns.ssp", scenario=folder.parent / "turns.csv")
+    return pack(folder, folder.parent / "turns.ssp", scenario=folder.parent / "turns.csv", portable=False)
 
 
 def test_the_scenario_fmu_gives_what_the_scenario_gives_at_every_step(folder: Path, packed: Packed,
@@ -69,7 +69,8 @@ def test_the_scenario_fmu_gives_what_the_scenario_gives_at_every_step(folder: Pa
     late.write_text(TURNS.replace("0,0\n", "", 1), encoding="utf-8")
     for oracle, source in ((table, fmu), (Table.read(late), None)):
         if source is None:
-            system = load(pack(folder, tmp_path / "late.ssp", scenario=late).path, workdir=tmp_path / "late")
+            system = load(pack(folder, tmp_path / "late.ssp", scenario=late, portable=False).path,
+                          workdir=tmp_path / "late")
             source = system.source_path(system.elements[-1])
         result = simulate_fmu(str(source), stop_time=STOP, step_size=1e-3, output_interval=1e-3)
         expected = [oracle.values(0, float(x)).get("user.steer", 0.0) for x in result["time"]]
@@ -158,7 +159,7 @@ def test_what_a_connection_cannot_carry_is_said_per_input(folder: Path, tmp_path
     scenario.write_text('{"user.steer": [[0, 0.1]], "chair.M_L": [[0, 1.0], [1, 2.0]], '
                         '"plant.M_L": [[1, 3.0]]}', encoding="utf-8")
     out = tmp_path / "mixed.ssp"
-    assert cli.main(["pack", str(folder), "-o", str(out), "--scenario", str(scenario)]) == 0
+    assert cli.main(["pack", "--host-only", str(folder), "-o", str(out), "--scenario", str(scenario)]) == 0
     printed = capsys.readouterr().out
     assert "  scenario: user.steer: driven by scenario.user_steer, 2 rows held from each time to the next\n" in printed
     assert ("  scenario: chair.M_L: driven by scenario.chair_M_L, 2 rows held from each time to the next, in place "
@@ -170,7 +171,7 @@ def test_what_a_connection_cannot_carry_is_said_per_input(folder: Path, tmp_path
     assert ends["chair", "M_L"] == ("scenario", "chair_M_L") and ends["plant", "M_L"] == ("user", "M_free_L")
     assert ends["user", "steer"] == ("scenario", "user_steer")
     again = tmp_path / "again.ssp"  # the Scenario FMU, its binaries included, is rebuilt to the same bytes
-    assert cli.main(["pack", str(folder), "-o", str(again), "--scenario", str(scenario)]) == 0
+    assert cli.main(["pack", "--host-only", str(folder), "-o", str(again), "--scenario", str(scenario)]) == 0
     assert again.read_bytes() == out.read_bytes()
 
 
@@ -178,7 +179,7 @@ def test_a_scenario_naming_no_input_is_refused_naming_the_file(folder: Path, tmp
     scenario = tmp_path / "typo.csv"
     scenario.write_text("time,user.stear\n0,0.1\n", encoding="utf-8")
     with pytest.raises(MasterError, match=r"typo\.csv: 'user\.stear' is not an input of the system; inputs are"):
-        pack(folder, tmp_path / "typo.ssp", scenario=scenario)
+        pack(folder, tmp_path / "typo.ssp", scenario=scenario, portable=False)
 
 
 def test_a_component_without_inputs_steps_last_in_gauss_seidel() -> None:

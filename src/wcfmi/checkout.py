@@ -138,18 +138,19 @@ def native_folder(system: System) -> Path | None:
     return sources.pop() / "native" if len(sources) == 1 else None
 
 
-def native_twins(system: System, out_dir: Path, progress: BuildProgress | None = None) -> dict[str, Path]:
+def native_twins(system: System, out_dir: Path, progress: BuildProgress | None = None, *,
+                 portable: bool = False) -> dict[str, Path]:
     """The native FMU to run in place of each component's wcfmi Python FMU whose model has a kernel.
 
-    Built into ``out_dir`` where missing or out of date (:func:`wcfmi.native.build.ensure_native`); by component
-    name. Components whose FMU has no native twin keep their FMU.
+    Built into ``out_dir`` where missing or out of date (:func:`wcfmi.native.build.ensure_native`, ``portable``:
+    for every platform it can); by component name. Components whose FMU has no native twin keep their FMU.
     """
     scripts = {}
     for c in system.elements:
         origin = _built_from(system.source_path(c))
         if origin is not None and has_kernel(origin[0]):
             scripts[c.name] = origin[0]
-    built = ensure_native(sorted(set(scripts.values())), out_dir, progress)
+    built = ensure_native(sorted(set(scripts.values())), out_dir, progress, portable=portable)
     return {name: built[script.stem] for name, script in scripts.items()}
 
 
@@ -167,12 +168,14 @@ def _current_vendored(script: Path) -> str:
 
 
 def prepare(path: str | Path, variant: str | None = None, *, native: bool = False, workdir: str | Path | None = None,
-            progress: BuildProgress | None = None) -> tuple[System, dict[str, Path], list[Path]]:
+            progress: BuildProgress | None = None, portable: bool = False,
+            ) -> tuple[System, dict[str, Path], list[Path]]:
     """Build what a run of ``path`` needs and load it once: the system, its native twins, the FMUs built.
 
     A folder's missing or stale FMUs are built (:func:`ensure_fmus`); an archive is unpacked into ``workdir`` (a
     new temporary folder, which the caller then owns, if None). ``native``: the twins of its wcfmi FMUs are built
-    into ``native/`` beside a folder's FMUs (a cache) or into ``workdir/native`` for an archive.
+    into ``native/`` beside a folder's FMUs (a cache) or into ``workdir/native`` for an archive; ``portable``: for
+    every platform the machine can build for, into ``native/portable/``.
     """
     path = Path(path)
     built = ensure_fmus(path, variant, progress=progress) if path.suffix.lower() != ".fmu" else []
@@ -182,7 +185,8 @@ def prepare(path: str | Path, variant: str | None = None, *, native: bool = Fals
     if native:
         folder = native_folder(system) if path.suffix != ".ssp" else system.root and system.root / "native"
         if folder is not None:
+            folder = folder / "portable" if portable else folder
             before = {p.name for p in folder.glob("*.fmu")}
-            twins = native_twins(system, folder, progress)
+            twins = native_twins(system, folder, progress, portable=portable)
             built += [p for p in twins.values() if p.name not in before]
     return system, twins, built

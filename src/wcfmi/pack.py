@@ -81,7 +81,7 @@ class Packed:
 
 def pack(path: str | Path, destination: str | Path, variant: str | None = None, *, native: bool = True,
          parameters: Mapping[str, Value | str] | None = None, parameter_sets: ParameterSets = (),
-         integer_selectors: bool = False, scenario: str | Path | None = None,
+         integer_selectors: bool = False, scenario: str | Path | None = None, portable: bool = True,
          progress: BuildProgress | None = None) -> Packed:
     """Write the ``variant`` of the system at ``path`` into the archive ``destination`` (``.ssp``, replaced).
 
@@ -92,7 +92,9 @@ def pack(path: str | Path, destination: str | Path, variant: str | None = None, 
     each component's first binding (:func:`with_values`), so that the archive runs them. ``integer_selectors``:
     the packed FMUs declare their Enumeration parameters as Integer ones (:func:`integer_selector_fmu`), which
     libcosim applies where it drops an Enumeration. ``scenario``: a scenario file as ``wcfmi run --scenario`` takes
-    it, carried by a Scenario FMU (:func:`with_scenario`). ``progress`` sees each FMU built.
+    it, carried by a Scenario FMU (:func:`with_scenario`). ``portable``: the twins carry a binary for every
+    platform this machine can build for (``wcfmi build --native``'s); else this machine's only, for a quicker pack
+    that stays on it. ``progress`` sees each FMU built.
 
     Raises
     ------
@@ -109,7 +111,8 @@ def pack(path: str | Path, destination: str | Path, variant: str | None = None, 
     if source.suffix.lower() == ".ssp" and source.resolve() == out.resolve():
         raise InputError(f"{out}: is the archive being packed: write the packed system to another file")
     with tempfile.TemporaryDirectory(prefix="wcfmi-pack-") as scratch:
-        system, twins, _ = prepare(source, variant, native=native, workdir=Path(scratch), progress=progress)
+        system, twins, _ = prepare(source, variant, native=native, workdir=Path(scratch), progress=progress,
+                                   portable=portable)
         given = given_values(system, parameters or {}, parameter_sets)
         system = with_values(system, given)
         lines: list[str] = []

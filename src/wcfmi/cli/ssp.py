@@ -126,6 +126,7 @@ def describe_ssp(path: Path, variant: str | None = None) -> Iterator[str]:
 
 def pack(args: argparse.Namespace) -> int:
     """``wcfmi pack [SYSTEM] -o X.ssp``: the system in one archive (:func:`wcfmi.pack.pack`), and what it needs."""
+    from wcfmi.native.build import plan_platforms
     from wcfmi.pack import PYTHON_HOST
     from wcfmi.pack import pack as pack_system
 
@@ -135,13 +136,15 @@ def pack(args: argparse.Namespace) -> int:
         raise WcfmiError(f"{path}: an FMU is handed over as it is; wcfmi pack takes an SSP system (folder, .ssd, .ssp)")
     packed = pack_system(path, args.output, args.variant, native=not args.python, parameters=dict(args.param),
                          parameter_sets=args.parameter_set, integer_selectors=args.integer_selectors,
-                         scenario=args.scenario, progress=fmu.print_build_progress)
+                         scenario=args.scenario, portable=not args.host_only, progress=fmu.print_build_progress)
     e = packed.system.default_experiment
     print(f"{packed.path}: {packed.system.variant_name} as {packed.system.variant}, "
           f"{len(packed.system.elements)} FMUs" + (f", {e.stop_time:g} s at h = {e.step_size:g} s" if (
               e is not None and e.stop_time is not None and e.step_size is not None) else ""))
     if packed.native:
         print(f"  native FMUs (any FMI 2.0 host, no Python): {', '.join(packed.native)}")
+        for plan in plan_platforms(portable=not args.host_only, zig_host=True):
+            print(f"    {plan.line()}")
     if packed.python:
         print(f"  Python FMUs: {', '.join(packed.python)}; a host needs {PYTHON_HOST}")
     carried = [f"{comp}.{name} = {value!r}" for comp, values in packed.given.items() for name, value in values.items()]
@@ -191,4 +194,6 @@ def add_verbs(verbs: Any) -> None:
                         "parameters as Integer ones, which libcosim applies (it drops Enumerations)")
     p_pack.add_argument("--python", action="store_true", help="pack the Python FMUs instead of their native twins "
                         "(a host then needs Python, pythonfmu's runtime, numpy and scipy)")
+    p_pack.add_argument("--host-only", action="store_true", help="the native FMUs with this machine's binary only "
+                        "(a quicker pack that stays here); by default every platform wcfmi build --native builds")
     p_pack.set_defaults(func=pack)

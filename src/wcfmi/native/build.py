@@ -589,18 +589,19 @@ def _inputs_digest(script: Path, toolchain: str) -> str:
 
 
 def ensure_native(scripts: Sequence[str | Path], out_dir: str | Path, progress: BuildProgress | None = None,
-                  ) -> dict[str, Path]:
+                  *, portable: bool = False) -> dict[str, Path]:
     """The native FMUs of ``scripts`` in ``out_dir`` (a cache), built where missing or made from other sources.
 
     Returns the FMU path by script stem. Each FMU has a stamp beside it, the hash of what it was built from and
     with; the binary is this machine's, x86_64 Linux, built by zig for glibc 2.17 where ziglang is installed, which
-    loads on any glibc from 2.17 on (a pack carries it) and runs as fast as the ``cc`` build (``bench/
-    bench_portable.py``), else by ``cc`` (:func:`plan_platforms`, ``zig_host``).
+    loads on any glibc from 2.17 on and runs as fast as the ``cc`` build (``bench/bench_portable.py``), else by
+    ``cc`` (:func:`plan_platforms`, ``zig_host``). ``portable``: every platform the machine can build for
+    (:func:`plan_platforms`), what ``wcfmi pack`` hands to another machine.
     """
     out = Path(out_dir)
     chosen = [Path(s) for s in scripts]
-    (plan,) = plan_platforms(portable=False, zig_host=True)
-    compiler = plan.toolchain.name if plan.toolchain is not None else ""
+    plans = plan_platforms(portable=portable, zig_host=True)
+    compiler = ",".join(f"{p.platform.folder}:{p.toolchain.name}" for p in plans if p.toolchain is not None)
     digests = {script: _inputs_digest(script, compiler) for script in chosen}
     stale = [script for script in chosen if _stamped(out, script) != digests[script]]
     found: dict[str, Path] = {}
@@ -608,7 +609,7 @@ def ensure_native(scripts: Sequence[str | Path], out_dir: str | Path, progress: 
         if progress is not None:
             progress(BuildStep(index, len(stale), script))
         start = time.perf_counter()
-        fmu = build_native_fmu(script, out, portable=False, zig_host=True)
+        fmu = build_native_fmu(script, out, portable=portable, zig_host=True)
         _stamp(out, script).write_text(f"{digests[script]} {fmu.name}\n", encoding="utf-8")
         if progress is not None:
             progress(BuildStep(index, len(stale), script, fmu, time.perf_counter() - start))
