@@ -32,7 +32,7 @@ from numpy.typing import NDArray
 from wcfmi.errors import InputError
 from wcfmi.identify.output_error import Fit, block_length, fit_output_error
 from wcfmi.identify.predict import speed_error
-from wcfmi.identify.report import equivalent_mass, resistance
+from wcfmi.identify.report import OtherErrors, equivalent_mass, resistance
 from wcfmi.identify.trial import Trial
 
 Array = NDArray[np.float64]
@@ -42,17 +42,13 @@ REFIT_EVALUATIONS = 20
 
 
 @dataclass(frozen=True)
-class BootstrapFit:
+class BootstrapFit(OtherErrors):
     """The bootstrap standard errors of a fit's identifiable parameters (NaN for the others), of m_eq and of F.
 
     ``values`` holds each replicate's refitted parameters (one row each; columns: the identifiable ``names``, in
     order); ``block`` the block length [samples]; ``seed`` the generator's seed.
     """
 
-    names: tuple[str, ...]
-    stderr: Array
-    m_eq: float
-    F: float
     values: Array
     block: int
     seed: int
@@ -61,14 +57,6 @@ class BootstrapFit:
     def replicates(self) -> int:
         """How many refits the standard errors come from."""
         return len(self.values)
-
-    def error(self, name: str) -> float:
-        """The bootstrap standard error of ``name`` (a fitted parameter, ``m_eq`` or ``F``)."""
-        if name == "m_eq":
-            return self.m_eq
-        if name == "F":
-            return self.F
-        return float(self.stderr[self.names.index(name)])
 
 
 def resample(n: int, block: int, rng: np.random.Generator) -> NDArray[np.intp]:

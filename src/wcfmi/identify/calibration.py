@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 
 from wcfmi.errors import InputError
 from wcfmi.identify.output_error import Fit, fit_output_error
-from wcfmi.identify.report import equivalent_mass, resistance
+from wcfmi.identify.report import OtherErrors, equivalent_mass, resistance
 from wcfmi.identify.trial import Trial
 from wcfmi.recordings.smartwheel import Calibration
 
@@ -37,26 +37,14 @@ calibration certificate ships with the test wheel); set it from the wheel's own 
 
 
 @dataclass(frozen=True)
-class CalibrationErrors:
+class CalibrationErrors(OtherErrors):
     """Standard errors from the calibration's uncertainty: per fitted parameter (``names``), m_eq [kg], F [N].
 
     ``relative`` is the gains' relative standard uncertainty, ``gains`` the indices of those that moved the trial.
     """
 
-    names: tuple[str, ...]
-    stderr: Array
-    m_eq: float
-    F: float
     relative: float
     gains: tuple[int, ...]
-
-    def error(self, name: str) -> float:
-        """The calibration standard error of ``name`` (a fitted parameter, ``m_eq`` or ``F``)."""
-        if name == "m_eq":
-            return self.m_eq
-        if name == "F":
-            return self.F
-        return float(self.stderr[self.names.index(name)])
 
 
 def with_gain(calibration: Calibration, index: int, factor: float) -> Calibration:

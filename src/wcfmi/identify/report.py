@@ -81,6 +81,28 @@ def covariance(fit: Fit) -> NDArray[np.float64]:
     return np.asarray(fit.correlation * np.outer(fit.stderr, fit.stderr), dtype=float)
 
 
+@dataclass(frozen=True)
+class OtherErrors:
+    """Standard errors of a fit from another source than its least squares: per parameter (``names``), m_eq, F.
+
+    The bootstrap's (:class:`~wcfmi.identify.bootstrap.BootstrapFit`) and the calibration's
+    (:class:`~wcfmi.identify.calibration.CalibrationErrors`), printed beside the least-squares ones.
+    """
+
+    names: tuple[str, ...]
+    stderr: NDArray[np.float64]
+    m_eq: float
+    F: float
+
+    def error(self, name: str) -> float:
+        """The standard error of ``name`` (a fitted parameter, ``m_eq`` [kg] or ``F`` [N])."""
+        if name == "m_eq":
+            return self.m_eq
+        if name == "F":
+            return self.F
+        return float(self.stderr[self.names.index(name)])
+
+
 def equivalent_mass(p: ChairParams) -> float:
     """m_eq = m + 2 I_w/r² [kg] (W1)."""
     return p.m + 2.0 * p.I_w / p.r**2
